@@ -1,0 +1,22 @@
+"""GUAPO (Guided Uncertainty-Aware Policy Optimization, Lee, Florensa et al., ICRA 2020) for robosuite.
+
+Importing the package registers the ``PegInHole`` environment with robosuite, so that
+``robosuite.make("PegInHole", robots="Panda")`` works. It also sets robosuite's image convention
+to OpenCV's (top row first) and, where no GL backend was chosen, picks headless EGL rendering.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"] if os.environ["MUJOCO_GL"] != "glfw" else "")
+
+import robosuite.macros as _macros  # noqa: E402
+
+_macros.IMAGE_CONVENTION = "opencv"
+
+from guapo_robosuite.environments import PegInHole, PegInHoleConfig  # noqa: E402
+
+__version__ = "0.1.0"
+__all__ = ["PegInHole", "PegInHoleConfig", "__version__"]

@@ -1,0 +1,152 @@
+"""A lean evaluation of robosuite's OSC_POSITION torques.
+
+robosuite's ``OperationalSpaceController`` runs at every physics substep through a chain of Python
+property look-ups and generic helpers (``update``, ``opspace_matrices``, ``nullspace_torques``), which
+costs several milliseconds per 20 Hz policy step. :class:`LeanOSCPosition` computes the same torques
+from the same controller configuration with a handful of NumPy calls. robosuite's controller config
+stays the interface: this class reads every gain and limit from a constructed robosuite controller.
+
+The maths (Khatib 1987, as robosuite implements it with ``uncouple_pos_ori=True``), with
+M the joint-space inertia, J = [J_p; J_o] the reference-site Jacobian, q0 the initial joints:
+
+    F      = kp_p (x_goal - x) - kd_p ẋ                         (3,)
+    τ_ori  = kp_o e_R(R_goal, R) - kd_o ω                        (3,)
+    Λ_p    = (J_p M⁻¹ J_pᵀ)⁻¹,  Λ_o = (J_o M⁻¹ J_oᵀ)⁻¹,  Λ = (J M⁻¹ Jᵀ)⁻¹
+    u      = k_n (q0 - q) - 2 √k_n q̇,  k_n = 10                   (nullspace posture task)
+    τ      = J_pᵀ Λ_p F + J_oᵀ Λ_o τ_ori + b(q, q̇) + N ᵀ M u,   N = I - M⁻¹ Jᵀ Λ J
+
+and Nᵀ M u simplifies to M u - Jᵀ Λ J u (because Λ J M⁻¹ M u = Λ J u), which saves a 7×7 product.
+Inverses of the well-conditioned 3×3 and 6×6 operational-space matrices replace robosuite's
+pseudo-inverses; away from kinematic singularities they agree to floating-point precision
+(``tests/test_physics.py`` checks the torques against robosuite's controller over random states).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from guapo_robosuite.errors import ConfigError
+
+FloatArray = NDArray[np.float64]
+
+#: Proportional gain of robosuite's nullspace posture task (``control_utils.nullspace_torques``).
+NULLSPACE_KP = 10.0
+
+
+def orientation_error(desired: FloatArray, current: FloatArray) -> FloatArray:
+    """Axis-angle-like error e_R = ½ Σ_i c_i × d_i between rotation matrices (robosuite's convention).
+
+    With C = current and D = desired, Σ_i c_i × d_i = vee(D Cᵀ − C Dᵀ), where vee(W) = (W₂₁, W₀₂, W₁₀)
+    for a skew-symmetric W; one 3×3 product replaces three ``np.cross`` calls.
+    """
+    w = desired @ current.T
+    return 0.5 * np.array([w[2, 1] - w[1, 2], w[0, 2] - w[2, 0], w[1, 0] - w[0, 1]])
+
+
+class LeanOSCPosition:
+    """OSC_POSITION torques computed directly from MuJoCo's model and data.
+
+    Args:
+        model, data: the raw ``mujoco.MjModel`` / ``mujoco.MjData`` the controller acts on.
+        controller: a constructed robosuite ``OperationalSpaceController`` (OSC_POSITION, fixed
+            impedance, delta input, no interpolation); its gains, limits, reference site, joint
+            indices and initial joints are read from it.
+        actuator_ids: the indices into ``data.ctrl`` of the arm's torque actuators, shape (7,).
+    """
+
+    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, controller: Any, actuator_ids: NDArray[np.int_]):
+        problems = []
+        if getattr(controller, "use_ori", True):
+            problems.append("control_ori must be False (OSC_POSITION)")
+        if controller.impedance_mode != "fixed":
+            problems.append(f"impedance_mode must be 'fixed', got {controller.impedance_mode!r}")
+        if controller.input_type != "delta":
+            problems.append(f"input_type must be 'delta', got {controller.input_type!r}")
+        if controller.interpolator_pos is not None or controller.interpolator_ori is not None:
+            problems.append("interpolation must be None")
+        if controller.position_limits is not None:
+            problems.append("position_limits must be None")
+        if not controller.uncoupling:
+            problems.append("uncouple_pos_ori must be True")
+        if controller.input_ref_frame not in ("base", "world"):
+            problems.append(f"input_ref_frame must be 'base' or 'world', got {controller.input_ref_frame!r}")
+        if problems:
+            raise ConfigError("lean_control cannot reproduce this controller config: " + "; ".join(problems))
+        self.model = model
+        self.data = data
+        self.site_id = int(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, controller.ref_name))
+        self.qpos_index = np.asarray(controller.qpos_index, dtype=np.int64)
+        self.qvel_index = np.asarray(controller.qvel_index, dtype=np.int64)
+        self.actuator_ids = np.asarray(actuator_ids, dtype=np.int64)
+        self.ctrl_low = np.array(model.actuator_ctrlrange[self.actuator_ids, 0])
+        self.ctrl_high = np.array(model.actuator_ctrlrange[self.actuator_ids, 1])
+        self.kp = np.array(controller.kp, dtype=np.float64)  # (6,)
+        self.kd = np.array(controller.kd, dtype=np.float64)  # (6,)
+        self.input_min = np.array(controller.input_min, dtype=np.float64)  # (3,)
+        self.input_max = np.array(controller.input_max, dtype=np.float64)
+        self.action_scale = np.abs(controller.output_max - controller.output_min) / np.abs(self.input_max - self.input_min)
+        self.action_output_transform = (controller.output_max + controller.output_min) / 2.0
+        self.action_input_transform = (self.input_max + self.input_min) / 2.0
+        self.input_ref_frame = controller.input_ref_frame
+        self.origin_ori = np.array(controller.origin_ori if controller.origin_ori is not None else np.eye(3))
+        self.initial_joint = np.array(controller.initial_joint, dtype=np.float64)  # (7,)
+        nv = model.nv
+        self._jacp = np.zeros((3, nv))
+        self._jacr = np.zeros((3, nv))
+        self._mfull = np.zeros((nv, nv))
+        self._kn = NULLSPACE_KP
+        self._kvn = 2.0 * np.sqrt(NULLSPACE_KP)
+        self.goal_pos_world = np.array(data.site_xpos[self.site_id])
+        self.goal_ori_world = np.array(data.site_xmat[self.site_id]).reshape(3, 3)
+
+    def scale_action(self, action: FloatArray) -> FloatArray:
+        """Clip to [input_min, input_max] and map linearly onto [output_min, output_max] (metres)."""
+        clipped = np.clip(action, self.input_min, self.input_max)
+        return (clipped - self.action_input_transform) * self.action_scale + self.action_output_transform  # type: ignore[no-any-return]
+
+    def set_goal(self, action: FloatArray) -> None:
+        """Policy step: goal = current reference position + scaled Δx; the goal orientation is the current one.
+
+        With ``input_ref_frame='base'`` the delta is expressed in the robot base frame, so the world
+        goal is x + R_base Δx (robosuite's ``compute_goal_pos`` in 'achieved' mode).
+        """
+        delta = self.scale_action(np.asarray(action, dtype=np.float64))
+        ref_pos = self.data.site_xpos[self.site_id]
+        if self.input_ref_frame == "base":
+            delta = self.origin_ori @ delta
+        self.goal_pos_world = ref_pos + delta
+        self.goal_ori_world = np.array(self.data.site_xmat[self.site_id]).reshape(3, 3)
+
+    def compute_torques(self) -> FloatArray:
+        """Joint torques for the current state (after ``mj_step1``), clipped to the actuator range, shape (7,)."""
+        model, data, vi = self.model, self.data, self.qvel_index
+        mujoco.mj_jacSite(model, data, self._jacp, self._jacr, self.site_id)
+        mujoco.mj_fullM(model, self._mfull, data.qM)
+        jp = self._jacp[:, vi]  # (3, 7)
+        jo = self._jacr[:, vi]  # (3, 7)
+        jac = np.vstack((jp, jo))  # (6, 7)
+        mass = self._mfull[vi][:, vi]  # (7, 7)
+        qvel = data.qvel[vi]
+        qpos = data.qpos[self.qpos_index]
+        ref_pos = data.site_xpos[self.site_id]
+        ref_ori = data.site_xmat[self.site_id].reshape(3, 3)
+        twist = jac @ qvel  # (6,) site linear and angular velocity
+        force = self.kp[:3] * (self.goal_pos_world - ref_pos) - self.kd[:3] * twist[:3]
+        torque = self.kp[3:] * orientation_error(self.goal_ori_world, ref_ori) - self.kd[3:] * twist[3:]
+        minv_jt = np.linalg.solve(mass, jac.T)  # (7, 6) M⁻¹ Jᵀ
+        lam_inv = jac @ minv_jt  # (6, 6) J M⁻¹ Jᵀ
+        blocks = np.stack((lam_inv[:3, :3], lam_inv[3:, 3:]))  # (2, 3, 3)
+        lam_pos, lam_ori = np.linalg.inv(blocks)
+        lam_full = np.linalg.inv(lam_inv)
+        u = self._kn * (self.initial_joint - qpos) - self._kvn * qvel  # (7,)
+        tau = jp.T @ (lam_pos @ force) + jo.T @ (lam_ori @ torque) + data.qfrc_bias[vi]
+        tau += mass @ u - jac.T @ (lam_full @ (jac @ u))
+        return np.clip(tau, self.ctrl_low, self.ctrl_high)  # type: ignore[no-any-return]
+
+    def apply(self) -> None:
+        """Write the clipped torques into ``data.ctrl``."""
+        self.data.ctrl[self.actuator_ids] = self.compute_torques()

@@ -1,0 +1,169 @@
+"""Typed configuration of the PegInHole task.
+
+Every default here reproduces the paper's setting (§V, §VI of Lee, Florensa et al., ICRA 2020) as
+closely as simulation allows; this module is the one place where those defaults live. Each field's
+docstring gives its unit.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, fields
+from typing import Any, Literal, Mapping
+
+from guapo_robosuite.errors import ConfigError
+
+RewardMode = Literal["sparse", "shaped"]
+BoxPlacement = Literal["random", "fixed"]
+REWARD_MODES: tuple[str, ...] = ("sparse", "shaped")
+BOX_PLACEMENTS: tuple[str, ...] = ("random", "fixed")
+
+#: Panda joints (rad) that put the hand vertical, pointing down, about 45 cm to the robot's left of
+#: the box area, so that the peg tip starts at least 30 cm from any hole position.
+DEFAULT_INIT_QPOS: tuple[float, ...] = (0.55, 0.18, 0.0, -2.35, 0.0, 2.53, math.pi / 4 + 0.55)
+
+
+@dataclass(frozen=True)
+class PegInHoleConfig:
+    """Geometry, randomisation, reward and rendering settings of :class:`PegInHole`."""
+
+    # ----- peg and hole -------------------------------------------------------------------------
+    peg_radius_m: float = 0.012
+    """Radius of the cylindrical peg, metres (2.4 cm diameter)."""
+    peg_length_m: float = 0.10
+    """Length of the peg below the hand flange, metres."""
+    hole_width_m: float = 0.030
+    """Side of the square hole, metres. Clearance = hole_width_m - 2 * peg_radius_m (6 mm by default)."""
+    hole_depth_m: float = 0.06
+    """Depth of the (blind) hole below the box's top face, metres."""
+    box_size_xy_m: float = 0.14
+    """Outer side of the square box, metres."""
+    box_height_m: float = 0.08
+    """Height of the box above the table, metres; must exceed hole_depth_m (the rest is the floor)."""
+    goal_depth_m: float = 0.03
+    """S_g: the peg tip must be at least this far below the hole opening, metres."""
+    S_u_half_extents_m: tuple[float, float, float] = (0.03, 0.03, 0.05)
+    """Half-size of the user-given uncertain region S_u, centred on the hole opening, metres (x, y, z)."""
+
+    # ----- box placement ------------------------------------------------------------------------
+    box_placement: BoxPlacement = "random"
+    """'random': a new box pose every episode; 'fixed': sampled once from the seed, kept across episodes."""
+    box_x_range_m: tuple[float, float] = (-0.05, 0.10)
+    """Range of the box centre's x on the table (table-centred world frame), metres."""
+    box_y_range_m: tuple[float, float] = (-0.20, -0.10)
+    """Range of the box centre's y, metres."""
+    box_yaw_range_rad: tuple[float, float] = (-math.pi / 8, math.pi / 8)
+    """Range of the box yaw about world z, radians."""
+
+    # ----- robot, control and time --------------------------------------------------------------
+    init_qpos: tuple[float, ...] = DEFAULT_INIT_QPOS
+    """Initial Panda joint positions, radians (7 values)."""
+    horizon: int = 1000
+    """Episode length in policy steps (20 Hz); reaching it is reported as truncation, not termination."""
+    control_freq_hz: float = 20.0
+    """Policy rate, Hz. The OSC controller runs at every physics substep (500 Hz)."""
+    action_scale_m: float = 0.05
+    """End-effector displacement commanded by an action of 1.0, metres per policy step (OSC output_max)."""
+    lean_control: bool = True
+    """Run the OSC torques through the lean path (same maths as robosuite's controller, fewer Python calls)."""
+
+    # ----- reward -------------------------------------------------------------------------------
+    reward_mode: RewardMode = "sparse"
+    """'sparse' (GUAPO, §V-E): -1 per step, 0 on success. 'shaped' (baselines): -L2 to μ̂_hole, 0 in Ŝ_u, 1 on success."""
+
+    # ----- cameras ------------------------------------------------------------------------------
+    use_wrist_camera: bool = True
+    """Render the 64x64 wrist camera (robot0_eye_in_hand) into the observation every step."""
+    wrist_camera_size_px: int = 64
+    """Side of the square wrist image, pixels."""
+    lean_wrist_render: bool = True
+    """Wrist view without shadows, reflections, skybox and robot link meshes (it sees the peg, box and table)."""
+    global_camera_width_px: int = 320
+    """Width of the workspace camera image rendered at reset for perception, pixels."""
+    global_camera_height_px: int = 240
+    """Height of the workspace camera image, pixels."""
+    global_camera_fovy_deg: float = 45.0
+    """Vertical field of view of the workspace camera, degrees."""
+    global_camera_pos_world: tuple[float, float, float] = (1.0, 0.0, 1.75)
+    """Position of the workspace camera in the world frame, metres."""
+    global_camera_target_world: tuple[float, float, float] = (0.0, -0.1, 0.8)
+    """Point the workspace camera looks at, world frame, metres."""
+
+    # ----- safety -------------------------------------------------------------------------------
+    min_start_distance_m: float = 0.30
+    """A reset whose peg tip starts closer than this to the hole opening is re-sampled, metres."""
+
+    def __post_init__(self) -> None:
+        positive = [
+            "peg_radius_m", "peg_length_m", "hole_width_m", "hole_depth_m", "box_size_xy_m", "box_height_m",
+            "goal_depth_m", "control_freq_hz", "action_scale_m", "global_camera_fovy_deg",
+        ]
+        for name in positive:
+            value = getattr(self, name)
+            if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value) or value <= 0:
+                raise ConfigError(f"{name} must be a positive finite number, got {value!r}")
+        for name in ("horizon", "wrist_camera_size_px", "global_camera_width_px", "global_camera_height_px"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or isinstance(value, bool) or value <= 0:
+                raise ConfigError(f"{name} must be a positive integer, got {value!r}")
+        if self.hole_width_m <= 2 * self.peg_radius_m:
+            raise ConfigError(
+                f"hole_width_m ({self.hole_width_m}) must be wider than the peg (2 * peg_radius_m = "
+                f"{2 * self.peg_radius_m})"
+            )
+        if self.hole_width_m >= self.box_size_xy_m:
+            raise ConfigError(f"hole_width_m ({self.hole_width_m}) must be smaller than box_size_xy_m ({self.box_size_xy_m})")
+        if self.hole_depth_m >= self.box_height_m:
+            raise ConfigError(f"hole_depth_m ({self.hole_depth_m}) must be less than box_height_m ({self.box_height_m})")
+        if self.goal_depth_m > self.hole_depth_m:
+            raise ConfigError(f"goal_depth_m ({self.goal_depth_m}) must not exceed hole_depth_m ({self.hole_depth_m})")
+        if self.reward_mode not in REWARD_MODES:
+            raise ConfigError(f"reward_mode must be one of {REWARD_MODES}, got {self.reward_mode!r}")
+        if self.box_placement not in BOX_PLACEMENTS:
+            raise ConfigError(f"box_placement must be one of {BOX_PLACEMENTS}, got {self.box_placement!r}")
+        for name in ("box_x_range_m", "box_y_range_m", "box_yaw_range_rad"):
+            lo_hi = getattr(self, name)
+            if len(lo_hi) != 2 or not all(math.isfinite(v) for v in lo_hi) or lo_hi[0] > lo_hi[1]:
+                raise ConfigError(f"{name} must be a finite (low, high) pair with low <= high, got {lo_hi!r}")
+        if len(self.S_u_half_extents_m) != 3 or any(not math.isfinite(v) or v <= 0 for v in self.S_u_half_extents_m):
+            raise ConfigError(f"S_u_half_extents_m must be three positive numbers, got {self.S_u_half_extents_m!r}")
+        if len(self.init_qpos) != 7 or not all(math.isfinite(v) for v in self.init_qpos):
+            raise ConfigError(f"init_qpos must hold 7 finite joint angles, got {self.init_qpos!r}")
+        if not math.isfinite(self.min_start_distance_m) or self.min_start_distance_m < 0:
+            raise ConfigError(f"min_start_distance_m must be >= 0, got {self.min_start_distance_m!r}")
+        if self.global_camera_fovy_deg >= 180:
+            raise ConfigError(f"global_camera_fovy_deg must be < 180, got {self.global_camera_fovy_deg!r}")
+
+    @property
+    def clearance_m(self) -> float:
+        """Total diametral clearance between peg and hole, metres."""
+        return self.hole_width_m - 2 * self.peg_radius_m
+
+    def replace(self, **changes: Any) -> PegInHoleConfig:
+        """A copy with ``changes`` applied; unknown field names raise :class:`ConfigError`."""
+        return dataclasses.replace(self, **check_field_names(changes))
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready field values (tuples become lists)."""
+        out = {}
+        for f in fields(self):
+            value = getattr(self, f.name)
+            out[f.name] = list(value) if isinstance(value, tuple) else value
+        return out
+
+    @classmethod
+    def from_dict(cls, values: Mapping[str, Any]) -> PegInHoleConfig:
+        """Build from a mapping of field names (as written by :meth:`to_dict`)."""
+        checked = check_field_names(dict(values))
+        tuple_fields = {f.name for f in fields(cls) if "tuple" in str(f.type)}
+        return cls(**{k: tuple(v) if k in tuple_fields and isinstance(v, list) else v for k, v in checked.items()})
+
+
+def check_field_names(values: Mapping[str, Any]) -> dict[str, Any]:
+    """Return ``values`` as a dict, raising :class:`ConfigError` naming any key that is not a config field."""
+    known = {f.name for f in fields(PegInHoleConfig)}
+    unknown = sorted(set(values) - known)
+    if unknown:
+        raise ConfigError(f"unknown PegInHole setting(s) {unknown}; known settings are {sorted(known)}")
+    return dict(values)

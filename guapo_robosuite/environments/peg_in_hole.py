@@ -1,0 +1,405 @@
+"""The PegInHole task of the GUAPO paper (§V–VI), as a robosuite ``ManipulationEnv``.
+
+A Panda with a peg welded to its hand must insert the peg into a square hole in a box that sits
+somewhere on the table. Actions are 3-D end-effector displacements through robosuite's
+OSC_POSITION controller (the stand-in for the paper's RMPs) at 20 Hz; the controller runs at every
+500 Hz physics substep. After ``import guapo_robosuite``::
+
+    env = robosuite.make("PegInHole", robots="Panda")
+
+gives the paper's setting. Task settings are the fields of :class:`PegInHoleConfig`; pass them as
+keyword arguments (``robosuite.make("PegInHole", robots="Panda", reward_mode="shaped")``) or as
+``task_config=PegInHoleConfig(...)``.
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+from typing import Any, Mapping
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+from robosuite.controllers import load_composite_controller_config, load_part_controller_config
+from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
+from robosuite.models.arenas import TableArena
+from robosuite.models.tasks import ManipulationTask
+from robosuite.utils.mjcf_utils import array_to_string, find_elements
+from robosuite.utils.observables import Observable, sensor
+
+from guapo_robosuite.controllers.lean_osc import LeanOSCPosition
+from guapo_robosuite.environments.config import PegInHoleConfig, check_field_names
+from guapo_robosuite.environments.objects import HoleBoxObject, make_peg
+from guapo_robosuite.environments.regions import BoxRegion
+from guapo_robosuite.environments.rendering import ROBOT_VISUAL_GROUP, CameraRenderer, look_at_quat_wxyz
+from guapo_robosuite.errors import ActionError, ConfigError, EnvStateError
+
+FloatArray = NDArray[np.float64]
+
+WRIST_CAMERA = "robot0_eye_in_hand"
+GLOBAL_CAMERA = "workspace"
+TABLE_FULL_SIZE_M = (0.8, 0.8, 0.05)
+TABLE_OFFSET_M = (0.0, 0.0, 0.8)
+#: How many times a reset re-samples the box before giving up on ``min_start_distance_m``.
+MAX_PLACEMENT_TRIES = 100
+
+
+def default_controller_config(action_scale_m: float) -> dict[str, Any]:
+    """robosuite's BASIC composite config for the Panda with OSC_POSITION on the arm (±action_scale_m per step)."""
+    cfg = load_composite_controller_config(controller="BASIC", robot="Panda")
+    arm = load_part_controller_config(default_controller="OSC_POSITION")
+    arm["output_max"] = [action_scale_m] * 3
+    arm["output_min"] = [-action_scale_m] * 3
+    arm["gripper"] = {"type": "GRIP"}
+    cfg["body_parts"]["right"] = arm
+    return dict(cfg)
+
+
+class PegInHole(ManipulationEnv):
+    """Peg insertion into a box with a hole (Lee, Florensa et al., ICRA 2020, §V–VI).
+
+    Args:
+        robots: must be ``"Panda"`` (the paper's robot).
+        task_config: a :class:`PegInHoleConfig`, or a mapping of its fields; keyword arguments
+            that name config fields override it.
+        controller_configs: robosuite composite controller config; default OSC_POSITION on the arm.
+        seed: seeds the env's RNG (box placement).
+        hard_reset: rebuild the MuJoCo model at each reset (robosuite's default, ~1.5 s); default False.
+        **kwargs: config field overrides, plus robosuite ``ManipulationEnv`` arguments
+            (``has_renderer``, ``renderer``, ``render_camera``, ...).
+    """
+
+    def __init__(
+        self,
+        robots: str | list[str] = "Panda",
+        task_config: PegInHoleConfig | Mapping[str, Any] | None = None,
+        controller_configs: dict[str, Any] | None = None,
+        seed: int | None = None,
+        hard_reset: bool = False,
+        initialization_noise: dict[str, Any] | str | None = None,
+        **kwargs: Any,
+    ):
+        config_overrides = {k: kwargs.pop(k) for k in list(kwargs) if k in PegInHoleConfig.__dataclass_fields__}
+        if task_config is None:
+            config = PegInHoleConfig()
+        elif isinstance(task_config, PegInHoleConfig):
+            config = task_config
+        elif isinstance(task_config, Mapping):
+            config = PegInHoleConfig.from_dict(task_config)
+        else:
+            raise ConfigError(f"task_config must be a PegInHoleConfig or a mapping, got {type(task_config).__name__}")
+        self.config = config.replace(**check_field_names(config_overrides)) if config_overrides else config
+        robot_list = [robots] if isinstance(robots, str) else list(robots)
+        if robot_list != ["Panda"]:
+            raise ConfigError(f"robots must be 'Panda' (the paper's robot), got {robots!r}")
+        for name in ("use_camera_obs", "gripper_types", "horizon", "control_freq", "ignore_done"):
+            if name in kwargs:
+                raise ConfigError(f"{name!r} is set by PegInHole itself; use the task config fields instead")
+        if controller_configs is None:
+            controller_configs = default_controller_config(self.config.action_scale_m)
+
+        self.S_u_hat: BoxRegion | None = None
+        self.box_pos_world = np.zeros(3)
+        self.box_yaw_rad = 0.0
+        self._fixed_box_pose: tuple[FloatArray, float] | None = None
+        self._lean_osc: LeanOSCPosition | None = None
+        self._wrist_renderer: CameraRenderer | None = None
+        self._global_renderer: CameraRenderer | None = None
+        self._renderer_model: Any = None
+        self._last_success = False
+
+        super().__init__(
+            robots=robot_list,
+            controller_configs=controller_configs,
+            gripper_types=None,
+            initialization_noise=initialization_noise,
+            use_camera_obs=False,
+            control_freq=self.config.control_freq_hz,
+            horizon=self.config.horizon,
+            ignore_done=False,
+            hard_reset=hard_reset,
+            seed=seed,
+            **kwargs,
+        )
+
+    # ------------------------------------------------------------------------------------------
+    # model
+    # ------------------------------------------------------------------------------------------
+    def _load_model(self) -> None:
+        super()._load_model()
+        c = self.config
+        robot_model = self.robots[0].robot_model
+        robot_model.set_base_xpos(robot_model.base_xpos_offset["table"](TABLE_FULL_SIZE_M[0]))
+        self.robots[0].init_qpos = np.array(c.init_qpos)
+
+        arena = TableArena(table_full_size=TABLE_FULL_SIZE_M, table_offset=TABLE_OFFSET_M)
+        arena.set_origin([0, 0, 0])
+        eye = np.array(c.global_camera_pos_world)
+        arena.set_camera(
+            camera_name=GLOBAL_CAMERA,
+            pos=eye,
+            quat=look_at_quat_wxyz(eye, np.array(c.global_camera_target_world)),
+            camera_attribs={"fovy": str(c.global_camera_fovy_deg)},
+        )
+
+        self.box = HoleBoxObject("box", c)
+        self.peg = make_peg(c)
+        peg_xml = self.peg.get_obj()
+        peg_xml.set("pos", array_to_string([0.0, 0.0, c.peg_length_m / 2]))
+        hand = find_elements(
+            root=robot_model.worldbody, tags="body", attribs={"name": robot_model.eef_name["right"]}, return_first=True
+        )
+        hand.append(peg_xml)
+
+        self.model = ManipulationTask(mujoco_arena=arena, mujoco_robots=[robot_model], mujoco_objects=[self.box])
+        self.model.merge_assets(self.peg)
+
+    def _setup_references(self) -> None:
+        super()._setup_references()
+        m = self.sim.model
+        self.box_body_id = m.body_name2id(self.box.root_body)
+        self.peg_body_id = m.body_name2id(self.peg.root_body)
+        self.table_top_z = TABLE_OFFSET_M[2]
+        raw = self.sim.model._model
+        robot_bodies = {m.body_name2id(b) for b in self.robots[0].robot_model.bodies}
+        for gid in range(raw.ngeom):
+            if int(raw.geom_bodyid[gid]) in robot_bodies and int(raw.geom_group[gid]) == 1:
+                raw.geom_group[gid] = ROBOT_VISUAL_GROUP
+
+    def _setup_observables(self) -> OrderedDict[str, Observable]:
+        observables: OrderedDict[str, Observable] = super()._setup_observables()
+
+        @sensor(modality="object")
+        def peg_tip_pos(obs_cache: dict[str, Any]) -> FloatArray:
+            return self.peg_tip_pos_world
+
+        observables["peg_tip_pos"] = Observable(name="peg_tip_pos", sensor=peg_tip_pos, sampling_rate=self.control_freq)
+        if self.config.use_wrist_camera:
+
+            @sensor(modality="image")
+            def robot0_eye_in_hand_image(obs_cache: dict[str, Any]) -> NDArray[np.uint8]:
+                return self.render_wrist()
+
+            name = f"{WRIST_CAMERA}_image"
+            observables[name] = Observable(name=name, sensor=robot0_eye_in_hand_image, sampling_rate=self.control_freq)
+        return observables
+
+    # ------------------------------------------------------------------------------------------
+    # rendering
+    # ------------------------------------------------------------------------------------------
+    def _ensure_renderers(self) -> None:
+        raw = self.sim.model._model
+        if self._renderer_model is raw:
+            return
+        self.close_renderers()
+        c = self.config
+        self._wrist_renderer = CameraRenderer(
+            raw, WRIST_CAMERA, c.wrist_camera_size_px, c.wrist_camera_size_px, lean=c.lean_wrist_render
+        )
+        self._global_renderer = CameraRenderer(
+            raw, GLOBAL_CAMERA, c.global_camera_width_px, c.global_camera_height_px, lean=False
+        )
+        self._renderer_model = raw
+
+    def close_renderers(self) -> None:
+        for r in (self._wrist_renderer, self._global_renderer):
+            if r is not None:
+                r.close()
+        self._wrist_renderer = self._global_renderer = None
+        self._renderer_model = None
+
+    def render_wrist(self) -> NDArray[np.uint8]:
+        """The wrist camera frame, uint8 (size, size, 3), OpenCV orientation."""
+        self._ensure_renderers()
+        assert self._wrist_renderer is not None
+        return self._wrist_renderer.render(self.sim.data._data)
+
+    def render_global(self) -> NDArray[np.uint8]:
+        """The workspace camera frame, uint8 (height, width, 3), rendered on request (perception at reset)."""
+        self._ensure_renderers()
+        assert self._global_renderer is not None
+        return self._global_renderer.render(self.sim.data._data)
+
+    def global_camera_pose(self) -> tuple[FloatArray, FloatArray, float]:
+        """(cam_xpos (3,), cam_xmat (3, 3), fovy_deg) of the workspace camera, MuJoCo convention."""
+        cid = self.sim.model.camera_name2id(GLOBAL_CAMERA)
+        return (
+            np.array(self.sim.data.cam_xpos[cid]),
+            np.array(self.sim.data.cam_xmat[cid]).reshape(3, 3),
+            float(self.sim.model.cam_fovy[cid]),
+        )
+
+    # ------------------------------------------------------------------------------------------
+    # reset and placement
+    # ------------------------------------------------------------------------------------------
+    def _sample_box_pose(self) -> tuple[FloatArray, float]:
+        c = self.config
+        x = self.rng.uniform(*c.box_x_range_m)
+        y = self.rng.uniform(*c.box_y_range_m)
+        yaw = float(self.rng.uniform(*c.box_yaw_range_rad))
+        return np.array([x, y, self.table_top_z + c.box_height_m / 2]), yaw
+
+    def set_box_pose(self, box_pos_world: FloatArray, box_yaw_rad: float) -> None:
+        """Move the (fixed) box body; the hole opening follows. Forgets any S_u_hat that was set."""
+        pos = np.asarray(box_pos_world, dtype=np.float64)
+        if pos.shape != (3,) or not np.all(np.isfinite(pos)) or not np.isfinite(box_yaw_rad):
+            raise ConfigError(f"box pose must be a finite (3,) position and yaw, got {pos!r}, {box_yaw_rad!r}")
+        self.box_pos_world = pos
+        self.box_yaw_rad = float(box_yaw_rad)
+        self.sim.model.body_pos[self.box_body_id] = pos
+        self.sim.model.body_quat[self.box_body_id] = [np.cos(box_yaw_rad / 2), 0.0, 0.0, np.sin(box_yaw_rad / 2)]
+        self.sim.forward()
+
+    def _reset_internal(self) -> None:
+        super()._reset_internal()
+        c = self.config
+        self.S_u_hat = None if c.box_placement == "random" else self.S_u_hat
+        self.sim.forward()
+        if c.box_placement == "fixed" and self._fixed_box_pose is not None:
+            self.set_box_pose(*self._fixed_box_pose)
+        else:
+            for _ in range(MAX_PLACEMENT_TRIES):
+                self.set_box_pose(*self._sample_box_pose())
+                if np.linalg.norm(self.peg_tip_pos_world - self.hole_pos_world) >= c.min_start_distance_m:
+                    break
+            else:
+                raise ConfigError(
+                    f"no box pose in box_x_range_m={c.box_x_range_m}, box_y_range_m={c.box_y_range_m} is "
+                    f"min_start_distance_m={c.min_start_distance_m} from the start after {MAX_PLACEMENT_TRIES} tries"
+                )
+            if c.box_placement == "fixed":
+                self._fixed_box_pose = (self.box_pos_world.copy(), self.box_yaw_rad)
+        robot = self.robots[0]
+        self._lean_osc = None
+        if c.lean_control:
+            arm = robot.part_controllers["right"]
+            self._lean_osc = LeanOSCPosition(
+                self.sim.model._model, self.sim.data._data, arm, np.asarray(robot._ref_actuators_indexes_dict["right"])
+            )
+        self._last_success = False
+
+    def reseed(self, seed: int | None) -> None:
+        """Reset the env's RNG (box placement); a fixed box is re-sampled at the next reset."""
+        self.rng = np.random.default_rng(seed)
+        self._fixed_box_pose = None
+
+    # ------------------------------------------------------------------------------------------
+    # geometry and regions
+    # ------------------------------------------------------------------------------------------
+    @property
+    def peg_tip_pos_world(self) -> FloatArray:
+        """The centre of the peg's free end, world frame, metres, shape (3,)."""
+        pos = self.sim.data.body_xpos[self.peg_body_id]
+        axis = self.sim.data.body_xmat[self.peg_body_id].reshape(3, 3)[:, 2]
+        return np.array(pos + axis * (self.config.peg_length_m / 2))
+
+    @property
+    def hole_pos_world(self) -> FloatArray:
+        """The centre of the hole opening (top face of the box), world frame, metres, shape (3,)."""
+        return self.box_pos_world + np.array([0.0, 0.0, self.config.box_height_m / 2])
+
+    @property
+    def T_world_box(self) -> FloatArray:
+        """Pose of the box frame (at the cuboid centroid) in the world, (4, 4)."""
+        c, s = np.cos(self.box_yaw_rad), np.sin(self.box_yaw_rad)
+        out = np.eye(4)
+        out[:3, :3] = [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]
+        out[:3, 3] = self.box_pos_world
+        return out
+
+    @property
+    def S_u(self) -> BoxRegion:
+        """The true uncertain region: the user-sized box centred on the hole opening (§II, §V-A)."""
+        return BoxRegion(self.hole_pos_world, np.array(self.config.S_u_half_extents_m), 0.0, name="S_u")
+
+    @property
+    def S_g(self) -> BoxRegion:
+        """The goal set: tip at least goal_depth_m below the opening and inside the hole's footprint."""
+        c = self.config
+        depth_span = c.hole_depth_m - c.goal_depth_m
+        center = self.hole_pos_world - np.array([0.0, 0.0, c.goal_depth_m + depth_span / 2])
+        half = np.array([c.hole_width_m / 2, c.hole_width_m / 2, max(depth_span / 2, 1e-4)])
+        return BoxRegion(center, half, self.box_yaw_rad, name="S_g")
+
+    def set_S_u_hat(self, region: BoxRegion | None) -> None:
+        """Fill the Ŝ_u slot (perception's estimate, §III-A); None clears it."""
+        if region is not None and not isinstance(region, BoxRegion):
+            raise ConfigError(f"S_u_hat must be a BoxRegion or None, got {type(region).__name__}")
+        self.S_u_hat = region
+
+    # ------------------------------------------------------------------------------------------
+    # stepping
+    # ------------------------------------------------------------------------------------------
+    def _validate_action(self, action: Any) -> FloatArray:
+        try:
+            a = np.asarray(action, dtype=np.float64)
+        except (TypeError, ValueError) as exc:
+            raise ActionError(f"action must be a numeric array of shape ({self.action_dim},), got {action!r}") from exc
+        if a.shape != (self.action_dim,):
+            raise ActionError(f"action must have shape ({self.action_dim},), got shape {a.shape}")
+        if not np.all(np.isfinite(a)):
+            raise ActionError(f"action must be finite, got {a.tolist()}")
+        return a
+
+    def step(self, action: Any) -> tuple[OrderedDict[str, Any], float, bool, dict[str, Any]]:
+        """One 20 Hz step: validate the action, run OSC at every substep, return (obs, reward, done, info)."""
+        a = self._validate_action(action)
+        if self.done:
+            raise EnvStateError("step() called on a finished episode; call reset() first")
+        if self._lean_osc is None:
+            return super().step(a)  # type: ignore[no-any-return]
+        self.timestep += 1
+        model, data = self.sim.model._model, self.sim.data._data
+        n_substeps = int(round(self.control_timestep / self.model_timestep))
+        mujoco.mj_step1(model, data)
+        self._lean_osc.set_goal(a)
+        for i in range(n_substeps):
+            if i > 0:
+                mujoco.mj_step1(model, data)
+            self._lean_osc.apply()
+            mujoco.mj_step2(model, data)
+        self.cur_time += self.control_timestep
+        reward, done, info = self._post_action(a)
+        for observable in self._observables.values():
+            observable.update(timestep=self.control_timestep, obs_cache=self._obs_cache, force=True)
+        return self._get_observations(), reward, done, info
+
+    def _post_action(self, action: FloatArray) -> tuple[float, bool, dict[str, Any]]:
+        reward, _, info = super()._post_action(action)
+        success = self._check_success()
+        self._last_success = success
+        self.done = bool(success or self.timestep >= self.horizon)
+        info.update(self.task_info())
+        return reward, self.done, info
+
+    def task_info(self) -> dict[str, Any]:
+        """What every step reports: success, regions entered, the true hole (for evaluation only)."""
+        tip = self.peg_tip_pos_world
+        return {
+            "is_success": self._check_success(),
+            "in_S_u": bool(self.S_u.contains(tip)),
+            "in_S_u_hat": None if self.S_u_hat is None else bool(self.S_u_hat.contains(tip)),
+            "hole_pos_world": self.hole_pos_world,
+            "peg_tip_pos_world": tip,
+            "time_limit_reached": bool(self.timestep >= self.horizon and not self._check_success()),
+        }
+
+    def _check_success(self) -> bool:
+        return bool(self.S_g.contains(self.peg_tip_pos_world))
+
+    def reward(self, action: Any = None) -> float:
+        """Sparse (§V-E, GUAPO): -1 per step, 0 on success. Shaped (baselines): -‖tip − μ̂_hole‖, 0 in Ŝ_u, 1 on success."""
+        success = self._check_success()
+        if self.config.reward_mode == "sparse":
+            return 0.0 if success else -1.0
+        if self.S_u_hat is None:
+            raise EnvStateError("reward_mode='shaped' needs the estimate Ŝ_u: call set_S_u_hat(region) after reset")
+        if success:
+            return 1.0
+        tip = self.peg_tip_pos_world
+        if self.S_u_hat.contains(tip):
+            return 0.0
+        return -float(np.linalg.norm(tip - self.S_u_hat.center_world))
+
+    def _check_robot_configuration(self, robots: Any) -> None:
+        super()._check_robot_configuration(robots)

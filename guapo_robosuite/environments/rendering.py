@@ -1,0 +1,71 @@
+"""Off-screen camera rendering for the PegInHole env, created inside the process that uses it.
+
+robosuite renders every camera through one context with shadows, reflections, the skybox and the
+Panda's 352k-vertex visual meshes; a 64×64 wrist frame then costs about 85 ms on llvmpipe. The wrist
+camera only needs the peg, the box and the table, so the lean wrist view turns those features off
+and hides the robot's link meshes (moved to :data:`ROBOT_VISUAL_GROUP`), which brings a frame to a
+few milliseconds. The global workspace camera, rendered once per reset, keeps the full scene.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+#: MuJoCo geom group that holds the robot's visual meshes (robosuite puts all visuals in group 1).
+ROBOT_VISUAL_GROUP = 3
+
+
+class CameraRenderer:
+    """Renders one named camera of a model to uint8 RGB (H, W, 3), top row first (OpenCV orientation).
+
+    Args:
+        model: the MuJoCo model.
+        camera_name: the camera to render.
+        width, height: image size, pixels.
+        lean: if True, no shadows, reflections or skybox, and robot link meshes are hidden.
+    """
+
+    def __init__(self, model: mujoco.MjModel, camera_name: str, width: int, height: int, lean: bool):
+        self.model = model
+        self.camera_id = int(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera_name))
+        if self.camera_id < 0:
+            raise KeyError(f"camera {camera_name!r} not in the model")
+        self.renderer = mujoco.Renderer(model, height=height, width=width)
+        self.option = mujoco.MjvOption()
+        self.option.geomgroup[:] = 0
+        self.option.geomgroup[1] = 1  # visual geoms of the table, box and peg
+        self.option.geomgroup[2] = 1
+        self.option.geomgroup[ROBOT_VISUAL_GROUP] = 0 if lean else 1
+        self.lean = lean
+        if lean:
+            flags = self.renderer.scene.flags
+            flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
+            flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
+            flags[mujoco.mjtRndFlag.mjRND_SKYBOX] = 0
+
+    def render(self, data: mujoco.MjData) -> NDArray[np.uint8]:
+        """The current frame, uint8 (height, width, 3)."""
+        self.renderer.update_scene(data, camera=self.camera_id, scene_option=self.option)
+        return self.renderer.render()
+
+    def close(self) -> None:
+        self.renderer.close()
+
+
+def look_at_quat_wxyz(eye_world: NDArray[np.float64], target_world: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Quaternion (w, x, y, z) of a MuJoCo camera at ``eye_world`` looking at ``target_world``, world z up.
+
+    MuJoCo cameras look along their -z axis with +y up, so the columns of R_world_cam are
+    (right, up, -forward).
+    """
+    forward = np.asarray(target_world, dtype=np.float64) - np.asarray(eye_world, dtype=np.float64)
+    forward /= np.linalg.norm(forward)
+    right = np.cross(forward, np.array([0.0, 0.0, 1.0]))
+    right /= np.linalg.norm(right)
+    up = np.cross(right, forward)
+    rot = np.column_stack((right, up, -forward))
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, rot.flatten())
+    return quat
