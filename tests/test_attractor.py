@@ -102,9 +102,14 @@ def test_attractor_rejects_bad_inputs_naming_them(point: object, target: object,
 # --- saturation, normalisation, approach from above ---------------------------------------------
 
 
+def cone_height(e_xy: np.ndarray) -> np.ndarray:
+    """The approach cone h(e) of the attractor's docstring."""
+    return np.minimum(CFG.approach_height_m, CFG.funnel_slope * np.maximum(0.0, e_xy - CFG.xy_align_tol_m))
+
+
 def test_far_step_is_saturated_and_action_is_displacement_over_scale() -> None:
     a = Attractor()
-    p = TARGET + np.array([0.4, 0.0, 0.2])  # above the safe height: travels horizontally
+    p = TARGET + np.array([0.4, 0.0, CFG.approach_height_m])  # at the safe height: travels horizontally
     delta = a.displacement_m(p, TARGET)
     assert np.linalg.norm(delta) == pytest.approx(CFG.max_step_m, rel=1e-12)
     np.testing.assert_allclose(delta, [-CFG.max_step_m, 0.0, 0.0], atol=1e-15)
@@ -119,11 +124,15 @@ def test_near_aligned_step_is_proportional() -> None:
     p = TARGET + np.array([0.002, -0.001, 0.01])  # xy error 2.2 mm < 4 mm: aim at the target itself
     np.testing.assert_allclose(a.displacement_m(p, TARGET), CFG.gain_per_step * (TARGET - p), atol=1e-15)
     np.testing.assert_allclose(a.waypoint(p, TARGET), TARGET)
-    # not aligned (5 mm): aim above the target at the safe height
+    # not aligned (5 mm): aim at the approach cone above the target, whatever the current height
     q = TARGET + np.array([0.005, 0.0, 0.1])
-    np.testing.assert_allclose(a.waypoint(q, TARGET), [TARGET[0], TARGET[1], q[2]])
+    cone = CFG.funnel_slope * (0.005 - CFG.xy_align_tol_m)
+    np.testing.assert_allclose(a.waypoint(q, TARGET), TARGET + [0.0, 0.0, cone])
     r = TARGET + np.array([0.005, 0.0, 0.0])
-    np.testing.assert_allclose(a.waypoint(r, TARGET), TARGET + [0.0, 0.0, CFG.approach_height_m])
+    np.testing.assert_allclose(a.waypoint(r, TARGET), TARGET + [0.0, 0.0, cone])
+    # far away the cone is capped at the safe height
+    f = TARGET + np.array([0.2, 0.0, 0.0])
+    np.testing.assert_allclose(a.waypoint(f, TARGET), TARGET + [0.0, 0.0, CFG.approach_height_m])
 
 
 def test_approach_from_above_travels_high_then_descends_and_converges() -> None:
@@ -135,9 +144,9 @@ def test_approach_from_above_travels_high_then_descends_and_converges() -> None:
     far = e_xy > 0.02
     assert far.sum() > 5
     assert np.all(traj[far, 2] >= TARGET[2] + CFG.approach_height_m - 1e-3)
-    # while not aligned the peg never goes below the safe height (nothing slides across the box top)
+    # while not aligned the peg stays above the approach cone (nothing slides across the box top)
     not_aligned = e_xy > CFG.xy_align_tol_m
-    assert np.all(traj[not_aligned, 2] >= TARGET[2] + CFG.approach_height_m - 1e-9)
+    assert np.all(traj[not_aligned, 2] >= TARGET[2] + cone_height(e_xy[not_aligned]) - 1e-9)
     # the descent is vertical: it starts once aligned
     assert np.linalg.norm(traj[-1] - TARGET) < 1e-3
     steps = np.linalg.norm(np.diff(traj, axis=0), axis=1)
@@ -269,7 +278,10 @@ def test_mb_perfect_inserts_through_the_opening() -> None:
     np.testing.assert_allclose(policy.insertion_goal(), goal)
     assert np.linalg.norm(traj[-1] - goal) < 1e-3
     e_xy = np.linalg.norm(traj[:, :2] - TARGET[:2], axis=1)
-    assert np.all(e_xy[traj[:, 2] < TARGET[2] + CFG.approach_height_m - 1e-9] <= CFG.xy_align_tol_m)
+    # below the opening's level the peg is always aligned within the tolerance
+    assert np.all(e_xy[traj[:, 2] < TARGET[2] - 1e-9] <= CFG.xy_align_tol_m)
+    not_aligned = e_xy > CFG.xy_align_tol_m
+    assert np.all(traj[not_aligned, 2] >= TARGET[2] + cone_height(e_xy[not_aligned]) - 1e-9)
     # a new target per episode
     new_hole = TARGET + np.array([-0.1, 0.05, 0.0])
     policy.set_target(new_hole)

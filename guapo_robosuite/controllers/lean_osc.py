@@ -56,9 +56,19 @@ class LeanOSCPosition:
             impedance, delta input, no interpolation); its gains, limits, reference site, joint
             indices and initial joints are read from it.
         actuator_ids: the indices into ``data.ctrl`` of the arm's torque actuators, shape (7,).
+        held_ori_world: if given, the orientation goal stays this rotation matrix (3, 3) instead of
+            being re-based on the current orientation at each policy step (see
+            :attr:`PegInHoleConfig.hold_orientation`).
     """
 
-    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, controller: Any, actuator_ids: NDArray[np.int_]):
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        data: mujoco.MjData,
+        controller: Any,
+        actuator_ids: NDArray[np.int_],
+        held_ori_world: FloatArray | None = None,
+    ):
         problems = []
         if getattr(controller, "use_ori", True):
             problems.append("control_ori must be False (OSC_POSITION)")
@@ -100,6 +110,7 @@ class LeanOSCPosition:
         self._mfull = np.zeros((nv, nv))
         self._kn = NULLSPACE_KP
         self._kvn = 2.0 * np.sqrt(NULLSPACE_KP)
+        self.held_ori_world = None if held_ori_world is None else np.array(held_ori_world, dtype=np.float64)
         self.goal_pos_world = np.array(data.site_xpos[self.site_id])
         self.goal_ori_world = np.array(data.site_xmat[self.site_id]).reshape(3, 3)
 
@@ -109,7 +120,8 @@ class LeanOSCPosition:
         return (clipped - self.action_input_transform) * self.action_scale + self.action_output_transform  # type: ignore[no-any-return]
 
     def set_goal(self, action: FloatArray) -> None:
-        """Policy step: goal = current reference position + scaled Δx; the goal orientation is the current one.
+        """Policy step: goal = current reference position + scaled Δx; the goal orientation is the current one
+        (robosuite's behaviour), or the held orientation if one was given.
 
         With ``input_ref_frame='base'`` the delta is expressed in the robot base frame, so the world
         goal is x + R_base Δx (robosuite's ``compute_goal_pos`` in 'achieved' mode).
@@ -119,7 +131,10 @@ class LeanOSCPosition:
         if self.input_ref_frame == "base":
             delta = self.origin_ori @ delta
         self.goal_pos_world = ref_pos + delta
-        self.goal_ori_world = np.array(self.data.site_xmat[self.site_id]).reshape(3, 3)
+        if self.held_ori_world is not None:
+            self.goal_ori_world = self.held_ori_world
+        else:
+            self.goal_ori_world = np.array(self.data.site_xmat[self.site_id]).reshape(3, 3)
 
     def compute_torques(self) -> FloatArray:
         """Joint torques for the current state (after ``mj_step1``), clipped to the actuator range, shape (7,)."""

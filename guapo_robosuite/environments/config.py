@@ -65,6 +65,11 @@ class PegInHoleConfig:
     """Policy rate, Hz. The OSC controller runs at every physics substep (500 Hz)."""
     action_scale_m: float = 0.05
     """End-effector displacement commanded by an action of 1.0, metres per policy step (OSC output_max)."""
+    hold_orientation: bool = True
+    """Pin the OSC orientation goal to the hand's orientation at reset. robosuite's OSC_POSITION re-bases
+    its orientation goal on the current orientation at every step, so contacts and random actions tilt
+    the peg without any restoring torque (up to 75 degrees seen with MB-Rand-Perfect); the paper's RMP
+    controller holds the orientation, so this is the default."""
     lean_control: bool = True
     """Run the OSC torques through the lean path (same maths as robosuite's controller, fewer Python calls)."""
 

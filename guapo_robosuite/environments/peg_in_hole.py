@@ -270,13 +270,39 @@ class PegInHole(ManipulationEnv):
             if c.box_placement == "fixed":
                 self._fixed_box_pose = (self.box_pos_world.copy(), self.box_yaw_rad)
         robot = self.robots[0]
+        arm = robot.part_controllers["right"]
+        held_ori_world = None
+        if c.hold_orientation:
+            held_ori_world = np.array(self.sim.data.site_xmat[self.sim.model.site_name2id(arm.ref_name)]).reshape(3, 3)
+            self._pin_orientation_goal(arm, held_ori_world)
         self._lean_osc = None
         if c.lean_control:
-            arm = robot.part_controllers["right"]
             self._lean_osc = LeanOSCPosition(
-                self.sim.model._model, self.sim.data._data, arm, np.asarray(robot._ref_actuators_indexes_dict["right"])
+                self.sim.model._model,
+                self.sim.data._data,
+                arm,
+                np.asarray(robot._ref_actuators_indexes_dict["right"]),
+                held_ori_world=held_ori_world,
             )
         self._last_success = False
+
+    @staticmethod
+    def _pin_orientation_goal(arm: Any, held_ori_world: FloatArray) -> None:
+        """Make robosuite's own controller keep ``held_ori_world`` as its orientation goal (hold_orientation).
+
+        robosuite builds a new controller at every reset, so this wraps that instance's ``set_goal``:
+        after robosuite computes its goal, the orientation goal (in the controller's base frame) is
+        replaced by the held one.
+        """
+        original = arm.set_goal
+        base_ori = np.array(arm.origin_ori) if arm.origin_ori is not None else np.eye(3)
+        goal_ori_base = base_ori.T @ held_ori_world if arm.input_ref_frame == "base" else held_ori_world
+
+        def set_goal(action: Any) -> None:
+            original(action)
+            arm.goal_ori = np.array(goal_ori_base)
+
+        arm.set_goal = set_goal
 
     def reseed(self, seed: int | None) -> None:
         """Reset the env's RNG (box placement); a fixed box is re-sampled at the next reset."""

@@ -1,0 +1,300 @@
+"""A model-based target attractor with box barriers: the stand-in for the paper's RMPs.
+
+The paper's model-based controller π_MB (§V-B) is a Riemannian-Motion-Policy target attractor that
+drives the end effector to the estimated hole opening μ̂_hole, the centre of Ŝ_u; obstacles are
+avoided by barrier-type RMPs (§III-B, "Our formulation can be extended for obstacle avoidance").
+Here the same behaviour is written directly in the 20 Hz OSC_POSITION action space.
+
+One call maps the controlled point p (the peg tip, world frame, metres) and the target t to a
+displacement Δ (metres, world frame) for the next 20 Hz step, in four stages:
+
+1. **Approach from above (the funnel).** With e_xy = ‖p_xy − t_xy‖, the waypoint lies on a cone
+   above the target:
+
+       h(e)  = min(approach_height_m, funnel_slope · max(0, e − xy_align_tol_m))
+       w     = t                                   if e_xy ≤ xy_align_tol_m
+       w     = (t_x, t_y, t_z + h(e_xy))           otherwise,
+
+   so far from the target the point travels at the safe height z_s = t_z + approach_height_m, and
+   it comes down the cone as it closes in horizontally; it reaches t_z only once aligned. A peg
+   knocked off-centre near the opening (by contact or by random actions) rises just enough to
+   re-centre instead of leaving the funnel: it is funnelled into the opening rather than slid
+   across the box top.
+2. **Proportional step with rise-first gating.** Δ = k (w − p) with k = gain_per_step (the fraction
+   of the error closed in one step). While not aligned and below the safe height, the horizontal
+   part is scaled by s = clip(1 − (w_z − p_z) / rise_band_m, 0, 1): a point more than rise_band_m
+   below z_s first rises vertically, then curves over (a point below the box top cannot clip it).
+3. **Barriers** (barrier-type RMPs, §III-B), for each obstacle box B with signed distance d(p) and
+   outward unit normal n = ∇d (see :func:`box_signed_distance`), when d < barrier_margin_m (= m):
+
+   * velocity projection: if Δ·n < 0, Δ ← Δ − (Δ·n) n (the motion into B is removed);
+   * head-on tie-break: with c = −Δ·n / ‖Δ‖ ∈ (0, 1] (1 when moving straight at B) and
+     u = normalise(e_z − (e_z·n) n) the upward tangent of B's surface,
+     Δ ← Δ + slide_gain · c · (−Δ·n) · u, so motion against a wall turns into sliding up and
+     over it instead of stalling in the local minimum of attraction + barrier;
+   * repulsion: Δ ← Δ + barrier_gain · (1 / max(d, d_min) − 1 / m) · n, which is 0 at d = m and
+     grows like 1/d near the surface (d_min = barrier_min_distance_m bounds it, also inside B).
+
+   With several obstacles, the projections are then repeated (alternating projections onto the
+   half-spaces Δ·n_i ≥ 0) so no active barrier is violated by another one's terms.
+4. **Saturation.** Δ ← Δ · min(1, max_step_m / ‖Δ‖). The action is a = clip(Δ / action_scale_m,
+   −1, 1); since max_step_m ≤ action_scale_m the clip never binds and a · action_scale_m = Δ.
+
+Safety argument: the signed distance of a convex box is a convex function, so d(p + Δ) ≥ d(p) + n·Δ.
+Within the margin every term leaves n·Δ ≥ 0, hence d never decreases; outside it a step of at most
+max_step_m < barrier_margin_m cannot reach the surface. A single obstacle is therefore never entered
+by the kinematic point p ← p + Δ. Limitations: a target inside an obstacle's margin may not be
+reached, and motion straight down onto a box top (n = e_z, no upward tangent) stalls above it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, fields
+from numbers import Real
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from guapo_robosuite.errors import ActionError, ConfigError
+
+if TYPE_CHECKING:  # imported only for typing: importing controllers stays light (pure NumPy)
+    from guapo_robosuite.environments.regions import BoxRegion
+
+FloatArray = NDArray[np.float64]
+
+_E_Z = np.array([0.0, 0.0, 1.0])
+
+
+def _finite_real(name: str, value: object) -> float:
+    if isinstance(value, bool) or not isinstance(value, Real):
+        raise ConfigError(f"{name} must be a real number, got {value!r}")
+    out = float(value)
+    if not math.isfinite(out):
+        raise ConfigError(f"{name} must be finite, got {value!r}")
+    return out
+
+
+@dataclass(frozen=True)
+class AttractorConfig:
+    """Gains and limits of :class:`Attractor` (defaults: Panda, robosuite OSC_POSITION at 20 Hz).
+
+    Attributes:
+        gain_per_step: fraction of the remaining error closed per 20 Hz step, dimensionless, in (0, 1].
+        max_step_m: saturation of the step length ‖Δ‖, metres per step, in (0, action_scale_m].
+        approach_height_m: height above the target at which the point travels while far from it
+            horizontally, metres, ≥ 0.
+        funnel_slope: slope of the approach cone h(e) = funnel_slope · (e − xy_align_tol_m), metres of
+            height per metre of horizontal error, dimensionless, > 0.
+        xy_align_tol_m: horizontal error below which the point descends onto the target, metres, > 0.
+        rise_band_m: height band below the safe height over which horizontal motion fades in;
+            further below, the point rises vertically first, metres, > 0.
+        barrier_margin_m: influence distance of obstacle barriers, metres, > 0 (with obstacles it
+            must exceed max_step_m, so one step cannot jump into an obstacle).
+        barrier_gain: strength k_b of the repulsion k_b (1/d − 1/m), square metres (metres of push
+            per 1/metre), ≥ 0.
+        barrier_min_distance_m: d_min, lower bound on d in the repulsion, metres, in (0, barrier_margin_m).
+        slide_gain: weight of the head-on tie-break that slides up over an obstacle, dimensionless, ≥ 0.
+        action_scale_m: end-effector displacement of an action of 1.0, metres per step, > 0
+            (robosuite OSC_POSITION output_max = 0.05).
+    """
+
+    gain_per_step: float = 0.5
+    max_step_m: float = 0.03
+    approach_height_m: float = 0.06
+    funnel_slope: float = 2.0
+    xy_align_tol_m: float = 0.004
+    rise_band_m: float = 0.06
+    barrier_margin_m: float = 0.05
+    barrier_gain: float = 1e-4
+    barrier_min_distance_m: float = 0.002
+    slide_gain: float = 1.0
+    action_scale_m: float = 0.05
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            object.__setattr__(self, f.name, _finite_real(f.name, getattr(self, f.name)))
+        if not 0.0 < self.gain_per_step <= 1.0:
+            raise ConfigError(f"gain_per_step must be in (0, 1], got {self.gain_per_step}")
+        if self.action_scale_m <= 0.0:
+            raise ConfigError(f"action_scale_m must be > 0, got {self.action_scale_m}")
+        if not 0.0 < self.max_step_m <= self.action_scale_m:
+            raise ConfigError(f"max_step_m must be in (0, action_scale_m={self.action_scale_m}], got {self.max_step_m}")
+        if self.approach_height_m < 0.0:
+            raise ConfigError(f"approach_height_m must be >= 0, got {self.approach_height_m}")
+        for name in ("xy_align_tol_m", "funnel_slope", "rise_band_m", "barrier_margin_m"):
+            if getattr(self, name) <= 0.0:
+                raise ConfigError(f"{name} must be > 0, got {getattr(self, name)}")
+        for name in ("barrier_gain", "slide_gain"):
+            if getattr(self, name) < 0.0:
+                raise ConfigError(f"{name} must be >= 0, got {getattr(self, name)}")
+        if not 0.0 < self.barrier_min_distance_m < self.barrier_margin_m:
+            raise ConfigError(
+                f"barrier_min_distance_m must be in (0, barrier_margin_m={self.barrier_margin_m}), "
+                f"got {self.barrier_min_distance_m}"
+            )
+
+
+def _point(name: str, value: ArrayLike) -> FloatArray:
+    """``value`` as a finite float64 (3,) array, else :class:`ActionError` naming ``name``."""
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ActionError(f"{name} must be a numeric array of shape (3,), got {value!r}") from exc
+    if arr.shape != (3,):
+        raise ActionError(f"{name} must have shape (3,), got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ActionError(f"{name} must be finite, got {arr.tolist()}")
+    return arr
+
+
+def _yaw_matrix(yaw_rad: float) -> FloatArray:
+    """R_world_box for a yaw about world z, (3, 3) (same as ``regions.yaw_matrix``)."""
+    c, s = math.cos(yaw_rad), math.sin(yaw_rad)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def box_signed_distance(box: BoxRegion, point_world: ArrayLike) -> tuple[float, FloatArray]:
+    """Signed distance from ``point_world`` to ``box`` and the outward unit normal n = ∇d (world).
+
+    With q = Rᵀ (p − c) the point in the box frame (``BoxRegion.to_local``), h the half-extents and
+    e = |q| − h (per axis):
+
+        outside (some e_i > 0):  d = ‖max(e, 0)‖,        n_local = sign(q) ⊙ max(e, 0) / d
+        inside  (all e_i ≤ 0):   d = max_i e_i  (≤ 0),   n_local = sign(q_i*) e_i*,  i* = argmax_i e_i
+
+    and n = R n_local. sign(0) is taken as +1. Returns (d in metres, n of shape (3,)).
+    """
+    p = _point("point_world", point_world)
+    q = box.to_local(p)  # (3,) box frame
+    excess = np.abs(q) - box.half_extents_m  # (3,)
+    sign = np.where(q >= 0.0, 1.0, -1.0)  # (3,)
+    outside = np.maximum(excess, 0.0)  # (3,)
+    d_out = float(np.linalg.norm(outside))
+    if d_out > 0.0:
+        dist = d_out
+        n_local = sign * outside / d_out  # (3,)
+    else:
+        i = int(np.argmax(excess))
+        dist = float(excess[i])
+        n_local = np.zeros(3)
+        n_local[i] = sign[i]
+    return dist, _yaw_matrix(box.yaw_rad) @ n_local
+
+
+def _check_box(index: int, box: Any) -> None:
+    """Duck-typed check that ``box`` is a BoxRegion (avoids importing the environments package)."""
+    ok = all(hasattr(box, attr) for attr in ("to_local", "half_extents_m", "yaw_rad", "center_world"))
+    if not ok or np.shape(box.half_extents_m) != (3,):
+        raise ConfigError(f"obstacles[{index}] must be a BoxRegion, got {type(box).__name__}")
+
+
+class Attractor:
+    """Target attractor with approach from above and box barriers (paper §III-B, §V-B).
+
+    See the module docstring for the formulas. ``obstacles`` are the (over-approximated) obstacle
+    sets Ŝ_u^obst to be kept out of, as :class:`~guapo_robosuite.environments.regions.BoxRegion`.
+    """
+
+    def __init__(self, config: AttractorConfig | None = None, obstacles: Sequence[BoxRegion] = ()) -> None:
+        if config is None:
+            config = AttractorConfig()
+        if not isinstance(config, AttractorConfig):
+            raise ConfigError(f"config must be an AttractorConfig, got {type(config).__name__}")
+        if isinstance(obstacles, (str, bytes)) or not isinstance(obstacles, Sequence):
+            raise ConfigError(f"obstacles must be a sequence of BoxRegion, got {type(obstacles).__name__}")
+        for i, box in enumerate(obstacles):
+            _check_box(i, box)
+        if obstacles and config.max_step_m >= config.barrier_margin_m:
+            raise ConfigError(
+                f"barrier_margin_m must exceed max_step_m={config.max_step_m} when obstacles are given "
+                f"(one step must not jump into an obstacle), got {config.barrier_margin_m}"
+            )
+        self._config = config
+        self._obstacles: tuple[BoxRegion, ...] = tuple(obstacles)
+
+    @property
+    def config(self) -> AttractorConfig:
+        """The gains and limits."""
+        return self._config
+
+    @property
+    def obstacles(self) -> tuple[BoxRegion, ...]:
+        """The obstacle boxes, world frame."""
+        return self._obstacles
+
+    def waypoint(self, point_world: ArrayLike, target_world: ArrayLike) -> FloatArray:
+        """The point aimed at this step, (3,) world metres: t if aligned, else (t_x, t_y, t_z + h(e_xy))."""
+        p = _point("point_world", point_world)
+        t = _point("target_world", target_world)
+        return self._waypoint(p, t)
+
+    def _waypoint(self, p: FloatArray, t: FloatArray) -> FloatArray:
+        cfg = self._config
+        err_xy = float(np.linalg.norm(p[:2] - t[:2]))
+        if err_xy <= cfg.xy_align_tol_m:
+            return t.copy()
+        height = min(cfg.approach_height_m, cfg.funnel_slope * (err_xy - cfg.xy_align_tol_m))
+        return np.array([t[0], t[1], t[2] + height])  # (3,)
+
+    def displacement_m(self, point_world: ArrayLike, target_world: ArrayLike) -> FloatArray:
+        """The step Δ for the next 20 Hz step, (3,) world metres, ‖Δ‖ ≤ max_step_m.
+
+        ``point_world`` is the controlled point (peg tip), ``target_world`` the goal, both (3,)
+        world metres; :class:`ActionError` names the argument if either is malformed or non-finite.
+        """
+        p = _point("point_world", point_world)  # (3,)
+        t = _point("target_world", target_world)  # (3,)
+        cfg = self._config
+        w = self._waypoint(p, t)  # (3,)
+        delta = cfg.gain_per_step * (w - p)  # (3,)
+        aligned = float(np.linalg.norm(p[:2] - t[:2])) <= cfg.xy_align_tol_m
+        if not aligned:
+            deficit = w[2] - p[2]
+            if deficit > 0.0:
+                delta[:2] *= min(max(1.0 - deficit / cfg.rise_band_m, 0.0), 1.0)
+        if self._obstacles:
+            delta = self._apply_barriers(p, delta)
+        norm = float(np.linalg.norm(delta))
+        if norm > cfg.max_step_m:
+            delta *= cfg.max_step_m / norm
+        return delta
+
+    def action(self, point_world: ArrayLike, target_world: ArrayLike) -> FloatArray:
+        """The normalised OSC_POSITION action a = clip(Δ / action_scale_m, −1, 1), (3,) float64."""
+        delta = self.displacement_m(point_world, target_world)
+        return np.clip(delta / self._config.action_scale_m, -1.0, 1.0)
+
+    def _apply_barriers(self, p: FloatArray, delta: FloatArray) -> FloatArray:
+        """Projection, head-on tie-break and repulsion of every obstacle within the margin."""
+        cfg = self._config
+        v = delta.copy()  # (3,)
+        active: list[FloatArray] = []
+        for box in self._obstacles:
+            dist, n = box_signed_distance(box, p)  # float, (3,)
+            if dist >= cfg.barrier_margin_m:
+                continue
+            active.append(n)
+            inward = float(v @ n)
+            if inward < 0.0:
+                speed = float(np.linalg.norm(v))
+                v = v - inward * n  # remove the motion into the obstacle
+                up = _E_Z - float(_E_Z @ n) * n  # (3,) upward tangent of the surface
+                up_norm = float(np.linalg.norm(up))
+                if up_norm > 1e-9 and speed > 0.0:
+                    head_on = -inward / speed  # cos of the angle between Δ and −n, in (0, 1]
+                    v = v + cfg.slide_gain * head_on * (-inward) * up / up_norm
+            v = v + cfg.barrier_gain * (1.0 / max(dist, cfg.barrier_min_distance_m) - 1.0 / cfg.barrier_margin_m) * n
+        if len(active) > 1:
+            for _ in range(20):  # alternating projections onto {Δ : Δ·n_i ≥ 0}
+                violated = False
+                for n in active:
+                    inward = float(v @ n)
+                    if inward < -1e-12:
+                        v = v - inward * n
+                        violated = True
+                if not violated:
+                    break
+        return v

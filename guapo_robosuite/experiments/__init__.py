@@ -1,0 +1,1 @@
+"""Evaluation, benchmarks and (later) the whole study: the jobs a user runs."""

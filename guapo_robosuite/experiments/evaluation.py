@@ -1,0 +1,168 @@
+"""Evaluation of a method on PegInHole: the per-trial records and the paper's Table I metrics.
+
+For each trial the env is re-seeded from ``(seed, trial)``, reset, and the method acts until
+success or the horizon. The metrics are those of Table I (§VI-B):
+
+* ``success_rate``: the fraction of trials whose peg tip reached S_g;
+* ``avg_steps_to_success``: mean steps over the successful trials (None if there were none);
+* ``entered_S_u`` / ``entered_S_u_hat``: the fraction of trials whose peg tip was ever inside S_u
+  (resp. Ŝ_u; None when the method has no estimate Ŝ_u).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Callable
+
+import numpy as np
+from tqdm import tqdm
+
+from guapo_robosuite.controllers.policy import Policy
+from guapo_robosuite.controllers.scripted import DOPE_NOISE_STD_M, MBPolicy
+from guapo_robosuite.environments.peg_in_hole import PegInHole
+from guapo_robosuite.errors import ConfigError
+
+#: Called after each reset, before the first action: sets targets, runs perception, fills Ŝ_u.
+EpisodeSetup = Callable[[PegInHole, int], None]
+
+
+@dataclass
+class Method:
+    """A policy plus what it must do at the start of each episode."""
+
+    name: str
+    policy: Policy
+    setup: EpisodeSetup
+
+
+def _scripted(name: str, noise_std_m: float) -> Callable[[], Method]:
+    def build() -> Method:
+        policy = MBPolicy(np.zeros(3), noise_std_m=noise_std_m)
+
+        def setup(env: PegInHole, episode_seed: int) -> None:
+            policy.set_target(env.hole_pos_world)
+            policy.seed(episode_seed)
+
+        return Method(name, policy, setup)
+
+    return build
+
+
+#: Method name (as ``guapo evaluate --method`` takes it) → factory.
+METHODS: dict[str, Callable[[], Method]] = {
+    "mb-perfect": _scripted("mb-perfect", 0.0),
+    "mb-rand-perfect": _scripted("mb-rand-perfect", DOPE_NOISE_STD_M),
+}
+
+
+def make_method(name: str) -> Method:
+    """The method registered under ``name``; :class:`ConfigError` lists the known names otherwise."""
+    if name not in METHODS:
+        raise ConfigError(f"unknown method {name!r}; choose one of {sorted(METHODS)}")
+    return METHODS[name]()
+
+
+def episode_seed(seed: int, trial: int) -> int:
+    """An independent 32-bit seed for trial ``trial`` of an evaluation with base ``seed``."""
+    return int(np.random.SeedSequence([seed, trial]).generate_state(1)[0])
+
+
+def run_episode(env: PegInHole, method: Method, seed: int) -> dict[str, Any]:
+    """One trial: reseed, reset, set up the method, act until done. Returns the trial record."""
+    env.reseed(seed)
+    obs = env.reset()
+    method.policy.reset()
+    method.setup(env, seed)
+    entered_s_u = entered_s_u_hat = False
+    info: dict[str, Any] = env.task_info()
+    steps = 0
+    done = False
+    while not done:
+        action = method.policy.predict(obs)
+        obs, _, done, info = env.step(action)
+        steps += 1
+        entered_s_u |= bool(info["in_S_u"])
+        entered_s_u_hat |= bool(info["in_S_u_hat"])
+    success = bool(info["is_success"])
+    return {
+        "episode_seed": seed,
+        "success": success,
+        "steps": steps,
+        "entered_S_u": entered_s_u,
+        "entered_S_u_hat": entered_s_u_hat if env.S_u_hat is not None else None,
+        "final_tip_to_hole_m": float(np.linalg.norm(env.peg_tip_pos_world - env.hole_pos_world)),
+        "box_pos_world": env.box_pos_world.tolist(),
+        "box_yaw_rad": env.box_yaw_rad,
+    }
+
+
+def summarize(method: str, trials: int, seed: int, episodes: list[dict[str, Any]]) -> dict[str, Any]:
+    """The evaluation JSON: Table I metrics over ``episodes`` plus the records themselves."""
+    successes = [e for e in episodes if e["success"]]
+    hat = [e["entered_S_u_hat"] for e in episodes if e["entered_S_u_hat"] is not None]
+    return {
+        "method": method,
+        "trials": trials,
+        "seed": seed,
+        "success_rate": len(successes) / len(episodes),
+        "avg_steps_to_success": float(np.mean([e["steps"] for e in successes])) if successes else None,
+        "entered_S_u": float(np.mean([e["entered_S_u"] for e in episodes])),
+        "entered_S_u_hat": float(np.mean(hat)) if len(hat) == len(episodes) else None,
+        "episodes": episodes,
+    }
+
+
+def evaluate(
+    method: str,
+    trials: int = 30,
+    seed: int = 0,
+    env: PegInHole | None = None,
+    env_kwargs: dict[str, Any] | None = None,
+    progress: bool = True,
+) -> dict[str, Any]:
+    """Evaluate ``method`` on ``trials`` episodes; see the module docstring for the metrics."""
+    if not isinstance(trials, int) or isinstance(trials, bool) or trials < 1:
+        raise ConfigError(f"trials must be a positive integer, got {trials!r}")
+    if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
+        raise ConfigError(f"seed must be a non-negative integer, got {seed!r}")
+    runner = make_method(method)
+    own_env = env is None
+    if env is None:
+        import robosuite
+
+        env = robosuite.make("PegInHole", robots="Panda", use_wrist_camera=False, **(env_kwargs or {}))
+    episodes = []
+    try:
+        bar = tqdm(range(trials), desc=f"evaluate {method}", unit="trial", disable=not progress)
+        for trial in bar:
+            record = run_episode(env, runner, episode_seed(seed, trial))
+            episodes.append({"trial": trial, **record})
+            bar.set_postfix(success=f"{np.mean([e['success'] for e in episodes]):.2f}")
+    finally:
+        if own_env:
+            env.close_renderers()
+            env.close()
+    return summarize(method, trials, seed, episodes)
+
+
+def format_table(results: list[dict[str, Any]]) -> str:
+    """A plain-text Table I of evaluation results (one column per method)."""
+
+    def pct(v: float | None) -> str:
+        return "n/a" if v is None else f"{100 * v:.1f}%"
+
+    rows = [
+        ("Success rate", [pct(r["success_rate"]) for r in results]),
+        ("Avg. steps to success", ["n/a" if r["avg_steps_to_success"] is None else f"{r['avg_steps_to_success']:.1f}" for r in results]),
+        ("In S_u", [pct(r["entered_S_u"]) for r in results]),
+        ("In S_u_hat", [pct(r["entered_S_u_hat"]) for r in results]),
+    ]
+    header = ["", *[r["method"] for r in results]]
+    widths = [max(len(header[0]), *(len(name) for name, _ in rows))] + [
+        max(len(header[i + 1]), *(len(cells[i]) for _, cells in rows)) for i in range(len(results))
+    ]
+    lines = ["  ".join(h.ljust(w) for h, w in zip(header, widths))]
+    lines.append("  ".join("-" * w for w in widths))
+    for name, cells in rows:
+        lines.append("  ".join(c.ljust(w) for c, w in zip([name, *cells], widths)))
+    return "\n".join(lines)

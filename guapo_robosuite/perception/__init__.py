@@ -1,0 +1,69 @@
+"""DOPE-style keypoint pose estimation with uncertainty, and the uncertain region Ŝ_u (paper §III-A, §V-A).
+
+Pipeline: belief maps (a :class:`Detector`) -> peaks -> one 2-D Gaussian per keypoint -> ``n`` sampled keypoint
+sets -> ``n`` PnP poses -> hole-opening samples -> diagonal 3-D Gaussian -> Ŝ_u (:class:`PoseEstimate`).
+Nothing here imports robosuite or MuJoCo.
+"""
+
+from guapo_robosuite.perception.camera import (
+    CameraIntrinsics,
+    GlobalCameraView,
+    invert_transform,
+    look_at_T_world_cam,
+    mujoco_cam_to_opencv,
+    transform_points,
+)
+from guapo_robosuite.perception.cuboid import CENTROID_INDEX, NUM_KEYPOINTS, Cuboid
+from guapo_robosuite.perception.detectors import (
+    CalibrationScene,
+    Detector,
+    EstimatorConfig,
+    KeypointGaussians,
+    KeypointPoseEstimator,
+    SimulatedDetector,
+    SimulatedDetectorConfig,
+    calibrate,
+)
+from guapo_robosuite.perception.estimate import PoseEstimate, estimate_from_gaussians, membership_probability
+from guapo_robosuite.perception.keypoints import (
+    Peak,
+    belief_to_image_gaussian,
+    find_peaks,
+    fit_gaussian,
+    floor_covariance,
+    sample_keypoint_sets,
+)
+from guapo_robosuite.perception.pnp import MIN_POINTS, SUPPORTED_FLAGS, PnPResult, solve_pnp
+
+__all__ = [
+    "CENTROID_INDEX",
+    "MIN_POINTS",
+    "NUM_KEYPOINTS",
+    "SUPPORTED_FLAGS",
+    "CalibrationScene",
+    "CameraIntrinsics",
+    "Cuboid",
+    "Detector",
+    "EstimatorConfig",
+    "GlobalCameraView",
+    "KeypointGaussians",
+    "KeypointPoseEstimator",
+    "Peak",
+    "PnPResult",
+    "PoseEstimate",
+    "SimulatedDetector",
+    "SimulatedDetectorConfig",
+    "belief_to_image_gaussian",
+    "calibrate",
+    "estimate_from_gaussians",
+    "find_peaks",
+    "fit_gaussian",
+    "floor_covariance",
+    "invert_transform",
+    "look_at_T_world_cam",
+    "membership_probability",
+    "mujoco_cam_to_opencv",
+    "sample_keypoint_sets",
+    "solve_pnp",
+    "transform_points",
+]
