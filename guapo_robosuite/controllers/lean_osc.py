@@ -16,7 +16,7 @@ M the joint-space inertia, J = [J_p; J_o] the reference-site Jacobian, q0 the in
     τ      = J_pᵀ Λ_p F + J_oᵀ Λ_o τ_ori + b(q, q̇) + N ᵀ M u,   N = I - M⁻¹ Jᵀ Λ J
 
 and Nᵀ M u simplifies to M u - Jᵀ Λ J u (because Λ J M⁻¹ M u = Λ J u), which saves a 7×7 product.
-Inverses of the well-conditioned 3×3 and 6×6 operational-space matrices replace robosuite's
+Cholesky solves with the well-conditioned 3×3 and 6×6 operational-space matrices replace robosuite's
 pseudo-inverses; away from kinematic singularities they agree to floating-point precision
 (``tests/test_physics.py`` checks the torques against robosuite's controller over random states).
 """
@@ -105,9 +105,15 @@ class LeanOSCPosition:
         self.origin_ori = np.array(controller.origin_ori if controller.origin_ori is not None else np.eye(3))
         self.initial_joint = np.array(controller.initial_joint, dtype=np.float64)  # (7,)
         nv = model.nv
-        self._jacp = np.zeros((3, nv))
-        self._jacr = np.zeros((3, nv))
-        self._mfull = np.zeros((nv, nv))
+        if nv != len(self.qvel_index) or not np.array_equal(self.qvel_index, np.arange(nv)):
+            raise ConfigError(
+                f"lean_control needs the arm's joints to be the model's only degrees of freedom "
+                f"(qvel_index 0..{nv - 1}), got qvel_index={self.qvel_index.tolist()} with nv={nv}"
+            )
+        self._n = nv
+        self._jac = np.zeros((6, nv))
+        self._minv_jt_rows = np.zeros((6, nv))
+        self._mu = np.zeros(nv)
         self._kn = NULLSPACE_KP
         self._kvn = 2.0 * np.sqrt(NULLSPACE_KP)
         self.held_ori_world = None if held_ori_world is None else np.array(held_ori_world, dtype=np.float64)
@@ -137,30 +143,38 @@ class LeanOSCPosition:
             self.goal_ori_world = np.array(self.data.site_xmat[self.site_id]).reshape(3, 3)
 
     def compute_torques(self) -> FloatArray:
-        """Joint torques for the current state (after ``mj_step1``), clipped to the actuator range, shape (7,)."""
-        model, data, vi = self.model, self.data, self.qvel_index
-        mujoco.mj_jacSite(model, data, self._jacp, self._jacr, self.site_id)
-        mujoco.mj_fullM(model, self._mfull, data.qM)
-        jp = self._jacp[:, vi]  # (3, 7)
-        jo = self._jacr[:, vi]  # (3, 7)
-        jac = np.vstack((jp, jo))  # (6, 7)
-        mass = self._mfull[vi][:, vi]  # (7, 7)
-        qvel = data.qvel[vi]
-        qpos = data.qpos[self.qpos_index]
+        """Joint torques for the current state (after ``mj_step1``), clipped to the actuator range, shape (7,).
+
+        M⁻¹ Jᵀ and M u use MuJoCo's own factorisation of M (``mj_solveM``, ``mj_mulM``), and the
+        operational-space systems are solved by Cholesky (``mju_cholFactor``/``mju_cholSolve``):
+        each is one C call instead of a NumPy ``inv``/``pinv``.
+        """
+        model, data = self.model, self.data
+        mujoco.mj_jacSite(model, data, self._jac[:3], self._jac[3:], self.site_id)
+        jac = self._jac  # (6, 7) = [J_p; J_o]
+        qvel = data.qvel
+        twist = jac @ qvel  # (6,) site linear and angular velocity
         ref_pos = data.site_xpos[self.site_id]
         ref_ori = data.site_xmat[self.site_id].reshape(3, 3)
-        twist = jac @ qvel  # (6,) site linear and angular velocity
         force = self.kp[:3] * (self.goal_pos_world - ref_pos) - self.kd[:3] * twist[:3]
         torque = self.kp[3:] * orientation_error(self.goal_ori_world, ref_ori) - self.kd[3:] * twist[3:]
-        minv_jt = np.linalg.solve(mass, jac.T)  # (7, 6) M⁻¹ Jᵀ
-        lam_inv = jac @ minv_jt  # (6, 6) J M⁻¹ Jᵀ
-        blocks = np.stack((lam_inv[:3, :3], lam_inv[3:, 3:]))  # (2, 3, 3)
-        lam_pos, lam_ori = np.linalg.inv(blocks)
-        lam_full = np.linalg.inv(lam_inv)
-        u = self._kn * (self.initial_joint - qpos) - self._kvn * qvel  # (7,)
-        tau = jp.T @ (lam_pos @ force) + jo.T @ (lam_ori @ torque) + data.qfrc_bias[vi]
-        tau += mass @ u - jac.T @ (lam_full @ (jac @ u))
+        mujoco.mj_solveM(model, data, self._minv_jt_rows, jac)  # rows: (M⁻¹ Jᵀ)ᵀ, (6, 7)
+        lam_inv = jac @ self._minv_jt_rows.T  # (6, 6) J M⁻¹ Jᵀ
+        u = self._kn * (self.initial_joint - data.qpos[: self._n]) - self._kvn * qvel  # (7,)
+        mujoco.mj_mulM(model, data, self._mu, u)  # M u, (7,)
+        f_pos = self._spd_solve(lam_inv[:3, :3].copy(), force)  # Λ_p F
+        f_ori = self._spd_solve(lam_inv[3:, 3:].copy(), torque)  # Λ_o τ_ori
+        f_null = self._spd_solve(lam_inv.copy(), jac @ u)  # Λ J u
+        tau = jac[:3].T @ f_pos + jac[3:].T @ f_ori + data.qfrc_bias + self._mu - jac.T @ f_null
         return np.clip(tau, self.ctrl_low, self.ctrl_high)  # type: ignore[no-any-return]
+
+    @staticmethod
+    def _spd_solve(mat: FloatArray, vec: FloatArray) -> FloatArray:
+        """x with mat x = vec for a symmetric positive-definite ``mat`` (overwritten by its factor)."""
+        mujoco.mju_cholFactor(mat, 0.0)
+        out = np.empty_like(vec)
+        mujoco.mju_cholSolve(out, mat, vec)
+        return out
 
     def apply(self) -> None:
         """Write the clipped torques into ``data.ctrl``."""

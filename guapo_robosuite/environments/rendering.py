@@ -24,7 +24,8 @@ class CameraRenderer:
         model: the MuJoCo model.
         camera_name: the camera to render.
         width, height: image size, pixels.
-        lean: if True, no shadows, reflections or skybox, and robot link meshes are hidden.
+        lean: if True, no shadows, reflections, skybox or multisample anti-aliasing, and robot link
+            meshes are hidden. (4× MSAA alone doubles the llvmpipe cost of a 64×64 frame.)
     """
 
     def __init__(self, model: mujoco.MjModel, camera_name: str, width: int, height: int, lean: bool):
@@ -32,7 +33,13 @@ class CameraRenderer:
         self.camera_id = int(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera_name))
         if self.camera_id < 0:
             raise KeyError(f"camera {camera_name!r} not in the model")
-        self.renderer = mujoco.Renderer(model, height=height, width=width)
+        samples = int(model.vis.quality.offsamples)
+        if lean:
+            model.vis.quality.offsamples = 0  # read when the GL context's buffers are made
+        try:
+            self.renderer = mujoco.Renderer(model, height=height, width=width)
+        finally:
+            model.vis.quality.offsamples = samples
         self.option = mujoco.MjvOption()
         self.option.geomgroup[:] = 0
         self.option.geomgroup[1] = 1  # visual geoms of the table, box and peg

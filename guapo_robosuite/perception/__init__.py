@@ -1,4 +1,4 @@
-"""DOPE-style keypoint pose estimation with uncertainty, and the uncertain region Ŝ_u (paper §III-A, §V-A).
+"""DOPE-style keypoint pose estimation with uncertainty, and the uncertain region Ŝ_u (paper §III-A, §IV-A).
 
 Pipeline: belief maps (a :class:`Detector`) -> peaks -> one 2-D Gaussian per keypoint -> ``n`` sampled keypoint
 sets -> ``n`` PnP poses -> hole-opening samples -> diagonal 3-D Gaussian -> Ŝ_u (:class:`PoseEstimate`).

@@ -1,4 +1,4 @@
-"""Pinhole camera model and the global camera's view (paper §V-A: DOPE sees the scene through one RGB camera).
+"""Pinhole camera model and the global camera's view (paper §IV-A: DOPE sees the scene through one RGB camera).
 
 Pixel convention (used everywhere in ``guapo_robosuite.perception``):
     A pixel coordinate is ``(u, v) = (x, y) = (column, row)`` in OpenCV's convention: integer values sit at

@@ -1,4 +1,4 @@
-"""The coarse object model DOPE needs: a cuboid and the point where the operation happens (paper §V-A).
+"""The coarse object model DOPE needs: a cuboid and the point where the operation happens (paper §IV-A).
 
 "The model of the object that DOPE needs to detect is not very detailed, consisting of the approximate shape
 without texture": a cuboid of size ``size_m`` whose 9 keypoints (8 corners + centroid) the detector finds, plus

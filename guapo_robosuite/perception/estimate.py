@@ -1,6 +1,10 @@
-"""Pose samples, the hole-opening estimate and the uncertain region Ŝ_u (paper §III-A eq. 1, §V-A).
+"""Pose samples, the hole-opening estimate and the uncertain region Ŝ_u (paper §III-A eq. 1, §IV-A).
 
-Method (paper §V-A, steps numbered as in the task description):
+Section numbers follow the paper's text: I Introduction, II Definitions, III Method (III-A "From coarse perception to
+the RL workspace", eq. 1), IV Implementation details (IV-A "Perception Module"), V Experiments (V-B Results).
+
+Method (paper §IV-A; steps 1-3, belief maps -> peaks -> one 2-D Gaussian per keypoint, are in ``detectors.py`` and
+``keypoints.py``):
 
 4. From the 2-D Gaussian ``N(m_k, C_k)`` fitted around each detected keypoint ``k``, draw ``n`` keypoint sets,
    one independent sample per keypoint.
@@ -62,7 +66,7 @@ def _shaped(name: str, value: ArrayLike, shape: tuple[int, ...], allow_nan: bool
 
 @dataclass(frozen=True)
 class PoseEstimate:
-    """The perception result for one image (paper §V-A).
+    """The perception result for one image (paper §IV-A).
 
     Attributes:
         pose_samples_world: the successful pose samples ``T_world_box_i``, (n, 4, 4); n = 0 on failure.
@@ -71,7 +75,8 @@ class PoseEstimate:
         sigma_hole_m: per-world-axis std of the ``h_i`` (diagonal 3-D Gaussian), metres, (3,); on failure the
             prior region's half extents (not a std: a stand-in of the right scale).
         S_u_hat: the uncertain region Ŝ_u (world frame); the wide prior region on failure.
-        keypoints_px: fitted keypoint means, image pixels ``(x, y)``, (9, 2), NaN for missing keypoints.
+        keypoints_px: fitted keypoint means, image pixels ``(x, y)``, (9, 2), NaN for missing keypoints (a detected
+            keypoint later dropped as an outlier by the reprojection check is still listed).
         keypoint_cov_px: fitted keypoint covariances, pixels², (9, 2, 2), NaN for missing keypoints.
         failed: True when no usable estimate was produced.
         reason: empty on success, otherwise why it failed.
@@ -246,7 +251,7 @@ def estimate_from_gaussians(
         raise ConfigError(
             f"means_px (9, 2), covs_px (9, 2, 2) and valid (9,) expected, got {means.shape}, {covs.shape}, {mask.shape}"
         )
-    T_wc = np.asarray(T_world_cam, dtype=np.float64)
+    T_wc = _shaped("T_world_cam", T_world_cam, (4, 4))
     kp_out = np.where(mask[:, None], means, np.nan)  # (9, 2)
     cov_out = np.where(mask[:, None, None], covs, np.nan)  # (9, 2, 2)
 
@@ -271,8 +276,7 @@ def estimate_from_gaussians(
     if not nominal.ok:
         return fail(f"PnP on the keypoint means failed: {nominal.reason}")
     if outlier_threshold_px is not None:
-        while True:
-            assert nominal.T_cam_box is not None
+        while nominal.T_cam_box is not None:
             residual_px = _residuals_px(nominal.T_cam_box, points_box, means, usable, intrinsics)  # (9,)
             worst = int(np.nanargmax(residual_px))
             if not residual_px[worst] > outlier_threshold_px:

@@ -1,4 +1,4 @@
-"""Keypoints from belief maps: peaks, a 2-D Gaussian per peak, and keypoint-set sampling (paper §V-A).
+"""Keypoints from belief maps: peaks, a 2-D Gaussian per peak, and keypoint-set sampling (paper §IV-A).
 
 The paper's extension of DOPE "augments the peak estimation algorithm by fitting a 2d Gaussian around each found
 peak" and then runs PnP "on n set of keypoints, where each set of keypoint is constructed by sampling from all
@@ -162,7 +162,7 @@ def belief_to_image_gaussian(mean_map: ArrayLike, cov_map: ArrayLike, stride: in
 def sample_keypoint_sets(
     means_px: ArrayLike, covs_px: ArrayLike, valid: ArrayLike, n: int, rng: np.random.Generator
 ) -> FloatArray:
-    """Draw ``n`` keypoint sets, one independent sample per keypoint from ``N(mean_k, cov_k)`` (paper §V-A).
+    """Draw ``n`` keypoint sets, one independent sample per keypoint from ``N(mean_k, cov_k)`` (paper §IV-A).
 
     Args:
         means_px: keypoint means, image pixels ``(x, y)``, shape (k, 2).

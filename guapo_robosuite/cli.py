@@ -1,0 +1,105 @@
+"""The ``guapo`` command line: thin wrappers that parse, call a library function and exit.
+
+Usage errors (bad flags, bad values, an output that exists without ``--force``) end with a one-line
+message and exit status 2; the library's own errors (:class:`guapo_robosuite.errors.GuapoError`)
+are reported the same way, without a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any, Callable, Sequence
+
+from guapo_robosuite.errors import GuapoError
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return value
+
+
+def _non_negative_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}")
+    return value
+
+
+def cmd_evaluate(args: argparse.Namespace) -> int:
+    from guapo_robosuite.experiments.evaluation import evaluate, format_table
+    from guapo_robosuite.fileio import atomic_write_json, check_output_path
+
+    if args.json:
+        check_output_path(args.json, args.force)
+    result = evaluate(args.method, trials=args.trials, seed=args.seed, progress=not args.no_progress)
+    print(format_table([result]))
+    if args.json:
+        atomic_write_json(args.json, result)
+        print(f"wrote {args.json}")
+    return 0
+
+
+def cmd_bench_env(args: argparse.Namespace) -> int:
+    from guapo_robosuite.experiments.benchmarks import bench_env, format_env_bench
+    from guapo_robosuite.fileio import atomic_write_json, check_output_path
+
+    if args.json:
+        check_output_path(args.json, args.force)
+    results = bench_env(steps=args.steps, seed=args.seed, include_stock_path=not args.skip_stock_path)
+    print(format_env_bench(results))
+    if args.json:
+        atomic_write_json(args.json, results)
+        print(f"wrote {args.json}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from guapo_robosuite.experiments.evaluation import METHODS
+
+    parser = argparse.ArgumentParser(prog="guapo", description="GUAPO on robosuite: evaluate, benchmark, reproduce.")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    ev = sub.add_parser("evaluate", help="evaluate a method on PegInHole and print Table I's metrics")
+    ev.add_argument("--method", required=True, choices=sorted(METHODS), help="the method to evaluate")
+    ev.add_argument("--trials", type=_positive_int, default=30, help="number of trials (default 30)")
+    ev.add_argument("--seed", type=_non_negative_int, default=0, help="evaluation seed (default 0)")
+    ev.add_argument("--json", help="write the results as JSON to this path")
+    ev.add_argument("--force", action="store_true", help="overwrite an existing --json file")
+    ev.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    ev.set_defaults(func=cmd_evaluate)
+
+    bench = sub.add_parser("bench", help="speed benchmarks, with ratios against a baseline measured in the same run")
+    bench_sub = bench.add_subparsers(dest="bench_command", required=True, metavar="BENCH")
+    be = bench_sub.add_parser("env", help="PegInHole steps/s with the wrist camera vs stock robosuite Lift")
+    be.add_argument("--steps", type=_positive_int, default=300, help="timed steps per env (default 300)")
+    be.add_argument("--seed", type=_non_negative_int, default=0)
+    be.add_argument("--json", help="write the results as JSON to this path")
+    be.add_argument("--force", action="store_true", help="overwrite an existing --json file")
+    be.add_argument("--skip-stock-path", action="store_true", help="skip PegInHole on robosuite's own control/render")
+    be.set_defaults(func=cmd_bench_env)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    func: Callable[[argparse.Namespace], int] = args.func
+    try:
+        return func(args)
+    except GuapoError as exc:
+        prog: Any = f"guapo {args.command}"
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

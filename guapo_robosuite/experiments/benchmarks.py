@@ -1,0 +1,93 @@
+"""Speed benchmarks. Each reports ratios against a baseline measured in the same run (the machine is shared).
+
+``bench_env``: PegInHole steps/s with the 64×64 wrist camera on, against stock robosuite ``Lift``
+with a 64×64 ``robot0_eye_in_hand`` camera (robosuite's default controller path and renderer).
+"""
+
+from __future__ import annotations
+
+import platform
+import time
+from typing import Any, Callable
+
+import numpy as np
+
+from guapo_robosuite.errors import ConfigError
+
+
+def _steps_per_second(step: Callable[[np.ndarray], bool], reset: Callable[[], None], steps: int, seed: int) -> float:
+    """Time ``steps`` env steps with uniform random actions (resets excluded); returns steps/s."""
+    rng = np.random.default_rng(seed)
+    actions = rng.uniform(-1.0, 1.0, size=(steps, 3))
+    reset()
+    elapsed = 0.0
+    for i in range(steps):
+        start = time.perf_counter()
+        done = step(actions[i])
+        elapsed += time.perf_counter() - start
+        if done:
+            reset()
+    return steps / elapsed
+
+
+def bench_env(steps: int = 300, seed: int = 0, include_stock_path: bool = True) -> dict[str, Any]:
+    """Steps/s of PegInHole (wrist camera on) and of stock Lift with a 64×64 wrist camera, and their ratio."""
+    if not isinstance(steps, int) or isinstance(steps, bool) or steps < 1:
+        raise ConfigError(f"steps must be a positive integer, got {steps!r}")
+    import robosuite
+
+    results: dict[str, Any] = {"steps": steps, "seed": seed, "machine": platform.processor() or platform.machine()}
+
+    env = robosuite.make("PegInHole", robots="Panda", seed=seed)
+    results["peg_in_hole_steps_per_s"] = _steps_per_second(lambda a: bool(env.step(a)[2]), env.reset, steps, seed)
+    env.close_renderers()
+    env.close()
+
+    if include_stock_path:
+        slow = robosuite.make("PegInHole", robots="Panda", seed=seed, lean_control=False, lean_wrist_render=False)
+        results["peg_in_hole_stock_paths_steps_per_s"] = _steps_per_second(
+            lambda a: bool(slow.step(a)[2]), slow.reset, steps, seed
+        )
+        slow.close_renderers()
+        slow.close()
+
+    from robosuite.controllers import load_composite_controller_config, load_part_controller_config
+
+    cfg = load_composite_controller_config(controller="BASIC", robot="Panda")
+    cfg["body_parts"]["right"] = {**load_part_controller_config(default_controller="OSC_POSITION"), "gripper": {"type": "GRIP"}}
+    lift = robosuite.make(
+        "Lift",
+        robots="Panda",
+        controller_configs=cfg,
+        has_renderer=False,
+        has_offscreen_renderer=True,
+        use_camera_obs=True,
+        camera_names="robot0_eye_in_hand",
+        camera_heights=64,
+        camera_widths=64,
+        hard_reset=False,
+        ignore_done=True,
+        seed=seed,
+    )
+    low, high = lift.action_spec
+
+    def lift_step(a: np.ndarray) -> bool:
+        full = np.zeros_like(low)
+        full[:3] = a
+        lift.step(full)
+        return False
+
+    results["stock_lift_wrist_camera_steps_per_s"] = _steps_per_second(lift_step, lift.reset, steps, seed)
+    lift.close()
+    results["ratio_vs_stock_lift"] = results["peg_in_hole_steps_per_s"] / results["stock_lift_wrist_camera_steps_per_s"]
+    return results
+
+
+def format_env_bench(results: dict[str, Any]) -> str:
+    """Human-readable lines of :func:`bench_env` results."""
+    lines = [f"PegInHole, 64x64 wrist camera       : {results['peg_in_hole_steps_per_s']:8.1f} steps/s"]
+    if "peg_in_hole_stock_paths_steps_per_s" in results:
+        lines.append(f"PegInHole, robosuite control/render : {results['peg_in_hole_stock_paths_steps_per_s']:8.1f} steps/s")
+    lines.append(f"stock Lift, 64x64 eye-in-hand camera: {results['stock_lift_wrist_camera_steps_per_s']:8.1f} steps/s")
+    lines.append(f"ratio PegInHole / stock Lift        : {results['ratio_vs_stock_lift']:8.2f}x")
+    return "\n".join(lines)
