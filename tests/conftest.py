@@ -6,13 +6,13 @@ import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-from typing import Iterator  # noqa: E402
+from collections.abc import Iterator  # noqa: E402
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
+import robosuite  # noqa: E402
 
 import guapo_robosuite  # noqa: E402,F401  (registers PegInHole)
-import robosuite  # noqa: E402
 from guapo_robosuite.environments import PegInHole  # noqa: E402
 
 

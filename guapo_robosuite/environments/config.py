@@ -9,8 +9,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, fields
-from typing import Any, Literal, Mapping
+from typing import Any, Literal
 
 from guapo_robosuite.errors import ConfigError
 
@@ -43,7 +44,7 @@ class PegInHoleConfig:
     """Height of the box above the table, metres; must exceed hole_depth_m (the rest is the floor)."""
     goal_depth_m: float = 0.03
     """S_g: the peg tip must be at least this far below the hole opening, metres."""
-    S_u_half_extents_m: tuple[float, float, float] = (0.03, 0.03, 0.05)
+    S_u_half_extents_m: tuple[float, float, float] = (0.03, 0.03, 0.07)
     """Half-size of the user-given uncertain region S_u, centred on the hole opening, metres (x, y, z)."""
 
     # ----- box placement ------------------------------------------------------------------------
@@ -162,7 +163,10 @@ class PegInHoleConfig:
         """Build from a mapping of field names (as written by :meth:`to_dict`)."""
         checked = check_field_names(dict(values))
         tuple_fields = {f.name for f in fields(cls) if "tuple" in str(f.type)}
-        return cls(**{k: tuple(v) if k in tuple_fields and isinstance(v, list) else v for k, v in checked.items()})
+        values_fixed: dict[str, Any] = {
+            k: tuple(v) if k in tuple_fields and isinstance(v, list) else v for k, v in checked.items()
+        }
+        return cls(**values_fixed)
 
 
 def check_field_names(values: Mapping[str, Any]) -> dict[str, Any]:

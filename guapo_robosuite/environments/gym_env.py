@@ -8,7 +8,8 @@ bootstraps through time-outs), and puts the task info (success, regions, true ho
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -59,7 +60,7 @@ class PegInHoleGymEnv(gym.Env[dict[str, NDArray[Any]], NDArray[np.float32]]):
                 space[key] = spaces.Box(0, 255, shape=value.shape, dtype=np.uint8)
             else:
                 space[key] = spaces.Box(-np.inf, np.inf, shape=value.shape, dtype=np.float32)
-        self.observation_space = spaces.Dict(space)
+        self.observation_space = spaces.Dict(space)  # type: ignore[assignment]
         low, high = self.env.action_spec
         self.action_space = spaces.Box(np.float32(low), np.float32(high), dtype=np.float32)
         self._last_obs: dict[str, Any] = dict(obs)

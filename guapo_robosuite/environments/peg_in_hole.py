@@ -15,7 +15,8 @@ keyword arguments (``robosuite.make("PegInHole", robots="Panda", reward_mode="sh
 from __future__ import annotations
 
 from collections import OrderedDict
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Any
 
 import mujoco
 import numpy as np
@@ -34,12 +35,18 @@ from guapo_robosuite.environments.regions import BoxRegion
 from guapo_robosuite.environments.rendering import ROBOT_VISUAL_GROUP, CameraRenderer, look_at_quat_wxyz
 from guapo_robosuite.errors import ActionError, ConfigError, EnvStateError
 
+if TYPE_CHECKING:
+    from guapo_robosuite.perception.camera import GlobalCameraView
+    from guapo_robosuite.perception.cuboid import Cuboid
+
 FloatArray = NDArray[np.float64]
 
 WRIST_CAMERA = "robot0_eye_in_hand"
 GLOBAL_CAMERA = "workspace"
 TABLE_FULL_SIZE_M = (0.8, 0.8, 0.05)
 TABLE_OFFSET_M = (0.0, 0.0, 0.8)
+#: Extra margin of the fallback prior region beyond every allowed S_u, metres.
+PRIOR_MARGIN_M = 0.005
 #: How many times a reset re-samples the box before giving up on ``min_start_distance_m``.
 MAX_PLACEMENT_TRIES = 100
 
@@ -51,7 +58,7 @@ def default_controller_config(action_scale_m: float) -> dict[str, Any]:
     arm["output_max"] = [action_scale_m] * 3
     arm["output_min"] = [-action_scale_m] * 3
     arm["gripper"] = {"type": "GRIP"}
-    cfg["body_parts"]["right"] = arm
+    cfg["body_parts"] = {"right": arm}  # the Panda has no legs, torso, head or base to control
     return dict(cfg)
 
 
@@ -228,6 +235,37 @@ class PegInHole(ManipulationEnv):
             np.array(self.sim.data.cam_xmat[cid]).reshape(3, 3),
             float(self.sim.model.cam_fovy[cid]),
         )
+
+    def global_view(self) -> GlobalCameraView:
+        """The workspace camera frame with its intrinsics (from MuJoCo's fovy) and pose (OpenCV convention)."""
+        from guapo_robosuite.perception.camera import CameraIntrinsics, GlobalCameraView, mujoco_cam_to_opencv
+
+        pos, xmat, fovy = self.global_camera_pose()
+        c = self.config
+        intrinsics = CameraIntrinsics.from_fovy(fovy, c.global_camera_width_px, c.global_camera_height_px)
+        return GlobalCameraView(self.render_global(), intrinsics, mujoco_cam_to_opencv(pos, xmat))
+
+    def box_cuboid(self) -> Cuboid:
+        """The box's cuboid model for pose estimation: its real size, and the hole opening in the box frame."""
+        from guapo_robosuite.perception.cuboid import Cuboid
+
+        c = self.config
+        return Cuboid(
+            size_m=np.array([c.box_size_xy_m, c.box_size_xy_m, c.box_height_m]),
+            hole_offset_box_m=np.array([0.0, 0.0, c.box_height_m / 2]),
+        )
+
+    @property
+    def prior_region(self) -> BoxRegion:
+        """The wide prior Ŝ_u used when perception fails: every hole position the placement ranges allow,
+        widened by S_u's half-extents (documented fallback of §III-A's estimate)."""
+        c = self.config
+        z = self.table_top_z + c.box_height_m
+        half_xy = np.array([(c.box_x_range_m[1] - c.box_x_range_m[0]) / 2, (c.box_y_range_m[1] - c.box_y_range_m[0]) / 2])
+        # a yawed box keeps its hole at the box centre, so yaw does not widen the region
+        center = np.array([(c.box_x_range_m[0] + c.box_x_range_m[1]) / 2, (c.box_y_range_m[0] + c.box_y_range_m[1]) / 2, z])
+        half = np.array([half_xy[0], half_xy[1], 0.0]) + np.array(c.S_u_half_extents_m) + PRIOR_MARGIN_M
+        return BoxRegion(center, half, 0.0, name="prior")
 
     # ------------------------------------------------------------------------------------------
     # reset and placement

@@ -11,8 +11,9 @@ success or the horizon. The metrics are those of Table I (§VI-B):
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 from tqdm import tqdm

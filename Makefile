@@ -1,0 +1,41 @@
+# guapo_robosuite: set-up, demo, tests and benchmarks. Everything runs in a local venv (.venv).
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+# headless rendering through EGL (Mesa llvmpipe on CPU-only machines)
+export MUJOCO_GL ?= egl
+export PYOPENGL_PLATFORM ?= egl
+
+.PHONY: install demo test lint bench clean
+
+install: $(VENV)/.installed
+
+# torch is pinned to the CPU wheel this kind of machine keeps on disk; an unpinned torch would pull a
+# multi-GB CUDA build. robosuite depends on opencv-python (GUI build); it and opencv-python-headless
+# share the cv2 package folder, so the GUI wheel is removed and the headless one reinstalled over it.
+$(VENV)/.installed: setup.cfg pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install -q --upgrade pip
+	$(BIN)/pip install -q torch==2.13.0
+	$(BIN)/pip install -q -e ".[dev]"
+	$(BIN)/pip uninstall -y -q opencv-python || true
+	$(BIN)/pip install -q --force-reinstall --no-deps "opencv-python-headless==$$($(BIN)/python -c 'import importlib.metadata as m; print(m.version("opencv-python-headless"))')"
+	$(BIN)/python -c "import cv2, numpy as np; cv2.solvePnP(np.eye(4, 3), np.eye(4, 2), np.eye(3), None); print('cv2', cv2.__version__, 'headless OK')"
+	touch $@
+
+demo: install
+	$(BIN)/guapo evaluate --method mb-perfect --trials 10 --seed 0 --json runs/demo/mb-perfect.json --force
+	$(BIN)/guapo evaluate --method mb-rand-perfect --trials 10 --seed 0 --json runs/demo/mb-rand-perfect.json --force
+
+lint: install
+	$(BIN)/ruff check guapo_robosuite tests
+	$(BIN)/mypy guapo_robosuite
+
+test: lint
+	$(BIN)/pytest
+
+bench: install
+	$(BIN)/guapo bench env --json runs/bench/env.json --force
+
+clean:
+	rm -rf $(VENV) runs .pytest_cache .mypy_cache .ruff_cache

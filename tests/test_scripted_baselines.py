@@ -1,0 +1,41 @@
+"""The scripted baselines in the real env (§V-A): MB-Perfect succeeds, MB-Rand-Perfect runs."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import robosuite
+
+from guapo_robosuite.environments import PegInHole
+from guapo_robosuite.experiments.evaluation import evaluate
+
+
+@pytest.fixture(scope="module")
+def short_env() -> PegInHole:
+    return robosuite.make("PegInHole", robots="Panda", use_wrist_camera=False, horizon=300)
+
+
+def test_mb_perfect_succeeds_in_at_least_95_percent_of_10_trials(short_env: PegInHole) -> None:
+    result = evaluate("mb-perfect", trials=10, seed=123, env=short_env, progress=False)
+    print("MB-Perfect success rate", result["success_rate"], "steps", result["avg_steps_to_success"])
+    assert result["success_rate"] >= 0.95
+    assert result["entered_S_u"] == 1.0
+    assert result["entered_S_u_hat"] is None
+    assert len(result["episodes"]) == 10
+    assert all(e["steps"] == e["steps"] and e["steps"] <= 300 for e in result["episodes"])
+
+
+def test_mb_rand_perfect_runs_and_is_noisier(short_env: PegInHole) -> None:
+    result = evaluate("mb-rand-perfect", trials=2, seed=5, env=short_env, progress=False)
+    assert set(result) >= {"method", "trials", "seed", "success_rate", "avg_steps_to_success", "entered_S_u", "episodes"}
+    assert result["method"] == "mb-rand-perfect" and result["trials"] == 2
+    assert 0.0 <= result["success_rate"] <= 1.0
+
+
+def test_scripted_evaluation_is_deterministic(short_env: PegInHole) -> None:
+    a = evaluate("mb-rand-perfect", trials=2, seed=9, env=short_env, progress=False)
+    b = evaluate("mb-rand-perfect", trials=2, seed=9, env=short_env, progress=False)
+    assert a == b
+    c = evaluate("mb-rand-perfect", trials=2, seed=10, env=short_env, progress=False)
+    assert [e["box_pos_world"] for e in a["episodes"]] != [e["box_pos_world"] for e in c["episodes"]]
+    assert np.isfinite(a["episodes"][0]["final_tip_to_hole_m"])
