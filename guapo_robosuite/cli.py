@@ -41,11 +41,37 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
     if args.json:
         check_output_path(args.json, args.force)
-    result = evaluate(args.method, trials=args.trials, seed=args.seed, progress=not args.no_progress)
+    result = evaluate(
+        args.method, trials=args.trials, seed=args.seed, progress=not args.no_progress, detector=args.detector
+    )
     print(format_table([result]))
     if args.json:
         atomic_write_json(args.json, result)
         print(f"wrote {args.json}")
+    return 0
+
+
+def cmd_evaluate_perception(args: argparse.Namespace) -> int:
+    from guapo_robosuite.experiments.perception_evaluation import evaluate_perception
+    from guapo_robosuite.fileio import atomic_write_json, check_output_path
+
+    for path in (args.json, args.figure):
+        if path:
+            check_output_path(path, args.force)
+    result = evaluate_perception(
+        args.detector, trials=args.trials, seed=args.seed, figure=args.figure, progress=not args.no_progress
+    )
+    err = result["hole_error_cm"]
+    print(
+        f"{args.detector}: hole error mean {err['mean']:.2f} cm, median {err['median']:.2f} cm, p90 {err['p90']:.2f} cm; "
+        f"coverage of S_u by S_u_hat {result['coverage_S_u_hat']:.3f}; volume ratio {result['volume_ratio_S_u_hat']:.1f}; "
+        f"failures {result['failures']}/{result['trials']}"
+    )
+    if args.json:
+        atomic_write_json(args.json, result)
+        print(f"wrote {args.json}")
+    if args.figure:
+        print(f"wrote {args.figure}")
     return 0
 
 
@@ -65,6 +91,7 @@ def cmd_bench_env(args: argparse.Namespace) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     from guapo_robosuite.experiments.evaluation import METHODS
+    from guapo_robosuite.perception.perceive import DETECTORS
 
     parser = argparse.ArgumentParser(prog="guapo", description="GUAPO on robosuite: evaluate, benchmark, reproduce.")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -75,8 +102,19 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--seed", type=_non_negative_int, default=0, help="evaluation seed (default 0)")
     ev.add_argument("--json", help="write the results as JSON to this path")
     ev.add_argument("--force", action="store_true", help="overwrite an existing --json file")
+    ev.add_argument("--detector", choices=DETECTORS, default="simulated", help="perception for the *-dope methods")
     ev.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     ev.set_defaults(func=cmd_evaluate)
+
+    ep = sub.add_parser("evaluate-perception", help="calibrate a detector: hole error, coverage of S_u, volume ratio")
+    ep.add_argument("--detector", choices=DETECTORS, default="simulated")
+    ep.add_argument("--trials", type=_positive_int, default=200, help="number of box poses (default 200)")
+    ep.add_argument("--seed", type=_non_negative_int, default=0)
+    ep.add_argument("--json", help="write the results as JSON to this path")
+    ep.add_argument("--figure", help="write a Fig. 2a-like PNG of the first trial to this path")
+    ep.add_argument("--force", action="store_true", help="overwrite existing output files")
+    ep.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    ep.set_defaults(func=cmd_evaluate_perception)
 
     bench = sub.add_parser("bench", help="speed benchmarks, with ratios against a baseline measured in the same run")
     bench_sub = bench.add_subparsers(dest="bench_command", required=True, metavar="BENCH")

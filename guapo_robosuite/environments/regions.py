@@ -31,7 +31,7 @@ def yaw_matrix(yaw_rad: float) -> FloatArray:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class BoxRegion:
     """An oriented box ``{p : |R(yaw)^T (p - centre)| <= half_extents}`` in the world frame.
 
@@ -57,6 +57,18 @@ class BoxRegion:
         object.__setattr__(self, "center_world", center)
         object.__setattr__(self, "half_extents_m", half)
         object.__setattr__(self, "yaw_rad", float(self.yaw_rad))
+
+    def __eq__(self, other: object) -> bool:
+        """Same centre, half-extents and yaw (the name is a label, not compared)."""
+        if not isinstance(other, BoxRegion):
+            return NotImplemented
+        return (
+            bool(np.array_equal(self.center_world, other.center_world))
+            and bool(np.array_equal(self.half_extents_m, other.half_extents_m))
+            and self.yaw_rad == other.yaw_rad
+        )
+
+    __hash__ = None  # type: ignore[assignment]
 
     def to_local(self, points_world: ArrayLike) -> FloatArray:
         """Points in the region frame: R^T (p - c); shape (3,) or (n, 3) as given."""

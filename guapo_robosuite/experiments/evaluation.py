@@ -22,6 +22,9 @@ from guapo_robosuite.controllers.policy import Policy
 from guapo_robosuite.controllers.scripted import DOPE_NOISE_STD_M, MBPolicy
 from guapo_robosuite.environments.peg_in_hole import PegInHole
 from guapo_robosuite.errors import ConfigError
+from guapo_robosuite.perception.estimate import PoseEstimate
+from guapo_robosuite.perception.metrics import trial_record
+from guapo_robosuite.perception.perceive import DETECTORS, EnvPerception
 
 #: Called after each reset, before the first action: sets targets, runs perception, fills Ŝ_u.
 EpisodeSetup = Callable[[PegInHole, int], None]
@@ -29,38 +32,61 @@ EpisodeSetup = Callable[[PegInHole, int], None]
 
 @dataclass
 class Method:
-    """A policy plus what it must do at the start of each episode."""
+    """A policy plus what it must do at the start of each episode.
+
+    ``perception`` is set for methods that estimate the hole; ``last_estimate`` then holds the
+    estimate of the current episode, for the trial record.
+    """
 
     name: str
     policy: Policy
     setup: EpisodeSetup
+    perception: EnvPerception | None = None
+    last_estimate: PoseEstimate | None = None
 
 
-def _scripted(name: str, noise_std_m: float) -> Callable[[], Method]:
-    def build() -> Method:
+def _scripted(name: str, noise_std_m: float, perceive: bool) -> Callable[[PegInHole, str], Method]:
+    """MB-Perfect / MB-Rand-Perfect (true hole) and MB-DOPE / MB-Rand-DOPE (the estimate μ̂_hole), §V-A."""
+
+    def build(env: PegInHole, detector: str) -> Method:
         policy = MBPolicy(np.zeros(3), noise_std_m=noise_std_m)
+        method = Method(name, policy, lambda env, seed: None)
+        if perceive:
+            method.perception = EnvPerception(env, detector)
 
         def setup(env: PegInHole, episode_seed: int) -> None:
-            policy.set_target(env.hole_pos_world)
             policy.seed(episode_seed)
+            if method.perception is None:
+                policy.set_target(env.hole_pos_world)
+                return
+            method.perception.reseed(episode_seed)
+            estimate = method.perception.estimate(env)
+            method.last_estimate = estimate
+            env.set_S_u_hat(estimate.S_u_hat)
+            policy.set_target(estimate.mu_hole_world)
 
-        return Method(name, policy, setup)
+        method.setup = setup
+        return method
 
     return build
 
 
-#: Method name (as ``guapo evaluate --method`` takes it) → factory.
-METHODS: dict[str, Callable[[], Method]] = {
-    "mb-perfect": _scripted("mb-perfect", 0.0),
-    "mb-rand-perfect": _scripted("mb-rand-perfect", DOPE_NOISE_STD_M),
+#: Method name (as ``guapo evaluate --method`` takes it) → factory(env, detector name).
+METHODS: dict[str, Callable[[PegInHole, str], Method]] = {
+    "mb-perfect": _scripted("mb-perfect", 0.0, perceive=False),
+    "mb-rand-perfect": _scripted("mb-rand-perfect", DOPE_NOISE_STD_M, perceive=False),
+    "mb-dope": _scripted("mb-dope", 0.0, perceive=True),
+    "mb-rand-dope": _scripted("mb-rand-dope", DOPE_NOISE_STD_M, perceive=True),
 }
 
 
-def make_method(name: str) -> Method:
+def make_method(name: str, env: PegInHole, detector: str = "simulated") -> Method:
     """The method registered under ``name``; :class:`ConfigError` lists the known names otherwise."""
     if name not in METHODS:
         raise ConfigError(f"unknown method {name!r}; choose one of {sorted(METHODS)}")
-    return METHODS[name]()
+    if detector not in DETECTORS:
+        raise ConfigError(f"unknown detector {detector!r}; choose one of {list(DETECTORS)}")
+    return METHODS[name](env, detector)
 
 
 def episode_seed(seed: int, trial: int) -> int:
@@ -73,6 +99,7 @@ def run_episode(env: PegInHole, method: Method, seed: int) -> dict[str, Any]:
     env.reseed(seed)
     obs = env.reset()
     method.policy.reset()
+    method.last_estimate = None
     method.setup(env, seed)
     entered_s_u = entered_s_u_hat = False
     info: dict[str, Any] = env.task_info()
@@ -85,7 +112,12 @@ def run_episode(env: PegInHole, method: Method, seed: int) -> dict[str, Any]:
         entered_s_u |= bool(info["in_S_u"])
         entered_s_u_hat |= bool(info["in_S_u_hat"])
     success = bool(info["is_success"])
+    record: dict[str, Any] = {}
+    if method.last_estimate is not None:
+        est = method.last_estimate
+        record["perception"] = trial_record(est, env.hole_pos_world, env.S_u)
     return {
+        **record,
         "episode_seed": seed,
         "success": success,
         "steps": steps,
@@ -97,14 +129,25 @@ def run_episode(env: PegInHole, method: Method, seed: int) -> dict[str, Any]:
     }
 
 
-def summarize(method: str, trials: int, seed: int, episodes: list[dict[str, Any]]) -> dict[str, Any]:
-    """The evaluation JSON: Table I metrics over ``episodes`` plus the records themselves."""
+def summarize(
+    method: str, trials: int, seed: int, episodes: list[dict[str, Any]], detector: str | None = None
+) -> dict[str, Any]:
+    """The evaluation JSON: Table I metrics over ``episodes`` plus the records themselves.
+
+    Methods with perception also get ``detector`` and ``perception_failures`` (trials whose estimate
+    failed and fell back to the wide prior region).
+    """
     successes = [e for e in episodes if e["success"]]
     hat = [e["entered_S_u_hat"] for e in episodes if e["entered_S_u_hat"] is not None]
+    perceived = [e["perception"] for e in episodes if "perception" in e]
+    extra: dict[str, Any] = {}
+    if perceived:
+        extra = {"detector": detector, "perception_failures": sum(p["failed"] for p in perceived)}
     return {
         "method": method,
         "trials": trials,
         "seed": seed,
+        **extra,
         "success_rate": len(successes) / len(episodes),
         "avg_steps_to_success": float(np.mean([e["steps"] for e in successes])) if successes else None,
         "entered_S_u": float(np.mean([e["entered_S_u"] for e in episodes])),
@@ -120,18 +163,22 @@ def evaluate(
     env: PegInHole | None = None,
     env_kwargs: dict[str, Any] | None = None,
     progress: bool = True,
+    detector: str = "simulated",
 ) -> dict[str, Any]:
-    """Evaluate ``method`` on ``trials`` episodes; see the module docstring for the metrics."""
+    """Evaluate ``method`` on ``trials`` episodes; see the module docstring for the metrics.
+
+    ``detector`` (``"simulated"`` or ``"learned"``) is used by the methods that run perception.
+    """
     if not isinstance(trials, int) or isinstance(trials, bool) or trials < 1:
         raise ConfigError(f"trials must be a positive integer, got {trials!r}")
     if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
         raise ConfigError(f"seed must be a non-negative integer, got {seed!r}")
-    runner = make_method(method)
     own_env = env is None
     if env is None:
         import robosuite
 
         env = robosuite.make("PegInHole", robots="Panda", use_wrist_camera=False, **(env_kwargs or {}))
+    runner = make_method(method, env, detector)
     episodes = []
     try:
         bar = tqdm(range(trials), desc=f"evaluate {method}", unit="trial", disable=not progress)
@@ -143,7 +190,7 @@ def evaluate(
         if own_env:
             env.close_renderers()
             env.close()
-    return summarize(method, trials, seed, episodes)
+    return summarize(method, trials, seed, episodes, detector if runner.perception is not None else None)
 
 
 def format_table(results: list[dict[str, Any]]) -> str:

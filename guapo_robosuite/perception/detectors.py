@@ -295,6 +295,10 @@ class SimulatedDetector:
         self._T_world_box: FloatArray | None = None
         self._bias_px: FloatArray = np.zeros(2)
 
+    def reseed(self, seed: int | None) -> None:
+        """Restart the detector's noise stream (bias directions, keypoint noise, misses, false peaks)."""
+        self._rng = np.random.default_rng(seed)
+
     @property
     def bias_px(self) -> FloatArray:
         """The current episode's systematic keypoint displacement, image pixels, (2,)."""
@@ -447,6 +451,8 @@ def calibrate(
         ``"sigma_cm"`` (mean per-axis sigma over successful trials), ``"failures"`` (count),
         ``"failure_reasons"`` (reason -> count), ``"n_trials"``}.
     """
+    from guapo_robosuite.perception.metrics import summarize_trials, trial_record
+
     _check_int("n_trials", n_trials, 1)
     sc = scene if scene is not None else CalibrationScene()
     rng = np.random.default_rng(seed)
@@ -455,40 +461,23 @@ def calibrate(
     view = sc.view()
     template = sc.S_u_template()
     prior = sc.prior_region()
-    errors_cm: list[float] = []
-    volume_ratios: list[float] = []
-    sigmas_cm: list[FloatArray] = []
-    covered = 0
-    reasons: dict[str, int] = {}
+    records = []
     for _ in range(n_trials):
         T_world_box = sc.sample_box_pose(rng)
         detector.set_truth(T_world_box)
         est = estimator.estimate(view, template, prior, rng)
         hole_true = sc.cuboid.hole_world(T_world_box)
-        S_u_true = template.moved_to(hole_true)
-        covered += int(est.S_u_hat.contains_region(S_u_true))
-        if est.failed:
-            key = est.reason.split(":")[0]
-            reasons[key] = reasons.get(key, 0) + 1
-            continue
-        errors_cm.append(100.0 * float(np.linalg.norm(est.mu_hole_world - hole_true)))
-        volume_ratios.append(est.S_u_hat.volume_m3 / S_u_true.volume_m3)
-        sigmas_cm.append(100.0 * est.sigma_hole_m)
-    err = np.array(errors_cm) if errors_cm else np.array([np.nan])
+        records.append(trial_record(est, hole_true, template.moved_to(hole_true)))
+    summary = summarize_trials(records)
     return {
-        "hole_error_cm": {
-            "mean": float(np.mean(err)),
-            "median": float(np.median(err)),
-            "p90": float(np.percentile(err, 90)),
-        },
-        "coverage": covered / n_trials,
-        "volume_ratio": float(np.mean(volume_ratios)) if volume_ratios else float("nan"),
-        "sigma_cm": np.mean(sigmas_cm, axis=0).tolist() if sigmas_cm else [float("nan")] * 3,
-        "failures": sum(reasons.values()),
-        "failure_reasons": reasons,
+        "hole_error_cm": summary["hole_error_cm"],
+        "coverage": summary["coverage_S_u_hat"],
+        "volume_ratio": summary["volume_ratio_S_u_hat"],
+        "sigma_cm": summary["sigma_cm"],
+        "failures": summary["failures"],
+        "failure_reasons": summary["failure_reasons"],
         "n_trials": n_trials,
     }
-
 
 __all__ = [
     "CalibrationScene",
