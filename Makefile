@@ -20,7 +20,7 @@ $(VENV)/.installed: setup.cfg pyproject.toml
 	$(BIN)/pip install -q -e ".[dev]"
 	$(BIN)/pip uninstall -y -q opencv-python || true
 	$(BIN)/pip install -q --force-reinstall --no-deps "opencv-python-headless==$$($(BIN)/python -c 'import importlib.metadata as m; print(m.version("opencv-python-headless"))')"
-	$(BIN)/python -c "import cv2, numpy as np; cv2.solvePnP(np.eye(4, 3), np.eye(4, 2), np.eye(3), None); print('cv2', cv2.__version__, 'headless OK')"
+	$(BIN)/python -c "import cv2, numpy as np; ok, _ = cv2.imencode('.png', np.zeros((4, 4, 3), np.uint8)); assert ok; print('cv2', cv2.__version__, 'headless OK')"
 	touch $@
 
 demo: install
