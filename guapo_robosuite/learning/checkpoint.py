@@ -1,0 +1,257 @@
+"""Safe, atomic checkpoints of a SAC run: no pickle anywhere.
+
+SB3's ``.zip`` and ``save_replay_buffer`` files hold cloudpickled objects, so loading an untrusted one can run code.
+A checkpoint here is a folder written as a whole (into ``<name>.tmp``, then renamed; ``latest.json`` is replaced
+atomically last), so a crash leaves either the previous checkpoint or the complete new one::
+
+    checkpoints/iter_000012/
+        meta.json        format, format_version, method, the TrainConfig, library versions, observation size
+        policy.pt        SACPolicy.state_dict() (actor, critic, critic_target)      torch.save, weights_only load
+        optim.pt         actor / critic / entropy optimiser state, log α, torch RNG  torch.save, weights_only load
+        replay.npz       the filled part of the replay buffer + pos, full             np.savez, allow_pickle=False
+        state.json       counters, localisation, progress rows, numpy / python / action-space RNG states
+    latest.json          {"checkpoint": "checkpoints/iter_000012", "iteration": 12}
+
+Loading rebuilds the SAC object from the config (the caller does) and loads these states into it. A checkpoint of
+another method or format raises :class:`~guapo_robosuite.errors.DataFileError` naming the file and the reason.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import random
+import shutil
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from stable_baselines3 import SAC
+
+from guapo_robosuite.errors import DataFileError
+from guapo_robosuite.fileio import atomic_write_bytes, atomic_write_json
+from guapo_robosuite.learning.replay import ExecutedActionReplayBuffer
+
+CHECKPOINT_FORMAT = "guapo-sac-checkpoint"
+FORMAT_VERSION = 1
+LATEST = "latest.json"
+CHECKPOINTS_DIR = "checkpoints"
+META, POLICY, OPTIM, REPLAY, STATE = "meta.json", "policy.pt", "optim.pt", "replay.npz", "state.json"
+
+
+def _err(path: Path, why: str) -> DataFileError:
+    return DataFileError(f"{str(path)!r}: {why}")
+
+
+def _torch_bytes(obj: Any) -> bytes:
+    buf = io.BytesIO()
+    torch.save(obj, buf)
+    return buf.getvalue()
+
+
+def _load_torch(path: Path) -> Any:
+    if not path.is_file():
+        raise _err(path, "missing from the checkpoint")
+    try:
+        return torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # torch raises many types for bad files
+        raise _err(path, f"not a loadable tensor file (truncated, corrupt, or holds non-tensor objects): {exc}") from exc
+
+
+def _load_json(path: Path) -> dict[str, Any]:
+    if not path.is_file():
+        raise _err(path, "missing")
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise _err(path, f"not valid JSON: {exc}") from exc
+    if not isinstance(data, dict):
+        raise _err(path, "must hold a JSON object")
+    return data
+
+
+# ------------------------------------------------------------------------------------------------
+# RNG states
+# ------------------------------------------------------------------------------------------------
+def capture_rng(model: SAC) -> dict[str, Any]:
+    """JSON-ready states of numpy's global RNG (replay sampling, robosuite), python's, and the action space's."""
+    kind, keys, pos, has_gauss, cached = np.random.get_state(legacy=True)  # type: ignore[misc]
+    py = random.getstate()
+    space_rng = model.action_space.np_random  # warm-up random actions
+    return {
+        "numpy": {"kind": kind, "keys": [int(k) for k in keys], "pos": int(pos), "has_gauss": int(has_gauss), "cached": float(cached)},
+        "python": [py[0], list(py[1]), py[2]],
+        "action_space": space_rng.bit_generator.state,
+    }
+
+
+def restore_rng(model: SAC, state: dict[str, Any], torch_state: torch.Tensor) -> None:
+    """Inverse of :func:`capture_rng` plus torch's CPU generator."""
+    n = state["numpy"]
+    np.random.set_state((n["kind"], np.array(n["keys"], dtype=np.uint32), n["pos"], n["has_gauss"], n["cached"]))
+    py = state["python"]
+    random.setstate((py[0], tuple(py[1]), py[2]))
+    model.action_space.np_random.bit_generator.state = state["action_space"]
+    torch.set_rng_state(torch_state)
+
+
+# ------------------------------------------------------------------------------------------------
+# save
+# ------------------------------------------------------------------------------------------------
+def save_checkpoint(run_dir: Path, name: str, model: SAC, meta: dict[str, Any], state: dict[str, Any]) -> Path:
+    """Write checkpoint ``run_dir/checkpoints/<name>`` as a whole and point ``latest.json`` at it.
+
+    ``meta`` must hold ``method`` and ``config``; ``state`` is the trainer's JSON state (counters, localisation,
+    progress rows). Older checkpoints are removed once the new one is in place. Returns the checkpoint folder.
+    """
+    root = run_dir / CHECKPOINTS_DIR
+    final = root / name
+    tmp = root / f"{name}.tmp"
+    if tmp.exists():
+        shutil.rmtree(tmp)
+    tmp.mkdir(parents=True)
+    buffer = model.replay_buffer
+    if not isinstance(buffer, ExecutedActionReplayBuffer):
+        raise DataFileError("the model's replay buffer must be an ExecutedActionReplayBuffer to be checkpointed")
+    atomic_write_json(tmp / META, {"format": CHECKPOINT_FORMAT, "format_version": FORMAT_VERSION, **meta})
+    atomic_write_bytes(tmp / POLICY, _torch_bytes(model.policy.state_dict()))
+    optim: dict[str, Any] = {
+        "actor": model.actor.optimizer.state_dict(),
+        "critic": model.critic.optimizer.state_dict(),
+        "torch_rng": torch.get_rng_state(),
+    }
+    if model.ent_coef_optimizer is not None and model.log_ent_coef is not None:
+        optim["ent_coef"] = model.ent_coef_optimizer.state_dict()
+        optim["log_ent_coef"] = model.log_ent_coef.detach().clone()
+    atomic_write_bytes(tmp / OPTIM, _torch_bytes(optim))
+    buf = io.BytesIO()
+    np.savez(buf, **buffer.state_arrays())
+    atomic_write_bytes(tmp / REPLAY, buf.getvalue())
+    counters = {"num_timesteps": int(model.num_timesteps), "n_updates": int(model._n_updates)}
+    atomic_write_json(tmp / STATE, {**state, "counters": counters, "rng": capture_rng(model)})
+    if final.exists():
+        shutil.rmtree(final)
+    os.replace(tmp, final)
+    atomic_write_json(run_dir / LATEST, {"checkpoint": f"{CHECKPOINTS_DIR}/{name}", "iteration": state.get("iteration")})
+    for old in root.iterdir():
+        if old.name != name and old.is_dir():
+            shutil.rmtree(old)
+    return final
+
+
+# ------------------------------------------------------------------------------------------------
+# load
+# ------------------------------------------------------------------------------------------------
+def resolve_checkpoint(path: str | os.PathLike[str]) -> Path:
+    """A checkpoint folder from a run folder (via ``latest.json``) or a checkpoint folder itself."""
+    p = Path(path)
+    if (p / META).is_file():
+        return p
+    latest = p / LATEST
+    if not latest.is_file():
+        raise _err(p, f"neither a checkpoint folder (no {META}) nor a training run folder (no {LATEST})")
+    pointer = _load_json(latest).get("checkpoint")
+    if not isinstance(pointer, str):
+        raise _err(latest, "has no 'checkpoint' entry")
+    ckpt = p / pointer
+    if not (ckpt / META).is_file():
+        raise _err(latest, f"points at {pointer!r}, which is not a complete checkpoint")
+    return ckpt
+
+
+def read_meta(ckpt_dir: Path, method: str | None = None) -> dict[str, Any]:
+    """The checkpoint's metadata, checked for format, version and (if given) method."""
+    path = ckpt_dir / META
+    meta = _load_json(path)
+    if meta.get("format") != CHECKPOINT_FORMAT:
+        raise _err(path, f"not a {CHECKPOINT_FORMAT} checkpoint (format {meta.get('format')!r})")
+    version = meta.get("format_version")
+    if not isinstance(version, int) or not 1 <= version <= FORMAT_VERSION:
+        raise _err(path, f"unsupported format_version {version!r} (this code reads 1..{FORMAT_VERSION})")
+    if method is not None and meta.get("method") != method:
+        raise _err(path, f"is a checkpoint of method {meta.get('method')!r}, not {method!r}")
+    if not isinstance(meta.get("config"), dict):
+        raise _err(path, "has no 'config' object")
+    return meta
+
+
+def load_policy_state(ckpt_dir: Path) -> dict[str, torch.Tensor]:
+    """The SACPolicy state_dict (weights_only load)."""
+    state = _load_torch(ckpt_dir / POLICY)
+    if not isinstance(state, dict) or not all(isinstance(v, torch.Tensor) for v in state.values()):
+        raise _err(ckpt_dir / POLICY, "must map parameter names to tensors")
+    return state
+
+
+def load_into_policy(policy: torch.nn.Module, ckpt_dir: Path) -> None:
+    """Load policy.pt into ``policy``; a shape or key mismatch is a DataFileError naming the file."""
+    try:
+        policy.load_state_dict(load_policy_state(ckpt_dir), strict=True)
+    except RuntimeError as exc:
+        raise _err(ckpt_dir / POLICY, f"weights do not fit the network built from the config: {exc}") from exc
+
+
+def restore_sac(model: SAC, ckpt_dir: Path) -> dict[str, Any]:
+    """Load every state of a checkpoint into a SAC rebuilt from its config; returns the trainer's state.json."""
+    load_into_policy(model.policy, ckpt_dir)
+    optim = _load_torch(ckpt_dir / OPTIM)
+    path = ckpt_dir / OPTIM
+    if not isinstance(optim, dict) or not {"actor", "critic", "torch_rng"} <= set(optim):
+        raise _err(path, "must hold 'actor', 'critic' and 'torch_rng'")
+    try:
+        model.actor.optimizer.load_state_dict(optim["actor"])
+        model.critic.optimizer.load_state_dict(optim["critic"])
+        if model.ent_coef_optimizer is not None and model.log_ent_coef is not None:
+            if "ent_coef" not in optim:
+                raise _err(path, "has no entropy optimiser state but the config learns the entropy coefficient")
+            model.ent_coef_optimizer.load_state_dict(optim["ent_coef"])
+            with torch.no_grad():
+                model.log_ent_coef.copy_(optim["log_ent_coef"])
+    except (RuntimeError, ValueError, KeyError) as exc:
+        if isinstance(exc, DataFileError):
+            raise
+        raise _err(path, f"optimiser state does not fit the model: {exc}") from exc
+    _load_replay(model, ckpt_dir / REPLAY)
+    state = _load_json(ckpt_dir / STATE)
+    try:
+        counters = state["counters"]
+        model.num_timesteps = int(counters["num_timesteps"])
+        model._n_updates = int(counters["n_updates"])
+        restore_rng(model, state["rng"], optim["torch_rng"])
+    except (KeyError, TypeError, ValueError) as exc:
+        raise _err(ckpt_dir / STATE, f"malformed counters or RNG state: {exc}") from exc
+    return state
+
+
+def _load_replay(model: SAC, path: Path) -> None:
+    buffer = model.replay_buffer
+    if not isinstance(buffer, ExecutedActionReplayBuffer):
+        raise DataFileError("the model's replay buffer must be an ExecutedActionReplayBuffer")
+    if not path.is_file():
+        raise _err(path, "missing from the checkpoint")
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            arrays = {k: np.array(data[k]) for k in data.files}
+    except (OSError, ValueError, EOFError) as exc:
+        raise _err(path, f"not a readable .npz of plain arrays: {exc}") from exc
+    need = ("observations", "next_observations", "actions", "rewards", "dones", "timeouts", "pos", "full", "buffer_size")
+    missing = [k for k in need if k not in arrays]
+    if missing:
+        raise _err(path, f"missing arrays {missing}")
+    n = arrays["observations"].shape[0]
+    if int(arrays["buffer_size"]) != buffer.buffer_size:
+        raise _err(path, f"buffer_size {int(arrays['buffer_size'])} differs from the config's {buffer.buffer_size}")
+    expect = {
+        "observations": buffer.observations.shape[1:],
+        "next_observations": buffer.next_observations.shape[1:],
+        "actions": buffer.actions.shape[1:],
+        "rewards": buffer.rewards.shape[1:],
+        "dones": buffer.dones.shape[1:],
+        "timeouts": buffer.timeouts.shape[1:],
+    }
+    for key, shape in expect.items():
+        if arrays[key].shape != (n, *shape):
+            raise _err(path, f"array {key!r} has shape {arrays[key].shape}, expected {(n, *shape)}")
+    buffer.load_state_arrays(arrays)

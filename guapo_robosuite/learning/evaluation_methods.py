@@ -1,0 +1,186 @@
+"""Trained GUAPO / SAC / Residual policies as ``experiments.evaluation.Method`` objects (Table I, §V-B).
+
+:func:`load_learned_method` reads a training run (or one of its checkpoints), rebuilds the SAC actor from the
+stored config and weights (no pickle), and returns a ``Method`` whose
+
+* ``policy.predict(obs)`` takes the robosuite observation dict of ``env.step`` and applies the same switch as in
+  training (:class:`~guapo_robosuite.learning.hybrid_env.HybridController`; eq. 2 for GUAPO), encoding the wrist
+  image with the run's frozen β-VAE only when π_RL acts; the RL action is the deterministic (mean) SAC action;
+* ``setup(env, episode_seed)`` forms Ŝ_u and μ̂_hole for the episode, in one of two settings:
+
+  - ``"fixed"`` (the paper's set-up): the box is put back at the training pose (read from the checkpoint; the
+    episode's reset drew a pose from the evaluation seed, which is overridden) and the localisation carries over
+    from training: a GUAPO run that closed the loop uses Ŝ_u = S_u(ĥ) without perception; otherwise perception
+    runs (reseeded with the episode seed). The first observation was rendered before the box was moved back; the
+    tip starts ≥ 30 cm from the hole, so for GUAPO that first step is π_MB's anyway.
+  - ``"moved"``: a new random box pose every episode (the evaluation's own), perception every episode, no
+    localisation carried over.
+
+The env must render the wrist camera (``use_wrist_camera=True``) or the policy renders it itself on demand.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+from gymnasium import spaces
+from numpy.typing import NDArray
+from stable_baselines3.sac.policies import SACPolicy
+
+from guapo_robosuite.environments.gym_env import WRIST_IMAGE_KEY
+from guapo_robosuite.environments.peg_in_hole import PegInHole
+from guapo_robosuite.errors import ConfigError, DataFileError
+from guapo_robosuite.experiments.evaluation import Method
+from guapo_robosuite.learning.checkpoint import STATE, load_into_policy, read_meta, resolve_checkpoint
+from guapo_robosuite.learning.hybrid_env import (
+    MODES,
+    PEG_TIP_KEY,
+    HybridController,
+    LatentEncoder,
+    Localization,
+    box_pose_of,
+    localization_from_estimate,
+    observation_dim,
+)
+from guapo_robosuite.learning.training import TrainConfig, file_sha256
+from guapo_robosuite.perception.perceive import DETECTORS, EnvPerception
+
+SETTINGS: tuple[str, ...] = ("fixed", "moved")
+
+
+class HybridPolicy:
+    """A trained learner behind the ``Policy`` protocol: ``predict(robosuite obs) -> action (3,) in [-1, 1]``."""
+
+    def __init__(
+        self,
+        mode: str,
+        actor: SACPolicy,
+        encoder: LatentEncoder,
+        env: PegInHole,
+        insertion_depth_m: float = 0.04,
+    ) -> None:
+        self.controller = HybridController(mode, insertion_depth_m=insertion_depth_m)
+        self.actor = actor
+        self.encoder = encoder
+        self.env = env
+        self.rl_steps = 0
+
+    @property
+    def mode(self) -> str:
+        return self.controller.mode
+
+    def set_localization(self, loc: Localization) -> None:
+        """Ŝ_u and μ̂_hole for the coming episode."""
+        self.controller.set_localization(loc)
+
+    def reset(self) -> None:
+        """New episode: the switch is stateless; the RL-step counter restarts."""
+        self.rl_steps = 0
+
+    def predict(self, obs: Mapping[str, NDArray[np.float64]]) -> NDArray[np.float64]:
+        """Eq. 2 (GUAPO) / a_RL (SAC) / clip(a_MB + a_RL) (Residual) with the deterministic SAC action."""
+        tip = np.asarray(obs[PEG_TIP_KEY], dtype=np.float64)  # (3,) world metres
+        if not self.controller.rl_active(tip):
+            executed, _, _ = self.controller.act(tip, np.zeros(3))  # π_MB; no need to encode the image
+            return executed
+        full: Mapping[str, Any] = obs
+        if WRIST_IMAGE_KEY not in obs:
+            full = {**obs, WRIST_IMAGE_KEY: self.env.render_wrist()}
+        o = self.controller.observation(self.encoder, full, tip)  # (71,) or (74,)
+        a_rl, _ = self.actor.predict(o, deterministic=True)
+        executed, _, _ = self.controller.act(tip, np.asarray(a_rl, dtype=np.float64))
+        self.rl_steps += 1
+        return np.asarray(executed, dtype=np.float64)
+
+
+def load_actor(config: TrainConfig, ckpt_dir: Path, obs_dim: int) -> SACPolicy:
+    """The SACPolicy built from ``config`` with the checkpoint's weights, in eval mode."""
+    lr = config.learning_rate
+    policy = SACPolicy(
+        spaces.Box(-np.inf, np.inf, shape=(obs_dim,), dtype=np.float32),
+        spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32),
+        lambda _: lr,
+        net_arch=list(config.net_arch),
+    )
+    load_into_policy(policy, ckpt_dir)
+    policy.set_training_mode(False)
+    return policy
+
+
+def load_learned_method(
+    name: str,
+    checkpoint_dir: str | Path,
+    env: PegInHole,
+    detector: str,
+    setting: Literal["fixed", "moved"] = "fixed",
+    encoder: LatentEncoder | None = None,
+) -> Method:
+    """The trained ``name`` (``guapo``, ``sac`` or ``residual``) from a run folder or checkpoint folder.
+
+    Args:
+        name: the method; a checkpoint of another method raises :class:`DataFileError` naming meta.json.
+        checkpoint_dir: the training output folder (its latest checkpoint is used) or a checkpoint folder.
+        env: the evaluation PegInHole env (perception renders its workspace camera).
+        detector: ``"learned"`` or ``"simulated"`` perception for the episodes that perceive.
+        setting: ``"fixed"`` (training box pose, localisation carried over) or ``"moved"`` (see module docstring).
+        encoder: override the run's β-VAE (default: the run's ``vae.pt``, checked against its SHA-256).
+    """
+    if name not in MODES:
+        raise ConfigError(f"name must be one of {MODES}, got {name!r}")
+    if detector not in DETECTORS:
+        raise ConfigError(f"detector must be one of {DETECTORS}, got {detector!r}")
+    if setting not in SETTINGS:
+        raise ConfigError(f"setting must be one of {SETTINGS}, got {setting!r}")
+    ckpt = resolve_checkpoint(checkpoint_dir)
+    meta = read_meta(ckpt, name)
+    try:
+        config = TrainConfig.from_dict(meta["config"])
+    except (ConfigError, TypeError) as exc:
+        raise DataFileError(f"{str(ckpt / 'meta.json')!r}: invalid config: {exc}") from exc
+    if encoder is None:
+        from guapo_robosuite.learning.vae import FrozenEncoder
+
+        vae = ckpt.parent.parent / str(meta.get("vae_file", "vae.pt"))
+        if not vae.is_file():
+            raise DataFileError(f"{str(vae)!r}: the run's β-VAE copy is missing")
+        if file_sha256(vae) != meta.get("vae_sha256"):
+            raise DataFileError(f"{str(vae)!r}: SHA-256 differs from the one recorded in {str(ckpt / 'meta.json')!r}")
+        encoder = FrozenEncoder.load(vae)
+    obs_dim = observation_dim(name, int(encoder.latent_dim))
+    if meta.get("observation_dim") != obs_dim:
+        raise DataFileError(f"{str(ckpt / 'meta.json')!r}: observation_dim {meta.get('observation_dim')} != {obs_dim}")
+    actor = load_actor(config, ckpt, obs_dim)
+    state_path = ckpt / STATE
+    try:
+        state: dict[str, Any] = json.loads(state_path.read_text())
+        trained_loc = Localization.from_dict(state["localization"])
+        box_pose = state.get("box_pose")
+    except (OSError, ValueError, KeyError, ConfigError) as exc:
+        raise DataFileError(f"{str(state_path)!r}: malformed trainer state: {exc}") from exc
+    if setting == "fixed" and box_pose is None:
+        raise ConfigError(f"{str(ckpt)!r} was trained with box_placement='random': only setting='moved' applies")
+    policy = HybridPolicy(name, actor, encoder, env)
+    method = Method(f"{name}", policy, lambda env, seed: None, perception=EnvPerception(env, detector))
+
+    def setup(env: PegInHole, episode_seed: int) -> None:
+        loc = Localization()
+        if setting == "fixed":
+            assert box_pose is not None
+            env.set_box_pose(np.array(box_pose[:3]), float(box_pose[3]))
+            if name == "guapo" and trained_loc.goal_localized:
+                loc = trained_loc
+        if not loc.goal_localized:
+            assert method.perception is not None
+            method.perception.reseed(episode_seed)
+            estimate = method.perception.estimate(env)
+            method.last_estimate = estimate
+            loc = localization_from_estimate(estimate, box_pose_of(env))
+        env.set_S_u_hat(loc.S_u_hat)
+        policy.set_localization(loc)
+
+    method.setup = setup
+    return method

@@ -1,0 +1,499 @@
+"""Training GUAPO and its learning baselines (§IV-D, §V-A): ``guapo train --method guapo|sac|residual ...``.
+
+The paper's schedule (§IV-D): 60 iterations × 2 episodes × at most 1000 steps (20 Hz), episodes ending at success.
+Each env step is: render the 64×64 wrist image, encode it once with the frozen β-VAE (§IV-C), apply the switch of
+eq. 2 (:class:`~guapo_robosuite.learning.hybrid_env.GuapoEnv`), store the transition with its *executed* action
+(§III-C, :class:`~guapo_robosuite.learning.replay.ExecutedActionReplayBuffer`), then one SAC update
+(``gradient_steps`` per step once ``learning_starts`` steps are in the buffer).
+
+The loop is written here, not SB3's ``learn()``: ``learn`` counts steps, not episodes, and its callback can only
+stop it *before* a transition is stored; this loop calls the same pieces (``predict``, the warm-up
+``action_space.sample()``, ``ReplayBuffer.add``, ``SAC.train``) in the same order as SB3's ``collect_rollouts``.
+
+Output folder ``DIR``::
+
+    vae.pt            a copy of the frozen β-VAE used (the run is self-contained; SHA-256 in meta.json)
+    progress.csv      one row per iteration (see :data:`PROGRESS_COLUMNS`)
+    tb/               TensorBoard logs (SAC losses, entropy coefficient, per-iteration metrics)
+    checkpoints/...   the latest checkpoint (every iteration; the last one is the final state), see ``checkpoint.py``
+    latest.json       pointer to it
+
+**Resume.** Checkpoints are taken at iteration boundaries (no episode in flight) and hold every state that the
+future depends on: networks, optimisers, log α, the replay buffer, step/update counters, localisation, and the RNG
+states of numpy (replay sampling), python, torch (SAC's action sampling) and the action space (warm-up actions).
+The env and perception streams are re-derived instead: episode k is reset with the seed
+:func:`training_episode_seed` (seed, k) (perception noise, and the box pose when it is placed at random), and a
+fixed box is placed from ``seed`` itself. With torch's deterministic algorithms and a fixed thread count, a resumed
+run therefore reproduces the uninterrupted run bit for bit (tests/test_training.py checks progress.csv and the
+final parameters).
+
+**SAC hyper-parameters** (the paper gives none; chosen on training seeds only; see :class:`TrainConfig`):
+``learning_starts=1000`` (one full episode of warm-up data; for GUAPO most of it is π_MB's approach, which is cheap
+guidance, and uniform random actions inside Ŝ_u, the exploration that can find the hole), ``batch_size=256``,
+one gradient step per env step (the UTD ratio of SAC; more would multiply the ~17 ms update cost),
+``buffer_size=120_000`` (the whole 120-episode budget: nothing is ever overwritten), ``gamma=0.99`` (a 100-step
+effective horizon, longer than a typical insertion phase inside Ŝ_u, which matters with the −1 per step reward),
+the learnt entropy coefficient with target −dim(A) = −3 started at α = 0.1 instead of SB3's 1.0 (with rewards of
+magnitude ≤ 1 per step, α = 1 makes the first thousands of updates pure entropy maximisation), τ = 0.005,
+lr = 3e-4 and the 2-layer 256-unit MLP of §IV-C for actor and critics.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import io
+import math
+import time
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+import torch
+from stable_baselines3 import SAC
+from stable_baselines3.common.logger import configure
+from tqdm import tqdm
+
+from guapo_robosuite.errors import ConfigError, DataFileError, OutputExistsError
+from guapo_robosuite.fileio import atomic_write_bytes
+from guapo_robosuite.learning.checkpoint import LATEST, read_meta, resolve_checkpoint, restore_sac, save_checkpoint
+from guapo_robosuite.learning.hybrid_env import MODES, GuapoEnv, HybridEnvConfig, Localization, box_pose_of
+from guapo_robosuite.learning.replay import ExecutedActionReplayBuffer
+from guapo_robosuite.perception.perceive import DETECTORS, EnvPerception
+
+VAE_COPY = "vae.pt"
+PROGRESS = "progress.csv"
+#: Columns of progress.csv; the wall-time columns are the only ones that differ between identical runs.
+PROGRESS_COLUMNS: tuple[str, ...] = (
+    "iteration",
+    "episodes",
+    "env_steps",
+    "success",
+    "steps_to_success",
+    "entered_S_u",
+    "entered_S_u_hat",
+    "rl_fraction",
+    "goal_localized",
+    "perception_runs",
+    "mean_return",
+    "wall_time_s",
+    "total_wall_time_s",
+)
+#: Mixed into the training episode seeds so they never coincide with ``evaluation.episode_seed(seed, trial)``.
+TRAIN_SEED_TAG = 0x67756170
+
+
+def training_episode_seed(seed: int, episode: int) -> int:
+    """The 32-bit seed of training episode ``episode`` (perception noise; box pose when placed at random)."""
+    return int(np.random.SeedSequence([seed, TRAIN_SEED_TAG, episode]).generate_state(1)[0])
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """One training run (defaults: the paper's schedule, §IV-D; SAC settings: see the module docstring)."""
+
+    method: Literal["guapo", "sac", "residual"] = "guapo"
+    """Which learner: GUAPO (switch, sparse reward), SAC (RL everywhere) or Residual (a_MB + a_RL), §V-A."""
+    vae_path: str = ""
+    """Path of the frozen β-VAE checkpoint (``guapo train-vae``); copied into the run folder. Required."""
+    detector: Literal["learned", "simulated"] = "learned"
+    """Perception at reset: the trained keypoint CNN (DOPE stand-in) or the simulated detector."""
+    iterations: int = 60
+    """Training iterations; a checkpoint is written after each (§IV-D: 60)."""
+    episodes_per_iteration: int = 2
+    """Episodes per iteration (§IV-D: 2)."""
+    horizon: int = 1000
+    """Maximum steps per episode at 20 Hz; an episode also ends at success (§IV-D: 1000)."""
+    seed: int = 0
+    """Training seed (networks, replay sampling, perception noise, box pose). Keep it apart from evaluation seeds."""
+    box_placement: Literal["fixed", "random"] = "fixed"
+    """'fixed': one box pose for the whole run (the paper's set-up, where loop closure pays off); 'random': a new
+    pose every episode (localisation is then forgotten at every reset)."""
+    loop_closure: bool = True
+    """GUAPO's Ŝ_u ← S_u(ĥ) after the first success (Algorithm 1); ignored by the baselines."""
+    learning_starts: int = 1000
+    """Env steps of uniform random agent actions before SAC updates start, steps."""
+    batch_size: int = 256
+    """SAC minibatch size, transitions."""
+    gradient_steps: int = 1
+    """SAC updates per env step (update-to-data ratio)."""
+    buffer_size: int = 120_000
+    """Replay capacity, transitions (default: the whole 60 × 2 × 1000-step budget)."""
+    gamma: float = 0.99
+    """Discount factor per 20 Hz step, dimensionless, in (0, 1)."""
+    tau: float = 0.005
+    """Polyak coefficient of the target critics, dimensionless, in (0, 1]."""
+    learning_rate: float = 3e-4
+    """Adam learning rate of actor, critics and entropy coefficient."""
+    ent_coef_init: float = 0.1
+    """Initial value of SAC's learnt entropy coefficient α, > 0."""
+    target_entropy: float = -3.0
+    """SAC's entropy target, nats (−dim(A) for the 3-D Δx action)."""
+    net_arch: tuple[int, ...] = (256, 256)
+    """Hidden layer widths of the actor and critic MLPs (§IV-C: a 2-layer MLP)."""
+    residual_zero_init: bool = True
+    """Residual only: zero the actor's mean layer so the initial residual mean is 0 (as RPL does)."""
+    torch_threads: int = 1
+    """torch CPU threads (1 measured fastest for these small nets on a shared 2-core machine)."""
+
+    def __post_init__(self) -> None:
+        if self.method not in MODES:
+            raise ConfigError(f"method must be one of {MODES}, got {self.method!r}")
+        if self.detector not in DETECTORS:
+            raise ConfigError(f"detector must be one of {DETECTORS}, got {self.detector!r}")
+        if self.box_placement not in ("fixed", "random"):
+            raise ConfigError(f"box_placement must be 'fixed' or 'random', got {self.box_placement!r}")
+        if not isinstance(self.vae_path, str):
+            raise ConfigError(f"vae_path must be a string, got {self.vae_path!r}")
+        positive_ints = ("iterations", "episodes_per_iteration", "horizon", "batch_size", "gradient_steps", "buffer_size")
+        for name in (*positive_ints, "torch_threads"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ConfigError(f"{name} must be a positive integer, got {v!r}")
+        for name in ("seed", "learning_starts"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+                raise ConfigError(f"{name} must be a non-negative integer, got {v!r}")
+        for name in ("gamma", "tau", "learning_rate", "ent_coef_init", "target_entropy"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise ConfigError(f"{name} must be a finite number, got {v!r}")
+        if not 0.0 < self.gamma < 1.0:
+            raise ConfigError(f"gamma must be in (0, 1), got {self.gamma}")
+        if not 0.0 < self.tau <= 1.0:
+            raise ConfigError(f"tau must be in (0, 1], got {self.tau}")
+        for name in ("learning_rate", "ent_coef_init"):
+            if getattr(self, name) <= 0:
+                raise ConfigError(f"{name} must be > 0, got {getattr(self, name)}")
+        arch = self.net_arch
+        if not isinstance(arch, tuple) or not arch or any(isinstance(w, bool) or not isinstance(w, int) or w < 1 for w in arch):
+            raise ConfigError(f"net_arch must be a non-empty tuple of positive ints, got {arch!r}")
+        for name in ("loop_closure", "residual_zero_init"):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(f"{name} must be a bool, got {getattr(self, name)!r}")
+
+    def replace(self, **changes: Any) -> TrainConfig:
+        """A copy with ``changes``; unknown names raise :class:`ConfigError`."""
+        known = {f.name for f in fields(self)}
+        unknown = sorted(set(changes) - known)
+        if unknown:
+            raise ConfigError(f"unknown TrainConfig field(s) {unknown}")
+        return TrainConfig(**{**asdict(self), **changes})
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready values (tuples become lists)."""
+        return {f.name: list(v) if isinstance(v := getattr(self, f.name), tuple) else v for f in fields(self)}
+
+    @classmethod
+    def from_dict(cls, values: dict[str, Any]) -> TrainConfig:
+        """Inverse of :meth:`to_dict`; unknown names raise :class:`ConfigError`."""
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ConfigError(f"unknown TrainConfig field(s) {unknown}")
+        vals = dict(values)
+        if "net_arch" in vals and isinstance(vals["net_arch"], list):
+            vals["net_arch"] = tuple(vals["net_arch"])
+        return cls(**vals)
+
+
+# ------------------------------------------------------------------------------------------------
+# building the pieces
+# ------------------------------------------------------------------------------------------------
+def file_sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def make_env(config: TrainConfig, encoder: Any, box_placement: str | None = None) -> GuapoEnv:
+    """PegInHole (wrist camera, sparse reward for GUAPO / shaped for the baselines) wrapped in :class:`GuapoEnv`."""
+    import robosuite
+
+    import guapo_robosuite  # noqa: F401  (registers PegInHole)
+
+    reward_mode = "sparse" if config.method == "guapo" else "shaped"
+    env = robosuite.make(
+        "PegInHole",
+        robots="Panda",
+        seed=config.seed,
+        horizon=config.horizon,
+        reward_mode=reward_mode,
+        box_placement=box_placement or config.box_placement,
+        use_wrist_camera=True,
+    )
+    perception = EnvPerception(env, config.detector, seed=config.seed)
+    hybrid = HybridEnvConfig(mode=config.method, loop_closure=config.loop_closure)
+    return GuapoEnv(env, encoder, perception, hybrid)
+
+
+def build_sac(config: TrainConfig, env: GuapoEnv) -> SAC:
+    """SB3 SAC rebuilt from the config (the checkpoint's states are loaded into it, never unpickled)."""
+    model = SAC(
+        "MlpPolicy",
+        env,
+        learning_rate=config.learning_rate,
+        buffer_size=config.buffer_size,
+        learning_starts=config.learning_starts,
+        batch_size=config.batch_size,
+        tau=config.tau,
+        gamma=config.gamma,
+        train_freq=1,
+        gradient_steps=config.gradient_steps,
+        replay_buffer_class=ExecutedActionReplayBuffer,
+        ent_coef=f"auto_{config.ent_coef_init}",
+        target_entropy=config.target_entropy,
+        policy_kwargs={"net_arch": list(config.net_arch)},
+        seed=config.seed,
+        device="cpu",
+        verbose=0,
+    )
+    if config.method == "residual" and config.residual_zero_init:
+        mu = model.actor.mu  # the last layer of the actor's mean (nn.Linear)
+        assert isinstance(mu, torch.nn.Linear)
+        with torch.no_grad():
+            mu.weight.zero_()
+            mu.bias.zero_()
+    return model
+
+
+def _versions() -> dict[str, str]:
+    import gymnasium
+    import mujoco
+    import robosuite
+    import stable_baselines3
+
+    import guapo_robosuite
+
+    return {
+        "guapo_robosuite": guapo_robosuite.__version__,
+        "stable_baselines3": stable_baselines3.__version__,
+        "torch": torch.__version__,
+        "numpy": np.__version__,
+        "gymnasium": gymnasium.__version__,
+        "robosuite": robosuite.__version__,
+        "mujoco": mujoco.__version__,
+    }
+
+
+def _write_progress(out: Path, rows: list[dict[str, Any]]) -> None:
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=list(PROGRESS_COLUMNS), lineterminator="\n")
+    writer.writeheader()
+    for row in rows:
+        writer.writerow({k: "" if row.get(k) is None else row[k] for k in PROGRESS_COLUMNS})
+    atomic_write_bytes(out / PROGRESS, buf.getvalue().encode())
+
+
+def _check_resumable(saved: dict[str, Any], config: TrainConfig, path: Path) -> None:
+    """Every field but ``iterations`` (a run may be extended) must match the checkpoint's config."""
+    mine = config.to_dict()
+    differ = sorted(k for k in set(saved) | set(mine) if k != "iterations" and saved.get(k) != mine.get(k))
+    if differ:
+        detail = ", ".join(f"{k}: checkpoint {saved.get(k)!r} vs now {mine.get(k)!r}" for k in differ)
+        raise ConfigError(f"cannot resume {str(path)!r} with a different config ({detail})")
+
+
+# ------------------------------------------------------------------------------------------------
+# the training loop
+# ------------------------------------------------------------------------------------------------
+def train(config: TrainConfig, out_dir: str | Path, resume: bool = False, progress: bool = True) -> dict[str, Any]:
+    """Train ``config.method`` into ``out_dir`` (see the module docstring); returns a summary dict.
+
+    Without ``resume`` an existing non-empty ``out_dir`` raises :class:`OutputExistsError`. With ``resume`` the
+    run continues from the latest checkpoint in ``out_dir`` (or starts there if it has none yet) up to
+    ``config.iterations``; its config must otherwise equal the checkpoint's (:class:`ConfigError` names the
+    fields that differ), and a checkpoint of another method raises :class:`DataFileError`.
+    """
+    if not isinstance(config, TrainConfig):
+        raise ConfigError(f"config must be a TrainConfig, got {type(config).__name__}")
+    from guapo_robosuite.learning.vae import FrozenEncoder
+
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise OutputExistsError(f"output {str(out)!r} exists and is not a folder")
+    ckpt: Path | None = None
+    meta: dict[str, Any] = {}
+    if resume and (out / LATEST).exists():
+        ckpt = resolve_checkpoint(out)
+        meta = read_meta(ckpt, config.method)
+        _check_resumable(meta["config"], config, ckpt / "meta.json")
+    elif not resume and out.exists() and any(out.iterdir()):
+        raise OutputExistsError(f"output folder {str(out)!r} is not empty; pass --resume to continue the run in it")
+    out.mkdir(parents=True, exist_ok=True)
+
+    vae_copy = out / VAE_COPY
+    if ckpt is None:
+        if not config.vae_path:
+            raise ConfigError("vae_path must name the frozen β-VAE checkpoint (train one with `guapo train-vae`)")
+        src = Path(config.vae_path)
+        if not src.is_file():
+            raise DataFileError(f"{str(src)!r}: vae_path is not a file")
+        FrozenEncoder.load(src)  # validate before copying
+        atomic_write_bytes(vae_copy, src.read_bytes())
+    vae_sha = file_sha256(vae_copy) if vae_copy.is_file() else ""
+    if ckpt is not None and meta.get("vae_sha256") != vae_sha:
+        raise DataFileError(f"{str(vae_copy)!r}: SHA-256 differs from the one recorded in the checkpoint")
+    encoder = FrozenEncoder.load(vae_copy)
+
+    old_threads = torch.get_num_threads()
+    old_det = torch.are_deterministic_algorithms_enabled()
+    torch.set_num_threads(config.torch_threads)
+    torch.use_deterministic_algorithms(True)
+    genv = make_env(config, encoder)
+    try:
+        return _run(config, out, ckpt, genv, vae_sha, progress)
+    finally:
+        genv.close()
+        torch.set_num_threads(old_threads)
+        torch.use_deterministic_algorithms(old_det)
+
+
+def _run(config: TrainConfig, out: Path, ckpt: Path | None, genv: GuapoEnv, vae_sha: str, progress: bool) -> dict[str, Any]:
+    model = build_sac(config, genv)
+    model.set_logger(configure(str(out / "tb"), ["tensorboard"]))
+    rows: list[dict[str, Any]] = []
+    iteration = episode = 0
+    total_wall = 0.0
+    fixed_pose: list[float] | None = None
+    if ckpt is not None:
+        state = restore_sac(model, ckpt)
+        try:
+            iteration, episode = int(state["iteration"]), int(state["episode"])
+            rows = list(state["progress"])
+            total_wall = float(state["total_wall_time_s"])
+            fixed_pose = state["box_pose"]
+            genv.restore_localization(Localization.from_dict(state["localization"]))
+        except (KeyError, TypeError, ValueError, ConfigError) as exc:
+            raise DataFileError(f"{str(ckpt / 'state.json')!r}: malformed trainer state: {exc}") from exc
+    if config.box_placement == "fixed":
+        genv.env.reseed(config.seed)  # the fixed box pose is a function of the seed alone
+    buffer = model.replay_buffer
+    assert isinstance(buffer, ExecutedActionReplayBuffer)
+    meta = {
+        "method": config.method,
+        "config": config.to_dict(),
+        "versions": _versions(),
+        "observation_dim": int(genv.observation_space.shape[0]) if genv.observation_space.shape else 0,
+        "vae_file": VAE_COPY,
+        "vae_sha256": vae_sha,
+        "hybrid_env": genv.config.to_dict(),
+    }
+    start_steps = model.num_timesteps
+    t_run = time.perf_counter()
+    bar = tqdm(range(iteration, config.iterations), desc=f"train {config.method}", unit="it", disable=not progress,
+               initial=iteration, total=config.iterations)
+    for it in bar:
+        t0 = time.perf_counter()
+        ep_records = []
+        for _ in range(config.episodes_per_iteration):
+            ep_records.append(_run_episode(model, genv, buffer, training_episode_seed(config.seed, episode)))
+            episode += 1
+            pose = list(box_pose_of(genv.env))
+            if config.box_placement == "fixed":
+                if fixed_pose is not None and fixed_pose != pose:
+                    raise DataFileError(f"{str(out)!r}: the fixed box pose differs from the checkpoint's ({fixed_pose} vs {pose})")
+                fixed_pose = pose
+        wall = time.perf_counter() - t0
+        total_wall += wall
+        row = _iteration_row(it + 1, episode, model.num_timesteps, ep_records, genv, wall, total_wall)
+        rows.append(row)
+        for key in ("success", "steps_to_success", "entered_S_u", "entered_S_u_hat", "rl_fraction", "mean_return"):
+            if row[key] is not None:
+                model.logger.record(f"iteration/{key}", row[key])
+        model.logger.record("iteration/goal_localized", int(row["goal_localized"]))
+        model.logger.dump(model.num_timesteps)
+        state_out = {
+            "iteration": it + 1,
+            "episode": episode,
+            "progress": rows,
+            "total_wall_time_s": total_wall,
+            "localization": genv.localization.to_dict(),
+            "box_pose": fixed_pose if config.box_placement == "fixed" else None,
+        }
+        _write_progress(out, rows)
+        save_checkpoint(out, f"iter_{it + 1:06d}", model, meta, state_out)
+        bar.set_postfix(success=row["success"], rl=f"{row['rl_fraction']:.2f}", loc=int(row["goal_localized"]))
+    elapsed = time.perf_counter() - t_run
+    steps = model.num_timesteps - start_steps
+    if ckpt is None and not rows:
+        _write_progress(out, rows)
+    if model.logger is not None:
+        model.logger.close()
+    return {
+        "out_dir": str(out),
+        "method": config.method,
+        "iterations": len(rows),
+        "env_steps": int(model.num_timesteps),
+        "steps_this_call": int(steps),
+        "steps_per_s": steps / elapsed if elapsed > 0 and steps else None,
+        "final": rows[-1] if rows else None,
+        "checkpoint": str(resolve_checkpoint(out)) if (out / LATEST).exists() else None,
+        "goal_localized": genv.goal_localized,
+    }
+
+
+def _run_episode(model: SAC, genv: GuapoEnv, buffer: ExecutedActionReplayBuffer, seed: int) -> dict[str, Any]:
+    """One episode, as SB3's ``collect_rollouts`` + ``train`` would run it, with the executed actions stored."""
+    obs, info = genv.reset(seed=seed)
+    steps = rl_steps = 0
+    ret = 0.0
+    entered_s_u = bool(info["in_S_u"])
+    entered_hat = bool(info["in_S_u_hat"])
+    perceived = bool(info["perception_ran"])
+    while True:
+        if model.num_timesteps < model.learning_starts:
+            action = np.asarray(model.action_space.sample(), dtype=np.float32)  # warm-up (SB3's _sample_action)
+        else:
+            action, _ = model.predict(obs, deterministic=False)
+        new_obs, reward, terminated, truncated, info = genv.step(action)
+        model.num_timesteps += 1
+        steps += 1
+        rl_steps += int(info["rl_active"])
+        ret += reward
+        entered_s_u |= bool(info["in_S_u"])
+        entered_hat |= bool(info["in_S_u_hat"])
+        done = terminated or truncated
+        buffer.add(
+            obs[None], new_obs[None], np.asarray(action)[None], np.array([reward], dtype=np.float32),
+            np.array([done], dtype=np.float32), [info],
+        )  # obs (1, obs_dim); the action is replaced by info[REPLAY_ACTION_KEY]
+        obs = new_obs
+        if model.num_timesteps > model.learning_starts:
+            model.train(gradient_steps=model.gradient_steps, batch_size=model.batch_size)
+        if done:
+            break
+    return {
+        "success": bool(terminated),
+        "steps": steps,
+        "rl_steps": rl_steps,
+        "return": ret,
+        "entered_S_u": entered_s_u,
+        "entered_S_u_hat": entered_hat,
+        "perceived": perceived,
+    }
+
+
+def _iteration_row(
+    iteration: int, episodes: int, env_steps: int, eps: list[dict[str, Any]], genv: GuapoEnv, wall: float, total: float
+) -> dict[str, Any]:
+    successes = [e["steps"] for e in eps if e["success"]]
+    steps = sum(e["steps"] for e in eps)
+    return {
+        "iteration": iteration,
+        "episodes": episodes,
+        "env_steps": env_steps,
+        "success": float(np.mean([e["success"] for e in eps])),
+        "steps_to_success": float(np.mean(successes)) if successes else None,
+        "entered_S_u": float(np.mean([e["entered_S_u"] for e in eps])),
+        "entered_S_u_hat": float(np.mean([e["entered_S_u_hat"] for e in eps])),
+        "rl_fraction": sum(e["rl_steps"] for e in eps) / steps if steps else 0.0,
+        "goal_localized": bool(genv.goal_localized),
+        "perception_runs": int(sum(e["perceived"] for e in eps)),
+        "mean_return": float(np.mean([e["return"] for e in eps])),
+        "wall_time_s": round(wall, 3),
+        "total_wall_time_s": round(total, 3),
+    }

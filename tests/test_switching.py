@@ -1,0 +1,147 @@
+"""The uncertainty switch of eq. 2 (§III-A, §III-C): π_MB outside Ŝ_u, π_RL inside, handed over exactly at the
+boundary of Ŝ_u in both directions; and the baselines' action composition (§V-A)."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+
+import numpy as np
+import pytest
+import robosuite
+import torch
+
+import guapo_robosuite  # noqa: F401  (registers PegInHole)
+from guapo_robosuite.controllers.attractor import Attractor
+from guapo_robosuite.controllers.scripted import MBPolicy
+from guapo_robosuite.environments.regions import BoxRegion
+from guapo_robosuite.errors import ConfigError, EnvStateError
+from guapo_robosuite.learning.hybrid_env import (
+    GuapoEnv,
+    HybridController,
+    HybridEnvConfig,
+    Localization,
+    box_pose_of,
+)
+from guapo_robosuite.learning.vae import BetaVAE, FrozenEncoder
+from guapo_robosuite.perception.perceive import EnvPerception
+
+torch.set_num_threads(1)
+
+
+def make_genv(mode: str, **env_kw: object) -> GuapoEnv:
+    torch.manual_seed(0)
+    encoder = FrozenEncoder(BetaVAE())  # random weights: the switch does not depend on what the latent means
+    reward_mode = "sparse" if mode == "guapo" else "shaped"
+    env = robosuite.make("PegInHole", robots="Panda", seed=0, box_placement="fixed", reward_mode=reward_mode, **env_kw)
+    return GuapoEnv(env, encoder, EnvPerception(env, "simulated", seed=0), HybridEnvConfig(mode=mode))
+
+
+def hand_set(genv: GuapoEnv, region: BoxRegion) -> None:
+    loc = Localization(region, region.center_world.copy(), np.zeros(3), False, "test", box_pose_of(genv.env))
+    genv.controller.set_localization(loc)
+    genv.env.set_S_u_hat(region)
+
+
+@pytest.fixture(scope="module")
+def guapo_env() -> Iterator[GuapoEnv]:
+    genv = make_genv("guapo", horizon=200)
+    yield genv
+    genv.close()
+
+
+def test_observation_is_71_float32_local_vector(guapo_env: GuapoEnv) -> None:
+    obs, info = guapo_env.reset(seed=3)
+    assert obs.shape == (71,) and obs.dtype == np.float32
+    assert guapo_env.observation_space.shape == (71,)
+    assert info["perception_ran"] and info["S_u_hat"] is not None
+    assert info["pose_samples_world"].shape[1:] == (4, 4)
+    assert np.allclose(obs[64:], guapo_env.env._get_observations()["robot0_joint_vel"], atol=1e-6)
+
+
+def test_switch_hands_over_exactly_at_the_boundary_both_ways(guapo_env: GuapoEnv) -> None:
+    guapo_env.reset(seed=4)
+    tip0 = guapo_env.env.peg_tip_pos_world
+    region = BoxRegion(tip0 + np.array([0.10, 0.0, 0.0]), np.array([0.03, 0.03, 0.03]), 0.0, "S_u_hat")
+    hand_set(guapo_env, region)
+    attractor = Attractor()
+    proposal = np.array([1.0, 0.0, 0.0])  # π_RL keeps pushing +x: it enters Ŝ_u (via π_MB) and leaves it again
+    history = []
+    for _ in range(40):
+        tip = guapo_env.env.peg_tip_pos_world
+        inside = bool(region.contains(tip))
+        _, _, term, trunc, info = guapo_env.step(proposal)
+        assert info["rl_active"] == inside  # α(s_t) = 1[tip ∈ Ŝ_u], evaluated before the action
+        if inside:
+            np.testing.assert_array_equal(info["executed_action"], proposal.astype(np.float32))
+        else:
+            expected = attractor.action(tip, region.center_world)
+            np.testing.assert_allclose(info["executed_action"], expected.astype(np.float32))
+        np.testing.assert_array_equal(info["policy_action"], proposal.astype(np.float32))
+        history.append(inside)
+        assert not (term or trunc)
+    flips = [(a, b) for a, b in zip(history, history[1:]) if a != b]
+    assert (False, True) in flips and (True, False) in flips  # MB → RL and RL → MB both happened
+
+
+def test_step_before_reset_refused() -> None:
+    genv = make_genv("guapo", horizon=5)
+    try:
+        genv._needs_reset = True
+        with pytest.raises(EnvStateError):
+            genv.step(np.zeros(3))
+    finally:
+        genv.close()
+
+
+def test_wrong_reward_mode_refused() -> None:
+    env = robosuite.make("PegInHole", robots="Panda", seed=0, reward_mode="shaped", horizon=5)
+    try:
+        with pytest.raises(ConfigError, match="reward_mode"):
+            GuapoEnv(env, FrozenEncoder(BetaVAE()), EnvPerception(env, "simulated"), HybridEnvConfig(mode="guapo"))
+    finally:
+        env.close_renderers()
+        env.close()
+
+
+def test_baseline_controllers() -> None:
+    region = BoxRegion(np.array([0.0, -0.1, 0.9]), np.array([0.04, 0.04, 0.08]), 0.0, "S_u_hat")
+    loc = Localization(region, region.center_world.copy(), np.full(3, 0.01), False, "test", None)
+    tip = np.array([0.3, 0.2, 1.1])
+    a = np.array([0.9, -0.5, 0.8])
+    sac = HybridController("sac")
+    sac.set_localization(loc)
+    executed, replay, rl = sac.act(tip, a)
+    assert rl and np.array_equal(executed, a) and np.array_equal(replay, a)
+    res = HybridController("residual")
+    res.set_localization(loc)
+    a_mb = MBPolicy(region.center_world).predict({"peg_tip_pos": tip})
+    executed, replay, rl = res.act(tip, a)
+    np.testing.assert_allclose(executed, np.clip(a_mb + a, -1, 1))
+    np.testing.assert_allclose(replay, executed - a_mb)  # the effective residual
+    assert np.all(np.abs(replay) <= np.abs(a) + 1e-12)
+
+
+def test_baseline_observation_is_74_with_relative_tip() -> None:
+    genv = make_genv("sac", horizon=5)
+    try:
+        obs, _ = genv.reset(seed=1)
+        assert obs.shape == (74,) and obs.dtype == np.float32
+        rel = genv.env.peg_tip_pos_world - genv.localization.mu_hole_world
+        np.testing.assert_allclose(obs[71:], rel.astype(np.float32), atol=1e-6)
+        _, reward, _, _, info = genv.step(np.zeros(3))
+        assert info["rl_active"] and reward < 0.0  # shaped: −‖tip − μ̂_hole‖ far from Ŝ_u
+    finally:
+        genv.close()
+
+
+def test_expose_estimate_obs_dict() -> None:
+    torch.manual_seed(0)
+    env = robosuite.make("PegInHole", robots="Panda", seed=0, horizon=5)
+    genv = GuapoEnv(env, FrozenEncoder(BetaVAE()), EnvPerception(env, "simulated", seed=0),
+                    HybridEnvConfig(expose_estimate_obs=True))
+    try:
+        obs, info = genv.reset(seed=2)
+        assert obs["local"].shape == (71,) and obs["estimate"].shape == (12,)
+        np.testing.assert_allclose(obs["estimate"][:3], info["mu_hole_world"].astype(np.float32))
+    finally:
+        genv.close()

@@ -1,0 +1,142 @@
+"""Training (§IV-D): each method trains; checkpoints are safe and a resumed run equals an uninterrupted one."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+import pytest
+import robosuite
+import torch
+
+import guapo_robosuite  # noqa: F401  (registers PegInHole)
+from guapo_robosuite.errors import ConfigError, DataFileError, OutputExistsError
+from guapo_robosuite.experiments.evaluation import run_episode
+from guapo_robosuite.learning.checkpoint import resolve_checkpoint
+from guapo_robosuite.learning.evaluation_methods import load_learned_method
+from guapo_robosuite.learning.training import PROGRESS_COLUMNS, TrainConfig, train
+from guapo_robosuite.learning.vae import CHECKPOINT_FORMAT, CHECKPOINT_VERSION, BetaVAE, VAETrainingConfig
+
+torch.set_num_threads(1)
+WALL = {"wall_time_s", "total_wall_time_s"}
+
+
+@pytest.fixture(scope="module")
+def vae_file(tmp_path_factory: pytest.TempPathFactory) -> str:
+    """A β-VAE checkpoint with random weights (the file format of train_vae); enough to exercise training."""
+    torch.manual_seed(0)
+    cfg = VAETrainingConfig.preset("cpu")
+    model = BetaVAE.from_config(cfg)
+    path = tmp_path_factory.mktemp("vae") / "vae.pt"
+    ckpt = {"format": CHECKPOINT_FORMAT, "format_version": CHECKPOINT_VERSION,
+            "state_dict": model.state_dict(), "metadata": {"config": cfg.to_dict()}}
+    torch.save(ckpt, path)
+    return str(path)
+
+
+def small(vae: str, **kw: object) -> TrainConfig:
+    base = dict(vae_path=vae, detector="simulated", horizon=40, iterations=2, learning_starts=20, batch_size=32,
+                buffer_size=1000, net_arch=(32, 32), seed=3)
+    base.update(kw)
+    return TrainConfig(**base)  # type: ignore[arg-type]
+
+
+def rows(out: Path) -> list[dict[str, str]]:
+    with open(out / "progress.csv") as f:
+        return [{k: v for k, v in r.items() if k not in WALL} for r in csv.DictReader(f)]
+
+
+@pytest.mark.parametrize("method", ["guapo", "sac", "residual"])
+def test_each_method_trains(method: str, vae_file: str, tmp_path: Path) -> None:
+    out = tmp_path / method
+    result = train(small(vae_file, method=method), out, progress=False)
+    assert result["iterations"] == 2 and 2 <= result["env_steps"] <= 2 * 2 * 40
+    with open(out / "progress.csv") as f:
+        table = list(csv.DictReader(f))
+    assert [r["iteration"] for r in table] == ["1", "2"] and list(table[0]) == list(PROGRESS_COLUMNS)
+    ckpt = resolve_checkpoint(out)
+    assert ckpt.name == "iter_000002"
+    for name in ("meta.json", "policy.pt", "optim.pt", "replay.npz", "state.json"):
+        assert (ckpt / name).is_file()
+    with np.load(ckpt / "replay.npz", allow_pickle=False) as data:
+        assert data["observations"].shape == (result["env_steps"], 1, 71 if method == "guapo" else 74)
+        assert np.all(np.abs(data["actions"]) <= 1.0)
+    assert any((out / "tb").rglob("events.out.tfevents*"))
+    if method == "guapo":
+        assert float(table[0]["rl_fraction"]) < 1.0  # π_MB drove part of the way
+    else:
+        assert float(table[0]["rl_fraction"]) == 1.0
+
+
+def test_resume_gives_the_same_run_bitwise(vae_file: str, tmp_path: Path) -> None:
+    full, split = tmp_path / "full", tmp_path / "split"
+    train(small(vae_file, iterations=3, horizon=25), full, progress=False)
+    train(small(vae_file, iterations=2, horizon=25), split, progress=False)
+    with pytest.raises(OutputExistsError):
+        train(small(vae_file, iterations=3, horizon=25), split, progress=False)
+    train(small(vae_file, iterations=3, horizon=25), split, resume=True, progress=False)  # extend 2 → 3 iterations
+    assert rows(full) == rows(split) and len(rows(full)) == 3
+    a, b = resolve_checkpoint(full), resolve_checkpoint(split)
+    for name in ("policy.pt", "optim.pt"):
+        sa = torch.load(a / name, weights_only=True)
+        sb = torch.load(b / name, weights_only=True)
+        if name == "policy.pt":
+            assert sa.keys() == sb.keys()
+            for k in sa:
+                assert torch.equal(sa[k], sb[k]), k
+        else:
+            assert torch.equal(sa["log_ent_coef"], sb["log_ent_coef"])
+            assert torch.equal(sa["torch_rng"], sb["torch_rng"])
+    with np.load(a / "replay.npz") as ra, np.load(b / "replay.npz") as rb:
+        for k in ra.files:
+            np.testing.assert_array_equal(ra[k], rb[k])
+    # resuming with another method, or a changed setting, is refused
+    with pytest.raises(DataFileError, match="method"):
+        train(small(vae_file, iterations=4, horizon=25, method="sac"), split, resume=True, progress=False)
+    with pytest.raises(ConfigError, match="gamma"):
+        train(small(vae_file, iterations=4, horizon=25, gamma=0.9), split, resume=True, progress=False)
+
+
+def test_learned_method_evaluates_and_bad_checkpoints_are_refused(vae_file: str, tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    train(small(vae_file, iterations=1, horizon=20), out, progress=False)
+    env = robosuite.make("PegInHole", robots="Panda", seed=0, horizon=20)
+    try:
+        for setting in ("fixed", "moved"):
+            method = load_learned_method("guapo", out, env, "simulated", setting=setting)
+            record = run_episode(env, method, seed=1234)
+            assert record["steps"] >= 1 and record["entered_S_u_hat"] is not None
+            assert "perception" in record  # not localised by this tiny run: perception ran
+        with pytest.raises(DataFileError, match="method"):
+            load_learned_method("sac", out, env, "simulated")
+        ckpt = resolve_checkpoint(out)
+        (ckpt / "policy.pt").write_bytes(b"not a tensor file")
+        with pytest.raises(DataFileError, match="policy.pt"):
+            load_learned_method("guapo", out, env, "simulated")
+    finally:
+        env.close_renderers()
+        env.close()
+    with pytest.raises(DataFileError, match="checkpoint"):
+        load_learned_method("guapo", tmp_path / "nowhere", None, "simulated")  # type: ignore[arg-type]
+
+
+def test_config_validation_names_the_field() -> None:
+    with pytest.raises(ConfigError, match="gamma"):
+        TrainConfig(gamma=1.5)
+    with pytest.raises(ConfigError, match="method"):
+        TrainConfig(method="ppo")  # type: ignore[arg-type]
+    with pytest.raises(ConfigError, match="net_arch"):
+        TrainConfig(net_arch=())
+    assert TrainConfig.from_dict(TrainConfig().to_dict()) == TrainConfig()
+
+
+@pytest.mark.slow
+def test_guapo_learns_to_insert_with_the_simulated_detector(vae_file: str, tmp_path: Path) -> None:
+    """A small budget (12 × 2 episodes of ≤ 400 steps): GUAPO inserts, closes the loop, and keeps inserting."""
+    cfg = TrainConfig(vae_path=vae_file, detector="simulated", iterations=12, horizon=400, seed=1)
+    result = train(cfg, tmp_path / "slow", progress=False)
+    table = rows(tmp_path / "slow")
+    successes = [float(r["success"]) for r in table]
+    assert result["goal_localized"]
+    assert sum(successes[-4:]) >= 2.0, successes
