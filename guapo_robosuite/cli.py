@@ -41,7 +41,13 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     if args.json:
         check_output_path(args.json, args.force)
     result = evaluate(
-        args.method, trials=args.trials, seed=args.seed, progress=not args.no_progress, detector=args.detector
+        args.method,
+        trials=args.trials,
+        seed=args.seed,
+        progress=not args.no_progress,
+        detector=args.detector,
+        checkpoint=args.checkpoint,
+        setting=args.setting,
     )
     print(format_table([result]))
     if args.json:
@@ -74,6 +80,74 @@ def cmd_evaluate_perception(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_collect(args: argparse.Namespace) -> int:
+    from guapo_robosuite.demos.collection import CollectionInterrupted, collect
+
+    env_kwargs = {"horizon": args.horizon} if args.horizon is not None else None
+    try:
+        summary = collect(args.episodes, args.out, seed=args.seed, resume=args.resume, env_kwargs=env_kwargs)
+    except CollectionInterrupted as exc:
+        print(f"guapo collect: interrupted; {args.out} holds {exc.summary.get('total_demos')} finished demos "
+              f"(rerun with --resume to continue)", file=sys.stderr)
+        return 130
+    print(
+        f"{args.out}: {summary['total_demos']} demos, {summary['total_samples']} frames, "
+        f"success rate {summary['success_rate']:.2f}, {summary['frames_per_s']:.0f} frames/s"
+    )
+    return 0
+
+
+def cmd_train_vae(args: argparse.Namespace) -> int:
+    from guapo_robosuite.learning.vae import VAETrainingConfig, train_vae
+
+    overrides = {k: v for k, v in (("epochs", args.epochs), ("beta", args.beta), ("latent_dim", args.latent)) if v is not None}
+    config = VAETrainingConfig.preset(args.preset, **overrides)
+    result = train_vae(args.dataset, args.out, config, force=args.force)
+    final = result.get("final", result)
+    print(f"wrote {args.out}: " + ", ".join(f"{k} {v:.4g}" for k, v in final.items() if isinstance(v, float)))
+    return 0
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    from guapo_robosuite.learning.training import TrainConfig, train
+
+    config = TrainConfig(
+        method=args.method,
+        vae_path=args.vae,
+        detector=args.detector,
+        iterations=args.iterations,
+        episodes_per_iteration=args.episodes_per_iteration,
+        horizon=args.horizon,
+        seed=args.seed,
+        box_placement=args.box_placement,
+    )
+    result = train(config, args.out, resume=args.resume)
+    speed = result["steps_per_s"]
+    print(
+        f"{args.out}: {result['iterations']} iterations, {result['env_steps']} env steps"
+        + (f", {speed:.1f} steps/s" if speed else "")
+        + f"; last iteration: {result['final']}"
+    )
+    return 0
+
+
+def cmd_train_perception(args: argparse.Namespace) -> int:
+    from guapo_robosuite.fileio import check_output_path
+    from guapo_robosuite.perception.learned import PerceptionTrainingConfig, train_perception
+
+    check_output_path(args.out, args.force)
+    flags = (("n_train_images", args.images), ("epochs", args.epochs), ("n_val_images", args.val_images),
+             ("n_val_trials", args.val_trials))
+    config = PerceptionTrainingConfig(seed=args.seed, **{k: v for k, v in flags if v is not None})
+    command = " ".join(["guapo", *sys.argv[1:]]) if sys.argv[1:2] == ["train-perception"] else None
+    result = train_perception(config, args.out, command=command)
+    pipe = result.get("pipeline", {})
+    err = pipe.get("hole_error_cm", {})
+    print(f"wrote {args.out}: validation hole error mean {err.get('mean', float('nan')):.2f} cm, "
+          f"coverage {pipe.get('coverage', float('nan')):.2f}, failures {pipe.get('failures')}")
+    return 0
+
+
 def cmd_bench_env(args: argparse.Namespace) -> int:
     from guapo_robosuite.experiments.benchmarks import bench_env, format_env_bench
     from guapo_robosuite.fileio import atomic_write_json, check_output_path
@@ -89,19 +163,21 @@ def cmd_bench_env(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from guapo_robosuite.experiments.evaluation import METHODS
+    from guapo_robosuite.experiments.evaluation import ALL_METHODS, LEARNED_METHODS, SETTINGS
     from guapo_robosuite.perception.perceive import DETECTORS
 
     parser = argparse.ArgumentParser(prog="guapo", description="GUAPO on robosuite: evaluate, benchmark, reproduce.")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     ev = sub.add_parser("evaluate", help="evaluate a method on PegInHole and print Table I's metrics")
-    ev.add_argument("--method", required=True, choices=sorted(METHODS), help="the method to evaluate")
+    ev.add_argument("--method", required=True, choices=ALL_METHODS, help="the method to evaluate")
     ev.add_argument("--trials", type=_positive_int, default=30, help="number of trials (default 30)")
     ev.add_argument("--seed", type=_non_negative_int, default=0, help="evaluation seed (default 0)")
     ev.add_argument("--json", help="write the results as JSON to this path")
     ev.add_argument("--force", action="store_true", help="overwrite an existing --json file")
-    ev.add_argument("--detector", choices=DETECTORS, default="simulated", help="perception for the *-dope methods")
+    ev.add_argument("--detector", choices=DETECTORS, default="simulated", help="perception of the methods that perceive")
+    ev.add_argument("--checkpoint", help=f"training output folder of a learned method ({', '.join(LEARNED_METHODS)})")
+    ev.add_argument("--setting", choices=SETTINGS, default="fixed", help="learned methods: training box pose or moved box")
     ev.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     ev.set_defaults(func=cmd_evaluate)
 
@@ -114,6 +190,47 @@ def build_parser() -> argparse.ArgumentParser:
     ep.add_argument("--force", action="store_true", help="overwrite existing output files")
     ep.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     ep.set_defaults(func=cmd_evaluate_perception)
+
+    co = sub.add_parser("collect", help="collect scripted demos (wrist images, proprioception, states) as robomimic HDF5")
+    co.add_argument("--episodes", type=_positive_int, required=True, help="number of demos the file should hold")
+    co.add_argument("--out", required=True, help="the .hdf5 file to write")
+    co.add_argument("--resume", action="store_true", help="append to an existing file (after an interruption)")
+    co.add_argument("--seed", type=_non_negative_int, default=None, help="collection seed (default 0, or the file's)")
+    co.add_argument("--horizon", type=_positive_int, default=None, help="steps per demo (default 300)")
+    co.set_defaults(func=cmd_collect)
+
+    tv = sub.add_parser("train-vae", help="train the beta-VAE of the wrist image and joint velocities")
+    tv.add_argument("--dataset", required=True, help="HDF5 file from `guapo collect`")
+    tv.add_argument("--out", required=True, help="checkpoint path (.pt); a <stem>_recon.png grid is written beside it")
+    tv.add_argument("--preset", choices=("cpu", "paper"), default="cpu", help="cpu: minutes on 2 cores; paper: 12 epochs")
+    tv.add_argument("--epochs", type=_positive_int, default=None)
+    tv.add_argument("--beta", type=float, default=None, help="weight of the KL term")
+    tv.add_argument("--latent", type=_positive_int, default=None, help="latent size (paper: 64)")
+    tv.add_argument("--force", action="store_true", help="overwrite an existing checkpoint")
+    tv.set_defaults(func=cmd_train_vae)
+
+    tr = sub.add_parser("train", help="train GUAPO or a learned baseline (SAC, Residual)")
+    tr.add_argument("--method", required=True, choices=LEARNED_METHODS)
+    tr.add_argument("--vae", required=True, help="frozen beta-VAE checkpoint from `guapo train-vae`")
+    tr.add_argument("--detector", choices=DETECTORS, default="learned")
+    tr.add_argument("--iterations", type=_positive_int, default=60, help="training iterations (paper: 60)")
+    tr.add_argument("--episodes-per-iteration", type=_positive_int, default=2, help="episodes per iteration (paper: 2)")
+    tr.add_argument("--horizon", type=_positive_int, default=1000, help="steps per episode (paper: 1000)")
+    tr.add_argument("--seed", type=_non_negative_int, default=0, help="training seed")
+    tr.add_argument("--box-placement", choices=("fixed", "random"), default="fixed")
+    tr.add_argument("--out", required=True, help="run folder (checkpoints, progress.csv, TensorBoard logs)")
+    tr.add_argument("--resume", action="store_true", help="continue (or extend) the run in --out")
+    tr.set_defaults(func=cmd_train)
+
+    tp = sub.add_parser("train-perception", help="train the DOPE-like keypoint CNN on domain-randomised renders")
+    tp.add_argument("--out", required=True, help="weights path (.pt); a .json of the run's figures is written beside it")
+    tp.add_argument("--seed", type=_non_negative_int, default=0)
+    tp.add_argument("--images", type=_positive_int, default=None, help="training renders (default 3000)")
+    tp.add_argument("--epochs", type=_positive_int, default=None, help="training epochs (default 12)")
+    tp.add_argument("--val-images", type=_non_negative_int, default=None, help="held-out renders (default 200)")
+    tp.add_argument("--val-trials", type=_non_negative_int, default=None, help="held-out env resets (default 60)")
+    tp.add_argument("--force", action="store_true", help="overwrite existing weights")
+    tp.set_defaults(func=cmd_train_perception)
 
     bench = sub.add_parser("bench", help="speed benchmarks, with ratios against a baseline measured in the same run")
     bench_sub = bench.add_subparsers(dest="bench_command", required=True, metavar="BENCH")

@@ -55,3 +55,41 @@ def test_bench_env_runs_on_a_tiny_budget(tmp_path: Path) -> None:
     assert result["ratio_vs_stock_lift"] == pytest.approx(
         result["peg_in_hole_steps_per_s"] / result["stock_lift_wrist_camera_steps_per_s"]
     )
+
+
+def test_collect_train_vae_train_and_evaluate_a_learned_method(tmp_path: Path) -> None:
+    demos, vae, run, ev = tmp_path / "d.hdf5", tmp_path / "vae.pt", tmp_path / "run", tmp_path / "ev.json"
+    proc = guapo("collect", "--episodes", "2", "--out", str(demos), "--horizon", "30")
+    assert proc.returncode == 0, proc.stderr
+    again = guapo("collect", "--episodes", "2", "--out", str(demos))
+    assert again.returncode == 2 and "resume" in again.stderr and "Traceback" not in again.stderr
+    proc = guapo("train-vae", "--dataset", str(demos), "--out", str(vae), "--epochs", "1")
+    assert proc.returncode == 0, proc.stderr
+    assert vae.is_file() and (tmp_path / "vae_recon.png").is_file()
+    proc = guapo(
+        "train", "--method", "guapo", "--vae", str(vae), "--detector", "simulated", "--iterations", "1",
+        "--episodes-per-iteration", "1", "--horizon", "20", "--out", str(run),
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert (run / "progress.csv").is_file()
+    refused = guapo("train", "--method", "guapo", "--vae", str(vae), "--out", str(run), "--horizon", "20")
+    assert refused.returncode == 2 and "Traceback" not in refused.stderr
+    proc = guapo("evaluate", "--method", "guapo", "--checkpoint", str(run), "--trials", "1", "--json", str(ev), "--no-progress")
+    assert proc.returncode == 0, proc.stderr
+    result = json.loads(ev.read_text())
+    assert result["method"] == "guapo" and result["setting"] == "fixed" and len(result["episodes"]) == 1
+    wrong = guapo("evaluate", "--method", "sac", "--checkpoint", str(run), "--trials", "1", "--no-progress")
+    assert wrong.returncode == 2 and "Traceback" not in wrong.stderr
+    missing = guapo("evaluate", "--method", "guapo", "--trials", "1", "--no-progress")
+    assert missing.returncode == 2 and "checkpoint" in missing.stderr
+
+
+def test_train_perception_on_a_tiny_budget(tmp_path: Path) -> None:
+    out = tmp_path / "w.pt"
+    proc = guapo("train-perception", "--out", str(out), "--images", "4", "--epochs", "1", "--val-images", "2",
+                 "--val-trials", "1")
+    assert proc.returncode == 0, proc.stderr
+    assert out.is_file() and out.with_suffix(".json").is_file()
+    assert "guapo train-perception" in json.loads(out.with_suffix(".json").read_text())["command"]
+    again = guapo("train-perception", "--out", str(out), "--images", "4")
+    assert again.returncode == 2 and "exists" in again.stderr

@@ -80,12 +80,38 @@ METHODS: dict[str, Callable[[PegInHole, str], Method]] = {
 }
 
 
-def make_method(name: str, env: PegInHole, detector: str = "simulated") -> Method:
-    """The method registered under ``name``; :class:`ConfigError` lists the known names otherwise."""
-    if name not in METHODS:
-        raise ConfigError(f"unknown method {name!r}; choose one of {sorted(METHODS)}")
+#: The trained methods (``guapo train``); they need ``checkpoint``.
+LEARNED_METHODS: tuple[str, ...] = ("guapo", "sac", "residual")
+#: Every name ``guapo evaluate --method`` takes, in Table I's order.
+ALL_METHODS: tuple[str, ...] = ("mb-perfect", "mb-dope", "mb-rand-perfect", "mb-rand-dope", "sac", "residual", "guapo")
+#: Evaluation settings of the learned methods: the training box pose, or a new pose every trial.
+SETTINGS: tuple[str, ...] = ("fixed", "moved")
+
+
+def make_method(
+    name: str,
+    env: PegInHole,
+    detector: str = "simulated",
+    checkpoint: str | None = None,
+    setting: str = "fixed",
+) -> Method:
+    """The method called ``name``; :class:`ConfigError` lists the known names otherwise.
+
+    Learned methods are loaded from ``checkpoint`` (a ``guapo train`` output folder) and evaluated in
+    ``setting`` ``"fixed"`` (the training box pose, localisation carried over) or ``"moved"``.
+    """
+    if name not in ALL_METHODS:
+        raise ConfigError(f"unknown method {name!r}; choose one of {list(ALL_METHODS)}")
     if detector not in DETECTORS:
         raise ConfigError(f"unknown detector {detector!r}; choose one of {list(DETECTORS)}")
+    if name in LEARNED_METHODS:
+        if checkpoint is None:
+            raise ConfigError(f"method {name!r} is trained: pass checkpoint (the `guapo train` output folder)")
+        from guapo_robosuite.learning.evaluation_methods import load_learned_method
+
+        return load_learned_method(name, checkpoint, env, detector, setting=setting)  # type: ignore[arg-type]
+    if checkpoint is not None:
+        raise ConfigError(f"method {name!r} is scripted and takes no checkpoint")
     return METHODS[name](env, detector)
 
 
@@ -101,6 +127,7 @@ def run_episode(env: PegInHole, method: Method, seed: int) -> dict[str, Any]:
     method.policy.reset()
     method.last_estimate = None
     method.setup(env, seed)
+    obs = env._get_observations(force_update=True)  # setup may have moved the box
     entered_s_u = entered_s_u_hat = False
     info: dict[str, Any] = env.task_info()
     steps = 0
@@ -164,10 +191,13 @@ def evaluate(
     env_kwargs: dict[str, Any] | None = None,
     progress: bool = True,
     detector: str = "simulated",
+    checkpoint: str | None = None,
+    setting: str = "fixed",
 ) -> dict[str, Any]:
     """Evaluate ``method`` on ``trials`` episodes; see the module docstring for the metrics.
 
-    ``detector`` (``"simulated"`` or ``"learned"``) is used by the methods that run perception.
+    ``detector`` (``"simulated"`` or ``"learned"``) is used by the methods that run perception;
+    ``checkpoint`` and ``setting`` by the learned methods (see :func:`make_method`).
     """
     if not isinstance(trials, int) or isinstance(trials, bool) or trials < 1:
         raise ConfigError(f"trials must be a positive integer, got {trials!r}")
@@ -177,10 +207,11 @@ def evaluate(
     if env is None:
         import robosuite
 
-        env = robosuite.make("PegInHole", robots="Panda", use_wrist_camera=False, **(env_kwargs or {}))
-    runner = make_method(method, env, detector)
+        kwargs = {"use_wrist_camera": method in LEARNED_METHODS, **(env_kwargs or {})}
+        env = robosuite.make("PegInHole", robots="Panda", **kwargs)
     episodes = []
     try:
+        runner = make_method(method, env, detector, checkpoint, setting)
         bar = tqdm(range(trials), desc=f"evaluate {method}", unit="trial", disable=not progress)
         for trial in bar:
             record = run_episode(env, runner, episode_seed(seed, trial))
@@ -190,7 +221,11 @@ def evaluate(
         if own_env:
             env.close_renderers()
             env.close()
-    return summarize(method, trials, seed, episodes, detector if runner.perception is not None else None)
+    result = summarize(method, trials, seed, episodes, detector if runner.perception is not None else None)
+    if method in LEARNED_METHODS:
+        result["checkpoint"] = str(checkpoint)
+        result["setting"] = setting
+    return result
 
 
 def format_table(results: list[dict[str, Any]]) -> str:

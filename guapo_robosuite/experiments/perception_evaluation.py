@@ -35,9 +35,9 @@ def evaluate_perception(
         import robosuite
 
         env = robosuite.make("PegInHole", robots="Panda", use_wrist_camera=False)
-    perception = EnvPerception(env, detector)
     records = []
     try:
+        perception = EnvPerception(env, detector)
         for trial in tqdm(range(trials), desc=f"perception {detector}", unit="trial", disable=not progress):
             s = episode_seed(seed, trial)
             env.reseed(s)

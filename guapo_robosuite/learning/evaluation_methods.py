@@ -34,7 +34,7 @@ from stable_baselines3.sac.policies import SACPolicy
 from guapo_robosuite.environments.gym_env import WRIST_IMAGE_KEY
 from guapo_robosuite.environments.peg_in_hole import PegInHole
 from guapo_robosuite.errors import ConfigError, DataFileError
-from guapo_robosuite.experiments.evaluation import Method
+from guapo_robosuite.experiments.evaluation import SETTINGS, Method
 from guapo_robosuite.learning.checkpoint import STATE, load_into_policy, read_meta, resolve_checkpoint
 from guapo_robosuite.learning.hybrid_env import (
     MODES,
@@ -48,8 +48,6 @@ from guapo_robosuite.learning.hybrid_env import (
 )
 from guapo_robosuite.learning.training import TrainConfig, file_sha256
 from guapo_robosuite.perception.perceive import DETECTORS, EnvPerception
-
-SETTINGS: tuple[str, ...] = ("fixed", "moved")
 
 
 class HybridPolicy:

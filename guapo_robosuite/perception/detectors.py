@@ -451,7 +451,7 @@ def calibrate(
         ``"sigma_cm"`` (mean per-axis sigma over successful trials), ``"failures"`` (count),
         ``"failure_reasons"`` (reason -> count), ``"n_trials"``}.
     """
-    from guapo_robosuite.perception.metrics import summarize_trials, trial_record
+    from guapo_robosuite.perception.metrics import calibration_summary, trial_record
 
     _check_int("n_trials", n_trials, 1)
     sc = scene if scene is not None else CalibrationScene()
@@ -468,16 +468,7 @@ def calibrate(
         est = estimator.estimate(view, template, prior, rng)
         hole_true = sc.cuboid.hole_world(T_world_box)
         records.append(trial_record(est, hole_true, template.moved_to(hole_true)))
-    summary = summarize_trials(records)
-    return {
-        "hole_error_cm": summary["hole_error_cm"],
-        "coverage": summary["coverage_S_u_hat"],
-        "volume_ratio": summary["volume_ratio_S_u_hat"],
-        "sigma_cm": summary["sigma_cm"],
-        "failures": summary["failures"],
-        "failure_reasons": summary["failure_reasons"],
-        "n_trials": n_trials,
-    }
+    return calibration_summary(records)
 
 __all__ = [
     "CalibrationScene",

@@ -49,3 +49,17 @@ def summarize_trials(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
         "failures": len(records) - len(ok),
         "failure_reasons": reasons,
     }
+
+
+def calibration_summary(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """:func:`summarize_trials` with the calibration keys (``coverage``, ``volume_ratio``, ``n_trials``)."""
+    summary = summarize_trials(records)
+    return {
+        "hole_error_cm": summary["hole_error_cm"],
+        "coverage": summary["coverage_S_u_hat"],
+        "volume_ratio": summary["volume_ratio_S_u_hat"],
+        "sigma_cm": summary["sigma_cm"],
+        "failures": summary["failures"],
+        "failure_reasons": summary["failure_reasons"],
+        "n_trials": len(records),
+    }

@@ -1,0 +1,744 @@
+"""A learned DOPE-style belief-map detector, trained from scratch on domain-randomised renders (paper §IV-A).
+
+The paper uses DOPE, "a simple neural network architecture that can be quickly trained with synthetic data and
+domain randomization". This module is a small re-implementation of the idea (not of DOPE's code): a fully
+convolutional network maps an RGB image to 9 belief maps (8 cuboid corners + centroid, order of ``cuboid.py``),
+each trained to be a Gaussian blob at its keypoint. Everything after the maps (peaks, Gaussian fits, sampling, PnP,
+Ŝ_u) is the shared :class:`~guapo_robosuite.perception.detectors.KeypointPoseEstimator`.
+
+Input window (ROI):
+    The global camera is fixed and the task states where the box can be (the placement ranges, i.e. the prior
+    region). The network therefore looks only at a fixed window of the 320x240 frame that contains every keypoint
+    the (widened) placement ranges can produce, plus a margin: ``roi_px = (x0, y0, w, h)`` in full-image pixels,
+    computed once by :func:`placement_roi_px` and stored in the checkpoint. The window is fed at full resolution
+    (``input_downscale = 1``) or downscaled by an integer factor ``d`` (``cv2.INTER_AREA``: input pixel ``i``
+    averages image pixels ``x0 + i d ... x0 + i d + d - 1``).
+
+Strides and the pixel convention:
+    The network has output stride ``s_net = 4`` (two stride-2 convolutions), so one belief cell spans
+    ``S = d * s_net`` image pixels. ``x0`` and ``y0`` are multiples of ``S``, and the window's maps are pasted into
+    full-frame maps of shape ``(9, ceil(H / S), ceil(W / S))`` (zero outside the window), so that full-frame cell
+    ``(r, c)`` is centred on image pixel ``(c, r) * S + (S - 1) / 2`` -- the convention of
+    :func:`~guapo_robosuite.perception.keypoints.belief_to_image_gaussian`. Training targets use the same
+    convention: a keypoint at image pixel ``(x, y)`` sits at window-map coordinates
+
+        u = (x - x0 - (S - 1) / 2) / S,        v = (y - y0 - (S - 1) / 2) / S,
+
+    and its target map is ``B(r, c) = exp(-((c - u)² + (r - v)²) / (2 sigma²))`` with ``sigma =
+    blob_sigma_cells`` (belief cells). Occluded or out-of-frame keypoints get an all-zero map.
+
+Network (:class:`BeliefNet`): a 4-layer trunk (3x3 conv + BatchNorm + ReLU; two of them stride 2) followed by
+``n_stages`` stages of four 3x3 convolutions with dilations 1, 2, 4, 8 (receptive field ~120 input pixels, enough
+to see the whole box and decide which corner is which) and a 1x1 head to 9 maps. As in DOPE, each later stage
+sees the trunk features concatenated with the previous stage's maps, and every stage is supervised:
+
+    loss = sum_stages mean_{n,k,r,c} (1 + alpha B) (B_hat - B)²
+
+(a foreground-weighted MSE, ``alpha = foreground_weight``; Adam with cosine learning-rate decay).
+
+Checkpoint (``torch.load(path, weights_only=True)``): a dict ``{"format": FORMAT_NAME, "format_version": int,
+"state_dict": {name: tensor}, "meta_json": str}``; ``meta_json`` holds the training config, the ROI, the image
+size, versions, the seed, the validation figures and ``content_sha256`` (a hash of the tensors, checked on load).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import math
+import os
+import platform
+import time
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+import torch
+from numpy.typing import NDArray
+from torch import nn
+
+from guapo_robosuite.environments.config import PegInHoleConfig
+from guapo_robosuite.errors import ConfigError, DataFileError
+from guapo_robosuite.fileio import atomic_write_bytes, atomic_write_json
+from guapo_robosuite.perception.camera import (
+    CameraIntrinsics,
+    GlobalCameraView,
+    invert_transform,
+    look_at_T_world_cam,
+    transform_points,
+)
+from guapo_robosuite.perception.cuboid import NUM_KEYPOINTS, Cuboid
+from guapo_robosuite.perception.detectors import EstimatorConfig, KeypointPoseEstimator
+from guapo_robosuite.perception.estimate import PoseEstimate
+
+FloatArray = NDArray[np.float64]
+
+FORMAT_NAME = "guapo_perception_dope"
+FORMAT_VERSION = 1
+#: Output stride of :class:`BeliefNet` relative to its input, pixels.
+NET_STRIDE = 4
+#: The committed weights (written by ``guapo train-perception --out data/perception_dope.pt``).
+DEFAULT_WEIGHTS = Path(__file__).resolve().parents[2] / "data" / "perception_dope.pt"
+#: Validation on the real PegInHole env uses ``robosuite.make(..., seed=VAL_ENV_SEED_BASE + seed)``; training data
+#: come from ``np.random.default_rng([seed, 0])`` and the randomised validation images from ``[seed, 1]``.
+VAL_ENV_SEED_BASE = 1_000_000
+#: Input normalisation: ``x = (rgb / 255 - mean) / std``.
+_INPUT_MEAN, _INPUT_STD = 0.5, 0.25
+
+
+def _check_int(name: str, value: object, low: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
+        raise ConfigError(f"{name} must be an integer >= {low}, got {value!r}")
+
+
+def _check_real(name: str, value: object, low: float, low_open: bool = False, high: float | None = None) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ConfigError(f"{name} must be a finite number, got {value!r}")
+    if value < low or (low_open and value == low) or (high is not None and value > high):
+        bound = f"{'>' if low_open else '>='} {low}" + (f" and <= {high}" if high is not None else "")
+        raise ConfigError(f"{name} must be {bound}, got {value!r}")
+
+
+@dataclass(frozen=True)
+class PerceptionTrainingConfig:
+    """Settings of :func:`train_perception` (defaults: the committed ``data/perception_dope.pt``)."""
+
+    n_train_images: int = 3000
+    """Domain-randomised training renders, images."""
+    n_val_images: int = 200
+    """Held-out domain-randomised renders for the keypoint pixel error, images."""
+    n_val_trials: int = 60
+    """Held-out resets of the real PegInHole env for the full-pipeline validation (hole error, coverage), trials."""
+    input_downscale: int = 1
+    """Integer factor by which the input window is downscaled before the network (1 = full resolution)."""
+    roi_margin_px: int = 12
+    """Margin added around the projected placement area when computing the input window, image pixels."""
+    box_xy_widen_m: float = 0.03
+    """Training box positions extend the task's placement ranges by this on each side, metres."""
+    box_yaw_widen_rad: float = 0.1
+    """Training box yaws extend the task's yaw range by this on each side, radians."""
+    epochs: int = 12
+    """Passes over the training images, epochs."""
+    batch_size: int = 16
+    """Images per optimisation step, images."""
+    lr: float = 2e-3
+    """Initial Adam learning rate (cosine decay to ``lr * lr_final_fraction``), per step."""
+    lr_final_fraction: float = 0.05
+    """Final learning rate as a fraction of ``lr``, unitless."""
+    weight_decay: float = 1e-5
+    """Adam L2 weight decay, unitless."""
+    foreground_weight: float = 10.0
+    """``alpha`` of the weighted MSE ``(1 + alpha B) (B_hat - B)²``, unitless (0 = plain MSE; without it the
+    network sits at the all-zero map for hundreds of steps, since the blobs cover ~1 % of the cells)."""
+    blob_sigma_cells: float = 1.0
+    """Std of the target Gaussian blobs, belief-map cells (one cell = input_downscale * 4 image pixels)."""
+    channels: int = 48
+    """Feature channels of the network, channels."""
+    n_stages: int = 2
+    """Belief stages (DOPE-style refinement; each supervised), stages."""
+    augment: bool = True
+    """Photometric augmentation per batch (brightness, contrast, per-channel gain, pixel noise)."""
+    seed: int = 0
+    """Seeds data generation, initialisation and batching; validation uses disjoint seeds (module constants)."""
+    torch_threads: int = 1
+    """CPU threads for torch during training, threads. One is the default: on a shared 2-core machine two OpenMP
+    threads that compete with other processes were measured 5-6x *slower* per step than one (spin-wait barriers)."""
+
+    def __post_init__(self) -> None:
+        _check_int("n_train_images", self.n_train_images, 1)
+        _check_int("n_val_images", self.n_val_images, 0)
+        _check_int("n_val_trials", self.n_val_trials, 0)
+        _check_int("input_downscale", self.input_downscale, 1)
+        _check_int("roi_margin_px", self.roi_margin_px, 0)
+        _check_real("box_xy_widen_m", self.box_xy_widen_m, 0.0)
+        _check_real("box_yaw_widen_rad", self.box_yaw_widen_rad, 0.0, high=0.3)
+        _check_int("epochs", self.epochs, 1)
+        _check_int("batch_size", self.batch_size, 1)
+        _check_real("lr", self.lr, 0.0, low_open=True)
+        _check_real("lr_final_fraction", self.lr_final_fraction, 0.0, high=1.0)
+        _check_real("weight_decay", self.weight_decay, 0.0)
+        _check_real("foreground_weight", self.foreground_weight, 0.0)
+        _check_real("blob_sigma_cells", self.blob_sigma_cells, 0.0, low_open=True)
+        _check_int("channels", self.channels, 4)
+        _check_int("n_stages", self.n_stages, 1)
+        if not isinstance(self.augment, bool):
+            raise ConfigError(f"augment must be a bool, got {self.augment!r}")
+        _check_int("seed", self.seed, 0)
+        _check_int("torch_threads", self.torch_threads, 1)
+
+    @property
+    def stride_px(self) -> int:
+        """Image pixels per belief cell, ``input_downscale * NET_STRIDE``."""
+        return self.input_downscale * NET_STRIDE
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready field values."""
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, values: dict[str, Any]) -> PerceptionTrainingConfig:
+        """Build from :meth:`to_dict` output; unknown keys raise ConfigError."""
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ConfigError(f"unknown PerceptionTrainingConfig field(s) {unknown}")
+        return cls(**values)
+
+
+# ----------------------------------------------------------------------------------------------
+# geometry of the input window
+# ----------------------------------------------------------------------------------------------
+def placement_roi_px(
+    task_config: PegInHoleConfig,
+    box_xy_widen_m: float,
+    box_yaw_widen_rad: float,
+    margin_px: int,
+    align_px: int,
+) -> tuple[int, int, int, int]:
+    """The fixed input window ``(x0, y0, w, h)`` (full-image pixels) that holds every reachable keypoint.
+
+    The box corners and centroid are projected through the nominal workspace camera for a grid of box poses
+    spanning the widened placement ranges; their bounding box is grown by ``margin_px`` and snapped outwards to
+    multiples of ``align_px`` (``x0, y0, w, h`` all multiples), then clipped to the image.
+    """
+    c = task_config
+    W, H = c.global_camera_width_px, c.global_camera_height_px
+    intr = CameraIntrinsics.from_fovy(c.global_camera_fovy_deg, W, H)
+    T_cam_world = invert_transform(look_at_T_world_cam(c.global_camera_pos_world, c.global_camera_target_world))
+    cuboid = Cuboid(np.array([c.box_size_xy_m, c.box_size_xy_m, c.box_height_m]), np.zeros(3))
+    z = TABLE_TOP_Z_M + c.box_height_m / 2
+    pts = []
+    for x in np.linspace(c.box_x_range_m[0] - box_xy_widen_m, c.box_x_range_m[1] + box_xy_widen_m, 5):
+        for y in np.linspace(c.box_y_range_m[0] - box_xy_widen_m, c.box_y_range_m[1] + box_xy_widen_m, 5):
+            for yaw in np.linspace(c.box_yaw_range_rad[0] - box_yaw_widen_rad,
+                                   c.box_yaw_range_rad[1] + box_yaw_widen_rad, 9):
+                T = np.eye(4)
+                T[:3, :3] = [[math.cos(yaw), -math.sin(yaw), 0.0], [math.sin(yaw), math.cos(yaw), 0.0], [0, 0, 1]]
+                T[:3, 3] = [x, y, z]
+                pts.append(intr.project(transform_points(T_cam_world @ T, cuboid.keypoints_box())))
+    p = np.concatenate(pts)  # (n, 2)
+    if not np.all(np.isfinite(p)):
+        raise ConfigError("the placement area is not in front of the workspace camera")
+    lo = np.floor((p.min(axis=0) - margin_px) / align_px) * align_px
+    hi = np.ceil((p.max(axis=0) + margin_px + 1) / align_px) * align_px
+    lo = np.maximum(lo, 0)
+    hi = np.minimum(hi, [W // align_px * align_px, H // align_px * align_px])
+    x0, y0 = int(lo[0]), int(lo[1])
+    w, h = int(hi[0] - lo[0]), int(hi[1] - lo[1])
+    if w < align_px or h < align_px:
+        raise ConfigError("the placement area does not project into the workspace image")
+    return x0, y0, w, h
+
+
+#: The PegInHole table top height, metres (``TABLE_OFFSET_M[2]`` of the env).
+TABLE_TOP_Z_M = 0.8
+
+
+def keypoint_targets(
+    keypoints_px: FloatArray,
+    visible: NDArray[np.bool_],
+    roi_px: tuple[int, int, int, int],
+    stride_px: int,
+    sigma_cells: float,
+) -> NDArray[np.float32]:
+    """Target belief maps for the window, (N, 9, h / S, w / S) float32 (formula in the module docstring).
+
+    Args:
+        keypoints_px: (N, 9, 2) keypoints, full-image pixels.
+        visible: (N, 9) bool; invisible keypoints get zero maps.
+        roi_px: the input window ``(x0, y0, w, h)``, full-image pixels, multiples of ``stride_px``.
+        stride_px: image pixels per belief cell ``S``.
+        sigma_cells: blob std, belief cells.
+    """
+    x0, y0, w, h = roi_px
+    S = stride_px
+    hh, ww = h // S, w // S
+    off = (S - 1) / 2.0
+    u = (keypoints_px[..., 0] - x0 - off) / S  # (N, 9) window-map column
+    v = (keypoints_px[..., 1] - y0 - off) / S  # (N, 9) window-map row
+    cols = np.arange(ww, dtype=np.float64)
+    rows = np.arange(hh, dtype=np.float64)
+    inv = 1.0 / (2.0 * sigma_cells**2)
+    gx = np.exp(-((cols[None, None, :] - np.nan_to_num(u)[..., None]) ** 2) * inv)  # (N, 9, ww)
+    gy = np.exp(-((rows[None, None, :] - np.nan_to_num(v)[..., None]) ** 2) * inv)  # (N, 9, hh)
+    maps = gy[..., :, None] * gx[..., None, :]  # (N, 9, hh, ww)
+    maps *= np.asarray(visible, dtype=np.float64)[..., None, None]
+    maps[maps < 1e-6] = 0.0  # no float32 denormals (they make CPU arithmetic ~10x slower)
+    return maps.astype(np.float32)
+
+
+# ----------------------------------------------------------------------------------------------
+# network
+# ----------------------------------------------------------------------------------------------
+def _conv(c_in: int, c_out: int, stride: int = 1, dilation: int = 1) -> nn.Sequential:
+    return nn.Sequential(
+        nn.Conv2d(c_in, c_out, 3, stride=stride, padding=dilation, dilation=dilation, bias=False),
+        nn.BatchNorm2d(c_out),
+        nn.ReLU(inplace=True),
+    )
+
+
+class BeliefNet(nn.Module):
+    """Fully convolutional belief-map network: (B, 3, h, w) -> list of ``n_stages`` maps (B, 9, h/4, w/4).
+
+    ``h`` and ``w`` must be multiples of 4. The last list entry is the final prediction.
+    """
+
+    def __init__(self, channels: int = 48, n_stages: int = 2) -> None:
+        super().__init__()
+        c = channels
+        self.trunk = nn.Sequential(_conv(3, 16, 2), _conv(16, 32), _conv(32, c, 2), _conv(c, c))
+        self.stages = nn.ModuleList(
+            nn.Sequential(
+                _conv(c if s == 0 else c + NUM_KEYPOINTS, c),
+                _conv(c, c, dilation=2),
+                _conv(c, c, dilation=4),
+                _conv(c, c, dilation=8),
+                nn.Conv2d(c, NUM_KEYPOINTS, 1),
+            )
+            for s in range(n_stages)
+        )
+
+    def forward(self, x: torch.Tensor) -> list[torch.Tensor]:
+        features = self.trunk(x)  # (B, c, h/4, w/4)
+        outputs: list[torch.Tensor] = []
+        for stage in self.stages:
+            inp = features if not outputs else torch.cat([features, outputs[-1]], dim=1)
+            outputs.append(stage(inp))  # (B, 9, h/4, w/4)
+        return outputs
+
+
+def _prepare_window(image: NDArray[np.uint8], roi_px: tuple[int, int, int, int], downscale: int) -> NDArray[np.uint8]:
+    """Crop the window (h, w, 3) from a full frame and downscale it by ``downscale`` (INTER_AREA)."""
+    x0, y0, w, h = roi_px
+    crop = image[y0:y0 + h, x0:x0 + w]
+    if downscale == 1:
+        return np.ascontiguousarray(crop)
+    return np.asarray(cv2.resize(crop, (w // downscale, h // downscale), interpolation=cv2.INTER_AREA))
+
+
+def _to_input(batch_uint8: torch.Tensor) -> torch.Tensor:
+    """(B, 3, h, w) uint8 -> normalised float32."""
+    return (batch_uint8.float() / 255.0 - _INPUT_MEAN) / _INPUT_STD
+
+
+def _augment(x01: torch.Tensor, gen: torch.Generator) -> torch.Tensor:
+    """Photometric augmentation of (B, 3, h, w) images in [0, 1]: contrast, brightness, channel gain, noise."""
+    b = x01.shape[0]
+
+    def u(lo: float, hi: float, *shape: int) -> torch.Tensor:
+        return lo + (hi - lo) * torch.rand(*shape, generator=gen)
+
+    mean = x01.mean(dim=(1, 2, 3), keepdim=True)
+    x = (x01 - mean) * u(0.6, 1.4, b, 1, 1, 1) + mean  # contrast
+    x = x * u(0.9, 1.1, b, 3, 1, 1) + u(-0.15, 0.15, b, 1, 1, 1)  # channel gain, brightness
+    x = x + u(0.0, 0.04, b, 1, 1, 1) * torch.randn(x.shape, generator=gen)  # pixel noise
+    return x.clamp(0.0, 1.0)
+
+
+# ----------------------------------------------------------------------------------------------
+# checkpoint
+# ----------------------------------------------------------------------------------------------
+def _state_hash(state: dict[str, torch.Tensor]) -> str:
+    h = hashlib.sha256()
+    for name in sorted(state):
+        t = state[name].detach().cpu().contiguous()
+        h.update(name.encode())
+        h.update(str(tuple(t.shape)).encode())
+        h.update(str(t.dtype).encode())
+        h.update(t.numpy().tobytes())
+    return h.hexdigest()
+
+
+def save_checkpoint(path: str | os.PathLike[str], net: BeliefNet, meta: dict[str, Any]) -> Path:
+    """Write ``{format, format_version, state_dict, meta_json}`` atomically (``torch.save`` to memory first)."""
+    state = {k: v.detach().cpu().clone() for k, v in net.state_dict().items()}
+    meta = dict(meta, content_sha256=_state_hash(state))
+    buffer = io.BytesIO()
+    torch.save(
+        {"format": FORMAT_NAME, "format_version": FORMAT_VERSION, "state_dict": state, "meta_json": json.dumps(meta)},
+        buffer,
+    )
+    return atomic_write_bytes(path, buffer.getvalue())
+
+
+def load_checkpoint(path: str | os.PathLike[str]) -> tuple[dict[str, torch.Tensor], dict[str, Any]]:
+    """Load ``(state_dict, meta)`` with ``torch.load(weights_only=True)``.
+
+    Raises:
+        DataFileError: naming the file, when it is missing, unreadable, corrupt, of another format or version,
+            or its tensors do not match the stored content hash.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise DataFileError(
+            f"perception weights file {str(p)!r} not found; create it with `guapo train-perception --out {p}`"
+        )
+    try:
+        obj = torch.load(p, map_location="cpu", weights_only=True)
+    except Exception as exc:  # torch raises many types for corrupt/truncated/unsafe files
+        raise DataFileError(f"perception weights file {str(p)!r} is corrupt or not a torch file: {exc}") from exc
+    if not isinstance(obj, dict) or obj.get("format") != FORMAT_NAME:
+        raise DataFileError(f"perception weights file {str(p)!r} is not a {FORMAT_NAME} checkpoint")
+    if obj.get("format_version") != FORMAT_VERSION:
+        raise DataFileError(
+            f"perception weights file {str(p)!r} has format_version {obj.get('format_version')!r}; this package "
+            f"reads version {FORMAT_VERSION}: retrain with `guapo train-perception --out {p}`"
+        )
+    state, meta_json = obj.get("state_dict"), obj.get("meta_json")
+    if not isinstance(state, dict) or not all(isinstance(v, torch.Tensor) for v in state.values()):
+        raise DataFileError(f"perception weights file {str(p)!r} has no valid state_dict")
+    try:
+        meta = json.loads(meta_json) if isinstance(meta_json, str) else None
+    except json.JSONDecodeError as exc:
+        raise DataFileError(f"perception weights file {str(p)!r} has unreadable metadata: {exc}") from exc
+    if not isinstance(meta, dict):
+        raise DataFileError(f"perception weights file {str(p)!r} has no metadata")
+    if meta.get("content_sha256") != _state_hash(state):
+        raise DataFileError(f"perception weights file {str(p)!r} failed its content hash check (corrupt)")
+    for key in ("config", "roi_px", "image_size_px"):
+        if key not in meta:
+            raise DataFileError(f"perception weights file {str(p)!r} lacks metadata field {key!r}")
+    return state, meta
+
+
+# ----------------------------------------------------------------------------------------------
+# detector
+# ----------------------------------------------------------------------------------------------
+class LearnedDetector:
+    """The trained belief-map network as a :class:`~guapo_robosuite.perception.detectors.Detector`.
+
+    Args:
+        weights_path: a checkpoint written by :func:`train_perception`; default the committed
+            ``data/perception_dope.pt``.
+
+    Raises:
+        DataFileError: the weights file is missing, corrupt or incompatible (message names the file).
+    """
+
+    def __init__(self, weights_path: str | os.PathLike[str] = DEFAULT_WEIGHTS) -> None:
+        self.weights_path = Path(weights_path)
+        state, meta = load_checkpoint(self.weights_path)
+        try:
+            self.config = PerceptionTrainingConfig.from_dict(meta["config"])
+            self.net = BeliefNet(self.config.channels, self.config.n_stages)
+            self.net.load_state_dict(state)
+        except (ConfigError, RuntimeError, TypeError) as exc:
+            raise DataFileError(f"perception weights file {str(self.weights_path)!r} does not fit the network: {exc}") from exc
+        self.net.eval()
+        self.meta = meta
+        x0, y0, w, h = (int(v) for v in meta["roi_px"])
+        self.roi_px = (x0, y0, w, h)
+        W, H = (int(v) for v in meta["image_size_px"])
+        self.image_size_px = (W, H)
+        self.stride_px = self.config.stride_px
+
+    def belief_maps(self, view: GlobalCameraView) -> tuple[NDArray[np.float32], int]:
+        """Full-frame belief maps (9, ceil(H/S), ceil(W/S)) float32 and the stride ``S`` in image pixels.
+
+        Raises:
+            ConfigError: the view's image size differs from the training image size.
+        """
+        H, W = view.image.shape[:2]
+        if (W, H) != self.image_size_px:
+            raise ConfigError(
+                f"LearnedDetector was trained on {self.image_size_px[0]}x{self.image_size_px[1]} images, got {W}x{H}"
+            )
+        window = _prepare_window(view.image, self.roi_px, self.config.input_downscale)  # (h/d, w/d, 3)
+        x = _to_input(torch.from_numpy(window).permute(2, 0, 1)[None])
+        with torch.no_grad():
+            out = self.net(x)[-1][0].numpy()  # (9, h/S, w/S)
+        S = self.stride_px
+        full = np.zeros((NUM_KEYPOINTS, -(-H // S), -(-W // S)), dtype=np.float32)
+        x0, y0 = self.roi_px[0] // S, self.roi_px[1] // S
+        full[:, y0:y0 + out.shape[1], x0:x0 + out.shape[2]] = out
+        return full, S
+
+
+# ----------------------------------------------------------------------------------------------
+# validation (definitions as detectors.calibrate)
+# ----------------------------------------------------------------------------------------------
+def summarize_estimates(
+    estimates: list[PoseEstimate], holes_true_world: list[FloatArray], S_u_half_extents_m: FloatArray
+) -> dict[str, Any]:
+    """The figures of :func:`~guapo_robosuite.perception.detectors.calibrate`, for any list of trials.
+
+    ``hole_error_cm`` {mean, median, p90} of |mu_hole - h_true| over successful trials; ``coverage``: fraction of
+    all trials with ``S_u_hat ⊇ S_u_true`` (a failure returns the prior, which covers); ``volume_ratio``: mean
+    vol(Ŝ_u)/vol(S_u) over successes; ``sigma_cm``: mean per-axis sigma over successes; ``failures`` and
+    ``failure_reasons`` (reason prefix -> count); ``n_trials``.
+    """
+    from guapo_robosuite.environments.regions import BoxRegion
+    from guapo_robosuite.perception.metrics import calibration_summary, trial_record
+
+    half = np.asarray(S_u_half_extents_m, dtype=np.float64)
+    records = [
+        trial_record(est, np.asarray(hole), BoxRegion(np.asarray(hole, dtype=np.float64), half, 0.0, "S_u"))
+        for est, hole in zip(estimates, holes_true_world)
+    ]
+    return calibration_summary(records)
+
+
+def evaluate_on_env(
+    detector: LearnedDetector,
+    n_trials: int,
+    env_seed: int,
+    estimator_config: EstimatorConfig | None = None,
+    task_config: PegInHoleConfig | None = None,
+    progress: bool = False,
+) -> dict[str, Any]:
+    """Full pipeline on fresh resets of the real PegInHole env (``robosuite.make(..., seed=env_seed)``).
+
+    Each trial: ``env.reset()`` (random box pose), render the workspace camera, run
+    ``KeypointPoseEstimator(detector, env.box_cuboid()).estimate(view, env.S_u, env.prior_region, rng)``.
+    Returns :func:`summarize_estimates` plus ``env_seed`` and the per-trial hole errors (cm, NaN on failure).
+    """
+    import robosuite
+
+    import guapo_robosuite  # noqa: F401  (registers PegInHole)
+
+    _check_int("n_trials", n_trials, 1)
+    cfg = (task_config if task_config is not None else PegInHoleConfig()).replace(use_wrist_camera=False)
+    env = robosuite.make("PegInHole", robots="Panda", task_config=cfg, seed=env_seed)
+    rng = np.random.default_rng(env_seed)
+    estimates: list[PoseEstimate] = []
+    holes: list[FloatArray] = []
+    try:
+        estimator = KeypointPoseEstimator(detector, env.box_cuboid(), estimator_config)
+        iterator: Any = range(n_trials)
+        if progress:
+            from tqdm import tqdm
+
+            iterator = tqdm(iterator, desc="validating (PegInHole)", unit="trial", dynamic_ncols=True)
+        for _ in iterator:
+            env.reset()
+            est = estimator.estimate(env.global_view(), env.S_u, env.prior_region, rng)
+            estimates.append(est)
+            holes.append(np.array(env.hole_pos_world))
+    finally:
+        env.close_renderers()
+        env.close()
+    out = summarize_estimates(estimates, holes, np.array(cfg.S_u_half_extents_m))
+    out["env_seed"] = env_seed
+    out["per_trial_hole_error_cm"] = [
+        None if e.failed else round(100.0 * float(np.linalg.norm(e.mu_hole_world - h)), 3)
+        for e, h in zip(estimates, holes)
+    ]
+    return out
+
+
+def _keypoint_figures(
+    net: BeliefNet, images: torch.Tensor, keypoints_px: FloatArray, visible: NDArray[np.bool_],
+    roi_px: tuple[int, int, int, int], stride_px: int, image_size_px: tuple[int, int],
+) -> dict[str, Any]:
+    """Keypoint pixel error (strongest peak + Gaussian fit, as the estimator) on held-out randomised renders."""
+    from guapo_robosuite.perception.detectors import SimulatedDetector
+
+    estimator = KeypointPoseEstimator(
+        SimulatedDetector(Cuboid(np.ones(3), np.zeros(3))), Cuboid(np.ones(3), np.zeros(3))
+    )  # only keypoint_gaussians() is used
+    W, H = image_size_px
+    S = stride_px
+    errors: list[float] = []
+    detected = 0
+    net.eval()
+    with torch.no_grad():
+        for i0 in range(0, images.shape[0], 32):
+            out = net(_to_input(images[i0:i0 + 32]))[-1].numpy()  # (b, 9, h/S, w/S)
+            for j in range(out.shape[0]):
+                full = np.zeros((NUM_KEYPOINTS, -(-H // S), -(-W // S)), dtype=np.float32)
+                full[:, roi_px[1] // S:roi_px[1] // S + out.shape[2], roi_px[0] // S:roi_px[0] // S + out.shape[3]] = out[j]
+                g = estimator.keypoint_gaussians(full, S)
+                vis = visible[i0 + j]
+                ok = vis & g.valid
+                detected += int(ok.sum())
+                errors.extend(np.linalg.norm(g.means_px[ok] - keypoints_px[i0 + j][ok], axis=1).tolist())
+    e = np.array(errors) if errors else np.array([np.nan])
+    n_vis = int(visible.sum())
+    return {
+        "keypoint_error_px": {"mean": float(np.mean(e)), "median": float(np.median(e)),
+                              "p90": float(np.percentile(e, 90))},
+        "detection_rate": detected / n_vis if n_vis else float("nan"),
+        "n_images": int(images.shape[0]),
+    }
+
+
+# ----------------------------------------------------------------------------------------------
+# training
+# ----------------------------------------------------------------------------------------------
+def default_command(config: PerceptionTrainingConfig, out_path: str | os.PathLike[str]) -> str:
+    """The CLI line equivalent to ``train_perception(config, out_path)`` for the default settings."""
+    return f"guapo train-perception --out {out_path} --seed {config.seed}"
+
+
+def train_perception(
+    config: PerceptionTrainingConfig,
+    out_path: str | os.PathLike[str],
+    progress: bool = True,
+    task_config: PegInHoleConfig | None = None,
+    command: str | None = None,
+) -> dict[str, Any]:
+    """Generate randomised renders, train :class:`BeliefNet`, validate the full pipeline, write the checkpoint.
+
+    Steps: (1) ``n_train_images`` + ``n_val_images`` renders of :class:`~guapo_robosuite.perception.synthetic.
+    PerceptionScene` (seeds ``[seed, 0]`` and ``[seed, 1]``); (2) ``epochs`` of Adam on the stage-summed MSE to
+    Gaussian-blob targets (tqdm bar over steps); (3) keypoint pixel error on the held-out renders; (4) the full
+    pipeline (:func:`evaluate_on_env`) on ``n_val_trials`` resets of the real env with seed
+    ``VAL_ENV_SEED_BASE + seed``; (5) ``out_path`` (atomic) and a sidecar ``out_path.with_suffix('.json')`` with
+    the command, seed, wall time, machine and figures.
+
+    Returns:
+        The figures: ``{"pipeline": ..., "keypoints_randomized": ..., "final_train_loss", "wall_time_s", ...}``.
+    """
+    from tqdm import tqdm
+
+    from guapo_robosuite import __version__
+    from guapo_robosuite.perception.synthetic import RandomizationConfig, generate_dataset
+
+    if not isinstance(config, PerceptionTrainingConfig):
+        raise ConfigError(f"config must be a PerceptionTrainingConfig, got {type(config).__name__}")
+    out = Path(out_path)
+    t_start = time.time()
+    cfg = config
+    task = (task_config if task_config is not None else PegInHoleConfig()).replace(use_wrist_camera=False)
+    S = cfg.stride_px
+    roi = placement_roi_px(task, cfg.box_xy_widen_m, cfg.box_yaw_widen_rad, cfg.roi_margin_px, align_px=4 * S)
+    image_size = (task.global_camera_width_px, task.global_camera_height_px)
+    randomization = RandomizationConfig(box_xy_widen_m=cfg.box_xy_widen_m, box_yaw_widen_rad=cfg.box_yaw_widen_rad)
+    prev_threads = torch.get_num_threads()
+    torch.set_num_threads(cfg.torch_threads)
+    torch.set_flush_denormal(True)
+    try:
+        # ----- data
+        train = generate_dataset(cfg.n_train_images, np.random.default_rng([cfg.seed, 0]), roi, randomization, task,
+                                 progress, "rendering train")
+        val = (generate_dataset(cfg.n_val_images, np.random.default_rng([cfg.seed, 1]), roi, randomization, task,
+                                progress, "rendering val") if cfg.n_val_images else None)
+        t_data = time.time() - t_start
+
+        def to_tensor(images: NDArray[np.uint8]) -> torch.Tensor:
+            windows = [_prepare_window(im, (0, 0, roi[2], roi[3]), cfg.input_downscale) for im in images]
+            return torch.from_numpy(np.stack(windows)).permute(0, 3, 1, 2).contiguous()  # (N, 3, h/d, w/d) uint8
+
+        x_train = to_tensor(train.images)
+        y_train = torch.from_numpy(keypoint_targets(train.keypoints_px, train.visible, roi, S, cfg.blob_sigma_cells))
+        # ----- training
+        torch.manual_seed(cfg.seed)
+        gen = torch.Generator().manual_seed(cfg.seed)
+        net = BeliefNet(cfg.channels, cfg.n_stages)
+        opt = torch.optim.Adam(net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+        n = x_train.shape[0]
+        steps_per_epoch = max(1, math.ceil(n / cfg.batch_size))
+        total = steps_per_epoch * cfg.epochs
+        sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=total, eta_min=cfg.lr * cfg.lr_final_fraction)
+        bar = tqdm(total=total, desc="training", unit="step", disable=not progress, dynamic_ncols=True)
+        loss_ema = float("nan")
+        epoch_losses: list[float] = []
+        net.train()
+        for _epoch in range(cfg.epochs):
+            perm = torch.randperm(n, generator=gen)
+            running = 0.0
+            for s in range(steps_per_epoch):
+                idx = perm[s * cfg.batch_size:(s + 1) * cfg.batch_size]
+                if idx.numel() < 2 and n >= 2:  # BatchNorm needs > 1 sample
+                    continue
+                xb = x_train[idx].float() / 255.0
+                if cfg.augment:
+                    xb = _augment(xb, gen)
+                xb = (xb - _INPUT_MEAN) / _INPUT_STD
+                yb = y_train[idx]
+                weight = 1.0 + cfg.foreground_weight * yb
+                outputs = net(xb)
+                loss = sum((weight * (o - yb) ** 2).mean() for o in outputs)
+                assert isinstance(loss, torch.Tensor)
+                opt.zero_grad(set_to_none=True)
+                loss.backward()
+                opt.step()
+                sched.step()
+                lv = float(loss.item())
+                running += lv
+                loss_ema = lv if math.isnan(loss_ema) else 0.95 * loss_ema + 0.05 * lv
+                bar.update(1)
+                bar.set_postfix(loss=f"{loss_ema:.2e}", epoch=_epoch + 1)
+            epoch_losses.append(running / steps_per_epoch)
+        bar.close()
+        net.eval()
+        t_train = time.time() - t_start - t_data
+        # ----- validation
+        figures: dict[str, Any] = {}
+        if val is not None:
+            figures["keypoints_randomized"] = _keypoint_figures(
+                net, to_tensor(val.images), val.keypoints_px, val.visible, roi, S, image_size
+            )
+        meta: dict[str, Any] = {
+            "config": cfg.to_dict(),
+            "task_config": task.to_dict(),
+            "roi_px": list(roi),
+            "image_size_px": list(image_size),
+            "stride_px": S,
+            "seed": cfg.seed,
+            "data_seeds": {"train": [cfg.seed, 0], "val_randomized": [cfg.seed, 1],
+                           "val_env": VAL_ENV_SEED_BASE + cfg.seed},
+            "torch_version": torch.__version__,
+            "package_version": __version__,
+            "epoch_mean_loss": [round(v, 8) for v in epoch_losses],
+        }
+        if cfg.n_val_trials:
+            save_checkpoint(out, net, dict(meta, validation={}))  # evaluate through the saved file itself
+            detector = LearnedDetector(out)
+            figures["pipeline"] = evaluate_on_env(detector, cfg.n_val_trials, VAL_ENV_SEED_BASE + cfg.seed,
+                                                  task_config=task, progress=progress)
+        wall = time.time() - t_start
+        figures.update(
+            final_train_loss=epoch_losses[-1] if epoch_losses else float("nan"),
+            data_time_s=round(t_data, 1),
+            train_time_s=round(t_train, 1),
+            wall_time_s=round(wall, 1),
+        )
+        meta["validation"] = figures
+        save_checkpoint(out, net, meta)
+        record = {
+            "command": command if command is not None else default_command(cfg, out_path),
+            "python_call": f"train_perception(PerceptionTrainingConfig(seed={cfg.seed}), {str(out_path)!r})",
+            "seed": cfg.seed,
+            "config": cfg.to_dict(),
+            "wall_time_s": round(wall, 1),
+            "machine": {
+                "platform": platform.platform(),
+                "processor": platform.processor() or platform.machine(),
+                "cpu_count": os.cpu_count(),
+                "torch_threads": cfg.torch_threads,
+                "device": "cpu",
+            },
+            "torch_version": torch.__version__,
+            "package_version": __version__,
+            "weights_file": out.name,
+            "weights_bytes": out.stat().st_size,
+            "roi_px": list(roi),
+            "stride_px": S,
+            "validation": figures,
+        }
+        atomic_write_json(out.with_suffix(".json"), record)
+        return figures
+    finally:
+        torch.set_num_threads(prev_threads)
+        torch.set_flush_denormal(False)
+
+
+__all__ = [
+    "DEFAULT_WEIGHTS",
+    "FORMAT_VERSION",
+    "BeliefNet",
+    "LearnedDetector",
+    "PerceptionTrainingConfig",
+    "evaluate_on_env",
+    "keypoint_targets",
+    "load_checkpoint",
+    "placement_roi_px",
+    "save_checkpoint",
+    "summarize_estimates",
+    "train_perception",
+]
