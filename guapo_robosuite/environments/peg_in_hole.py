@@ -47,6 +47,10 @@ TABLE_FULL_SIZE_M = (0.8, 0.8, 0.05)
 TABLE_OFFSET_M = (0.0, 0.0, 0.8)
 #: Extra margin of the fallback prior region beyond every allowed S_u, metres.
 PRIOR_MARGIN_M = 0.005
+#: MuJoCo warnings that mean the simulation diverged (MuJoCo resets the state when they fire).
+UNSTABLE_WARNINGS = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL)
+#: How far the peg tip may sink into the table top or the hole's floor before it counts as penetration, metres.
+PENETRATION_TOLERANCE_M = 0.01
 #: How many times a reset re-samples the box before giving up on ``min_start_distance_m``.
 MAX_PLACEMENT_TRIES = 100
 
@@ -113,7 +117,8 @@ class PegInHole(ManipulationEnv):
         self._wrist_renderer: CameraRenderer | None = None
         self._global_renderer: CameraRenderer | None = None
         self._renderer_model: Any = None
-        self._last_success = False
+        self._step_success: bool | None = None
+        self._warning_count = 0
 
         super().__init__(
             robots=robot_list,
@@ -307,6 +312,8 @@ class PegInHole(ManipulationEnv):
                 )
             if c.box_placement == "fixed":
                 self._fixed_box_pose = (self.box_pos_world.copy(), self.box_yaw_rad)
+        data = self.sim.data._data
+        self._warning_count = sum(int(data.warning[int(w)].number) for w in UNSTABLE_WARNINGS)
         robot = self.robots[0]
         arm = robot.part_controllers["right"]
         held_ori_world = None
@@ -322,7 +329,6 @@ class PegInHole(ManipulationEnv):
                 np.asarray(robot._ref_actuators_indexes_dict["right"]),
                 held_ori_world=held_ori_world,
             )
-        self._last_success = False
 
     @staticmethod
     def _pin_orientation_goal(arm: Any, held_ori_world: FloatArray) -> None:
@@ -429,31 +435,57 @@ class PegInHole(ManipulationEnv):
         return self._get_observations(), reward, done, info
 
     def _post_action(self, action: FloatArray) -> tuple[float, bool, dict[str, Any]]:
-        reward, _, info = super()._post_action(action)
-        success = self._check_success()
-        self._last_success = success
-        self.done = bool(success or self.timestep >= self.horizon)
-        info.update(self.task_info())
+        self._step_success = self._check_success()  # computed once per step, used by reward() and task_info()
+        try:
+            reward, _, info = super()._post_action(action)
+            unstable = self.instability()
+            self.done = bool(self._step_success or self.timestep >= self.horizon or unstable is not None)
+            info.update(self.task_info())
+            info["sim_unstable"] = unstable
+        finally:
+            self._step_success = None
         return reward, self.done, info
+
+    def instability(self) -> str | None:
+        """Why the simulation can no longer be trusted, or None: non-finite state, a new MuJoCo warning
+        (bad qacc, qpos or qvel: MuJoCo then resets the state itself), or contact penetration (the peg tip
+        below the table top, or through the floor of the hole). The episode is ended and ``info["sim_unstable"]``
+        says why."""
+        data = self.sim.data._data
+        if not (np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(data.qvel)) and np.all(np.isfinite(data.qacc))):
+            return "non-finite qpos, qvel or qacc"
+        warnings = sum(int(data.warning[int(w)].number) for w in UNSTABLE_WARNINGS)
+        if warnings > self._warning_count:
+            self._warning_count = warnings
+            return "MuJoCo reported an unstable simulation (bad qacc, qpos or qvel)"
+        tip = self.peg_tip_pos_world
+        if tip[2] < self.table_top_z - PENETRATION_TOLERANCE_M:
+            return f"contact penetration: peg tip {self.table_top_z - tip[2]:.3f} m below the table top"
+        floor_z = self.hole_pos_world[2] - self.config.hole_depth_m
+        local = self.S_g.to_local(tip)
+        if np.all(np.abs(local[:2]) <= self.S_g.half_extents_m[:2]) and tip[2] < floor_z - PENETRATION_TOLERANCE_M:
+            return f"contact penetration: peg tip {floor_z - tip[2]:.3f} m through the floor of the hole"
+        return None
 
     def task_info(self) -> dict[str, Any]:
         """What every step reports: success, regions entered, the true hole (for evaluation only)."""
         tip = self.peg_tip_pos_world
+        success = self._check_success() if self._step_success is None else self._step_success
         return {
-            "is_success": self._check_success(),
+            "is_success": success,
             "in_S_u": bool(self.S_u.contains(tip)),
             "in_S_u_hat": None if self.S_u_hat is None else bool(self.S_u_hat.contains(tip)),
             "hole_pos_world": self.hole_pos_world,
             "peg_tip_pos_world": tip,
-            "time_limit_reached": bool(self.timestep >= self.horizon and not self._check_success()),
+            "time_limit_reached": bool(self.timestep >= self.horizon and not success),
         }
 
     def _check_success(self) -> bool:
         return bool(self.S_g.contains(self.peg_tip_pos_world))
 
     def reward(self, action: Any = None) -> float:
-        """Sparse (§V-E, GUAPO): -1 per step, 0 on success. Shaped (baselines): -‖tip − μ̂_hole‖, 0 in Ŝ_u, 1 on success."""
-        success = self._check_success()
+        """Sparse (§IV-E, GUAPO): -1 per step, 0 on success. Shaped (baselines): -‖tip − μ̂_hole‖, 0 in Ŝ_u, 1 on success."""
+        success = self._check_success() if self._step_success is None else self._step_success
         if self.config.reward_mode == "sparse":
             return 0.0 if success else -1.0
         if self.S_u_hat is None:

@@ -151,6 +151,7 @@ def run_episode(env: PegInHole, method: Method, seed: int) -> dict[str, Any]:
         "entered_S_u": entered_s_u,
         "entered_S_u_hat": entered_s_u_hat if env.S_u_hat is not None else None,
         "final_tip_to_hole_m": float(np.linalg.norm(env.peg_tip_pos_world - env.hole_pos_world)),
+        "sim_unstable": info.get("sim_unstable"),
         "box_pos_world": env.box_pos_world.tolist(),
         "box_yaw_rad": env.box_yaw_rad,
     }
@@ -179,6 +180,7 @@ def summarize(
         "avg_steps_to_success": float(np.mean([e["steps"] for e in successes])) if successes else None,
         "entered_S_u": float(np.mean([e["entered_S_u"] for e in episodes])),
         "entered_S_u_hat": float(np.mean(hat)) if len(hat) == len(episodes) else None,
+        "sim_unstable_episodes": sum(e.get("sim_unstable") is not None for e in episodes),
         "episodes": episodes,
     }
 
