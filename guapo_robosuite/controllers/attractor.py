@@ -59,6 +59,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from guapo_robosuite.errors import ActionError, ConfigError
+from guapo_robosuite.geometry import finite_vector, yaw_matrix
 
 if TYPE_CHECKING:  # imported only for typing: importing controllers stays light (pure NumPy)
     from guapo_robosuite.environments.regions import BoxRegion
@@ -139,21 +140,7 @@ class AttractorConfig:
 
 def _point(name: str, value: ArrayLike) -> FloatArray:
     """``value`` as a finite float64 (3,) array, else :class:`ActionError` naming ``name``."""
-    try:
-        arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise ActionError(f"{name} must be a numeric array of shape (3,), got {value!r}") from exc
-    if arr.shape != (3,):
-        raise ActionError(f"{name} must have shape (3,), got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ActionError(f"{name} must be finite, got {arr.tolist()}")
-    return arr
-
-
-def _yaw_matrix(yaw_rad: float) -> FloatArray:
-    """R_world_box for a yaw about world z, (3, 3) (same as ``regions.yaw_matrix``)."""
-    c, s = math.cos(yaw_rad), math.sin(yaw_rad)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    return finite_vector(name, value, ActionError)
 
 
 def box_signed_distance(box: BoxRegion, point_world: ArrayLike) -> tuple[float, FloatArray]:
@@ -181,7 +168,7 @@ def box_signed_distance(box: BoxRegion, point_world: ArrayLike) -> tuple[float, 
         dist = float(excess[i])
         n_local = np.zeros(3)
         n_local[i] = sign[i]
-    return dist, _yaw_matrix(box.yaw_rad) @ n_local
+    return dist, yaw_matrix(box.yaw_rad) @ n_local
 
 
 def _check_box(index: int, box: Any) -> None:

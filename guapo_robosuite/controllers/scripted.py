@@ -27,24 +27,13 @@ from numpy.typing import ArrayLike, NDArray
 
 from guapo_robosuite.controllers.attractor import Attractor, FloatArray, _finite_real
 from guapo_robosuite.errors import ActionError, ConfigError
+from guapo_robosuite.geometry import finite_vector
 
 #: Observation key of the peg tip position, world frame, metres, (3,).
 PEG_TIP_KEY = "peg_tip_pos"
 
 #: Default σ of MB-Rand-Perfect's additive noise, metres of displacement per axis (paper §VI-A).
 DOPE_NOISE_STD_M = 0.025
-
-
-def _target(name: str, value: ArrayLike) -> FloatArray:
-    try:
-        arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise ConfigError(f"{name} must be a numeric array of shape (3,), got {value!r}") from exc
-    if arr.shape != (3,):
-        raise ConfigError(f"{name} must have shape (3,), got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ConfigError(f"{name} must be finite, got {arr.tolist()}")
-    return arr.copy()
 
 
 def _rng(seed: int | None) -> np.random.Generator:
@@ -87,7 +76,7 @@ class MBPolicy:
         self._attractor = attractor
         self._depth = depth
         self._noise_std = noise
-        self._target = _target("target_world", target_world)
+        self._target = finite_vector("target_world", target_world)
         self._gen = _rng(seed)
 
     @property
@@ -112,7 +101,7 @@ class MBPolicy:
 
     def set_target(self, target_world: ArrayLike) -> None:
         """Aim at a new hole opening (e.g. a new episode's true or perceived hole), (3,) world metres."""
-        self._target = _target("target_world", target_world)
+        self._target = finite_vector("target_world", target_world)
 
     def seed(self, seed: int | None) -> None:
         """Restart the noise stream from ``seed``."""

@@ -12,23 +12,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from guapo_robosuite.errors import ConfigError
+from guapo_robosuite.geometry import finite_vector, yaw_matrix
 
 FloatArray = NDArray[np.float64]
-
-
-def _vec3(name: str, value: ArrayLike) -> FloatArray:
-    arr = np.asarray(value, dtype=np.float64)
-    if arr.shape != (3,):
-        raise ConfigError(f"{name} must have shape (3,), got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ConfigError(f"{name} must be finite, got {arr.tolist()}")
-    return arr
-
-
-def yaw_matrix(yaw_rad: float) -> FloatArray:
-    """Rotation about world z by ``yaw_rad``: R_world_region, shape (3, 3)."""
-    c, s = np.cos(yaw_rad), np.sin(yaw_rad)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
 @dataclass(frozen=True, eq=False)
@@ -48,8 +34,8 @@ class BoxRegion:
     name: str = field(default="region", compare=False)
 
     def __post_init__(self) -> None:
-        center = _vec3("center_world", self.center_world)
-        half = _vec3("half_extents_m", self.half_extents_m)
+        center = finite_vector("center_world", self.center_world)
+        half = finite_vector("half_extents_m", self.half_extents_m)
         if np.any(half <= 0.0):
             raise ConfigError(f"half_extents_m must be > 0 along every axis, got {half.tolist()}")
         if not np.isfinite(self.yaw_rad):

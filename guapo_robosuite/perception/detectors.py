@@ -39,8 +39,9 @@ import cv2
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from guapo_robosuite.environments.regions import BoxRegion, yaw_matrix
+from guapo_robosuite.environments.regions import BoxRegion
 from guapo_robosuite.errors import ConfigError, EnvStateError
+from guapo_robosuite.geometry import yaw_matrix
 from guapo_robosuite.perception.camera import (
     CameraIntrinsics,
     GlobalCameraView,
