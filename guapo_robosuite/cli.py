@@ -162,6 +162,20 @@ def cmd_bench_env(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_bench_train(args: argparse.Namespace) -> int:
+    from guapo_robosuite.experiments.train_benchmark import bench_train, format_train_bench
+    from guapo_robosuite.fileio import atomic_write_json, check_output_path
+
+    if args.json:
+        check_output_path(args.json, args.force)
+    results = bench_train(args.steps, seed=args.seed, include_naive=not args.skip_naive)
+    print(format_train_bench(results))
+    if args.json:
+        atomic_write_json(args.json, results)
+        print(f"wrote {args.json}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from guapo_robosuite.experiments.evaluation import ALL_METHODS, LEARNED_METHODS, SETTINGS
     from guapo_robosuite.perception.perceive import DETECTORS
@@ -241,6 +255,13 @@ def build_parser() -> argparse.ArgumentParser:
     be.add_argument("--force", action="store_true", help="overwrite an existing --json file")
     be.add_argument("--skip-stock-path", action="store_true", help="skip PegInHole on robosuite's own control/render")
     be.set_defaults(func=cmd_bench_env)
+    bt = bench_sub.add_parser("train", help="GUAPO training steps/s and time split vs the naive SB3 pipeline")
+    bt.add_argument("--steps", type=_positive_int, default=2000, help="GUAPO training steps (default 2000)")
+    bt.add_argument("--seed", type=_non_negative_int, default=0)
+    bt.add_argument("--json", help="write the results as JSON to this path")
+    bt.add_argument("--force", action="store_true", help="overwrite an existing --json file")
+    bt.add_argument("--skip-naive", action="store_true", help="skip the naive pipeline")
+    bt.set_defaults(func=cmd_bench_train)
     return parser
 
 

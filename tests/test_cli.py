@@ -93,3 +93,10 @@ def test_train_perception_on_a_tiny_budget(tmp_path: Path) -> None:
     assert "guapo train-perception" in json.loads(out.with_suffix(".json").read_text())["command"]
     again = guapo("train-perception", "--out", str(out), "--images", "4")
     assert again.returncode == 2 and "exists" in again.stderr
+
+
+def test_bench_train_runs_on_a_tiny_budget(tmp_path: Path) -> None:
+    out = tmp_path / "bench_train.json"
+    proc = guapo("bench", "train", "--steps", "20", "--skip-naive", "--json", str(out))
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(out.read_text())

@@ -136,6 +136,10 @@ class TrainConfig:
     """Residual only: zero the actor's mean layer so the initial residual mean is 0 (as RPL does)."""
     torch_threads: int = 1
     """torch CPU threads (1 measured fastest for these small nets on a shared 2-core machine)."""
+    fast_update: bool = True
+    """Run SAC's gradient update through :func:`~guapo_robosuite.learning.fast_sac.fast_train`: SB3's maths with
+    fewer Python-level tensor ops and a fused Adam (parameters agree with SB3's update to ~1e-8; with
+    ``fused_adam=False`` bit for bit). False uses SB3's own ``SAC.train``."""
 
     def __post_init__(self) -> None:
         if self.method not in MODES:
@@ -232,7 +236,9 @@ def make_env(config: TrainConfig, encoder: Any, box_placement: str | None = None
 
 def build_sac(config: TrainConfig, env: GuapoEnv) -> SAC:
     """SB3 SAC rebuilt from the config (the checkpoint's states are loaded into it, never unpickled)."""
-    model = SAC(
+    from guapo_robosuite.learning.fast_sac import FastSAC
+
+    model = (FastSAC if config.fast_update else SAC)(
         "MlpPolicy",
         env,
         learning_rate=config.learning_rate,

@@ -1,0 +1,208 @@
+"""Where the study's jobs run: a local process pool (default) or a Ray cluster, behind one interface.
+
+An engine runs ``fn(spec)`` for job specs (picklable objects with a ``job_id``) and hands back the result
+dicts as jobs finish::
+
+    engine.submit(spec)                  # start one job (at most ``engine.capacity`` at a time make sense)
+    engine.wait(timeout_s) -> [(spec, result), ...]   # blocks until at least one job finished (or timeout)
+    engine.close()
+
+``fn`` is expected to catch its own exceptions and return a failure record; anything that still escapes (a
+worker that died, a Ray task error, an unpicklable result) is turned into one here by :func:`failure_result`,
+with the traceback text, so one bad job never takes the others down.
+
+* :class:`LocalEngine` uses :class:`concurrent.futures.ProcessPoolExecutor` with the ``spawn`` start method:
+  each worker is a fresh interpreter, so MuJoCo/EGL rendering contexts are created inside the worker and never
+  inherited across a ``fork``. Workers run with one OpenMP/torch thread each (``OMP_NUM_THREADS=1``).
+* :class:`RayEngine` sends each job as a Ray task (``num_cpus`` per job, no retries) to the cluster at
+  ``address`` (``"auto"``, ``"ray://host:port"``, ``"host:port"``); Ray is imported lazily and is an optional
+  extra (``pip install guapo_robosuite[ray]``). If Ray is already initialised in this process (a test's
+  ``ray.init(num_cpus=2)``), that instance is used and left running.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import multiprocessing
+import os
+import traceback
+from collections.abc import Callable
+from typing import Any, Protocol
+
+from guapo_robosuite.errors import ConfigError
+
+JobFn = Callable[[Any], dict[str, Any]]
+#: Environment every worker gets: one thread per job (the machine's cores are shared by the jobs) and EGL.
+WORKER_ENV = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "MUJOCO_GL": "egl", "PYOPENGL_PLATFORM": "egl"}
+
+
+def failure_result(spec: Any, exc: BaseException, where: str) -> dict[str, Any]:
+    """The record of a job that raised ``exc`` outside its own error handling (``where``: which engine)."""
+    text = "".join(traceback.format_exception(type(exc), exc, exc.__traceback__))
+    return {
+        "job_id": getattr(spec, "job_id", "?"),
+        "status": "failed",
+        "error": f"{type(exc).__name__}: {exc}",
+        "traceback": f"[{where}] {text}",
+        "result": None,
+        "artifacts": {},
+    }
+
+
+class Engine(Protocol):
+    """What the study's scheduler needs from an engine."""
+
+    name: str
+    capacity: int
+
+    def submit(self, spec: Any) -> None: ...
+
+    def wait(self, timeout_s: float | None = None) -> list[tuple[Any, dict[str, Any]]]: ...
+
+    def pending(self) -> int: ...
+
+    def close(self) -> None: ...
+
+
+def _init_worker() -> None:
+    os.environ.update(WORKER_ENV)
+    try:
+        import torch
+
+        torch.set_num_threads(1)
+    except ImportError:  # pragma: no cover - torch is a dependency
+        pass
+
+
+class LocalEngine:
+    """A ``spawn`` process pool of ``workers`` processes on this machine."""
+
+    name = "local"
+
+    def __init__(self, fn: JobFn, workers: int = 2, start_method: str = "spawn") -> None:
+        if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+            raise ConfigError(f"workers must be a positive integer, got {workers!r}")
+        if start_method not in ("spawn", "forkserver"):
+            raise ConfigError(f"start_method must be 'spawn' or 'forkserver' (rendering contexts), got {start_method!r}")
+        self.fn = fn
+        self.capacity = workers
+        self._ctx = multiprocessing.get_context(start_method)
+        self._pool = self._new_pool()
+        self._futures: dict[cf.Future[dict[str, Any]], Any] = {}
+
+    def _new_pool(self) -> cf.ProcessPoolExecutor:
+        return cf.ProcessPoolExecutor(max_workers=self.capacity, mp_context=self._ctx, initializer=_init_worker)
+
+    def submit(self, spec: Any) -> None:
+        """Start ``fn(spec)`` in a worker (queued if all workers are busy)."""
+        try:
+            fut = self._pool.submit(self.fn, spec)
+        except cf.process.BrokenProcessPool:
+            self._pool.shutdown(wait=False, cancel_futures=True)
+            self._pool = self._new_pool()
+            fut = self._pool.submit(self.fn, spec)
+        self._futures[fut] = spec
+
+    def pending(self) -> int:
+        return len(self._futures)
+
+    def wait(self, timeout_s: float | None = None) -> list[tuple[Any, dict[str, Any]]]:
+        """The jobs that finished (at least one unless ``timeout_s`` passed); a crashed worker fails its job."""
+        if not self._futures:
+            return []
+        done, _ = cf.wait(list(self._futures), timeout=timeout_s, return_when=cf.FIRST_COMPLETED)
+        out: list[tuple[Any, dict[str, Any]]] = []
+        broken = False
+        for fut in done:
+            spec = self._futures.pop(fut)
+            try:
+                out.append((spec, fut.result()))
+            except cf.process.BrokenProcessPool as exc:
+                broken = True
+                out.append((spec, failure_result(spec, exc, "local process pool: a worker died")))
+            except BaseException as exc:  # noqa: BLE001 - reported in the job's record
+                out.append((spec, failure_result(spec, exc, "local process pool")))
+        if broken:  # every other future of the dead pool fails too; later submissions get a fresh pool
+            self._pool.shutdown(wait=False, cancel_futures=True)
+            self._pool = self._new_pool()
+        return out
+
+    def close(self) -> None:
+        self._pool.shutdown(wait=True, cancel_futures=True)
+        self._futures.clear()
+
+
+def import_ray() -> Any:
+    """``import ray``, or :class:`ConfigError` saying how to install the optional extra."""
+    try:
+        import ray
+    except ImportError as exc:
+        raise ConfigError(
+            "the Ray engine needs the optional extra: pip install 'guapo_robosuite[ray]' (ray[default])"
+        ) from exc
+    return ray
+
+
+class RayEngine:
+    """Each job is a Ray task returning its result dict (artifacts included, as bytes)."""
+
+    name = "ray"
+
+    def __init__(self, fn: JobFn, address: str | None = "auto", cpus_per_job: float = 1.0) -> None:
+        ray = import_ray()
+        self._ray = ray
+        self._owns = not ray.is_initialized()
+        if self._owns:
+            try:
+                ray.init(address=address, log_to_driver=False, runtime_env={"env_vars": dict(WORKER_ENV)})
+            except ConnectionError as exc:
+                raise ConfigError(f"no Ray cluster at {address!r} ({exc}); start one with `ray start --head` "
+                                  "or pass its address") from exc
+        self._remote = ray.remote(num_cpus=cpus_per_job, max_retries=0)(fn)
+        cpus = float(ray.cluster_resources().get("CPU", 1.0))
+        self.capacity = max(1, int(cpus // cpus_per_job))
+        self._refs: dict[Any, Any] = {}
+        self.address = address
+
+    def submit(self, spec: Any) -> None:
+        self._refs[self._remote.remote(spec)] = spec
+
+    def pending(self) -> int:
+        return len(self._refs)
+
+    def wait(self, timeout_s: float | None = None) -> list[tuple[Any, dict[str, Any]]]:
+        if not self._refs:
+            return []
+        ready, _ = self._ray.wait(list(self._refs), num_returns=1, timeout=timeout_s)
+        out: list[tuple[Any, dict[str, Any]]] = []
+        for ref in ready:
+            spec = self._refs.pop(ref)
+            try:
+                out.append((spec, self._ray.get(ref)))
+            except BaseException as exc:  # noqa: BLE001 - RayTaskError, worker crash: reported in the record
+                out.append((spec, failure_result(spec, exc, "ray task")))
+        return out
+
+    def cluster(self) -> dict[str, Any]:
+        """Nodes and resources of the cluster (for the manifest)."""
+        nodes = [
+            {"node_ip": n.get("NodeManagerAddress"), "alive": n.get("Alive"), "resources": n.get("Resources", {})}
+            for n in self._ray.nodes()
+        ]
+        return {"ray_version": self._ray.__version__, "resources": dict(self._ray.cluster_resources()), "nodes": nodes}
+
+    def close(self) -> None:
+        for ref in list(self._refs):
+            self._ray.cancel(ref, force=True)
+        self._refs.clear()
+        if self._owns:
+            self._ray.shutdown()
+
+
+def make_engine(fn: JobFn, ray_address: str | None = None, workers: int = 2) -> LocalEngine | RayEngine:
+    """:class:`RayEngine` at ``ray_address`` if given, else a :class:`LocalEngine` of ``workers`` processes."""
+    if ray_address is not None:
+        if not isinstance(ray_address, str) or not ray_address:
+            raise ConfigError(f"ray_address must be a non-empty string ('auto' or host:port), got {ray_address!r}")
+        return RayEngine(fn, ray_address)
+    return LocalEngine(fn, workers)

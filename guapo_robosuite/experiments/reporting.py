@@ -1,0 +1,249 @@
+"""The study's report files: Table I (``table.md|csv|json``), Fig. 4 (``curves.png``) and ``generalisation.*``.
+
+Every cell is the mean over seeds with its Student-t 95 % confidence interval
+(:func:`guapo_robosuite.experiments.statistics.mean_ci`); one seed gives the degenerate interval
+[mean, mean], which the Markdown files say. Rates are stored as fractions in the JSON and CSV files and shown
+as percentages in Markdown; steps are 20 Hz policy steps. The paper's numbers (Table I, real robot, 30 trials)
+sit beside ours for reference: they were measured on a real Panda with DOPE, ours in simulation.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+from guapo_robosuite.experiments.evaluation import ALL_METHODS, LEARNED_METHODS
+from guapo_robosuite.experiments.statistics import band, mean_ci
+from guapo_robosuite.fileio import atomic_write_bytes, atomic_write_json
+
+#: The four metrics of Table I, as the evaluation JSON names them, with their row labels.
+METRICS: tuple[tuple[str, str], ...] = (
+    ("success_rate", "Success rate"),
+    ("avg_steps_to_success", "Avg. steps for task completion"),
+    ("entered_S_u", "% entered S_u"),
+    ("entered_S_u_hat", "% entered Ŝ_u"),
+)
+RATE_METRICS = frozenset({"success_rate", "entered_S_u", "entered_S_u_hat"})
+#: Paper Table I (real robot, 30 trials; rates as fractions, None = "n/a").
+PAPER_TABLE: dict[str, dict[str, float | None]] = {
+    "mb-perfect": {"success_rate": 1.0, "avg_steps_to_success": 158.3, "entered_S_u": 1.0, "entered_S_u_hat": 1.0},
+    "mb-dope": {"success_rate": 0.0, "avg_steps_to_success": None, "entered_S_u": 0.0, "entered_S_u_hat": 1.0},
+    "mb-rand-perfect": {"success_rate": 0.8667, "avg_steps_to_success": 554.1, "entered_S_u": 1.0,
+                        "entered_S_u_hat": 1.0},
+    "mb-rand-dope": {"success_rate": 0.266, "avg_steps_to_success": 925.4, "entered_S_u": 0.70,
+                     "entered_S_u_hat": 0.933},
+    "sac": {"success_rate": 0.0, "avg_steps_to_success": None, "entered_S_u": 0.0, "entered_S_u_hat": 0.0},
+    "residual": {"success_rate": 0.0, "avg_steps_to_success": None, "entered_S_u": 0.0, "entered_S_u_hat": 1.0},
+    "guapo": {"success_rate": 0.93, "avg_steps_to_success": 469.6, "entered_S_u": 1.0, "entered_S_u_hat": 1.0},
+}
+DISPLAY_NAMES = {
+    "mb-perfect": "MB-Perfect", "mb-dope": "MB-DOPE", "mb-rand-perfect": "MB-Rand-Perfect",
+    "mb-rand-dope": "MB-Rand-DOPE", "sac": "SAC", "residual": "Residual", "guapo": "GUAPO",
+}
+CI_NOTE_ONE_SEED = ("With one seed there is no spread to estimate: every interval is the degenerate [mean, mean]. "
+                    "Run with --seeds 2 or more for Student-t 95% intervals.")
+
+
+def _fmt(value: float | None, metric: str) -> str:
+    if value is None:
+        return "n/a"
+    return f"{100 * value:.1f}%" if metric in RATE_METRICS else f"{value:.1f}"
+
+
+def format_cell(cell: Mapping[str, Any], metric: str) -> str:
+    """``mean [lo, hi]`` in the metric's unit, ``n/a`` when no seed has a value."""
+    if cell.get("mean") is None:
+        return "n/a"
+    lo, hi = cell["ci95"]
+    return f"{_fmt(cell['mean'], metric)} [{_fmt(lo, metric)}, {_fmt(hi, metric)}]"
+
+
+def cell_of(results: Sequence[Mapping[str, Any] | None], metric: str) -> dict[str, Any]:
+    """Mean and CI of ``metric`` over the per-seed evaluation results (None: the seed's job failed)."""
+    values = [None if r is None else r.get(metric) for r in results]
+    cell = mean_ci(values)
+    return {"mean": cell["mean"], "ci95": cell["ci95"], "n": cell["n"], "per_seed": values}
+
+
+def table_rows(per_method: Mapping[str, Sequence[Mapping[str, Any] | None]]) -> list[dict[str, Any]]:
+    """Table I rows in the paper's order: ``{"method", <metric>: {"mean", "ci95", "n", "per_seed"}, "paper"}``."""
+    rows = []
+    for method in ALL_METHODS:
+        results = list(per_method.get(method, []))
+        row: dict[str, Any] = {"method": method, "n_seeds": sum(r is not None for r in results)}
+        for metric, _ in METRICS:
+            row[metric] = cell_of(results, metric)
+        row["paper"] = dict(PAPER_TABLE[method])
+        rows.append(row)
+    return rows
+
+
+def write_table(out: Any, rows: list[dict[str, Any]], info: Mapping[str, Any]) -> None:
+    """``table.json``, ``table.csv`` and ``table.md`` in folder ``out``; ``info``: preset, seeds, detector, ..."""
+    from pathlib import Path
+
+    folder = Path(out)
+    atomic_write_json(folder / "table.json", {"rows": rows, **info, "confidence": 0.95})
+    buf = io.StringIO()
+    header = ["method", "n_seeds"]
+    for metric, _ in METRICS:
+        header += [f"{metric}_mean", f"{metric}_ci95_lo", f"{metric}_ci95_hi", f"{metric}_paper"]
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow(header)
+    for row in rows:
+        line: list[Any] = [row["method"], row["n_seeds"]]
+        for metric, _ in METRICS:
+            cell = row[metric]
+            lo, hi = cell["ci95"] if cell["ci95"] is not None else ("", "")
+            paper = row["paper"][metric]
+            line += ["" if cell["mean"] is None else cell["mean"], lo, hi, "" if paper is None else paper]
+        writer.writerow(line)
+    atomic_write_bytes(folder / "table.csv", buf.getvalue().encode())
+    seeds = info.get("seeds", [])
+    lines = [
+        "# Table I, reproduced in simulation",
+        "",
+        f"Preset `{info.get('preset')}`, {len(seeds)} seed(s), detector `{info.get('detector')}`, "
+        f"{info.get('eval_trials')} evaluation trials per seed (learned methods: the training box pose, the paper's "
+        "set-up). Each cell: mean over seeds [Student-t 95% CI]; *paper*: the real-robot numbers of Table I.",
+        "",
+    ]
+    if len(seeds) < 2:
+        lines += [f"**Note.** {CI_NOTE_ONE_SEED}", ""]
+    cols = ["Method", "seeds"]
+    for _, label in METRICS:
+        cols += [label, "paper"]
+    lines.append("| " + " | ".join(cols) + " |")
+    lines.append("|" + "|".join(["---"] * len(cols)) + "|")
+    for row in rows:
+        cells = [DISPLAY_NAMES[row["method"]] + f" (`{row['method']}`)", str(row["n_seeds"])]
+        for metric, _ in METRICS:
+            cells += [format_cell(row[metric], metric), _fmt(row["paper"][metric], metric)]
+        lines.append("| " + " | ".join(cells) + " |")
+    missing = [r["method"] for r in rows if r["n_seeds"] < len(seeds)]
+    if missing:
+        lines += ["", f"Missing seeds (failed jobs, see manifest.json): {', '.join(missing)}."]
+    lines += ["", "n/a: no seed had a value (no success for the average steps; no estimate Ŝ_u for the methods "
+              "with perfect state)."]
+    atomic_write_bytes(folder / "table.md", ("\n".join(lines) + "\n").encode())
+
+
+def _num(v: Any) -> float | None:
+    if v is None or v == "":
+        return None
+    x = float(v)
+    return x if math.isfinite(x) else None
+
+
+def write_curves(out: Any, curves: Mapping[str, Sequence[Sequence[Mapping[str, Any]]]], title: str = "") -> dict[str, Any]:
+    """``curves.png``: training success rate and steps to completion per iteration (Fig. 4), bands across seeds.
+
+    ``curves[method]`` is one list of progress.csv rows per seed. Returns the plotted series (mean, lo, hi per
+    iteration) for the JSON report.
+    """
+    from pathlib import Path
+
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(10, 4), dpi=100)
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(1, 2)
+    series: dict[str, Any] = {}
+    colors = {"guapo": "tab:blue", "sac": "tab:orange", "residual": "tab:green"}
+    for method in LEARNED_METHODS:
+        runs = curves.get(method, [])
+        if not runs:
+            continue
+        series[method] = {}
+        for ax, key in zip(axes, ("success", "steps_to_success")):
+            b = band([[_num(r.get(key)) for r in rows] for rows in runs])
+            series[method][key] = b
+            its = list(range(1, len(b["mean"]) + 1))
+            nan = float("nan")
+            mean = [nan if v is None else v for v in b["mean"]]
+            lo = [nan if v is None else v for v in b["lo"]]
+            hi = [nan if v is None else v for v in b["hi"]]
+            color = colors.get(method)
+            ax.plot(its, mean, marker="o", ms=3, color=color, label=f"{DISPLAY_NAMES[method]} ({len(runs)} seed(s))")
+            if len(runs) > 1:
+                ax.fill_between(its, lo, hi, color=color, alpha=0.2, linewidth=0)
+    n_its = max((len(rows) for runs in curves.values() for rows in runs), default=1)
+    any_steps = any(v is not None for m in series.values() for v in m["steps_to_success"]["mean"])
+    if not any_steps:
+        axes[1].text(0.5, 0.5, "no successful training episode yet", ha="center", va="center",
+                     transform=axes[1].transAxes, color="0.4")
+    axes[0].set_ylabel("training success rate")
+    axes[0].set_ylim(-0.05, 1.05)
+    axes[1].set_ylabel("steps to completion (successful episodes)")
+    from matplotlib.ticker import MaxNLocator
+
+    for ax in axes:
+        ax.set_xlim(0.5, n_its + 0.5)
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+        ax.set_xlabel("training iteration")
+        ax.grid(alpha=0.3)
+    if series:
+        axes[0].legend(loc="upper left", fontsize=8)
+    fig.suptitle(title or "Training curves (Fig. 4): mean over seeds, band: 95% CI")
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    atomic_write_bytes(Path(out) / "curves.png", buf.getvalue())
+    return series
+
+
+#: The generalisation report's settings: (key, label).
+GENERALISATION_SETTINGS: tuple[tuple[str, str], ...] = (
+    ("fixed", "training box pose"),
+    ("moved", "new poses, training range"),
+    ("outside", "new poses, outside the training range"),
+)
+
+
+def write_generalisation(
+    out: Any, data: Mapping[str, Mapping[str, Sequence[Mapping[str, Any] | None]]], info: Mapping[str, Any]
+) -> dict[str, Any]:
+    """``generalisation.json`` and ``generalisation.md``: the learned methods, no retraining, per setting.
+
+    ``data[method][setting]`` holds the per-seed evaluation results of ``setting`` (see
+    :data:`GENERALISATION_SETTINGS`); ``info`` the box ranges, trials and seeds.
+    """
+    from pathlib import Path
+
+    rows = []
+    for method in LEARNED_METHODS:
+        for key, label in GENERALISATION_SETTINGS:
+            results = list(data.get(method, {}).get(key, []))
+            row: dict[str, Any] = {"method": method, "setting": key, "label": label,
+                                   "n_seeds": sum(r is not None for r in results)}
+            for metric, _ in METRICS:
+                row[metric] = cell_of(results, metric)
+            rows.append(row)
+    doc = {"rows": rows, **info, "confidence": 0.95}
+    atomic_write_json(Path(out) / "generalisation.json", doc)
+    seeds = info.get("seeds", [])
+    lines = [
+        "# Generalisation: learned methods on new box positions, no retraining",
+        "",
+        f"Trained with the box at one pose (drawn from x ∈ {info.get('train_box_x_range_m')} m, "
+        f"y ∈ {info.get('train_box_y_range_m')} m); evaluated at that pose ({info.get('eval_trials')} trials), at "
+        f"new poses in the training range and at poses outside it (x ∈ {info.get('outside_box_x_range_m')} m, "
+        f"y ∈ {info.get('outside_box_y_range_m')} m), {info.get('generalisation_trials')} trials each, "
+        "perception run every trial. Mean over seeds [Student-t 95% CI].",
+        "",
+    ]
+    if len(seeds) < 2:
+        lines += [f"**Note.** {CI_NOTE_ONE_SEED}", ""]
+    cols = ["Method", "box", "seeds", *(label for _, label in METRICS)]
+    lines.append("| " + " | ".join(cols) + " |")
+    lines.append("|" + "|".join(["---"] * len(cols)) + "|")
+    for row in rows:
+        cells = [DISPLAY_NAMES[row["method"]], row["label"], str(row["n_seeds"])]
+        cells += [format_cell(row[m], m) for m, _ in METRICS]
+        lines.append("| " + " | ".join(cells) + " |")
+    atomic_write_bytes(Path(out) / "generalisation.md", ("\n".join(lines) + "\n").encode())
+    return doc

@@ -1,0 +1,517 @@
+"""``guapo bench train``: GUAPO training speed, its time split, and the naive pipeline measured in the same run.
+
+**GUAPO** (:func:`bench_train`): the real trainer, :func:`guapo_robosuite.learning.training.train`, runs ``steps``
+env steps (``iterations × 1 episode × horizon``, horizon ≤ 1000; an episode ends early only at success) into a
+temporary folder, with per-step timers put around the pieces *at benchmark time*, without editing them: the
+trainer's ``make_env`` / ``build_sac`` / ``_run_episode`` module attributes are swapped, for the duration of the
+call only, for versions that wrap instance methods with timing closures:
+
+* ``physics``: ``PegInHole.step`` minus the wrist renders made inside it (controller, MuJoCo, observables);
+* ``render``: ``PegInHole.render_wrist`` (the 64×64 wrist frame π_RL observes);
+* ``encoder``: the frozen β-VAE call (image + joint velocities → μ), once per step;
+* ``sac_update``: ``model.train`` (one SAC gradient step per env step after ``learning_starts``);
+* ``policy``: ``model.predict`` (the stochastic action of π_RL; warm-up steps draw ``action_space.sample()``);
+* ``reset``: episode resets (perception on the workspace camera, once per episode);
+* ``rest``: everything else inside the episodes (GuapoEnv's switch and bookkeeping, ``ReplayBuffer.add``, the
+  loop itself); the per-iteration checkpoint and TensorBoard writes are outside the episodes and reported
+  separately as ``outside_episodes_s``.
+
+The β-VAE has **random weights** (seeded, the ``cpu`` preset architecture, 64-d latent): the encoder's cost
+depends on its architecture, not its weights, and this avoids collecting and training for a benchmark.
+Perception uses the simulated detector (it runs once per episode, outside the per-step path).
+``learning_starts`` defaults to min(1000, steps // 10) so that most steps carry an update, as in the paper's
+budget (1000 warm-up steps of 120 000); ``update_phase_steps_per_s`` is measured over those steps only.
+
+**Naive pipeline** (measured in the same call): what a user would write first — stock SB3
+``SAC("MultiInputPolicy")`` on robosuite's own ``GymWrapper(env, keys=["robot0_joint_vel",
+"robot0_eye_in_hand_image"], flatten_obs=False)`` around ``robosuite.make("PegInHole", robots="Panda",
+lean_control=False, lean_wrist_render=False)`` (robosuite's OSC path and renderer), SB3's default ``NatureCNN``
+trained end to end on the raw 64×64 wrist images, SB3 defaults otherwise (batch 256, one update per step), the
+same ``learning_starts`` and a buffer sized to the run, with the same torch thread count as GUAPO.
+``ratio_vs_naive`` = GUAPO's update-phase steps/s ÷ the naive pipeline's update-phase steps/s.
+
+**Update micro-benchmark** (same call): SB3's ``SAC.train`` against :func:`~guapo_robosuite.learning.fast_sac.
+fast_train` on the same 71-d GUAPO-sized networks and a filled buffer, interleaved in blocks, median ms per update.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import math
+import platform
+import statistics
+import tempfile
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from guapo_robosuite.errors import ConfigError
+
+#: Timed buckets of one GUAPO training step, in the order they are reported.
+BUCKETS: tuple[str, ...] = ("physics", "render", "encoder", "sac_update", "policy", "reset", "rest")
+
+
+@dataclass
+class _Timers:
+    """Accumulated seconds per bucket, and counters."""
+
+    seconds: dict[str, float] = field(default_factory=lambda: dict.fromkeys(BUCKETS, 0.0))
+    env_step_s: float = 0.0
+    render_in_step_s: float = 0.0
+    in_step: bool = False
+    episodes_s: float = 0.0
+    steps: int = 0
+    updates: int = 0
+    update_phase_s: float = 0.0
+    update_phase_steps: int = 0
+    renders: int = 0
+    encodes: int = 0
+    last_update: float | None = None
+
+
+def _check_int(name: str, value: Any, minimum: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        raise ConfigError(f"{name} must be an integer >= {minimum}, got {value!r}")
+
+
+def write_random_vae(path: Path, seed: int = 0) -> Path:
+    """A β-VAE checkpoint with seeded random weights (``cpu`` preset architecture), loadable by ``FrozenEncoder``."""
+    from guapo_robosuite.learning import vae
+
+    torch.manual_seed(seed)
+    cfg = vae.VAETrainingConfig()
+    model = vae.BetaVAE.from_config(cfg)
+    ckpt = {
+        "format": vae.CHECKPOINT_FORMAT,
+        "format_version": vae.CHECKPOINT_VERSION,
+        "state_dict": {k: v.detach().clone() for k, v in model.state_dict().items()},
+        "metadata": {"config": cfg.to_dict(), "note": "random weights, for speed benchmarks only"},
+    }
+    buf = io.BytesIO()
+    torch.save(ckpt, buf)
+    path.write_bytes(buf.getvalue())
+    return path
+
+
+def _timed(fn: Callable[..., Any], add: Callable[[float], None]) -> Callable[..., Any]:
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        t = time.perf_counter()
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            add(time.perf_counter() - t)
+
+    return wrapper
+
+
+class _TimedEncoder:
+    """The frozen encoder with a timer around each call (keeps ``latent_dim``)."""
+
+    def __init__(self, encoder: Any, add: Callable[[float], None]) -> None:
+        self.encoder = encoder
+        self.latent_dim = int(encoder.latent_dim)
+        self.add = add
+
+    def __call__(self, image: Any, joint_vel: Any) -> Any:
+        t = time.perf_counter()
+        try:
+            return self.encoder(image, joint_vel)
+        finally:
+            self.add(time.perf_counter() - t)
+
+
+@contextlib.contextmanager
+def _instrumented_trainer(timers: _Timers, fast_update: bool) -> Iterator[None]:
+    """Swap ``training.make_env`` / ``build_sac`` / ``_run_episode`` for timed versions, restored on exit."""
+    from guapo_robosuite.learning import training
+
+    orig_make_env, orig_build_sac, orig_run_episode = training.make_env, training.build_sac, training._run_episode
+    sec = timers.seconds
+
+    def make_env(config: Any, encoder: Any, box_placement: str | None = None) -> Any:
+        genv: Any = orig_make_env(config, encoder, box_placement)
+        env: Any = genv.env
+        raw_render, raw_step, raw_reset = env.render_wrist, env.step, genv.reset
+
+        def render_wrist() -> Any:
+            t = time.perf_counter()
+            out = raw_render()
+            dt = time.perf_counter() - t
+            sec["render"] += dt
+            timers.renders += 1
+            if timers.in_step:
+                timers.render_in_step_s += dt
+            return out
+
+        def step(action: Any) -> Any:
+            timers.in_step = True
+            t = time.perf_counter()
+            try:
+                return raw_step(action)
+            finally:
+                timers.env_step_s += time.perf_counter() - t
+                timers.in_step = False
+
+        def add_encoder(dt: float) -> None:
+            sec["encoder"] += dt
+            timers.encodes += 1
+
+        env.render_wrist = render_wrist
+        env.step = step
+        genv.encoder = _TimedEncoder(genv.encoder, add_encoder)
+        genv.reset = _timed(raw_reset, lambda dt: sec.__setitem__("reset", sec["reset"] + dt))
+        return genv
+
+    def build_sac(config: Any, env: Any) -> Any:
+        model: Any = orig_build_sac(config, env)
+        update = model.train  # FastSAC.train when config.fast_update
+
+        def timed_update(gradient_steps: int, batch_size: int = 64) -> None:
+            t = time.perf_counter()
+            update(gradient_steps=gradient_steps, batch_size=batch_size)
+            now = time.perf_counter()
+            sec["sac_update"] += now - t
+            timers.updates += 1
+            if timers.last_update is not None:  # consecutive updates are one env step apart
+                timers.update_phase_s += now - timers.last_update
+                timers.update_phase_steps += 1
+            timers.last_update = now
+
+        model.train = timed_update
+        model.predict = _timed(model.predict, lambda dt: sec.__setitem__("policy", sec["policy"] + dt))
+        return model
+
+    def run_episode(model: Any, genv: Any, buffer: Any, seed: int) -> dict[str, Any]:
+        start_steps = model.num_timesteps
+        timers.last_update = None  # the update-phase clock skips the reset between episodes
+        t = time.perf_counter()
+        out = orig_run_episode(model, genv, buffer, seed)
+        dt = time.perf_counter() - t
+        timers.episodes_s += dt
+        timers.steps += model.num_timesteps - start_steps
+        return out
+
+    training.make_env, training.build_sac, training._run_episode = make_env, build_sac, run_episode
+    try:
+        yield
+    finally:
+        training.make_env, training.build_sac, training._run_episode = orig_make_env, orig_build_sac, orig_run_episode
+
+
+def _schedule(steps: int) -> tuple[int, int]:
+    """(iterations, horizon): one episode per iteration, horizon ≤ 1000, iterations × horizon ≥ steps (minimal)."""
+    iterations = max(1, math.ceil(steps / 1000))
+    return iterations, math.ceil(steps / iterations)
+
+
+def _bench_guapo(steps: int, seed: int, learning_starts: int, fast_update: bool, torch_threads: int) -> dict[str, Any]:
+    from guapo_robosuite.learning.training import TrainConfig, train
+
+    iterations, horizon = _schedule(steps)
+    timers = _Timers()
+    with tempfile.TemporaryDirectory(prefix="guapo_bench_train_") as tmp:
+        vae_path = write_random_vae(Path(tmp) / "vae_random.pt", seed)
+        config = TrainConfig(
+            method="guapo", vae_path=str(vae_path), detector="simulated", iterations=iterations,
+            episodes_per_iteration=1, horizon=horizon, seed=seed, learning_starts=learning_starts,
+            buffer_size=max(steps, 1) + horizon, torch_threads=torch_threads, fast_update=fast_update,
+        )  # fmt: skip
+        with _instrumented_trainer(timers, fast_update):
+            t = time.perf_counter()
+            summary = train(config, Path(tmp) / "run", progress=False)
+            wall = time.perf_counter() - t
+    s = timers.seconds
+    s["physics"] = max(0.0, timers.env_step_s - timers.render_in_step_s)
+    timed = sum(v for k, v in s.items() if k != "rest")
+    s["rest"] = max(0.0, timers.episodes_s - timed)
+    n = max(timers.steps, 1)
+    per_step_ms = {k: 1e3 * v / n for k, v in s.items()}
+    update_ms = 1e3 * s["sac_update"] / timers.updates if timers.updates else None
+    up_rate = timers.update_phase_steps / timers.update_phase_s if timers.update_phase_s > 0 else None
+    return {
+        "env_steps": timers.steps,
+        "iterations": iterations,
+        "horizon": horizon,
+        "learning_starts": learning_starts,
+        "sac_updates": timers.updates,
+        "fast_update": fast_update,
+        "torch_threads": torch_threads,
+        "steps_per_s": timers.steps / timers.episodes_s if timers.episodes_s > 0 else None,
+        "update_phase_steps_per_s": up_rate,
+        "update_phase_steps": timers.update_phase_steps,
+        "time_s": dict(s),
+        "time_fraction": {k: (v / timers.episodes_s if timers.episodes_s > 0 else 0.0) for k, v in s.items()},
+        "per_step_ms": per_step_ms,
+        "sac_update_ms": update_ms,
+        "renders_per_step": timers.renders / n,
+        "encodes_per_step": timers.encodes / n,
+        "episodes_s": timers.episodes_s,
+        "outside_episodes_s": wall - timers.episodes_s,
+        "train_wall_s": wall,
+        "successes": None if summary.get("final") is None else summary["final"].get("success"),
+    }
+
+
+# ------------------------------------------------------------------------------------------------
+# the naive pipeline
+# ------------------------------------------------------------------------------------------------
+NAIVE_KEYS: tuple[str, ...] = ("robot0_joint_vel", "robot0_eye_in_hand_image")
+
+
+def _bench_naive(steps: int, seed: int, learning_starts: int, torch_threads: int) -> dict[str, Any]:
+    """Stock SB3 SAC("MultiInputPolicy") + robosuite GymWrapper on raw wrist images (see the module docstring)."""
+    import robosuite
+    from robosuite.wrappers import GymWrapper
+    from stable_baselines3 import SAC
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    import guapo_robosuite  # noqa: F401  (registers PegInHole)
+
+    raw = robosuite.make("PegInHole", robots="Panda", lean_control=False, lean_wrist_render=False, seed=seed)
+    if not hasattr(raw, "reward_scale"):
+        raw.reward_scale = 1.0  # GymWrapper reads it for reward_range only; PegInHole's rewards are in [-1, 1]
+    old_threads = torch.get_num_threads()
+    torch.set_num_threads(torch_threads)
+    try:
+        env = GymWrapper(raw, keys=list(NAIVE_KEYS), flatten_obs=False)
+        model = SAC(
+            "MultiInputPolicy",
+            env,
+            buffer_size=steps + 1,
+            learning_starts=learning_starts,
+            seed=seed,
+            device="cpu",
+            verbose=0,
+        )
+
+        class StepClock(BaseCallback):
+            def __init__(self) -> None:
+                super().__init__()
+                self.times: list[float] = []
+
+            def _on_step(self) -> bool:
+                self.times.append(time.perf_counter())
+                return True
+
+        clock = StepClock()
+        t = time.perf_counter()
+        model.learn(total_timesteps=steps, callback=clock)
+        wall = time.perf_counter() - t
+    finally:
+        torch.set_num_threads(old_threads)
+        raw.close_renderers()
+        raw.close()
+    # clock.times[i] is taken after env step i+1 (SB3 trains after the step's callback, before the next step)
+    times = clock.times
+    k = learning_starts  # times[k] ends the first step after the first update
+    up = (len(times) - 1 - k) / (times[-1] - times[k]) if len(times) - 1 > k and times[-1] > times[k] else None
+    return {
+        "env_steps": len(times),
+        "learning_starts": learning_starts,
+        "torch_threads": torch_threads,
+        "steps_per_s": len(times) / wall if wall > 0 else None,
+        "update_phase_steps_per_s": up,
+        "update_phase_steps": max(0, len(times) - 1 - k),
+        "wall_s": wall,
+        "policy": "SAC('MultiInputPolicy'), NatureCNN on raw 64x64 wrist images, robosuite GymWrapper",
+    }
+
+
+# ------------------------------------------------------------------------------------------------
+# the update micro-benchmark
+# ------------------------------------------------------------------------------------------------
+def _update_model(seed: int, n: int = 2048) -> Any:
+    """A GUAPO-sized SAC (71-d obs, 3-d action, 256×256) with a buffer of ``n`` random transitions."""
+    import gymnasium as gym
+    from gymnasium import spaces
+    from stable_baselines3 import SAC
+    from stable_baselines3.common.logger import configure
+
+    class _Spaces(gym.Env[Any, Any]):
+        observation_space = spaces.Box(-np.inf, np.inf, (71,), np.float32)
+        action_space = spaces.Box(-1.0, 1.0, (3,), np.float32)
+
+        def reset(
+            self, *, seed: int | None = None, options: dict[str, Any] | None = None
+        ) -> tuple[Any, dict[str, Any]]:
+            return np.zeros(71, np.float32), {}
+
+        def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
+            return np.zeros(71, np.float32), 0.0, False, False, {}
+
+    model = SAC(
+        "MlpPolicy",
+        _Spaces(),
+        buffer_size=n,
+        batch_size=256,
+        learning_starts=0,
+        ent_coef="auto_0.1",
+        target_entropy=-3.0,
+        policy_kwargs={"net_arch": [256, 256]},
+        seed=seed,
+        device="cpu",
+    )
+    model.set_logger(configure(None, []))
+    rng = np.random.default_rng(seed)
+    buffer = model.replay_buffer
+    assert buffer is not None
+    for _ in range(n):
+        buffer.add(
+            rng.normal(size=(1, 71)).astype(np.float32), rng.normal(size=(1, 71)).astype(np.float32),
+            rng.uniform(-1, 1, (1, 3)).astype(np.float32), np.array([-1.0], np.float32),
+            np.array([rng.random() < 0.01]), [{"TimeLimit.truncated": False}],
+        )  # fmt: skip
+    return model
+
+
+def bench_update(reps: int = 20, blocks: int = 5, seed: int = 0, threads: tuple[int, ...] = (1,)) -> dict[str, Any]:
+    """Median ms per SAC update (batch 256): SB3 ``SAC.train`` vs ``fast_train`` (fused and reference Adam).
+
+    The variants run interleaved in ``blocks`` blocks of ``reps`` updates each (the machine is shared), for each
+    torch thread count in ``threads``.
+    """
+    from guapo_robosuite.learning.fast_sac import fast_train
+
+    variants: dict[str, Callable[[Any], None]] = {
+        "sb3": lambda m: m.train(1, 256),
+        "fast": lambda m: fast_train(m, 1, 256),
+        "fast_reference_adam": lambda m: fast_train(m, 1, 256, fused_adam=False),
+    }
+    old = torch.get_num_threads()
+    out: dict[str, Any] = {"batch_size": 256, "reps": reps, "blocks": blocks}
+    try:
+        for th in threads:
+            torch.set_num_threads(th)
+            models = {k: _update_model(seed) for k in variants}
+            for k, f in variants.items():
+                for _ in range(3):
+                    f(models[k])
+            samples: dict[str, list[float]] = {k: [] for k in variants}
+            for _ in range(blocks):
+                for k, f in variants.items():
+                    t = time.perf_counter()
+                    for _ in range(reps):
+                        f(models[k])
+                    samples[k].append(1e3 * (time.perf_counter() - t) / reps)
+            med = {k: statistics.median(v) for k, v in samples.items()}
+            out[f"threads_{th}"] = {
+                **{f"{k}_ms": v for k, v in med.items()},
+                "speedup_fast_vs_sb3": med["sb3"] / med["fast"],
+            }
+    finally:
+        torch.set_num_threads(old)
+    return out
+
+
+# ------------------------------------------------------------------------------------------------
+# the command
+# ------------------------------------------------------------------------------------------------
+def bench_train(
+    steps: int,
+    seed: int = 0,
+    include_naive: bool = True,
+    naive_steps: int | None = None,
+    *,
+    learning_starts: int | None = None,
+    fast_update: bool = True,
+    torch_threads: int = 1,
+    update_reps: int = 20,
+) -> dict[str, Any]:
+    """GUAPO training speed over ``steps`` env steps, its time split, the naive pipeline and the update benchmark.
+
+    Args:
+        steps: GUAPO env steps (the trainer's real loop, random-weight β-VAE; see the module docstring).
+        seed: seed of the runs.
+        include_naive: also measure the naive pipeline (stock SB3 MultiInputPolicy on raw images) in this call.
+        naive_steps: its env steps (default min(steps, 200): it is slow; its rate is a per-step steady state).
+        learning_starts: warm-up steps without updates, for both pipelines (default min(1000, steps // 10)).
+        fast_update: GUAPO's SAC update by :func:`~guapo_robosuite.learning.fast_sac.fast_train` (same maths) or
+            SB3's ``SAC.train``.
+        torch_threads: torch CPU threads of both pipelines.
+        update_reps: updates per block of the SB3-vs-fast update micro-benchmark (0: skip it).
+
+    Returns:
+        a JSON-ready dict: ``guapo`` (steps/s, update-phase steps/s, per-bucket seconds, fractions and ms/step),
+        ``naive`` (if measured), ``ratio_vs_naive`` (update-phase steps/s ratio), ``update`` (ms per update),
+        ``paper_budget_minutes`` (120 000 steps at the measured rates: 1000 warm-up + 119 000 update steps).
+    """
+    _check_int("steps", steps, 1)
+    _check_int("seed", seed, 0)
+    _check_int("torch_threads", torch_threads, 1)
+    _check_int("update_reps", update_reps, 0)
+    if naive_steps is not None:
+        _check_int("naive_steps", naive_steps, 1)
+    ls = min(1000, steps // 10) if learning_starts is None else learning_starts
+    _check_int("learning_starts", ls, 0)
+    results: dict[str, Any] = {
+        "steps": steps,
+        "seed": seed,
+        "machine": platform.processor() or platform.machine(),
+        "torch": str(torch.__version__),
+        "vae": "random weights (cpu preset architecture, 64-d latent)",
+    }
+    results["guapo"] = g = _bench_guapo(steps, seed, ls, fast_update, torch_threads)
+    if g["update_phase_steps_per_s"] and g["steps_per_s"]:
+        warm_rate = _warmup_rate(g)
+        upd = g["update_phase_steps_per_s"]
+        results["paper_budget_minutes"] = (1000 / warm_rate + 119_000 / upd) / 60 if warm_rate else 120_000 / upd / 60
+    if include_naive:
+        n_naive = min(steps, 200) if naive_steps is None else naive_steps
+        n_ls = min(ls, max(n_naive // 4, 0))
+        results["naive"] = nv = _bench_naive(n_naive, seed, n_ls, torch_threads)
+        if nv["update_phase_steps_per_s"] and g["update_phase_steps_per_s"]:
+            results["ratio_vs_naive"] = g["update_phase_steps_per_s"] / nv["update_phase_steps_per_s"]
+        elif nv["steps_per_s"] and g["steps_per_s"]:
+            results["ratio_vs_naive"] = g["steps_per_s"] / nv["steps_per_s"]
+    if update_reps:
+        results["update"] = bench_update(reps=update_reps, seed=seed, threads=(torch_threads,))
+    return results
+
+
+def _warmup_rate(g: dict[str, Any]) -> float | None:
+    """Steps/s of the warm-up steps (no update): all steps minus the update-phase ones."""
+    steps = g["env_steps"] - g["update_phase_steps"]
+    secs = g["episodes_s"] - (
+        g["update_phase_steps"] / g["update_phase_steps_per_s"] if g["update_phase_steps_per_s"] else 0
+    )
+    return steps / secs if steps > 0 and secs > 0 else None
+
+
+def format_train_bench(results: dict[str, Any]) -> str:
+    """Human-readable lines of :func:`bench_train` results."""
+    g = results["guapo"]
+    lines = [
+        f"GUAPO training, {g['env_steps']} steps ({g['sac_updates']} SAC updates, "
+        f"{'fast' if g['fast_update'] else 'SB3'} update, {g['torch_threads']} torch thread(s))",
+        f"  steps/s, all steps          : {g['steps_per_s']:8.1f}",
+    ]
+    if g["update_phase_steps_per_s"]:
+        lines.append(f"  steps/s, steps with update  : {g['update_phase_steps_per_s']:8.1f}")
+    lines.append("  time per step (ms, share):")
+    for k in BUCKETS:
+        lines.append(f"    {k:<11}: {g['per_step_ms'][k]:7.2f} ms  {100 * g['time_fraction'][k]:5.1f} %")
+    if g["sac_update_ms"] is not None:
+        lines.append(f"  SAC update                  : {g['sac_update_ms']:8.2f} ms each")
+    if "paper_budget_minutes" in results:
+        lines.append(f"  paper budget (120k steps)   : {results['paper_budget_minutes']:8.1f} min")
+    if "naive" in results:
+        nv = results["naive"]
+        rate = nv["update_phase_steps_per_s"] or nv["steps_per_s"]
+        lines.append(f"naive pipeline (SB3 MultiInputPolicy, CNN on raw images), {nv['env_steps']} steps")
+        lines.append(f"  steps/s, steps with update  : {rate:8.2f}")
+        if "ratio_vs_naive" in results:
+            lines.append(f"ratio GUAPO / naive            : {results['ratio_vs_naive']:8.1f}x")
+    if "update" in results:
+        for key, v in results["update"].items():
+            if key.startswith("threads_"):
+                lines.append(
+                    f"SAC update ({key.replace('_', ' ')}): SB3 {v['sb3_ms']:.2f} ms, fast {v['fast_ms']:.2f} ms "
+                    f"(reference Adam {v['fast_reference_adam_ms']:.2f} ms), {v['speedup_fast_vs_sb3']:.2f}x"
+                )
+    return "\n".join(lines)

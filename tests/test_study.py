@@ -1,0 +1,216 @@
+"""``guapo reproduce`` (experiments/study.py) on the tiny preset: every file, seven rows with CIs, resume,
+failure isolation, valid figure and videos; presets, seeds and statistics.
+
+The study itself runs once per pytest process (:func:`tiny_study`, one seed, also used by test_study_ray.py),
+under a minute on two idle cores; every other test works on copies of its folder. Intervals over several seeds
+are checked on the report functions directly (:func:`test_table_of_three_seeds_has_student_t_intervals`).
+"""
+
+from __future__ import annotations
+
+import atexit
+import csv
+import functools
+import json
+import math
+import shutil
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import imageio.v3 as iio
+import numpy as np
+import pytest
+
+from guapo_robosuite.errors import ConfigError
+from guapo_robosuite.experiments.evaluation import ALL_METHODS, LEARNED_METHODS, episode_seed
+from guapo_robosuite.experiments.reporting import table_rows, write_table
+from guapo_robosuite.experiments.statistics import mean_ci
+from guapo_robosuite.experiments.study import PRESETS, StudyPreset, get_preset, plan_jobs, reproduce
+from guapo_robosuite.experiments.videos import PANEL_PX, frame_count
+from guapo_robosuite.learning.training import training_episode_seed
+
+SEEDS = 1
+FILES = ("table.md", "table.csv", "table.json", "curves.png", "generalisation.md", "generalisation.json",
+         "manifest.json", "study.json")
+METRICS = ("success_rate", "avg_steps_to_success", "entered_S_u", "entered_S_u_hat")
+
+
+@functools.cache
+def tiny_study(seeds: int = SEEDS) -> tuple[Path, dict[str, Any]]:
+    """The tiny study with ``seeds`` seeds on the local pool, run once per process (folder removed at exit)."""
+    root = Path(tempfile.mkdtemp(prefix="guapo-study-"))
+    atexit.register(shutil.rmtree, root, True)
+    out = root / "study"
+    return out, reproduce("tiny", seeds, out, workers=2, progress=False)
+
+
+def copy_of(tmp_path: Path) -> Path:
+    src, _ = tiny_study()
+    dst = tmp_path / "study"
+    shutil.copytree(src, dst)
+    return dst
+
+
+def load(path: Path) -> Any:
+    return json.loads(path.read_text())
+
+
+def test_end_to_end_every_file_and_seven_rows_with_cis() -> None:
+    out, result = tiny_study()
+    assert result["failed"] == [] and result["skipped"] == []
+    for name in FILES:
+        assert (out / name).is_file(), name
+    table = load(out / "table.json")
+    assert [r["method"] for r in table["rows"]] == list(ALL_METHODS)
+    for row in table["rows"]:
+        assert row["n_seeds"] == SEEDS
+        for metric in METRICS:
+            cell = row[metric]
+            assert set(cell) >= {"mean", "ci95"}
+            if cell["mean"] is not None:
+                lo, hi = cell["ci95"]
+                assert lo <= cell["mean"] <= hi and cell["n"] >= 1
+        assert row["success_rate"]["mean"] is not None and len(row["success_rate"]["per_seed"]) == SEEDS
+    hat = {r["method"]: r["entered_S_u_hat"]["mean"] for r in table["rows"]}
+    assert hat["mb-perfect"] is None and hat["mb-dope"] is not None  # perfect state has no Ŝ_u
+    with open(out / "table.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert [r["method"] for r in rows] == list(ALL_METHODS) and "success_rate_ci95_lo" in rows[0]
+    assert float(rows[-1]["success_rate_paper"]) == pytest.approx(0.93)
+    md = (out / "table.md").read_text()
+    assert sum(line.startswith("| ") for line in md.splitlines()) == 1 + len(ALL_METHODS) and "469.6" in md
+    gen = load(out / "generalisation.json")
+    assert [(r["method"], r["setting"]) for r in gen["rows"]] == [
+        (m, s) for m in LEARNED_METHODS for s in ("fixed", "moved", "outside")]
+    assert all(r["n_seeds"] == SEEDS for r in gen["rows"])
+    manifest = load(out / "manifest.json")
+    assert manifest["preset"]["name"] == "tiny" and manifest["seeds"]["training"] == list(range(SEEDS))
+    assert set(manifest["seeds"]["evaluation"]).isdisjoint(manifest["seeds"]["training"])
+    assert {"torch", "robosuite", "mujoco"} <= set(manifest["versions"]) and "git_commit" in manifest
+    assert manifest["machine"]["cpu_count"] >= 1 and manifest["engine"]["name"] == "local"
+    assert len(manifest["jobs"]) == 1 + SEEDS * 10 + 1
+    assert all(j["status"] == "ok" and j["wall_time_s"] > 0 for j in manifest["jobs"].values())
+
+
+def test_figure_and_videos_decode_with_the_expected_frames_and_size() -> None:
+    out, _ = tiny_study()
+    png = iio.imread(out / "curves.png")
+    assert png.shape[:2] == (400, 1000) and png.std() > 0
+    record = load(out / "jobs" / "video-guapo-seed0.json")
+    videos = record["result"]["videos"]
+    preset = PRESETS["tiny"]
+    assert len(videos) == preset.video_episodes
+    for v in videos:
+        frames = iio.imread(out / v["path"], index=None)  # (n, H, W, 3)
+        assert frames.shape[0] == v["frames"] == frame_count(v["steps"], preset.video_stride)
+        assert frames.shape[1:3] == (240, 320 + PANEL_PX)
+        assert 1 <= v["steps"] <= preset.horizon
+    learned = load(out / "jobs" / "guapo-seed0.json")["result"]
+    trial0 = learned["evaluation"]["episodes"][0]
+    assert videos[0]["steps"] == trial0["steps"] and videos[0]["success"] == trial0["success"]  # the same trial
+
+
+def test_resume_skips_finished_jobs_and_reruns_a_missing_one(tmp_path: Path) -> None:
+    out = copy_of(tmp_path)
+    before = (out / "table.json").read_text()
+    again = reproduce("tiny", SEEDS, out, workers=2, progress=False)
+    assert set(again["jobs"].values()) == {"resumed"} and again["wall_time_s"] < 20
+    assert (out / "table.json").read_text() == before
+    (out / "jobs" / "mb-rand-perfect-seed0.json").unlink()
+    third = reproduce("tiny", SEEDS, out, workers=1, progress=False)
+    assert {j for j, s in third["jobs"].items() if s != "resumed"} == {"mb-rand-perfect-seed0"}
+    assert third["jobs"]["mb-rand-perfect-seed0"] == "ok"
+    assert (out / "table.json").read_text() == before  # seeded: the rerun gives the same numbers
+
+
+def test_a_failed_job_is_reported_and_the_others_are_kept(tmp_path: Path) -> None:
+    out = copy_of(tmp_path)
+    (out / "runs" / "vae" / "vae.pt").write_bytes(b"not a checkpoint")
+    for job in ("guapo-seed0", "generalisation-guapo-seed0", "video-guapo-seed0"):
+        (out / "jobs" / f"{job}.json").unlink()
+    result = reproduce("tiny", SEEDS, out, workers=1, progress=False)
+    assert result["failed"] == ["guapo-seed0"]
+    assert result["skipped"] == ["generalisation-guapo-seed0", "video-guapo-seed0"]
+    manifest = load(out / "manifest.json")
+    assert "DataFileError" in manifest["jobs"]["guapo-seed0"]["traceback"]
+    assert manifest["failed"] == ["guapo-seed0"] and manifest["jobs"]["sac-seed0"]["status"] == "resumed"
+    assert load(out / "jobs" / "guapo-seed0.json")["status"] == "failed"
+    rows = {r["method"]: r for r in load(out / "table.json")["rows"]}
+    assert len(rows) == len(ALL_METHODS)
+    assert rows["guapo"]["n_seeds"] == 0 and rows["guapo"]["success_rate"]["mean"] is None
+    assert rows["sac"]["n_seeds"] == SEEDS
+    assert "Missing seeds" in (out / "table.md").read_text()
+
+
+def test_table_of_three_seeds_has_student_t_intervals(tmp_path: Path) -> None:
+    def fake(success: float, steps: float | None) -> dict[str, Any]:
+        return {"success_rate": success, "avg_steps_to_success": steps, "entered_S_u": 1.0, "entered_S_u_hat": None}
+
+    per_method = {m: [fake(0.5, 100.0), fake(0.6, None), fake(0.7, 140.0)] for m in ALL_METHODS}
+    rows = table_rows(per_method)
+    write_table(tmp_path, rows, {"preset": "x", "seeds": [0, 1, 2], "detector": "simulated", "eval_trials": 30})
+    table = load(tmp_path / "table.json")
+    cell = table["rows"][0]["success_rate"]
+    half = 4.302652729911275 * 0.1 / math.sqrt(3)
+    assert np.allclose(cell["ci95"], [0.6 - half, 0.6 + half]) and cell["n"] == 3
+    steps = table["rows"][0]["avg_steps_to_success"]  # the seed without a success is left out
+    assert steps["mean"] == pytest.approx(120.0) and steps["n"] == 2 and steps["ci95"][0] < 120.0
+    assert table["rows"][0]["entered_S_u_hat"]["mean"] is None
+    md = (tmp_path / "table.md").read_text()
+    assert "60.0% [" in md and "degenerate" not in md
+    with open(tmp_path / "table.csv") as f:
+        assert float(next(csv.DictReader(f))["success_rate_ci95_hi"]) == pytest.approx(0.6 + half)
+
+
+def test_a_folder_of_another_preset_is_refused(tmp_path: Path) -> None:
+    out = copy_of(tmp_path)
+    with pytest.raises(ConfigError, match="another preset"):
+        reproduce("quick", 1, out, progress=False)
+
+
+@pytest.mark.parametrize(
+    "changes, field",
+    [({"iterations": 0}, "iterations"), ({"horizon": 1.5}, "horizon"), ({"vae_preset": "gpu"}, "vae_preset"),
+     ({"generalisation_box_y_range_m": (0.1, -0.1)}, "generalisation_box_y_range_m"),
+     ({"net_arch": ()}, "net_arch"), ({"learning_starts": -1}, "learning_starts")],
+)
+def test_bad_preset_names_the_field(changes: dict[str, Any], field: str) -> None:
+    with pytest.raises(ConfigError, match=field):
+        PRESETS["tiny"].replace(**changes)
+
+
+def test_presets_and_bad_arguments(tmp_path: Path) -> None:
+    paper = get_preset("paper")
+    assert (paper.iterations, paper.episodes_per_iteration, paper.horizon, paper.eval_trials) == (60, 2, 1000, 30)
+    assert get_preset("quick").eval_trials == 30
+    assert isinstance(get_preset(paper), StudyPreset)
+    with pytest.raises(ConfigError, match="unknown preset"):
+        get_preset("huge")
+    with pytest.raises(ConfigError, match="seeds"):
+        reproduce("tiny", 0, tmp_path / "x", progress=False)
+    with pytest.raises(ConfigError, match="detector"):
+        reproduce("tiny", 1, tmp_path / "x", detector="oracle", progress=False)
+    with pytest.raises(ConfigError, match="unknown StudyPreset field"):
+        paper.replace(epochs=3)
+
+
+def test_training_and_evaluation_seeds_are_disjoint() -> None:
+    preset = PRESETS["paper"]
+    jobs = plan_jobs(preset, 5, "simulated")
+    train = {training_episode_seed(j.train_seed, e) for j in jobs if j.kind == "learned" and j.train_seed is not None
+             for e in range(preset.iterations * preset.episodes_per_iteration)}
+    evals = {episode_seed(j.eval_seed, t) for j in jobs if j.eval_seed is not None for t in range(preset.eval_trials)}
+    assert train and evals and train.isdisjoint(evals)
+    assert len({j.job_id for j in jobs}) == len(jobs) == 1 + 5 * 10 + 1
+
+
+def test_mean_ci_is_student_t() -> None:
+    cell = mean_ci([1.0, 2.0, 3.0])
+    half = 4.302652729911275 * 1.0 / math.sqrt(3)  # t_{0.975, 2} · s / √n with s = 1
+    assert cell["mean"] == pytest.approx(2.0) and np.allclose(cell["ci95"], [2 - half, 2 + half])
+    one = mean_ci([0.5, None])
+    assert one["ci95"] == [0.5, 0.5] and one["degenerate"] and one["n_missing"] == 1
+    assert mean_ci([None, None])["mean"] is None
+    with pytest.raises(ConfigError):
+        mean_ci([float("nan")])

@@ -1,0 +1,50 @@
+"""``guapo reproduce --ray-address``: the same jobs on a real local Ray instance (loopback, 2 CPUs) give the same
+outputs as the local process pool. Needs the optional extra (``pip install 'guapo_robosuite[ray]'``)."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+pytestmark = pytest.mark.ray
+ray = pytest.importorskip("ray", reason="Ray is an optional extra: pip install 'guapo_robosuite[ray]'")
+
+from guapo_robosuite.experiments.engines import WORKER_ENV  # noqa: E402
+from guapo_robosuite.experiments.study import reproduce  # noqa: E402
+from tests.test_study import SEEDS, tiny_study  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def local_ray() -> Iterator[None]:
+    ray.init(num_cpus=2, _node_ip_address="127.0.0.1", include_dashboard=False, log_to_driver=False,
+             runtime_env={"env_vars": dict(WORKER_ENV)})
+    try:
+        yield
+    finally:
+        ray.shutdown()
+
+
+def load(path: Path) -> Any:
+    return json.loads(path.read_text())
+
+
+def test_ray_gives_the_same_outputs_as_the_local_pool(local_ray: None, tmp_path: Path) -> None:
+    local, res_local = tiny_study()  # the same study on the local process pool
+    on_ray = tmp_path / "ray"
+    res_ray = reproduce("tiny", SEEDS, on_ray, ray_address="auto", progress=False)
+    assert res_ray["failed"] == [] and set(res_ray["jobs"].values()) == {"ok"}
+    assert res_ray["jobs"].keys() == res_local["jobs"].keys()
+    manifest = load(on_ray / "manifest.json")
+    assert manifest["engine"]["name"] == "ray" and all(j["engine"] == "ray" for j in manifest["jobs"].values())
+    assert "cluster" in manifest["engine"]
+    for name in ("table.json", "table.csv", "table.md", "generalisation.json"):
+        assert (on_ray / name).read_bytes() == (local / name).read_bytes(), name
+    for job in res_ray["jobs"]:
+        assert load(on_ray / "jobs" / f"{job}.json")["result"] == load(local / "jobs" / f"{job}.json")["result"], job
+    gif = "videos/guapo-seed0-trial0.gif"
+    assert (on_ray / gif).read_bytes() == (local / gif).read_bytes()
+    assert (on_ray / "runs/guapo-seed0/run/latest.json").is_file()

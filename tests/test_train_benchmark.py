@@ -1,0 +1,37 @@
+"""``bench_train`` on a tiny run: GUAPO training with timers, the naive pipeline and the update micro-benchmark."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from guapo_robosuite.errors import ConfigError
+from guapo_robosuite.experiments.train_benchmark import BUCKETS, bench_train, format_train_bench
+from guapo_robosuite.learning import training
+
+
+def test_bench_train_tiny() -> None:
+    originals = (training.make_env, training.build_sac, training._run_episode)
+    r = bench_train(30, seed=0, naive_steps=6, learning_starts=5, update_reps=1)
+    assert (training.make_env, training.build_sac, training._run_episode) == originals  # patches undone
+    json.dumps(r)  # JSON-ready
+    g = r["guapo"]
+    assert g["env_steps"] == 30 and g["sac_updates"] == 25 and g["fast_update"] is True
+    assert set(g["time_s"]) == set(BUCKETS)
+    assert all(v >= 0 for v in g["time_s"].values())
+    assert g["time_s"]["sac_update"] > 0 and g["time_s"]["render"] > 0 and g["time_s"]["encoder"] > 0
+    assert g["renders_per_step"] >= 1 and g["encodes_per_step"] >= 1
+    assert abs(sum(g["time_fraction"].values()) - 1.0) < 1e-6
+    assert g["steps_per_s"] > 0 and g["update_phase_steps_per_s"] > 0
+    nv = r["naive"]
+    assert nv["env_steps"] == 6 and nv["update_phase_steps_per_s"] > 0
+    assert r["ratio_vs_naive"] > 0
+    assert r["update"]["threads_1"]["sb3_ms"] > 0 and r["update"]["threads_1"]["fast_ms"] > 0
+    text = format_train_bench(r)
+    assert "ratio GUAPO / naive" in text and "sac_update" in text
+
+
+def test_bench_train_rejects_bad_steps() -> None:
+    with pytest.raises(ConfigError):
+        bench_train(0)
