@@ -148,6 +148,22 @@ def cmd_train_perception(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    from guapo_robosuite.experiments.study import reproduce, summary_lines
+
+    result = reproduce(
+        args.preset,
+        args.seeds,
+        args.out,
+        detector=args.detector,
+        ray_address=args.ray_address,
+        workers=args.workers,
+        progress=not args.no_progress,
+    )
+    print("\n".join(summary_lines(result)))
+    return 1 if result["failed"] else 0
+
+
 def cmd_bench_env(args: argparse.Namespace) -> int:
     from guapo_robosuite.experiments.benchmarks import bench_env, format_env_bench
     from guapo_robosuite.fileio import atomic_write_json, check_output_path
@@ -245,6 +261,18 @@ def build_parser() -> argparse.ArgumentParser:
     tp.add_argument("--val-trials", type=_non_negative_int, default=None, help="held-out env resets (default 60)")
     tp.add_argument("--force", action="store_true", help="overwrite existing weights")
     tp.set_defaults(func=cmd_train_perception)
+
+    from guapo_robosuite.experiments.study import PRESETS
+
+    rp = sub.add_parser("reproduce", help="the whole study: Table I, Fig. 4, generalisation, videos, manifest")
+    rp.add_argument("--preset", choices=sorted(PRESETS), required=True, help="quick: <= 10 min on 2 cores; paper: the paper's budget")
+    rp.add_argument("--seeds", type=_positive_int, default=1, help="training seeds per learned method")
+    rp.add_argument("--out", required=True, help="study folder (a rerun with the same folder resumes)")
+    rp.add_argument("--detector", choices=DETECTORS, default="simulated")
+    rp.add_argument("--ray-address", default=None, help="run the jobs on a Ray cluster (ADDR or auto)")
+    rp.add_argument("--workers", type=_positive_int, default=2, help="local worker processes (default 2)")
+    rp.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    rp.set_defaults(func=cmd_reproduce)
 
     bench = sub.add_parser("bench", help="speed benchmarks, with ratios against a baseline measured in the same run")
     bench_sub = bench.add_subparsers(dest="bench_command", required=True, metavar="BENCH")

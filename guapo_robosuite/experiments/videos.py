@@ -28,7 +28,7 @@ from guapo_robosuite.environments.peg_in_hole import PegInHole
 from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.experiments.evaluation import Method, episode_seed, make_method
 from guapo_robosuite.perception.camera import GlobalCameraView
-from guapo_robosuite.perception.drawing import BLUE, WHITE, _draw_box, _project_world
+from guapo_robosuite.perception.drawing import BLUE, WHITE, draw_box, project_world
 
 #: Width of the side panel holding the wrist inset and the labels, pixels.
 PANEL_PX = 144
@@ -68,9 +68,9 @@ def annotate(
 ) -> NDArray[np.uint8]:
     """One video frame (see the module docstring) from the workspace image and the wrist image."""
     img = np.ascontiguousarray(image, dtype=np.uint8).copy()
-    _draw_box(img, _project_world(view, env.S_u.corners_world(), 1.0), WHITE, 1)
+    draw_box(img, project_world(view, env.S_u.corners_world(), 1.0), WHITE, 1)
     if env.S_u_hat is not None:
-        _draw_box(img, _project_world(view, env.S_u_hat.corners_world(), 1.0), BLUE, 2)
+        draw_box(img, project_world(view, env.S_u_hat.corners_world(), 1.0), BLUE, 2)
     h = img.shape[0]
     panel = np.full((h, PANEL_PX, 3), 32, dtype=np.uint8)
     side = 64 * WRIST_SCALE

@@ -24,12 +24,14 @@ _EDGES = [(i, j) for i in range(8) for j in range(i + 1, 8) if bin(i ^ j).count(
 ORANGE, GREEN, BLUE, WHITE, RED = (255, 140, 0), (40, 220, 40), (40, 120, 255), (255, 255, 255), (230, 30, 30)
 
 
-def _project_world(view: GlobalCameraView, points_world: NDArray[np.float64], scale: float) -> NDArray[np.float64]:
+def project_world(view: GlobalCameraView, points_world: NDArray[np.float64], scale: float) -> NDArray[np.float64]:
+    """Pixel positions (n, 2) of world points in ``view``, times ``scale``; NaN behind the camera."""
     points_cam = transform_points(invert_transform(view.T_world_cam), points_world)  # (n, 3)
     return view.intrinsics.project(points_cam) * scale  # (n, 2)
 
 
-def _draw_box(img: NDArray[np.uint8], corners_px: NDArray[np.float64], color: tuple[int, int, int], width: int) -> None:
+def draw_box(img: NDArray[np.uint8], corners_px: NDArray[np.float64], color: tuple[int, int, int], width: int) -> None:
+    """Draw the 12 edges of a box from its 8 projected corners (ordered by the bits of their index)."""
     if not np.all(np.isfinite(corners_px)):
         return
     for i, j in _EDGES:
@@ -50,7 +52,7 @@ def draw_estimate(
     img: NDArray[np.uint8] = np.ascontiguousarray(resized, dtype=np.uint8)
     corners_box = cuboid.keypoints_box()[:8]  # (8, 3)
     for T_world_box in estimate.pose_samples_world[:max_cuboids]:
-        _draw_box(img, _project_world(view, transform_points(T_world_box, corners_box), scale), GREEN, 1)
+        draw_box(img, project_world(view, transform_points(T_world_box, corners_box), scale), GREEN, 1)
     for mean, cov in zip(estimate.keypoints_px, estimate.keypoint_cov_px):
         if not (np.all(np.isfinite(mean)) and np.all(np.isfinite(cov))):
             continue
@@ -61,12 +63,12 @@ def draw_estimate(
             axes = (max(1, int(round(k * np.sqrt(evals[1]) * scale))), max(1, int(round(k * np.sqrt(evals[0]) * scale))))
             cv2.ellipse(img, center, axes, angle, 0, 360, ORANGE, 1, cv2.LINE_AA)
     if len(estimate.hole_samples_world):
-        for p in _project_world(view, estimate.hole_samples_world, scale):
+        for p in project_world(view, estimate.hole_samples_world, scale):
             if np.all(np.isfinite(p)):
                 cv2.circle(img, (int(round(p[0])), int(round(p[1]))), 2, GREEN, -1, cv2.LINE_AA)
     if S_u_true is not None:
-        _draw_box(img, _project_world(view, S_u_true.corners_world(), scale), WHITE, 1)
-    _draw_box(img, _project_world(view, estimate.S_u_hat.corners_world(), scale), BLUE, 2)
+        draw_box(img, project_world(view, S_u_true.corners_world(), scale), WHITE, 1)
+    draw_box(img, project_world(view, estimate.S_u_hat.corners_world(), scale), BLUE, 2)
     label = f"FAILED: {estimate.reason}" if estimate.failed else "green: pose & hole samples, blue: S_u_hat"
     cv2.putText(img, label, (8, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.5, RED if estimate.failed else WHITE, 1, cv2.LINE_AA)
     return img
