@@ -48,6 +48,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         detector=args.detector,
         checkpoint=args.checkpoint,
         setting=args.setting,
+        env_kwargs={"horizon": args.horizon},
     )
     print(format_table([result]))
     if args.json:
@@ -203,6 +204,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--method", required=True, choices=ALL_METHODS, help="the method to evaluate")
     ev.add_argument("--trials", type=_positive_int, default=30, help="number of trials (default 30)")
     ev.add_argument("--seed", type=_non_negative_int, default=0, help="evaluation seed (default 0)")
+    ev.add_argument("--horizon", type=_positive_int, default=1000, help="steps per trial (default 1000, the paper's)")
     ev.add_argument("--json", help="write the results as JSON to this path")
     ev.add_argument("--force", action="store_true", help="overwrite an existing --json file")
     ev.add_argument("--detector", choices=DETECTORS, default="simulated", help="perception of the methods that perceive")

@@ -74,10 +74,12 @@ def test_collect_train_vae_train_and_evaluate_a_learned_method(tmp_path: Path) -
     assert (run / "progress.csv").is_file()
     refused = guapo("train", "--method", "guapo", "--vae", str(vae), "--out", str(run), "--horizon", "20")
     assert refused.returncode == 2 and "Traceback" not in refused.stderr
-    proc = guapo("evaluate", "--method", "guapo", "--checkpoint", str(run), "--trials", "1", "--json", str(ev), "--no-progress")
+    proc = guapo("evaluate", "--method", "guapo", "--checkpoint", str(run), "--trials", "1", "--horizon", "40",
+                 "--json", str(ev), "--no-progress")
     assert proc.returncode == 0, proc.stderr
     result = json.loads(ev.read_text())
     assert result["method"] == "guapo" and result["setting"] == "fixed" and len(result["episodes"]) == 1
+    assert result["episodes"][0]["steps"] <= 40
     wrong = guapo("evaluate", "--method", "sac", "--checkpoint", str(run), "--trials", "1", "--no-progress")
     assert wrong.returncode == 2 and "Traceback" not in wrong.stderr
     missing = guapo("evaluate", "--method", "guapo", "--trials", "1", "--no-progress")
