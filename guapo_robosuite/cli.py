@@ -65,7 +65,12 @@ def cmd_evaluate_perception(args: argparse.Namespace) -> int:
         if path:
             check_output_path(path, args.force)
     result = evaluate_perception(
-        args.detector, trials=args.trials, seed=args.seed, figure=args.figure, progress=not args.no_progress
+        args.detector,
+        trials=args.trials,
+        seed=args.seed,
+        figure=args.figure,
+        progress=not args.no_progress,
+        covariance_scale=args.covariance_scale,
     )
     err = result["hole_error_cm"]
     print(
@@ -121,6 +126,8 @@ def cmd_train(args: argparse.Namespace) -> int:
         horizon=args.horizon,
         seed=args.seed,
         box_placement=args.box_placement,
+        perception_covariance_scale=args.covariance_scale,
+        rl_action_scale=args.rl_action_scale,
     )
     result = train(config, args.out, resume=args.resume)
     speed = result["steps_per_s"]
@@ -219,6 +226,7 @@ def build_parser() -> argparse.ArgumentParser:
     ep.add_argument("--seed", type=_non_negative_int, default=0)
     ep.add_argument("--json", help="write the results as JSON to this path")
     ep.add_argument("--figure", help="write a Fig. 2a-like PNG of the first trial to this path")
+    ep.add_argument("--covariance-scale", type=float, default=1.0, help="factor on the fitted keypoint covariances")
     ep.add_argument("--force", action="store_true", help="overwrite existing output files")
     ep.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     ep.set_defaults(func=cmd_evaluate_perception)
@@ -250,6 +258,8 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--horizon", type=_positive_int, default=1000, help="steps per episode (paper: 1000)")
     tr.add_argument("--seed", type=_non_negative_int, default=0, help="training seed")
     tr.add_argument("--box-placement", choices=("fixed", "random"), default="fixed")
+    tr.add_argument("--covariance-scale", type=float, default=1.0, help="factor on perception's keypoint covariances")
+    tr.add_argument("--rl-action-scale", type=float, default=1.0, help="pi_RL's actions are executed times this")
     tr.add_argument("--out", required=True, help="run folder (checkpoints, progress.csv, TensorBoard logs)")
     tr.add_argument("--resume", action="store_true", help="continue (or extend) the run in --out")
     tr.set_defaults(func=cmd_train)

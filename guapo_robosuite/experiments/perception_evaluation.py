@@ -14,6 +14,7 @@ from tqdm import tqdm
 from guapo_robosuite.environments.peg_in_hole import PegInHole
 from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.experiments.evaluation import episode_seed
+from guapo_robosuite.perception.detectors import EstimatorConfig
 from guapo_robosuite.perception.drawing import draw_estimate, write_png
 from guapo_robosuite.perception.metrics import summarize_trials, trial_record
 from guapo_robosuite.perception.perceive import EnvPerception
@@ -26,6 +27,7 @@ def evaluate_perception(
     env: PegInHole | None = None,
     figure: str | None = None,
     progress: bool = True,
+    covariance_scale: float = 1.0,
 ) -> dict[str, Any]:
     """Run ``trials`` estimates on fresh box poses; optionally draw the first as a Fig. 2a-like PNG."""
     if not isinstance(trials, int) or isinstance(trials, bool) or trials < 1:
@@ -37,7 +39,7 @@ def evaluate_perception(
         env = robosuite.make("PegInHole", robots="Panda", use_wrist_camera=False)
     records = []
     try:
-        perception = EnvPerception(env, detector)
+        perception = EnvPerception(env, detector, config=EstimatorConfig(covariance_scale=covariance_scale))
         for trial in tqdm(range(trials), desc=f"perception {detector}", unit="trial", disable=not progress):
             s = episode_seed(seed, trial)
             env.reseed(s)
@@ -53,4 +55,11 @@ def evaluate_perception(
             env.close_renderers()
             env.close()
     summary = summarize_trials(records)
-    return {"detector": detector, "trials": trials, "seed": seed, **summary, "records": records}
+    return {
+        "detector": detector,
+        "trials": trials,
+        "seed": seed,
+        "covariance_scale": covariance_scale,
+        **summary,
+        "records": records,
+    }

@@ -47,6 +47,7 @@ from guapo_robosuite.learning.hybrid_env import (
     observation_dim,
 )
 from guapo_robosuite.learning.training import TrainConfig, file_sha256
+from guapo_robosuite.perception.detectors import EstimatorConfig
 from guapo_robosuite.perception.perceive import DETECTORS, EnvPerception
 
 
@@ -60,8 +61,9 @@ class HybridPolicy:
         encoder: LatentEncoder,
         env: PegInHole,
         insertion_depth_m: float = 0.04,
+        rl_action_scale: float = 1.0,
     ) -> None:
-        self.controller = HybridController(mode, insertion_depth_m=insertion_depth_m)
+        self.controller = HybridController(mode, insertion_depth_m=insertion_depth_m, rl_action_scale=rl_action_scale)
         self.actor = actor
         self.encoder = encoder
         self.env = env
@@ -161,8 +163,9 @@ def load_learned_method(
         raise DataFileError(f"{str(state_path)!r}: malformed trainer state: {exc}") from exc
     if setting == "fixed" and box_pose is None:
         raise ConfigError(f"{str(ckpt)!r} was trained with box_placement='random': only setting='moved' applies")
-    policy = HybridPolicy(name, actor, encoder, env)
-    method = Method(f"{name}", policy, lambda env, seed: None, perception=EnvPerception(env, detector))
+    policy = HybridPolicy(name, actor, encoder, env, rl_action_scale=config.rl_action_scale)
+    estimator = EstimatorConfig(covariance_scale=config.perception_covariance_scale)
+    method = Method(f"{name}", policy, lambda env, seed: None, perception=EnvPerception(env, detector, config=estimator))
 
     def setup(env: PegInHole, episode_seed: int) -> None:
         loc = Localization()

@@ -187,9 +187,16 @@ class HybridController:
       to the opening, then down through it; :class:`~guapo_robosuite.controllers.scripted.MBPolicy`).
     """
 
-    def __init__(self, mode: str, attractor: Attractor | None = None, insertion_depth_m: float = 0.04) -> None:
+    def __init__(
+        self,
+        mode: str,
+        attractor: Attractor | None = None,
+        insertion_depth_m: float = 0.04,
+        rl_action_scale: float = 1.0,
+    ) -> None:
         _check_mode(mode)
         self.mode = mode
+        self.rl_action_scale = float(rl_action_scale)
         self.attractor = attractor if attractor is not None else Attractor()
         self._mb = MBPolicy(np.zeros(3), attractor=self.attractor, insertion_depth_m=insertion_depth_m)
         self.localization = Localization()
@@ -213,18 +220,19 @@ class HybridController:
     def act(self, tip_world: FloatArray, agent_action: FloatArray) -> tuple[FloatArray, FloatArray, bool]:
         """(executed action (3,), replay action (3,), α) for the agent's proposal ``agent_action`` (3,) in [-1, 1]."""
         a_rl = np.clip(np.asarray(agent_action, dtype=np.float64), -1.0, 1.0)
+        k = self.rl_action_scale  # executed = k · a_rl; the replay action is executed / k (clipped to [-1, 1])
         if self.mode == "sac":
-            return a_rl, a_rl, True
+            return k * a_rl, a_rl, True
         if self.mode == "residual":
             a_mb = self._mb.predict({PEG_TIP_KEY: tip_world})
-            executed = np.clip(a_mb + a_rl, -1.0, 1.0)
-            return executed, executed - a_mb, True
+            executed = np.clip(a_mb + k * a_rl, -1.0, 1.0)
+            return executed, np.clip((executed - a_mb) / k, -1.0, 1.0), True
         if self.rl_active(tip_world):
-            return a_rl, a_rl, True
+            return k * a_rl, a_rl, True
         region = self.localization.S_u_hat
         assert region is not None
         a_mb = self.attractor.action(tip_world, region.center_world)
-        return a_mb, a_mb, False
+        return a_mb, np.clip(a_mb / k, -1.0, 1.0), False
 
     def observation(self, encoder: LatentEncoder, obs: Mapping[str, Any], tip_world: FloatArray) -> NDArray[np.float32]:
         """o^l = [μ_VAE (d), joint vel (7)] (+ p_tip − μ̂_hole (3) for the baselines), float32, encoded once."""
@@ -249,15 +257,22 @@ class HybridEnvConfig:
         expose_estimate_obs: if True the observation is a Dict ``{"local": o^l, "estimate": (12,)}`` holding
             [μ̂_hole, σ, Ŝ_u centre, Ŝ_u half-extents] (metres); for inspection, not for training π_RL (§III-C).
         residual_insertion_depth_m: how far below μ̂_hole the Residual baseline's π_MB drives the tip, metres.
+        rl_action_scale: π_RL's action a is executed as rl_action_scale · a, dimensionless, in (0, 1]; the replay
+            buffer then stores executed / rl_action_scale, clipped to [-1, 1] (so an attractor step larger than
+            π_RL's range is stored at the range's edge).
     """
 
     mode: Mode = "guapo"
     loop_closure: bool = True
     expose_estimate_obs: bool = False
     residual_insertion_depth_m: float = 0.04
+    rl_action_scale: float = 1.0
 
     def __post_init__(self) -> None:
         _check_mode(self.mode)
+        k = self.rl_action_scale
+        if isinstance(k, bool) or not isinstance(k, (int, float)) or not 0.0 < k <= 1.0:
+            raise ConfigError(f"rl_action_scale must be in (0, 1], got {k!r}")
         for name in ("loop_closure", "expose_estimate_obs"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"{name} must be a bool, got {getattr(self, name)!r}")
@@ -312,7 +327,9 @@ class GuapoEnv(gym.Env[Any, NDArray[np.float32]]):
         self.env = env
         self.encoder = encoder
         self.perception = perception
-        self.controller = HybridController(self.config.mode, attractor, self.config.residual_insertion_depth_m)
+        self.controller = HybridController(
+            self.config.mode, attractor, self.config.residual_insertion_depth_m, self.config.rl_action_scale
+        )
         self.render_mode = "rgb_array"
         dim = observation_dim(self.config.mode, int(encoder.latent_dim))
         local = spaces.Box(-np.inf, np.inf, shape=(dim,), dtype=np.float32)

@@ -60,6 +60,7 @@ from guapo_robosuite.fileio import atomic_write_bytes
 from guapo_robosuite.learning.checkpoint import LATEST, read_meta, resolve_checkpoint, restore_sac, save_checkpoint
 from guapo_robosuite.learning.hybrid_env import MODES, GuapoEnv, HybridEnvConfig, Localization, box_pose_of
 from guapo_robosuite.learning.replay import ExecutedActionReplayBuffer
+from guapo_robosuite.perception.detectors import EstimatorConfig
 from guapo_robosuite.perception.perceive import DETECTORS, EnvPerception
 
 VAE_COPY = "vae.pt"
@@ -136,12 +137,21 @@ class TrainConfig:
     """Residual only: zero the actor's mean layer so the initial residual mean is 0 (as RPL does)."""
     torch_threads: int = 1
     """torch CPU threads (1 measured fastest for these small nets on a shared 2-core machine)."""
+    perception_covariance_scale: float = 1.0
+    """Factor on the fitted keypoint covariances (:attr:`EstimatorConfig.covariance_scale`), dimensionless, > 0;
+    1.0 is the paper's method. Smaller values tighten Ŝ_u (choose on training renders, keeping coverage of S_u)."""
+    rl_action_scale: float = 1.0
+    """π_RL's action a ∈ [-1, 1]³ is executed as rl_action_scale · a (1.0 = 5 cm per step), dimensionless, in (0, 1]."""
     fast_update: bool = True
     """Run SAC's gradient update through :func:`~guapo_robosuite.learning.fast_sac.fast_train`: SB3's maths with
     fewer Python-level tensor ops and a fused Adam (parameters agree with SB3's update to ~1e-8; with
     ``fused_adam=False`` bit for bit). False uses SB3's own ``SAC.train``."""
 
     def __post_init__(self) -> None:
+        for name, high in (("perception_covariance_scale", math.inf), ("rl_action_scale", 1.0)):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0.0 < v <= high:
+                raise ConfigError(f"{name} must be a number in (0, {high}], got {v!r}")
         if self.method not in MODES:
             raise ConfigError(f"method must be one of {MODES}, got {self.method!r}")
         if self.detector not in DETECTORS:
@@ -229,8 +239,12 @@ def make_env(config: TrainConfig, encoder: Any, box_placement: str | None = None
         box_placement=box_placement or config.box_placement,
         use_wrist_camera=True,
     )
-    perception = EnvPerception(env, config.detector, seed=config.seed)
-    hybrid = HybridEnvConfig(mode=config.method, loop_closure=config.loop_closure)
+    perception = EnvPerception(
+        env, config.detector, seed=config.seed, config=EstimatorConfig(covariance_scale=config.perception_covariance_scale)
+    )
+    hybrid = HybridEnvConfig(
+        mode=config.method, loop_closure=config.loop_closure, rl_action_scale=config.rl_action_scale
+    )
     return GuapoEnv(env, encoder, perception, hybrid)
 
 

@@ -111,6 +111,11 @@ class EstimatorConfig:
     outlier_threshold_px: float | None = 10.0
     """Keypoints whose reprojection residual under the nominal pose exceeds this (image pixels) are dropped as
     false positives; None disables the check."""
+    covariance_scale: float = 1.0
+    """Factor on every fitted keypoint covariance before sampling, dimensionless, > 0. 1.0 is the paper's method
+    (the spread of the belief blob around its peak). A blob can be much wider than the keypoint's actual error
+    (the learned detector's 4 px blobs against 0.6 px errors), which makes Ŝ_u needlessly large; a smaller
+    factor, chosen on training renders so that Ŝ_u still covers S_u (the ε of eq. 1), tightens it."""
 
     def __post_init__(self) -> None:
         _check_real("peak_smoothing_sigma_px", self.peak_smoothing_sigma_px, low=0.0)
@@ -132,6 +137,7 @@ class EstimatorConfig:
         _check_real("max_depth_m", self.max_depth_m, low=self.min_depth_m, low_open=True)
         if self.outlier_threshold_px is not None:
             _check_real("outlier_threshold_px", self.outlier_threshold_px, low=0.0, low_open=True)
+        _check_real("covariance_scale", self.covariance_scale, low=0.0, low_open=True)
 
 
 @dataclass(frozen=True)
@@ -187,6 +193,7 @@ class KeypointPoseEstimator:
             if fit is None:
                 continue
             means[k], covs[k] = belief_to_image_gaussian(fit[0], fit[1], stride)
+            covs[k] *= cfg.covariance_scale
             valid[k] = True
         return KeypointGaussians(means, covs, valid, num_peaks)
 
