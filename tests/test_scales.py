@@ -1,0 +1,58 @@
+"""The two documented scale options: π_RL's action scale and the keypoint covariance scale (eq. 1's ε)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from guapo_robosuite.environments.regions import BoxRegion
+from guapo_robosuite.errors import ConfigError
+from guapo_robosuite.learning.hybrid_env import HybridController, HybridEnvConfig, Localization
+from guapo_robosuite.learning.training import TrainConfig
+from guapo_robosuite.perception.cuboid import Cuboid
+from guapo_robosuite.perception.detectors import EstimatorConfig, KeypointPoseEstimator, SimulatedDetector
+
+
+def _controller(mode: str, scale: float) -> HybridController:
+    c = HybridController(mode, rl_action_scale=scale)
+    region = BoxRegion(np.zeros(3), np.full(3, 0.1), name="S_u_hat")
+    c.set_localization(Localization(S_u_hat=region, mu_hole_world=np.zeros(3), source="perception"))
+    return c
+
+
+def test_rl_actions_are_executed_scaled_and_stored_unscaled() -> None:
+    inside, outside = np.zeros(3), np.array([0.5, 0.0, 0.5])
+    c = _controller("guapo", 0.25)
+    executed, replay, rl = c.act(inside, np.array([1.0, -0.4, 0.2]))
+    assert rl
+    np.testing.assert_allclose(executed, [0.25, -0.1, 0.05])
+    np.testing.assert_allclose(replay, [1.0, -0.4, 0.2])
+    executed, replay, rl = c.act(outside, np.zeros(3))  # the attractor acts; replay = executed / scale, clipped
+    assert not rl
+    np.testing.assert_allclose(replay, np.clip(executed / 0.25, -1, 1))
+    executed, replay, _ = _controller("sac", 0.5).act(outside, np.array([0.8, 0.0, -1.0]))
+    np.testing.assert_allclose(executed, [0.4, 0.0, -0.5])
+    np.testing.assert_allclose(replay, [0.8, 0.0, -1.0])
+
+
+@pytest.mark.parametrize("value", [0.0, 1.5, -0.1, True])
+def test_bad_scales_name_the_field(value: object) -> None:
+    with pytest.raises(ConfigError, match="rl_action_scale"):
+        HybridEnvConfig(rl_action_scale=value)  # type: ignore[arg-type]
+    with pytest.raises(ConfigError, match="rl_action_scale"):
+        TrainConfig(vae_path="x", rl_action_scale=value)  # type: ignore[arg-type]
+    with pytest.raises(ConfigError, match="covariance_scale"):
+        EstimatorConfig(covariance_scale=-abs(float(value)) if value else 0.0)
+
+
+def test_covariance_scale_multiplies_the_fitted_covariances() -> None:
+    cuboid = Cuboid(np.array([0.14, 0.14, 0.08]), np.array([0.0, 0.0, 0.04]))
+    beliefs = np.zeros((9, 60, 80), dtype=np.float32)
+    yy, xx = np.mgrid[0:60, 0:80]
+    for k in range(9):
+        beliefs[k] = np.exp(-((xx - 10 - 5 * k) ** 2 + (yy - 30) ** 2) / (2 * 1.5**2))
+    one = KeypointPoseEstimator(SimulatedDetector(cuboid), cuboid, EstimatorConfig()).keypoint_gaussians(beliefs, 4)
+    tenth = KeypointPoseEstimator(SimulatedDetector(cuboid), cuboid, EstimatorConfig(covariance_scale=0.1))
+    g = tenth.keypoint_gaussians(beliefs, 4)
+    np.testing.assert_allclose(g.covs_px, 0.1 * one.covs_px)
+    np.testing.assert_allclose(g.means_px, one.means_px)
