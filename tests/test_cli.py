@@ -102,3 +102,15 @@ def test_bench_train_runs_on_a_tiny_budget(tmp_path: Path) -> None:
     proc = guapo("bench", "train", "--steps", "20", "--skip-naive", "--json", str(out))
     assert proc.returncode == 0, proc.stderr
     assert json.loads(out.read_text())
+
+
+def test_reproduce_runs_the_tiny_preset_and_resumes(tmp_path: Path) -> None:
+    out = tmp_path / "study"
+    proc = guapo("reproduce", "--preset", "tiny", "--seeds", "1", "--out", str(out), "--no-progress")
+    assert proc.returncode == 0, proc.stderr
+    rows = json.loads((out / "table.json").read_text())["rows"]
+    assert [r["method"] for r in rows] == ["mb-perfect", "mb-dope", "mb-rand-perfect", "mb-rand-dope", "sac", "residual", "guapo"]
+    again = guapo("reproduce", "--preset", "tiny", "--seeds", "1", "--out", str(out), "--no-progress")
+    assert again.returncode == 0, again.stderr
+    bad = guapo("reproduce", "--preset", "huge", "--out", str(out))
+    assert bad.returncode == 2 and "invalid choice" in bad.stderr
