@@ -1,6 +1,6 @@
 """A model-based target attractor with box barriers: the stand-in for the paper's RMPs.
 
-The paper's model-based controller π_MB (§V-B) is a Riemannian-Motion-Policy target attractor that
+The paper's model-based controller π_MB (§IV-B) is a Riemannian-Motion-Policy target attractor that
 drives the end effector to the estimated hole opening μ̂_hole, the centre of Ŝ_u; obstacles are
 avoided by barrier-type RMPs (§III-B, "Our formulation can be extended for obstacle avoidance").
 Here the same behaviour is written directly in the 20 Hz OSC_POSITION action space.
@@ -179,7 +179,7 @@ def _check_box(index: int, box: Any) -> None:
 
 
 class Attractor:
-    """Target attractor with approach from above and box barriers (paper §III-B, §V-B).
+    """Target attractor with approach from above and box barriers (paper §III-B, §IV-B).
 
     See the module docstring for the formulas. ``obstacles`` are the (over-approximated) obstacle
     sets Ŝ_u^obst to be kept out of, as :class:`~guapo_robosuite.environments.regions.BoxRegion`.

@@ -1,6 +1,6 @@
 """The one policy interface of the package.
 
-Every policy (the scripted model-based baselines of paper §VI-A, the RL policy π_RL, and the GUAPO
+Every policy (the scripted model-based baselines of paper §V-A, the RL policy π_RL, and the GUAPO
 switch π = (1 − α(s))·π_MB + α(s)·π_RL of paper Eq. 2) implements :class:`Policy`: the runner calls
 ``reset()`` at the start of each episode and ``predict(obs)`` once per 20 Hz control step.
 

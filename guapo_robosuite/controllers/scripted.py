@@ -1,7 +1,7 @@
-"""Scripted model-based baselines (paper §VI-A): MB-Perfect and MB-Rand-Perfect.
+"""Scripted model-based baselines (paper §V-A): MB-Perfect and MB-Rand-Perfect.
 
 :class:`MBPolicy` is π_MB of the paper: the :class:`~guapo_robosuite.controllers.attractor.Attractor`
-(the RMP stand-in, §V-B) drives the peg tip p = ``obs["peg_tip_pos"]`` to the hole opening o and
+(the RMP stand-in, §IV-B) drives the peg tip p = ``obs["peg_tip_pos"]`` to the hole opening o and
 then through it to the insertion goal g = o − [0, 0, insertion_depth_m]:
 
     target(p) = g   if ‖p_xy − o_xy‖ ≤ xy_align_tol_m   (aligned above the hole: descend through it)
@@ -13,7 +13,7 @@ This is stateless in p: it equals the attractor aimed at g with the approach hei
 insertion depth, so the peg still travels at approach_height_m above the opening.
 
 MB-Perfect uses the true hole position and ε = 0. MB-Rand-Perfect adds ε with σ = 2.5 cm per axis,
-"the perception uncertainty from DOPE (around 2.5 cm to 3 cm)" (§VI-A). MB-DOPE / MB-Rand-DOPE are
+"the perception uncertainty from DOPE (around 2.5 cm to 3 cm)" (§V-A). MB-DOPE / MB-Rand-DOPE are
 the same policies given a perceived hole position (see :meth:`MBPolicy.set_target`).
 """
 
@@ -32,7 +32,7 @@ from guapo_robosuite.geometry import finite_vector
 #: Observation key of the peg tip position, world frame, metres, (3,).
 PEG_TIP_KEY = "peg_tip_pos"
 
-#: Default σ of MB-Rand-Perfect's additive noise, metres of displacement per axis (paper §VI-A).
+#: Default σ of MB-Rand-Perfect's additive noise, metres of displacement per axis (paper §V-A).
 DOPE_NOISE_STD_M = 0.025
 
 
@@ -148,7 +148,7 @@ class MBPolicy:
 def mb_perfect(
     hole_pos_world: ArrayLike, attractor: Attractor | None = None, insertion_depth_m: float = 0.04
 ) -> MBPolicy:
-    """MB-Perfect (§VI-A): the scripted policy given the true hole opening, no noise."""
+    """MB-Perfect (§V-A): the scripted policy given the true hole opening, no noise."""
     return MBPolicy(hole_pos_world, attractor=attractor, insertion_depth_m=insertion_depth_m)
 
 
@@ -159,7 +159,7 @@ def mb_rand_perfect(
     attractor: Attractor | None = None,
     insertion_depth_m: float = 0.04,
 ) -> MBPolicy:
-    """MB-Rand-Perfect (§VI-A): MB-Perfect plus N(0, σ²) displacement noise, σ = 2.5 cm by default."""
+    """MB-Rand-Perfect (§V-A): MB-Perfect plus N(0, σ²) displacement noise, σ = 2.5 cm by default."""
     return MBPolicy(
         hole_pos_world, attractor=attractor, insertion_depth_m=insertion_depth_m, noise_std_m=noise_std_m, seed=seed
     )

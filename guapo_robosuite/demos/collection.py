@@ -15,7 +15,7 @@ the rim. Each episode therefore follows a per-episode :class:`EpisodePlan` drawn
 3. **Recovery.** Then the MB policy aims at o itself and inserts (the attractor's funnel re-centres).
 
 Throughout, the MB policy adds displacement noise ε ~ N(0, σ_mb² I₃), σ_mb ~ U(mb_noise_std_range_m)
-(σ = 2.5 cm is MB-Rand-Perfect, §VI-A), and when the peg tip lies in S_u inflated by
+(σ = 2.5 cm is MB-Rand-Perfect, §V-A), and when the peg tip lies in S_u inflated by
 ``explore_scale`` (inside and around S_u) an exploratory action perturbation
 η ~ N(0, σ_ex² I₃), σ_ex ~ U(explore_std_range) in action units, is added for the first
 T_ex ~ U{explore_steps_range} steps spent there: a = clip(π_MB(o') + η, −1, 1). After that the MB

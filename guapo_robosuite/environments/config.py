@@ -1,6 +1,6 @@
 """Typed configuration of the PegInHole task.
 
-Every default here reproduces the paper's setting (§V, §VI of Lee, Florensa et al., ICRA 2020) as
+Every default here reproduces the paper's setting (§IV, §V of Lee, Florensa et al., ICRA 2020) as
 closely as simulation allows; this module is the one place where those defaults live. Each field's
 docstring gives its unit.
 """
@@ -76,7 +76,7 @@ class PegInHoleConfig:
 
     # ----- reward -------------------------------------------------------------------------------
     reward_mode: RewardMode = "sparse"
-    """'sparse' (GUAPO, §V-E): -1 per step, 0 on success. 'shaped' (baselines): -L2 to μ̂_hole, 0 in Ŝ_u, 1 on success."""
+    """'sparse' (GUAPO, §IV-E): -1 per step, 0 on success. 'shaped' (baselines): -L2 to μ̂_hole, 0 in Ŝ_u, 1 on success."""
 
     # ----- cameras ------------------------------------------------------------------------------
     use_wrist_camera: bool = True

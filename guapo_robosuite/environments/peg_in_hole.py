@@ -1,4 +1,4 @@
-"""The PegInHole task of the GUAPO paper (§V–VI), as a robosuite ``ManipulationEnv``.
+"""The PegInHole task of the GUAPO paper (§IV–V), as a robosuite ``ManipulationEnv``.
 
 A Panda with a peg welded to its hand must insert the peg into a square hole in a box that sits
 somewhere on the table. Actions are 3-D end-effector displacements through robosuite's
@@ -67,7 +67,7 @@ def default_controller_config(action_scale_m: float) -> dict[str, Any]:
 
 
 class PegInHole(ManipulationEnv):
-    """Peg insertion into a box with a hole (Lee, Florensa et al., ICRA 2020, §V–VI).
+    """Peg insertion into a box with a hole (Lee, Florensa et al., ICRA 2020, §IV–V).
 
     Args:
         robots: must be ``"Panda"`` (the paper's robot).
@@ -379,7 +379,7 @@ class PegInHole(ManipulationEnv):
 
     @property
     def S_u(self) -> BoxRegion:
-        """The true uncertain region: the user-sized box centred on the hole opening (§II, §V-A)."""
+        """The true uncertain region: the user-sized box centred on the hole opening (§II, §IV-A)."""
         return BoxRegion(self.hole_pos_world, np.array(self.config.S_u_half_extents_m), 0.0, name="S_u")
 
     @property
@@ -496,6 +496,3 @@ class PegInHole(ManipulationEnv):
         if self.S_u_hat.contains(tip):
             return 0.0
         return -float(np.linalg.norm(tip - self.S_u_hat.center_world))
-
-    def _check_robot_configuration(self, robots: Any) -> None:
-        super()._check_robot_configuration(robots)

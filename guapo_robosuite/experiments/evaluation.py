@@ -1,7 +1,7 @@
 """Evaluation of a method on PegInHole: the per-trial records and the paper's Table I metrics.
 
 For each trial the env is re-seeded from ``(seed, trial)``, reset, and the method acts until
-success or the horizon. The metrics are those of Table I (§VI-B):
+success or the horizon. The metrics are those of Table I (§V-B):
 
 * ``success_rate``: the fraction of trials whose peg tip reached S_g;
 * ``avg_steps_to_success``: mean steps over the successful trials (None if there were none);
