@@ -34,27 +34,42 @@ _positive_int = _int_at_least(1, "a positive integer")
 _non_negative_int = _int_at_least(0, "a non-negative integer")
 
 
-def cmd_evaluate(args: argparse.Namespace) -> int:
-    from guapo_robosuite.experiments.evaluation import evaluate, format_table
+def _add_json_output(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--json", help="write the results as JSON to this path")
+    parser.add_argument("--force", action="store_true", help="overwrite an existing --json file")
+
+
+def _run_with_json(args: argparse.Namespace, run: Callable[[], dict[str, Any]], show: Callable[[dict[str, Any]], str]) -> int:
+    """Refuse an existing ``--json`` (unless ``--force``) before running, print ``show(result)``, write the JSON atomically."""
     from guapo_robosuite.fileio import atomic_write_json, check_output_path
 
     if args.json:
         check_output_path(args.json, args.force)
-    result = evaluate(
-        args.method,
-        trials=args.trials,
-        seed=args.seed,
-        progress=not args.no_progress,
-        detector=args.detector,
-        checkpoint=args.checkpoint,
-        setting=args.setting,
-        env_kwargs={"horizon": args.horizon},
-    )
-    print(format_table([result]))
+    result = run()
+    print(show(result))
     if args.json:
         atomic_write_json(args.json, result)
         print(f"wrote {args.json}")
     return 0
+
+
+def cmd_evaluate(args: argparse.Namespace) -> int:
+    from guapo_robosuite.experiments.evaluation import evaluate, format_table
+
+    return _run_with_json(
+        args,
+        lambda: evaluate(
+            args.method,
+            trials=args.trials,
+            seed=args.seed,
+            progress=not args.no_progress,
+            detector=args.detector,
+            checkpoint=args.checkpoint,
+            setting=args.setting,
+            env_kwargs={"horizon": args.horizon},
+        ),
+        lambda result: format_table([result]),
+    )
 
 
 def cmd_evaluate_perception(args: argparse.Namespace) -> int:
@@ -174,30 +189,20 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 
 def cmd_bench_env(args: argparse.Namespace) -> int:
     from guapo_robosuite.experiments.benchmarks import bench_env, format_env_bench
-    from guapo_robosuite.fileio import atomic_write_json, check_output_path
 
-    if args.json:
-        check_output_path(args.json, args.force)
-    results = bench_env(steps=args.steps, seed=args.seed, include_stock_path=not args.skip_stock_path)
-    print(format_env_bench(results))
-    if args.json:
-        atomic_write_json(args.json, results)
-        print(f"wrote {args.json}")
-    return 0
+    return _run_with_json(
+        args,
+        lambda: bench_env(steps=args.steps, seed=args.seed, include_stock_path=not args.skip_stock_path),
+        format_env_bench,
+    )
 
 
 def cmd_bench_train(args: argparse.Namespace) -> int:
     from guapo_robosuite.experiments.train_benchmark import bench_train, format_train_bench
-    from guapo_robosuite.fileio import atomic_write_json, check_output_path
 
-    if args.json:
-        check_output_path(args.json, args.force)
-    results = bench_train(args.steps, seed=args.seed, include_naive=not args.skip_naive)
-    print(format_train_bench(results))
-    if args.json:
-        atomic_write_json(args.json, results)
-        print(f"wrote {args.json}")
-    return 0
+    return _run_with_json(
+        args, lambda: bench_train(args.steps, seed=args.seed, include_naive=not args.skip_naive), format_train_bench
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -212,8 +217,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--trials", type=_positive_int, default=30, help="number of trials (default 30)")
     ev.add_argument("--seed", type=_non_negative_int, default=0, help="evaluation seed (default 0)")
     ev.add_argument("--horizon", type=_positive_int, default=1000, help="steps per trial (default 1000, the paper's)")
-    ev.add_argument("--json", help="write the results as JSON to this path")
-    ev.add_argument("--force", action="store_true", help="overwrite an existing --json file")
+    _add_json_output(ev)
     ev.add_argument("--detector", choices=DETECTORS, default="simulated", help="perception of the methods that perceive")
     ev.add_argument("--checkpoint", help=f"training output folder of a learned method ({', '.join(LEARNED_METHODS)})")
     ev.add_argument("--setting", choices=SETTINGS, default="fixed", help="learned methods: training box pose or moved box")
@@ -291,15 +295,13 @@ def build_parser() -> argparse.ArgumentParser:
     be = bench_sub.add_parser("env", help="PegInHole steps/s with the wrist camera vs stock robosuite Lift")
     be.add_argument("--steps", type=_positive_int, default=300, help="timed steps per env (default 300)")
     be.add_argument("--seed", type=_non_negative_int, default=0)
-    be.add_argument("--json", help="write the results as JSON to this path")
-    be.add_argument("--force", action="store_true", help="overwrite an existing --json file")
+    _add_json_output(be)
     be.add_argument("--skip-stock-path", action="store_true", help="skip PegInHole on robosuite's own control/render")
     be.set_defaults(func=cmd_bench_env)
     bt = bench_sub.add_parser("train", help="GUAPO training steps/s and time split vs the naive SB3 pipeline")
     bt.add_argument("--steps", type=_positive_int, default=2000, help="GUAPO training steps (default 2000)")
     bt.add_argument("--seed", type=_non_negative_int, default=0)
-    bt.add_argument("--json", help="write the results as JSON to this path")
-    bt.add_argument("--force", action="store_true", help="overwrite an existing --json file")
+    _add_json_output(bt)
     bt.add_argument("--skip-naive", action="store_true", help="skip the naive pipeline")
     bt.set_defaults(func=cmd_bench_train)
     return parser
