@@ -101,7 +101,8 @@ def test_bench_train_runs_on_a_tiny_budget(tmp_path: Path) -> None:
     out = tmp_path / "bench_train.json"
     proc = guapo("bench", "train", "--steps", "20", "--skip-naive", "--json", str(out))
     assert proc.returncode == 0, proc.stderr
-    assert json.loads(out.read_text())
+    result = json.loads(out.read_text())
+    assert result["guapo"]["steps_per_s"] > 0
 
 
 def test_reproduce_runs_the_tiny_preset_and_resumes(tmp_path: Path) -> None:

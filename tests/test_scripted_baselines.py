@@ -22,7 +22,7 @@ def test_mb_perfect_succeeds_in_at_least_95_percent_of_10_trials(short_env: PegI
     assert result["entered_S_u"] == 1.0
     assert result["entered_S_u_hat"] is None
     assert len(result["episodes"]) == 10
-    assert all(e["steps"] == e["steps"] and e["steps"] <= 300 for e in result["episodes"])
+    assert all(1 <= e["steps"] <= 300 for e in result["episodes"])
 
 
 def test_mb_rand_perfect_runs_and_is_noisier(short_env: PegInHole) -> None:
