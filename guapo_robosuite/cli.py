@@ -119,31 +119,39 @@ def cmd_collect(args: argparse.Namespace) -> int:
 
 
 def cmd_train_vae(args: argparse.Namespace) -> int:
-    from guapo_robosuite.learning.vae import VAETrainingConfig, train_vae
+    from guapo_robosuite.learning.vae import VAETrainingConfig, partial_path, train_vae
 
     overrides = {k: v for k, v in (("epochs", args.epochs), ("beta", args.beta), ("latent_dim", args.latent)) if v is not None}
     config = VAETrainingConfig.preset(args.preset, **overrides)
-    result = train_vae(args.dataset, args.out, config, force=args.force)
+    try:
+        result = train_vae(args.dataset, args.out, config, force=args.force, resume=args.resume)
+    except KeyboardInterrupt:
+        partial = partial_path(args.out)
+        held = "holds the finished epochs" if partial.exists() else "was not written (no epoch had finished)"
+        print(f"guapo train-vae: interrupted; {partial} {held} (rerun with --resume to continue)", file=sys.stderr)
+        return 130
     final = result.get("final", result)
-    print(f"wrote {args.out}: " + ", ".join(f"{k} {v:.4g}" for k, v in final.items() if isinstance(v, float)))
+    resumed = result.get("resumed_at_epochs") or []
+    note = f" (resumed after epoch {', '.join(map(str, resumed))})" if resumed else ""
+    print(f"wrote {args.out}{note}: " + ", ".join(f"{k} {v:.4g}" for k, v in final.items() if isinstance(v, float)))
     return 0
 
 
 def cmd_train(args: argparse.Namespace) -> int:
     from guapo_robosuite.learning.training import TrainConfig, train
 
-    config = TrainConfig(
-        method=args.method,
-        vae_path=args.vae,
-        detector=args.detector,
-        iterations=args.iterations,
-        episodes_per_iteration=args.episodes_per_iteration,
-        horizon=args.horizon,
-        seed=args.seed,
-        box_placement=args.box_placement,
-        perception_covariance_scale=args.covariance_scale,
-        rl_action_scale=args.rl_action_scale,
-    )
+    optional = {
+        "detector": args.detector,
+        "iterations": args.iterations,
+        "episodes_per_iteration": args.episodes_per_iteration,
+        "horizon": args.horizon,
+        "seed": args.seed,
+        "box_placement": args.box_placement,
+        "perception_covariance_scale": args.covariance_scale,
+        "rl_action_scale": args.rl_action_scale,
+        "attractor_funnel_slope": args.attractor_funnel_slope,
+    }
+    config = TrainConfig(method=args.method, vae_path=args.vae, **{k: v for k, v in optional.items() if v is not None})
     result = train(config, args.out, resume=args.resume)
     speed = result["steps_per_s"]
     print(
@@ -155,15 +163,27 @@ def cmd_train(args: argparse.Namespace) -> int:
 
 
 def cmd_train_perception(args: argparse.Namespace) -> int:
+    """An existing ``--out`` needs ``--force``; an unfinished run's ``<out>.partial`` needs ``--resume`` (continue
+    it) or ``--force`` (discard it). Ctrl-C exits with status 130; the partial state stays for ``--resume``."""
+    from guapo_robosuite.errors import OutputExistsError
     from guapo_robosuite.fileio import check_output_path
-    from guapo_robosuite.perception.learned import PerceptionTrainingConfig, train_perception
+    from guapo_robosuite.perception.learned import PerceptionTrainingConfig, partial_state_dir, train_perception
 
     check_output_path(args.out, args.force)
+    partial = partial_state_dir(args.out)
+    if partial.exists() and not (args.resume or args.force):
+        raise OutputExistsError(f"the unfinished run {str(partial)!r} exists; pass --resume to continue it "
+                                f"or --force to discard it")
     flags = (("n_train_images", args.images), ("epochs", args.epochs), ("n_val_images", args.val_images),
              ("n_val_trials", args.val_trials))
     config = PerceptionTrainingConfig(seed=args.seed, **{k: v for k, v in flags if v is not None})
     command = " ".join(["guapo", *sys.argv[1:]]) if sys.argv[1:2] == ["train-perception"] else None
-    result = train_perception(config, args.out, command=command)
+    try:
+        result = train_perception(config, args.out, command=command, resume=args.resume)
+    except KeyboardInterrupt:
+        print(f"guapo train-perception: interrupted; {partial} keeps the finished render chunks and epochs "
+              f"(rerun the same command with --resume to continue)", file=sys.stderr)
+        return 130
     pipe = result.get("pipeline", {})
     err = pipe.get("hole_error_cm", {})
     print(f"wrote {args.out}: validation hole error mean {err.get('mean', float('nan')):.2f} cm, "
@@ -203,6 +223,30 @@ def cmd_bench_train(args: argparse.Namespace) -> int:
     return _run_with_json(
         args, lambda: bench_train(args.steps, seed=args.seed, include_naive=not args.skip_naive), format_train_bench
     )
+
+
+def cmd_explore(args: argparse.Namespace) -> int:
+    from guapo_robosuite.experiments.exploration import ExplorationConfig, explore, format_exploration
+
+    config = ExplorationConfig(
+        episodes=args.episodes,
+        horizon=args.horizon,
+        seed=args.seed,
+        rl_action_scale=args.rl_action_scale,
+        funnel_slope=args.funnel_slope,
+        S_u_half_extents_m=None if args.S_u_half_extents is None else tuple(args.S_u_half_extents),
+    )
+    return _run_with_json(args, lambda: explore(config), format_exploration)
+
+
+def cmd_curves(args: argparse.Namespace) -> int:
+    from guapo_robosuite.experiments.reporting import plot_runs
+    from guapo_robosuite.fileio import check_output_path
+
+    check_output_path(args.out, args.force)
+    series = plot_runs(args.runs, args.out, title=args.title or "")
+    print(f"wrote {args.out}: " + ", ".join(f"{m} ({len(s['success']['mean'])} iterations)" for m, s in series.items()))
+    return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -250,20 +294,29 @@ def build_parser() -> argparse.ArgumentParser:
     tv.add_argument("--epochs", type=_positive_int, default=None)
     tv.add_argument("--beta", type=float, default=None, help="weight of the KL term")
     tv.add_argument("--latent", type=_positive_int, default=None, help="latent size (paper: 64)")
-    tv.add_argument("--force", action="store_true", help="overwrite an existing checkpoint")
+    tv.add_argument(
+        "--force", action="store_true",
+        help="overwrite an existing checkpoint; without --resume also discard an interrupted run's <out>.partial.pt",
+    )
+    tv.add_argument(
+        "--resume", action="store_true",
+        help="continue an interrupted run from <out>.partial.pt (same dataset and settings; a fresh run if it is absent)",
+    )
     tv.set_defaults(func=cmd_train_vae)
 
     tr = sub.add_parser("train", help="train GUAPO or a learned baseline (SAC, Residual)")
     tr.add_argument("--method", required=True, choices=LEARNED_METHODS)
     tr.add_argument("--vae", required=True, help="frozen beta-VAE checkpoint from `guapo train-vae`")
-    tr.add_argument("--detector", choices=DETECTORS, default="learned")
-    tr.add_argument("--iterations", type=_positive_int, default=60, help="training iterations (paper: 60)")
-    tr.add_argument("--episodes-per-iteration", type=_positive_int, default=2, help="episodes per iteration (paper: 2)")
-    tr.add_argument("--horizon", type=_positive_int, default=1000, help="steps per episode (paper: 1000)")
-    tr.add_argument("--seed", type=_non_negative_int, default=0, help="training seed")
-    tr.add_argument("--box-placement", choices=("fixed", "random"), default="fixed")
-    tr.add_argument("--covariance-scale", type=float, default=1.0, help="factor on perception's keypoint covariances")
-    tr.add_argument("--rl-action-scale", type=float, default=1.0, help="pi_RL's actions are executed times this")
+    # Defaults (None here) come from TrainConfig, the one place they live.
+    tr.add_argument("--detector", choices=DETECTORS, default=None, help="perception at reset (default learned)")
+    tr.add_argument("--iterations", type=_positive_int, default=None, help="training iterations (paper: 60)")
+    tr.add_argument("--episodes-per-iteration", type=_positive_int, default=None, help="episodes per iteration (paper: 2)")
+    tr.add_argument("--horizon", type=_positive_int, default=None, help="steps per episode (paper: 1000)")
+    tr.add_argument("--seed", type=_non_negative_int, default=None, help="training seed (default 0)")
+    tr.add_argument("--box-placement", choices=("fixed", "random"), default=None, help="default fixed")
+    tr.add_argument("--covariance-scale", type=float, default=None, help="factor on perception's keypoint covariances")
+    tr.add_argument("--rl-action-scale", type=float, default=None, help="pi_RL's actions are executed times this")
+    tr.add_argument("--attractor-funnel-slope", type=float, default=None, help="GUAPO's pi_MB approach-cone slope")
     tr.add_argument("--out", required=True, help="run folder (checkpoints, progress.csv, TensorBoard logs)")
     tr.add_argument("--resume", action="store_true", help="continue (or extend) the run in --out")
     tr.set_defaults(func=cmd_train)
@@ -275,7 +328,9 @@ def build_parser() -> argparse.ArgumentParser:
     tp.add_argument("--epochs", type=_positive_int, default=None, help="training epochs (default 12)")
     tp.add_argument("--val-images", type=_non_negative_int, default=None, help="held-out renders (default 200)")
     tp.add_argument("--val-trials", type=_non_negative_int, default=None, help="held-out env resets (default 60)")
-    tp.add_argument("--force", action="store_true", help="overwrite existing weights")
+    tp.add_argument("--force", action="store_true", help="overwrite existing weights (and discard an unfinished run)")
+    tp.add_argument("--resume", action="store_true",
+                    help="continue the unfinished run in <out>.partial (same settings; starts afresh if none)")
     tp.set_defaults(func=cmd_train_perception)
 
     from guapo_robosuite.experiments.study import PRESETS
@@ -289,6 +344,23 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--workers", type=_positive_int, default=2, help="local worker processes (default 2)")
     rp.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     rp.set_defaults(func=cmd_reproduce)
+
+    cu = sub.add_parser("curves", help="Fig. 4 (training success and steps per iteration) from `guapo train` folders")
+    cu.add_argument("runs", nargs="+", help="run folders; runs of the same method are seeds of one band")
+    cu.add_argument("--out", required=True, help="PNG path")
+    cu.add_argument("--title", default=None)
+    cu.add_argument("--force", action="store_true", help="overwrite an existing --out")
+    cu.set_defaults(func=cmd_curves)
+
+    ex = sub.add_parser("explore", help="how often pi_RL's random exploration inside S_u inserts (no learning)")
+    ex.add_argument("--episodes", type=_positive_int, default=24)
+    ex.add_argument("--horizon", type=_positive_int, default=1000)
+    ex.add_argument("--seed", type=_non_negative_int, default=100, help="a training-side seed")
+    ex.add_argument("--rl-action-scale", type=float, default=None, help="default: TrainConfig's")
+    ex.add_argument("--funnel-slope", type=float, default=None, help="pi_MB's cone slope (default: TrainConfig's)")
+    ex.add_argument("--S-u-half-extents", type=float, nargs=3, default=None, metavar=("X", "Y", "Z"), help="metres")
+    _add_json_output(ex)
+    ex.set_defaults(func=cmd_explore)
 
     bench = sub.add_parser("bench", help="speed benchmarks, with ratios against a baseline measured in the same run")
     bench_sub = bench.add_subparsers(dest="bench_command", required=True, metavar="BENCH")

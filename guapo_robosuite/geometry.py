@@ -26,7 +26,7 @@ def finite_vector(name: str, value: ArrayLike, error: type[GuapoError] = ConfigE
     """``value`` as a finite float64 array of shape (size,); otherwise ``error`` naming ``name`` and the value."""
     try:
         arr = np.array(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
+    except (TypeError, ValueError, OverflowError) as exc:
         raise error(f"{name} must be a numeric array of shape ({size},), got {value!r}") from exc
     if arr.shape != (size,):
         raise error(f"{name} must have shape ({size},), got shape {arr.shape}")

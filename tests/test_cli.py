@@ -84,6 +84,15 @@ def test_collect_train_vae_train_and_evaluate_a_learned_method(tmp_path: Path) -
     assert wrong.returncode == 2 and "Traceback" not in wrong.stderr
     missing = guapo("evaluate", "--method", "guapo", "--trials", "1", "--no-progress")
     assert missing.returncode == 2 and "checkpoint" in missing.stderr
+    png = tmp_path / "fig4.png"
+    proc = guapo("curves", str(run), "--out", str(png))
+    assert proc.returncode == 0, proc.stderr
+    assert "guapo (1 iterations)" in proc.stdout
+    import imageio.v3 as iio
+
+    assert iio.imread(png).shape == (400, 1000, 4)  # 10 x 4 in at 100 dpi, RGBA
+    not_a_run = guapo("curves", str(tmp_path), "--out", str(tmp_path / "x.png"))
+    assert not_a_run.returncode == 2 and "Traceback" not in not_a_run.stderr
 
 
 def test_train_perception_on_a_tiny_budget(tmp_path: Path) -> None:
@@ -115,3 +124,29 @@ def test_reproduce_runs_the_tiny_preset_and_resumes(tmp_path: Path) -> None:
     assert again.returncode == 0, again.stderr
     bad = guapo("reproduce", "--preset", "huge", "--out", str(out))
     assert bad.returncode == 2 and "invalid choice" in bad.stderr
+
+
+def test_explore_runs_on_a_tiny_budget_and_reports_its_settings(tmp_path: Path) -> None:
+    out = tmp_path / "explore.json"
+    proc = guapo("explore", "--episodes", "2", "--horizon", "40", "--seed", "3", "--rl-action-scale", "0.4", "--json", str(out))
+    assert proc.returncode == 0, proc.stderr
+    result = json.loads(out.read_text())
+    assert result["settings"]["rl_action_scale"] == 0.4 and result["settings"]["seed"] == 3
+    assert result["episodes"] == 2 and 0 <= result["successes"] <= 2
+    assert len(result["steps_to_success"]) == result["successes"]
+    assert 0.0 <= result["rl_fraction"] <= 1.0
+    # 40 steps from >= 30 cm away: the attractor has not brought the tip down to the opening yet
+    assert result["min_depth_below_opening_m"] < 0.0 and result["over_opening_steps"] == 0
+    bad = guapo("explore", "--S-u-half-extents", "0.01", "-0.01", "0.04")
+    assert bad.returncode == 2 and "S_u_half_extents_m" in bad.stderr and "Traceback" not in bad.stderr
+
+
+def test_train_flags_default_to_the_train_config() -> None:
+    from guapo_robosuite.cli import build_parser
+    from guapo_robosuite.learning.training import TrainConfig
+
+    args = build_parser().parse_args(["train", "--method", "guapo", "--vae", "v.pt", "--out", "o"])
+    flags = ("detector", "iterations", "episodes_per_iteration", "horizon", "seed", "box_placement",
+             "covariance_scale", "rl_action_scale", "attractor_funnel_slope")
+    assert all(getattr(args, f) is None for f in flags)  # TrainConfig's defaults apply, nothing is duplicated
+    assert TrainConfig(vae_path="v.pt").iterations == 60

@@ -247,11 +247,13 @@ def test_estimate_fields_shapes_and_S_u_hat() -> None:
     np.testing.assert_allclose(est.S_u_hat.half_extents_m, SCENE.S_u_template().half_extents_m + est.sigma_hole_m)
     hole_true = SCENE.cuboid.hole_world(T_world_box)
     assert np.linalg.norm(est.mu_hole_world - hole_true) < 0.03
-    # Eq. 1: high at the estimate, below Phi(-1) + slack just outside Ŝ_u along each axis.
-    p_mu = membership_probability(est.mu_hole_world[None], est.hole_samples_world, SCENE.S_u_template())
+    # Eq. 1 with an S_u wider than the samples' spread: high at the estimate, below Phi(-1) + slack just outside
+    # the matching Ŝ_u along each axis.
+    wide = BoxRegion(np.zeros(3), np.array([0.03, 0.03, 0.07]), 0.0, "S_u")
+    p_mu = membership_probability(est.mu_hole_world[None], est.hole_samples_world, wide)
     assert p_mu[0] > 0.5
-    outside = est.mu_hole_world + np.diag(est.S_u_hat.half_extents_m + 1e-3)  # (3, 3): one point per axis
-    assert np.all(membership_probability(outside, est.hole_samples_world, SCENE.S_u_template()) < 0.25)
+    outside = est.mu_hole_world + np.diag(wide.half_extents_m + est.sigma_hole_m + 1e-3)  # (3, 3): one point per axis
+    assert np.all(membership_probability(outside, est.hole_samples_world, wide) < 0.25)
 
 
 def test_hole_spread_grows_with_keypoint_variance() -> None:

@@ -54,8 +54,15 @@ def test_env_regions_nest(env_no_camera) -> None:  # type: ignore[no-untyped-def
     env = env_no_camera
     env.reset()
     s_g, s_u = env.S_g, env.S_u
-    # S_g ⊂ S_u, both around the hole; the opening itself is in S_u but not in S_g
-    assert s_u.contains_region(s_g)
+    # S_u holds every tip position inside the hole (the peg's lateral play about the axis, at any yaw) down to
+    # 1 cm past the goal depth, where success is registered; the opening itself is in S_u but not in S_g
+    c = env.config
+    play = c.hole_width_m / 2 - c.peg_radius_m
+    entry = BoxRegion(
+        env.hole_pos_world - np.array([0.0, 0.0, c.goal_depth_m / 2 + 0.0045]),
+        np.array([play, play, c.goal_depth_m / 2 + 0.0045]), env.box_yaw_rad,
+    )
+    assert s_u.contains_region(entry)
     assert s_u.contains(env.hole_pos_world)
     assert not s_g.contains(env.hole_pos_world)
     assert s_g.contains(env.hole_pos_world - np.array([0.0, 0.0, env.config.goal_depth_m + 0.005]))

@@ -56,3 +56,13 @@ def test_covariance_scale_multiplies_the_fitted_covariances() -> None:
     g = tenth.keypoint_gaussians(beliefs, 4)
     np.testing.assert_allclose(g.covs_px, 0.1 * one.covs_px)
     np.testing.assert_allclose(g.means_px, one.means_px)
+
+
+def test_guapo_pi_mb_uses_the_configured_funnel_slope_and_the_baselines_keep_mb_dope_s() -> None:
+    from guapo_robosuite.learning.training import attractor_for
+
+    guapo = attractor_for(TrainConfig(vae_path="x", method="guapo", attractor_funnel_slope=0.7))
+    assert guapo is not None and guapo.config.funnel_slope == 0.7
+    assert attractor_for(TrainConfig(vae_path="x", method="residual", attractor_funnel_slope=0.7)) is None
+    with pytest.raises(ConfigError, match="attractor_funnel_slope"):
+        TrainConfig(vae_path="x", attractor_funnel_slope=0.0)

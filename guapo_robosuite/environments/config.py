@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import Any, Literal
@@ -44,8 +45,16 @@ class PegInHoleConfig:
     """Height of the box above the table, metres; must exceed hole_depth_m (the rest is the floor)."""
     goal_depth_m: float = 0.03
     """S_g: the peg tip must be at least this far below the hole opening, metres."""
-    S_u_half_extents_m: tuple[float, float, float] = (0.03, 0.03, 0.07)
-    """Half-size of the user-given uncertain region S_u, centred on the hole opening, metres (x, y, z)."""
+    S_u_half_extents_m: tuple[float, float, float] = (0.015, 0.015, 0.04)
+    """Half-size of the user-given uncertain region S_u, centred on the hole opening, metres (x, y, z).
+
+    The paper gives only "a rectangle centred at the opening of the hole" (§IV-A). 3 × 3 × 8 cm holds every tip
+    position from which the peg can be inside the hole (within the 3 mm lateral play of the axis, for any box yaw
+    in range) down to 1 cm past the goal depth, where success is registered, and the loop-closure error (at most
+    the play). It does not hold the whole hole footprint or the hole's bottom 2 cm, which the tip cannot reach or
+    only reaches after success. It is small enough for π_RL's random exploration to find the opening: with
+    Ŝ_u = S_u and uniform random actions the tip was over the opening in 476 of 24,000 steps, against 8 with
+    6 × 6 × 14 cm and a steep π_MB funnel (``guapo explore``, README)."""
 
     # ----- box placement ------------------------------------------------------------------------
     box_placement: BoxPlacement = "random"
@@ -107,7 +116,7 @@ class PegInHoleConfig:
         ]
         for name in positive:
             value = getattr(self, name)
-            if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value) or value <= 0:
+            if not isinstance(value, (int, float)) or not _finite_real(value) or value <= 0:
                 raise ConfigError(f"{name} must be a positive finite number, got {value!r}")
         for name in ("horizon", "wrist_camera_size_px", "global_camera_width_px", "global_camera_height_px"):
             value = getattr(self, name)
@@ -130,13 +139,13 @@ class PegInHoleConfig:
             raise ConfigError(f"box_placement must be one of {BOX_PLACEMENTS}, got {self.box_placement!r}")
         for name in ("box_x_range_m", "box_y_range_m", "box_yaw_range_rad"):
             lo_hi = getattr(self, name)
-            if len(lo_hi) != 2 or not all(math.isfinite(v) for v in lo_hi) or lo_hi[0] > lo_hi[1]:
+            if not _finite_reals(lo_hi, 2) or lo_hi[0] > lo_hi[1]:
                 raise ConfigError(f"{name} must be a finite (low, high) pair with low <= high, got {lo_hi!r}")
-        if len(self.S_u_half_extents_m) != 3 or any(not math.isfinite(v) or v <= 0 for v in self.S_u_half_extents_m):
+        if not _finite_reals(self.S_u_half_extents_m, 3) or any(v <= 0 for v in self.S_u_half_extents_m):
             raise ConfigError(f"S_u_half_extents_m must be three positive numbers, got {self.S_u_half_extents_m!r}")
-        if len(self.init_qpos) != 7 or not all(math.isfinite(v) for v in self.init_qpos):
+        if not _finite_reals(self.init_qpos, 7):
             raise ConfigError(f"init_qpos must hold 7 finite joint angles, got {self.init_qpos!r}")
-        if not math.isfinite(self.min_start_distance_m) or self.min_start_distance_m < 0:
+        if not _finite_real(self.min_start_distance_m) or self.min_start_distance_m < 0:
             raise ConfigError(f"min_start_distance_m must be >= 0, got {self.min_start_distance_m!r}")
         if self.global_camera_fovy_deg >= 180:
             raise ConfigError(f"global_camera_fovy_deg must be < 180, got {self.global_camera_fovy_deg!r}")
@@ -167,6 +176,23 @@ class PegInHoleConfig:
             k: tuple(v) if k in tuple_fields and isinstance(v, list) else v for k, v in checked.items()
         }
         return cls(**values_fixed)
+
+
+def _finite_real(value: Any) -> bool:
+    """Whether ``value`` is a real number (not a bool) within the finite float range (no NaN, inf or huge int)."""
+    if not isinstance(value, numbers.Real) or isinstance(value, bool):
+        return False
+    try:
+        return math.isfinite(value)
+    except OverflowError:  # an int beyond the float range
+        return False
+
+
+def _finite_reals(value: Any, n: int) -> bool:
+    """Whether ``value`` is a sequence (tuple, list, 1-d array) of exactly ``n`` finite real numbers."""
+    if isinstance(value, (str, bytes)) or not hasattr(value, "__len__") or not hasattr(value, "__getitem__"):
+        return False
+    return len(value) == n and all(_finite_real(value[i]) for i in range(n))
 
 
 def check_field_names(values: Mapping[str, Any]) -> dict[str, Any]:

@@ -38,8 +38,13 @@ class BoxRegion:
         half = finite_vector("half_extents_m", self.half_extents_m)
         if np.any(half <= 0.0):
             raise ConfigError(f"half_extents_m must be > 0 along every axis, got {half.tolist()}")
-        if not np.isfinite(self.yaw_rad):
-            raise ConfigError(f"yaw_rad must be finite, got {self.yaw_rad}")
+        yaw_ok = not isinstance(self.yaw_rad, (bool, str, bytes)) and np.ndim(self.yaw_rad) == 0
+        try:
+            yaw_ok = yaw_ok and bool(np.isfinite(float(self.yaw_rad)))
+        except (TypeError, ValueError, OverflowError):
+            yaw_ok = False
+        if not yaw_ok:
+            raise ConfigError(f"yaw_rad must be a finite number, got {self.yaw_rad!r}")
         object.__setattr__(self, "center_world", center)
         object.__setattr__(self, "half_extents_m", half)
         object.__setattr__(self, "yaw_rad", float(self.yaw_rad))

@@ -15,6 +15,7 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+from guapo_robosuite.errors import ConfigError, DataFileError
 from guapo_robosuite.experiments.evaluation import ALL_METHODS, LEARNED_METHODS
 from guapo_robosuite.experiments.statistics import band, mean_ci
 from guapo_robosuite.fileio import atomic_write_bytes, atomic_write_json
@@ -138,8 +139,10 @@ def _num(v: Any) -> float | None:
     return x if math.isfinite(x) else None
 
 
-def write_curves(out: Any, curves: Mapping[str, Sequence[Sequence[Mapping[str, Any]]]], title: str = "") -> dict[str, Any]:
-    """``curves.png``: training success rate and steps to completion per iteration (Fig. 4), bands across seeds.
+def write_curves(
+    out: Any, curves: Mapping[str, Sequence[Sequence[Mapping[str, Any]]]], title: str = "", filename: str = "curves.png"
+) -> dict[str, Any]:
+    """``out/filename``: training success rate and steps to completion per iteration (Fig. 4), bands across seeds.
 
     ``curves[method]`` is one list of progress.csv rows per seed. Returns the plotted series (mean, lo, hi per
     iteration) for the JSON report.
@@ -192,8 +195,53 @@ def write_curves(out: Any, curves: Mapping[str, Sequence[Sequence[Mapping[str, A
     fig.tight_layout()
     buf = io.BytesIO()
     fig.savefig(buf, format="png")
-    atomic_write_bytes(Path(out) / "curves.png", buf.getvalue())
+    atomic_write_bytes(Path(out) / filename, buf.getvalue())
     return series
+
+
+def read_progress(path: Any) -> list[dict[str, Any]]:
+    """The rows of a ``guapo train`` progress.csv, with numbers, booleans and None (empty cells) parsed."""
+    from pathlib import Path
+
+    def num(v: str) -> Any:
+        if v == "":
+            return None
+        if v in ("True", "False"):
+            return v == "True"
+        try:
+            return int(v)
+        except ValueError:
+            return float(v)
+
+    try:
+        with open(Path(path), newline="") as f:
+            return [{k: num(v) for k, v in row.items()} for row in csv.DictReader(f)]
+    except (OSError, ValueError, csv.Error) as exc:
+        raise DataFileError(f"{str(path)!r}: not a readable progress.csv: {exc}") from exc
+
+
+def plot_runs(run_dirs: Sequence[Any], out_png: Any, title: str = "") -> dict[str, Any]:
+    """Fig. 4 from ``guapo train`` run folders: runs of the same method are seeds of one band.
+
+    The method of each run is read from its latest checkpoint's metadata. Returns the plotted series.
+    """
+    from pathlib import Path
+
+    from guapo_robosuite.learning.checkpoint import read_meta, resolve_checkpoint
+
+    if not run_dirs:
+        raise ConfigError("run_dirs must name at least one `guapo train` output folder")
+    curves: dict[str, list[list[dict[str, Any]]]] = {}
+    for run in map(Path, run_dirs):
+        method = str(read_meta(resolve_checkpoint(run)).get("method"))
+        if method not in LEARNED_METHODS:
+            raise DataFileError(f"{str(run)!r}: checkpoint method {method!r} is not one of {LEARNED_METHODS}")
+        curves.setdefault(method, []).append(read_progress(run / "progress.csv"))
+    out = Path(out_png)
+    if out.suffix.lower() != ".png":
+        raise ConfigError(f"out_png must end in .png, got {str(out_png)!r}")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    return write_curves(out.parent, curves, title or "Training curves (Fig. 4)", filename=out.name)
 
 
 #: The generalisation report's settings: (key, label).

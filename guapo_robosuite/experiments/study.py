@@ -46,7 +46,6 @@ jobs run and the reports are written from what finished.
 from __future__ import annotations
 
 import contextlib
-import csv
 import dataclasses
 import datetime
 import json
@@ -313,18 +312,9 @@ def _bundle(run: Path, prefix: str) -> Artifacts:
 
 
 def _read_progress(path: Path) -> list[dict[str, Any]]:
-    def num(v: str) -> Any:
-        if v == "":
-            return None
-        if v in ("True", "False"):
-            return v == "True"
-        try:
-            return int(v)
-        except ValueError:
-            return float(v)
+    from guapo_robosuite.experiments.reporting import read_progress
 
-    with open(path, newline="") as f:
-        return [{k: num(v) for k, v in row.items()} for row in csv.DictReader(f)]
+    return read_progress(path)
 
 
 def _job_learned(spec: JobSpec, work: Path) -> tuple[dict[str, Any], Artifacts]:

@@ -31,6 +31,7 @@ from gymnasium import spaces
 from numpy.typing import NDArray
 from stable_baselines3.sac.policies import SACPolicy
 
+from guapo_robosuite.controllers.attractor import Attractor
 from guapo_robosuite.environments.gym_env import WRIST_IMAGE_KEY
 from guapo_robosuite.environments.peg_in_hole import PegInHole
 from guapo_robosuite.errors import ConfigError, DataFileError
@@ -46,7 +47,7 @@ from guapo_robosuite.learning.hybrid_env import (
     localization_from_estimate,
     observation_dim,
 )
-from guapo_robosuite.learning.training import TrainConfig, file_sha256
+from guapo_robosuite.learning.training import TrainConfig, attractor_for, file_sha256
 from guapo_robosuite.perception.detectors import EstimatorConfig
 from guapo_robosuite.perception.perceive import DETECTORS, EnvPerception
 
@@ -62,8 +63,11 @@ class HybridPolicy:
         env: PegInHole,
         insertion_depth_m: float = 0.04,
         rl_action_scale: float = 1.0,
+        attractor: Attractor | None = None,
     ) -> None:
-        self.controller = HybridController(mode, insertion_depth_m=insertion_depth_m, rl_action_scale=rl_action_scale)
+        self.controller = HybridController(
+            mode, attractor=attractor, insertion_depth_m=insertion_depth_m, rl_action_scale=rl_action_scale
+        )
         self.actor = actor
         self.encoder = encoder
         self.env = env
@@ -163,7 +167,7 @@ def load_learned_method(
         raise DataFileError(f"{str(state_path)!r}: malformed trainer state: {exc}") from exc
     if setting == "fixed" and box_pose is None:
         raise ConfigError(f"{str(ckpt)!r} was trained with box_placement='random': only setting='moved' applies")
-    policy = HybridPolicy(name, actor, encoder, env, rl_action_scale=config.rl_action_scale)
+    policy = HybridPolicy(name, actor, encoder, env, rl_action_scale=config.rl_action_scale, attractor=attractor_for(config))
     estimator = EstimatorConfig(covariance_scale=config.perception_covariance_scale)
     method = Method(f"{name}", policy, lambda env, seed: None, perception=EnvPerception(env, detector, config=estimator))
 

@@ -195,6 +195,9 @@ class HybridController:
         rl_action_scale: float = 1.0,
     ) -> None:
         _check_mode(mode)
+        k = rl_action_scale
+        if isinstance(k, bool) or not isinstance(k, (int, float)) or not 0.0 < k <= 1.0:
+            raise ConfigError(f"rl_action_scale must be in (0, 1], got {k!r}")
         self.mode = mode
         self.rl_action_scale = float(rl_action_scale)
         self.attractor = attractor if attractor is not None else Attractor()
@@ -277,7 +280,7 @@ class HybridEnvConfig:
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"{name} must be a bool, got {getattr(self, name)!r}")
         d = self.residual_insertion_depth_m
-        if isinstance(d, bool) or not isinstance(d, (int, float)) or not np.isfinite(d) or d < 0:
+        if isinstance(d, bool) or not isinstance(d, (int, float)) or not 0 <= d <= np.finfo(np.float64).max:
             raise ConfigError(f"residual_insertion_depth_m must be a finite number >= 0, got {d!r}")
 
     def to_dict(self) -> dict[str, Any]:

@@ -55,6 +55,7 @@ from stable_baselines3 import SAC
 from stable_baselines3.common.logger import configure
 from tqdm import tqdm
 
+from guapo_robosuite.controllers.attractor import Attractor, AttractorConfig
 from guapo_robosuite.errors import ConfigError, DataFileError, OutputExistsError
 from guapo_robosuite.fileio import atomic_write_bytes
 from guapo_robosuite.learning.checkpoint import LATEST, read_meta, resolve_checkpoint, restore_sac, save_checkpoint
@@ -140,15 +141,22 @@ class TrainConfig:
     perception_covariance_scale: float = 1.0
     """Factor on the fitted keypoint covariances (:attr:`EstimatorConfig.covariance_scale`), dimensionless, > 0;
     1.0 is the paper's method. Smaller values tighten Ŝ_u (choose on training renders, keeping coverage of S_u)."""
-    rl_action_scale: float = 1.0
-    """π_RL's action a ∈ [-1, 1]³ is executed as rl_action_scale · a (1.0 = 5 cm per step), dimensionless, in (0, 1]."""
+    rl_action_scale: float = 0.5
+    """π_RL's action a ∈ [-1, 1]³ is executed as rl_action_scale · a (1.0 = 5 cm per step), dimensionless, in (0, 1].
+    The paper gives no range for π_RL's Δx. At 1.0 a random step (up to 5 cm) is wider than S_u and jumps out of
+    it; see ``guapo explore`` in the README for the measured effect on exploration (training seeds only)."""
+    attractor_funnel_slope: float = 0.2
+    """GUAPO only: slope of π_MB's approach cone (:attr:`AttractorConfig.funnel_slope`), dimensionless, > 0. The
+    scripted MB baselines keep 2.0 (a steep funnel that re-centres a knocked peg by lifting it). For GUAPO, π_MB
+    mostly re-captures exploratory steps that left Ŝ_u, and a steep cone lifts them to the top of Ŝ_u, away from
+    the opening; ``guapo explore --funnel-slope 2.0`` against the default measures it (README)."""
     fast_update: bool = True
     """Run SAC's gradient update through :func:`~guapo_robosuite.learning.fast_sac.fast_train`: SB3's maths with
     fewer Python-level tensor ops and a fused Adam (parameters agree with SB3's update to ~1e-8; with
     ``fused_adam=False`` bit for bit). False uses SB3's own ``SAC.train``."""
 
     def __post_init__(self) -> None:
-        for name, high in (("perception_covariance_scale", math.inf), ("rl_action_scale", 1.0)):
+        for name, high in (("perception_covariance_scale", math.inf), ("rl_action_scale", 1.0), ("attractor_funnel_slope", math.inf)):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0.0 < v <= high:
                 raise ConfigError(f"{name} must be a number in (0, {high}], got {v!r}")
@@ -171,7 +179,7 @@ class TrainConfig:
                 raise ConfigError(f"{name} must be a non-negative integer, got {v!r}")
         for name in ("gamma", "tau", "learning_rate", "ent_coef_init", "target_entropy"):
             v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not abs(v) <= np.finfo(np.float64).max:
                 raise ConfigError(f"{name} must be a finite number, got {v!r}")
         if not 0.0 < self.gamma < 1.0:
             raise ConfigError(f"gamma must be in (0, 1), got {self.gamma}")
@@ -245,7 +253,14 @@ def make_env(config: TrainConfig, encoder: Any, box_placement: str | None = None
     hybrid = HybridEnvConfig(
         mode=config.method, loop_closure=config.loop_closure, rl_action_scale=config.rl_action_scale
     )
-    return GuapoEnv(env, encoder, perception, hybrid)
+    return GuapoEnv(env, encoder, perception, hybrid, attractor=attractor_for(config))
+
+
+def attractor_for(config: TrainConfig) -> Attractor | None:
+    """GUAPO's π_MB with ``attractor_funnel_slope``; None (the default attractor, as MB-DOPE's) for the baselines."""
+    if config.method != "guapo":
+        return None
+    return Attractor(AttractorConfig(funnel_slope=config.attractor_funnel_slope))
 
 
 def build_sac(config: TrainConfig, env: GuapoEnv) -> SAC:

@@ -30,6 +30,21 @@ Checkpoint (``torch.save`` of plain containers, loadable with ``torch.load(weigh
      "state_dict": {name: tensor},          # the whole BetaVAE (encoder + decoder + v normalisation)
      "metadata": {...}}                     # JSON-able: config, joint_vel_mean/std, dataset path and
                                             # SHA-256, split sizes, per-epoch history, final metrics
+
+Resume file ``<out>.partial.pt`` (:func:`partial_path`), rewritten atomically after every epoch while
+:func:`train_vae` runs and removed once the checkpoint is written; tensors and plain data only,
+loaded with ``torch.load(weights_only=True)`` (:func:`read_partial`)::
+
+    {"format": "guapo-beta-vae-partial", "format_version": 1,
+     "epochs_done": int, "history": [row per finished epoch],
+     "config": VAETrainingConfig.to_dict(), "dataset_path": str, "dataset_sha256": str,
+     "train_seconds": float, "resumed_at_epochs": [int],
+     "model": state_dict (CPU tensors), "optimizer": Adam state_dict,
+     "rng": {"shuffle": torch.Generator state, "torch_cpu": torch.get_rng_state(),
+             "torch_cuda": torch.cuda.get_rng_state() or None}}
+
+``train_vae(..., resume=True)`` (``guapo train-vae --resume``) continues from it and ends with the same
+weights, bit for bit on the CPU, as an uninterrupted run (see :func:`train_vae`).
 """
 
 from __future__ import annotations
@@ -56,6 +71,8 @@ from guapo_robosuite.errors import ConfigError, DataFileError, OutputExistsError
 
 CHECKPOINT_FORMAT = "guapo-beta-vae"
 CHECKPOINT_VERSION = 1
+PARTIAL_FORMAT = "guapo-beta-vae-partial"
+PARTIAL_VERSION = 1
 IMAGE_SIZE = 64
 IMAGE_CHANNELS = 3
 JOINT_VEL_DIM = 7
@@ -114,7 +131,7 @@ class VAETrainingConfig:
 
         def positive_float(name: str) -> None:
             v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0 < v <= np.finfo(np.float64).max:
                 raise ConfigError(f"VAETrainingConfig.{name} must be a positive finite number, got {v!r}")
 
         for name in ("latent_dim", "epochs", "batch_size", "hidden_dim", "num_threads", "recon_grid_frames"):
@@ -414,21 +431,136 @@ def save_recon_grid(model: BetaVAE, frames: FrameSet, n: int, path: Path) -> Pat
     return atomic_write_bytes(path, iio.imwrite("<bytes>", big, extension=".png"))
 
 
+def partial_path(out_path: str | os.PathLike[str]) -> Path:
+    """The resume file of a :func:`train_vae` run writing ``out_path``: ``<out>.partial.pt`` beside it."""
+    p = Path(out_path)
+    return p.with_name(f"{p.name}.partial.pt")
+
+
+def _remove_stale_temp_files(paths: Sequence[Path]) -> list[Path]:
+    """Delete the ``.<name>.*.tmp`` files :func:`~guapo_robosuite.fileio.atomic_write_bytes` leaves when killed mid-write."""
+    removed: list[Path] = []
+    for target in paths:
+        if not target.parent.is_dir():
+            continue
+        prefix = f".{target.name}."
+        for entry in target.parent.iterdir():
+            if entry.name.startswith(prefix) and entry.name.endswith(".tmp") and entry.is_file():
+                entry.unlink(missing_ok=True)
+                removed.append(entry)
+    return removed
+
+
+def read_partial(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """The contents of a resume file (:func:`partial_path`), checked; :class:`DataFileError` names the file on any problem.
+
+    Loaded with ``torch.load(map_location="cpu", weights_only=True)``: tensors and plain Python data only.
+    """
+    p = Path(path)
+
+    def err(what: str) -> DataFileError:
+        return DataFileError(
+            f"{str(p)!r}: {what}; delete it, or rerun without --resume and with --force to start over"
+        )
+
+    if p.is_dir():
+        raise err("is a directory, not a partial VAE run")
+    try:
+        state = torch.load(p, map_location="cpu", weights_only=True)
+    except Exception as exc:  # UnpicklingError, RuntimeError, EOFError, OSError, ... for bad files
+        raise err(f"not a loadable partial VAE run (empty, truncated, corrupt, or holds non-tensor objects): {exc}") from exc
+    if not isinstance(state, dict) or state.get("format") != PARTIAL_FORMAT:
+        raise err(f"not a {PARTIAL_FORMAT} file (missing or wrong 'format' key)")
+    version = state.get("format_version")
+    if not isinstance(version, int) or version < 1 or version > PARTIAL_VERSION:
+        raise err(f"unsupported format_version {version!r} (this code reads 1..{PARTIAL_VERSION})")
+    config, done, history = state.get("config"), state.get("epochs_done"), state.get("history")
+    if not isinstance(config, dict) or not isinstance(config.get("epochs"), int):
+        raise err("'config' is missing or invalid")
+    if isinstance(done, bool) or not isinstance(done, int) or not 1 <= done <= config["epochs"]:
+        raise err(f"'epochs_done' must be an integer in 1..{config['epochs']}, got {done!r}")
+    if not isinstance(history, list) or len(history) != done or not all(isinstance(h, dict) for h in history):
+        raise err(f"'history' must be a list of {done} per-epoch rows")
+    if not isinstance(state.get("dataset_sha256"), str):
+        raise err("'dataset_sha256' is missing")
+    model, opt, rng = state.get("model"), state.get("optimizer"), state.get("rng")
+    if not isinstance(model, dict) or not model or not all(isinstance(v, Tensor) for v in model.values()):
+        raise err("'model' must map names to tensors")
+    if not isinstance(opt, dict) or "state" not in opt or "param_groups" not in opt:
+        raise err("'optimizer' is not an optimizer state_dict")
+    if (
+        not isinstance(rng, dict)
+        or not isinstance(rng.get("shuffle"), Tensor)
+        or not isinstance(rng.get("torch_cpu"), Tensor)
+        or not (rng.get("torch_cuda") is None or isinstance(rng.get("torch_cuda"), Tensor))
+    ):
+        raise err("'rng' must hold the 'shuffle', 'torch_cpu' (and 'torch_cuda' or None) generator states")
+    seconds = state.get("train_seconds")
+    if isinstance(seconds, bool) or not isinstance(seconds, (int, float)):
+        raise err("'train_seconds' is missing")
+    resumes = state.get("resumed_at_epochs")
+    if not isinstance(resumes, list) or not all(isinstance(e, int) for e in resumes):
+        raise err("'resumed_at_epochs' must be a list of epoch numbers")
+    return state
+
+
+def _check_partial_config(state: Mapping[str, Any], path: Path, config: VAETrainingConfig) -> None:
+    """:class:`ConfigError` naming every field where ``config`` differs from the resume file's."""
+    saved: Mapping[str, Any] = state["config"]
+    given = config.to_dict()
+    diffs = [
+        f"{name} {saved.get(name, '<missing>')!r} (saved) vs {given.get(name, '<missing>')!r} (given)"
+        for name in sorted(set(saved) | set(given), key=lambda k: (k not in given, k))
+        if saved.get(name, "<missing>") != given.get(name, "<missing>")
+    ]
+    if diffs:
+        raise ConfigError(
+            f"cannot resume from {str(path)!r}: it was written with a different config: {'; '.join(diffs)}. "
+            "Resume with the same settings, or rerun without --resume and with --force to start over"
+        )
+
+
 def train_vae(
     dataset_path: str | os.PathLike[str],
     out_path: str | os.PathLike[str],
     config: VAETrainingConfig | None = None,
     progress: bool = True,
     force: bool = False,
+    resume: bool = False,
 ) -> dict[str, Any]:
     """Train the β-VAE on ``dataset_path`` and write the checkpoint ``out_path`` and its PNG grid.
 
     Minimises L = L_rec + β·KL (module docstring) with Adam over ``config.epochs`` passes; after
     every epoch it evaluates L_rec, KL and image MSE on the held-out split. Returns the summary
     (also stored as the checkpoint's metadata): config, split, normalisation, per-epoch ``history``,
-    ``final`` held-out figures, ``train_seconds``, ``dataset_sha256``, output paths.
+    ``final`` held-out figures, ``train_seconds``, ``dataset_sha256``, ``resumed_at_epochs``, output paths.
 
-    An existing ``out_path`` raises :class:`OutputExistsError` unless ``force``.
+    Interruption and resume. After every epoch the whole training state is written atomically to the
+    resume file :func:`partial_path` (``<out>.partial.pt``; format in the module docstring): weights,
+    Adam state, epochs done, history, the states of the shuffling generator and of torch's global CPU
+    (and CUDA) generator that samples z, the config and the dataset's SHA-256. (The frame subset and the
+    split come from a NumPy generator seeded afresh from ``config.seed``, and each held-out evaluation
+    from a fresh generator: neither carries state between epochs.) A run killed at any point — SIGKILL
+    included — loses at most the epoch in flight, and ``out_path`` is never half-written: it is either
+    absent (or the previous file) or the complete new checkpoint. With ``resume=True`` training continues
+    after the last finished epoch, and the final checkpoint's weights (and the history) are bit-identical
+    to those of an uninterrupted run with the same config on the same machine with the CPU device (the
+    thread count is part of the config). On CUDA the same states are restored, but cuDNN kernels need
+    not be deterministic. The final checkpoint is written atomically, then the resume file is removed.
+
+    Output rules:
+
+    * ``resume=True`` with a resume file: it must hold the same config (else :class:`ConfigError`
+      naming each differing field) and the same dataset bytes (else :class:`DataFileError`); a
+      corrupt file raises :class:`DataFileError` naming it. An existing ``out_path`` is replaced at
+      the end (the interrupted run was started to replace it).
+    * ``resume=True`` without a resume file: a fresh run (the rules below apply).
+    * an existing ``out_path`` raises :class:`OutputExistsError` unless ``force``;
+    * without ``resume`` an existing resume file raises :class:`OutputExistsError` (so an
+      interrupted run is not thrown away by mistake) unless ``force``, which deletes it.
+
+    Temporary ``.<name>.*.tmp`` files beside the outputs, which a kill during an atomic write leaves
+    behind, are deleted at the start: two runs must not write the same ``out_path`` at once.
     """
     from tqdm import tqdm
 
@@ -439,10 +571,29 @@ def train_vae(
     if not isinstance(cfg, VAETrainingConfig):
         raise ConfigError(f"config must be a VAETrainingConfig, got {type(cfg).__name__}")
     out = Path(out_path)
-    if out.exists() and not force:
+    partial = partial_path(out)
+    saved: dict[str, Any] | None = None
+    if resume and partial.exists():
+        saved = read_partial(partial)
+        _check_partial_config(saved, partial, cfg)
+    if out.exists() and not force and saved is None:
+        if resume:
+            raise OutputExistsError(
+                f"output {str(out)!r} exists and there is no interrupted run ({partial.name}) to resume; "
+                "pass --force to train it again"
+            )
         raise OutputExistsError(f"output {str(out)!r} exists; pass --force to overwrite it")
     if out.suffix != ".pt":
         raise ConfigError(f"out_path must end in .pt, got {str(out)!r}")
+    if saved is None and partial.exists():
+        if not force:
+            raise OutputExistsError(
+                f"{str(partial)!r} holds an interrupted run for this output; pass --resume to continue it "
+                "or --force to start over"
+            )
+        partial.unlink()
+    png_path = recon_png_path(out)
+    _remove_stale_temp_files([out, partial, png_path])
 
     old_threads = torch.get_num_threads()
     torch.set_num_threads(cfg.num_threads)
@@ -450,6 +601,14 @@ def train_vae(
         t0 = time.perf_counter()
         train, val, split = load_frames(dataset_path, cfg)
         load_seconds = time.perf_counter() - t0
+        dataset_sha = file_sha256(dataset_path)
+        if saved is not None and saved["dataset_sha256"] != dataset_sha:
+            raise DataFileError(
+                f"cannot resume from {str(partial)!r}: the dataset {str(dataset_path)!r} is not the one it was "
+                f"trained on (SHA-256 {dataset_sha[:12]}… vs {saved['dataset_sha256'][:12]}… recorded, "
+                f"from {saved.get('dataset_path')!r}); resume with that dataset, or rerun without --resume and "
+                "with --force to start over"
+            )
         torch.manual_seed(cfg.seed)
         model = BetaVAE.from_config(cfg)
         jv_mean = train.joint_vel.mean(0)  # (7,)
@@ -459,53 +618,105 @@ def train_vae(
         dev = torch.device(cfg.device)
         model.to(dev)
         opt = torch.optim.Adam(model.parameters(), lr=cfg.learning_rate)
-        gen = torch.Generator().manual_seed(cfg.seed)
+        gen = torch.Generator().manual_seed(cfg.seed)  # shuffling; z is sampled from torch's global generator
         eval_gen_seed = cfg.seed + 1
         history: list[dict[str, float]] = []
+        start_epoch, seconds_before, resumed_at = 0, 0.0, []
+        if saved is not None:
+            try:
+                model.load_state_dict(saved["model"], strict=True)
+                opt.load_state_dict(saved["optimizer"])
+                gen.set_state(saved["rng"]["shuffle"])
+                torch.set_rng_state(saved["rng"]["torch_cpu"])
+                if dev.type == "cuda":
+                    if saved["rng"]["torch_cuda"] is None:
+                        raise ValueError("no CUDA generator state was saved")
+                    torch.cuda.set_rng_state(saved["rng"]["torch_cuda"], dev)
+            except (RuntimeError, ValueError, KeyError, TypeError, IndexError) as exc:
+                raise DataFileError(
+                    f"{str(partial)!r}: the saved training state does not fit this model/optimizer: {exc}; "
+                    "delete it, or rerun without --resume and with --force to start over"
+                ) from exc
+            start_epoch = int(saved["epochs_done"])
+            history = list(saved["history"])
+            seconds_before = float(saved["train_seconds"])
+            resumed_at = [*saved["resumed_at_epochs"], start_epoch]
         t_train = time.perf_counter()
         n = len(train)
         steps_per_epoch = math.ceil(n / cfg.batch_size)
-        bar = tqdm(total=cfg.epochs * steps_per_epoch, desc="train-vae", unit="batch", disable=not progress)
-        for epoch in range(cfg.epochs):
-            model.train()
-            perm = torch.randperm(n, generator=gen)
-            tot, tot_rec, tot_kl = 0.0, 0.0, 0.0
-            for start in range(0, n, cfg.batch_size):
-                idx = perm[start : start + cfg.batch_size]
-                img = _to_input(train.images[idx].to(dev))  # (B, 3, 64, 64)
-                jv = model.normalise_jv(train.joint_vel[idx].to(dev))  # (B, 7)
-                logits, jv_hat, mu, logvar = model(img, jv)
-                recon, kl, _ = beta_vae_terms(img, jv, logits, jv_hat, mu, logvar, cfg.pixel_noise_std, cfg.joint_vel_noise_std)
-                loss = (recon + cfg.beta * kl).mean()
-                opt.zero_grad(set_to_none=True)
-                loss.backward()
-                opt.step()
-                b = len(idx)
-                tot += float(loss.detach()) * b
-                tot_rec += float(recon.detach().sum())
-                tot_kl += float(kl.detach().sum())
-                bar.update(1)
-            ev = evaluate(model, val, cfg, torch.Generator().manual_seed(eval_gen_seed))
-            row = {
-                "epoch": epoch + 1,
-                "train_loss": tot / n,
-                "train_recon": tot_rec / n,
-                "train_kl": tot_kl / n,
-                "val_loss": ev["loss"],
-                "val_recon": ev["recon"],
-                "val_kl": ev["kl"],
-                "val_image_mse": ev["image_mse"],
-            }
-            history.append(row)
-            bar.set_postfix(val_recon=f"{ev['recon']:.1f}", val_kl=f"{ev['kl']:.1f}", mse=f"{ev['image_mse']:.4f}")
-            if progress:
-                bar.write(
-                    f"epoch {epoch + 1}/{cfg.epochs}: held-out recon {ev['recon']:.2f} nats, KL {ev['kl']:.2f} nats, "
-                    f"image MSE {ev['image_mse']:.5f}"
-                )
-        bar.close()
-        train_seconds = time.perf_counter() - t_train
-        png = save_recon_grid(model, val, cfg.recon_grid_frames, recon_png_path(out))
+        bar = tqdm(
+            total=cfg.epochs * steps_per_epoch,
+            initial=start_epoch * steps_per_epoch,
+            desc="train-vae",
+            unit="batch",
+            disable=not progress,
+        )
+        if progress and start_epoch:
+            bar.write(f"resuming after epoch {start_epoch}/{cfg.epochs} from {partial}")
+        try:  # the bar is closed on an interruption too, so a message after it starts on its own line
+            for epoch in range(start_epoch, cfg.epochs):
+                model.train()
+                perm = torch.randperm(n, generator=gen)
+                tot, tot_rec, tot_kl = 0.0, 0.0, 0.0
+                for start in range(0, n, cfg.batch_size):
+                    idx = perm[start : start + cfg.batch_size]
+                    img = _to_input(train.images[idx].to(dev))  # (B, 3, 64, 64)
+                    jv = model.normalise_jv(train.joint_vel[idx].to(dev))  # (B, 7)
+                    logits, jv_hat, mu, logvar = model(img, jv)
+                    recon, kl, _ = beta_vae_terms(img, jv, logits, jv_hat, mu, logvar, cfg.pixel_noise_std, cfg.joint_vel_noise_std)
+                    loss = (recon + cfg.beta * kl).mean()
+                    opt.zero_grad(set_to_none=True)
+                    loss.backward()
+                    opt.step()
+                    b = len(idx)
+                    tot += float(loss.detach()) * b
+                    tot_rec += float(recon.detach().sum())
+                    tot_kl += float(kl.detach().sum())
+                    bar.update(1)
+                ev = evaluate(model, val, cfg, torch.Generator().manual_seed(eval_gen_seed))
+                row = {
+                    "epoch": epoch + 1,
+                    "train_loss": tot / n,
+                    "train_recon": tot_rec / n,
+                    "train_kl": tot_kl / n,
+                    "val_loss": ev["loss"],
+                    "val_recon": ev["recon"],
+                    "val_kl": ev["kl"],
+                    "val_image_mse": ev["image_mse"],
+                }
+                history.append(row)
+                progress_state = {
+                    "format": PARTIAL_FORMAT,
+                    "format_version": PARTIAL_VERSION,
+                    "epochs_done": epoch + 1,
+                    "config": cfg.to_dict(),
+                    "dataset_path": str(Path(dataset_path).resolve()),
+                    "dataset_sha256": dataset_sha,
+                    "history": history,
+                    "train_seconds": seconds_before + (time.perf_counter() - t_train),
+                    "resumed_at_epochs": resumed_at,
+                    "model": {k: v.detach().cpu().clone() for k, v in model.state_dict().items()},
+                    "optimizer": opt.state_dict(),
+                    "rng": {
+                        "shuffle": gen.get_state(),
+                        "torch_cpu": torch.get_rng_state(),
+                        "torch_cuda": torch.cuda.get_rng_state(dev) if dev.type == "cuda" else None,
+                    },
+                }
+                buf = io.BytesIO()
+                torch.save(progress_state, buf)
+                atomic_write_bytes(partial, buf.getvalue())
+                del progress_state, buf
+                bar.set_postfix(val_recon=f"{ev['recon']:.1f}", val_kl=f"{ev['kl']:.1f}", mse=f"{ev['image_mse']:.4f}")
+                if progress:
+                    bar.write(
+                        f"epoch {epoch + 1}/{cfg.epochs}: held-out recon {ev['recon']:.2f} nats, KL {ev['kl']:.2f} nats, "
+                        f"image MSE {ev['image_mse']:.5f}"
+                    )
+        finally:
+            bar.close()
+        train_seconds = seconds_before + (time.perf_counter() - t_train)
+        png = save_recon_grid(model, val, cfg.recon_grid_frames, png_path)
         final = {k: history[-1][k] for k in ("val_loss", "val_recon", "val_kl", "val_image_mse")}
         metadata: dict[str, Any] = {
             "config": cfg.to_dict(),
@@ -515,12 +726,13 @@ def train_vae(
             "joint_vel_mean": jv_mean.tolist(),
             "joint_vel_std": jv_std.tolist(),
             "dataset_path": str(Path(dataset_path).resolve()),
-            "dataset_sha256": file_sha256(dataset_path),
+            "dataset_sha256": dataset_sha,
             **split,
             "history": history,
             "final": final,
             "train_seconds": train_seconds,
             "load_seconds": load_seconds,
+            "resumed_at_epochs": resumed_at,
             "recon_png": str(png),
             "torch_version": str(torch.__version__),
             "created_unix": time.time(),
@@ -535,6 +747,7 @@ def train_vae(
         buf = io.BytesIO()
         torch.save(ckpt, buf)
         atomic_write_bytes(out, buf.getvalue())
+        partial.unlink(missing_ok=True)  # only after the final checkpoint is in place
         return {"checkpoint": str(out), **metadata}
     finally:
         torch.set_num_threads(old_threads)

@@ -39,6 +39,7 @@ import cv2
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from guapo_robosuite.environments.config import PegInHoleConfig
 from guapo_robosuite.environments.regions import BoxRegion
 from guapo_robosuite.errors import ConfigError, EnvStateError
 from guapo_robosuite.geometry import yaw_matrix
@@ -59,7 +60,7 @@ FloatArray = NDArray[np.float64]
 def _check_real(
     name: str, value: object, *, low: float | None = None, high: float | None = None, low_open: bool = False
 ) -> None:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not abs(value) <= np.finfo(np.float64).max:
         raise ConfigError(f"{name} must be a finite number, got {value!r}")
     if low is not None and (value < low or (low_open and value == low)):
         raise ConfigError(f"{name} must be {'>' if low_open else '>='} {low}, got {value!r}")
@@ -129,7 +130,7 @@ class EstimatorConfig:
         _check_int("min_keypoints", self.min_keypoints, 4)
         if self.min_keypoints > NUM_KEYPOINTS:
             raise ConfigError(f"min_keypoints must be <= {NUM_KEYPOINTS}, got {self.min_keypoints}")
-        if self.pnp_flag not in SUPPORTED_FLAGS:
+        if isinstance(self.pnp_flag, bool) or not isinstance(self.pnp_flag, (int, np.integer)) or self.pnp_flag not in SUPPORTED_FLAGS:
             raise ConfigError(f"pnp_flag must be one of {sorted(SUPPORTED_FLAGS)}, got {self.pnp_flag!r}")
         if not isinstance(self.seed_samples_with_nominal, bool):
             raise ConfigError(f"seed_samples_with_nominal must be a bool, got {self.seed_samples_with_nominal!r}")
@@ -393,8 +394,8 @@ class CalibrationScene:
     """Range of the box centroid's world y, metres."""
     box_yaw_range_rad: tuple[float, float] = (-math.pi / 8, math.pi / 8)
     """Range of the box yaw about world z, radians."""
-    S_u_half_extents_m: tuple[float, float, float] = (0.03, 0.03, 0.05)
-    """Half extents of the axis-aligned S_u centred at the hole opening, metres."""
+    S_u_half_extents_m: tuple[float, float, float] = field(default_factory=lambda: PegInHoleConfig().S_u_half_extents_m)
+    """Half extents of the axis-aligned S_u centred at the hole opening, metres (default: the env's)."""
     cuboid: Cuboid = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:

@@ -39,6 +39,14 @@ sees the trunk features concatenated with the previous stage's maps, and every s
 Checkpoint (``torch.load(path, weights_only=True)``): a dict ``{"format": FORMAT_NAME, "format_version": int,
 "state_dict": {name: tensor}, "meta_json": str}``; ``meta_json`` holds the training config, the ROI, the image
 size, versions, the seed, the validation figures and ``content_sha256`` (a hash of the tensors, checked on load).
+
+Interruption and resume (:func:`train_perception`, ``guapo train-perception --resume``): an unfinished run keeps
+its partial state in ``<out>.partial/`` -- the config, the renders in chunk files of :data:`RENDER_CHUNK_IMAGES`
+images, and after every epoch the full training state (network, optimiser, schedule and generator states; tensors
+and plain data only, read with ``weights_only=True``). Every file is written atomically, so a kill loses at most
+one chunk of renders or one epoch, and a resumed run (same config, CPU, same ``torch_threads``) ends with weights
+bit-identical to an uninterrupted run's. The weights and their ``.json`` sidecar are written atomically at the end
+(sidecar first, weights last) and the partial folder is then removed.
 """
 
 from __future__ import annotations
@@ -49,6 +57,7 @@ import json
 import math
 import os
 import platform
+import shutil
 import time
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
@@ -95,7 +104,7 @@ def _check_int(name: str, value: object, low: int) -> None:
 
 
 def _check_real(name: str, value: object, low: float, low_open: bool = False, high: float | None = None) -> None:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not abs(value) <= np.finfo(np.float64).max:
         raise ConfigError(f"{name} must be a finite number, got {value!r}")
     if value < low or (low_open and value == low) or (high is not None and value > high):
         bound = f"{'>' if low_open else '>='} {low}" + (f" and <= {high}" if high is not None else "")
@@ -353,8 +362,8 @@ def _state_hash(state: dict[str, torch.Tensor]) -> str:
     return h.hexdigest()
 
 
-def save_checkpoint(path: str | os.PathLike[str], net: BeliefNet, meta: dict[str, Any]) -> Path:
-    """Write ``{format, format_version, state_dict, meta_json}`` atomically (``torch.save`` to memory first)."""
+def _checkpoint_bytes(net: BeliefNet, meta: dict[str, Any]) -> bytes:
+    """The serialised checkpoint ``{format, format_version, state_dict, meta_json}`` (``torch.save`` to memory)."""
     state = {k: v.detach().cpu().clone() for k, v in net.state_dict().items()}
     meta = dict(meta, content_sha256=_state_hash(state))
     buffer = io.BytesIO()
@@ -362,7 +371,12 @@ def save_checkpoint(path: str | os.PathLike[str], net: BeliefNet, meta: dict[str
         {"format": FORMAT_NAME, "format_version": FORMAT_VERSION, "state_dict": state, "meta_json": json.dumps(meta)},
         buffer,
     )
-    return atomic_write_bytes(path, buffer.getvalue())
+    return buffer.getvalue()
+
+
+def save_checkpoint(path: str | os.PathLike[str], net: BeliefNet, meta: dict[str, Any]) -> Path:
+    """Write ``{format, format_version, state_dict, meta_json}`` atomically (``torch.save`` to memory first)."""
+    return atomic_write_bytes(path, _checkpoint_bytes(net, meta))
 
 
 def load_checkpoint(path: str | os.PathLike[str]) -> tuple[dict[str, torch.Tensor], dict[str, Any]]:
@@ -567,11 +581,265 @@ def _keypoint_figures(
 
 
 # ----------------------------------------------------------------------------------------------
+# training: the partial state of an unfinished run (see train_perception)
+# ----------------------------------------------------------------------------------------------
+#: The partial state of an unfinished ``train_perception(config, out)`` lives in the folder ``<out>.partial``.
+PARTIAL_SUFFIX = ".partial"
+PARTIAL_FORMAT_NAME = "guapo_perception_partial"
+PARTIAL_FORMAT_VERSION = 1
+#: ``<out>.partial/config.json``: the run's config, written first (JSON).
+PARTIAL_CONFIG_FILE = "config.json"
+#: ``<out>.partial/train_state.pt``: the training state after the last finished epoch (``torch.save``).
+TRAIN_STATE_FILE = "train_state.pt"
+#: ``<out>.partial/eval.pt``: the trained weights, written for the full-pipeline validation to read (not resumed).
+EVAL_CHECKPOINT_FILE = "eval.pt"
+#: Renders per chunk file ``<out>.partial/renders_{train,val}_NNNNN.npz``: a kill while rendering loses at most this
+#: many images (at the default 128x112-pixel window a chunk is ~10.8 MB and ~25 s of rendering on one core; the
+#: default 3000 training renders take ~130 MB in 12 chunks).
+RENDER_CHUNK_IMAGES = 250
+
+
+def partial_state_dir(out_path: str | os.PathLike[str]) -> Path:
+    """The folder of the partial state of an unfinished ``train_perception(config, out_path)``: ``<out>.partial``."""
+    out = Path(out_path)
+    return out.with_name(out.name + PARTIAL_SUFFIX)
+
+
+def _identity(cfg: PerceptionTrainingConfig, task: PegInHoleConfig) -> tuple[dict[str, Any], str]:
+    """``({"config": ..., "task_config": ...}, sha256)``: everything the renders and the training depend on."""
+    ident: dict[str, Any] = json.loads(json.dumps({"config": cfg.to_dict(), "task_config": task.to_dict()}))
+    return ident, _identity_hash(ident)
+
+
+def _identity_hash(ident: dict[str, Any]) -> str:
+    return hashlib.sha256(json.dumps(ident, sort_keys=True).encode()).hexdigest()
+
+
+def _check_identity(saved: dict[str, Any], saved_hash: object, ident: dict[str, Any], digest: str, path: Path) -> None:
+    """The config stored in a partial-state file must be intact (DataFileError) and equal ours (ConfigError)."""
+    sections = ("config", "task_config")
+    if (not all(isinstance(saved.get(s), dict) for s in sections) or not isinstance(saved_hash, str)
+            or _identity_hash({s: saved[s] for s in sections}) != saved_hash):
+        raise DataFileError(f"partial training file {str(path)!r}: its stored config is missing or fails its hash "
+                            f"check (corrupt); delete {str(path.parent)!r} to start afresh")
+    if saved_hash == digest:
+        return
+    differ = []
+    for s in sections:
+        prefix = "" if s == "config" else "task_config."
+        a, b = saved[s], ident[s]
+        differ += [f"{prefix}{k}: saved {a.get(k)!r} vs now {b.get(k)!r}" for k in sorted(set(a) | set(b))
+                   if a.get(k) != b.get(k)]
+    raise ConfigError(
+        f"cannot resume the partial training state {str(path.parent)!r} with a different config "
+        f"({', '.join(differ) or 'config hash differs'}); use the same settings, or start afresh without resume"
+    )
+
+
+def _read_partial_config(path: Path, ident: dict[str, Any], digest: str) -> None:
+    try:
+        obj = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise DataFileError(f"partial training file {str(path)!r} is unreadable or corrupt: {exc}") from exc
+    if not isinstance(obj, dict) or obj.get("format") != PARTIAL_FORMAT_NAME:
+        raise DataFileError(f"partial training file {str(path)!r} is not a {PARTIAL_FORMAT_NAME} file")
+    if obj.get("format_version") != PARTIAL_FORMAT_VERSION:
+        raise DataFileError(f"partial training file {str(path)!r} has format_version {obj.get('format_version')!r}; "
+                            f"this package reads version {PARTIAL_FORMAT_VERSION}")
+    _check_identity(obj, obj.get("config_sha256"), ident, digest, path)
+
+
+def _remove_stray_temp_files(out: Path, partial: Path) -> None:
+    """Delete the temporary files of atomic writes that a kill interrupted (``.NAME.*.tmp``, see fileio)."""
+    strays = [*out.parent.glob(f".{out.name}.*.tmp"), *out.parent.glob(f".{out.with_suffix('.json').name}.*.tmp")]
+    if partial.is_dir():
+        strays += partial.glob(".*.tmp")
+    for p in strays:
+        p.unlink(missing_ok=True)
+
+
+def _chunk_path(partial: Path, kind: str, index: int) -> Path:
+    return partial / f"renders_{kind}_{index:05d}.npz"
+
+
+def _save_chunk(path: Path, images: NDArray[np.uint8], keypoints: FloatArray, visible: NDArray[np.bool_], start: int,
+                scene_seed: int, rng: np.random.Generator, digest: str, render_s: float) -> None:
+    """One chunk of renders and the generator state after it (``np.savez`` to memory, then an atomic write)."""
+    buffer = io.BytesIO()
+    np.savez(buffer, images=images, keypoints_px=keypoints, visible=visible, start=np.int64(start),
+             scene_seed=np.int64(scene_seed), rng_state=np.array(json.dumps(rng.bit_generator.state)),
+             config_sha256=np.array(digest), render_s=np.float64(render_s))
+    atomic_write_bytes(path, buffer.getvalue())
+
+
+def _load_chunk(path: Path, digest: str, hw: tuple[int, int]) -> dict[str, Any]:
+    """A chunk written by :func:`_save_chunk` (``allow_pickle=False``), checked; DataFileError names the file."""
+    keys = ("images", "keypoints_px", "visible", "start", "scene_seed", "rng_state", "config_sha256", "render_s")
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            missing = [k for k in keys if k not in z.files]
+            if missing:
+                raise DataFileError(f"partial render file {str(path)!r} lacks {missing}")
+            c = {k: z[k] for k in keys}
+        rng_state = json.loads(str(c["rng_state"]))
+    except DataFileError:
+        raise
+    except Exception as exc:  # zipfile / numpy / json raise many types for corrupt or truncated files
+        raise DataFileError(f"partial render file {str(path)!r} is corrupt or unreadable: {exc}") from exc
+    if str(c["config_sha256"]) != digest:
+        raise DataFileError(f"partial render file {str(path)!r} was rendered for a different config")
+    n = c["images"].shape[0] if c["images"].ndim == 4 else -1
+    if (c["images"].dtype != np.uint8 or c["images"].shape[1:] != (*hw, 3) or n < 1
+            or c["keypoints_px"].shape != (n, NUM_KEYPOINTS, 2) or c["visible"].shape != (n, NUM_KEYPOINTS)
+            or c["visible"].dtype != np.bool_ or not isinstance(rng_state, dict)):
+        raise DataFileError(f"partial render file {str(path)!r} has arrays of the wrong shape or type")
+    c["rng_state"] = rng_state
+    return c
+
+
+def _render_set(kind: str, n: int, seed_seq: list[int], partial: Path, digest: str, roi: tuple[int, int, int, int],
+                randomization: Any, task: PegInHoleConfig, progress: bool) -> tuple[Any, int, float]:
+    """``generate_dataset(n, default_rng(seed_seq), roi, ...)``, rendered in chunks saved under ``partial``.
+
+    The same random stream as :func:`~guapo_robosuite.perception.synthetic.generate_dataset` (one scene seeded by
+    the generator's first draw, then one ``scene.sample(rng)`` per image), so the data do not depend on chunking or
+    interruptions. Chunks already on disk are loaded; rendering goes on from the generator state saved with the
+    last one, in a new scene with the saved scene seed (``PerceptionScene.randomize`` redraws the whole scene from
+    the generator, so a new scene renders the same images).
+
+    Returns:
+        ``(SyntheticDataset, chunks reused, render seconds of all chunks)``.
+    """
+    from tqdm import tqdm
+
+    from guapo_robosuite.perception.synthetic import PerceptionScene, SyntheticDataset
+
+    x0, y0, w, h = roi
+    images = np.zeros((n, h, w, 3), dtype=np.uint8)
+    keypoints = np.zeros((n, NUM_KEYPOINTS, 2))
+    visible = np.zeros((n, NUM_KEYPOINTS), dtype=bool)
+    rng = np.random.default_rng(seed_seq)
+    done, index, render_s = 0, 0, 0.0
+    scene_seed: int | None = None
+    while (path := _chunk_path(partial, kind, index)).exists():
+        c = _load_chunk(path, digest, (h, w))
+        m = int(c["images"].shape[0])
+        if int(c["start"]) != done or done + m > n:
+            raise DataFileError(f"partial render file {str(path)!r} holds images {int(c['start'])}..."
+                                f"{int(c['start']) + m - 1}; expected a chunk starting at {done} of {n} images")
+        images[done:done + m], keypoints[done:done + m], visible[done:done + m] = (
+            c["images"], c["keypoints_px"], c["visible"])
+        try:
+            rng.bit_generator.state = c["rng_state"]
+        except (TypeError, ValueError, KeyError) as exc:
+            raise DataFileError(f"partial render file {str(path)!r} has an invalid generator state: {exc}") from exc
+        scene_seed, render_s = int(c["scene_seed"]), render_s + float(c["render_s"])
+        done, index = done + m, index + 1
+    reused = index
+    if done < n:
+        t0 = time.time()
+        if scene_seed is None:
+            scene_seed = int(rng.integers(2**31))  # the first draw, as generate_dataset
+        scene = PerceptionScene(robots="Panda", task_config=task, seed=scene_seed, randomization=randomization)
+        bar = tqdm(total=n, initial=done, desc=f"rendering {kind}", unit="img", disable=not progress,
+                   dynamic_ncols=True)
+        try:
+            scene.reset()
+            while done < n:
+                m = min(RENDER_CHUNK_IMAGES, n - done)
+                for i in range(done, done + m):
+                    s = scene.sample(rng)
+                    images[i] = s.image[y0:y0 + h, x0:x0 + w]
+                    keypoints[i] = s.keypoints_px
+                    visible[i] = s.visible
+                    bar.update(1)
+                dt = time.time() - t0
+                _save_chunk(_chunk_path(partial, kind, index), images[done:done + m], keypoints[done:done + m],
+                            visible[done:done + m], done, scene_seed, rng, digest, dt)
+                t0, render_s, done, index = time.time(), render_s + dt, done + m, index + 1
+        finally:
+            bar.close()
+            scene.close_renderers()
+            scene.close()
+    image_size = (task.global_camera_width_px, task.global_camera_height_px)
+    return SyntheticDataset(images, keypoints, visible, roi, image_size), reused, render_s
+
+
+STATE_FORMAT_NAME = "guapo_perception_train_state"
+STATE_FORMAT_VERSION = 1
+
+
+def _save_train_state(path: Path, ident: dict[str, Any], digest: str, epochs_done: int, net: BeliefNet,
+                      opt: torch.optim.Optimizer, sched: Any, gen: torch.Generator, epoch_losses: list[float],
+                      loss_ema: float, train_s: float) -> None:
+    """The training state after ``epochs_done`` epochs: tensors and plain data only (``weights_only`` loadable)."""
+    obj = {
+        "format": STATE_FORMAT_NAME,
+        "format_version": STATE_FORMAT_VERSION,
+        "config": ident["config"],
+        "task_config": ident["task_config"],
+        "config_sha256": digest,
+        "epochs_done": epochs_done,
+        "net": net.state_dict(),
+        "optimizer": opt.state_dict(),
+        "scheduler": sched.state_dict(),
+        "generator_state": gen.get_state(),
+        "torch_rng_state": torch.get_rng_state(),
+        "epoch_losses": list(epoch_losses),
+        "loss_ema": loss_ema,
+        "train_time_s": train_s,
+    }
+    buffer = io.BytesIO()
+    torch.save(obj, buffer)
+    atomic_write_bytes(path, buffer.getvalue())
+
+
+def _load_train_state(path: Path, ident: dict[str, Any], digest: str, epochs: int) -> dict[str, Any]:
+    """Load and check :func:`_save_train_state`'s file with ``torch.load(weights_only=True)``.
+
+    Raises:
+        DataFileError: naming the file, when it is corrupt, of another format or inconsistent.
+        ConfigError: it was written for another config (names the fields).
+    """
+    try:
+        obj = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # torch raises many types for corrupt/truncated/unsafe files
+        first_line = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+        raise DataFileError(f"partial training state {str(path)!r} is corrupt or not a torch file; delete it to redo "
+                            f"the training from the saved renders (torch: {first_line})") from exc
+    if not isinstance(obj, dict) or obj.get("format") != STATE_FORMAT_NAME:
+        raise DataFileError(f"partial training state {str(path)!r} is not a {STATE_FORMAT_NAME} file")
+    if obj.get("format_version") != STATE_FORMAT_VERSION:
+        raise DataFileError(f"partial training state {str(path)!r} has format_version {obj.get('format_version')!r};"
+                            f" this package reads version {STATE_FORMAT_VERSION}")
+    _check_identity(obj, obj.get("config_sha256"), ident, digest, path)
+    e = obj.get("epochs_done")
+    losses = obj.get("epoch_losses")
+    ok = (isinstance(e, int) and 1 <= e <= epochs and isinstance(losses, list) and len(losses) == e
+          and all(isinstance(v, float) for v in losses) and isinstance(obj.get("loss_ema"), float)
+          and isinstance(obj.get("train_time_s"), float)
+          and isinstance(obj.get("net"), dict) and all(isinstance(v, torch.Tensor) for v in obj["net"].values())
+          and isinstance(obj.get("optimizer"), dict) and isinstance(obj.get("scheduler"), dict)
+          and isinstance(obj.get("generator_state"), torch.Tensor)
+          and isinstance(obj.get("torch_rng_state"), torch.Tensor))
+    if not ok:
+        raise DataFileError(f"partial training state {str(path)!r} lacks fields or has fields of the wrong type")
+    return obj
+
+
+# ----------------------------------------------------------------------------------------------
 # training
 # ----------------------------------------------------------------------------------------------
 def default_command(config: PerceptionTrainingConfig, out_path: str | os.PathLike[str]) -> str:
     """The CLI line equivalent to ``train_perception(config, out_path)`` for the default settings."""
     return f"guapo train-perception --out {out_path} --seed {config.seed}"
+
+
+def _python_call(cfg: PerceptionTrainingConfig, out_path: str | os.PathLike[str], resume: bool) -> str:
+    """``train_perception(PerceptionTrainingConfig(<seed and the non-default fields>), out[, resume=True])``."""
+    args = {f.name: getattr(cfg, f.name) for f in fields(cfg) if f.name == "seed" or getattr(cfg, f.name) != f.default}
+    text = ", ".join(f"{k}={v!r}" for k, v in args.items())
+    return f"train_perception(PerceptionTrainingConfig({text}), {str(out_path)!r}{', resume=True' if resume else ''})"
 
 
 def train_perception(
@@ -580,15 +848,46 @@ def train_perception(
     progress: bool = True,
     task_config: PegInHoleConfig | None = None,
     command: str | None = None,
+    resume: bool = False,
 ) -> dict[str, Any]:
     """Generate randomised renders, train :class:`BeliefNet`, validate the full pipeline, write the checkpoint.
 
     Steps: (1) ``n_train_images`` + ``n_val_images`` renders of :class:`~guapo_robosuite.perception.synthetic.
-    PerceptionScene` (seeds ``[seed, 0]`` and ``[seed, 1]``); (2) ``epochs`` of Adam on the stage-summed MSE to
-    Gaussian-blob targets (tqdm bar over steps); (3) keypoint pixel error on the held-out renders; (4) the full
-    pipeline (:func:`evaluate_on_env`) on ``n_val_trials`` resets of the real env with seed
-    ``VAL_ENV_SEED_BASE + seed``; (5) ``out_path`` (atomic) and a sidecar ``out_path.with_suffix('.json')`` with
-    the command, seed, wall time, machine and figures.
+    PerceptionScene` (seeds ``[seed, 0]`` and ``[seed, 1]``; the stream of ``generate_dataset``); (2) ``epochs`` of
+    Adam on the stage-summed MSE to Gaussian-blob targets (tqdm bar over steps); (3) keypoint pixel error on the
+    held-out renders; (4) the full pipeline (:func:`evaluate_on_env`) on ``n_val_trials`` resets of the real env
+    with seed ``VAL_ENV_SEED_BASE + seed``; (5) the sidecar ``out_path.with_suffix('.json')`` (command, seed, wall
+    time, machine, figures) and then ``out_path`` itself, both atomic. The weights file is written last: when it
+    exists the run is complete.
+
+    Partial state (crash safety): while it runs, the folder ``<out>.partial`` (:func:`partial_state_dir`) holds,
+    each file written atomically (to memory, then a temporary file renamed over the target):
+
+    * ``config.json``: the training and task configs and a SHA-256 of them (written first);
+    * ``renders_train_NNNNN.npz`` / ``renders_val_NNNNN.npz``: chunks of at most :data:`RENDER_CHUNK_IMAGES`
+      renders (``images`` uint8 (n, h, w, 3), ``keypoints_px``, ``visible``, ``start``, the scene seed and the
+      numpy generator state after the chunk, the config hash), read with ``allow_pickle=False``;
+    * ``train_state.pt``: after every epoch, tensors and plain data only (read with ``torch.load(weights_only=
+      True)``): the network, Adam and cosine-schedule state_dicts, the epochs done, the per-epoch mean losses, the
+      state of the torch generator that draws the batch order and the augmentation, the global torch RNG state,
+      the configs as dicts and their hash;
+    * ``eval.pt``: the trained weights for step (4) to load (not resumed from).
+
+    On success the folder is removed. A kill loses at most one chunk of renders, one epoch, or the validation.
+
+    Args:
+        config: the training settings.
+        out_path: the weights file to write.
+        progress: show tqdm bars.
+        task_config: the PegInHole settings (camera, box, placement ranges); default :class:`PegInHoleConfig`.
+        command: the command line recorded in the sidecar (default :func:`default_command`).
+        resume: continue from ``<out>.partial`` if it exists (else start there). Its configs must equal
+            ``config`` and ``task_config`` (:class:`ConfigError` names the differing fields; a corrupt file gives
+            :class:`DataFileError` naming it). With the same ``torch_threads`` on CPU the resumed run's final weights
+            are bit-identical to an uninterrupted run's: the renders are reused or continued from the saved
+            generator state, and the epoch loop restarts from the saved network, optimiser, schedule and generator
+            states. Without ``resume`` an existing ``<out>.partial`` is discarded and the run starts afresh (the
+            CLI refuses that without ``--force``).
 
     Returns:
         The figures: ``{"pipeline": ..., "keypoints_randomized": ..., "final_train_loss", "wall_time_s", ...}``.
@@ -596,7 +895,7 @@ def train_perception(
     from tqdm import tqdm
 
     from guapo_robosuite import __version__
-    from guapo_robosuite.perception.synthetic import RandomizationConfig, generate_dataset
+    from guapo_robosuite.perception.synthetic import RandomizationConfig
 
     if not isinstance(config, PerceptionTrainingConfig):
         raise ConfigError(f"config must be a PerceptionTrainingConfig, got {type(config).__name__}")
@@ -608,15 +907,33 @@ def train_perception(
     roi = placement_roi_px(task, cfg.box_xy_widen_m, cfg.box_yaw_widen_rad, cfg.roi_margin_px, align_px=4 * S)
     image_size = (task.global_camera_width_px, task.global_camera_height_px)
     randomization = RandomizationConfig(box_xy_widen_m=cfg.box_xy_widen_m, box_yaw_widen_rad=cfg.box_yaw_widen_rad)
+    # ----- partial state: check (resume) or discard
+    ident, digest = _identity(cfg, task)
+    partial = partial_state_dir(out)
+    _remove_stray_temp_files(out, partial)
+    if resume and partial.exists() and not partial.is_dir():
+        raise DataFileError(f"partial training state {str(partial)!r} is not a folder")
+    if resume and (partial / PARTIAL_CONFIG_FILE).exists():
+        _read_partial_config(partial / PARTIAL_CONFIG_FILE, ident, digest)
+    elif not resume and partial.is_dir():
+        shutil.rmtree(partial)
+    elif not resume and partial.exists():
+        partial.unlink()
+    partial.mkdir(parents=True, exist_ok=True)
+    if not (partial / PARTIAL_CONFIG_FILE).exists():
+        atomic_write_json(partial / PARTIAL_CONFIG_FILE, {"format": PARTIAL_FORMAT_NAME,
+                                                          "format_version": PARTIAL_FORMAT_VERSION, **ident,
+                                                          "config_sha256": digest})
     prev_threads = torch.get_num_threads()
     torch.set_num_threads(cfg.torch_threads)
     torch.set_flush_denormal(True)
     try:
         # ----- data
-        train = generate_dataset(cfg.n_train_images, np.random.default_rng([cfg.seed, 0]), roi, randomization, task,
-                                 progress, "rendering train")
-        val = (generate_dataset(cfg.n_val_images, np.random.default_rng([cfg.seed, 1]), roi, randomization, task,
-                                progress, "rendering val") if cfg.n_val_images else None)
+        train, chunks_train, render_train_s = _render_set(
+            "train", cfg.n_train_images, [cfg.seed, 0], partial, digest, roi, randomization, task, progress)
+        val, chunks_val, render_val_s = (
+            _render_set("val", cfg.n_val_images, [cfg.seed, 1], partial, digest, roi, randomization, task, progress)
+            if cfg.n_val_images else (None, 0, 0.0))
         t_data = time.time() - t_start
 
         def to_tensor(images: NDArray[np.uint8]) -> torch.Tensor:
@@ -634,39 +951,60 @@ def train_perception(
         steps_per_epoch = max(1, math.ceil(n / cfg.batch_size))
         total = steps_per_epoch * cfg.epochs
         sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=total, eta_min=cfg.lr * cfg.lr_final_fraction)
-        bar = tqdm(total=total, desc="training", unit="step", disable=not progress, dynamic_ncols=True)
         loss_ema = float("nan")
         epoch_losses: list[float] = []
+        start_epoch, train_s_before = 0, 0.0
+        state_path = partial / TRAIN_STATE_FILE
+        if resume and state_path.exists():
+            st = _load_train_state(state_path, ident, digest, cfg.epochs)
+            try:
+                net.load_state_dict(st["net"])
+                opt.load_state_dict(st["optimizer"])
+                sched.load_state_dict(st["scheduler"])
+                gen.set_state(st["generator_state"])
+                torch.set_rng_state(st["torch_rng_state"])
+            except (RuntimeError, KeyError, TypeError, ValueError, IndexError) as exc:
+                raise DataFileError(f"partial training state {str(state_path)!r} does not fit the network: {exc}"
+                                    ) from exc
+            start_epoch, epoch_losses = st["epochs_done"], list(st["epoch_losses"])
+            loss_ema, train_s_before = st["loss_ema"], st["train_time_s"]
+        t_train_start = time.time()
+        bar = tqdm(total=total, initial=start_epoch * steps_per_epoch, desc="training", unit="step",
+                   disable=not progress, dynamic_ncols=True)
         net.train()
-        for _epoch in range(cfg.epochs):
-            perm = torch.randperm(n, generator=gen)
-            running = 0.0
-            for s in range(steps_per_epoch):
-                idx = perm[s * cfg.batch_size:(s + 1) * cfg.batch_size]
-                if idx.numel() < 2 and n >= 2:  # BatchNorm needs > 1 sample
-                    continue
-                xb = x_train[idx].float() / 255.0
-                if cfg.augment:
-                    xb = _augment(xb, gen)
-                xb = (xb - _INPUT_MEAN) / _INPUT_STD
-                yb = y_train[idx]
-                weight = 1.0 + cfg.foreground_weight * yb
-                outputs = net(xb)
-                loss = sum((weight * (o - yb) ** 2).mean() for o in outputs)
-                assert isinstance(loss, torch.Tensor)
-                opt.zero_grad(set_to_none=True)
-                loss.backward()
-                opt.step()
-                sched.step()
-                lv = float(loss.item())
-                running += lv
-                loss_ema = lv if math.isnan(loss_ema) else 0.95 * loss_ema + 0.05 * lv
-                bar.update(1)
-                bar.set_postfix(loss=f"{loss_ema:.2e}", epoch=_epoch + 1)
-            epoch_losses.append(running / steps_per_epoch)
-        bar.close()
+        try:
+            for _epoch in range(start_epoch, cfg.epochs):
+                perm = torch.randperm(n, generator=gen)
+                running = 0.0
+                for s in range(steps_per_epoch):
+                    idx = perm[s * cfg.batch_size:(s + 1) * cfg.batch_size]
+                    if idx.numel() < 2 and n >= 2:  # BatchNorm needs > 1 sample
+                        continue
+                    xb = x_train[idx].float() / 255.0
+                    if cfg.augment:
+                        xb = _augment(xb, gen)
+                    xb = (xb - _INPUT_MEAN) / _INPUT_STD
+                    yb = y_train[idx]
+                    weight = 1.0 + cfg.foreground_weight * yb
+                    outputs = net(xb)
+                    loss = sum((weight * (o - yb) ** 2).mean() for o in outputs)
+                    assert isinstance(loss, torch.Tensor)
+                    opt.zero_grad(set_to_none=True)
+                    loss.backward()
+                    opt.step()
+                    sched.step()
+                    lv = float(loss.item())
+                    running += lv
+                    loss_ema = lv if math.isnan(loss_ema) else 0.95 * loss_ema + 0.05 * lv
+                    bar.update(1)
+                    bar.set_postfix(loss=f"{loss_ema:.2e}", epoch=_epoch + 1)
+                epoch_losses.append(running / steps_per_epoch)
+                _save_train_state(state_path, ident, digest, _epoch + 1, net, opt, sched, gen, epoch_losses, loss_ema,
+                                  train_s_before + time.time() - t_train_start)
+        finally:
+            bar.close()
         net.eval()
-        t_train = time.time() - t_start - t_data
+        t_train = train_s_before + time.time() - t_train_start
         # ----- validation
         figures: dict[str, Any] = {}
         if val is not None:
@@ -687,25 +1025,28 @@ def train_perception(
             "epoch_mean_loss": [round(v, 8) for v in epoch_losses],
         }
         if cfg.n_val_trials:
-            save_checkpoint(out, net, dict(meta, validation={}))  # evaluate through the saved file itself
-            detector = LearnedDetector(out)
+            eval_path = partial / EVAL_CHECKPOINT_FILE
+            save_checkpoint(eval_path, net, dict(meta, validation={}))  # evaluate through a saved file itself
+            detector = LearnedDetector(eval_path)
             figures["pipeline"] = evaluate_on_env(detector, cfg.n_val_trials, VAL_ENV_SEED_BASE + cfg.seed,
                                                   task_config=task, progress=progress)
         wall = time.time() - t_start
         figures.update(
             final_train_loss=epoch_losses[-1] if epoch_losses else float("nan"),
             data_time_s=round(t_data, 1),
+            render_time_s=round(render_train_s + render_val_s, 1),
             train_time_s=round(t_train, 1),
             wall_time_s=round(wall, 1),
         )
         meta["validation"] = figures
-        save_checkpoint(out, net, meta)
+        weights = _checkpoint_bytes(net, meta)
         record = {
             "command": command if command is not None else default_command(cfg, out_path),
-            "python_call": f"train_perception(PerceptionTrainingConfig(seed={cfg.seed}), {str(out_path)!r})",
+            "python_call": _python_call(cfg, out_path, resume),
             "seed": cfg.seed,
             "config": cfg.to_dict(),
             "wall_time_s": round(wall, 1),
+            "resumed": {"epochs_reused": start_epoch, "render_chunks_reused": chunks_train + chunks_val},
             "machine": {
                 "platform": platform.platform(),
                 "processor": platform.processor() or platform.machine(),
@@ -716,12 +1057,14 @@ def train_perception(
             "torch_version": torch.__version__,
             "package_version": __version__,
             "weights_file": out.name,
-            "weights_bytes": out.stat().st_size,
+            "weights_bytes": len(weights),
             "roi_px": list(roi),
             "stride_px": S,
             "validation": figures,
         }
         atomic_write_json(out.with_suffix(".json"), record)
+        atomic_write_bytes(out, weights)  # last: the weights file marks a finished run
+        shutil.rmtree(partial, ignore_errors=True)
         return figures
     finally:
         torch.set_num_threads(prev_threads)
@@ -737,6 +1080,7 @@ __all__ = [
     "evaluate_on_env",
     "keypoint_targets",
     "load_checkpoint",
+    "partial_state_dir",
     "placement_roi_px",
     "save_checkpoint",
     "summarize_estimates",

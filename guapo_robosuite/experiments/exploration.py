@@ -1,0 +1,167 @@
+"""How often does π_RL's random exploration inside S_u insert the peg? (``guapo explore``)
+
+GUAPO's sparse reward (−1 per step, 0 on success, §IV-E) gives SAC no signal before the first insertion, so that
+first insertion has to come from exploration: SAC's warm-up actions (uniform in [−1, 1]³) and its initial
+near-uniform policy, switched with π_MB by eq. 2 whenever a step leaves Ŝ_u. This diagnostic measures exactly
+that phase, with the best Ŝ_u GUAPO can have, the one loop closure reaches (Ŝ_u = S_u at the true hole, §III-D):
+
+    for each episode: reset (the box at a new pose), Ŝ_u ← S_u(hole), then for t < horizon:
+        a_RL ~ U([−1, 1]³);  a = rl_action_scale · a_RL if p_tip ∈ Ŝ_u else π_MB(p_tip → centre of Ŝ_u)
+
+and it counts insertions and the steps the tip spent *over the opening*: less than ``OVER_OPENING_HEIGHT_M``
+above it and within the peg's lateral play of the hole axis (|x|, |y| ≤ (hole_width − 2 r_peg) / 2 in the box
+frame), the only states from which a downward step enters the hole.
+
+No wrist camera is rendered (π_RL's actions here do not depend on observations), so it runs at ~700 steps/s.
+The settings it compares (S_u's size, π_RL's action range, the slope of π_MB's approach cone) are the ones the
+paper leaves open; use training seeds only (the default seed is not one that ``guapo evaluate`` uses).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from guapo_robosuite.controllers.attractor import Attractor, AttractorConfig
+from guapo_robosuite.environments.config import PegInHoleConfig
+from guapo_robosuite.environments.regions import BoxRegion
+from guapo_robosuite.errors import ConfigError
+from guapo_robosuite.geometry import yaw_matrix
+
+#: The tip counts as over the opening below this height above it, metres (one 20 Hz step of a 0.1 action).
+OVER_OPENING_HEIGHT_M = 0.005
+
+
+def _defaults() -> tuple[float, float]:
+    from guapo_robosuite.learning.training import TrainConfig
+
+    train = TrainConfig(vae_path="")
+    return train.rl_action_scale, train.attractor_funnel_slope
+
+
+@dataclass(frozen=True)
+class ExplorationConfig:
+    """Settings of :func:`explore`; ``None`` fields take GUAPO's training defaults (``TrainConfig``, ``PegInHoleConfig``)."""
+
+    episodes: int = 24
+    """Episodes, each with a new box pose."""
+    horizon: int = 1000
+    """Steps per episode (20 Hz); an episode ends at success."""
+    seed: int = 100
+    """Seed of the box poses and the random actions (a training-side seed)."""
+    rl_action_scale: float | None = None
+    """π_RL's action range (``TrainConfig.rl_action_scale``), dimensionless, in (0, 1]."""
+    funnel_slope: float | None = None
+    """Slope of π_MB's approach cone (``TrainConfig.attractor_funnel_slope``), dimensionless, > 0."""
+    S_u_half_extents_m: tuple[float, float, float] | None = None
+    """S_u's half-size (``PegInHoleConfig.S_u_half_extents_m``), metres."""
+    resolved: dict[str, Any] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        for name in ("episodes", "horizon"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ConfigError(f"{name} must be a positive integer, got {v!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise ConfigError(f"seed must be a non-negative integer, got {self.seed!r}")
+        scale, slope = _defaults()
+        scale = scale if self.rl_action_scale is None else self.rl_action_scale
+        slope = slope if self.funnel_slope is None else self.funnel_slope
+        half = PegInHoleConfig().S_u_half_extents_m if self.S_u_half_extents_m is None else self.S_u_half_extents_m
+        if isinstance(scale, bool) or not isinstance(scale, (int, float)) or not 0.0 < scale <= 1.0:
+            raise ConfigError(f"rl_action_scale must be in (0, 1], got {scale!r}")
+        if len(half) != 3:
+            raise ConfigError(f"S_u_half_extents_m must be three positive numbers, got {half!r}")
+        PegInHoleConfig(S_u_half_extents_m=(half[0], half[1], half[2]))  # validates the half-extents (ConfigError names them)
+        AttractorConfig(funnel_slope=slope)  # validates the slope
+        object.__setattr__(
+            self,
+            "resolved",
+            {"rl_action_scale": float(scale), "funnel_slope": float(slope), "S_u_half_extents_m": [float(v) for v in half]},
+        )
+
+
+def explore(config: ExplorationConfig | None = None) -> dict[str, Any]:
+    """Run the random-exploration episodes of the module docstring; returns a JSON-ready summary.
+
+    Keys: ``settings`` (the resolved settings), ``successes``, ``episodes``, ``success_rate``, ``steps_to_success``
+    (one entry per success), ``over_opening_steps`` (summed over episodes), ``rl_fraction`` (mean fraction of
+    steps with p_tip ∈ Ŝ_u), ``min_depth_below_opening_m`` (deepest tip position reached, > 0 means inside the
+    hole), ``wall_time_s``.
+    """
+    import robosuite
+
+    import guapo_robosuite  # noqa: F401  (registers PegInHole)
+    from guapo_robosuite.learning.hybrid_env import HybridController, Localization
+
+    cfg = config if config is not None else ExplorationConfig()
+    s = cfg.resolved
+    half = np.array(s["S_u_half_extents_m"])  # (3,)
+    env = robosuite.make(
+        "PegInHole", robots="Panda", seed=cfg.seed, horizon=cfg.horizon, use_wrist_camera=False,
+        box_placement="random", S_u_half_extents_m=tuple(half),
+    )
+    play_m = (env.config.hole_width_m - 2 * env.config.peg_radius_m) / 2
+    rng = np.random.default_rng(cfg.seed)
+    successes, steps_to_success, rl_fracs = 0, [], []
+    over, deepest = 0, math.inf
+    start = time.perf_counter()
+    try:
+        for _ in range(cfg.episodes):
+            env.reset()
+            hole = env.hole_pos_world  # (3,) world metres
+            R_box_world = yaw_matrix(env.box_yaw_rad).T
+            controller = HybridController(
+                "guapo", Attractor(AttractorConfig(funnel_slope=s["funnel_slope"])), rl_action_scale=s["rl_action_scale"]
+            )
+            region = BoxRegion(hole, half, 0.0, name="S_u_hat")
+            controller.set_localization(Localization(region, hole, np.zeros(3), True, "success", None))
+            env.set_S_u_hat(region)
+            rl_steps = 0
+            for t in range(cfg.horizon):
+                executed, _, rl = controller.act(env.peg_tip_pos_world, rng.uniform(-1.0, 1.0, 3))
+                rl_steps += int(rl)
+                _, _, done, info = env.step(executed)
+                rel_box = R_box_world @ (env.peg_tip_pos_world - hole)  # (3,) box frame
+                deepest = min(deepest, float(rel_box[2]))
+                over += int(rel_box[2] < OVER_OPENING_HEIGHT_M and bool(np.all(np.abs(rel_box[:2]) <= play_m)))
+                if info["is_success"]:
+                    successes += 1
+                    steps_to_success.append(t + 1)
+                    break
+                if done:
+                    break
+            rl_fracs.append(rl_steps / (t + 1))
+    finally:
+        env.close()
+    return {
+        "settings": {"episodes": cfg.episodes, "horizon": cfg.horizon, "seed": cfg.seed, **s},
+        "episodes": cfg.episodes,
+        "successes": successes,
+        "success_rate": successes / cfg.episodes,
+        "steps_to_success": steps_to_success,
+        "over_opening_steps": over,
+        "rl_fraction": float(np.mean(rl_fracs)),
+        "min_depth_below_opening_m": -deepest,
+        "wall_time_s": time.perf_counter() - start,
+    }
+
+
+def format_exploration(result: dict[str, Any]) -> str:
+    """One line per figure, for the terminal."""
+    s = result["settings"]
+    return "\n".join(
+        [
+            f"settings: rl_action_scale {s['rl_action_scale']}, funnel_slope {s['funnel_slope']}, "
+            f"S_u half-extents {s['S_u_half_extents_m']} m, {result['episodes']} episodes x {s['horizon']} steps, seed {s['seed']}",
+            f"insertions by random exploration: {result['successes']}/{result['episodes']} "
+            f"(steps {result['steps_to_success']})",
+            f"steps over the opening: {result['over_opening_steps']}; fraction of steps under pi_RL: {result['rl_fraction']:.2f}",
+            f"deepest tip position: {100 * result['min_depth_below_opening_m']:.2f} cm below the opening; "
+            f"{result['wall_time_s']:.0f} s",
+        ]
+    )
