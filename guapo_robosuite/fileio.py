@@ -2,24 +2,54 @@
 
 A rename within one file system is atomic, so a reader (or a rerun after a crash) sees either the old
 file or the complete new one, never a half-written file.
+
+The temporary file is ``.<name>.<random>.tmp`` beside the target. It is created with mode ``0o666`` less the
+process umask (what ``open(path, "w")`` gives, e.g. ``0o644`` under umask 022), not the ``0o600`` of
+:func:`tempfile.mkstemp`, so the renamed file has the usual permissions. A kill between its creation and the
+rename leaves it behind; :func:`remove_stale_temp_files` deletes such leftovers when a run resumes.
 """
 
 from __future__ import annotations
 
+import errno
+import fnmatch
 import json
 import os
-import tempfile
+import secrets
 from pathlib import Path
 from typing import Any
 
 from guapo_robosuite.errors import OutputExistsError
 
+#: Characters of the random part of a temporary name (those of :func:`tempfile.mkstemp`).
+_RANDOM_CHARS = "abcdefghijklmnopqrstuvwxyz0123456789_"
+_TEMP_SUFFIX = ".tmp"
+
+
+def create_temp_file(target: str | os.PathLike[str]) -> tuple[int, Path]:
+    """Create ``.<name>.<random>.tmp`` beside ``target`` (exclusively, mode ``0o666`` less the umask).
+
+    Returns ``(fd, path)``: the open write-only descriptor and the temporary path; the caller writes, closes
+    and renames it (or unlinks it on failure). The target's folder must exist.
+    """
+    path = Path(target)
+    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_CLOEXEC", 0) | getattr(os, "O_BINARY", 0)
+    for _ in range(10_000):  # as tempfile.mkstemp: retry on a name clash
+        rand = "".join(secrets.choice(_RANDOM_CHARS) for _ in range(8))
+        tmp = path.with_name(f".{path.name}.{rand}{_TEMP_SUFFIX}")
+        try:
+            fd = os.open(tmp, flags, 0o666)  # the kernel applies the umask, as for any new file
+        except FileExistsError:
+            continue
+        return fd, tmp
+    raise FileExistsError(errno.EEXIST, f"no unused temporary name beside {str(path)!r}")
+
 
 def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> Path:
-    """Write ``data`` to ``path`` atomically; returns the path."""
+    """Write ``data`` to ``path`` atomically; returns the path. A new file gets mode ``0o666`` less the umask."""
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    fd, tmp = create_temp_file(target)
     try:
         with os.fdopen(fd, "wb") as handle:
             handle.write(data)
@@ -27,7 +57,7 @@ def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> Path:
             os.fsync(handle.fileno())
         os.replace(tmp, target)
     except BaseException:
-        Path(tmp).unlink(missing_ok=True)
+        tmp.unlink(missing_ok=True)
         raise
     return target
 
@@ -35,6 +65,26 @@ def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> Path:
 def atomic_write_json(path: str | os.PathLike[str], obj: Any) -> Path:
     """Write ``obj`` as indented JSON to ``path`` atomically."""
     return atomic_write_bytes(path, (json.dumps(obj, indent=2, sort_keys=False) + "\n").encode())
+
+
+def remove_stale_temp_files(folder: str | os.PathLike[str], name_glob: str = "*") -> list[Path]:
+    """Delete the ``.<name>.<random>.tmp`` files that a kill during :func:`atomic_write_bytes` left in ``folder``.
+
+    Only the files for target names matching ``name_glob`` (a :mod:`fnmatch` pattern; pass
+    ``glob.escape(name)`` for one exact name) are removed; sub-folders are not searched, and folders, links and
+    other names are left alone. A missing folder is fine. Only call it while no other process writes
+    ``folder`` (a temporary file of a write in progress looks the same). Returns the removed paths, sorted.
+    """
+    root = Path(folder)
+    if not root.is_dir():
+        return []
+    pattern = f".{name_glob}.*{_TEMP_SUFFIX}"
+    removed: list[Path] = []
+    for entry in root.iterdir():
+        if fnmatch.fnmatchcase(entry.name, pattern) and entry.is_file() and not entry.is_symlink():
+            entry.unlink(missing_ok=True)
+            removed.append(entry)
+    return sorted(removed)
 
 
 def check_output_path(path: str | os.PathLike[str], force: bool) -> Path:

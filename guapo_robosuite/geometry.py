@@ -7,6 +7,7 @@ maths) stay importable without robosuite.
 from __future__ import annotations
 
 import math
+import numbers
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -22,14 +23,44 @@ def yaw_matrix(yaw_rad: float) -> FloatArray:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
+def describe(value: object) -> str:
+    """``repr(value)`` on one line, for error messages (never raises: an int whose decimal form is longer than
+    Python's integer-string limit, or an object with a broken ``__repr__``, is described by its type)."""
+    try:
+        text = repr(value)
+    except Exception:  # noqa: BLE001 - e.g. ValueError: exceeds the limit for integer string conversion
+        text = f"<{type(value).__name__} with no printable value>"
+    return " ".join(text.split())
+
+
 def finite_vector(name: str, value: ArrayLike, error: type[GuapoError] = ConfigError, size: int = 3) -> FloatArray:
-    """``value`` as a finite float64 array of shape (size,); otherwise ``error`` naming ``name`` and the value."""
+    """``value`` as a finite float64 array of shape (size,); otherwise ``error`` naming ``name`` and the value.
+
+    An int beyond the float range (``10**309``) is refused like inf; so is any shape but ``(size,)``
+    (``(1, size)`` and ``(size, 1)`` included).
+    """
     try:
         arr = np.array(value, dtype=np.float64)
     except (TypeError, ValueError, OverflowError) as exc:
-        raise error(f"{name} must be a numeric array of shape ({size},), got {value!r}") from exc
+        raise error(f"{name} must be a numeric array of shape ({size},), got {describe(value)}") from exc
     if arr.shape != (size,):
         raise error(f"{name} must have shape ({size},), got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):
         raise error(f"{name} must be finite, got {arr.tolist()}")
     return arr
+
+
+def finite_scalar(name: str, value: object, error: type[GuapoError] = ConfigError) -> float:
+    """``value`` as a finite float; otherwise ``error`` naming ``name`` and the value (a bool, a string, None,
+    NaN, inf and an int beyond the float range are refused; NumPy scalars and 0-d arrays are accepted)."""
+    if isinstance(value, np.ndarray) and value.ndim == 0:
+        value = value.item()
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (numbers.Real, np.floating, np.integer)):
+        raise error(f"{name} must be a finite real number, got {describe(value)}")
+    try:
+        out = float(value)
+    except (TypeError, ValueError, OverflowError):  # an int beyond the float range
+        out = math.inf
+    if not math.isfinite(out):
+        raise error(f"{name} must be a finite real number, got {describe(value)}")
+    return out

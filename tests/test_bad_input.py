@@ -80,3 +80,39 @@ def test_step_after_the_episode_ended_is_refused() -> None:
     with pytest.raises(EnvStateError, match="reset"):
         env.step(np.zeros(3))
     env.close()
+
+
+@pytest.mark.parametrize(
+    "pos, yaw, name",
+    [
+        (np.array([0.0, -0.1, 0.84]), None, "box_yaw_rad"),  # once a TypeError
+        (np.array([0.0, -0.1, 0.84]), "0.1", "box_yaw_rad"),
+        (np.array([0.0, -0.1, 0.84]), np.nan, "box_yaw_rad"),
+        (np.array([0.0, -0.1, 0.84]), 10**309, "box_yaw_rad"),
+        (np.array([0.0, -0.1, 0.84]), True, "box_yaw_rad"),
+        (None, 0.0, "box_pos_world"),
+        ([0.0, 10**309, 0.84], 0.0, "box_pos_world"),
+        (np.zeros((1, 3)), 0.0, "box_pos_world"),
+    ],
+)
+def test_set_box_pose_refuses_a_bad_pose_naming_it(env_no_camera: PegInHole, pos: object, yaw: object,
+                                                    name: str) -> None:
+    env_no_camera.reset()
+    before = (env_no_camera.box_pos_world.copy(), env_no_camera.box_yaw_rad)
+    with pytest.raises(ConfigError, match=name):
+        env_no_camera.set_box_pose(pos, yaw)  # type: ignore[arg-type]
+    np.testing.assert_array_equal(env_no_camera.box_pos_world, before[0])
+    assert env_no_camera.box_yaw_rad == before[1]
+    env_no_camera.set_box_pose(before[0], np.float64(before[1]))  # a NumPy scalar yaw is fine
+
+
+@pytest.mark.parametrize("name", ["box_x_range_m", "box_y_range_m", "box_yaw_range_rad"])
+@pytest.mark.parametrize("value", [0.1, None, (0.1,), (0.0, 0.1, 0.2), ("a", "b"), (0.2, 0.1), (0.0, float("nan")),
+                                   (0.0, float("inf")), (0.0, 10**309)],
+                         ids=["scalar", "None", "one", "three", "text", "reversed", "nan", "inf", "huge-int"])
+def test_calibration_scene_refuses_a_range_that_is_not_a_low_high_pair(name: str, value: object) -> None:
+    from guapo_robosuite.perception.detectors import CalibrationScene
+
+    with pytest.raises(ConfigError, match=name):  # once a TypeError or ValueError for the malformed ones
+        CalibrationScene(**{name: value})  # type: ignore[arg-type]
+    assert getattr(CalibrationScene(**{name: (-0.1, 0.1)}), name) == (-0.1, 0.1)

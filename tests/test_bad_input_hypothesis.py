@@ -7,7 +7,8 @@ range (10**309 and up), a number outside the documented range, a tuple of the wr
 A valid value is drawn inside the documented range, one field at a time from the defaults (cross-field constraints,
 such as the hole being wider than the peg, hold against the other defaults).
 
-Fields the package does not validate yet are listed in strict-xfail tests (each one flips to a failure once fixed).
+Every init field of the dataclass configs is swept (test_every_validated_field_is_swept); the fields that were once
+left unvalidated keep a hand-picked regression test each.
 """
 
 from __future__ import annotations
@@ -147,13 +148,15 @@ class Spec:
         return (self.names or {}).get(name, (name,))
 
 
-#: PegInHoleConfig fields with no validation (test_peg_in_hole_config_refuses_unvalidated_fields)
-PEG_UNVALIDATED = {
+#: PegInHoleConfig fields that were once not validated, with a bad value each (test_peg_in_hole_config_refuses_...)
+PEG_ONCE_UNVALIDATED = {
     "use_wrist_camera": "yes", "hold_orientation": "no", "lean_control": None, "lean_wrist_render": 2,
     "global_camera_pos_world": (math.nan, 0.0, 1.0), "global_camera_target_world": "centre",
 }
+PEG_FLAGS = ("use_wrist_camera", "hold_orientation", "lean_control", "lean_wrist_render")
 
 POS = bad_real(0.0, lo_open=True)
+CAMERA_POINT = st.tuples(*[_floats(-3.0, 3.0)] * 3)
 NONNEG = bad_real(0.0)
 PEG = PegInHoleConfig()
 PEG_SPEC = Spec(
@@ -170,6 +173,10 @@ PEG_SPEC = Spec(
         "min_start_distance_m": NONNEG,
         "reward_mode": bad_choice(("sparse", "shaped")),
         "box_placement": bad_choice(("random", "fixed")),
+        **{n: bad_bool() for n in PEG_FLAGS},
+        **{n: bad_tuple(3, extra=st.just(getattr(PEG, other)))  # the other point: pos == target is refused
+           for n, other in (("global_camera_pos_world", "global_camera_target_world"),
+                            ("global_camera_target_world", "global_camera_pos_world"))},
     },
     valid={
         "peg_radius_m": _floats(1e-4, PEG.hole_width_m / 2, hi_open=True),
@@ -190,6 +197,9 @@ PEG_SPEC = Spec(
         "min_start_distance_m": _floats(0.0, 1.0),
         "reward_mode": st.sampled_from(["sparse", "shaped"]),
         "box_placement": st.sampled_from(["random", "fixed"]),
+        **{n: st.booleans() for n in PEG_FLAGS},
+        "global_camera_pos_world": CAMERA_POINT.filter(lambda v: v != PEG.global_camera_target_world),
+        "global_camera_target_world": CAMERA_POINT.filter(lambda v: v != PEG.global_camera_pos_world),
     },
 )
 
@@ -201,17 +211,16 @@ TRAIN_SPEC = Spec(
         "vae_path": st.one_of(st.integers(), st.none(), st.binary(max_size=3), st.lists(st.text(max_size=2), max_size=2)),
         **{n: bad_int(1) for n in ("iterations", "episodes_per_iteration", "horizon", "batch_size", "gradient_steps",
                                     "buffer_size", "torch_threads")},
-        **{n: bad_int(0) for n in ("seed", "learning_starts")},
+        "seed": bad_int(0, 2**32 - 1), "learning_starts": bad_int(0),
         "gamma": bad_real(0.0, 1.0, lo_open=True, hi_open=True),
         "tau": bad_real(0.0, 1.0, lo_open=True),
         "learning_rate": POS, "ent_coef_init": POS,
         "target_entropy": bad_real(),
-        # (0, inf]: inf is accepted (see test_train_config_refuses_an_infinite_scale)
-        "perception_covariance_scale": bad_real(0.0, lo_open=True, finite=False),
-        "attractor_funnel_slope": bad_real(0.0, lo_open=True, finite=False),
+        "perception_covariance_scale": bad_real(0.0, lo_open=True),
+        "attractor_funnel_slope": bad_real(0.0, lo_open=True),
         "rl_action_scale": bad_real(0.0, 1.0, lo_open=True),
         "net_arch": bad_net_arch(),
-        "loop_closure": bad_bool(), "residual_zero_init": bad_bool(),
+        "loop_closure": bad_bool(), "residual_zero_init": bad_bool(), "fast_update": bad_bool(),
     },
     valid={
         "method": st.sampled_from(list(MODES)), "detector": st.sampled_from(list(DETECTORS)),
@@ -224,7 +233,7 @@ TRAIN_SPEC = Spec(
         "perception_covariance_scale": _floats(1e-6, 100.0), "attractor_funnel_slope": _floats(1e-6, 100.0),
         "rl_action_scale": _floats(0.0, 1.0, lo_open=True),
         "net_arch": st.lists(st.integers(1, 512), min_size=1, max_size=4).map(tuple),
-        "loop_closure": st.booleans(), "residual_zero_init": st.booleans(),
+        "loop_closure": st.booleans(), "residual_zero_init": st.booleans(), "fast_update": st.booleans(),
     },
 )
 
@@ -411,8 +420,8 @@ def _refused(make: Callable[..., Any], kwargs: dict[str, Any], names: tuple[str,
 
 
 def test_every_validated_field_is_swept() -> None:
-    """The sweeps cover every init field of the dataclass configs but the ones listed as unvalidated."""
-    unvalidated = {"PegInHoleConfig": set(PEG_UNVALIDATED), "TrainConfig": {"fast_update"}}
+    """The sweeps cover every init field of the dataclass configs (none is left unvalidated)."""
+    unvalidated: dict[str, set[str]] = {}
     for key, spec in SPECS.items():
         cls = spec.make
         if not isinstance(cls, type):
@@ -448,20 +457,20 @@ def test_a_valid_field_is_accepted(key: str, data: st.DataObject) -> None:
 
 
 
-@pytest.mark.xfail(strict=True, reason="package gap: PegInHoleConfig does not validate its bool flags and its "
-                   "global camera position/target (environments/config.py, __post_init__)")
-@pytest.mark.parametrize("name", sorted(PEG_UNVALIDATED))
-def test_peg_in_hole_config_refuses_unvalidated_fields(name: str) -> None:
-    _refused(PegInHoleConfig, {name: PEG_UNVALIDATED[name]}, (name,))
+@pytest.mark.parametrize("name", sorted(PEG_ONCE_UNVALIDATED))
+def test_peg_in_hole_config_refuses_a_bad_flag_or_camera_point(name: str) -> None:
+    """Once a gap: PegInHoleConfig took any value for its bool flags and global camera points."""
+    _refused(PegInHoleConfig, {name: PEG_ONCE_UNVALIDATED[name]}, (name,))
+    with pytest.raises(ConfigError, match="global_camera_target_world"):
+        PegInHoleConfig(global_camera_pos_world=(0.5, 0.5, 1.0), global_camera_target_world=[0.5, 0.5, 1.0])
 
 
-@pytest.mark.xfail(strict=True, reason="package gap: TrainConfig accepts inf for perception_covariance_scale and "
-                   "attractor_funnel_slope (checked against (0, inf]) and any fast_update; train() then fails late, "
-                   "after creating the run folder")
 @pytest.mark.parametrize("change", [{"perception_covariance_scale": math.inf}, {"attractor_funnel_slope": math.inf},
-                                    {"fast_update": "no"}], ids=lambda c: next(iter(c)))
-def test_train_config_refuses_an_infinite_scale_or_a_non_bool_flag(change: dict[str, Any]) -> None:
+                                    {"fast_update": "no"}, {"seed": 2**32}], ids=lambda c: next(iter(c)))
+def test_train_config_refuses_an_infinite_scale_a_non_bool_flag_or_a_64_bit_seed(change: dict[str, Any]) -> None:
+    """Once a gap: these passed TrainConfig and train() failed late, after creating the run folder."""
     _refused(TrainConfig, change, tuple(change))
+    assert TrainConfig(seed=2**32 - 1).seed == 2**32 - 1  # the largest seed SB3's set_random_seed takes
 
 
 @pytest.mark.parametrize("make", [TrainConfig.from_dict, TrainConfig().replace, VAETrainingConfig.from_dict,
@@ -570,12 +579,14 @@ def test_attractor_action_of_valid_points_is_finite_and_bounded(p: Any, t: Any) 
     assert np.linalg.norm(a) * ATT.action_scale_m <= ATT.max_step_m * (1 + 1e-9)
 
 
-@pytest.mark.xfail(strict=True, reason="package bug: Attractor.action returns NaN for finite points ~1e308 apart "
-                   "(w - p overflows to inf, then inf * 0 in the saturation, controllers/attractor.py displacement_m)")
-def test_attractor_action_of_huge_finite_points_is_finite() -> None:
-    with np.errstate(all="ignore"):
-        a = ATTRACTOR.action(np.array([-1e308, 0.0, 0.0]), np.array([1e308, 0.0, 0.0]))
-    assert np.all(np.isfinite(a))
+@pytest.mark.parametrize("far", [1e308, 1e200], ids=["difference-overflows", "norm-overflows"])
+def test_attractor_action_of_huge_finite_points_is_refused_naming_them(far: float) -> None:
+    """Once a bug: points ~1e308 apart gave a NaN action (w − p overflowed, then inf · 0 in the saturation)."""
+    with np.errstate(all="raise"):  # no overflow reaches NumPy's warnings either
+        with pytest.raises(ActionError) as info:
+            ATTRACTOR.action(np.array([-far, 0.0, 0.0]), np.array([far, 0.0, 0.0]))
+    assert "point_world" in str(info.value) and "target_world" in str(info.value)
+    assert np.all(np.isfinite(ATTRACTOR.action(np.array([-1e6, 0.0, 0.0]), np.array([1e6, 0.0, 0.0]))))
 
 
 @settings(max_examples=40, deadline=None)
@@ -594,7 +605,7 @@ def peg_env(env_no_camera: PegInHole) -> PegInHole:
 
 
 @SWEEP
-@given(action=bad_vector(huge=False)
+@given(action=bad_vector()
        | st.lists(_floats(-1, 1), min_size=3, max_size=3).map(lambda v: np.array(v).reshape(1, 3)))
 def test_peg_in_hole_refuses_a_bad_action(peg_env: PegInHole, action: Any) -> None:
     with pytest.raises(ActionError) as info:
@@ -602,11 +613,13 @@ def test_peg_in_hole_refuses_a_bad_action(peg_env: PegInHole, action: Any) -> No
     _assert_names(info.value, ("action",))
 
 
-@pytest.mark.xfail(strict=True, reason="package bug: PegInHole._validate_action (environments/peg_in_hole.py) catches "
-                   "TypeError and ValueError, not the OverflowError of an int beyond the float range")
-def test_peg_in_hole_refuses_an_action_with_a_huge_int(peg_env: PegInHole) -> None:
-    with pytest.raises(ActionError, match="action"):
-        peg_env.step([10**309, 0.0, 0.0])
+@SWEEP
+@given(action=one_bad_element(3, _floats(-1.0, 1.0), HUGE_INT))
+def test_peg_in_hole_refuses_an_action_with_a_huge_int(peg_env: PegInHole, action: tuple[Any, ...]) -> None:
+    """Once a bug: the OverflowError of an int beyond the float range escaped PegInHole._validate_action."""
+    with pytest.raises(ActionError) as info:
+        peg_env.step(list(action))
+    _assert_names(info.value, ("action",))
 
 
 @VALID

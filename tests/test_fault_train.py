@@ -9,8 +9,8 @@ of the old checkpoint.
 What "whole" means after a SIGKILL (``fileio.atomic_write_bytes`` and ``checkpoint.save_checkpoint``): every file
 with its final name is complete; the only leftovers allowed are temporary names, ``.<name>.<random>.tmp`` files of
 an interrupted atomic write and a ``checkpoints/iter_<n>.tmp/`` folder of an interrupted checkpoint. The resumed run
-removes the checkpoint folders; a stray ``.<name>.*.tmp`` file in the run folder is never removed (see
-:func:`test_resume_removes_stray_temp_files_of_a_killed_write`, a known gap).
+removes both: the checkpoint folders, and the stray ``.<name>.*.tmp`` files in the run folder and its checkpoint
+folders (:func:`test_resume_removes_stray_temp_files_of_a_killed_write`).
 """
 
 from __future__ import annotations
@@ -261,16 +261,32 @@ def test_sigkilled_training_resumes_to_the_uninterrupted_run(variant: str, vae_f
         assert sb_["counters"]["n_updates"] > 0  # the kill interrupted a run that was learning
 
 
-@pytest.mark.xfail(strict=True, reason="package gap: train(resume=True) never removes the .<name>.<random>.tmp "
-                   "file a SIGKILL inside fileio.atomic_write_bytes leaves in the run folder")
 def test_resume_removes_stray_temp_files_of_a_killed_write(vae_file: str, tmp_path: Path) -> None:
+    """Once a gap: the ``.<name>.<random>.tmp`` file of a SIGKILLed atomic write stayed in the run folder forever."""
     out = tmp_path / "run"
     cfg = TrainConfig(vae_path=vae_file, **{**CLI_SETTINGS, "iterations": 1})
     train(cfg, out, progress=False)
-    stray = out / ".progress.csv.k1ll3d.tmp"  # what a SIGKILL between mkstemp and os.replace leaves
-    stray.write_text("iteration,epis")
+    ckpt = resolve_checkpoint(out)
+    strays = [out / ".progress.csv.k1ll3d.tmp",  # what a SIGKILL between the temp file's creation and the rename leaves
+              out / ".latest.json.a2b4c6d8.tmp", out / "checkpoints" / ".iter_000002.x.tmp", ckpt / ".meta.json.q.tmp"]
+    for stray in strays:
+        stray.write_text("iteration,epis")
+    kept = [out / "notes.tmp", out / ".hidden"]  # not temp names of an atomic write: left alone
+    for path in kept:
+        path.write_text("mine")
     train(cfg.replace(iterations=2), out, resume=True, progress=False)
-    assert not stray.exists()
+    assert [p for p in strays if p.exists()] == []
+    assert all(p.read_text() == "mine" for p in kept)
+    assert _atomic_temp_leftovers(out) == set()
+
+
+@pytest.mark.parametrize("vae_path, error", [("", "ConfigError"), ("missing.pt", "DataFileError")])
+def test_train_refuses_a_bad_vae_path_before_creating_the_run_folder(tmp_path: Path, vae_path: str, error: str) -> None:
+    out = tmp_path / "run"
+    with pytest.raises(Exception) as info:
+        train(TrainConfig(vae_path=str(tmp_path / vae_path) if vae_path else ""), out, progress=False)
+    assert type(info.value).__name__ == error and "vae_path" in str(info.value)
+    assert not out.exists()
 
 
 # ------------------------------------------------------------------------------------------------
@@ -371,9 +387,8 @@ def test_sigkilled_study_reruns_only_unfinished_jobs(tmp_path: Path) -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="package bug: the spawn pool workers of LocalEngine outlive a SIGKILLed "
-                   "`guapo reproduce` driver and block forever on their result pipe (experiments/engines.py)")
 def test_study_workers_exit_when_the_driver_is_sigkilled(tmp_path: Path) -> None:
+    """Once a bug: the spawn pool workers of LocalEngine outlived a SIGKILLed driver, blocked on their call queue."""
     out, log = tmp_path / "study", tmp_path / "study.log"
     proc = _start_reproduce(out, log)
     try:
@@ -385,3 +400,35 @@ def test_study_workers_exit_when_the_driver_is_sigkilled(tmp_path: Path) -> None
         if _group_alive(proc.pid):
             os.killpg(proc.pid, signal.SIGKILL)
         _wait_group_gone(proc.pid, 10)
+
+
+@pytest.mark.parametrize("platform", ["linux", "other"], ids=["prctl", "poll-fallback"])
+def test_a_pool_worker_initializer_makes_the_worker_die_with_its_parent(tmp_path: Path, platform: str) -> None:
+    """engines._init_worker's parent-death hook, on its own: a parent process starts a child that arms it (on
+    Linux with prctl, elsewhere with the polling thread) and sleeps; the parent is SIGKILLed; the child must go."""
+    child = textwrap.dedent(f"""
+        import os, sys, time
+        sys.platform = {platform!r} if {platform!r} != "linux" else sys.platform
+        from guapo_robosuite.experiments.engines import _exit_when_parent_dies
+        how = _exit_when_parent_dies(int(sys.argv[1]), poll_s=0.2)
+        print(how, flush=True)
+        time.sleep(60)
+    """)
+    parent = textwrap.dedent("""
+        import os, subprocess, sys, time
+        proc = subprocess.Popen([sys.executable, "-c", sys.argv[1], str(os.getpid())], stdout=subprocess.PIPE, text=True)
+        print(proc.pid, proc.stdout.readline().strip(), flush=True)
+        time.sleep(60)
+    """)
+    proc = subprocess.Popen([sys.executable, "-c", parent, child], cwd=REPO, env=ENV, stdout=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    try:
+        assert proc.stdout is not None
+        pid_text, how = proc.stdout.readline().split()
+        assert how == ("prctl" if platform == "linux" else "poll")
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=10)
+        assert _wait_group_gone(proc.pid, 10), f"the child {pid_text} outlived its SIGKILLed parent"
+    finally:
+        if _group_alive(proc.pid):
+            os.killpg(proc.pid, signal.SIGKILL)

@@ -14,7 +14,7 @@ import guapo_robosuite  # noqa: F401  (registers PegInHole)
 from guapo_robosuite.controllers.attractor import Attractor
 from guapo_robosuite.controllers.scripted import MBPolicy
 from guapo_robosuite.environments.regions import BoxRegion
-from guapo_robosuite.errors import ConfigError, EnvStateError
+from guapo_robosuite.errors import ActionError, ConfigError, EnvStateError
 from guapo_robosuite.learning.hybrid_env import (
     GuapoEnv,
     HybridController,
@@ -81,6 +81,27 @@ def test_switch_hands_over_exactly_at_the_boundary_both_ways(guapo_env: GuapoEnv
         assert not (term or trunc)
     flips = [(a, b) for a, b in zip(history, history[1:]) if a != b]
     assert (False, True) in flips and (True, False) in flips  # MB → RL and RL → MB both happened
+
+
+@pytest.mark.parametrize("action, message", [
+    (np.zeros((1, 3)), r"shape \(3,\), got shape \(1, 3\)"),  # once reshaped to (3,) silently
+    (np.zeros((3, 1)), r"shape \(3,\), got shape \(3, 1\)"),
+    (np.zeros(4), r"shape \(3,\)"),
+    ([10**309, 0.0, 0.0], "numeric"),  # once an OverflowError
+    ([0.0, -(10**400), 0.0], "numeric"),
+    (np.array([0.0, np.nan, 0.0]), "finite"),
+    ("up", "numeric"),
+], ids=["1x3", "3x1", "4", "huge-int", "huge-negative-int", "nan", "text"])
+def test_guapo_env_refuses_a_bad_action_as_peg_in_hole_does(guapo_env: GuapoEnv, action: object, message: str) -> None:
+    guapo_env.reset(seed=5)
+    with pytest.raises(ActionError, match=message) as info:
+        guapo_env.step(action)
+    assert str(info.value).startswith("action ") and "\n" not in str(info.value)
+    with pytest.raises(ActionError, match=message):
+        guapo_env.env.step(action)  # the same refusal from the robosuite env itself
+    # SB3's VecEnv (and model.predict on one observation) hand over a (3,) row: accepted, float32 included
+    _, _, _, _, info_ok = guapo_env.step(np.zeros(3, dtype=np.float32))
+    assert info_ok["policy_action"].shape == (3,)
 
 
 def test_step_before_reset_refused() -> None:

@@ -233,10 +233,18 @@ class Attractor:
         """The step Δ for the next 20 Hz step, (3,) world metres, ‖Δ‖ ≤ max_step_m.
 
         ``point_world`` is the controlled point (peg tip), ``target_world`` the goal, both (3,)
-        world metres; :class:`ActionError` names the argument if either is malformed or non-finite.
+        world metres; :class:`ActionError` names the argument if either is malformed or non-finite, and
+        names both if they are so far apart (~1e154 m and more) that their distance overflows the float range.
         """
         p = _point("point_world", point_world)  # (3,)
         t = _point("target_world", target_world)  # (3,)
+        with np.errstate(over="ignore", invalid="ignore"):
+            gap_m = float(np.linalg.norm(t - p))  # inf if t - p or its norm overflows
+        if not math.isfinite(gap_m):
+            raise ActionError(
+                f"point_world {p.tolist()} and target_world {t.tolist()} are too far apart: their distance is "
+                "not a finite float"
+            )
         cfg = self._config
         w = self._waypoint(p, t)  # (3,)
         delta = cfg.gain_per_step * (w - p)  # (3,)

@@ -56,7 +56,6 @@ import json
 import os
 import re
 import signal
-import tempfile
 import threading
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
@@ -69,6 +68,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from guapo_robosuite.errors import ConfigError, DataFileError, OutputExistsError
+from guapo_robosuite.fileio import create_temp_file
 
 FORMAT_NAME = "guapo-demos"
 FORMAT_VERSION = 1
@@ -285,7 +285,7 @@ class DemoWriter:
     # -- setup ---------------------------------------------------------------------------------
     def _create(self, collection: Mapping[str, Any]) -> None:
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".tmp", dir=self.path.parent)
+        fd, tmp = create_temp_file(self.path)  # mode 0o666 less the umask, as any new file (not mkstemp's 0o600)
         os.close(fd)
         try:
             with h5py.File(tmp, "w") as f:
@@ -296,12 +296,9 @@ class DemoWriter:
                 data.attrs["guapo_format_version"] = FORMAT_VERSION
                 data.attrs["collection"] = to_json(dict(collection))
                 _write_masks(f)
-            umask = os.umask(0)
-            os.umask(umask)
-            os.chmod(tmp, 0o666 & ~umask)
             os.replace(tmp, self.path)
         except BaseException:
-            Path(tmp).unlink(missing_ok=True)
+            tmp.unlink(missing_ok=True)
             raise
 
     def _open_for_resume(self) -> None:

@@ -149,6 +149,17 @@ class PegInHoleConfig:
             raise ConfigError(f"min_start_distance_m must be >= 0, got {self.min_start_distance_m!r}")
         if self.global_camera_fovy_deg >= 180:
             raise ConfigError(f"global_camera_fovy_deg must be < 180, got {self.global_camera_fovy_deg!r}")
+        for name in ("hold_orientation", "lean_control", "use_wrist_camera", "lean_wrist_render"):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(f"{name} must be a bool, got {getattr(self, name)!r}")
+        for name in ("global_camera_pos_world", "global_camera_target_world"):
+            if not _finite_reals(getattr(self, name), 3):
+                raise ConfigError(f"{name} must be three finite numbers (x, y, z) in metres, got {getattr(self, name)!r}")
+        if tuple(map(float, self.global_camera_pos_world)) == tuple(map(float, self.global_camera_target_world)):
+            raise ConfigError(
+                f"global_camera_pos_world {self.global_camera_pos_world!r} must differ from global_camera_target_world "
+                f"{self.global_camera_target_world!r} (the camera would have no viewing direction)"
+            )
 
     @property
     def clearance_m(self) -> float:

@@ -34,6 +34,7 @@ from guapo_robosuite.environments.objects import HoleBoxObject, make_peg
 from guapo_robosuite.environments.regions import BoxRegion
 from guapo_robosuite.environments.rendering import ROBOT_VISUAL_GROUP, CameraRenderer, look_at_quat_wxyz
 from guapo_robosuite.errors import ActionError, ConfigError, EnvStateError
+from guapo_robosuite.geometry import finite_scalar, finite_vector
 
 if TYPE_CHECKING:
     from guapo_robosuite.perception.camera import GlobalCameraView
@@ -284,13 +285,12 @@ class PegInHole(ManipulationEnv):
 
     def set_box_pose(self, box_pos_world: FloatArray, box_yaw_rad: float) -> None:
         """Move the (fixed) box body; the hole opening follows. Forgets any S_u_hat that was set."""
-        pos = np.asarray(box_pos_world, dtype=np.float64)
-        if pos.shape != (3,) or not np.all(np.isfinite(pos)) or not np.isfinite(box_yaw_rad):
-            raise ConfigError(f"box pose must be a finite (3,) position and yaw, got {pos!r}, {box_yaw_rad!r}")
+        pos = finite_vector("box_pos_world", box_pos_world, ConfigError)
+        yaw = finite_scalar("box_yaw_rad", box_yaw_rad, ConfigError)
         self.box_pos_world = pos
-        self.box_yaw_rad = float(box_yaw_rad)
+        self.box_yaw_rad = yaw
         self.sim.model.body_pos[self.box_body_id] = pos
-        self.sim.model.body_quat[self.box_body_id] = [np.cos(box_yaw_rad / 2), 0.0, 0.0, np.sin(box_yaw_rad / 2)]
+        self.sim.model.body_quat[self.box_body_id] = [np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)]
         self.sim.forward()
 
     def _reset_internal(self) -> None:
@@ -401,15 +401,9 @@ class PegInHole(ManipulationEnv):
     # stepping
     # ------------------------------------------------------------------------------------------
     def _validate_action(self, action: Any) -> FloatArray:
-        try:
-            a = np.asarray(action, dtype=np.float64)
-        except (TypeError, ValueError) as exc:
-            raise ActionError(f"action must be a numeric array of shape ({self.action_dim},), got {action!r}") from exc
-        if a.shape != (self.action_dim,):
-            raise ActionError(f"action must have shape ({self.action_dim},), got shape {a.shape}")
-        if not np.all(np.isfinite(a)):
-            raise ActionError(f"action must be finite, got {a.tolist()}")
-        return a
+        """``action`` as a finite float64 (action_dim,) array, else :class:`ActionError` naming it (another shape,
+        NaN, inf, an int beyond the float range, a non-numeric entry)."""
+        return finite_vector("action", action, ActionError, size=self.action_dim)
 
     def step(self, action: Any) -> tuple[OrderedDict[str, Any], float, bool, dict[str, Any]]:
         """One 20 Hz step: validate the action, run OSC at every substep, return (obs, reward, done, info)."""

@@ -13,7 +13,9 @@ with the traceback text, so one bad job never takes the others down.
 
 * :class:`LocalEngine` uses :class:`concurrent.futures.ProcessPoolExecutor` with the ``spawn`` start method:
   each worker is a fresh interpreter, so MuJoCo/EGL rendering contexts are created inside the worker and never
-  inherited across a ``fork``. Workers run with one OpenMP/torch thread each (``OMP_NUM_THREADS=1``).
+  inherited across a ``fork``. Workers run with one OpenMP/torch thread each (``OMP_NUM_THREADS=1``), and die
+  with the driver (``prctl(PR_SET_PDEATHSIG, SIGKILL)`` on Linux, else a thread polling ``os.getppid()``), so a
+  SIGKILLed ``guapo reproduce`` leaves no worker behind.
 * :class:`RayEngine` sends each job as a Ray task (``num_cpus`` per job, no retries) to the cluster at
   ``address`` (``"auto"``, ``"ray://host:port"``, ``"host:port"``); Ray is imported lazily and is an optional
   extra (``pip install guapo_robosuite[ray]``). If Ray is already initialised in this process (a test's
@@ -23,8 +25,14 @@ with the traceback text, so one bad job never takes the others down.
 from __future__ import annotations
 
 import concurrent.futures as cf
+import ctypes
+import ctypes.util
 import multiprocessing
 import os
+import signal
+import sys
+import threading
+import time
 import traceback
 from collections.abc import Callable
 from typing import Any, Protocol
@@ -64,7 +72,44 @@ class Engine(Protocol):
     def close(self) -> None: ...
 
 
-def _init_worker() -> None:
+#: ``prctl`` option of Linux: the signal the calling process gets when its parent (the thread that created it) dies.
+PR_SET_PDEATHSIG = 1
+
+
+def _exit_when_parent_dies(parent_pid: int, poll_s: float = 1.0) -> str:
+    """Make this worker die with the driver ``parent_pid`` (a SIGKILLed driver cannot shut its pool down, and its
+    workers would block forever on their call queue). Returns how: ``"prctl"`` or ``"poll"``.
+
+    Linux: ``prctl(PR_SET_PDEATHSIG, SIGKILL)`` (the kernel kills the worker when the thread that spawned it
+    exits; :class:`LocalEngine` spawns its workers from the thread that submits, the driver's main thread).
+    Elsewhere, or if prctl fails: a daemon thread that checks ``os.getppid()`` every ``poll_s`` and calls
+    ``os._exit`` once the worker has been re-parented. Either way a driver that died before this call is caught.
+    """
+    how = "poll"
+    if sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
+            if libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0) == 0:
+                how = "prctl"
+        except (OSError, AttributeError):  # no libc or no prctl: poll instead
+            pass
+    if os.getppid() != parent_pid:  # the driver died before the death signal was armed
+        os._exit(1)
+    if how == "poll":
+        def watch() -> None:
+            while True:
+                time.sleep(poll_s)
+                if os.getppid() != parent_pid:
+                    os._exit(1)
+
+        threading.Thread(target=watch, name="guapo-parent-watch", daemon=True).start()
+    return how
+
+
+def _init_worker(parent_pid: int | None = None) -> None:
+    """Pool initializer: die with the parent (``parent_pid``, the driver of a ``spawn`` pool; None: whatever
+    process forked this one, e.g. the ``forkserver``, which itself exits with the driver), one thread, EGL."""
+    _exit_when_parent_dies(os.getppid() if parent_pid is None else parent_pid)
     os.environ.update(WORKER_ENV)
     try:
         import torch
@@ -86,12 +131,14 @@ class LocalEngine:
             raise ConfigError(f"start_method must be 'spawn' or 'forkserver' (rendering contexts), got {start_method!r}")
         self.fn = fn
         self.capacity = workers
+        self._start_method = start_method
         self._ctx = multiprocessing.get_context(start_method)
         self._pool = self._new_pool()
         self._futures: dict[cf.Future[dict[str, Any]], Any] = {}
 
     def _new_pool(self) -> cf.ProcessPoolExecutor:
-        return cf.ProcessPoolExecutor(max_workers=self.capacity, mp_context=self._ctx, initializer=_init_worker)
+        return cf.ProcessPoolExecutor(max_workers=self.capacity, mp_context=self._ctx, initializer=_init_worker,
+                                      initargs=(os.getpid() if self._start_method == "spawn" else None,))
 
     def submit(self, spec: Any) -> None:
         """Start ``fn(spec)`` in a worker (queued if all workers are busy)."""

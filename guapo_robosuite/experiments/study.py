@@ -39,7 +39,8 @@ whichever engine (or machine) ran the job. ``DIR`` holds::
 
 **Resume.** Rerunning with the same ``DIR`` skips every job whose record says ``ok`` (and whose artifacts are
 there); failed jobs run again, and with the local engine an interrupted training or collection continues from
-its scratch folder. A failed job is recorded with its traceback; the jobs that need it are skipped; all other
+its scratch folder; the ``.<name>.<random>.tmp`` files of writes a killed driver interrupted are deleted first
+(outside ``scratch/``). A failed job is recorded with its traceback; the jobs that need it are skipped; all other
 jobs run and the reports are written from what finished.
 """
 
@@ -48,6 +49,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import datetime
+import glob
 import json
 import logging
 import os
@@ -66,7 +68,7 @@ from typing import Any
 
 from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.experiments.evaluation import ALL_METHODS, LEARNED_METHODS
-from guapo_robosuite.fileio import atomic_write_bytes, atomic_write_json
+from guapo_robosuite.fileio import atomic_write_bytes, atomic_write_json, remove_stale_temp_files
 
 #: Evaluation seed of seed index k: EVAL_SEED_BASE + k (training uses k itself).
 EVAL_SEED_BASE = 10_000
@@ -440,6 +442,7 @@ def run_job(spec: JobSpec) -> dict[str, Any]:
             raise ConfigError(f"unknown job kind {spec.kind!r}; choose one of {list(_RUNNERS)}")
         with _workdir(spec) as work:
             for rel, data in spec.inputs.items():
+                remove_stale_temp_files((work / rel).parent, glob.escape((work / rel).name))  # of a killed run
                 atomic_write_bytes(work / rel, data)
             result, artifacts = _RUNNERS[spec.kind](spec, work)
         record.update(status="ok", result=result, artifacts=artifacts)
@@ -536,6 +539,17 @@ def _check_study_file(out: Path, preset: StudyPreset, detector: str) -> None:
     atomic_write_json(path, mine)
 
 
+def _remove_stale_temp_files(out: Path) -> list[Path]:
+    """Delete the ``.<name>.<random>.tmp`` files that a killed driver's atomic writes left anywhere in ``out``
+    (reports, job records, artifacts), but not in ``scratch/``: each job cleans its own work folder on resume."""
+    removed: list[Path] = []
+    for folder, subdirs, _ in os.walk(out):
+        if Path(folder) == out and SCRATCH_DIR in subdirs:
+            subdirs.remove(SCRATCH_DIR)
+        removed += remove_stale_temp_files(folder)
+    return removed
+
+
 def _build_reports(out: Path, preset: StudyPreset, seeds: int, detector: str,
                    records: Mapping[str, dict[str, Any]]) -> dict[str, Any]:
     from guapo_robosuite.experiments import reporting
@@ -609,6 +623,7 @@ def reproduce(
         raise ConfigError(f"out {str(root)!r} exists and is not a folder")
     root.mkdir(parents=True, exist_ok=True)
     _check_study_file(root, p, detector)
+    _remove_stale_temp_files(root)
     t0 = time.perf_counter()
     started = _now()
     specs = plan_jobs(p, seeds, detector)

@@ -55,6 +55,7 @@ from guapo_robosuite.environments.gym_env import WRIST_IMAGE_KEY
 from guapo_robosuite.environments.peg_in_hole import PegInHole
 from guapo_robosuite.environments.regions import BoxRegion
 from guapo_robosuite.errors import ActionError, ConfigError, EnvStateError
+from guapo_robosuite.geometry import finite_vector
 from guapo_robosuite.perception.estimate import PoseEstimate
 from guapo_robosuite.perception.perceive import EnvPerception
 
@@ -396,12 +397,8 @@ class GuapoEnv(gym.Env[Any, NDArray[np.float32]]):
         """Apply eq. 2's switch to the agent's ``action`` (3,) in [-1, 1], step the robot, close the loop on success."""
         if self._needs_reset:
             raise EnvStateError("step() before reset() or after the episode ended; call reset() first")
-        try:
-            proposal = np.asarray(action, dtype=np.float64).reshape(3)
-        except (TypeError, ValueError) as exc:
-            raise ActionError(f"action must be a numeric array of shape (3,), got {action!r}") from exc
-        if not np.all(np.isfinite(proposal)):
-            raise ActionError(f"action must be finite, got {proposal.tolist()}")
+        # exactly (3,), as PegInHole.step (SB3's VecEnv hands each env its (3,) row; (1, 3) and (3, 1) are refused)
+        proposal = finite_vector("action", action, ActionError, size=3)
         tip = self.env.peg_tip_pos_world  # (3,) the state s_t on which α is evaluated
         executed, replay, rl = self.controller.act(tip, proposal)
         obs, reward, done, info = self.env.step(executed)

@@ -43,7 +43,6 @@ from __future__ import annotations
 import csv
 import hashlib
 import io
-import math
 import time
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
@@ -57,8 +56,15 @@ from tqdm import tqdm
 
 from guapo_robosuite.controllers.attractor import Attractor, AttractorConfig
 from guapo_robosuite.errors import ConfigError, DataFileError, OutputExistsError
-from guapo_robosuite.fileio import atomic_write_bytes
-from guapo_robosuite.learning.checkpoint import LATEST, read_meta, resolve_checkpoint, restore_sac, save_checkpoint
+from guapo_robosuite.fileio import atomic_write_bytes, remove_stale_temp_files
+from guapo_robosuite.learning.checkpoint import (
+    CHECKPOINTS_DIR,
+    LATEST,
+    read_meta,
+    resolve_checkpoint,
+    restore_sac,
+    save_checkpoint,
+)
 from guapo_robosuite.learning.hybrid_env import MODES, GuapoEnv, HybridEnvConfig, Localization, box_pose_of
 from guapo_robosuite.learning.replay import ExecutedActionReplayBuffer
 from guapo_robosuite.perception.detectors import EstimatorConfig
@@ -82,6 +88,8 @@ PROGRESS_COLUMNS: tuple[str, ...] = (
     "wall_time_s",
     "total_wall_time_s",
 )
+#: The largest training seed: SB3's ``set_random_seed`` seeds numpy's legacy generator, which takes 32 bits.
+MAX_SEED = 2**32 - 1
 #: Mixed into the training episode seeds so they never coincide with ``evaluation.episode_seed(seed, trial)``.
 TRAIN_SEED_TAG = 0x67756170
 
@@ -156,10 +164,13 @@ class TrainConfig:
     ``fused_adam=False`` bit for bit). False uses SB3's own ``SAC.train``."""
 
     def __post_init__(self) -> None:
-        for name, high in (("perception_covariance_scale", math.inf), ("rl_action_scale", 1.0), ("attractor_funnel_slope", math.inf)):
+        for name in ("perception_covariance_scale", "attractor_funnel_slope"):
             v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0.0 < v <= high:
-                raise ConfigError(f"{name} must be a number in (0, {high}], got {v!r}")
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0.0 < v <= np.finfo(np.float64).max:
+                raise ConfigError(f"{name} must be a finite number > 0, got {v!r}")
+        v = self.rl_action_scale
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0.0 < v <= 1.0:
+            raise ConfigError(f"rl_action_scale must be a number in (0, 1.0], got {v!r}")
         if self.method not in MODES:
             raise ConfigError(f"method must be one of {MODES}, got {self.method!r}")
         if self.detector not in DETECTORS:
@@ -177,6 +188,8 @@ class TrainConfig:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 0:
                 raise ConfigError(f"{name} must be a non-negative integer, got {v!r}")
+        if self.seed > MAX_SEED:  # SB3's set_random_seed (numpy's legacy seeding) takes 32-bit seeds
+            raise ConfigError(f"seed must be at most 2**32 - 1 = {MAX_SEED}, got {self.seed!r}")
         for name in ("gamma", "tau", "learning_rate", "ent_coef_init", "target_entropy"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not abs(v) <= np.finfo(np.float64).max:
@@ -191,7 +204,7 @@ class TrainConfig:
         arch = self.net_arch
         if not isinstance(arch, tuple) or not arch or any(isinstance(w, bool) or not isinstance(w, int) or w < 1 for w in arch):
             raise ConfigError(f"net_arch must be a non-empty tuple of positive ints, got {arch!r}")
-        for name in ("loop_closure", "residual_zero_init"):
+        for name in ("loop_closure", "residual_zero_init", "fast_update"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"{name} must be a bool, got {getattr(self, name)!r}")
 
@@ -358,16 +371,23 @@ def train(config: TrainConfig, out_dir: str | Path, resume: bool = False, progre
         _check_resumable(meta["config"], config, ckpt / "meta.json")
     elif not resume and out.exists() and any(out.iterdir()):
         raise OutputExistsError(f"output folder {str(out)!r} is not empty; pass --resume to continue the run in it")
-    out.mkdir(parents=True, exist_ok=True)
-
-    vae_copy = out / VAE_COPY
-    if ckpt is None:
+    src: Path | None = None
+    if ckpt is None:  # a fresh run: check the β-VAE before the output folder is created or written
         if not config.vae_path:
             raise ConfigError("vae_path must name the frozen β-VAE checkpoint (train one with `guapo train-vae`)")
         src = Path(config.vae_path)
         if not src.is_file():
             raise DataFileError(f"{str(src)!r}: vae_path is not a file")
         FrozenEncoder.load(src)  # validate before copying
+    if resume and out.is_dir():
+        # the .<name>.<random>.tmp files of atomic writes a kill interrupted (no other run may write this folder)
+        for folder in (out, out / CHECKPOINTS_DIR, ckpt):
+            if folder is not None:
+                remove_stale_temp_files(folder)
+    out.mkdir(parents=True, exist_ok=True)
+
+    vae_copy = out / VAE_COPY
+    if src is not None:
         atomic_write_bytes(vae_copy, src.read_bytes())
     vae_sha = file_sha256(vae_copy) if vae_copy.is_file() else ""
     if ckpt is not None and meta.get("vae_sha256") != vae_sha:

@@ -51,6 +51,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import glob
 import io
 import json
 import math
@@ -437,20 +438,6 @@ def partial_path(out_path: str | os.PathLike[str]) -> Path:
     return p.with_name(f"{p.name}.partial.pt")
 
 
-def _remove_stale_temp_files(paths: Sequence[Path]) -> list[Path]:
-    """Delete the ``.<name>.*.tmp`` files :func:`~guapo_robosuite.fileio.atomic_write_bytes` leaves when killed mid-write."""
-    removed: list[Path] = []
-    for target in paths:
-        if not target.parent.is_dir():
-            continue
-        prefix = f".{target.name}."
-        for entry in target.parent.iterdir():
-            if entry.name.startswith(prefix) and entry.name.endswith(".tmp") and entry.is_file():
-                entry.unlink(missing_ok=True)
-                removed.append(entry)
-    return removed
-
-
 def read_partial(path: str | os.PathLike[str]) -> dict[str, Any]:
     """The contents of a resume file (:func:`partial_path`), checked; :class:`DataFileError` names the file on any problem.
 
@@ -565,7 +552,7 @@ def train_vae(
     from tqdm import tqdm
 
     from guapo_robosuite.demos.hdf5_format import file_sha256
-    from guapo_robosuite.fileio import atomic_write_bytes
+    from guapo_robosuite.fileio import atomic_write_bytes, remove_stale_temp_files
 
     cfg = config or VAETrainingConfig.preset("cpu")
     if not isinstance(cfg, VAETrainingConfig):
@@ -593,7 +580,8 @@ def train_vae(
             )
         partial.unlink()
     png_path = recon_png_path(out)
-    _remove_stale_temp_files([out, partial, png_path])
+    for target in (out, partial, png_path):
+        remove_stale_temp_files(target.parent, glob.escape(target.name))
 
     old_threads = torch.get_num_threads()
     torch.set_num_threads(cfg.num_threads)

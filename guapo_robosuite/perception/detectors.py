@@ -39,10 +39,10 @@ import cv2
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from guapo_robosuite.environments.config import PegInHoleConfig
+from guapo_robosuite.environments.config import PegInHoleConfig, _finite_reals
 from guapo_robosuite.environments.regions import BoxRegion
 from guapo_robosuite.errors import ConfigError, EnvStateError
-from guapo_robosuite.geometry import yaw_matrix
+from guapo_robosuite.geometry import describe, yaw_matrix
 from guapo_robosuite.perception.camera import (
     CameraIntrinsics,
     GlobalCameraView,
@@ -399,11 +399,11 @@ class CalibrationScene:
     cuboid: Cuboid = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "cuboid", Cuboid(np.array(self.box_size_m), np.array(self.hole_offset_box_m)))
         for name in ("box_x_range_m", "box_y_range_m", "box_yaw_range_rad"):
-            lo, hi = getattr(self, name)
-            if not lo <= hi:
-                raise ConfigError(f"{name} must be (low, high) with low <= high, got {(lo, hi)}")
+            lo_hi = getattr(self, name)
+            if not _finite_reals(lo_hi, 2) or not lo_hi[0] <= lo_hi[1]:
+                raise ConfigError(f"{name} must be a finite (low, high) pair with low <= high, got {describe(lo_hi)}")
+        object.__setattr__(self, "cuboid", Cuboid(np.array(self.box_size_m), np.array(self.hole_offset_box_m)))
 
     def intrinsics(self) -> CameraIntrinsics:
         """The camera's intrinsics."""

@@ -51,6 +51,7 @@ bit-identical to an uninterrupted run's. The weights and their ``.json`` sidecar
 
 from __future__ import annotations
 
+import glob
 import hashlib
 import io
 import json
@@ -71,7 +72,7 @@ from torch import nn
 
 from guapo_robosuite.environments.config import PegInHoleConfig
 from guapo_robosuite.errors import ConfigError, DataFileError
-from guapo_robosuite.fileio import atomic_write_bytes, atomic_write_json
+from guapo_robosuite.fileio import atomic_write_bytes, atomic_write_json, remove_stale_temp_files
 from guapo_robosuite.perception.camera import (
     CameraIntrinsics,
     GlobalCameraView,
@@ -649,15 +650,6 @@ def _read_partial_config(path: Path, ident: dict[str, Any], digest: str) -> None
     _check_identity(obj, obj.get("config_sha256"), ident, digest, path)
 
 
-def _remove_stray_temp_files(out: Path, partial: Path) -> None:
-    """Delete the temporary files of atomic writes that a kill interrupted (``.NAME.*.tmp``, see fileio)."""
-    strays = [*out.parent.glob(f".{out.name}.*.tmp"), *out.parent.glob(f".{out.with_suffix('.json').name}.*.tmp")]
-    if partial.is_dir():
-        strays += partial.glob(".*.tmp")
-    for p in strays:
-        p.unlink(missing_ok=True)
-
-
 def _chunk_path(partial: Path, kind: str, index: int) -> Path:
     return partial / f"renders_{kind}_{index:05d}.npz"
 
@@ -910,7 +902,10 @@ def train_perception(
     # ----- partial state: check (resume) or discard
     ident, digest = _identity(cfg, task)
     partial = partial_state_dir(out)
-    _remove_stray_temp_files(out, partial)
+    # the temporary files of atomic writes that a kill interrupted (``.NAME.*.tmp``, see fileio)
+    for target in (out, out.with_suffix(".json")):
+        remove_stale_temp_files(target.parent, glob.escape(target.name))
+    remove_stale_temp_files(partial)
     if resume and partial.exists() and not partial.is_dir():
         raise DataFileError(f"partial training state {str(partial)!r} is not a folder")
     if resume and (partial / PARTIAL_CONFIG_FILE).exists():
