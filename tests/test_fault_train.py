@@ -347,9 +347,8 @@ def _check_study_files(out: Path) -> None:
             assert p.name.startswith("."), f"unexpected leftover {p.relative_to(out)}"
 
 
-@pytest.mark.slow
 def test_sigkilled_study_reruns_only_unfinished_jobs(tmp_path: Path) -> None:
-    """~100 s on 2 shared cores (the tiny study alone takes ~80 s there): slow."""
+    """~100 s on 2 shared cores (the tiny study alone takes ~80 s there); in the default run, as issue 7 asks."""
     from guapo_robosuite.experiments.evaluation import ALL_METHODS
 
     out, log = tmp_path / "study", tmp_path / "study.log"

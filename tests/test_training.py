@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import json
 from pathlib import Path
 
 import numpy as np
@@ -111,6 +112,14 @@ def test_learned_method_evaluates_and_bad_checkpoints_are_refused(vae_file: str,
         with pytest.raises(DataFileError, match="method"):
             load_learned_method("sac", out, env, "simulated")
         ckpt = resolve_checkpoint(out)
+        meta_text = (ckpt / "meta.json").read_text()
+        meta = json.loads(meta_text)
+        for key, value, fragment in (("format_version", 99, "format_version"), ("format", "sb3-zip", "format"),
+                                     ("vae_sha256", "0" * 64, "SHA-256")):
+            (ckpt / "meta.json").write_text(json.dumps({**meta, key: value}))
+            with pytest.raises(DataFileError, match=fragment):
+                load_learned_method("guapo", out, env, "simulated")
+        (ckpt / "meta.json").write_text(meta_text)
         (ckpt / "policy.pt").write_bytes(b"not a tensor file")
         with pytest.raises(DataFileError, match="policy.pt"):
             load_learned_method("guapo", out, env, "simulated")
