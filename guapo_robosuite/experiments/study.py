@@ -286,7 +286,8 @@ def _job_vae(spec: JobSpec, work: Path) -> tuple[dict[str, Any], Artifacts]:
     config = VAETrainingConfig.preset(p.vae_preset, epochs=p.vae_epochs, max_frames=p.vae_max_frames,
                                       batch_size=p.vae_batch_size, seed=0, num_threads=1)
     out = work / "vae.pt"
-    summary = train_vae(demos, out, config, progress=False, force=True)
+    # resume: a study killed during VAE training continues from the last finished epoch (same weights)
+    summary = train_vae(demos, out, config, progress=False, force=True, resume=True)
     timing = ("out", "seconds", "frames_per_s")  # the result holds no wall times: it is the same on every engine
     collection = {k: v for k, v in collection.items() if k not in timing}
     arts = {f"{RUNS_DIR}/vae/vae.pt": out.read_bytes()}
