@@ -168,8 +168,11 @@ def write_curves(
             its = list(range(1, len(b["mean"]) + 1))
             nan = float("nan")
             mean = [nan if v is None else v for v in b["mean"]]
-            lo = [nan if v is None else v for v in b["lo"]]
-            hi = [nan if v is None else v for v in b["hi"]]
+            # a Student-t band over few seeds can leave the metric's range: clip it there (a rate is in [0, 1],
+            # a step count is >= 0) so the plot never shows impossible values
+            top = 1.0 if key == "success" else math.inf
+            lo = [nan if v is None else min(max(v, 0.0), top) for v in b["lo"]]
+            hi = [nan if v is None else min(max(v, 0.0), top) for v in b["hi"]]
             color = colors.get(method)
             ax.plot(its, mean, marker="o", ms=3, color=color, label=f"{DISPLAY_NAMES[method]} ({len(runs)} seed(s))")
             if len(runs) > 1:
