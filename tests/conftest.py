@@ -43,3 +43,19 @@ def env_no_camera() -> Iterator[PegInHole]:
     e = robosuite.make("PegInHole", robots="Panda", seed=0, use_wrist_camera=False)
     yield e
     e.close()
+
+
+@pytest.fixture(scope="module")
+def vae_file(tmp_path_factory: pytest.TempPathFactory) -> str:
+    """A β-VAE checkpoint with random weights in train_vae's file format; enough to exercise training."""
+    import torch
+
+    from guapo_robosuite.learning.vae import CHECKPOINT_FORMAT, CHECKPOINT_VERSION, BetaVAE, VAETrainingConfig
+
+    torch.manual_seed(0)
+    cfg = VAETrainingConfig.preset("cpu")
+    model = BetaVAE.from_config(cfg)
+    path = tmp_path_factory.mktemp("vae") / "vae.pt"
+    torch.save({"format": CHECKPOINT_FORMAT, "format_version": CHECKPOINT_VERSION, "state_dict": model.state_dict(),
+                "metadata": {"config": cfg.to_dict()}}, path)
+    return str(path)

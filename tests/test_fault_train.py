@@ -33,7 +33,6 @@ import torch
 
 from guapo_robosuite.learning.checkpoint import LATEST, load_policy_state, read_meta, resolve_checkpoint
 from guapo_robosuite.learning.training import PROGRESS_COLUMNS, TrainConfig, train
-from guapo_robosuite.learning.vae import CHECKPOINT_FORMAT, CHECKPOINT_VERSION, BetaVAE, VAETrainingConfig
 
 REPO = Path(__file__).resolve().parents[1]
 WALL = {"wall_time_s", "total_wall_time_s"}
@@ -45,18 +44,6 @@ CLI_SETTINGS: dict[str, Any] = dict(method="guapo", detector="simulated", iterat
 #: The API run: small SAC so that gradient updates start at step 11 and the kill interrupts a learning run.
 API_SETTINGS: dict[str, Any] = dict(CLI_SETTINGS, seed=5, learning_starts=10, batch_size=16, buffer_size=1000,
                                     net_arch=(32, 32))
-
-
-@pytest.fixture(scope="module")
-def vae_file(tmp_path_factory: pytest.TempPathFactory) -> str:
-    """A β-VAE checkpoint with random weights in train_vae's file format (as tests/test_training.py)."""
-    torch.manual_seed(0)
-    cfg = VAETrainingConfig.preset("cpu")
-    model = BetaVAE.from_config(cfg)
-    path = tmp_path_factory.mktemp("vae") / "vae.pt"
-    torch.save({"format": CHECKPOINT_FORMAT, "format_version": CHECKPOINT_VERSION, "state_dict": model.state_dict(),
-                "metadata": {"config": cfg.to_dict()}}, path)
-    return str(path)
 
 
 # ------------------------------------------------------------------------------------------------

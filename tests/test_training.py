@@ -17,23 +17,9 @@ from guapo_robosuite.experiments.evaluation import run_episode
 from guapo_robosuite.learning.checkpoint import resolve_checkpoint
 from guapo_robosuite.learning.evaluation_methods import load_learned_method
 from guapo_robosuite.learning.training import PROGRESS_COLUMNS, TrainConfig, train
-from guapo_robosuite.learning.vae import CHECKPOINT_FORMAT, CHECKPOINT_VERSION, BetaVAE, VAETrainingConfig
 
 torch.set_num_threads(1)
 WALL = {"wall_time_s", "total_wall_time_s"}
-
-
-@pytest.fixture(scope="module")
-def vae_file(tmp_path_factory: pytest.TempPathFactory) -> str:
-    """A β-VAE checkpoint with random weights (the file format of train_vae); enough to exercise training."""
-    torch.manual_seed(0)
-    cfg = VAETrainingConfig.preset("cpu")
-    model = BetaVAE.from_config(cfg)
-    path = tmp_path_factory.mktemp("vae") / "vae.pt"
-    ckpt = {"format": CHECKPOINT_FORMAT, "format_version": CHECKPOINT_VERSION,
-            "state_dict": model.state_dict(), "metadata": {"config": cfg.to_dict()}}
-    torch.save(ckpt, path)
-    return str(path)
 
 
 def small(vae: str, **kw: object) -> TrainConfig:
