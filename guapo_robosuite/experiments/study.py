@@ -175,10 +175,13 @@ class StudyPreset:
 
 PRESETS: dict[str, StudyPreset] = {
     # §IV-D: 60 iterations × 2 episodes × 1000 steps; 160,000 VAE frames for 12 epochs; 30 trials.
+    # The paper gives no β-VAE architecture: the study uses the package's default net (``cpu``), the one
+    # GUAPO was tested with, at the paper's data budget; the wider ``train-vae --preset paper`` net takes
+    # about 126 min for 12 epochs on one core here, the default net about 45 min.
     "paper": StudyPreset(
         name="paper", iterations=60, episodes_per_iteration=2, horizon=1000, learning_starts=1000,
         eval_trials=30, generalisation_trials=30, vae_demo_episodes=800, vae_demo_horizon=300,
-        vae_preset="paper", vae_epochs=12, vae_max_frames=160_000, vae_batch_size=128, video_episodes=3,
+        vae_preset="cpu", vae_epochs=12, vae_max_frames=160_000, vae_batch_size=64, video_episodes=3,
         video_stride=2,
     ),
     # ≤ 10 minutes on a 2-core CPU machine: a short horizon and a few iterations (the learners barely start;
