@@ -214,3 +214,20 @@ def test_mean_ci_is_student_t() -> None:
     assert mean_ci([None, None])["mean"] is None
     with pytest.raises(ConfigError):
         mean_ci([float("nan")])
+
+
+def test_drawn_bands_stay_in_the_metrics_range() -> None:
+    """Fig. 4's bands: a t-interval over 2 seeds overshoots [0, 1] and [0, horizon]; the drawn band is clipped."""
+    from guapo_robosuite.experiments.reporting import drawn_band
+    from guapo_robosuite.experiments.statistics import band
+
+    rates = band([[1.0, 0.0, None], [0.5, 0.0, None]])  # (seeds, iterations)
+    assert rates["hi"][0] > 1.0 and rates["lo"][0] < 0.0  # the raw interval leaves [0, 1]
+    lo, hi = drawn_band(rates, "success", horizon=1000)
+    assert (lo[0], hi[0]) == (0.0, 1.0) and (lo[1], hi[1]) == (0.0, 0.0)
+    assert math.isnan(lo[2]) and math.isnan(hi[2])  # no value: nothing drawn
+
+    steps = band([[990.0], [300.0]])
+    assert steps["hi"][0] > 1000 and steps["lo"][0] < 0
+    assert drawn_band(steps, "steps_to_success", horizon=1000) == ([0.0], [1000.0])
+    assert drawn_band(steps, "steps_to_success", horizon=None)[1] == [steps["hi"][0]]  # no horizon: no top

@@ -48,6 +48,17 @@ CI_NOTE_ONE_SEED = ("With one seed there is no spread to estimate: every interva
                     "Run with --seeds 2 or more for Student-t 95% intervals.")
 
 
+def _seed_note(seeds: Sequence[Any]) -> list[str]:
+    """The markdown note under a report's heading when its intervals are degenerate (fewer than 2 seeds)."""
+    return [f"**Note.** {CI_NOTE_ONE_SEED}", ""] if len(seeds) < 2 else []
+
+
+def _md_table(cols: Sequence[str], rows: Sequence[Sequence[str]]) -> list[str]:
+    """A markdown table's lines: header, rule and one line per row."""
+    lines = ["| " + " | ".join(cols) + " |", "|" + "|".join(["---"] * len(cols)) + "|"]
+    return lines + ["| " + " | ".join(cells) + " |" for cells in rows]
+
+
 def _fmt(value: float | None, metric: str) -> str:
     if value is None:
         return "n/a"
@@ -112,18 +123,17 @@ def write_table(out: Any, rows: list[dict[str, Any]], info: Mapping[str, Any]) -
         "set-up). Each cell: mean over seeds [Student-t 95% CI]; *paper*: the real-robot numbers of Table I.",
         "",
     ]
-    if len(seeds) < 2:
-        lines += [f"**Note.** {CI_NOTE_ONE_SEED}", ""]
+    lines += _seed_note(seeds)
     cols = ["Method", "seeds"]
     for _, label in METRICS:
         cols += [label, "paper"]
-    lines.append("| " + " | ".join(cols) + " |")
-    lines.append("|" + "|".join(["---"] * len(cols)) + "|")
+    body = []
     for row in rows:
         cells = [DISPLAY_NAMES[row["method"]] + f" (`{row['method']}`)", str(row["n_seeds"])]
         for metric, _ in METRICS:
             cells += [format_cell(row[metric], metric), _fmt(row["paper"][metric], metric)]
-        lines.append("| " + " | ".join(cells) + " |")
+        body.append(cells)
+    lines += _md_table(cols, body)
     missing = [r["method"] for r in rows if r["n_seeds"] < len(seeds)]
     if missing:
         lines += ["", f"Missing seeds (failed jobs, see manifest.json): {', '.join(missing)}."]
@@ -139,13 +149,29 @@ def _num(v: Any) -> float | None:
     return x if math.isfinite(x) else None
 
 
+def drawn_band(b: Mapping[str, Sequence[float | None]], key: str, horizon: int | None) -> tuple[list[float], list[float]]:
+    """The (lo, hi) of band ``b`` of metric ``key`` as drawn: clipped to the metric's range, NaN where missing.
+
+    A Student-t band over few seeds can leave the range a metric can take: a success rate lies in [0, 1], a step
+    count in [0, horizon] ([0, ∞) when ``horizon`` is None). The plot never shows the impossible part.
+    """
+    top = 1.0 if key == "success" else (math.inf if horizon is None else float(horizon))
+
+    def clip(values: Sequence[float | None]) -> list[float]:
+        return [math.nan if v is None else min(max(v, 0.0), top) for v in values]
+
+    return clip(b["lo"]), clip(b["hi"])
+
+
 def write_curves(
-    out: Any, curves: Mapping[str, Sequence[Sequence[Mapping[str, Any]]]], title: str = "", filename: str = "curves.png"
+    out: Any, curves: Mapping[str, Sequence[Sequence[Mapping[str, Any]]]], title: str = "", filename: str = "curves.png",
+    horizon: int | None = None,
 ) -> dict[str, Any]:
     """``out/filename``: training success rate and steps to completion per iteration (Fig. 4), bands across seeds.
 
-    ``curves[method]`` is one list of progress.csv rows per seed. Returns the plotted series (mean, lo, hi per
-    iteration) for the JSON report.
+    ``curves[method]`` is one list of progress.csv rows per seed; ``horizon`` (steps per episode), when given,
+    bounds the drawn steps band from above. Returns the plotted series (mean, lo, hi per iteration, unclipped) for
+    the JSON report.
     """
     from pathlib import Path
 
@@ -166,13 +192,8 @@ def write_curves(
             b = band([[_num(r.get(key)) for r in rows] for rows in runs])
             series[method][key] = b
             its = list(range(1, len(b["mean"]) + 1))
-            nan = float("nan")
-            mean = [nan if v is None else v for v in b["mean"]]
-            # a Student-t band over few seeds can leave the metric's range: clip it there (a rate is in [0, 1],
-            # a step count is >= 0) so the plot never shows impossible values
-            top = 1.0 if key == "success" else math.inf
-            lo = [nan if v is None else min(max(v, 0.0), top) for v in b["lo"]]
-            hi = [nan if v is None else min(max(v, 0.0), top) for v in b["hi"]]
+            mean = [math.nan if v is None else v for v in b["mean"]]
+            lo, hi = drawn_band(b, key, horizon)
             color = colors.get(method)
             ax.plot(its, mean, marker="o", ms=3, color=color, label=f"{DISPLAY_NAMES[method]} ({len(runs)} seed(s))")
             if len(runs) > 1:
@@ -235,16 +256,22 @@ def plot_runs(run_dirs: Sequence[Any], out_png: Any, title: str = "") -> dict[st
     if not run_dirs:
         raise ConfigError("run_dirs must name at least one `guapo train` output folder")
     curves: dict[str, list[list[dict[str, Any]]]] = {}
+    horizons: list[int] = []
     for run in map(Path, run_dirs):
-        method = str(read_meta(resolve_checkpoint(run)).get("method"))
+        meta = read_meta(resolve_checkpoint(run))
+        method = str(meta.get("method"))
         if method not in LEARNED_METHODS:
             raise DataFileError(f"{str(run)!r}: checkpoint method {method!r} is not one of {LEARNED_METHODS}")
+        horizon = meta["config"].get("horizon")
+        if isinstance(horizon, int) and not isinstance(horizon, bool):
+            horizons.append(horizon)
         curves.setdefault(method, []).append(read_progress(run / "progress.csv"))
     out = Path(out_png)
     if out.suffix.lower() != ".png":
         raise ConfigError(f"out_png must end in .png, got {str(out_png)!r}")
     out.parent.mkdir(parents=True, exist_ok=True)
-    return write_curves(out.parent, curves, title or "Training curves (Fig. 4)", filename=out.name)
+    return write_curves(out.parent, curves, title or "Training curves (Fig. 4)", filename=out.name,
+                        horizon=max(horizons, default=None))
 
 
 #: The generalisation report's settings: (key, label).
@@ -287,14 +314,9 @@ def write_generalisation(
         "perception run every trial. Mean over seeds [Student-t 95% CI].",
         "",
     ]
-    if len(seeds) < 2:
-        lines += [f"**Note.** {CI_NOTE_ONE_SEED}", ""]
+    lines += _seed_note(seeds)
     cols = ["Method", "box", "seeds", *(label for _, label in METRICS)]
-    lines.append("| " + " | ".join(cols) + " |")
-    lines.append("|" + "|".join(["---"] * len(cols)) + "|")
-    for row in rows:
-        cells = [DISPLAY_NAMES[row["method"]], row["label"], str(row["n_seeds"])]
-        cells += [format_cell(row[m], m) for m, _ in METRICS]
-        lines.append("| " + " | ".join(cells) + " |")
+    lines += _md_table(cols, [[DISPLAY_NAMES[row["method"]], row["label"], str(row["n_seeds"]),
+                               *(format_cell(row[m], m) for m, _ in METRICS)] for row in rows])
     atomic_write_bytes(Path(out) / "generalisation.md", ("\n".join(lines) + "\n").encode())
     return doc

@@ -574,7 +574,7 @@ def _build_reports(out: Path, preset: StudyPreset, seeds: int, detector: str,
     curves = {m: [r["result"]["progress"] for k in ks if (r := records.get(learned_job_id(m, k))) and r["status"] == "ok"]
               for m in LEARNED_METHODS}
     reporting.write_curves(out, curves, f"Training curves (Fig. 4), preset {preset.name}: mean over {seeds} seed(s)"
-                           + (", band: 95% CI" if seeds > 1 else ""))
+                           + (", band: 95% CI" if seeds > 1 else ""), horizon=preset.horizon)
     gen = {m: {"fixed": per_method[m], "moved": [result_of(learned_job_id(m, k), "moved") for k in ks],
                "outside": [result_of(f"generalisation-{m}-seed{k}") for k in ks]} for m in LEARNED_METHODS}
     reporting.write_generalisation(out, gen, {

@@ -642,11 +642,17 @@ def _read_partial_config(path: Path, ident: dict[str, Any], digest: str) -> None
         obj = json.loads(path.read_text())
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise DataFileError(f"partial training file {str(path)!r} is unreadable or corrupt: {exc}") from exc
-    if not isinstance(obj, dict) or obj.get("format") != PARTIAL_FORMAT_NAME:
-        raise DataFileError(f"partial training file {str(path)!r} is not a {PARTIAL_FORMAT_NAME} file")
-    if obj.get("format_version") != PARTIAL_FORMAT_VERSION:
-        raise DataFileError(f"partial training file {str(path)!r} has format_version {obj.get('format_version')!r}; "
-                            f"this package reads version {PARTIAL_FORMAT_VERSION}")
+    _check_partial_header(obj, "partial training file", path, PARTIAL_FORMAT_NAME, PARTIAL_FORMAT_VERSION, ident, digest)
+
+
+def _check_partial_header(obj: Any, what: str, path: Path, format_name: str, format_version: int,
+                          ident: dict[str, Any], digest: str) -> None:
+    """A partial file's format name, format version and config identity, or a :class:`DataFileError` naming it."""
+    if not isinstance(obj, dict) or obj.get("format") != format_name:
+        raise DataFileError(f"{what} {str(path)!r} is not a {format_name} file")
+    if obj.get("format_version") != format_version:
+        raise DataFileError(f"{what} {str(path)!r} has format_version {obj.get('format_version')!r}; "
+                            f"this package reads version {format_version}")
     _check_identity(obj, obj.get("config_sha256"), ident, digest, path)
 
 
@@ -799,12 +805,7 @@ def _load_train_state(path: Path, ident: dict[str, Any], digest: str, epochs: in
         first_line = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
         raise DataFileError(f"partial training state {str(path)!r} is corrupt or not a torch file; delete it to redo "
                             f"the training from the saved renders (torch: {first_line})") from exc
-    if not isinstance(obj, dict) or obj.get("format") != STATE_FORMAT_NAME:
-        raise DataFileError(f"partial training state {str(path)!r} is not a {STATE_FORMAT_NAME} file")
-    if obj.get("format_version") != STATE_FORMAT_VERSION:
-        raise DataFileError(f"partial training state {str(path)!r} has format_version {obj.get('format_version')!r};"
-                            f" this package reads version {STATE_FORMAT_VERSION}")
-    _check_identity(obj, obj.get("config_sha256"), ident, digest, path)
+    _check_partial_header(obj, "partial training state", path, STATE_FORMAT_NAME, STATE_FORMAT_VERSION, ident, digest)
     e = obj.get("epochs_done")
     losses = obj.get("epoch_losses")
     ok = (isinstance(e, int) and 1 <= e <= epochs and isinstance(losses, list) and len(losses) == e
