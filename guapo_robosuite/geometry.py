@@ -64,3 +64,29 @@ def finite_scalar(name: str, value: object, error: type[GuapoError] = ConfigErro
     if not math.isfinite(out):
         raise error(f"{name} must be a finite real number, got {describe(value)}")
     return out
+
+
+def check_int(name: str, value: object, low: int, *, numpy_ok: bool = True,
+              error: type[GuapoError] = ConfigError) -> None:
+    """``value`` must be an integer >= ``low``; otherwise ``error`` naming ``name`` and the value.
+
+    Bools are refused. NumPy integers are accepted unless ``numpy_ok`` is False (for values that go to JSON
+    unconverted, where ``np.int64`` would not serialise).
+    """
+    kinds: tuple[type, ...] = (int, np.integer) if numpy_ok else (int,)
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, kinds) or value < low:  # type: ignore[operator]
+        raise error(f"{name} must be an integer >= {low}, got {describe(value)}")
+
+
+def check_real(name: str, value: object, *, low: float | None = None, high: float | None = None,
+               low_open: bool = False, error: type[GuapoError] = ConfigError) -> None:
+    """``value`` must be a finite Python int or float (a JSON-ready config value) in [low, high] (``(low, high]``
+    with ``low_open``); otherwise ``error`` naming ``name``, the bounds and the value. Unlike
+    :func:`finite_scalar`, NumPy scalars other than ``np.float64`` (a ``float``) are refused."""
+    if (isinstance(value, bool) or not isinstance(value, (int, float))
+            or not abs(value) <= np.finfo(np.float64).max):
+        raise error(f"{name} must be a finite number, got {describe(value)}")
+    if (low is not None and (value < low or (low_open and value == low))) or (high is not None and value > high):
+        bounds = ([f"{'>' if low_open else '>='} {low}"] if low is not None else []) + (
+            [f"<= {high}"] if high is not None else [])
+        raise error(f"{name} must be {' and '.join(bounds)}, got {describe(value)}")

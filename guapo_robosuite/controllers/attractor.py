@@ -52,14 +52,13 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, fields
-from numbers import Real
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from guapo_robosuite.errors import ActionError, ConfigError
-from guapo_robosuite.geometry import finite_vector, yaw_matrix
+from guapo_robosuite.geometry import finite_scalar, finite_vector, yaw_matrix
 
 if TYPE_CHECKING:  # imported only for typing: importing controllers stays light (pure NumPy)
     from guapo_robosuite.environments.regions import BoxRegion
@@ -67,18 +66,6 @@ if TYPE_CHECKING:  # imported only for typing: importing controllers stays light
 FloatArray = NDArray[np.float64]
 
 _E_Z = np.array([0.0, 0.0, 1.0])
-
-
-def _finite_real(name: str, value: object) -> float:
-    if isinstance(value, bool) or not isinstance(value, Real):
-        raise ConfigError(f"{name} must be a real number, got {value!r}")
-    try:
-        out = float(value)
-    except OverflowError:  # an int beyond the float range
-        out = math.inf
-    if not math.isfinite(out):
-        raise ConfigError(f"{name} must be finite, got {value!r}")
-    return out
 
 
 @dataclass(frozen=True)
@@ -119,7 +106,7 @@ class AttractorConfig:
 
     def __post_init__(self) -> None:
         for f in fields(self):
-            object.__setattr__(self, f.name, _finite_real(f.name, getattr(self, f.name)))
+            object.__setattr__(self, f.name, finite_scalar(f.name, getattr(self, f.name)))
         if not 0.0 < self.gain_per_step <= 1.0:
             raise ConfigError(f"gain_per_step must be in (0, 1], got {self.gain_per_step}")
         if self.action_scale_m <= 0.0:

@@ -25,9 +25,9 @@ from numbers import Integral
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from guapo_robosuite.controllers.attractor import Attractor, FloatArray, _finite_real
+from guapo_robosuite.controllers.attractor import Attractor, FloatArray
 from guapo_robosuite.errors import ActionError, ConfigError
-from guapo_robosuite.geometry import finite_vector
+from guapo_robosuite.geometry import finite_scalar, finite_vector
 
 #: Observation key of the peg tip position, world frame, metres, (3,).
 PEG_TIP_KEY = "peg_tip_pos"
@@ -67,10 +67,10 @@ class MBPolicy:
             attractor = Attractor()
         if not isinstance(attractor, Attractor):
             raise ConfigError(f"attractor must be an Attractor, got {type(attractor).__name__}")
-        depth = _finite_real("insertion_depth_m", insertion_depth_m)
+        depth = finite_scalar("insertion_depth_m", insertion_depth_m)
         if depth < 0.0:
             raise ConfigError(f"insertion_depth_m must be >= 0, got {insertion_depth_m}")
-        noise = _finite_real("noise_std_m", noise_std_m)
+        noise = finite_scalar("noise_std_m", noise_std_m)
         if noise < 0.0:
             raise ConfigError(f"noise_std_m must be >= 0, got {noise_std_m}")
         self._attractor = attractor

@@ -69,6 +69,7 @@ from typing import Any
 from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.experiments.evaluation import ALL_METHODS, LEARNED_METHODS
 from guapo_robosuite.fileio import atomic_write_bytes, atomic_write_json, remove_stale_temp_files
+from guapo_robosuite.geometry import check_int
 
 #: Evaluation seed of seed index k: EVAL_SEED_BASE + k (training uses k itself).
 EVAL_SEED_BASE = 10_000
@@ -86,8 +87,7 @@ JOB_KINDS = ("vae", "learned", "scripted", "generalisation", "video")
 
 
 def _check_positive_int(owner: str, name: str, value: Any, minimum: int = 1) -> None:
-    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-        raise ConfigError(f"{owner}.{name} must be an integer >= {minimum}, got {value!r}")
+    check_int(f"{owner}.{name}", value, minimum, numpy_ok=False)
 
 
 @dataclass(frozen=True)

@@ -51,7 +51,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from guapo_robosuite.errors import ConfigError
+from guapo_robosuite.geometry import check_int
 
 #: Timed buckets of one GUAPO training step, in the order they are reported.
 BUCKETS: tuple[str, ...] = ("physics", "render", "encoder", "sac_update", "policy", "reset", "rest")
@@ -73,11 +73,6 @@ class _Timers:
     renders: int = 0
     encodes: int = 0
     last_update: float | None = None
-
-
-def _check_int(name: str, value: Any, minimum: int) -> None:
-    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-        raise ConfigError(f"{name} must be an integer >= {minimum}, got {value!r}")
 
 
 def write_random_vae(path: Path, seed: int = 0) -> Path:
@@ -246,7 +241,9 @@ def _bench_guapo(steps: int, seed: int, learning_starts: int, fast_update: bool,
         "update_phase_steps_per_s": up_rate,
         "update_phase_steps": timers.update_phase_steps,
         "time_s": dict(s),
-        "time_fraction": {k: (v / timers.episodes_s if timers.episodes_s > 0 else 0.0) for k, v in s.items()},
+        # shares of the timed total: that is the episodes' time, or more when the timers' sum exceeds it (a reset
+        # or clock jitter on a loaded machine), where ``rest`` is 0 and the shares must still add up to 1
+        "time_fraction": {k: (v / total if (total := sum(s.values())) > 0 else 0.0) for k, v in s.items()},
         "per_step_ms": per_step_ms,
         "sac_update_ms": update_ms,
         "renders_per_step": timers.renders / n,
@@ -441,14 +438,14 @@ def bench_train(
         ``naive`` (if measured), ``ratio_vs_naive`` (update-phase steps/s ratio), ``update`` (ms per update),
         ``paper_budget_minutes`` (120 000 steps at the measured rates: 1000 warm-up + 119 000 update steps).
     """
-    _check_int("steps", steps, 1)
-    _check_int("seed", seed, 0)
-    _check_int("torch_threads", torch_threads, 1)
-    _check_int("update_reps", update_reps, 0)
+    check_int("steps", steps, 1, numpy_ok=False)
+    check_int("seed", seed, 0, numpy_ok=False)
+    check_int("torch_threads", torch_threads, 1, numpy_ok=False)
+    check_int("update_reps", update_reps, 0, numpy_ok=False)
     if naive_steps is not None:
-        _check_int("naive_steps", naive_steps, 1)
+        check_int("naive_steps", naive_steps, 1, numpy_ok=False)
     ls = min(1000, steps // 10) if learning_starts is None else learning_starts
-    _check_int("learning_starts", ls, 0)
+    check_int("learning_starts", ls, 0, numpy_ok=False)
     results: dict[str, Any] = {
         "steps": steps,
         "seed": seed,

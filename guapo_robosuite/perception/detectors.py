@@ -42,7 +42,7 @@ from numpy.typing import ArrayLike, NDArray
 from guapo_robosuite.environments.config import PegInHoleConfig, _finite_reals
 from guapo_robosuite.environments.regions import BoxRegion
 from guapo_robosuite.errors import ConfigError, EnvStateError
-from guapo_robosuite.geometry import describe, yaw_matrix
+from guapo_robosuite.geometry import check_int, check_real, describe, yaw_matrix
 from guapo_robosuite.perception.camera import (
     CameraIntrinsics,
     GlobalCameraView,
@@ -55,22 +55,6 @@ from guapo_robosuite.perception.keypoints import belief_to_image_gaussian, find_
 from guapo_robosuite.perception.pnp import SUPPORTED_FLAGS
 
 FloatArray = NDArray[np.float64]
-
-
-def _check_real(
-    name: str, value: object, *, low: float | None = None, high: float | None = None, low_open: bool = False
-) -> None:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not abs(value) <= np.finfo(np.float64).max:
-        raise ConfigError(f"{name} must be a finite number, got {value!r}")
-    if low is not None and (value < low or (low_open and value == low)):
-        raise ConfigError(f"{name} must be {'>' if low_open else '>='} {low}, got {value!r}")
-    if high is not None and value > high:
-        raise ConfigError(f"{name} must be <= {high}, got {value!r}")
-
-
-def _check_int(name: str, value: object, low: int) -> None:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
-        raise ConfigError(f"{name} must be an integer >= {low}, got {value!r}")
 
 
 @runtime_checkable
@@ -119,26 +103,26 @@ class EstimatorConfig:
     factor, chosen on training renders so that Ŝ_u still covers S_u (the ε of eq. 1), tightens it."""
 
     def __post_init__(self) -> None:
-        _check_real("peak_smoothing_sigma_px", self.peak_smoothing_sigma_px, low=0.0)
-        _check_real("peak_threshold", self.peak_threshold, low=0.0)
-        _check_int("fit_window_px", self.fit_window_px, 1)
-        _check_real("min_variance_px2", self.min_variance_px2, low=0.0, low_open=True)
-        _check_int("n_samples", self.n_samples, 2)
-        _check_int("min_valid_samples", self.min_valid_samples, 2)
+        check_real("peak_smoothing_sigma_px", self.peak_smoothing_sigma_px, low=0.0)
+        check_real("peak_threshold", self.peak_threshold, low=0.0)
+        check_int("fit_window_px", self.fit_window_px, 1)
+        check_real("min_variance_px2", self.min_variance_px2, low=0.0, low_open=True)
+        check_int("n_samples", self.n_samples, 2)
+        check_int("min_valid_samples", self.min_valid_samples, 2)
         if self.min_valid_samples > self.n_samples:
             raise ConfigError(f"min_valid_samples must be <= n_samples={self.n_samples}, got {self.min_valid_samples}")
-        _check_int("min_keypoints", self.min_keypoints, 4)
+        check_int("min_keypoints", self.min_keypoints, 4)
         if self.min_keypoints > NUM_KEYPOINTS:
             raise ConfigError(f"min_keypoints must be <= {NUM_KEYPOINTS}, got {self.min_keypoints}")
         if isinstance(self.pnp_flag, bool) or not isinstance(self.pnp_flag, (int, np.integer)) or self.pnp_flag not in SUPPORTED_FLAGS:
             raise ConfigError(f"pnp_flag must be one of {sorted(SUPPORTED_FLAGS)}, got {self.pnp_flag!r}")
         if not isinstance(self.seed_samples_with_nominal, bool):
             raise ConfigError(f"seed_samples_with_nominal must be a bool, got {self.seed_samples_with_nominal!r}")
-        _check_real("min_depth_m", self.min_depth_m, low=0.0)
-        _check_real("max_depth_m", self.max_depth_m, low=self.min_depth_m, low_open=True)
+        check_real("min_depth_m", self.min_depth_m, low=0.0)
+        check_real("max_depth_m", self.max_depth_m, low=self.min_depth_m, low_open=True)
         if self.outlier_threshold_px is not None:
-            _check_real("outlier_threshold_px", self.outlier_threshold_px, low=0.0, low_open=True)
-        _check_real("covariance_scale", self.covariance_scale, low=0.0, low_open=True)
+            check_real("outlier_threshold_px", self.outlier_threshold_px, low=0.0, low_open=True)
+        check_real("covariance_scale", self.covariance_scale, low=0.0, low_open=True)
 
 
 @dataclass(frozen=True)
@@ -268,19 +252,19 @@ class SimulatedDetectorConfig:
     """Keypoints projecting closer than this to the image border (image pixels) are not rendered."""
 
     def __post_init__(self) -> None:
-        _check_int("stride", self.stride, 1)
-        _check_real("blob_sigma_px", self.blob_sigma_px, low=0.0, low_open=True)
-        _check_real("keypoint_noise_px", self.keypoint_noise_px, low=0.0)
-        _check_real("bias_px", self.bias_px, low=0.0)
-        _check_real("peak_amplitude", self.peak_amplitude, low=0.0, low_open=True)
-        _check_real("miss_prob", self.miss_prob, low=0.0, high=1.0)
-        _check_real("false_peak_prob", self.false_peak_prob, low=0.0, high=1.0)
-        _check_real("false_peak_amplitude", self.false_peak_amplitude, low=0.0)
+        check_int("stride", self.stride, 1)
+        check_real("blob_sigma_px", self.blob_sigma_px, low=0.0, low_open=True)
+        check_real("keypoint_noise_px", self.keypoint_noise_px, low=0.0)
+        check_real("bias_px", self.bias_px, low=0.0)
+        check_real("peak_amplitude", self.peak_amplitude, low=0.0, low_open=True)
+        check_real("miss_prob", self.miss_prob, low=0.0, high=1.0)
+        check_real("false_peak_prob", self.false_peak_prob, low=0.0, high=1.0)
+        check_real("false_peak_amplitude", self.false_peak_amplitude, low=0.0)
         if self.false_peak_amplitude >= self.peak_amplitude:
             raise ConfigError(
                 f"false_peak_amplitude must be < peak_amplitude={self.peak_amplitude}, got {self.false_peak_amplitude}"
             )
-        _check_real("edge_margin_px", self.edge_margin_px, low=0.0)
+        check_real("edge_margin_px", self.edge_margin_px, low=0.0)
 
 
 class SimulatedDetector:
@@ -462,7 +446,7 @@ def calibrate(
     """
     from guapo_robosuite.perception.metrics import calibration_summary, trial_record
 
-    _check_int("n_trials", n_trials, 1)
+    check_int("n_trials", n_trials, 1)
     sc = scene if scene is not None else CalibrationScene()
     rng = np.random.default_rng(seed)
     detector = SimulatedDetector(sc.cuboid, detector_config, np.random.default_rng(rng.integers(2**63)))

@@ -73,6 +73,7 @@ from torch import nn
 from guapo_robosuite.environments.config import PegInHoleConfig
 from guapo_robosuite.errors import ConfigError, DataFileError
 from guapo_robosuite.fileio import atomic_write_bytes, atomic_write_json, remove_stale_temp_files
+from guapo_robosuite.geometry import check_int, check_real
 from guapo_robosuite.perception.camera import (
     CameraIntrinsics,
     GlobalCameraView,
@@ -97,19 +98,6 @@ DEFAULT_WEIGHTS = Path(__file__).resolve().parents[2] / "data" / "perception_dop
 VAL_ENV_SEED_BASE = 1_000_000
 #: Input normalisation: ``x = (rgb / 255 - mean) / std``.
 _INPUT_MEAN, _INPUT_STD = 0.5, 0.25
-
-
-def _check_int(name: str, value: object, low: int) -> None:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
-        raise ConfigError(f"{name} must be an integer >= {low}, got {value!r}")
-
-
-def _check_real(name: str, value: object, low: float, low_open: bool = False, high: float | None = None) -> None:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not abs(value) <= np.finfo(np.float64).max:
-        raise ConfigError(f"{name} must be a finite number, got {value!r}")
-    if value < low or (low_open and value == low) or (high is not None and value > high):
-        bound = f"{'>' if low_open else '>='} {low}" + (f" and <= {high}" if high is not None else "")
-        raise ConfigError(f"{name} must be {bound}, got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -158,26 +146,26 @@ class PerceptionTrainingConfig:
     threads that compete with other processes were measured 5-6x *slower* per step than one (spin-wait barriers)."""
 
     def __post_init__(self) -> None:
-        _check_int("n_train_images", self.n_train_images, 1)
-        _check_int("n_val_images", self.n_val_images, 0)
-        _check_int("n_val_trials", self.n_val_trials, 0)
-        _check_int("input_downscale", self.input_downscale, 1)
-        _check_int("roi_margin_px", self.roi_margin_px, 0)
-        _check_real("box_xy_widen_m", self.box_xy_widen_m, 0.0)
-        _check_real("box_yaw_widen_rad", self.box_yaw_widen_rad, 0.0, high=0.3)
-        _check_int("epochs", self.epochs, 1)
-        _check_int("batch_size", self.batch_size, 1)
-        _check_real("lr", self.lr, 0.0, low_open=True)
-        _check_real("lr_final_fraction", self.lr_final_fraction, 0.0, high=1.0)
-        _check_real("weight_decay", self.weight_decay, 0.0)
-        _check_real("foreground_weight", self.foreground_weight, 0.0)
-        _check_real("blob_sigma_cells", self.blob_sigma_cells, 0.0, low_open=True)
-        _check_int("channels", self.channels, 4)
-        _check_int("n_stages", self.n_stages, 1)
+        check_int("n_train_images", self.n_train_images, 1)
+        check_int("n_val_images", self.n_val_images, 0)
+        check_int("n_val_trials", self.n_val_trials, 0)
+        check_int("input_downscale", self.input_downscale, 1)
+        check_int("roi_margin_px", self.roi_margin_px, 0)
+        check_real("box_xy_widen_m", self.box_xy_widen_m, low=0.0)
+        check_real("box_yaw_widen_rad", self.box_yaw_widen_rad, low=0.0, high=0.3)
+        check_int("epochs", self.epochs, 1)
+        check_int("batch_size", self.batch_size, 1)
+        check_real("lr", self.lr, low=0.0, low_open=True)
+        check_real("lr_final_fraction", self.lr_final_fraction, low=0.0, high=1.0)
+        check_real("weight_decay", self.weight_decay, low=0.0)
+        check_real("foreground_weight", self.foreground_weight, low=0.0)
+        check_real("blob_sigma_cells", self.blob_sigma_cells, low=0.0, low_open=True)
+        check_int("channels", self.channels, 4)
+        check_int("n_stages", self.n_stages, 1)
         if not isinstance(self.augment, bool):
             raise ConfigError(f"augment must be a bool, got {self.augment!r}")
-        _check_int("seed", self.seed, 0)
-        _check_int("torch_threads", self.torch_threads, 1)
+        check_int("seed", self.seed, 0)
+        check_int("torch_threads", self.torch_threads, 1)
 
     @property
     def stride_px(self) -> int:
@@ -515,7 +503,7 @@ def evaluate_on_env(
 
     import guapo_robosuite  # noqa: F401  (registers PegInHole)
 
-    _check_int("n_trials", n_trials, 1)
+    check_int("n_trials", n_trials, 1)
     cfg = (task_config if task_config is not None else PegInHoleConfig()).replace(use_wrist_camera=False)
     env = robosuite.make("PegInHole", robots="Panda", task_config=cfg, seed=env_seed)
     rng = np.random.default_rng(env_seed)
