@@ -362,6 +362,9 @@ def test_sigkilled_study_reruns_only_unfinished_jobs(tmp_path: Path) -> None:
         assert after[name] == (data, mtime), f"{name} was rewritten"
     manifest = json.loads((out / "manifest.json").read_text())
     assert manifest["failed"] == [] and manifest["skipped"] == []
+    killed, rerun = manifest["driver_runs"]  # the killed run stays on record, unfinished
+    assert killed["finished_at"] is None and killed["wall_time_s"] is None and killed["started_at"]
+    assert rerun["finished_at"] and rerun["wall_time_s"] > 0 and rerun["started_at"] >= killed["started_at"]
     for job_id, entry in manifest["jobs"].items():
         assert entry["resumed"] == (f"{job_id}.json" in finished), job_id
         assert entry["status"] == ("resumed" if entry["resumed"] else "ok"), job_id

@@ -117,6 +117,9 @@ def test_resume_skips_finished_jobs_and_reruns_a_missing_one(tmp_path: Path) -> 
     again = reproduce("tiny", SEEDS, out, workers=2, progress=False)
     assert set(again["jobs"].values()) == {"resumed"} and again["wall_time_s"] < 20
     assert (out / "table.json").read_text() == before
+    runs = load(out / "manifest.json")["driver_runs"]  # both runs on record, the first with its jobs
+    assert len(runs) == 2 and all(r["finished_at"] for r in runs) and [r["jobs_run"] for r in runs][1] == 0
+    assert runs[0]["jobs_run"] == len(load(out / "manifest.json")["jobs"])
     (out / "jobs" / "mb-rand-perfect-seed0.json").unlink()
     third = reproduce("tiny", SEEDS, out, workers=1, progress=False)
     assert {j for j, s in third["jobs"].items() if s != "resumed"} == {"mb-rand-perfect-seed0"}

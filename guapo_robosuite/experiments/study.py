@@ -630,6 +630,7 @@ def reproduce(
     _remove_stale_temp_files(root)
     t0 = time.perf_counter()
     started = _now()
+    prior_runs = _prior_driver_runs(root)
     specs = plan_jobs(p, seeds, detector)
     records: dict[str, dict[str, Any]] = {}
     resumed: set[str] = set()
@@ -648,6 +649,9 @@ def reproduce(
             engine_info["address"] = ray_address
             with contextlib.suppress(Exception):
                 engine_info["cluster"] = engine.cluster()
+    # this run is on record from its start: a driver killed before its end is listed as unfinished next time
+    _manifest(root, p, seeds, detector, engine_info, specs, records, status, resumed, started, 0.0, prior_runs,
+              finished=False)
     bar = tqdm(total=len(specs), initial=len(resumed), desc=f"reproduce {p.name}", unit="job", disable=not progress)
     if resumed and progress:
         tqdm.write(f"resume: {len(resumed)} of {len(specs)} jobs already finished in {root}")
@@ -692,7 +696,7 @@ def reproduce(
         finished = {k: v for k, v in records.items() if v.get("status") == "ok"}
         report = _build_reports(root, p, seeds, detector, finished)
         manifest = _manifest(root, p, seeds, detector, engine_info, specs, records, status, resumed, started,
-                             time.perf_counter() - t0)
+                             time.perf_counter() - t0, prior_runs)
     failed = [j for j, s in status.items() if s == "failed"]
     skipped = [j for j, s in status.items() if s == "skipped"]
     return {"out": str(root), "rows": report["rows"], "jobs": status, "failed": failed, "skipped": skipped,
@@ -701,7 +705,9 @@ def reproduce(
 
 def _manifest(root: Path, p: StudyPreset, seeds: int, detector: str, engine_info: dict[str, Any],
               specs: list[JobSpec], records: Mapping[str, dict[str, Any]], status: Mapping[str, str],
-              resumed: set[str], started: str, wall: float) -> dict[str, Any]:
+              resumed: set[str], started: str, wall: float, prior_runs: list[dict[str, Any]],
+              finished: bool = True) -> dict[str, Any]:
+    """Write ``manifest.json``; ``driver_runs`` lists every ``reproduce`` run on this folder, this one last."""
     jobs = {}
     for spec in specs:
         rec = records.get(spec.job_id, {})
@@ -715,7 +721,7 @@ def _manifest(root: Path, p: StudyPreset, seeds: int, detector: str, engine_info
             entry["traceback"] = rec.get("traceback")
         jobs[spec.job_id] = entry
     ks = list(range(seeds))
-    manifest = {
+    manifest: dict[str, Any] = {
         "command": "guapo reproduce",
         "argv": sys.argv,
         "preset": p.to_dict(),
@@ -729,16 +735,38 @@ def _manifest(root: Path, p: StudyPreset, seeds: int, detector: str, engine_info
         "git_commit": _git_commit(),
         "machine": _machine(),
         "started_at": started,
-        "finished_at": _now(),
-        "wall_time_s": round(wall, 3),
+        "finished_at": _now() if finished else None,
+        "wall_time_s": round(wall, 3) if finished else None,
         "job_wall_time_s_total": round(sum(float(r.get("wall_time_s") or 0.0) for r in records.values()), 3),
         "jobs": jobs,
         "failed": [j for j, s in status.items() if s == "failed"],
         "skipped": [j for j, s in status.items() if s == "skipped"],
         "outputs": sorted(str(f.relative_to(root)) for f in root.iterdir() if f.is_file()),
     }
+    this_run = {k: manifest[k] for k in ("started_at", "finished_at", "wall_time_s", "git_commit")}
+    manifest["driver_runs"] = [*prior_runs, {**this_run, "engine": engine_info.get("name"),
+                                             "jobs_run": sum(s in ("ok", "failed") for s in status.values())}]
     atomic_write_json(root / MANIFEST_FILE, manifest)
     return manifest
+
+
+def _prior_driver_runs(root: Path) -> list[dict[str, Any]]:
+    """The ``driver_runs`` of the folder's manifest (a study spread over several runs keeps them all).
+
+    A run that was killed has ``finished_at`` None. A manifest without the list (older versions) gives one entry
+    from its top-level times; an unreadable manifest gives none (the job records, not the manifest, hold the
+    results).
+    """
+    try:
+        old = json.loads((root / MANIFEST_FILE).read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        return []
+    if not isinstance(old, dict):
+        return []
+    runs = old.get("driver_runs")
+    if isinstance(runs, list):
+        return [r for r in runs if isinstance(r, dict)]
+    return [{k: old.get(k) for k in ("started_at", "finished_at", "wall_time_s", "git_commit")}]
 
 
 def summary_lines(result: Mapping[str, Any]) -> list[str]:
