@@ -202,6 +202,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         ray_address=args.ray_address,
         workers=args.workers,
         progress=not args.no_progress,
+        report_only=args.report_only,
     )
     print("\n".join(summary_lines(result)))
     return 1 if result["failed"] else 0
@@ -343,6 +344,8 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--ray-address", default=None, help="run the jobs on a Ray cluster (ADDR or auto)")
     rp.add_argument("--workers", type=_positive_int, default=2, help="local worker processes (default 2)")
     rp.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    rp.add_argument("--report-only", action="store_true",
+                    help="run nothing: rebuild the tables and curves from the jobs finished so far")
     rp.set_defaults(func=cmd_reproduce)
 
     cu = sub.add_parser("curves", help="Fig. 4 (training success and steps per iteration) from `guapo train` folders")

@@ -234,3 +234,27 @@ def test_drawn_bands_stay_in_the_metrics_range() -> None:
     assert steps["hi"][0] > 1000 and steps["lo"][0] < 0
     assert drawn_band(steps, "steps_to_success", horizon=1000) == ([0.0], [1000.0])
     assert drawn_band(steps, "steps_to_success", horizon=None)[1] == [steps["hi"][0]]  # no horizon: no top
+
+
+def test_report_only_rebuilds_the_reports_from_the_finished_jobs_and_runs_nothing(tmp_path: Path) -> None:
+    import subprocess
+    import sys
+
+    out = copy_of(tmp_path)
+    for job in ("guapo-seed0", "mb-dope-seed0"):  # as if still running
+        (out / "jobs" / f"{job}.json").unlink()
+    kept = {p: p.stat().st_mtime_ns for p in [out / "manifest.json", *(out / "jobs").iterdir()]}
+    result = reproduce("tiny", SEEDS, out, progress=False, report_only=True)
+    assert {j for j, s in result["jobs"].items() if s == "pending"} == set(result["pending"])
+    assert {"guapo-seed0", "mb-dope-seed0"} <= set(result["pending"]) and result["manifest"] is None
+    assert {p: p.stat().st_mtime_ns for p in kept} == kept  # no job ran, no record or manifest was written
+    rows = {r["method"]: r for r in load(out / "table.json")["rows"]}
+    assert rows["guapo"]["n_seeds"] == 0 and rows["mb-dope"]["n_seeds"] == 0 and rows["mb-perfect"]["n_seeds"] == 1
+    assert "Missing seeds" in (out / "table.md").read_text()
+    proc = subprocess.run([sys.executable, "-m", "guapo_robosuite.cli", "reproduce", "--preset", "tiny", "--seeds",
+                           str(SEEDS), "--out", str(out), "--report-only", "--no-progress"],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "not finished yet" in proc.stdout and "guapo-seed0" in proc.stdout
+    with pytest.raises(ConfigError, match="holds no study"):
+        reproduce("tiny", SEEDS, tmp_path / "empty", progress=False, report_only=True)

@@ -595,6 +595,7 @@ def reproduce(
     ray_address: str | None = None,
     workers: int = 2,
     progress: bool = True,
+    report_only: bool = False,
 ) -> dict[str, Any]:
     """Run (or resume) the study into ``out``; see the module docstring for the jobs and files.
 
@@ -608,6 +609,9 @@ def reproduce(
             local ``spawn`` process pool of ``workers`` processes.
         workers: local pool size (ignored with Ray, whose capacity is the cluster's CPUs).
         progress: show a progress bar across jobs and a line per finished job.
+        report_only: run nothing: rebuild the tables, curves and generalisation report from the jobs finished so
+            far (safe while another ``reproduce`` works on the folder; it writes neither the manifest nor job
+            files). The folder must hold a study of this preset and detector.
 
     Returns ``{"out", "rows" (Table I rows), "jobs": {job id: status}, "failed", "skipped", "wall_time_s",
     "manifest"}``. Failed jobs do not raise: they are listed (tracebacks in manifest.json).
@@ -625,13 +629,17 @@ def reproduce(
     root = Path(out)
     if root.exists() and not root.is_dir():
         raise ConfigError(f"out {str(root)!r} exists and is not a folder")
+    if report_only and not (root / STUDY_FILE).is_file():
+        raise ConfigError(f"out {str(root)!r} holds no study ({STUDY_FILE} is missing): nothing to report")
     root.mkdir(parents=True, exist_ok=True)
     _check_study_file(root, p, detector)
-    _remove_stale_temp_files(root)
     t0 = time.perf_counter()
+    specs = plan_jobs(p, seeds, detector)
+    if report_only:
+        return _report_only(root, p, seeds, detector, specs, t0)
+    _remove_stale_temp_files(root)
     started = _now()
     prior_runs = _prior_driver_runs(root)
-    specs = plan_jobs(p, seeds, detector)
     records: dict[str, dict[str, Any]] = {}
     resumed: set[str] = set()
     for spec in specs:
@@ -703,6 +711,18 @@ def reproduce(
             "wall_time_s": manifest["wall_time_s"], "manifest": str(root / MANIFEST_FILE)}
 
 
+def _report_only(root: Path, p: StudyPreset, seeds: int, detector: str, specs: list[JobSpec],
+                 t0: float) -> dict[str, Any]:
+    """:func:`reproduce` with ``report_only``: the reports from the finished jobs; the others are ``pending``."""
+    records = {s.job_id: rec for s in specs if (rec := _load_record(root, s)) is not None}
+    status = {s.job_id: str(records[s.job_id]["status"]) if s.job_id in records else "pending" for s in specs}
+    report = _build_reports(root, p, seeds, detector, {k: v for k, v in records.items() if v.get("status") == "ok"})
+    return {"out": str(root), "rows": report["rows"], "jobs": status,
+            "failed": [j for j, s in status.items() if s == "failed"], "skipped": [],
+            "pending": [j for j, s in status.items() if s == "pending"],
+            "wall_time_s": time.perf_counter() - t0, "manifest": None, "report_only": True}
+
+
 def _manifest(root: Path, p: StudyPreset, seeds: int, detector: str, engine_info: dict[str, Any],
               specs: list[JobSpec], records: Mapping[str, dict[str, Any]], status: Mapping[str, str],
               resumed: set[str], started: str, wall: float, prior_runs: list[dict[str, Any]],
@@ -771,8 +791,15 @@ def _prior_driver_runs(root: Path) -> list[dict[str, Any]]:
 
 def summary_lines(result: Mapping[str, Any]) -> list[str]:
     """A few lines for the CLI: where the files are, failures."""
-    lines = [f"{result['out']}: table.md, table.csv, table.json, curves.png, generalisation.md, videos/, "
-             f"manifest.json ({result['wall_time_s']:.0f} s)"]
+    if result.get("report_only"):
+        done = sum(s == "ok" for s in result["jobs"].values())
+        lines = [f"{result['out']}: table.md, table.csv, table.json, curves.png, generalisation.md rebuilt from "
+                 f"{done} of {len(result['jobs'])} finished jobs"]
+        if result["pending"]:
+            lines.append(f"not finished yet: {', '.join(result['pending'])}")
+    else:
+        lines = [f"{result['out']}: table.md, table.csv, table.json, curves.png, generalisation.md, videos/, "
+                 f"manifest.json ({result['wall_time_s']:.0f} s)"]
     if result["failed"]:
         lines.append(f"failed jobs: {', '.join(result['failed'])} (tracebacks in {result['manifest']})")
     if result["skipped"]:
