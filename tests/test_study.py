@@ -162,6 +162,10 @@ def test_table_of_three_seeds_has_student_t_intervals(tmp_path: Path) -> None:
     assert table["rows"][0]["entered_S_u_hat"]["mean"] is None
     md = (tmp_path / "table.md").read_text()
     assert "60.0% [" in md and "degenerate" not in md
+    assert steps["ci95"][0] < 0 and "120.0 [0.0, " in md  # shown clipped to the range of a step count
+    write_table(tmp_path, rows, {"preset": "x", "seeds": [0, 1, 2], "detector": "simulated", "eval_trials": 30,
+                                 "horizon": 200})
+    assert steps["ci95"][1] > 200 and "120.0 [0.0, 200.0]" in (tmp_path / "table.md").read_text()
     with open(tmp_path / "table.csv") as f:
         assert float(next(csv.DictReader(f))["success_rate_ci95_hi"]) == pytest.approx(0.6 + half)
 

@@ -65,11 +65,24 @@ def _fmt(value: float | None, metric: str) -> str:
     return f"{100 * value:.1f}%" if metric in RATE_METRICS else f"{value:.1f}"
 
 
-def format_cell(cell: Mapping[str, Any], metric: str) -> str:
-    """``mean [lo, hi]`` in the metric's unit, ``n/a`` when no seed has a value."""
+def metric_range(metric: str, horizon: int | None) -> tuple[float, float]:
+    """The values ``metric`` can take: a rate (or Fig. 4's ``success``) in [0, 1], a step count in [0, horizon]
+    ([0, ∞) when ``horizon`` is None)."""
+    if metric in RATE_METRICS or metric == "success":
+        return 0.0, 1.0
+    return 0.0, math.inf if horizon is None else float(horizon)
+
+
+def format_cell(cell: Mapping[str, Any], metric: str, horizon: int | None = None) -> str:
+    """``mean [lo, hi]`` in the metric's unit, ``n/a`` when no seed has a value.
+
+    The Student-t interval over few seeds can leave the range the metric can take (a success rate of −7%);
+    the shown bounds are clipped to :func:`metric_range` (the JSON and CSV files keep the raw bounds).
+    """
     if cell.get("mean") is None:
         return "n/a"
-    lo, hi = cell["ci95"]
+    low, high = metric_range(metric, horizon)
+    lo, hi = (min(max(v, low), high) for v in cell["ci95"])
     return f"{_fmt(cell['mean'], metric)} [{_fmt(lo, metric)}, {_fmt(hi, metric)}]"
 
 
@@ -120,7 +133,8 @@ def write_table(out: Any, rows: list[dict[str, Any]], info: Mapping[str, Any]) -
         "",
         f"Preset `{info.get('preset')}`, {len(seeds)} seed(s), detector `{info.get('detector')}`, "
         f"{info.get('eval_trials')} evaluation trials per seed (learned methods: the training box pose, the paper's "
-        "set-up). Each cell: mean over seeds [Student-t 95% CI]; *paper*: the real-robot numbers of Table I.",
+        "set-up). Each cell: mean over seeds [Student-t 95% CI, clipped to the metric's range; table.json and "
+        "table.csv hold the raw bounds]; *paper*: the real-robot numbers of Table I.",
         "",
     ]
     lines += _seed_note(seeds)
@@ -131,12 +145,13 @@ def write_table(out: Any, rows: list[dict[str, Any]], info: Mapping[str, Any]) -
     for row in rows:
         cells = [DISPLAY_NAMES[row["method"]] + f" (`{row['method']}`)", str(row["n_seeds"])]
         for metric, _ in METRICS:
-            cells += [format_cell(row[metric], metric), _fmt(row["paper"][metric], metric)]
+            cells += [format_cell(row[metric], metric, info.get("horizon")), _fmt(row["paper"][metric], metric)]
         body.append(cells)
     lines += _md_table(cols, body)
     missing = [r["method"] for r in rows if r["n_seeds"] < len(seeds)]
     if missing:
-        lines += ["", f"Missing seeds (failed jobs, see manifest.json): {', '.join(missing)}."]
+        lines += ["", f"Missing seeds (jobs that failed, see manifest.json, or have not finished yet): "
+                  f"{', '.join(missing)}."]
     lines += ["", "n/a: no seed had a value (no success for the average steps; no estimate Ŝ_u for the methods "
               "with perfect state)."]
     atomic_write_bytes(folder / "table.md", ("\n".join(lines) + "\n").encode())
@@ -155,10 +170,10 @@ def drawn_band(b: Mapping[str, Sequence[float | None]], key: str, horizon: int |
     A Student-t band over few seeds can leave the range a metric can take: a success rate lies in [0, 1], a step
     count in [0, horizon] ([0, ∞) when ``horizon`` is None). The plot never shows the impossible part.
     """
-    top = 1.0 if key == "success" else (math.inf if horizon is None else float(horizon))
+    low, top = metric_range(key, horizon)
 
     def clip(values: Sequence[float | None]) -> list[float]:
-        return [math.nan if v is None else min(max(v, 0.0), top) for v in values]
+        return [math.nan if v is None else min(max(v, low), top) for v in values]
 
     return clip(b["lo"]), clip(b["hi"])
 
@@ -311,12 +326,13 @@ def write_generalisation(
         f"y ∈ {info.get('train_box_y_range_m')} m); evaluated at that pose ({info.get('eval_trials')} trials), at "
         f"new poses in the training range and at poses outside it (x ∈ {info.get('outside_box_x_range_m')} m, "
         f"y ∈ {info.get('outside_box_y_range_m')} m), {info.get('generalisation_trials')} trials each, "
-        "perception run every trial. Mean over seeds [Student-t 95% CI].",
+        "perception run every trial. Mean over seeds [Student-t 95% CI, clipped to the metric's range; the JSON "
+        "holds the raw bounds].",
         "",
     ]
     lines += _seed_note(seeds)
     cols = ["Method", "box", "seeds", *(label for _, label in METRICS)]
     lines += _md_table(cols, [[DISPLAY_NAMES[row["method"]], row["label"], str(row["n_seeds"]),
-                               *(format_cell(row[m], m) for m, _ in METRICS)] for row in rows])
+                               *(format_cell(row[m], m, info.get("horizon")) for m, _ in METRICS)] for row in rows])
     atomic_write_bytes(Path(out) / "generalisation.md", ("\n".join(lines) + "\n").encode())
     return doc
