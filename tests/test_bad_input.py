@@ -61,6 +61,11 @@ def test_unknown_setting_and_wrong_robot() -> None:
         robosuite.make("PegInHole", robots="Sawyer")
     with pytest.raises(ConfigError, match="horizon"):
         robosuite.make("PegInHole", robots="Panda", task_config={"horizon": -1})
+    # robosuite itself would raise a bare TypeError naming only the first; the package names every one
+    with pytest.raises(ConfigError, match=r"\['hole_size', 'use_object_obs'\]"):
+        robosuite.make("PegInHole", robots="Panda", use_object_obs=True, hole_size=0.03)
+    with pytest.raises(ConfigError, match="'use_camera_obs' is set by PegInHole itself"):
+        robosuite.make("PegInHole", robots="Panda", use_camera_obs=True)
 
 
 def test_shaped_reward_without_estimate_is_a_clear_error() -> None:

@@ -14,6 +14,7 @@ keyword arguments (``robosuite.make("PegInHole", robots="Panda", reward_mode="sh
 
 from __future__ import annotations
 
+import inspect
 from collections import OrderedDict
 from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any
@@ -67,6 +68,12 @@ def default_controller_config(action_scale_m: float) -> dict[str, Any]:
     return dict(cfg)
 
 
+#: The keyword arguments PegInHole passes on to robosuite's ManipulationEnv (the rest it sets itself).
+_MANIPULATION_ENV_ARGS = frozenset(inspect.signature(ManipulationEnv.__init__).parameters) - {
+    "self", "robots", "controller_configs", "gripper_types", "initialization_noise", "use_camera_obs",
+    "control_freq", "horizon", "ignore_done", "hard_reset", "seed"}
+
+
 class PegInHole(ManipulationEnv):
     """Peg insertion into a box with a hole (Lee, Florensa et al., ICRA 2020, §IV–V).
 
@@ -107,6 +114,10 @@ class PegInHole(ManipulationEnv):
         for name in ("use_camera_obs", "gripper_types", "horizon", "control_freq", "ignore_done"):
             if name in kwargs:
                 raise ConfigError(f"{name!r} is set by PegInHole itself; use the task config fields instead")
+        unknown = sorted(set(kwargs) - _MANIPULATION_ENV_ARGS)
+        if unknown:  # robosuite would raise a bare TypeError for the first one only
+            raise ConfigError(f"unknown PegInHole argument(s) {unknown}: neither PegInHoleConfig fields nor robosuite "
+                              f"ManipulationEnv arguments (those are {sorted(_MANIPULATION_ENV_ARGS)})")
         if controller_configs is None:
             controller_configs = default_controller_config(self.config.action_scale_m)
 
