@@ -61,7 +61,7 @@ import sys
 import tempfile
 import time
 import traceback
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -177,7 +177,8 @@ PRESETS: dict[str, StudyPreset] = {
     # §IV-D: 60 iterations × 2 episodes × 1000 steps; 160,000 VAE frames for 12 epochs; 30 trials.
     # The paper gives no β-VAE architecture: the study uses the package's default net (``cpu``), the one
     # GUAPO was tested with, at the paper's data budget; the wider ``train-vae --preset paper`` net takes
-    # about 126 min for 12 epochs on one core here, the default net about 45 min.
+    # about 126 min for 12 epochs on one core here, the default net about 45 min (a one-off timing of one
+    # training batch per net, 2026-12-15, not a committed benchmark).
     "paper": StudyPreset(
         name="paper", iterations=60, episodes_per_iteration=2, horizon=1000, learning_starts=1000,
         eval_trials=30, generalisation_trials=30, vae_demo_episodes=800, vae_demo_horizon=300,
@@ -475,6 +476,11 @@ def _load_record(out: Path, spec: JobSpec) -> dict[str, Any] | None:
     return record
 
 
+def _finished_records(out: Path, specs: Sequence[JobSpec]) -> dict[str, dict[str, Any]]:
+    """Job id → finished record, for the jobs of ``specs`` that :func:`_load_record` accepts."""
+    return {s.job_id: rec for s in specs if (rec := _load_record(out, s)) is not None}
+
+
 def _inputs_for(out: Path, spec: JobSpec) -> dict[str, bytes]:
     if spec.kind == "learned":
         return {"vae.pt": (out / RUNS_DIR / "vae" / "vae.pt").read_bytes()}
@@ -638,15 +644,10 @@ def reproduce(
     if report_only:
         return _report_only(root, p, seeds, detector, specs, t0)
     _remove_stale_temp_files(root)
-    started = _now()
+    started, commit = _now(), _git_commit()  # this run's: a later checkout must not relabel it
     prior_runs = _prior_driver_runs(root)
-    records: dict[str, dict[str, Any]] = {}
-    resumed: set[str] = set()
-    for spec in specs:
-        rec = _load_record(root, spec)
-        if rec is not None:
-            records[spec.job_id] = rec
-            resumed.add(spec.job_id)
+    records = _finished_records(root, specs)
+    resumed = set(records)
     todo = [s for s in specs if s.job_id not in records]
     status: dict[str, str] = {s.job_id: "resumed" if s.job_id in resumed else "pending" for s in specs}
     engine = make_engine(run_job, ray_address, workers) if todo else None
@@ -658,8 +659,8 @@ def reproduce(
             with contextlib.suppress(Exception):
                 engine_info["cluster"] = engine.cluster()
     # this run is on record from its start: a driver killed before its end is listed as unfinished next time
-    _manifest(root, p, seeds, detector, engine_info, specs, records, status, resumed, started, 0.0, prior_runs,
-              finished=False)
+    _manifest(root, p, seeds, detector, engine_info, specs, records, status, resumed, started, commit, 0.0,
+              prior_runs, finished=False)
     bar = tqdm(total=len(specs), initial=len(resumed), desc=f"reproduce {p.name}", unit="job", disable=not progress)
     if resumed and progress:
         tqdm.write(f"resume: {len(resumed)} of {len(specs)} jobs already finished in {root}")
@@ -704,7 +705,7 @@ def reproduce(
         finished = {k: v for k, v in records.items() if v.get("status") == "ok"}
         report = _build_reports(root, p, seeds, detector, finished)
         manifest = _manifest(root, p, seeds, detector, engine_info, specs, records, status, resumed, started,
-                             time.perf_counter() - t0, prior_runs)
+                             commit, time.perf_counter() - t0, prior_runs)
     failed = [j for j, s in status.items() if s == "failed"]
     skipped = [j for j, s in status.items() if s == "skipped"]
     return {"out": str(root), "rows": report["rows"], "jobs": status, "failed": failed, "skipped": skipped,
@@ -713,19 +714,19 @@ def reproduce(
 
 def _report_only(root: Path, p: StudyPreset, seeds: int, detector: str, specs: list[JobSpec],
                  t0: float) -> dict[str, Any]:
-    """:func:`reproduce` with ``report_only``: the reports from the finished jobs; the others are ``pending``."""
-    records = {s.job_id: rec for s in specs if (rec := _load_record(root, s)) is not None}
-    status = {s.job_id: str(records[s.job_id]["status"]) if s.job_id in records else "pending" for s in specs}
-    report = _build_reports(root, p, seeds, detector, {k: v for k, v in records.items() if v.get("status") == "ok"})
-    return {"out": str(root), "rows": report["rows"], "jobs": status,
-            "failed": [j for j, s in status.items() if s == "failed"], "skipped": [],
+    """:func:`reproduce` with ``report_only``: the reports from the finished jobs; the others are ``pending``
+    (a job that failed is pending too: only finished records are read; manifest.json holds the failure)."""
+    records = _finished_records(root, specs)
+    status = {s.job_id: "ok" if s.job_id in records else "pending" for s in specs}
+    report = _build_reports(root, p, seeds, detector, records)
+    return {"out": str(root), "rows": report["rows"], "jobs": status, "failed": [], "skipped": [],
             "pending": [j for j, s in status.items() if s == "pending"],
             "wall_time_s": time.perf_counter() - t0, "manifest": None, "report_only": True}
 
 
 def _manifest(root: Path, p: StudyPreset, seeds: int, detector: str, engine_info: dict[str, Any],
               specs: list[JobSpec], records: Mapping[str, dict[str, Any]], status: Mapping[str, str],
-              resumed: set[str], started: str, wall: float, prior_runs: list[dict[str, Any]],
+              resumed: set[str], started: str, commit: str | None, wall: float, prior_runs: list[dict[str, Any]],
               finished: bool = True) -> dict[str, Any]:
     """Write ``manifest.json``; ``driver_runs`` lists every ``reproduce`` run on this folder, this one last."""
     jobs = {}
@@ -752,7 +753,7 @@ def _manifest(root: Path, p: StudyPreset, seeds: int, detector: str, engine_info
                           "from the evaluation's episode_seed(EVAL_SEED_BASE + k, trial)"},
         "engine": engine_info,
         "versions": _versions(),
-        "git_commit": _git_commit(),
+        "git_commit": commit,
         "machine": _machine(),
         "started_at": started,
         "finished_at": _now() if finished else None,
@@ -796,7 +797,8 @@ def summary_lines(result: Mapping[str, Any]) -> list[str]:
         lines = [f"{result['out']}: table.md, table.csv, table.json, curves.png, generalisation.md rebuilt from "
                  f"{done} of {len(result['jobs'])} finished jobs"]
         if result["pending"]:
-            lines.append(f"not finished yet: {', '.join(result['pending'])}")
+            lines.append(f"not finished yet: {', '.join(result['pending'])} (a failed job is listed here too; "
+                         "manifest.json has its error)")
     else:
         lines = [f"{result['out']}: table.md, table.csv, table.json, curves.png, generalisation.md, videos/, "
                  f"manifest.json ({result['wall_time_s']:.0f} s)"]
