@@ -62,10 +62,13 @@ def test_unknown_setting_and_wrong_robot() -> None:
     with pytest.raises(ConfigError, match="horizon"):
         robosuite.make("PegInHole", robots="Panda", task_config={"horizon": -1})
     # robosuite itself would raise a bare TypeError naming only the first; the package names every one
-    with pytest.raises(ConfigError, match=r"\['hole_size', 'use_object_obs'\]"):
-        robosuite.make("PegInHole", robots="Panda", use_object_obs=True, hole_size=0.03)
-    with pytest.raises(ConfigError, match="'use_camera_obs' is set by PegInHole itself"):
-        robosuite.make("PegInHole", robots="Panda", use_camera_obs=True)
+    with pytest.raises(ConfigError, match=r"\['hole_size', 'use_object_ob'\]"):
+        robosuite.make("PegInHole", robots="Panda", use_object_ob=True, hole_size=0.03)
+    with pytest.raises(ConfigError, match="'control_freq' is set by PegInHole itself"):
+        robosuite.make("PegInHole", robots="Panda", control_freq=10)
+    for flag in ("use_camera_obs", "use_object_obs", "ignore_done"):
+        with pytest.raises(ConfigError, match=f"{flag} must be a bool, got 'yes'"):
+            robosuite.make("PegInHole", robots="Panda", **{flag: "yes"})
 
 
 def test_shaped_reward_without_estimate_is_a_clear_error() -> None:

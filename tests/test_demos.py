@@ -149,6 +149,41 @@ def test_playback_reproduces_observation(collected: tuple[Path, dict]) -> None:
         env.close()
 
 
+def test_robomimic_reset_to_sequence_reproduces_the_demo(collected: tuple[Path, dict]) -> None:
+    """The env robomimic's ``EnvRobosuite`` builds from ``env_args``, reset the way its ``reset_to`` does.
+
+    robomimic (``envs/env_robosuite.py``) calls ``robosuite.make(env_name, **env_kwargs)`` with its own
+    flags on top, and ``reset_to({"model": model_file, "states": states[0]})`` runs ``reset()``,
+    ``reset_from_xml_string(edit_model_xml(model))``, ``sim.reset()``, ``set_state_from_flattened``
+    and ``forward()``. No demo attribute is used: the box must come back from the XML alone.
+    """
+    with DemoFile(collected[0]) as df:
+        env_args = df.info.env_args
+        demo = df.load_demo("demo_1")
+    kwargs = dict(env_args["env_kwargs"])
+    kwargs.update(has_renderer=False, has_offscreen_renderer=True, ignore_done=True, use_object_obs=True,
+                  use_camera_obs=True, camera_depths=False)  # robomimic's update_kwargs with use_image_obs=True
+    env = robosuite.make(env_args["env_name"], seed=999, **kwargs)  # another seed: reset() alone puts the box elsewhere
+    try:
+        env.reset()
+        assert np.linalg.norm(env.box_pos_world - np.asarray(demo.attrs["box_pos_world"])) > 1e-3
+        env.reset_from_xml_string(env.edit_model_xml(demo.model_file))
+        env.sim.reset()
+        for t in (0, demo.num_samples - 1):
+            env.sim.set_state_from_flattened(demo.states[t])
+            env.sim.forward()
+            obs = env._get_observations(force_update=True)
+            np.testing.assert_allclose(env.box_pos_world, demo.attrs["box_pos_world"], atol=1e-5)  # XML keeps 6 digits
+            assert abs(env.box_yaw_rad - float(demo.attrs["box_yaw_rad"])) < 1e-5
+            np.testing.assert_allclose(obs["robot0_joint_pos"], demo.obs["robot0_joint_pos"][t], atol=1e-9)
+            np.testing.assert_allclose(obs["object-state"], env.peg_tip_pos_world)
+            diff = np.abs(obs[IMAGE_KEY].astype(int) - demo.obs[IMAGE_KEY][t].astype(int))
+            assert diff.mean() < 1.0  # the wrist view shows the box where the demo had it
+    finally:
+        env.close_renderers()
+        env.close()
+
+
 # ------------------------------------------------------------------------------------------------
 def test_reader_errors_name_file_and_problem(collected: tuple[Path, dict], tmp_path: Path) -> None:
     missing = tmp_path / "missing.hdf5"

@@ -121,3 +121,27 @@ def test_gym_reset_seed_reproduces_box_pose() -> None:
     g.reset(seed=42)
     np.testing.assert_array_equal(first, g.env.box_pos_world)
     g.close()
+
+
+def test_robosuite_task_flags_keep_their_robosuite_meaning() -> None:
+    """use_camera_obs / use_object_obs / ignore_done, which robomimic's EnvRobosuite always passes."""
+    env = robosuite.make("PegInHole", robots="Panda", horizon=5, use_camera_obs=False, use_object_obs=False, ignore_done=True)
+    try:
+        assert env.config.use_wrist_camera is False  # use_camera_obs sets the config field
+        obs = env.reset()
+        assert WRIST_IMAGE_KEY not in obs and "object-state" not in obs and "peg_tip_pos" not in obs
+        for _ in range(8):  # past the horizon: ignore_done never ends the episode and reports no time-out
+            obs, _, done, info = env.step(np.zeros(3))
+            assert done is False and info["time_limit_reached"] is False
+        assert env.timestep == 8
+    finally:
+        env.close()
+    env = robosuite.make("PegInHole", robots="Panda", horizon=5, use_wrist_camera=False)
+    try:
+        obs = env.reset()
+        np.testing.assert_array_equal(obs["object-state"], env.peg_tip_pos_world)  # the default keeps object obs
+        for _ in range(5):
+            obs, _, done, info = env.step(np.zeros(3))
+        assert done is True and info["time_limit_reached"] is True
+    finally:
+        env.close()

@@ -47,6 +47,8 @@ reports it, and ``DemoWriter(resume=True)`` deletes it and rewrites ``total`` an
 
 Playback (robomimic's ``reset_to``): :func:`restore_state` rebuilds the sim from ``model_file``,
 restores the box pose (a fixed body, hence not in the flattened state) and loads ``states[t]``.
+robomimic's own ``EnvRobosuite.reset_to`` works too: the model XML holds the box pose (to the XML's
+6 digits) and PegInHole keeps it on a reset from XML; the demo attributes give it at full precision.
 """
 
 from __future__ import annotations
@@ -692,8 +694,9 @@ def restore_state(env: Any, state: NDArray[np.float64], model_file: str | None =
     """robomimic-style ``reset_to``: optionally rebuild the sim from ``model_file``, then load ``state``.
 
     ``env`` is a PegInHole env. The box is a fixed body, so its pose is not in the flattened state:
-    it is restored from ``demo_attrs["box_pos_world"]`` / ``["box_yaw_rad"]`` when given (the
-    env's reset re-samples it). Returns the observation at ``state`` (forced sensor update).
+    a reset from ``model_file`` puts it where the XML has it (6 digits), and
+    ``demo_attrs["box_pos_world"]`` / ``["box_yaw_rad"]``, when given, set it at full precision.
+    Returns the observation at ``state`` (forced sensor update).
     """
     if model_file is not None:
         env.reset_from_xml_string(model_file)

@@ -84,8 +84,17 @@ class PegInHole(ManipulationEnv):
         controller_configs: robosuite composite controller config; default OSC_POSITION on the arm.
         seed: seeds the env's RNG (box placement).
         hard_reset: rebuild the MuJoCo model at each reset (robosuite's default, ~1.5 s); default False.
+        use_camera_obs: robosuite's flag; when given it sets ``use_wrist_camera`` (and wins over it), so
+            robomimic's ``EnvRobosuite``, which always passes it, gets the image observations it asks for.
+        use_object_obs: robosuite's flag: False drops the ``object-state`` observation (the peg tip).
+        ignore_done: robosuite's flag: True lets an episode run past its horizon and past a success (the
+            step never reports done, except for a diverged simulation). robomimic's env adapter sets it.
         **kwargs: config field overrides, plus robosuite ``ManipulationEnv`` arguments
             (``has_renderer``, ``renderer``, ``render_camera``, ...).
+
+    With these three flags, ``robosuite.make("PegInHole", **env_kwargs)`` accepts exactly the call that
+    robomimic's ``EnvRobosuite`` makes from a demo file's ``env_args``, and a reset from a model XML
+    (``reset_from_xml_string``, robomimic's ``reset_to``) keeps the box where that XML put it.
     """
 
     def __init__(
@@ -96,8 +105,20 @@ class PegInHole(ManipulationEnv):
         seed: int | None = None,
         hard_reset: bool = False,
         initialization_noise: dict[str, Any] | str | None = None,
+        use_camera_obs: bool | None = None,
+        use_object_obs: bool = True,
+        ignore_done: bool = False,
         **kwargs: Any,
     ):
+        flags = {"use_object_obs": use_object_obs, "ignore_done": ignore_done}
+        if use_camera_obs is not None:
+            flags["use_camera_obs"] = use_camera_obs
+        for name, flag in flags.items():
+            if not isinstance(flag, (bool, np.bool_)):
+                raise ConfigError(f"{name} must be a bool, got {flag!r}")
+        if use_camera_obs is not None:
+            kwargs["use_wrist_camera"] = bool(use_camera_obs)
+        self.use_object_obs = bool(use_object_obs)
         config_overrides = {k: kwargs.pop(k) for k in list(kwargs) if k in PegInHoleConfig.__dataclass_fields__}
         if task_config is None:
             config = PegInHoleConfig()
@@ -111,7 +132,7 @@ class PegInHole(ManipulationEnv):
         robot_list = [robots] if isinstance(robots, str) else list(robots)
         if robot_list != ["Panda"]:
             raise ConfigError(f"robots must be 'Panda' (the paper's robot), got {robots!r}")
-        for name in ("use_camera_obs", "gripper_types", "horizon", "control_freq", "ignore_done"):
+        for name in ("gripper_types", "horizon", "control_freq"):
             if name in kwargs:
                 raise ConfigError(f"{name!r} is set by PegInHole itself; use the task config fields instead")
         unknown = sorted(set(kwargs) - _MANIPULATION_ENV_ARGS)
@@ -140,7 +161,7 @@ class PegInHole(ManipulationEnv):
             use_camera_obs=False,
             control_freq=self.config.control_freq_hz,
             horizon=self.config.horizon,
-            ignore_done=False,
+            ignore_done=bool(ignore_done),
             hard_reset=hard_reset,
             seed=seed,
             **kwargs,
@@ -197,7 +218,8 @@ class PegInHole(ManipulationEnv):
         def peg_tip_pos(obs_cache: dict[str, Any]) -> FloatArray:
             return self.peg_tip_pos_world
 
-        observables["peg_tip_pos"] = Observable(name="peg_tip_pos", sensor=peg_tip_pos, sampling_rate=self.control_freq)
+        observables["peg_tip_pos"] = Observable(
+            name="peg_tip_pos", sensor=peg_tip_pos, sampling_rate=self.control_freq, active=self.use_object_obs)
         if self.config.use_wrist_camera:
 
             @sensor(modality="image")
@@ -309,7 +331,11 @@ class PegInHole(ManipulationEnv):
         c = self.config
         self.S_u_hat = None if c.box_placement == "random" else self.S_u_hat
         self.sim.forward()
-        if c.box_placement == "fixed" and self._fixed_box_pose is not None:
+        if self.deterministic_reset:  # reset_from_xml_string (robomimic's reset_to): the XML holds the box pose
+            q_wxyz = np.array(self.sim.model.body_quat[self.box_body_id])
+            yaw = 2.0 * float(np.arctan2(q_wxyz[3], q_wxyz[0]))  # the box only ever turns about world z
+            self.set_box_pose(np.array(self.sim.model.body_pos[self.box_body_id]), yaw)
+        elif c.box_placement == "fixed" and self._fixed_box_pose is not None:
             self.set_box_pose(*self._fixed_box_pose)
         else:
             for _ in range(MAX_PLACEMENT_TRIES):
@@ -444,7 +470,8 @@ class PegInHole(ManipulationEnv):
         try:
             reward, _, info = super()._post_action(action)
             unstable = self.instability()
-            self.done = bool(self._step_success or self.timestep >= self.horizon or unstable is not None)
+            ends = self._step_success or self.timestep >= self.horizon
+            self.done = bool((ends and not self.ignore_done) or unstable is not None)
             info.update(self.task_info())
             info["sim_unstable"] = unstable
         finally:
@@ -482,7 +509,7 @@ class PegInHole(ManipulationEnv):
             "in_S_u_hat": None if self.S_u_hat is None else bool(self.S_u_hat.contains(tip)),
             "hole_pos_world": self.hole_pos_world,
             "peg_tip_pos_world": tip,
-            "time_limit_reached": bool(self.timestep >= self.horizon and not success),
+            "time_limit_reached": bool(self.timestep >= self.horizon and not success and not self.ignore_done),
         }
 
     def _check_success(self) -> bool:
