@@ -32,7 +32,7 @@ from guapo_robosuite.learning.training import training_episode_seed
 
 SEEDS = 1
 FILES = ("table.md", "table.csv", "table.json", "curves.png", "generalisation.md", "generalisation.json",
-         "manifest.json", "study.json")
+         "diagnostics.md", "diagnostics.json", "manifest.json", "study.json")
 METRICS = ("success_rate", "avg_steps_to_success", "entered_S_u", "entered_S_u_hat")
 
 
@@ -84,6 +84,11 @@ def test_end_to_end_every_file_and_seven_rows_with_cis() -> None:
     assert [(r["method"], r["setting"]) for r in gen["rows"]] == [
         (m, s) for m in LEARNED_METHODS for s in ("fixed", "moved", "outside")]
     assert all(r["n_seeds"] == SEEDS for r in gen["rows"])
+    diag = {r["method"]: r for r in load(out / "diagnostics.json")["rows"]}
+    assert list(diag) == list(ALL_METHODS) and all(r["n_seeds"] == SEEDS for r in diag.values())
+    assert diag["mb-perfect"]["hole_error_cm"]["mean"] is None and diag["mb-dope"]["hole_error_cm"]["mean"] > 0
+    assert diag["guapo"]["training_insertions"]["mean"] is not None and diag["mb-dope"]["training_insertions"]["mean"] is None
+    assert all(r["final_tip_to_hole_cm"]["mean"] > 0 for r in diag.values())
     manifest = load(out / "manifest.json")
     assert manifest["preset"]["name"] == "tiny" and manifest["seeds"]["training"] == list(range(SEEDS))
     assert set(manifest["seeds"]["evaluation"]).isdisjoint(manifest["seeds"]["training"])
@@ -238,6 +243,28 @@ def test_drawn_bands_stay_in_the_metrics_range() -> None:
     assert steps["hi"][0] > 1000 and steps["lo"][0] < 0
     assert drawn_band(steps, "steps_to_success", horizon=1000) == ([0.0], [1000.0])
     assert drawn_band(steps, "steps_to_success", horizon=None)[1] == [steps["hi"][0]]  # no horizon: no top
+
+
+def test_seed_diagnostics_reduce_episodes_and_progress() -> None:
+    """diagnostics.*: means, medians and shares over trials; training insertions from progress rows."""
+    from guapo_robosuite.experiments.reporting import seed_diagnostics
+
+    def ep(err: float | None, ratio: float, covered: bool, tip_m: float, failed: bool = False) -> dict[str, Any]:
+        return {"final_tip_to_hole_m": tip_m,
+                "perception": {"failed": failed, "hole_error_cm": err, "volume_ratio": ratio, "covered": covered}}
+
+    evaluation = {"episodes": [ep(1.0, 10.0, True, 0.01), ep(3.0, 30.0, False, 0.05), ep(2.0, 20.0, True, 0.02),
+                               ep(None, 99.0, False, 0.04, failed=True)]}  # a perception failure: no perception columns
+    progress = [{"iteration": 1, "episodes": 2, "success": 0.0}, {"iteration": 2, "episodes": 4, "success": 0.5},
+                {"iteration": 3, "episodes": 6, "success": 1.0}]
+    d = seed_diagnostics(evaluation, progress)
+    assert d["hole_error_cm"] == pytest.approx(2.0) and d["S_u_hat_volume_ratio"] == pytest.approx(20.0)
+    assert d["S_u_hat_covers_S_u"] == pytest.approx(2 / 3) and d["final_tip_to_hole_cm"] == pytest.approx(3.0)
+    assert d["training_insertions"] == 3 and d["first_insertion_iteration"] == 2
+    none = seed_diagnostics({"episodes": [{"final_tip_to_hole_m": 0.03, "perception": None}]},
+                            [{"iteration": 1, "episodes": 2, "success": 0.0}])
+    assert none["hole_error_cm"] is None and none["training_insertions"] == 0 and none["first_insertion_iteration"] is None
+    assert seed_diagnostics(None)["final_tip_to_hole_cm"] is None
 
 
 def test_report_only_rebuilds_the_reports_from_the_finished_jobs_and_runs_nothing(tmp_path: Path) -> None:

@@ -1,4 +1,6 @@
-"""The study's report files: Table I (``table.md|csv|json``), Fig. 4 (``curves.png``) and ``generalisation.*``.
+"""The study's report files: Table I (``table.md|csv|json``), Fig. 4 (``curves.png``), ``generalisation.*``
+and ``diagnostics.*`` (what lies behind Table I: perception error, Ŝ_u size, where the peg ended, training
+insertions).
 
 Every cell is the mean over seeds with its Student-t 95 % confidence interval
 (:func:`guapo_robosuite.experiments.statistics.mean_ci`); one seed gives the degenerate interval
@@ -15,6 +17,8 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+import numpy as np
+
 from guapo_robosuite.errors import ConfigError, DataFileError
 from guapo_robosuite.experiments.evaluation import ALL_METHODS, LEARNED_METHODS
 from guapo_robosuite.experiments.statistics import band, mean_ci
@@ -27,7 +31,19 @@ METRICS: tuple[tuple[str, str], ...] = (
     ("entered_S_u", "% entered S_u"),
     ("entered_S_u_hat", "% entered Ŝ_u"),
 )
-RATE_METRICS = frozenset({"success_rate", "entered_S_u", "entered_S_u_hat"})
+#: Per-seed quantities behind Table I (``diagnostics.*``): each reduces one seed's evaluation episodes, or
+#: (``training_*``, ``first_insertion_*``) its training progress, to one number; see :func:`seed_diagnostics`.
+DIAGNOSTIC_METRICS: tuple[tuple[str, str], ...] = (
+    ("hole_error_cm", "Hole estimate error, cm"),
+    ("S_u_hat_volume_ratio", "vol Ŝ_u / vol S_u"),
+    ("S_u_hat_covers_S_u", "% Ŝ_u ⊇ S_u"),
+    ("final_tip_to_hole_cm", "Final tip to hole opening, cm"),
+    ("training_insertions", "Training insertions"),
+    ("first_insertion_iteration", "First insertion, iteration"),
+)
+RATE_METRICS = frozenset({"success_rate", "entered_S_u", "entered_S_u_hat", "S_u_hat_covers_S_u"})
+#: Decimals shown in Markdown for the non-rate metrics that need more than one.
+DECIMALS = {"hole_error_cm": 2, "final_tip_to_hole_cm": 2}
 #: Paper Table I (real robot, 30 trials; rates as fractions, None = "n/a").
 PAPER_TABLE: dict[str, dict[str, float | None]] = {
     "mb-perfect": {"success_rate": 1.0, "avg_steps_to_success": 158.3, "entered_S_u": 1.0, "entered_S_u_hat": 1.0},
@@ -62,7 +78,7 @@ def _md_table(cols: Sequence[str], rows: Sequence[Sequence[str]]) -> list[str]:
 def _fmt(value: float | None, metric: str) -> str:
     if value is None:
         return "n/a"
-    return f"{100 * value:.1f}%" if metric in RATE_METRICS else f"{value:.1f}"
+    return f"{100 * value:.1f}%" if metric in RATE_METRICS else f"{value:.{DECIMALS.get(metric, 1)}f}"
 
 
 def metric_range(metric: str, horizon: int | None) -> tuple[float, float]:
@@ -335,4 +351,87 @@ def write_generalisation(
     lines += _md_table(cols, [[DISPLAY_NAMES[row["method"]], row["label"], str(row["n_seeds"]),
                                *(format_cell(row[m], m, info.get("horizon")) for m, _ in METRICS)] for row in rows])
     atomic_write_bytes(Path(out) / "generalisation.md", ("\n".join(lines) + "\n").encode())
+    return doc
+
+
+def seed_diagnostics(evaluation: Mapping[str, Any] | None,
+                     progress: Sequence[Mapping[str, Any]] | None = None) -> dict[str, float | None]:
+    """One seed's :data:`DIAGNOSTIC_METRICS` (None where it has no value).
+
+    From the evaluation episodes (perception failures left out of the perception columns):
+    ``hole_error_cm`` = mean ‖μ̂_hole − p_hole‖ (cm); ``S_u_hat_volume_ratio`` = median vol(Ŝ_u) / vol(S_u);
+    ``S_u_hat_covers_S_u`` = fraction of trials with Ŝ_u ⊇ S_u (the paper's super-set assumption, §III-B);
+    ``final_tip_to_hole_cm`` = median distance from the peg tip to the hole opening at the episode's end
+    (about 3 cm for an insertion, the tip sits below the opening). From ``progress`` (the learned methods'
+    progress.csv rows): ``training_insertions`` = Σ_i success_i · (episodes_i − episodes_{i−1}) and
+    ``first_insertion_iteration``, the first iteration with one (None when there was none; the seed then
+    drops out of that column's mean).
+    """
+    out: dict[str, float | None] = dict.fromkeys((m for m, _ in DIAGNOSTIC_METRICS), None)
+    if evaluation is not None:
+        eps = list(evaluation.get("episodes") or [])
+        seen = [e["perception"] for e in eps if e.get("perception") and not e["perception"].get("failed")]
+        errors = [float(q["hole_error_cm"]) for q in seen if q.get("hole_error_cm") is not None]
+        ratios = [float(q["volume_ratio"]) for q in seen if q.get("volume_ratio") is not None]
+        covered = [bool(q["covered"]) for q in seen if q.get("covered") is not None]
+        tips_cm = [100.0 * float(e["final_tip_to_hole_m"]) for e in eps if e.get("final_tip_to_hole_m") is not None]
+        out["hole_error_cm"] = float(np.mean(errors)) if errors else None
+        out["S_u_hat_volume_ratio"] = float(np.median(ratios)) if ratios else None
+        out["S_u_hat_covers_S_u"] = float(np.mean(covered)) if covered else None
+        out["final_tip_to_hole_cm"] = float(np.median(tips_cm)) if tips_cm else None
+    if progress:
+        inserted, first, before = 0, None, 0
+        for row in progress:
+            new_episodes = int(row["episodes"]) - before
+            before = int(row["episodes"])
+            k = int(round(float(row["success"]) * new_episodes))
+            inserted += k
+            if k and first is None:
+                first = int(row["iteration"])
+        out["training_insertions"] = float(inserted)
+        out["first_insertion_iteration"] = None if first is None else float(first)
+    return out
+
+
+def write_diagnostics(
+    out: Any,
+    evaluations: Mapping[str, Sequence[Mapping[str, Any] | None]],
+    progress: Mapping[str, Sequence[Sequence[Mapping[str, Any]] | None]],
+    info: Mapping[str, Any],
+) -> dict[str, Any]:
+    """``diagnostics.json`` and ``diagnostics.md``: :func:`seed_diagnostics` per method, mean [95% CI] over seeds.
+
+    ``evaluations[method]`` holds the per-seed Table I evaluation results (None: not finished or failed),
+    ``progress[method]`` the learned methods' per-seed training progress rows, aligned with them.
+    """
+    from pathlib import Path
+
+    rows = []
+    for method in ALL_METHODS:
+        results = list(evaluations.get(method, []))
+        runs = list(progress.get(method, []))
+        per_seed = [None if r is None else seed_diagnostics(r, runs[i] if i < len(runs) else None)
+                    for i, r in enumerate(results)]
+        row: dict[str, Any] = {"method": method, "n_seeds": sum(d is not None for d in per_seed)}
+        for metric, _ in DIAGNOSTIC_METRICS:
+            row[metric] = cell_of(per_seed, metric)
+        rows.append(row)
+    doc = {"rows": rows, **info, "confidence": 0.95}
+    atomic_write_json(Path(out) / "diagnostics.json", doc)
+    lines = [
+        "# Behind Table I: perception, Ŝ_u and where the peg ended",
+        "",
+        f"Preset `{info.get('preset')}`, detector `{info.get('detector')}`, the Table I evaluation trials. Per seed: "
+        "the mean hole-estimate error, the median Ŝ_u/S_u volume ratio, the share of trials whose Ŝ_u contains "
+        "S_u, the median final distance from the peg tip to the hole opening (an insertion ends about 3 cm "
+        "below it) and, for the learned methods, the insertions in the training episodes and the first "
+        "iteration with one. Each cell: mean over seeds [Student-t 95% CI, clipped to the metric's range]; "
+        "n/a: no value (perfect state has no estimate; a seed without an insertion has no first one).",
+        "",
+    ]
+    lines += _seed_note(info.get("seeds", []))
+    cols = ["Method", "seeds", *(label for _, label in DIAGNOSTIC_METRICS)]
+    lines += _md_table(cols, [[DISPLAY_NAMES[row["method"]], str(row["n_seeds"]),
+                               *(format_cell(row[m], m) for m, _ in DIAGNOSTIC_METRICS)] for row in rows])
+    atomic_write_bytes(Path(out) / "diagnostics.md", ("\n".join(lines) + "\n").encode())
     return doc

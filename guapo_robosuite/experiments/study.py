@@ -29,6 +29,8 @@ whichever engine (or machine) ran the job. ``DIR`` holds::
     table.md, table.csv, table.json      Table I: mean and Student-t 95 % CI over seeds, the paper's numbers beside
     curves.png                           Fig. 4: training success and steps to completion per iteration
     generalisation.md, generalisation.json
+    diagnostics.md, diagnostics.json     behind Table I: hole-estimate error, Ŝ_u size and coverage, final tip to
+                                         hole distance, training insertions (reporting.seed_diagnostics)
     videos/guapo-seed0-trial<i>.gif      Ŝ_u drawn, MB / RL marked, wrist view inset
     manifest.json                        versions, git commit, preset, seeds, engine, machine, wall time per job,
                                          failures with their tracebacks
@@ -579,6 +581,9 @@ def _build_reports(out: Path, preset: StudyPreset, seeds: int, detector: str,
     reporting.write_table(out, rows, info)
     curves = {m: [r["result"]["progress"] for k in ks if (r := records.get(learned_job_id(m, k))) and r["status"] == "ok"]
               for m in LEARNED_METHODS}
+    reporting.write_diagnostics(out, per_method, {
+        m: [(r["result"]["progress"] if (r := records.get(learned_job_id(m, k))) and r["status"] == "ok" else None)
+            for k in ks] for m in LEARNED_METHODS}, info)
     reporting.write_curves(out, curves, f"Training curves (Fig. 4), preset {preset.name}: mean over {seeds} seed(s)"
                            + (", band: 95% CI" if seeds > 1 else ""), horizon=preset.horizon)
     gen = {m: {"fixed": per_method[m], "moved": [result_of(learned_job_id(m, k), "moved") for k in ks],
@@ -794,13 +799,13 @@ def summary_lines(result: Mapping[str, Any]) -> list[str]:
     """A few lines for the CLI: where the files are, failures."""
     if result.get("report_only"):
         done = sum(s == "ok" for s in result["jobs"].values())
-        lines = [f"{result['out']}: table.md, table.csv, table.json, curves.png, generalisation.md rebuilt from "
+        lines = [f"{result['out']}: table.*, curves.png, generalisation.*, diagnostics.* rebuilt from "
                  f"{done} of {len(result['jobs'])} finished jobs"]
         if result["pending"]:
             lines.append(f"not finished yet: {', '.join(result['pending'])} (a failed job is listed here too; "
                          "manifest.json has its error)")
     else:
-        lines = [f"{result['out']}: table.md, table.csv, table.json, curves.png, generalisation.md, videos/, "
+        lines = [f"{result['out']}: table.*, curves.png, generalisation.*, diagnostics.*, videos/, "
                  f"manifest.json ({result['wall_time_s']:.0f} s)"]
     if result["failed"]:
         lines.append(f"failed jobs: {', '.join(result['failed'])} (tracebacks in {result['manifest']})")
