@@ -123,6 +123,28 @@ def test_gym_reset_seed_reproduces_box_pose() -> None:
     g.close()
 
 
+def test_gymnasium_make_builds_the_gym_env_from_robosuite_kwargs() -> None:
+    import gymnasium
+
+    from guapo_robosuite.environments import GYM_ENV_ID
+    from guapo_robosuite.errors import ConfigError
+
+    g = gymnasium.make(GYM_ENV_ID, horizon=3, use_wrist_camera=False, obs_keys=("robot0_joint_pos", "peg_tip_pos"))
+    try:
+        assert isinstance(g.unwrapped, PegInHoleGymEnv) and g.unwrapped.env.horizon == 3
+        g.reset(seed=5)
+        for _ in range(3):
+            _, _, terminated, truncated, _ = g.step(np.zeros(3, dtype=np.float32))
+        assert (terminated, truncated) == (False, True)
+        assert g.render().shape == (240, 320, 3)
+    finally:
+        g.close()
+    with pytest.raises(ConfigError, match="render_mode must be 'rgb_array' or None, got 'ansi'"):
+        PegInHoleGymEnv(render_mode="ansi", use_wrist_camera=False)
+    with pytest.raises(ConfigError, match="ignore_done=True"):
+        PegInHoleGymEnv(ignore_done=True, use_wrist_camera=False)
+
+
 def test_robosuite_task_flags_keep_their_robosuite_meaning() -> None:
     """use_camera_obs / use_object_obs / ignore_done, which robomimic's EnvRobosuite always passes."""
     env = robosuite.make("PegInHole", robots="Panda", horizon=5, use_camera_obs=False, use_object_obs=False, ignore_done=True)

@@ -21,6 +21,8 @@ from guapo_robosuite.environments.peg_in_hole import WRIST_CAMERA, PegInHole
 from guapo_robosuite.errors import ConfigError
 
 WRIST_IMAGE_KEY = f"{WRIST_CAMERA}_image"
+#: The gymnasium id of :class:`PegInHoleGymEnv`, registered by ``import guapo_robosuite``.
+GYM_ENV_ID = "guapo_robosuite/PegInHole-v0"
 #: Observation keys of the gymnasium env: proprioception, the peg tip and the wrist image.
 DEFAULT_OBS_KEYS: tuple[str, ...] = (
     "robot0_joint_pos",
@@ -37,17 +39,25 @@ class PegInHoleGymEnv(gym.Env[dict[str, NDArray[Any]], NDArray[np.float32]]):
     Args:
         env: an existing PegInHole env; if None, one is made with ``robosuite.make("PegInHole", **make_kwargs)``.
         obs_keys: robosuite observation keys to expose (vectors become float32 Boxes, images uint8 Boxes).
+        render_mode: ``"rgb_array"`` (the workspace camera; the only mode) or None.
         **make_kwargs: passed to ``robosuite.make`` (config fields such as ``reward_mode``, ``seed``...).
+
+    After ``import guapo_robosuite`` it is also ``gymnasium.make(GYM_ENV_ID, **make_kwargs)``.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
 
-    def __init__(self, env: PegInHole | None = None, obs_keys: Sequence[str] = DEFAULT_OBS_KEYS, **make_kwargs: Any):
+    def __init__(self, env: PegInHole | None = None, obs_keys: Sequence[str] = DEFAULT_OBS_KEYS,
+                 render_mode: str | None = "rgb_array", **make_kwargs: Any):
         super().__init__()
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise ConfigError(f"render_mode must be 'rgb_array' or None, got {render_mode!r}")
         self.env: PegInHole = env if env is not None else robosuite.make("PegInHole", robots="Panda", **make_kwargs)
         if not isinstance(self.env, PegInHole):
             raise ConfigError(f"env must be a PegInHole, got {type(self.env).__name__}")
-        self.render_mode = "rgb_array"
+        if self.env.ignore_done:
+            raise ConfigError("env has ignore_done=True: a gymnasium env's episodes must end (success or horizon)")
+        self.render_mode = render_mode
         obs = self.env.reset()
         missing = [k for k in obs_keys if k not in obs]
         if missing:
