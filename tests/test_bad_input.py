@@ -66,6 +66,12 @@ def test_unknown_setting_and_wrong_robot() -> None:
         robosuite.make("PegInHole", robots="Panda", use_object_ob=True, hole_size=0.03)
     with pytest.raises(ConfigError, match="'control_freq' is set by PegInHole itself"):
         robosuite.make("PegInHole", robots="Panda", control_freq=10)
+    for bad, match in (({"camera_names": "agentview"}, "camera_names must be 'robot0_eye_in_hand'"),
+                       ({"camera_heights": 84}, "camera_heights must be wrist_camera_size_px=64"),
+                       ({"camera_widths": [64, 84]}, r"camera_widths must be wrist_camera_size_px=64.*\[64, 84\]"),
+                       ({"camera_depths": True}, "camera_depths must be False or None")):
+        with pytest.raises(ConfigError, match=match):  # robosuite would silently ignore them (no camera obs)
+            robosuite.make("PegInHole", robots="Panda", **bad)
     for flag in ("use_camera_obs", "use_object_obs", "ignore_done"):
         with pytest.raises(ConfigError, match=f"{flag} must be a bool, got 'yes'"):
             robosuite.make("PegInHole", robots="Panda", **{flag: "yes"})

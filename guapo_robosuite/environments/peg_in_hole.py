@@ -74,6 +74,25 @@ _MANIPULATION_ENV_ARGS = frozenset(inspect.signature(ManipulationEnv.__init__).p
     "control_freq", "horizon", "ignore_done", "hard_reset", "seed"}
 
 
+def _check_camera_args(kwargs: Mapping[str, Any], wrist_px: int) -> None:
+    """robosuite's camera arguments, which robomimic's tools pass, must ask for what PegInHole renders: the wrist
+    camera only, ``wrist_px`` square, RGB. A ConfigError names the argument, else it would be silently ignored."""
+
+    def as_list(value: Any) -> list[Any]:
+        return list(value) if isinstance(value, (list, tuple)) else [value]
+
+    if "camera_names" in kwargs and as_list(kwargs["camera_names"]) != [WRIST_CAMERA]:
+        raise ConfigError(f"camera_names must be {WRIST_CAMERA!r}, the only camera PegInHole observes "
+                          f"(use_wrist_camera), got {kwargs['camera_names']!r}")
+    for name in ("camera_heights", "camera_widths"):
+        if name in kwargs and any(v != wrist_px for v in as_list(kwargs[name])):
+            raise ConfigError(f"{name} must be wrist_camera_size_px={wrist_px} (set that field to change the "
+                              f"wrist image size), got {kwargs[name]!r}")
+    for name in ("camera_depths", "camera_segmentations"):
+        if any(v not in (False, None) for v in as_list(kwargs.get(name))):
+            raise ConfigError(f"{name} must be False or None: PegInHole renders RGB only, got {kwargs[name]!r}")
+
+
 class PegInHole(ManipulationEnv):
     """Peg insertion into a box with a hole (Lee, Florensa et al., ICRA 2020, §IV–V).
 
@@ -139,6 +158,7 @@ class PegInHole(ManipulationEnv):
         if unknown:  # robosuite would raise a bare TypeError for the first one only
             raise ConfigError(f"unknown PegInHole argument(s) {unknown}: neither PegInHoleConfig fields nor robosuite "
                               f"ManipulationEnv arguments (those are {sorted(_MANIPULATION_ENV_ARGS)})")
+        _check_camera_args(kwargs, self.config.wrist_camera_size_px)
         if controller_configs is None:
             controller_configs = default_controller_config(self.config.action_scale_m)
 
