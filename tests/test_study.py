@@ -89,6 +89,11 @@ def test_end_to_end_every_file_and_seven_rows_with_cis() -> None:
     assert diag["mb-perfect"]["hole_error_cm"]["mean"] is None and diag["mb-dope"]["hole_error_cm"]["mean"] > 0
     assert diag["guapo"]["training_insertions"]["mean"] is not None and diag["mb-dope"]["training_insertions"]["mean"] is None
     assert all(r["final_tip_to_hole_cm"]["mean"] > 0 for r in diag.values())
+    for method in LEARNED_METHODS:  # each learned trial records π_RL's steps and mean |a_RL| per axis
+        for e in load(out / "jobs" / f"{method}-seed0.json")["result"]["evaluation"]["episodes"]:
+            a = e["rl_action_abs_mean"]
+            assert e["rl_steps"] >= 0 and (a is None) == (e["rl_steps"] == 0)
+            assert a is None or (len(a) == 3 and all(0.0 <= v <= 1.0 for v in a))
     manifest = load(out / "manifest.json")
     assert manifest["preset"]["name"] == "tiny" and manifest["seeds"]["training"] == list(range(SEEDS))
     assert set(manifest["seeds"]["evaluation"]).isdisjoint(manifest["seeds"]["training"])
@@ -249,11 +254,13 @@ def test_seed_diagnostics_reduce_episodes_and_progress() -> None:
     """diagnostics.*: means, medians and shares over trials; training insertions from progress rows."""
     from guapo_robosuite.experiments.reporting import seed_diagnostics
 
-    def ep(err: float | None, ratio: float, covered: bool, tip_m: float, failed: bool = False) -> dict[str, Any]:
-        return {"final_tip_to_hole_m": tip_m,
+    def ep(err: float | None, ratio: float, covered: bool, tip_m: float, failed: bool = False,
+           rl_abs: list[float] | None = None) -> dict[str, Any]:
+        return {"final_tip_to_hole_m": tip_m, "rl_action_abs_mean": rl_abs,
                 "perception": {"failed": failed, "hole_error_cm": err, "volume_ratio": ratio, "covered": covered}}
 
-    evaluation = {"episodes": [ep(1.0, 10.0, True, 0.01), ep(3.0, 30.0, False, 0.05), ep(2.0, 20.0, True, 0.02),
+    evaluation = {"episodes": [ep(1.0, 10.0, True, 0.01, rl_abs=[0.9, 0.7, 0.1]), ep(3.0, 30.0, False, 0.05),
+                               ep(2.0, 20.0, True, 0.02, rl_abs=[0.1, 0.3, 1.0]),
                                ep(None, 99.0, False, 0.04, failed=True)]}  # a perception failure: no perception columns
     progress = [{"iteration": 1, "episodes": 2, "success": 0.0}, {"iteration": 2, "episodes": 4, "success": 0.5},
                 {"iteration": 3, "episodes": 6, "success": 1.0}]
@@ -261,6 +268,7 @@ def test_seed_diagnostics_reduce_episodes_and_progress() -> None:
     assert d["hole_error_cm"] == pytest.approx(2.0) and d["S_u_hat_volume_ratio"] == pytest.approx(20.0)
     assert d["S_u_hat_covers_S_u"] == pytest.approx(2 / 3) and d["final_tip_to_hole_cm"] == pytest.approx(3.0)
     assert d["training_insertions"] == 3 and d["first_insertion_iteration"] == 2
+    assert d["rl_lateral_action_abs"] == pytest.approx((0.8 + 0.2) / 2)  # trials without π_RL steps left out
     none = seed_diagnostics({"episodes": [{"final_tip_to_hole_m": 0.03, "perception": None}]},
                             [{"iteration": 1, "episodes": 2, "success": 0.0}])
     assert none["hole_error_cm"] is None and none["training_insertions"] == 0 and none["first_insertion_iteration"] is None

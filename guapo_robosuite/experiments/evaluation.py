@@ -35,7 +35,8 @@ class Method:
     """A policy plus what it must do at the start of each episode.
 
     ``perception`` is set for methods that estimate the hole; ``last_estimate`` then holds the
-    estimate of the current episode, for the trial record.
+    estimate of the current episode, for the trial record. ``episode_stats``, when set, returns what the
+    policy gathered over the episode (the learned methods: π_RL's steps and mean |a_RL|), merged into the record.
     """
 
     name: str
@@ -43,6 +44,7 @@ class Method:
     setup: EpisodeSetup
     perception: EnvPerception | None = None
     last_estimate: PoseEstimate | None = None
+    episode_stats: Callable[[], dict[str, Any]] | None = None
 
 
 def _scripted(name: str, noise_std_m: float, perceive: bool) -> Callable[[PegInHole, str], Method]:
@@ -143,6 +145,8 @@ def run_episode(env: PegInHole, method: Method, seed: int) -> dict[str, Any]:
     if method.last_estimate is not None:
         est = method.last_estimate
         record["perception"] = trial_record(est, env.hole_pos_world, env.S_u)
+    if method.episode_stats is not None:
+        record.update(method.episode_stats())
     return {
         **record,
         "episode_seed": seed,

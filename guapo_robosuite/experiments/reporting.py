@@ -38,12 +38,13 @@ DIAGNOSTIC_METRICS: tuple[tuple[str, str], ...] = (
     ("S_u_hat_volume_ratio", "vol Ŝ_u / vol S_u"),
     ("S_u_hat_covers_S_u", "% Ŝ_u ⊇ S_u"),
     ("final_tip_to_hole_cm", "Final tip to hole opening, cm"),
+    ("rl_lateral_action_abs", "π_RL lateral \\|a\\|"),
     ("training_insertions", "Training insertions"),
     ("first_insertion_iteration", "First insertion, iteration"),
 )
 RATE_METRICS = frozenset({"success_rate", "entered_S_u", "entered_S_u_hat", "S_u_hat_covers_S_u"})
 #: Decimals shown in Markdown for the non-rate metrics that need more than one.
-DECIMALS = {"hole_error_cm": 2, "final_tip_to_hole_cm": 2}
+DECIMALS = {"hole_error_cm": 2, "final_tip_to_hole_cm": 2, "rl_lateral_action_abs": 2}
 #: Paper Table I (real robot, 30 trials; rates as fractions, None = "n/a").
 PAPER_TABLE: dict[str, dict[str, float | None]] = {
     "mb-perfect": {"success_rate": 1.0, "avg_steps_to_success": 158.3, "entered_S_u": 1.0, "entered_S_u_hat": 1.0},
@@ -362,7 +363,10 @@ def seed_diagnostics(evaluation: Mapping[str, Any] | None,
     ``hole_error_cm`` = mean ‖μ̂_hole − p_hole‖ (cm); ``S_u_hat_volume_ratio`` = median vol(Ŝ_u) / vol(S_u);
     ``S_u_hat_covers_S_u`` = fraction of trials with Ŝ_u ⊇ S_u (the paper's super-set assumption, §III-B);
     ``final_tip_to_hole_cm`` = median distance from the peg tip to the hole opening at the episode's end
-    (about 3 cm for an insertion, the tip sits below the opening). From ``progress`` (the learned methods'
+    (about 3 cm for an insertion, the tip sits below the opening); ``rl_lateral_action_abs`` = mean over the
+    trials with π_RL steps of (|a_x| + |a_y|) / 2, the trial's mean sideways action of the deterministic
+    π_RL in [0, 1] (a π_RL that pushes sideways at full scale drives the peg to the edge of Ŝ_u instead of
+    searching around μ̂_hole; older records without ``rl_action_abs_mean`` give None). From ``progress`` (the learned methods'
     progress.csv rows): ``training_insertions`` = Σ_i success_i · (episodes_i − episodes_{i−1}) and
     ``first_insertion_iteration``, the first iteration with one (None when there was none; the seed then
     drops out of that column's mean).
@@ -375,10 +379,12 @@ def seed_diagnostics(evaluation: Mapping[str, Any] | None,
         ratios = [float(q["volume_ratio"]) for q in seen if q.get("volume_ratio") is not None]
         covered = [bool(q["covered"]) for q in seen if q.get("covered") is not None]
         tips_cm = [100.0 * float(e["final_tip_to_hole_m"]) for e in eps if e.get("final_tip_to_hole_m") is not None]
+        lateral = [(abs(a[0]) + abs(a[1])) / 2.0 for e in eps if (a := e.get("rl_action_abs_mean")) is not None]
         out["hole_error_cm"] = float(np.mean(errors)) if errors else None
         out["S_u_hat_volume_ratio"] = float(np.median(ratios)) if ratios else None
         out["S_u_hat_covers_S_u"] = float(np.mean(covered)) if covered else None
         out["final_tip_to_hole_cm"] = float(np.median(tips_cm)) if tips_cm else None
+        out["rl_lateral_action_abs"] = float(np.mean(lateral)) if lateral else None
     if progress:
         inserted, first, before = 0, None, 0
         for row in progress:
@@ -424,8 +430,8 @@ def write_diagnostics(
         f"Preset `{info.get('preset')}`, detector `{info.get('detector')}`, the Table I evaluation trials. Per seed: "
         "the mean hole-estimate error, the median Ŝ_u/S_u volume ratio, the share of trials whose Ŝ_u contains "
         "S_u, the median final distance from the peg tip to the hole opening (an insertion ends about 3 cm "
-        "below it) and, for the learned methods, the insertions in the training episodes and the first "
-        "iteration with one. Each cell: mean over seeds [Student-t 95% CI, clipped to the metric's range]; "
+        "below it) and, for the learned methods, π_RL's mean sideways action (|a_x| + |a_y|) / 2 in [0, 1], the "
+        "insertions in the training episodes and the first iteration with one. Each cell: mean over seeds [Student-t 95% CI, clipped to the metric's range]; "
         "n/a: no value (perfect state has no estimate; a seed without an insertion has no first one).",
         "",
     ]

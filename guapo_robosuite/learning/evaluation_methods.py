@@ -72,6 +72,7 @@ class HybridPolicy:
         self.encoder = encoder
         self.env = env
         self.rl_steps = 0
+        self._rl_abs_sum = np.zeros(3)  # (3,) Σ |a_RL| over this episode's RL steps
 
     @property
     def mode(self) -> str:
@@ -82,8 +83,16 @@ class HybridPolicy:
         self.controller.set_localization(loc)
 
     def reset(self) -> None:
-        """New episode: the switch is stateless; the RL-step counter restarts."""
+        """New episode: the switch is stateless; the RL-step counter and action sums restart."""
         self.rl_steps = 0
+        self._rl_abs_sum = np.zeros(3)
+
+    def episode_stats(self) -> dict[str, Any]:
+        """This episode's ``rl_steps`` and ``rl_action_abs_mean``: mean |a_RL| per world axis (x, y, z) of the
+        deterministic SAC action, in [0, 1] (None without RL steps). A π_RL that never found the hole tends to
+        saturate sideways (|a| near 1), which carries the peg to the edge of Ŝ_u, where π_MB takes over."""
+        mean = None if self.rl_steps == 0 else (self._rl_abs_sum / self.rl_steps).tolist()
+        return {"rl_steps": self.rl_steps, "rl_action_abs_mean": mean}
 
     def predict(self, obs: Mapping[str, NDArray[np.float64]]) -> NDArray[np.float64]:
         """Eq. 2 (GUAPO) / a_RL (SAC) / clip(a_MB + a_RL) (Residual) with the deterministic SAC action."""
@@ -96,8 +105,10 @@ class HybridPolicy:
             full = {**obs, WRIST_IMAGE_KEY: self.env.render_wrist()}
         o = self.controller.observation(self.encoder, full, tip)  # (71,) or (74,)
         a_rl, _ = self.actor.predict(o, deterministic=True)
-        executed, _, _ = self.controller.act(tip, np.asarray(a_rl, dtype=np.float64))
+        a_rl = np.asarray(a_rl, dtype=np.float64).reshape(3)  # (3,) in [-1, 1]
+        executed, _, _ = self.controller.act(tip, a_rl)
         self.rl_steps += 1
+        self._rl_abs_sum += np.abs(a_rl)
         return np.asarray(executed, dtype=np.float64)
 
 
@@ -169,7 +180,8 @@ def load_learned_method(
         raise ConfigError(f"{str(ckpt)!r} was trained with box_placement='random': only setting='moved' applies")
     policy = HybridPolicy(name, actor, encoder, env, rl_action_scale=config.rl_action_scale, attractor=attractor_for(config))
     estimator = EstimatorConfig(covariance_scale=config.perception_covariance_scale)
-    method = Method(f"{name}", policy, lambda env, seed: None, perception=EnvPerception(env, detector, config=estimator))
+    method = Method(f"{name}", policy, lambda env, seed: None, perception=EnvPerception(env, detector, config=estimator),
+                    episode_stats=policy.episode_stats)
 
     def setup(env: PegInHole, episode_seed: int) -> None:
         loc = Localization()
