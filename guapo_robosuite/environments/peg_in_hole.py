@@ -151,7 +151,7 @@ class PegInHole(ManipulationEnv):
         robot_list = [robots] if isinstance(robots, str) else list(robots)
         if robot_list != ["Panda"]:
             raise ConfigError(f"robots must be 'Panda' (the paper's robot), got {robots!r}")
-        for name in ("gripper_types", "horizon", "control_freq"):
+        for name in ("gripper_types", "control_freq"):  # (horizon is a config field, taken above)
             if name in kwargs:
                 raise ConfigError(f"{name!r} is set by PegInHole itself; use the task config fields instead")
         unknown = sorted(set(kwargs) - _MANIPULATION_ENV_ARGS)

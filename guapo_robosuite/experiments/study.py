@@ -579,11 +579,10 @@ def _build_reports(out: Path, preset: StudyPreset, seeds: int, detector: str,
             "detector": detector, "eval_trials": preset.eval_trials, "horizon": preset.horizon}
     rows = reporting.table_rows(per_method)
     reporting.write_table(out, rows, info)
-    curves = {m: [r["result"]["progress"] for k in ks if (r := records.get(learned_job_id(m, k))) and r["status"] == "ok"]
-              for m in LEARNED_METHODS}
-    reporting.write_diagnostics(out, per_method, {
-        m: [(r["result"]["progress"] if (r := records.get(learned_job_id(m, k))) and r["status"] == "ok" else None)
-            for k in ks] for m in LEARNED_METHODS}, info)
+    progress = {m: [r["result"]["progress"] if (r := records.get(learned_job_id(m, k))) and r["status"] == "ok" else None
+                    for k in ks] for m in LEARNED_METHODS}  # per seed, None: not finished
+    reporting.write_diagnostics(out, per_method, progress, info)
+    curves = {m: [rows for rows in runs if rows is not None] for m, runs in progress.items()}
     reporting.write_curves(out, curves, f"Training curves (Fig. 4), preset {preset.name}: mean over {seeds} seed(s)"
                            + (", band: 95% CI" if seeds > 1 else ""), horizon=preset.horizon)
     gen = {m: {"fixed": per_method[m], "moved": [result_of(learned_job_id(m, k), "moved") for k in ks],
