@@ -233,8 +233,9 @@ def write_curves(
     n_its = max((len(rows) for runs in curves.values() for rows in runs), default=1)
     any_steps = any(v is not None for m in series.values() for v in m["steps_to_success"]["mean"])
     if not any_steps:
-        axes[1].text(0.5, 0.5, "no successful training episode yet", ha="center", va="center",
+        axes[1].text(0.5, 0.5, "no successful training episode", ha="center", va="center",
                      transform=axes[1].transAxes, color="0.4")
+        axes[1].set_ylim(0, horizon if horizon else 1)  # an empty panel keeps the steps scale, not matplotlib's ±0.05
     axes[0].set_ylabel("training success rate")
     axes[0].set_ylim(-0.05, 1.05)
     axes[1].set_ylabel("steps to completion (successful episodes)")
