@@ -297,3 +297,18 @@ def test_report_only_rebuilds_the_reports_from_the_finished_jobs_and_runs_nothin
     assert "not finished yet" in proc.stdout and "guapo-seed0" in proc.stdout
     with pytest.raises(ConfigError, match="holds no study"):
         reproduce("tiny", SEEDS, tmp_path / "empty", progress=False, report_only=True)
+
+
+def test_a_finished_job_trained_with_another_train_config_is_refused(tmp_path: Path) -> None:
+    """A changed code default must not mix old and new trainings in one table: the rerun names the field."""
+    out = copy_of(tmp_path)
+    path = out / "jobs" / "guapo-seed0.json"
+    record = load(path)
+    assert record["result"]["train_config"]["rl_action_scale"] == 0.5  # the default it was trained with
+    record["result"]["train_config"]["rl_action_scale"] = 1.0  # as if trained before the default changed
+    path.write_text(json.dumps(record))
+    before = {p: p.stat().st_mtime_ns for p in (out / "jobs").iterdir()}
+    for report_only in (False, True):
+        with pytest.raises(ConfigError, match=r"'guapo-seed0'.*rl_action_scale=1\.0 \(this code: 0\.5\)"):
+            reproduce("tiny", SEEDS, out, workers=1, progress=False, report_only=report_only)
+    assert {p: p.stat().st_mtime_ns for p in (out / "jobs").iterdir()} == before  # nothing was rerun or lost

@@ -66,13 +66,18 @@ import traceback
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.experiments.evaluation import ALL_METHODS, LEARNED_METHODS
 from guapo_robosuite.fileio import atomic_write_bytes, atomic_write_json, remove_stale_temp_files
 from guapo_robosuite.geometry import check_int
 
+if TYPE_CHECKING:
+    from guapo_robosuite.learning.training import TrainConfig
+
+RECORDED_VAE_PATH = "vae.pt"
+"""``vae_path`` as a learned job's record keeps it (the job's own copy, relative to its work folder)."""
 #: Evaluation seed of seed index k: EVAL_SEED_BASE + k (training uses k itself).
 EVAL_SEED_BASE = 10_000
 #: Seed of the out-of-range evaluation of seed index k: GENERALISATION_SEED_BASE + k.
@@ -326,20 +331,33 @@ def _read_progress(path: Path) -> list[dict[str, Any]]:
     return read_progress(path)
 
 
-def _job_learned(spec: JobSpec, work: Path) -> tuple[dict[str, Any], Artifacts]:
-    from guapo_robosuite.experiments.evaluation import evaluate
-    from guapo_robosuite.learning.training import TrainConfig, train
+def learned_train_config(spec: JobSpec, vae_path: str) -> TrainConfig:
+    """The :class:`TrainConfig` of a learned job: the preset's schedule, every other field the code's default.
+
+    A finished job's record keeps it (``result["train_config"]``, with ``vae_path="vae.pt"``), and a rerun
+    refuses a folder whose finished jobs were trained with another one (:func:`_check_train_config`).
+    """
+    from guapo_robosuite.learning.training import TrainConfig
 
     p = spec.preset
-    assert spec.method is not None and spec.train_seed is not None and spec.eval_seed is not None
-    run = work / "run"
-    config = TrainConfig(
+    assert spec.method is not None and spec.train_seed is not None
+    return TrainConfig(
         method=spec.method,  # type: ignore[arg-type]
-        vae_path=str(work / "vae.pt"), detector=spec.detector,  # type: ignore[arg-type]
+        vae_path=vae_path, detector=spec.detector,  # type: ignore[arg-type]
         iterations=p.iterations, episodes_per_iteration=p.episodes_per_iteration, horizon=p.horizon,
         seed=spec.train_seed, box_placement="fixed", learning_starts=p.learning_starts, batch_size=p.batch_size,
         buffer_size=p.buffer_size, net_arch=p.net_arch,
     )
+
+
+def _job_learned(spec: JobSpec, work: Path) -> tuple[dict[str, Any], Artifacts]:
+    from guapo_robosuite.experiments.evaluation import evaluate
+    from guapo_robosuite.learning.training import train
+
+    p = spec.preset
+    assert spec.method is not None and spec.eval_seed is not None
+    run = work / "run"
+    config = learned_train_config(spec, str(work / "vae.pt"))
     summary = train(config, run, resume=True, progress=False)
     rel = _run_dir(spec.method, spec.seed_index)
     fixed = evaluate(spec.method, trials=p.eval_trials, seed=spec.eval_seed, env_kwargs=_eval_env_kwargs(p),
@@ -351,7 +369,7 @@ def _job_learned(spec: JobSpec, work: Path) -> tuple[dict[str, Any], Artifacts]:
     train_summary["final"] = {k: v for k, v in (summary.get("final") or {}).items() if k not in wall}
     result = {
         "train": train_summary,
-        "train_config": config.replace(vae_path="vae.pt").to_dict(),
+        "train_config": config.replace(vae_path=RECORDED_VAE_PATH).to_dict(),
         "progress": [{k: v for k, v in r.items() if k not in wall}
                      for r in _read_progress(run / "progress.csv")],
         "evaluation": _sanitize_eval(fixed, rel),
@@ -478,9 +496,35 @@ def _load_record(out: Path, spec: JobSpec) -> dict[str, Any] | None:
     return record
 
 
+def _check_train_config(spec: JobSpec, record: Mapping[str, Any]) -> None:
+    """Refuse a finished learned job trained with another :class:`TrainConfig` than this code would use.
+
+    The job spec holds the preset, not the code's defaults, so a changed default (say ``rl_action_scale``)
+    would otherwise mix old and new trainings in one table without a word.
+    """
+    saved = (record.get("result") or {}).get("train_config")
+    if spec.kind != "learned" or not isinstance(saved, dict):
+        return
+    mine = json.loads(json.dumps(learned_train_config(spec, RECORDED_VAE_PATH).to_dict()))
+    differing = sorted(k for k in set(mine) | set(saved) if mine.get(k) != saved.get(k))
+    if differing:
+        shown = ", ".join(f"{k}={saved.get(k)!r} (this code: {mine.get(k)!r})" for k in differing)
+        raise ConfigError(
+            f"finished job {spec.job_id!r} was trained with another TrainConfig: {shown}; "
+            "use another --out, or delete its jobs/ record to retrain it"
+        )
+
+
 def _finished_records(out: Path, specs: Sequence[JobSpec]) -> dict[str, dict[str, Any]]:
-    """Job id → finished record, for the jobs of ``specs`` that :func:`_load_record` accepts."""
-    return {s.job_id: rec for s in specs if (rec := _load_record(out, s)) is not None}
+    """Job id → finished record, for the jobs of ``specs`` that :func:`_load_record` accepts.
+
+    Raises :class:`ConfigError` if a finished learned job was trained with another config (:func:`_check_train_config`).
+    """
+    records = {s.job_id: rec for s in specs if (rec := _load_record(out, s)) is not None}
+    for s in specs:
+        if s.job_id in records:
+            _check_train_config(s, records[s.job_id])
+    return records
 
 
 def _inputs_for(out: Path, spec: JobSpec) -> dict[str, bytes]:
