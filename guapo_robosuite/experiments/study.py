@@ -520,10 +520,11 @@ def _finished_records(out: Path, specs: Sequence[JobSpec]) -> dict[str, dict[str
 
     Raises :class:`ConfigError` if a finished learned job was trained with another config (:func:`_check_train_config`).
     """
-    records = {s.job_id: rec for s in specs if (rec := _load_record(out, s)) is not None}
+    records = {}
     for s in specs:
-        if s.job_id in records:
-            _check_train_config(s, records[s.job_id])
+        if (rec := _load_record(out, s)) is not None:
+            _check_train_config(s, rec)
+            records[s.job_id] = rec
     return records
 
 
