@@ -84,3 +84,108 @@ def test_mb_and_rl_steps_through_the_wrapper() -> None:
         assert any(kinds) and not all(kinds)
     finally:
         genv.close()
+
+
+# ------------------------------------------------------------------------------------------------
+# π_RL's decision transitions (the semi-MDP inside the switch)
+# ------------------------------------------------------------------------------------------------
+def _fold(gamma: float, steps: list[tuple[bool, float, bool]], end: str = "none"):
+    """Feed DecisionTransitions with (rl_acted, reward, rl_next) steps; o_t = t; returns the transitions."""
+    from guapo_robosuite.learning.replay import DecisionTransitions
+
+    folder = DecisionTransitions(gamma)
+    out = []
+    for t, (rl, r, rl_next) in enumerate(steps):
+        last = t == len(steps) - 1
+        tr = folder.step(np.array([t], np.float32), np.full(3, t, np.float32), r, np.array([t + 1], np.float32),
+                         rl_acted=rl, rl_next=rl_next, terminated=last and end == "success",
+                         truncated=last and end == "timeout", info={})
+        if tr is not None:
+            out.append(tr)
+    return out
+
+
+def test_an_mb_stretch_is_folded_into_the_rl_step_before_it_with_gamma_to_the_k() -> None:
+    g = 0.9
+    # t=0 MB approach, t=1 RL (leaves Ŝ_u), t=2..4 MB, t=5 RL (stays), t=6 RL
+    steps = [(False, -1.0, True), (True, -1.0, False), (False, -1.0, False), (False, -1.0, False),
+             (False, -1.0, True), (True, -1.0, True), (True, -1.0, True)]
+    trs = _fold(g, steps)
+    assert [float(t.obs[0]) for t in trs] == [1.0, 5.0, 6.0]  # stored states are exactly π_RL's decision states
+    first = trs[0]
+    assert first.steps == 4 and float(first.next_obs[0]) == 5.0  # bootstraps at the next π_RL state, not at s_2
+    assert first.reward == pytest.approx(-(1 + g + g**2 + g**3))
+    assert first.discount == pytest.approx(g**4)
+    np.testing.assert_array_equal(first.action, np.full(3, 1.0))  # the action executed at the decision
+    assert trs[1].steps == 1 and trs[1].discount == pytest.approx(g)
+
+
+def test_a_stretch_that_ends_the_episode_terminates_or_truncates_the_decision() -> None:
+    g = 0.99
+    success = _fold(g, [(True, -1.0, False), (False, -1.0, False), (False, 0.0, False)], end="success")
+    assert len(success) == 1 and success[0].terminated and not success[0].truncated
+    assert success[0].reward == pytest.approx(-1 - g) and success[0].steps == 3
+    timeout = _fold(g, [(True, -1.0, False), (False, -1.0, False)], end="timeout")
+    assert len(timeout) == 1 and timeout[0].truncated and not timeout[0].terminated
+    assert _fold(g, [(False, -1.0, False), (False, -1.0, False)], end="timeout") == []  # no π_RL decision, nothing
+
+
+def test_the_buffer_samples_each_transitions_own_discount_into_sacs_target() -> None:
+    """SB3's SAC.train and fast_train both bootstrap with γᵏ: a k-step transition's target is r + γᵏ V(s')."""
+    from stable_baselines3 import SAC
+
+    from guapo_robosuite.learning.fast_sac import fast_train
+    from guapo_robosuite.learning.replay import DISCOUNT_KEY
+
+    buf = make_buffer(size=10)
+    obs = np.zeros((1, 4), np.float32)
+    for k in (1, 3, 7):
+        buf.add(obs, obs, np.zeros((1, 3)), np.array([-1.0]), np.array([0.0]),
+                [{REPLAY_ACTION_KEY: np.zeros(3), DISCOUNT_KEY: 0.9**k}])
+    np.random.seed(0)
+    s = buf.sample(64)
+    assert s.discounts is not None
+    np.testing.assert_allclose(np.unique(s.discounts.numpy()), sorted(0.9**k for k in (1, 3, 7)), rtol=1e-6)
+
+    def model() -> SAC:
+        import gymnasium as gym
+
+        class Dummy(gym.Env):  # type: ignore[type-arg]  # SAC only reads the spaces
+            observation_space = spaces.Box(-np.inf, np.inf, (4,), np.float32)
+            action_space = spaces.Box(-1, 1, (3,), np.float32)
+
+        m = SAC("MlpPolicy", Dummy(), replay_buffer_class=ExecutedActionReplayBuffer, buffer_size=10,
+                replay_buffer_kwargs={"gamma": 0.9}, gamma=0.9, seed=0, device="cpu", learning_starts=0)
+        rng = np.random.default_rng(1)
+        for k in range(8):
+            o = rng.normal(size=(1, 4)).astype(np.float32)
+            m.replay_buffer.add(o, o + 1, np.zeros((1, 3)), np.array([-1.0]), np.array([0.0]),
+                                [{REPLAY_ACTION_KEY: rng.uniform(-2, 2, 3), DISCOUNT_KEY: 0.9 ** (k + 1)}])
+        from stable_baselines3.common.logger import configure
+
+        m.set_logger(configure(None, []))
+        return m
+
+    a, b = model(), model()
+    torch.manual_seed(0), np.random.seed(0)
+    SAC.train(a, 3, 8)
+    torch.manual_seed(0), np.random.seed(0)
+    fast_train(b, 3, 8, fused_adam=False)
+    for pa, pb in zip(a.policy.parameters(), b.policy.parameters(), strict=True):
+        torch.testing.assert_close(pa, pb, rtol=0, atol=0)
+    other = model()
+    other.replay_buffer.discounts[:] = 0.9  # the same data read as one-step transitions trains differently
+    torch.manual_seed(0), np.random.seed(0)
+    SAC.train(other, 3, 8)
+    assert any(not torch.equal(pa, po) for pa, po in zip(a.critic.parameters(), other.critic.parameters(), strict=True))
+
+
+def test_discounts_survive_the_checkpoint_arrays() -> None:
+    from guapo_robosuite.learning.replay import DISCOUNT_KEY
+
+    buf = make_buffer(size=5)
+    o = np.zeros((1, 4), np.float32)
+    buf.add(o, o, np.zeros((1, 3)), np.array([-1.0]), np.array([0.0]), [{REPLAY_ACTION_KEY: np.zeros(3), DISCOUNT_KEY: 0.5}])
+    other = make_buffer(size=5)
+    other.load_state_arrays(buf.state_arrays())
+    assert other.discounts[0, 0] == pytest.approx(0.5)

@@ -27,9 +27,10 @@ def test_rl_actions_are_executed_scaled_and_stored_unscaled() -> None:
     assert rl
     np.testing.assert_allclose(executed, [0.25, -0.1, 0.05])
     np.testing.assert_allclose(replay, [1.0, -0.4, 0.2])
-    executed, replay, rl = c.act(outside, np.zeros(3))  # the attractor acts; replay = executed / scale, clipped
+    executed, replay, rl = c.act(outside, np.zeros(3))  # the attractor acts; replay = executed / scale, exactly
     assert not rl
-    np.testing.assert_allclose(replay, np.clip(executed / 0.25, -1, 1))
+    np.testing.assert_allclose(replay * 0.25, executed)
+    assert np.abs(replay).max() > 1.0  # a π_MB step longer than π_RL's range keeps its length and direction
     executed, replay, _ = _controller("sac", 0.5).act(outside, np.array([0.8, 0.0, -1.0]))
     np.testing.assert_allclose(executed, [0.4, 0.0, -0.5])
     np.testing.assert_allclose(replay, [0.8, 0.0, -1.0])

@@ -37,8 +37,9 @@ def rows(out: Path) -> list[dict[str, str]]:
 @pytest.mark.parametrize("method", ["guapo", "sac", "residual"])
 def test_each_method_trains(method: str, vae_file: str, tmp_path: Path) -> None:
     out = tmp_path / method
-    result = train(small(vae_file, method=method), out, progress=False)
-    assert result["iterations"] == 2 and 2 <= result["env_steps"] <= 2 * 2 * 40
+    horizon = 120 if method == "guapo" else 40  # GUAPO's π_MB needs ~40 steps to bring the tip into Ŝ_u
+    result = train(small(vae_file, method=method, horizon=horizon), out, progress=False)
+    assert result["iterations"] == 2 and 2 <= result["env_steps"] <= 2 * 2 * horizon
     with open(out / "progress.csv") as f:
         table = list(csv.DictReader(f))
     assert [r["iteration"] for r in table] == ["1", "2"] and list(table[0]) == list(PROGRESS_COLUMNS)
@@ -47,13 +48,29 @@ def test_each_method_trains(method: str, vae_file: str, tmp_path: Path) -> None:
     for name in ("meta.json", "policy.pt", "optim.pt", "replay.npz", "state.json"):
         assert (ckpt / name).is_file()
     with np.load(ckpt / "replay.npz", allow_pickle=False) as data:
-        assert data["observations"].shape == (result["env_steps"], 1, 71 if method == "guapo" else 74)
-        assert np.all(np.abs(data["actions"]) <= 1.0)
+        n = data["observations"].shape[0]
+        assert data["observations"].shape == (n, 1, 71 if method == "guapo" else 74)
+        assert np.all(np.abs(data["actions"]) <= 1.0)  # every stored transition is a π_RL decision
+        if method == "guapo":  # π_MB's approach is folded away; its stretches inside decisions have γᵏ < γ
+            assert 0 < n < result["env_steps"]
+            assert np.all(data["discounts"] <= 0.99 + 1e-6) and np.any(data["discounts"] < 0.99 - 1e-6)
+        else:
+            assert n == result["env_steps"] and np.allclose(data["discounts"], 0.99)
     assert any((out / "tb").rglob("events.out.tfevents*"))
     if method == "guapo":
         assert float(table[0]["rl_fraction"]) < 1.0  # π_MB drove part of the way
     else:
         assert float(table[0]["rl_fraction"]) == 1.0
+
+
+@pytest.mark.parametrize("hold", [True, False])
+def test_alpha_stays_at_its_initial_value_until_the_first_success(hold: bool, vae_file: str, tmp_path: Path) -> None:
+    """ent_coef_hold_until_success: no insertion in 120-step episodes, so α stays 0.1; SB3's default tuning moves it."""
+    cfg = small(vae_file, ent_coef_hold_until_success=hold, horizon=120)
+    train(cfg, tmp_path / "run", progress=False)
+    optim = torch.load(resolve_checkpoint(tmp_path / "run") / "optim.pt", weights_only=True)
+    alpha = float(torch.exp(optim["log_ent_coef"]).item())
+    assert (alpha == pytest.approx(0.1, rel=1e-6)) == hold, alpha
 
 
 def test_resume_gives_the_same_run_bitwise(vae_file: str, tmp_path: Path) -> None:

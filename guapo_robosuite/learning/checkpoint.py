@@ -250,6 +250,7 @@ def _load_replay(model: SAC, path: Path) -> None:
         "rewards": buffer.rewards.shape[1:],
         "dones": buffer.dones.shape[1:],
         "timeouts": buffer.timeouts.shape[1:],
+        **({"discounts": buffer.discounts.shape[1:]} if "discounts" in arrays else {}),
     }
     for key, shape in expect.items():
         if arrays[key].shape != (n, *shape):

@@ -10,8 +10,9 @@ steps, exactly the maths and order of operations of ``stable_baselines3.sac.SAC.
    with log σ clamped to [−20, 2].
 3. Entropy coefficient (learnt α): α = exp(log α) *before* this step's update;
    J(log α) = −mean(log α · (log π(ã|s) + H̄)) with H̄ the target entropy; one Adam step on log α.
-4. Soft target: y = r + (1 − d) · γ · (min_k Q̄_k(s', a') − α · log π(a'|s')), a' ~ π(·|s') (a second ε draw),
-   without gradients, Q̄_k the target critics.
+4. Soft target: y = r + (1 − d) · γ_i · (min_k Q̄_k(s', a') − α · log π(a'|s')), a' ~ π(·|s') (a second ε draw),
+   without gradients, Q̄_k the target critics; γ_i is the transition's own discount (the buffer's ``discounts``:
+   γᵏ for a k-step decision transition, :mod:`~guapo_robosuite.learning.replay`; γ for a plain ReplayBuffer).
 5. Critic: J_Q = ½ Σ_k mean((Q_k(s, a) − y)²); one Adam step on the critics.
 6. Actor: J_π = mean(α · log π(ã|s) − min_k Q_k(s, ã)) with the critics *after* step 5; one Adam step on the actor.
 7. Every ``target_update_interval``-th gradient step of the call (SB3 counts ``gradient_step`` within the call):
@@ -61,6 +62,8 @@ from stable_baselines3.common.torch_layers import FlattenExtractor
 from stable_baselines3.sac.policies import LOG_STD_MAX, LOG_STD_MIN
 from torch import Tensor
 
+from guapo_robosuite.learning.replay import ExecutedActionReplayBuffer
+
 __all__ = ["FastSAC", "fast_train", "fast_train_unsupported_reason", "tune_glibc_malloc"]
 
 #: log √(2π), the Gaussian log-density constant (as ``torch.distributions.Normal.log_prob`` writes it).
@@ -79,6 +82,7 @@ class _Batch:
     dones: Tensor  # (B, 1)
     timeouts: Tensor  # (B, 1)
     rewards: Tensor  # (B, 1)
+    discounts: Tensor  # (B, 1): γ for a plain buffer, γᵏ per transition for ExecutedActionReplayBuffer
 
 
 class _BufferViews:
@@ -92,6 +96,7 @@ class _BufferViews:
             buffer.dones,
             buffer.timeouts,
             buffer.rewards,
+            _discounts_of(buffer),
         )
         n = buffer.buffer_size * buffer.n_envs
         self.observations = torch.from_numpy(buffer.observations).view(n, -1)
@@ -100,6 +105,8 @@ class _BufferViews:
         self.dones = torch.from_numpy(buffer.dones).view(n, 1)
         self.timeouts = torch.from_numpy(buffer.timeouts).view(n, 1)
         self.rewards = torch.from_numpy(buffer.rewards).view(n, 1)
+        self.discounts = torch.from_numpy(self.arrays[6]).view(n, 1)
+        self.constant_discount: float | None = None if hasattr(buffer, "discounts") else math.nan  # γ, set in train
         self.batch: _Batch | None = None
 
     def valid_for(self, buffer: ReplayBuffer) -> bool:
@@ -111,6 +118,7 @@ class _BufferViews:
             and mine[3] is buffer.dones
             and mine[4] is buffer.timeouts
             and mine[5] is buffer.rewards
+            and (mine[6] is getattr(buffer, "discounts", None) or not hasattr(buffer, "discounts"))
         )
 
     def sample(self, flat_indices: Tensor) -> _Batch:
@@ -127,6 +135,7 @@ class _BufferViews:
                         self.dones,
                         self.timeouts,
                         self.rewards,
+                        self.discounts,
                     )
                 )
             )
@@ -137,7 +146,16 @@ class _BufferViews:
         torch.index_select(self.dones, 0, flat_indices, out=out.dones)
         torch.index_select(self.timeouts, 0, flat_indices, out=out.timeouts)
         torch.index_select(self.rewards, 0, flat_indices, out=out.rewards)
+        torch.index_select(self.discounts, 0, flat_indices, out=out.discounts)
         return out
+
+
+def _discounts_of(buffer: ReplayBuffer) -> np.ndarray:
+    """The buffer's per-transition discounts (ExecutedActionReplayBuffer), else a constant γ array (set in train)."""
+    d = getattr(buffer, "discounts", None)
+    if isinstance(d, np.ndarray) and d.shape == buffer.rewards.shape and d.dtype == np.float32:
+        return d
+    return np.full(buffer.rewards.shape, np.nan, dtype=np.float32)  # filled with γ by fast_train
 
 
 _VIEWS: weakref.WeakKeyDictionary[ReplayBuffer, _BufferViews] = weakref.WeakKeyDictionary()
@@ -187,7 +205,7 @@ def fast_train_unsupported_reason(model: SAC) -> str | None:
     buffer = model.replay_buffer
     if not isinstance(buffer, ReplayBuffer) or type(buffer).sample is not ReplayBuffer.sample:
         return "the replay buffer is not a plain ReplayBuffer (custom sample, dict observations or n-step)"
-    if type(buffer)._get_samples is not ReplayBuffer._get_samples:
+    if type(buffer)._get_samples is not ReplayBuffer._get_samples and type(buffer) is not ExecutedActionReplayBuffer:
         return "the replay buffer overrides _get_samples"
     if buffer.optimize_memory_usage:
         return "optimize_memory_usage replay"
@@ -311,6 +329,9 @@ def fast_train(model: SAC, gradient_steps: int, batch_size: int = 64, *, fused_a
     buffer = model.replay_buffer
     assert isinstance(buffer, ReplayBuffer)
     views = _views_of(buffer)
+    if views.constant_discount is not None and views.constant_discount != float(model.gamma):
+        views.discounts.fill_(float(model.gamma))  # a plain ReplayBuffer: every transition is a one-step one
+        views.constant_discount = float(model.gamma)
     actor_params: list[Tensor] = list(actor_opt.param_groups[0]["params"])
     critic_params: list[Tensor] = list(critic_opt.param_groups[0]["params"])
     q_nets = list(model.critic.q_networks)
@@ -319,7 +340,7 @@ def fast_train(model: SAC, gradient_steps: int, batch_size: int = 64, *, fused_a
     source_params: list[Tensor] = list(model.critic.parameters())
     log_ent_coef = model.log_ent_coef if ent_opt is not None else None
     target_entropy = float(model.target_entropy) if log_ent_coef is not None else 0.0
-    gamma, tau = float(model.gamma), float(model.tau)
+    tau = float(model.tau)
     n_envs = buffer.n_envs
 
     ent_coef_losses: list[Tensor] = []
@@ -356,7 +377,7 @@ def fast_train(model: SAC, gradient_steps: int, batch_size: int = 64, *, fused_a
             next_actions, next_log_prob = _actor_sample(model, next_obs)
             next_q = _min_q(_q_values(q_targets, next_obs, next_actions))
             next_q = next_q - ent_coef * next_log_prob.reshape(-1, 1)
-            target_q = batch.rewards + (1 - dones) * gamma * next_q
+            target_q = batch.rewards + (1 - dones) * batch.discounts * next_q
 
         current_q = _q_values(q_nets, obs, batch.actions)
         critic_loss = 0.5 * sum(F.mse_loss(q, target_q) for q in current_q)

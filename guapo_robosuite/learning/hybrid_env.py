@@ -224,19 +224,19 @@ class HybridController:
     def act(self, tip_world: FloatArray, agent_action: FloatArray) -> tuple[FloatArray, FloatArray, bool]:
         """(executed action (3,), replay action (3,), α) for the agent's proposal ``agent_action`` (3,) in [-1, 1]."""
         a_rl = np.clip(np.asarray(agent_action, dtype=np.float64), -1.0, 1.0)
-        k = self.rl_action_scale  # executed = k · a_rl; the replay action is executed / k (clipped to [-1, 1])
+        k = self.rl_action_scale  # executed = k · a_rl; the replay action is executed / k, exactly (not clipped)
         if self.mode == "sac":
             return k * a_rl, a_rl, True
         if self.mode == "residual":
             a_mb = self._mb.predict({PEG_TIP_KEY: tip_world})
             executed = np.clip(a_mb + k * a_rl, -1.0, 1.0)
-            return executed, np.clip((executed - a_mb) / k, -1.0, 1.0), True
+            return executed, (executed - a_mb) / k, True
         if self.rl_active(tip_world):
             return k * a_rl, a_rl, True
         region = self.localization.S_u_hat
         assert region is not None
         a_mb = self.attractor.action(tip_world, region.center_world)
-        return a_mb, np.clip(a_mb / k, -1.0, 1.0), False
+        return a_mb, a_mb / k, False
 
     def observation(self, encoder: LatentEncoder, obs: Mapping[str, Any], tip_world: FloatArray) -> NDArray[np.float32]:
         """o^l = [μ_VAE (d), joint vel (7)] (+ p_tip − μ̂_hole (3) for the baselines), float32, encoded once."""
@@ -262,8 +262,8 @@ class HybridEnvConfig:
             [μ̂_hole, σ, Ŝ_u centre, Ŝ_u half-extents] (metres); for inspection, not for training π_RL (§III-C).
         residual_insertion_depth_m: how far below μ̂_hole the Residual baseline's π_MB drives the tip, metres.
         rl_action_scale: π_RL's action a is executed as rl_action_scale · a, dimensionless, in (0, 1]; the replay
-            buffer then stores executed / rl_action_scale, clipped to [-1, 1] (so an attractor step larger than
-            π_RL's range is stored at the range's edge).
+            action is executed / rl_action_scale, exactly: a π_MB step larger than π_RL's range is stored with its
+            true length and direction, outside [-1, 1].
     """
 
     mode: Mode = "guapo"
@@ -418,6 +418,7 @@ class GuapoEnv(gym.Env[Any, NDArray[np.float32]]):
                 "policy_action": np.clip(proposal, -1.0, 1.0).astype(np.float32),
                 REPLAY_ACTION_KEY: replay.astype(np.float32),
                 "rl_active": rl,
+                "rl_active_next": bool(done) or self.controller.rl_active(self.env.peg_tip_pos_world),
                 "loop_closed": loop_closed,
                 "goal_localized": self.goal_localized,
                 "TimeLimit.truncated": truncated,

@@ -65,8 +65,15 @@ from guapo_robosuite.learning.checkpoint import (
     restore_sac,
     save_checkpoint,
 )
-from guapo_robosuite.learning.hybrid_env import MODES, GuapoEnv, HybridEnvConfig, Localization, box_pose_of
-from guapo_robosuite.learning.replay import ExecutedActionReplayBuffer
+from guapo_robosuite.learning.hybrid_env import (
+    MODES,
+    REPLAY_ACTION_KEY,
+    GuapoEnv,
+    HybridEnvConfig,
+    Localization,
+    box_pose_of,
+)
+from guapo_robosuite.learning.replay import DISCOUNT_KEY, DecisionTransitions, ExecutedActionReplayBuffer
 from guapo_robosuite.perception.detectors import EstimatorConfig
 from guapo_robosuite.perception.perceive import DETECTORS, EnvPerception
 
@@ -158,6 +165,15 @@ class TrainConfig:
     scripted MB baselines keep 2.0 (a steep funnel that re-centres a knocked peg by lifting it). For GUAPO, π_MB
     mostly re-captures exploratory steps that left Ŝ_u, and a steep cone lifts them to the top of Ŝ_u, away from
     the opening; ``guapo explore --funnel-slope 2.0`` against the default measures it (README)."""
+    ent_coef_hold_until_success: bool = True
+    """Hold SAC's temperature α at ``ent_coef_init`` until the buffer holds a success, then learn it as usual
+    (Haarnoja et al. 2018's automatic tuning). With −1 on every step and no reward yet, the automatic tuning drives
+    α toward 0 and the policy toward a deterministic action before anything has been found; False is SB3's
+    default (learn α from the first update)."""
+    exploration_noise: Literal["white", "pink"] = "white"
+    """How π_RL's exploratory actions are drawn: ``"white"`` is SAC's own tanh(μ + σ ⊙ ε) with ε i.i.d. per step;
+    ``"pink"`` draws ε from a 1/f (pink) noise sequence per episode and action axis (Eberhard et al., ICLR 2023),
+    so exploratory steps are correlated in time and the tip travels further. The SAC update is unchanged."""
     fast_update: bool = True
     """Run SAC's gradient update through :func:`~guapo_robosuite.learning.fast_sac.fast_train`: SB3's maths with
     fewer Python-level tensor ops and a fused Adam (parameters agree with SB3's update to ~1e-8; with
@@ -204,7 +220,9 @@ class TrainConfig:
         arch = self.net_arch
         if not isinstance(arch, tuple) or not arch or any(isinstance(w, bool) or not isinstance(w, int) or w < 1 for w in arch):
             raise ConfigError(f"net_arch must be a non-empty tuple of positive ints, got {arch!r}")
-        for name in ("loop_closure", "residual_zero_init", "fast_update"):
+        if self.exploration_noise not in ("white", "pink"):
+            raise ConfigError(f"exploration_noise must be 'white' or 'pink', got {self.exploration_noise!r}")
+        for name in ("loop_closure", "residual_zero_init", "fast_update", "ent_coef_hold_until_success"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"{name} must be a bool, got {getattr(self, name)!r}")
 
@@ -292,6 +310,7 @@ def build_sac(config: TrainConfig, env: GuapoEnv) -> SAC:
         train_freq=1,
         gradient_steps=config.gradient_steps,
         replay_buffer_class=ExecutedActionReplayBuffer,
+        replay_buffer_kwargs={"gamma": config.gamma},
         ent_coef=f"auto_{config.ent_coef_init}",
         target_entropy=config.target_entropy,
         policy_kwargs={"net_arch": list(config.net_arch)},
@@ -445,7 +464,7 @@ def _run(config: TrainConfig, out: Path, ckpt: Path | None, genv: GuapoEnv, vae_
         t0 = time.perf_counter()
         ep_records = []
         for _ in range(config.episodes_per_iteration):
-            ep_records.append(_run_episode(model, genv, buffer, training_episode_seed(config.seed, episode)))
+            ep_records.append(_run_episode(model, genv, buffer, training_episode_seed(config.seed, episode), config))
             episode += 1
             pose = list(box_pose_of(genv.env))
             if config.box_placement == "fixed":
@@ -491,10 +510,56 @@ def _run(config: TrainConfig, out: Path, ckpt: Path | None, genv: GuapoEnv, vae_
     }
 
 
-def _run_episode(model: SAC, genv: GuapoEnv, buffer: ExecutedActionReplayBuffer, seed: int) -> dict[str, Any]:
-    """One episode, as SB3's ``collect_rollouts`` + ``train`` would run it, with the executed actions stored."""
+def _exploration_noise(config: TrainConfig, seed: int) -> np.ndarray | None:
+    """ε (horizon, 3) of ``exploration_noise="pink"``: unit-variance 1/f noise per action axis, from the episode seed."""
+    if config.exploration_noise != "pink":
+        return None
+    import colorednoise
+
+    rng = np.random.default_rng(np.random.SeedSequence([seed, 0x70696E6B]))
+    return np.asarray(colorednoise.powerlaw_psd_gaussian(1.0, (3, config.horizon), random_state=rng)).T
+
+
+def _explore(model: SAC, obs: np.ndarray, eps: np.ndarray | None) -> np.ndarray:
+    """π_RL's exploratory action: SAC's own sample (white noise), or tanh(μ + σ ⊙ ε_t) with the pink ε_t."""
+    if eps is None:
+        action, _ = model.predict(obs, deterministic=False)
+        return np.asarray(action, dtype=np.float32)
+    with torch.no_grad():
+        mean, log_std, _ = model.actor.get_action_dist_params(torch.as_tensor(obs[None], dtype=torch.float32))
+        std = torch.clamp(log_std, -20.0, 2.0).exp()
+        u = mean + std * torch.as_tensor(eps[None], dtype=torch.float32)
+    return np.asarray(torch.tanh(u)[0].numpy(), dtype=np.float32)
+
+
+def _has_success(buffer: ExecutedActionReplayBuffer) -> bool:
+    """Whether the buffer holds a success (a termination that is not a time-out: success is the only one)."""
+    n = buffer.buffer_size if buffer.full else buffer.pos
+    return bool(np.any(buffer.dones[:n] * (1.0 - buffer.timeouts[:n]) > 0.5))
+
+
+def _hold_ent_coef(model: SAC, value: float) -> None:
+    """Put log α back to log(value) (``ent_coef_hold_until_success``, before the first success)."""
+    if model.log_ent_coef is not None:
+        with torch.no_grad():
+            model.log_ent_coef.fill_(float(np.log(value)))
+
+
+def _run_episode(
+    model: SAC, genv: GuapoEnv, buffer: ExecutedActionReplayBuffer, seed: int, config: TrainConfig | None = None
+) -> dict[str, Any]:
+    """One episode, as SB3's ``collect_rollouts`` + ``train`` would run it on π_RL's decision transitions.
+
+    Every env step is folded by :class:`DecisionTransitions` (a π_RL step and the π_MB stretch after it form one
+    k-step transition, stored with its executed action and γᵏ); each stored transition is followed by
+    ``gradient_steps`` SAC updates once ``learning_starts`` env steps have been taken.
+    """
+    config = config if config is not None else TrainConfig()
+    folder = DecisionTransitions(float(model.gamma))
+    eps = _exploration_noise(config, seed)
+    hold = config.ent_coef_hold_until_success and not _has_success(buffer)
     obs, info = genv.reset(seed=seed)
-    steps = rl_steps = 0
+    steps = rl_steps = decisions = 0
     ret = 0.0
     entered_s_u = bool(info["in_S_u"])
     entered_hat = bool(info["in_S_u_hat"])
@@ -503,7 +568,7 @@ def _run_episode(model: SAC, genv: GuapoEnv, buffer: ExecutedActionReplayBuffer,
         if model.num_timesteps < model.learning_starts:
             action = np.asarray(model.action_space.sample(), dtype=np.float32)  # warm-up (SB3's _sample_action)
         else:
-            action, _ = model.predict(obs, deterministic=False)
+            action = _explore(model, obs, None if eps is None else eps[steps % len(eps)])
         new_obs, reward, terminated, truncated, info = genv.step(action)
         model.num_timesteps += 1
         steps += 1
@@ -512,19 +577,31 @@ def _run_episode(model: SAC, genv: GuapoEnv, buffer: ExecutedActionReplayBuffer,
         entered_s_u |= bool(info["in_S_u"])
         entered_hat |= bool(info["in_S_u_hat"])
         done = terminated or truncated
-        buffer.add(
-            obs[None], new_obs[None], np.asarray(action)[None], np.array([reward], dtype=np.float32),
-            np.array([done], dtype=np.float32), [info],
-        )  # obs (1, obs_dim); the action is replaced by info[REPLAY_ACTION_KEY]
+        tr = folder.step(obs, info[REPLAY_ACTION_KEY], reward, new_obs, rl_acted=bool(info["rl_active"]),
+                         rl_next=bool(info["rl_active_next"]), terminated=terminated, truncated=truncated, info=info)
         obs = new_obs
-        if model.num_timesteps > model.learning_starts:
-            model.train(gradient_steps=model.gradient_steps, batch_size=model.batch_size)
+        if tr is not None:
+            decisions += 1
+            buffer.add(
+                tr.obs[None], tr.next_obs[None], tr.action[None], np.array([tr.reward], dtype=np.float32),
+                np.array([tr.terminated or tr.truncated], dtype=np.float32),
+                [{REPLAY_ACTION_KEY: tr.action, DISCOUNT_KEY: tr.discount, "TimeLimit.truncated": tr.truncated}],
+            )  # obs (1, obs_dim)
+            if model.num_timesteps > model.learning_starts:
+                model.train(gradient_steps=model.gradient_steps, batch_size=model.batch_size)
+                if hold:
+                    _hold_ent_coef(model, config.ent_coef_init)
+            if hold and tr.terminated:  # the first success is in the buffer: α is learnt from now on
+                hold = False
+                if model.ent_coef_optimizer is not None:
+                    model.ent_coef_optimizer.state.clear()
         if done:
             break
     return {
         "success": bool(terminated),
         "steps": steps,
         "rl_steps": rl_steps,
+        "decisions": decisions,
         "return": ret,
         "entered_S_u": entered_s_u,
         "entered_S_u_hat": entered_hat,
