@@ -39,3 +39,26 @@ def test_scripted_evaluation_is_deterministic(short_env: PegInHole) -> None:
     c = evaluate("mb-rand-perfect", trials=2, seed=10, env=short_env, progress=False)
     assert [e["box_pos_world"] for e in a["episodes"]] != [e["box_pos_world"] for e in c["episodes"]]
     assert np.isfinite(a["episodes"][0]["final_tip_to_hole_m"])
+
+
+@pytest.mark.parametrize("noise, distinct", [(0.0, 1), (None, 3)])
+def test_trials_on_one_fixed_box_start_from_different_poses(noise: float | None, distinct: int) -> None:
+    """A fixed box and a deterministic policy repeat one episode unless the start pose varies (init_qpos_noise_rad)."""
+    from guapo_robosuite.controllers.scripted import MBPolicy
+    from guapo_robosuite.experiments.evaluation import Method, run_episode, summarize
+
+    kw = {} if noise is None else {"init_qpos_noise_rad": noise}
+    env = robosuite.make("PegInHole", robots="Panda", use_wrist_camera=False, horizon=60, **kw)
+    policy = MBPolicy(np.zeros(3))
+
+    def setup(env: PegInHole, seed: int) -> None:  # the box pinned at one pose, as a learned method's "fixed" setting
+        env.set_box_pose(np.array([0.02, -0.15, env.table_top_z + env.config.box_height_m / 2]), 0.1)
+        policy.set_target(env.hole_pos_world)
+
+    try:
+        episodes = [run_episode(env, Method("pinned", policy, setup), seed) for seed in (1, 2, 3)]
+    finally:
+        env.close()
+    assert summarize("pinned", 3, 0, episodes)["distinct_trials"] == distinct
+    starts = {tuple(np.round(e["start_tip_pos_world"], 4)) for e in episodes}
+    assert len(starts) == distinct

@@ -12,7 +12,7 @@ import math
 import numbers
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
-from typing import Any, Literal
+from typing import Any, ClassVar, Literal
 
 from guapo_robosuite.errors import ConfigError
 
@@ -45,6 +45,23 @@ class PegInHoleConfig:
     """Height of the box above the table, metres; must exceed hole_depth_m (the rest is the floor)."""
     goal_depth_m: float = 0.03
     """S_g: the peg tip must be at least this far below the hole opening, metres."""
+    contact_friction: float = 0.3
+    """Sliding (Coulomb) friction coefficient μ of the peg and of every box geom, dimensionless, >= 0.
+
+    MuJoCo takes the larger of two touching geoms' coefficients, so both carry it. 0.3 is typical of a metal or
+    plastic peg on a plastic box: a peg pressed on the box top with normal force N slides once the tangential
+    force exceeds μ N, so it can search the top by pressing and sliding under a few-millimetre sideways command.
+    OSC_POSITION's Cartesian stiffness is Λ_p kp (Λ_p the operational-space inertia), not diagonal: pressing
+    down also pushes the tip sideways, by 0.7 to 0.95 of the normal force over the box area, so with μ below
+    that a pressed peg also creeps along that push. 1.0 (the torsional and rolling coefficients stay at
+    MuJoCo's 0.005 and 0.0001) reproduces the earlier, sticky contact."""
+    chamfer_m: float = 0.0025
+    """Size of the 45-degree chamfer (bevel) on the hole's rim, metres, >= 0; 0 means a sharp rim.
+
+    The top chamfer_m of each wall is cut back by chamfer_m, so the opening is hole_width_m + 2 chamfer_m wide at
+    the top face and narrows to hole_width_m at chamfer_m below it; the bevel is real collision geometry (four
+    45-degree box geoms along the rim edges), so a peg pressed down up to about chamfer_m beyond the clearance
+    off the hole axis is pushed sideways into the hole. The box's outer cuboid (perception) is unchanged."""
     S_u_half_extents_m: tuple[float, float, float] = (0.015, 0.015, 0.04)
     """Half-size of the user-given uncertain region S_u, centred on the hole opening, metres (x, y, z).
 
@@ -69,6 +86,12 @@ class PegInHoleConfig:
     # ----- robot, control and time --------------------------------------------------------------
     init_qpos: tuple[float, ...] = DEFAULT_INIT_QPOS
     """Initial Panda joint positions, radians (7 values)."""
+    init_qpos_noise_rad: float = 0.03
+    """Half-width of the uniform noise added to each of ``init_qpos``'s joints at every reset, radians, >= 0
+    (0: every episode starts from the same pose). It moves the start of the peg tip by about 1-3 cm, so that
+    evaluation trials differ even when the box, the estimate and the policy are fixed. It is drawn from its own
+    stream of the env's seed (the box placement is unchanged), and the held hand orientation is the nominal one
+    of ``init_qpos`` (hand vertical), which the controller restores."""
     horizon: int = 1000
     """Episode length in policy steps (20 Hz); reaching it is reported as truncation, not termination."""
     control_freq_hz: float = 20.0
@@ -94,6 +117,38 @@ class PegInHoleConfig:
     """Side of the square wrist image, pixels."""
     lean_wrist_render: bool = True
     """Wrist view without shadows, reflections, skybox and robot link meshes (it sees the peg, box and table)."""
+    wrist_camera_pos_hand_m: tuple[float, float, float] = (0.05, 0.0, 0.0)
+    """Position of the wrist camera (robot0_eye_in_hand) in the hand frame (robot0_right_hand: origin at the flange,
+    +z along the peg axis, the peg tip at z = peg_length_m), metres.
+
+    The default is robosuite's stock Panda mount: 5 cm off the peg axis along hand +x, at the flange, looking
+    parallel to the peg (tilt 0, fovy 75). It sees the whole box, whose outline locates the hole (the hole is at the
+    box's centre), but the peg hides the opening when the tip is less than about 1 cm off its axis.
+    :attr:`TILTED_WRIST_CAMERA` holds a mount 10 cm off the axis and 6 cm below the flange, tilted 60 degrees
+    towards the tip, that sees the tip and the opening together (``config.replace(**PegInHoleConfig.TILTED_WRIST_CAMERA)``)."""
+    wrist_camera_tilt_deg: float = 0.0
+    """Angle between the wrist camera's optical axis and the peg axis (hand +z), degrees, in [0, 90).
+
+    The axis is turned towards the peg axis, in the plane through the peg axis and the camera position (which must then
+    be off the peg axis). 0 looks parallel to the peg (robosuite's stock camera); at (0.10, 0, 0.06) m, 60 aims at
+    the peg axis 1.8 cm beyond the tip. Image up is the hand +z direction's projection away from the peg, so the peg
+    comes in from the bottom edge and the scene beyond its tip is in the upper half."""
+    wrist_camera_fovy_deg: float = 75.0
+    """Vertical (= horizontal, the image is square) field of view of the wrist camera, degrees, in (0, 180);
+    robosuite's stock camera has 75."""
+    STOCK_WRIST_CAMERA: ClassVar[dict[str, Any]] = {
+        "wrist_camera_pos_hand_m": (0.05, 0.0, 0.0),
+        "wrist_camera_tilt_deg": 0.0,
+        "wrist_camera_fovy_deg": 75.0,
+    }
+    """robosuite 1.5's own Panda eye_in_hand mount (the defaults): pass to :meth:`replace` to reproduce it."""
+    TILTED_WRIST_CAMERA: ClassVar[dict[str, Any]] = {
+        "wrist_camera_pos_hand_m": (0.10, 0.0, 0.06),
+        "wrist_camera_tilt_deg": 60.0,
+        "wrist_camera_fovy_deg": 60.0,
+    }
+    """A mount that sees the peg tip and the hole opening together at the hand-over poses (tip 0-3 cm above the
+    opening, up to 3 cm off its axis); with the tip at goal depth the camera is still 1 cm above the box top."""
     global_camera_width_px: int = 320
     """Width of the workspace camera image rendered at reset for perception, pixels."""
     global_camera_height_px: int = 240
@@ -133,6 +188,18 @@ class PegInHoleConfig:
             raise ConfigError(f"hole_depth_m ({self.hole_depth_m}) must be less than box_height_m ({self.box_height_m})")
         if self.goal_depth_m > self.hole_depth_m:
             raise ConfigError(f"goal_depth_m ({self.goal_depth_m}) must not exceed hole_depth_m ({self.hole_depth_m})")
+        if not _finite_real(self.contact_friction) or self.contact_friction < 0:
+            raise ConfigError(f"contact_friction must be a finite number >= 0, got {self.contact_friction!r}")
+        if not _finite_real(self.chamfer_m) or self.chamfer_m < 0:
+            raise ConfigError(f"chamfer_m must be a finite number of metres >= 0, got {self.chamfer_m!r}")
+        if self.chamfer_m > 0:
+            wall_w = (self.box_size_xy_m - self.hole_width_m) / 2
+            limit = min(self.hole_depth_m, wall_w) / 2
+            if self.chamfer_m >= limit:
+                raise ConfigError(
+                    f"chamfer_m ({self.chamfer_m}) must be less than half the hole depth and half the wall width "
+                    f"(min(hole_depth_m, (box_size_xy_m - hole_width_m) / 2) / 2 = {limit})"
+                )
         if self.reward_mode not in REWARD_MODES:
             raise ConfigError(f"reward_mode must be one of {REWARD_MODES}, got {self.reward_mode!r}")
         if self.box_placement not in BOX_PLACEMENTS:
@@ -143,6 +210,8 @@ class PegInHoleConfig:
                 raise ConfigError(f"{name} must be a finite (low, high) pair with low <= high, got {lo_hi!r}")
         if not _finite_reals(self.S_u_half_extents_m, 3) or any(v <= 0 for v in self.S_u_half_extents_m):
             raise ConfigError(f"S_u_half_extents_m must be three positive numbers, got {self.S_u_half_extents_m!r}")
+        if not _finite_real(self.init_qpos_noise_rad) or not 0 <= self.init_qpos_noise_rad <= 0.5:
+            raise ConfigError(f"init_qpos_noise_rad must be in [0, 0.5] radians, got {self.init_qpos_noise_rad!r}")
         if not _finite_reals(self.init_qpos, 7):
             raise ConfigError(f"init_qpos must hold 7 finite joint angles, got {self.init_qpos!r}")
         if not _finite_real(self.min_start_distance_m) or self.min_start_distance_m < 0:
@@ -160,6 +229,19 @@ class PegInHoleConfig:
                 f"global_camera_pos_world {self.global_camera_pos_world!r} must differ from global_camera_target_world "
                 f"{self.global_camera_target_world!r} (the camera would have no viewing direction)"
             )
+        if not _finite_reals(self.wrist_camera_pos_hand_m, 3):
+            raise ConfigError(
+                f"wrist_camera_pos_hand_m must be three finite numbers (x, y, z) in metres, got {self.wrist_camera_pos_hand_m!r}"
+            )
+        if not _finite_real(self.wrist_camera_tilt_deg) or not 0 <= self.wrist_camera_tilt_deg < 90:
+            raise ConfigError(f"wrist_camera_tilt_deg must be in [0, 90) degrees, got {self.wrist_camera_tilt_deg!r}")
+        if self.wrist_camera_tilt_deg > 0 and math.hypot(*map(float, self.wrist_camera_pos_hand_m[:2])) < 1e-6:
+            raise ConfigError(
+                f"wrist_camera_tilt_deg={self.wrist_camera_tilt_deg!r} needs wrist_camera_pos_hand_m off the peg axis "
+                f"(x or y nonzero) to say which way to tilt, got {self.wrist_camera_pos_hand_m!r}"
+            )
+        if not _finite_real(self.wrist_camera_fovy_deg) or not 0 < self.wrist_camera_fovy_deg < 180:
+            raise ConfigError(f"wrist_camera_fovy_deg must be in (0, 180) degrees, got {self.wrist_camera_fovy_deg!r}")
 
     @property
     def clearance_m(self) -> float:

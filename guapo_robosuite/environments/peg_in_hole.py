@@ -33,7 +33,12 @@ from guapo_robosuite.controllers.lean_osc import LeanOSCPosition
 from guapo_robosuite.environments.config import PegInHoleConfig, check_field_names
 from guapo_robosuite.environments.objects import HoleBoxObject, make_peg
 from guapo_robosuite.environments.regions import BoxRegion
-from guapo_robosuite.environments.rendering import ROBOT_VISUAL_GROUP, CameraRenderer, look_at_quat_wxyz
+from guapo_robosuite.environments.rendering import (
+    ROBOT_VISUAL_GROUP,
+    CameraRenderer,
+    look_at_quat_wxyz,
+    wrist_camera_quat_wxyz,
+)
 from guapo_robosuite.errors import ActionError, ConfigError, EnvStateError
 from guapo_robosuite.geometry import finite_scalar, finite_vector
 
@@ -91,6 +96,11 @@ def _check_camera_args(kwargs: Mapping[str, Any], wrist_px: int) -> None:
     for name in ("camera_depths", "camera_segmentations"):
         if any(v not in (False, None) for v in as_list(kwargs.get(name))):
             raise ConfigError(f"{name} must be False or None: PegInHole renders RGB only, got {kwargs[name]!r}")
+
+
+def _start_noise_rng(seed: int | None) -> np.random.Generator:
+    """The stream of ``init_qpos_noise_rad``: derived from the env seed, apart from the box placement's."""
+    return np.random.default_rng(None if seed is None else np.random.SeedSequence([int(seed), 0x71706F73]))
 
 
 class PegInHole(ManipulationEnv):
@@ -172,6 +182,7 @@ class PegInHole(ManipulationEnv):
         self._renderer_model: Any = None
         self._step_success: bool | None = None
         self._warning_count = 0
+        self._start_rng = _start_noise_rng(seed)
 
         super().__init__(
             robots=robot_list,
@@ -215,6 +226,15 @@ class PegInHole(ManipulationEnv):
             root=robot_model.worldbody, tags="body", attribs={"name": robot_model.eef_name["right"]}, return_first=True
         )
         hand.append(peg_xml)
+        wrist_cam = find_elements(
+            root=robot_model.worldbody, tags="camera", attribs={"name": WRIST_CAMERA}, return_first=True
+        )
+        if wrist_cam is None:
+            raise ConfigError(f"the robot model has no camera {WRIST_CAMERA!r} to mount")
+        wrist_pos = np.array(c.wrist_camera_pos_hand_m, dtype=np.float64)
+        wrist_cam.set("pos", array_to_string(wrist_pos))
+        wrist_cam.set("quat", array_to_string(wrist_camera_quat_wxyz(wrist_pos, c.wrist_camera_tilt_deg)))
+        wrist_cam.set("fovy", str(float(c.wrist_camera_fovy_deg)))
 
         self.model = ManipulationTask(mujoco_arena=arena, mujoco_robots=[robot_model], mujoco_objects=[self.box])
         self.model.merge_assets(self.peg)
@@ -351,6 +371,13 @@ class PegInHole(ManipulationEnv):
         c = self.config
         self.S_u_hat = None if c.box_placement == "random" else self.S_u_hat
         self.sim.forward()
+        robot = self.robots[0]
+        arm = robot.part_controllers["right"]
+        nominal_ori_world = np.array(self.sim.data.site_xmat[self.sim.model.site_name2id(arm.ref_name)]).reshape(3, 3)
+        if c.init_qpos_noise_rad > 0 and not self.deterministic_reset:
+            noise = self._start_rng.uniform(-c.init_qpos_noise_rad, c.init_qpos_noise_rad, len(c.init_qpos))
+            self.sim.data.qpos[robot._ref_joint_pos_indexes] = np.array(c.init_qpos) + noise
+            self.sim.forward()
         if self.deterministic_reset:  # reset_from_xml_string (robomimic's reset_to): the XML holds the box pose
             q_wxyz = np.array(self.sim.model.body_quat[self.box_body_id])
             yaw = 2.0 * float(np.arctan2(q_wxyz[3], q_wxyz[0]))  # the box only ever turns about world z
@@ -371,11 +398,9 @@ class PegInHole(ManipulationEnv):
                 self._fixed_box_pose = (self.box_pos_world.copy(), self.box_yaw_rad)
         data = self.sim.data._data
         self._warning_count = sum(int(data.warning[int(w)].number) for w in UNSTABLE_WARNINGS)
-        robot = self.robots[0]
-        arm = robot.part_controllers["right"]
         held_ori_world = None
         if c.hold_orientation:
-            held_ori_world = np.array(self.sim.data.site_xmat[self.sim.model.site_name2id(arm.ref_name)]).reshape(3, 3)
+            held_ori_world = nominal_ori_world  # the hand of init_qpos, without the start noise
             self._pin_orientation_goal(arm, held_ori_world)
         self._lean_osc = None
         if c.lean_control:
@@ -406,9 +431,15 @@ class PegInHole(ManipulationEnv):
         arm.set_goal = set_goal
 
     def reseed(self, seed: int | None) -> None:
-        """Reset the env's RNG (box placement); a fixed box is re-sampled at the next reset."""
+        """Reset the env's RNGs (box placement, start noise); a fixed box is re-sampled at the next reset."""
         self.rng = np.random.default_rng(seed)
+        self._start_rng = _start_noise_rng(seed)
         self._fixed_box_pose = None
+
+    def reseed_start_noise(self, seed: int | None) -> None:
+        """Reset only the stream of ``init_qpos_noise_rad`` (a fixed box keeps its pose): the next reset's start pose
+        is then a function of ``seed`` alone, as a trainer that resumes mid-run needs."""
+        self._start_rng = _start_noise_rng(seed)
 
     # ------------------------------------------------------------------------------------------
     # geometry and regions

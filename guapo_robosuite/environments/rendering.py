@@ -76,3 +76,26 @@ def look_at_quat_wxyz(eye_world: NDArray[np.float64], target_world: NDArray[np.f
     quat = np.zeros(4)
     mujoco.mju_mat2Quat(quat, rot.flatten())
     return quat
+
+
+def wrist_camera_quat_wxyz(pos_hand: NDArray[np.float64], tilt_deg: float) -> NDArray[np.float64]:
+    """Quaternion (w, x, y, z) of a hand-mounted MuJoCo camera at ``pos_hand`` (hand frame, metres), relative to the hand.
+
+    At ``tilt_deg`` = 0 the camera looks along hand +z (the peg axis, towards the tip) with its image up along the
+    radial direction r = (x, y, 0) / |(x, y)| of its position; for ``pos_hand`` on hand +x this is robosuite's stock
+    Panda eye_in_hand orientation (0, 0.7071, 0.7071, 0). A tilt turns the viewing direction towards the peg axis by
+    ``tilt_deg`` degrees, in the plane spanned by hand +z and r: forward = cos(t) z - sin(t) r, up = sin(t) z + cos(t) r.
+    A position on the peg axis (no radial direction) is treated as being on hand +x.
+    """
+    p = np.asarray(pos_hand, dtype=np.float64)
+    radial = np.array([p[0], p[1], 0.0])
+    norm = float(np.linalg.norm(radial))
+    radial = radial / norm if norm > 1e-9 else np.array([1.0, 0.0, 0.0])
+    t = np.radians(float(tilt_deg))
+    z = np.array([0.0, 0.0, 1.0])
+    forward = np.cos(t) * z - np.sin(t) * radial
+    up = np.sin(t) * z + np.cos(t) * radial
+    rot = np.column_stack((np.cross(forward, up), up, -forward))  # MuJoCo camera axes (right, up, back)
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, rot.flatten())
+    return quat

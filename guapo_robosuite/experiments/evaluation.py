@@ -6,7 +6,10 @@ success or the horizon. The metrics are those of Table I (§V-B):
 * ``success_rate``: the fraction of trials whose peg tip reached S_g;
 * ``avg_steps_to_success``: mean steps over the successful trials (None if there were none);
 * ``entered_S_u`` / ``entered_S_u_hat``: the fraction of trials whose peg tip was ever inside S_u
-  (resp. Ŝ_u; None when the method has no estimate Ŝ_u).
+  (resp. Ŝ_u; None when the method has no estimate Ŝ_u);
+* ``distinct_trials``: how many trials differ (start tip, steps, final tip). Each trial starts from its own
+  pose (``PegInHoleConfig.init_qpos_noise_rad``), so a fixed box, a localised goal and a deterministic policy
+  still give distinct trials.
 """
 
 from __future__ import annotations
@@ -130,6 +133,7 @@ def run_episode(env: PegInHole, method: Method, seed: int) -> dict[str, Any]:
     method.last_estimate = None
     method.setup(env, seed)
     obs = env._get_observations(force_update=True)  # setup may have moved the box
+    start_tip = env.peg_tip_pos_world
     entered_s_u = entered_s_u_hat = False
     info: dict[str, Any] = env.task_info()
     steps = 0
@@ -154,11 +158,23 @@ def run_episode(env: PegInHole, method: Method, seed: int) -> dict[str, Any]:
         "steps": steps,
         "entered_S_u": entered_s_u,
         "entered_S_u_hat": entered_s_u_hat if env.S_u_hat is not None else None,
+        "start_tip_pos_world": start_tip.tolist(),
+        "final_tip_pos_world": env.peg_tip_pos_world.tolist(),
         "final_tip_to_hole_m": float(np.linalg.norm(env.peg_tip_pos_world - env.hole_pos_world)),
         "sim_unstable": info.get("sim_unstable"),
         "box_pos_world": env.box_pos_world.tolist(),
         "box_yaw_rad": env.box_yaw_rad,
     }
+
+
+def distinct_trials(episodes: list[dict[str, Any]]) -> int:
+    """How many trials differ: distinct (start tip, steps, final tip) at 0.1 mm, so repeats of one episode count once."""
+
+    def key(e: dict[str, Any]) -> tuple[Any, ...]:
+        tips = (e.get("start_tip_pos_world"), e.get("final_tip_pos_world"))
+        return (e["steps"], *(None if t is None else tuple(np.round(np.asarray(t, dtype=np.float64), 4)) for t in tips))
+
+    return len({key(e) for e in episodes})
 
 
 def summarize(
@@ -185,6 +201,7 @@ def summarize(
         "entered_S_u": float(np.mean([e["entered_S_u"] for e in episodes])),
         "entered_S_u_hat": float(np.mean(hat)) if len(hat) == len(episodes) else None,
         "sim_unstable_episodes": sum(e.get("sim_unstable") is not None for e in episodes),
+        "distinct_trials": distinct_trials(episodes),
         "episodes": episodes,
     }
 

@@ -18,12 +18,14 @@ global. The baselines (``mode="sac"`` / ``"residual"``) also get the peg tip rel
 p_tip − μ̂_hole (3, metres), i.e. (74,) float32: without it a policy acting everywhere has no way to find a hole
 30 cm away from a local camera, so this is their fair chance (the paper does not say what they observed).
 
-**Replay (§III-C, last sentence).** Every transition, from π_MB or π_RL, goes into SAC's replay buffer with the
-action that was *executed*: ``info["executed_action"]`` is the command sent to the robot, ``info["policy_action"]``
-the agent's proposal and ``info[REPLAY_ACTION_KEY]`` the action in the agent's own parametrisation that the
-buffer must store (:class:`~guapo_robosuite.learning.replay.ExecutedActionReplayBuffer`): the executed action
-for GUAPO and SAC; for Residual the *effective residual* clip(a_MB + a_RL, −1, 1) − a_MB (the base action is a
-function of the state, so the critic is learnt over residuals as in Johannink et al. 2019).
+**Replay (§III-C, last sentence).** Every step reports the action that was *executed*: ``info["executed_action"]``
+is the command sent to the robot, ``info["policy_action"]`` the agent's proposal and ``info[REPLAY_ACTION_KEY]``
+the executed action in the agent's own parametrisation (executed / rl_action_scale, not clipped): the executed
+action for GUAPO and SAC; for Residual the *effective residual* (clip(a_MB + k a_RL, −1, 1) − a_MB) / k (the base
+action is a function of the state, so the critic is learnt over residuals as in Johannink et al. 2019).
+``info["rl_active"]`` is α(s_t) and ``info["rl_active_next"]`` is α(s_{t+1}), from which the trainer folds each
+π_MB stretch into the π_RL step before it (:class:`~guapo_robosuite.learning.replay.DecisionTransitions`), so that
+SAC's critic bootstraps only where π_RL acts.
 
 **Loop closure (Algorithm 1, §III-D).** At reset, perception runs (``EnvPerception.estimate``) unless the goal is
 localised. On the first success the hole opening is estimated from the robot's own kinematics as
@@ -299,7 +301,8 @@ class GuapoEnv(gym.Env[Any, NDArray[np.float32]]):
         config: :class:`HybridEnvConfig`.
         attractor: π_MB; a default :class:`Attractor` if None.
 
-    ``reset(seed=s)`` reseeds perception with ``s`` and, when the box is placed at random, the box placement;
+    ``reset(seed=s)`` reseeds perception and the start-pose noise with ``s`` and, when the box is placed at random,
+    the box placement;
     a fixed box keeps its pose (reseed it with ``env.reseed`` before reset to choose it).
 
     Spaces: observation Box (71,) float32 for GUAPO / (74,) for the baselines (or the Dict of
@@ -369,6 +372,7 @@ class GuapoEnv(gym.Env[Any, NDArray[np.float32]]):
         super().reset(seed=seed)
         if seed is not None:
             self.perception.reseed(seed)
+            self.env.reseed_start_noise(seed)
             if self.env.config.box_placement == "random":
                 self.env.reseed(seed)
         obs = self.env.reset()
