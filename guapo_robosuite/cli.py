@@ -150,6 +150,8 @@ def cmd_train(args: argparse.Namespace) -> int:
         "perception_covariance_scale": args.covariance_scale,
         "rl_action_scale": args.rl_action_scale,
         "attractor_funnel_slope": args.attractor_funnel_slope,
+        "exploration_noise": args.exploration_noise,
+        "ent_coef_hold_until_success": args.ent_coef_hold_until_success,
     }
     config = TrainConfig(method=args.method, vae_path=args.vae, **{k: v for k, v in optional.items() if v is not None})
     result = train(config, args.out, resume=args.resume)
@@ -250,6 +252,19 @@ def cmd_curves(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_probe_latent(args: argparse.Namespace) -> int:
+    from guapo_robosuite.environments.config import PegInHoleConfig
+    from guapo_robosuite.experiments.latent_probe import ProbeConfig, format_probe, probe_latent
+
+    config = ProbeConfig(
+        box_poses=args.box_poses,
+        frames_per_pose=args.frames_per_pose,
+        seed=args.seed,
+        env_kwargs=dict(PegInHoleConfig.TILTED_WRIST_CAMERA) if args.camera == "tilted" else {},
+    )
+    return _run_with_json(args, lambda: probe_latent(args.vae, config), format_probe)
+
+
 def build_parser() -> argparse.ArgumentParser:
     from guapo_robosuite.experiments.evaluation import ALL_METHODS, LEARNED_METHODS, SETTINGS
     from guapo_robosuite.perception.perceive import DETECTORS
@@ -318,6 +333,10 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--covariance-scale", type=float, default=None, help="factor on perception's keypoint covariances")
     tr.add_argument("--rl-action-scale", type=float, default=None, help="pi_RL's actions are executed times this")
     tr.add_argument("--attractor-funnel-slope", type=float, default=None, help="GUAPO's pi_MB approach-cone slope")
+    tr.add_argument("--exploration-noise", choices=("white", "pink"), default=None,
+                    help="pi_RL's exploration noise: SAC's own (white, the default) or 1/f pink noise")
+    tr.add_argument("--ent-coef-hold-until-success", action=argparse.BooleanOptionalAction, default=None,
+                    help="hold SAC's temperature alpha at its initial value until the first success (default on)")
     tr.add_argument("--out", required=True, help="run folder (checkpoints, progress.csv, TensorBoard logs)")
     tr.add_argument("--resume", action="store_true", help="continue (or extend) the run in --out")
     tr.set_defaults(func=cmd_train)
@@ -364,6 +383,18 @@ def build_parser() -> argparse.ArgumentParser:
     ex.add_argument("--S-u-half-extents", type=float, nargs=3, default=None, metavar=("X", "Y", "Z"), help="metres")
     _add_json_output(ex)
     ex.set_defaults(func=cmd_explore)
+
+    pl = sub.add_parser(
+        "probe-latent", help="how well a ridge probe on the frozen beta-VAE latent locates the hole from the tip (mm)"
+    )
+    pl.add_argument("--vae", required=True, help="frozen beta-VAE checkpoint from `guapo train-vae`")
+    pl.add_argument("--camera", choices=("stock", "tilted"), default="stock",
+                    help="wrist camera mount: robosuite's stock one (the default) or PegInHoleConfig.TILTED_WRIST_CAMERA")
+    pl.add_argument("--box-poses", type=_int_at_least(2, "an integer >= 2"), default=12, help="box poses (default 12)")
+    pl.add_argument("--frames-per-pose", type=_positive_int, default=40, help="tip targets per box pose (default 40)")
+    pl.add_argument("--seed", type=_non_negative_int, default=200, help="a training-side seed (default 200)")
+    _add_json_output(pl)
+    pl.set_defaults(func=cmd_probe_latent)
 
     bench = sub.add_parser("bench", help="speed benchmarks, with ratios against a baseline measured in the same run")
     bench_sub = bench.add_subparsers(dest="bench_command", required=True, metavar="BENCH")
