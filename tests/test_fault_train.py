@@ -41,9 +41,10 @@ ITERATIONS = 8
 #: The CLI's flags (``--detector simulated``: no dependence on the committed perception weights).
 CLI_SETTINGS: dict[str, Any] = dict(method="guapo", detector="simulated", iterations=ITERATIONS,
                                     episodes_per_iteration=1, horizon=15, seed=3)
-#: The API run: small SAC so that gradient updates start at step 11 and the kill interrupts a learning run.
-API_SETTINGS: dict[str, Any] = dict(CLI_SETTINGS, seed=5, learning_starts=10, batch_size=16, buffer_size=1000,
-                                    net_arch=(32, 32))
+#: The API run: the SAC baseline (π_RL decides at every step, so every step is stored) with a small SAC, so that
+#: gradient updates start at step 11 and the kill interrupts a learning run.
+API_SETTINGS: dict[str, Any] = dict(CLI_SETTINGS, method="sac", seed=5, learning_starts=10, batch_size=16,
+                                    buffer_size=1000, net_arch=(32, 32))
 
 
 # ------------------------------------------------------------------------------------------------
@@ -124,7 +125,8 @@ def _check_whole_files(out: Path, vae_src: str, settings: dict[str, Any]) -> dic
     assert state["iteration"] == it and len(state["progress"]) == it
     with np.load(ckpt / "replay.npz", allow_pickle=False) as data:
         replay = {k: np.array(data[k]) for k in data.files}
-    assert replay["observations"].shape[0] == state["counters"]["num_timesteps"] == int(replay["pos"])
+    # the buffer holds π_RL's decision transitions: at most one per env step
+    assert replay["observations"].shape[0] == int(replay["pos"]) <= state["counters"]["num_timesteps"]
     assert (out / "vae.pt").read_bytes() == Path(vae_src).read_bytes()
     text = (out / "progress.csv").read_text()
     assert text.endswith("\n")

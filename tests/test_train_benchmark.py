@@ -13,11 +13,12 @@ from guapo_robosuite.learning import training
 
 def test_bench_train_tiny() -> None:
     originals = (training.make_env, training.build_sac, training._run_episode)
-    r = bench_train(30, seed=0, naive_steps=6, learning_starts=5, update_reps=1)
+    r = bench_train(80, seed=0, naive_steps=6, learning_starts=5, update_reps=1)
     assert (training.make_env, training.build_sac, training._run_episode) == originals  # patches undone
     json.dumps(r)  # JSON-ready
     g = r["guapo"]
-    assert g["env_steps"] == 30 and g["sac_updates"] == 25 and g["fast_update"] is True
+    # one update per stored π_RL decision after the warm-up; π_MB's approach (~40 steps) stores none
+    assert g["env_steps"] == 80 and 0 < g["sac_updates"] <= 75 and g["fast_update"] is True
     assert set(g["time_s"]) == set(BUCKETS)
     assert all(v >= 0 for v in g["time_s"].values())
     assert g["time_s"]["sac_update"] > 0 and g["time_s"]["render"] > 0 and g["time_s"]["encoder"] > 0

@@ -75,12 +75,14 @@ def test_alpha_stays_at_its_initial_value_until_the_first_success(hold: bool, va
 
 def test_resume_gives_the_same_run_bitwise(vae_file: str, tmp_path: Path) -> None:
     full, split = tmp_path / "full", tmp_path / "split"
-    train(small(vae_file, iterations=3, horizon=25), full, progress=False)
-    train(small(vae_file, iterations=2, horizon=25), split, progress=False)
+    h = 90  # long enough for π_MB to reach Ŝ_u, so π_RL decides, transitions are stored and SAC updates run
+    train(small(vae_file, iterations=3, horizon=h), full, progress=False)
+    train(small(vae_file, iterations=2, horizon=h), split, progress=False)
     with pytest.raises(OutputExistsError):
-        train(small(vae_file, iterations=3, horizon=25), split, progress=False)
-    train(small(vae_file, iterations=3, horizon=25), split, resume=True, progress=False)  # extend 2 → 3 iterations
+        train(small(vae_file, iterations=3, horizon=h), split, progress=False)
+    train(small(vae_file, iterations=3, horizon=h), split, resume=True, progress=False)  # extend 2 → 3 iterations
     assert rows(full) == rows(split) and len(rows(full)) == 3
+    assert json.loads((resolve_checkpoint(full) / "state.json").read_text())["counters"]["n_updates"] > 0
     a, b = resolve_checkpoint(full), resolve_checkpoint(split)
     for name in ("policy.pt", "optim.pt"):
         sa = torch.load(a / name, weights_only=True)

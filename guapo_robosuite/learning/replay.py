@@ -188,16 +188,16 @@ class DecisionTransitions:
                 raise EnvStateError("π_RL acted while a decision transition was open (rl_next was not reported)")
             self._open = _Pending(obs, np.asarray(replay_action, dtype=np.float32), info, float(reward), self.gamma, 1)
         elif self._open is not None:
-            p = self._open
-            p.ret += p.discount * float(reward)
-            p.discount *= self.gamma
-            p.steps += 1
-            p.info = info
+            stretch = self._open
+            stretch.ret += stretch.discount * float(reward)
+            stretch.discount *= self.gamma
+            stretch.steps += 1
+            stretch.info = info
         else:
             self.unassigned_steps += 1  # π_MB's approach before the episode's first π_RL decision
-        p = self._open
-        if p is None or not (rl_next or terminated or truncated):
+        done = self._open
+        if done is None or not (rl_next or terminated or truncated):
             return None
         self._open = None
-        return DecisionTransition(p.obs, p.action, p.ret, next_obs, p.discount, bool(terminated),
-                                  bool(truncated and not terminated), p.steps, p.info)
+        return DecisionTransition(done.obs, done.action, done.ret, next_obs, done.discount, bool(terminated),
+                                  bool(truncated and not terminated), done.steps, done.info)

@@ -2,9 +2,12 @@
 
 The paper's schedule (§IV-D): 60 iterations × 2 episodes × at most 1000 steps (20 Hz), episodes ending at success.
 Each env step is: render the 64×64 wrist image, encode it once with the frozen β-VAE (§IV-C), apply the switch of
-eq. 2 (:class:`~guapo_robosuite.learning.hybrid_env.GuapoEnv`), store the transition with its *executed* action
-(§III-C, :class:`~guapo_robosuite.learning.replay.ExecutedActionReplayBuffer`), then one SAC update
-(``gradient_steps`` per step once ``learning_starts`` steps are in the buffer).
+eq. 2 (:class:`~guapo_robosuite.learning.hybrid_env.GuapoEnv`). Steps are folded into π_RL's decision transitions
+(:class:`~guapo_robosuite.learning.replay.DecisionTransitions`: a π_RL step and the π_MB stretch after it form one
+k-step transition with discount γᵏ, so every reward enters the buffer and the critic bootstraps only at states where
+π_RL acts), stored with the *executed* action (§III-C,
+:class:`~guapo_robosuite.learning.replay.ExecutedActionReplayBuffer`); each stored transition is followed by
+``gradient_steps`` SAC updates once ``learning_starts`` env steps have been taken.
 
 The loop is written here, not SB3's ``learn()``: ``learn`` counts steps, not episodes, and its callback can only
 stop it *before* a transition is stored; this loop calls the same pieces (``predict``, the warm-up
@@ -34,7 +37,9 @@ one gradient step per env step (the UTD ratio of SAC; more would multiply the ~1
 ``buffer_size=120_000`` (the whole 120-episode budget: nothing is ever overwritten), ``gamma=0.99`` (a 100-step
 effective horizon, longer than a typical insertion phase inside Ŝ_u, which matters with the −1 per step reward),
 the learnt entropy coefficient with target −dim(A) = −3 started at α = 0.1 instead of SB3's 1.0 (with rewards of
-magnitude ≤ 1 per step, α = 1 makes the first thousands of updates pure entropy maximisation), τ = 0.005,
+magnitude ≤ 1 per step, α = 1 makes the first thousands of updates pure entropy maximisation) and held there until
+the first success is in the buffer (``ent_coef_hold_until_success``: with −1 on every step and an entropy above the target, the automatic
+tuning otherwise lowers α steadily before anything rewarding has been found), τ = 0.005,
 lr = 3e-4 and the 2-layer 256-unit MLP of §IV-C for actor and critics.
 """
 
