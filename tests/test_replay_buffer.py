@@ -189,3 +189,34 @@ def test_discounts_survive_the_checkpoint_arrays() -> None:
     other = make_buffer(size=5)
     other.load_state_arrays(buf.state_arrays())
     assert other.discounts[0, 0] == pytest.approx(0.5)
+
+
+def test_steps_that_pi_mb_acts_after_are_not_observed_when_asked_and_the_rest_is_unchanged() -> None:
+    """observe_mb_steps=False: zero observations (no render, no encode) where π_MB acts next, the same ones elsewhere."""
+    torch.manual_seed(0)
+    encoder = FrozenEncoder(BetaVAE())
+    runs = {}
+    for observe in (True, False):
+        env = robosuite.make("PegInHole", robots="Panda", seed=0, box_placement="fixed", horizon=80)
+        genv = GuapoEnv(env, encoder, EnvPerception(env, "simulated", seed=0), HybridEnvConfig(observe_mb_steps=observe))
+        try:
+            obs, _ = genv.reset(seed=0)
+            rng = np.random.default_rng(0)
+            seen = [obs]
+            for _ in range(60):
+                obs, _, term, trunc, info = genv.step(rng.uniform(-1, 1, 3).astype(np.float32))
+                seen.append(obs if info["rl_active_next"] else None if observe else obs)
+                if term or trunc:
+                    break
+            runs[observe] = seen
+        finally:
+            genv.close()
+    full, blank = runs[True], runs[False]
+    assert len(full) == len(blank)
+    rl_next = [o is not None for o in full]
+    assert any(rl_next) and not all(rl_next)  # both kinds of step occurred
+    for o_full, o_blank in zip(full, blank, strict=True):
+        if o_full is None:  # π_MB acts next: a zero observation
+            assert not np.any(o_blank)
+        else:
+            np.testing.assert_array_equal(o_full, o_blank)

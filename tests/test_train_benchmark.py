@@ -22,7 +22,7 @@ def test_bench_train_tiny() -> None:
     assert set(g["time_s"]) == set(BUCKETS)
     assert all(v >= 0 for v in g["time_s"].values())
     assert g["time_s"]["sac_update"] > 0 and g["time_s"]["render"] > 0 and g["time_s"]["encoder"] > 0
-    assert g["renders_per_step"] >= 1 and g["encodes_per_step"] >= 1
+    assert 0 < g["renders_per_step"] <= 1 and 0 < g["encodes_per_step"] <= 1  # none where π_MB acts next
     assert abs(sum(g["time_fraction"].values()) - 1.0) < 1e-6
     assert g["steps_per_s"] > 0 and g["update_phase_steps_per_s"] > 0
     nv = r["naive"]

@@ -183,6 +183,9 @@ class PegInHole(ManipulationEnv):
         self._step_success: bool | None = None
         self._warning_count = 0
         self._start_rng = _start_noise_rng(seed)
+        #: When True the wrist observation is a black frame and the camera is not rendered in ``step``; a caller
+        #: that needs the frame renders it with :meth:`render_wrist` (GuapoEnv, on the steps π_RL observes).
+        self.defer_wrist_render = False
 
         super().__init__(
             robots=robot_list,
@@ -264,6 +267,9 @@ class PegInHole(ManipulationEnv):
 
             @sensor(modality="image")
             def robot0_eye_in_hand_image(obs_cache: dict[str, Any]) -> NDArray[np.uint8]:
+                if self.defer_wrist_render:  # the caller renders on demand (render_wrist) where it needs the frame
+                    size = self.config.wrist_camera_size_px
+                    return np.zeros((size, size, 3), dtype=np.uint8)
                 return self.render_wrist()
 
             name = f"{WRIST_CAMERA}_image"

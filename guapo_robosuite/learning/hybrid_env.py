@@ -266,6 +266,10 @@ class HybridEnvConfig:
         rl_action_scale: π_RL's action a is executed as rl_action_scale · a, dimensionless, in (0, 1]; the replay
             action is executed / rl_action_scale, exactly: a π_MB step larger than π_RL's range is stored with its
             true length and direction, outside [-1, 1].
+        observe_mb_steps: if False, a step after which π_MB acts (α(s_{t+1}) = 0, episode not over) returns a zero
+            observation and neither renders nor encodes the wrist camera: nothing observes it, since π_MB acts on
+            the tip position and the trainer stores no transition from it (its decision transitions start and end
+            where π_RL acts). True (the default) observes every step, as a gymnasium env is expected to.
     """
 
     mode: Mode = "guapo"
@@ -273,13 +277,14 @@ class HybridEnvConfig:
     expose_estimate_obs: bool = False
     residual_insertion_depth_m: float = 0.04
     rl_action_scale: float = 1.0
+    observe_mb_steps: bool = True
 
     def __post_init__(self) -> None:
         _check_mode(self.mode)
         k = self.rl_action_scale
         if isinstance(k, bool) or not isinstance(k, (int, float)) or not 0.0 < k <= 1.0:
             raise ConfigError(f"rl_action_scale must be in (0, 1], got {k!r}")
-        for name in ("loop_closure", "expose_estimate_obs"):
+        for name in ("loop_closure", "expose_estimate_obs", "observe_mb_steps"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"{name} must be a bool, got {getattr(self, name)!r}")
         d = self.residual_insertion_depth_m
@@ -332,6 +337,7 @@ class GuapoEnv(gym.Env[Any, NDArray[np.float32]]):
         if env.config.reward_mode != want:
             raise ConfigError(f"reward_mode must be {want!r} for mode {self.config.mode!r} (§IV-E), got {env.config.reward_mode!r}")
         self.env = env
+        self.env.defer_wrist_render = not self.config.observe_mb_steps
         self.encoder = encoder
         self.perception = perception
         self.controller = HybridController(
@@ -429,6 +435,8 @@ class GuapoEnv(gym.Env[Any, NDArray[np.float32]]):
                 "episode_rl_steps": self.rl_steps,
             }
         )
+        if not self.config.observe_mb_steps and not info["rl_active_next"]:
+            return self._blank_obs(), float(reward), terminated, truncated, info
         return self._make_obs(obs, self.env.peg_tip_pos_world), float(reward), terminated, truncated, info
 
     def render(self) -> NDArray[np.uint8]:  # type: ignore[override]
@@ -440,7 +448,16 @@ class GuapoEnv(gym.Env[Any, NDArray[np.float32]]):
         self.env.close()
 
     # ----- helpers -----------------------------------------------------------------------------
+    def _blank_obs(self) -> Any:
+        """The zero observation of a step that nothing observes (``observe_mb_steps=False``)."""
+        space = self.observation_space
+        if isinstance(space, spaces.Dict):
+            return {k: np.zeros(sub.shape or (), dtype=np.float32) for k, sub in space.spaces.items()}
+        return np.zeros(space.shape or (), dtype=np.float32)
+
     def _make_obs(self, obs: Mapping[str, Any], tip: FloatArray) -> Any:
+        if self.env.defer_wrist_render:  # render the frame now, for this observation only
+            obs = {**obs, WRIST_IMAGE_KEY: self.env.render_wrist()}
         local = self.controller.observation(self.encoder, obs, tip)
         if not self.config.expose_estimate_obs:
             return local

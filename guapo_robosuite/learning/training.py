@@ -287,7 +287,8 @@ def make_env(config: TrainConfig, encoder: Any, box_placement: str | None = None
         env, config.detector, seed=config.seed, config=EstimatorConfig(covariance_scale=config.perception_covariance_scale)
     )
     hybrid = HybridEnvConfig(
-        mode=config.method, loop_closure=config.loop_closure, rl_action_scale=config.rl_action_scale
+        mode=config.method, loop_closure=config.loop_closure, rl_action_scale=config.rl_action_scale,
+        observe_mb_steps=False,  # π_MB's steps are folded into decision transitions: no frame is needed there
     )
     return GuapoEnv(env, encoder, perception, hybrid, attractor=attractor_for(config))
 
@@ -564,6 +565,7 @@ def _run_episode(
     eps = _exploration_noise(config, seed)
     hold = config.ent_coef_hold_until_success and not _has_success(buffer)
     obs, info = genv.reset(seed=seed)
+    rl_now = genv.controller.rl_active(genv.env.peg_tip_pos_world)  # α(s_0)
     steps = rl_steps = decisions = 0
     ret = 0.0
     entered_s_u = bool(info["in_S_u"])
@@ -572,8 +574,10 @@ def _run_episode(
     while True:
         if model.num_timesteps < model.learning_starts:
             action = np.asarray(model.action_space.sample(), dtype=np.float32)  # warm-up (SB3's _sample_action)
-        else:
+        elif rl_now:
             action = _explore(model, obs, None if eps is None else eps[steps % len(eps)])
+        else:
+            action = np.zeros(3, dtype=np.float32)  # π_MB acts at s_t: the agent's proposal is not used
         new_obs, reward, terminated, truncated, info = genv.step(action)
         model.num_timesteps += 1
         steps += 1
@@ -585,6 +589,7 @@ def _run_episode(
         tr = folder.step(obs, info[REPLAY_ACTION_KEY], reward, new_obs, rl_acted=bool(info["rl_active"]),
                          rl_next=bool(info["rl_active_next"]), terminated=terminated, truncated=truncated, info=info)
         obs = new_obs
+        rl_now = bool(info["rl_active_next"])
         if tr is not None:
             decisions += 1
             buffer.add(
