@@ -154,3 +154,18 @@ def test_guapo_learns_to_insert_with_the_simulated_detector(vae_file: str, tmp_p
     successes = [float(r["success"]) for r in table]
     assert result["goal_localized"]
     assert sum(successes[-4:]) >= 2.0, successes
+
+
+def test_pink_exploration_noise_is_seeded_and_correlated_in_time() -> None:
+    """exploration_noise="pink": ε per episode from its seed, unit variance per axis, strongly correlated step to step."""
+    from guapo_robosuite.learning.training import _exploration_noise
+
+    cfg = TrainConfig(exploration_noise="pink", horizon=1000)
+    a, b, c = (_exploration_noise(cfg, s) for s in (1, 1, 2))
+    assert a is not None and b is not None and c is not None and a.shape == (1000, 3)
+    np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(a, c)
+    np.testing.assert_allclose(a.std(axis=0), 1.0, atol=0.35)
+    lag1 = [np.corrcoef(a[:-1, j], a[1:, j])[0, 1] for j in range(3)]
+    assert min(lag1) > 0.5, lag1  # white noise would give ~0
+    assert _exploration_noise(TrainConfig(), 1) is None  # white: SAC's own sampling
