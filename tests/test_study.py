@@ -304,11 +304,11 @@ def test_a_finished_job_trained_with_another_train_config_is_refused(tmp_path: P
     out = copy_of(tmp_path)
     path = out / "jobs" / "guapo-seed0.json"
     record = load(path)
-    assert record["result"]["train_config"]["rl_action_scale"] == 0.5  # the default it was trained with
-    record["result"]["train_config"]["rl_action_scale"] = 1.0  # as if trained before the default changed
+    assert record["result"]["train_config"]["rl_action_scale"] == 1.0  # the default it was trained with
+    record["result"]["train_config"]["rl_action_scale"] = 0.5  # as if trained before the default changed
     path.write_text(json.dumps(record))
     before = {p: p.stat().st_mtime_ns for p in (out / "jobs").iterdir()}
     for report_only in (False, True):
-        with pytest.raises(ConfigError, match=r"'guapo-seed0'.*rl_action_scale=1\.0 \(this code: 0\.5\)"):
+        with pytest.raises(ConfigError, match=r"'guapo-seed0'.*rl_action_scale=0\.5 \(this code: 1\.0\)"):
             reproduce("tiny", SEEDS, out, workers=1, progress=False, report_only=report_only)
     assert {p: p.stat().st_mtime_ns for p in (out / "jobs").iterdir()} == before  # nothing was rerun or lost

@@ -161,10 +161,11 @@ class TrainConfig:
     perception_covariance_scale: float = 1.0
     """Factor on the fitted keypoint covariances (:attr:`EstimatorConfig.covariance_scale`), dimensionless, > 0;
     1.0 is the paper's method. Smaller values tighten Ŝ_u (choose on training renders, keeping coverage of S_u)."""
-    rl_action_scale: float = 0.5
-    """π_RL's action a ∈ [-1, 1]³ is executed as rl_action_scale · a (1.0 = 5 cm per step), dimensionless, in (0, 1].
-    The paper gives no range for π_RL's Δx. At 1.0 a random step (up to 5 cm) is wider than S_u and jumps out of
-    it; see ``guapo explore`` in the README for the measured effect on exploration (training seeds only)."""
+    rl_action_scale: float = 1.0
+    """π_RL's action a ∈ [-1, 1]³ is executed as rl_action_scale · a (1.0 = 5 cm per step, the controller's whole
+    range), dimensionless, in (0, 1]. The paper gives no range for π_RL's Δx. A smaller range makes π_RL's steps
+    finer but its search of Ŝ_u slower; the measurements behind the default are in docs/results/learning_fixes.md
+    (training seeds only)."""
     attractor_funnel_slope: float = 0.2
     """GUAPO only: slope of π_MB's approach cone (:attr:`AttractorConfig.funnel_slope`), dimensionless, > 0. The
     scripted MB baselines keep 2.0 (a steep funnel that re-centres a knocked peg by lifting it). For GUAPO, π_MB
@@ -175,10 +176,11 @@ class TrainConfig:
     (Haarnoja et al. 2018's automatic tuning). With −1 on every step and no reward yet, the automatic tuning drives
     α toward 0 and the policy toward a deterministic action before anything has been found; False is SB3's
     default (learn α from the first update)."""
-    exploration_noise: Literal["white", "pink"] = "white"
-    """How π_RL's exploratory actions are drawn: ``"white"`` is SAC's own tanh(μ + σ ⊙ ε) with ε i.i.d. per step;
-    ``"pink"`` draws ε from a 1/f (pink) noise sequence per episode and action axis (Eberhard et al., ICLR 2023),
-    so exploratory steps are correlated in time and the tip travels further. The SAC update is unchanged."""
+    exploration_noise: Literal["white", "pink"] = "pink"
+    """How π_RL's exploratory actions are drawn: ``"white"`` is SAC's own tanh(μ + σ ⊙ ε) with ε i.i.d. per step
+    (the paper's SAC); ``"pink"`` draws ε from a 1/f (pink) noise sequence per episode and action axis (Eberhard et
+    al., ICLR 2023), so exploratory steps are correlated in time and the tip sweeps across Ŝ_u instead of jittering
+    in place. The SAC update is unchanged. The measurements behind the default are in docs/results/learning_fixes.md."""
     fast_update: bool = True
     """Run SAC's gradient update through :func:`~guapo_robosuite.learning.fast_sac.fast_train`: SB3's maths with
     fewer Python-level tensor ops and a fused Adam (parameters agree with SB3's update to ~1e-8; with
