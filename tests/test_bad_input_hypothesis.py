@@ -326,9 +326,11 @@ ATTRACTOR_SPEC = Spec(
 HYBRID_SPEC = Spec(
     HybridEnvConfig,
     bad={"mode": bad_choice(tuple(MODES)), "loop_closure": bad_bool(), "expose_estimate_obs": bad_bool(),
-         "residual_insertion_depth_m": NONNEG, "rl_action_scale": bad_real(0.0, 1.0, lo_open=True)},
+         "residual_insertion_depth_m": NONNEG, "rl_action_scale": bad_real(0.0, 1.0, lo_open=True),
+         "observe_mb_steps": bad_bool()},
     valid={"mode": st.sampled_from(list(MODES)), "loop_closure": st.booleans(), "expose_estimate_obs": st.booleans(),
-           "residual_insertion_depth_m": _floats(0.0, 1.0), "rl_action_scale": _floats(0.0, 1.0, lo_open=True)},
+           "residual_insertion_depth_m": _floats(0.0, 1.0), "rl_action_scale": _floats(0.0, 1.0, lo_open=True),
+           "observe_mb_steps": st.booleans()},
 )
 
 CONTROLLER_SPEC = Spec(

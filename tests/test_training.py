@@ -168,4 +168,4 @@ def test_pink_exploration_noise_is_seeded_and_correlated_in_time() -> None:
     np.testing.assert_allclose(a.std(axis=0), 1.0, atol=0.35)
     lag1 = [np.corrcoef(a[:-1, j], a[1:, j])[0, 1] for j in range(3)]
     assert min(lag1) > 0.5, lag1  # white noise would give ~0
-    assert _exploration_noise(TrainConfig(), 1) is None  # white: SAC's own sampling
+    assert _exploration_noise(TrainConfig(exploration_noise="white"), 1) is None  # white: SAC's own sampling
