@@ -187,3 +187,12 @@ def test_probe_cli_fails_on_missing_checkpoint(tmp_path, capsys):
     rc = main(["probe-latent", "--vae", str(tmp_path / "missing.pt"), "--json", str(tmp_path / "out.json")])
     assert rc != 0
     assert not (tmp_path / "out.json").exists()
+
+
+def test_probe_cli_writes_the_json_on_a_tiny_budget(vae_file, tmp_path, capsys):
+    out = tmp_path / "probe.json"
+    rc = main(["probe-latent", "--vae", vae_file, "--box-poses", "3", "--frames-per-pose", "4", "--json", str(out)])
+    assert rc == 0
+    loaded = json.loads(out.read_text())
+    assert loaded["train_frames"] + loaded["test_frames"] == 12 and "lateral_rmse_mm" in loaded["probe"]
+    assert "lateral RMSE" in capsys.readouterr().out
