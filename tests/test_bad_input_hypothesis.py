@@ -187,9 +187,11 @@ PEG_SPEC = Spec(
     valid={
         "peg_radius_m": _floats(1e-4, PEG.hole_width_m / 2, hi_open=True),
         "peg_length_m": _floats(1e-3, 1.0),
-        "hole_width_m": _floats(2 * PEG.peg_radius_m, PEG.box_size_xy_m, lo_open=True, hi_open=True),
+        # (the default chamfer needs walls wider than 2 · chamfer_m on each side of the hole)
+        "hole_width_m": _floats(2 * PEG.peg_radius_m, PEG.box_size_xy_m - 4 * PEG.chamfer_m, lo_open=True,
+                                hi_open=True),
         "hole_depth_m": _floats(PEG.goal_depth_m, PEG.box_height_m, hi_open=True),
-        "box_size_xy_m": _floats(PEG.hole_width_m, 1.0, lo_open=True),
+        "box_size_xy_m": _floats(PEG.hole_width_m + 4 * PEG.chamfer_m, 1.0, lo_open=True),
         "box_height_m": _floats(PEG.hole_depth_m, 1.0, lo_open=True),
         "goal_depth_m": _floats(1e-4, PEG.hole_depth_m),
         "control_freq_hz": _floats(1.0, 500.0),
