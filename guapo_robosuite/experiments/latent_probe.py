@@ -57,7 +57,7 @@ class ProbeConfig:
     seed: int = 200
     """Seed of the box poses and the targets (a training-side seed)."""
     env_kwargs: Mapping[str, Any] = field(default_factory=dict)
-    """Extra PegInHole settings (e.g. ``PegInHoleConfig.STOCK_WRIST_CAMERA``)."""
+    """Extra PegInHole settings (e.g. ``PegInHoleConfig.TILTED_WRIST_CAMERA``)."""
 
     def __post_init__(self) -> None:
         for name in ("box_poses", "frames_per_pose", "max_steps_per_target"):
