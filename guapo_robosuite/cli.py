@@ -334,7 +334,7 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--rl-action-scale", type=float, default=None, help="pi_RL's actions are executed times this")
     tr.add_argument("--attractor-funnel-slope", type=float, default=None, help="GUAPO's pi_MB approach-cone slope")
     tr.add_argument("--exploration-noise", choices=("white", "pink"), default=None,
-                    help="pi_RL's exploration noise: SAC's own (white, the default) or 1/f pink noise")
+                    help="pi_RL's exploration noise: 1/f pink noise (the default) or SAC's own white noise (the paper's)")
     tr.add_argument("--ent-coef-hold-until-success", action=argparse.BooleanOptionalAction, default=None,
                     help="hold SAC's temperature alpha at its initial value until the first success (default on)")
     tr.add_argument("--out", required=True, help="run folder (checkpoints, progress.csv, TensorBoard logs)")

@@ -99,7 +99,7 @@ def _fold(gamma: float, steps: list[tuple[bool, float, bool]], end: str = "none"
         last = t == len(steps) - 1
         tr = folder.step(np.array([t], np.float32), np.full(3, t, np.float32), r, np.array([t + 1], np.float32),
                          rl_acted=rl, rl_next=rl_next, terminated=last and end == "success",
-                         truncated=last and end == "timeout", info={})
+                         truncated=last and end == "timeout")
         if tr is not None:
             out.append(tr)
     return out

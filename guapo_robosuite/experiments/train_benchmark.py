@@ -182,7 +182,7 @@ def _instrumented_trainer(timers: _Timers, fast_update: bool) -> Iterator[None]:
         model.predict = _timed(model.predict, lambda dt: sec.__setitem__("policy", sec["policy"] + dt))
         return model
 
-    def run_episode(model: Any, genv: Any, buffer: Any, seed: int, config: Any = None) -> dict[str, Any]:
+    def run_episode(model: Any, genv: Any, buffer: Any, seed: int, config: Any) -> dict[str, Any]:
         start_steps = model.num_timesteps
         timers.last_update = None  # the update-phase clock skips the reset between episodes
         t = time.perf_counter()

@@ -88,7 +88,8 @@ class _Batch:
 class _BufferViews:
     """Zero-copy torch views of a replay buffer's numpy arrays, flattened over (position, env)."""
 
-    def __init__(self, buffer: ReplayBuffer) -> None:
+    def __init__(self, buffer: ReplayBuffer, gamma: float) -> None:
+        self.gamma = gamma
         self.arrays = (
             buffer.observations,
             buffer.actions,
@@ -96,7 +97,7 @@ class _BufferViews:
             buffer.dones,
             buffer.timeouts,
             buffer.rewards,
-            _discounts_of(buffer),
+            _discounts_of(buffer, gamma),
         )
         n = buffer.buffer_size * buffer.n_envs
         self.observations = torch.from_numpy(buffer.observations).view(n, -1)
@@ -106,10 +107,9 @@ class _BufferViews:
         self.timeouts = torch.from_numpy(buffer.timeouts).view(n, 1)
         self.rewards = torch.from_numpy(buffer.rewards).view(n, 1)
         self.discounts = torch.from_numpy(self.arrays[6]).view(n, 1)
-        self.constant_discount: float | None = None if hasattr(buffer, "discounts") else math.nan  # γ, set in train
         self.batch: _Batch | None = None
 
-    def valid_for(self, buffer: ReplayBuffer) -> bool:
+    def valid_for(self, buffer: ReplayBuffer, gamma: float) -> bool:
         mine = self.arrays
         return (
             mine[0] is buffer.observations
@@ -118,7 +118,7 @@ class _BufferViews:
             and mine[3] is buffer.dones
             and mine[4] is buffer.timeouts
             and mine[5] is buffer.rewards
-            and (mine[6] is getattr(buffer, "discounts", None) or not hasattr(buffer, "discounts"))
+            and (mine[6] is buffer.discounts if hasattr(buffer, "discounts") else self.gamma == gamma)
         )
 
     def sample(self, flat_indices: Tensor) -> _Batch:
@@ -150,21 +150,21 @@ class _BufferViews:
         return out
 
 
-def _discounts_of(buffer: ReplayBuffer) -> np.ndarray:
-    """The buffer's per-transition discounts (ExecutedActionReplayBuffer), else a constant γ array (set in train)."""
+def _discounts_of(buffer: ReplayBuffer, gamma: float) -> np.ndarray:
+    """The buffer's per-transition discounts (ExecutedActionReplayBuffer), else γ for every (one-step) transition."""
     d = getattr(buffer, "discounts", None)
     if isinstance(d, np.ndarray) and d.shape == buffer.rewards.shape and d.dtype == np.float32:
         return d
-    return np.full(buffer.rewards.shape, np.nan, dtype=np.float32)  # filled with γ by fast_train
+    return np.full(buffer.rewards.shape, gamma, dtype=np.float32)
 
 
 _VIEWS: weakref.WeakKeyDictionary[ReplayBuffer, _BufferViews] = weakref.WeakKeyDictionary()
 
 
-def _views_of(buffer: ReplayBuffer) -> _BufferViews:
+def _views_of(buffer: ReplayBuffer, gamma: float) -> _BufferViews:
     views = _VIEWS.get(buffer)
-    if views is None or not views.valid_for(buffer):
-        views = _BufferViews(buffer)
+    if views is None or not views.valid_for(buffer, gamma):
+        views = _BufferViews(buffer, gamma)
         _VIEWS[buffer] = views
     return views
 
@@ -328,10 +328,7 @@ def fast_train(model: SAC, gradient_steps: int, batch_size: int = 64, *, fused_a
 
     buffer = model.replay_buffer
     assert isinstance(buffer, ReplayBuffer)
-    views = _views_of(buffer)
-    if views.constant_discount is not None and views.constant_discount != float(model.gamma):
-        views.discounts.fill_(float(model.gamma))  # a plain ReplayBuffer: every transition is a one-step one
-        views.constant_discount = float(model.gamma)
+    views = _views_of(buffer, float(model.gamma))
     actor_params: list[Tensor] = list(actor_opt.param_groups[0]["params"])
     critic_params: list[Tensor] = list(critic_opt.param_groups[0]["params"])
     q_nets = list(model.critic.q_networks)

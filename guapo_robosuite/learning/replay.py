@@ -126,7 +126,6 @@ class ExecutedActionReplayBuffer(ReplayBuffer):
 class _Pending:
     obs: np.ndarray
     action: np.ndarray
-    info: dict[str, Any]
     ret: float
     discount: float
     steps: int
@@ -144,7 +143,6 @@ class DecisionTransition:
     terminated: bool
     truncated: bool
     steps: int
-    info: dict[str, Any]
 
 
 class DecisionTransitions:
@@ -161,13 +159,6 @@ class DecisionTransitions:
             raise ConfigError(f"gamma must be in (0, 1), got {gamma!r}")
         self.gamma = float(gamma)
         self._open: _Pending | None = None
-        self.unassigned_steps = 0
-
-    def reset(self) -> None:
-        """Start a new episode (an open transition of the previous one must have been closed by its end)."""
-        if self._open is not None:
-            raise EnvStateError("a decision transition is still open: the previous episode did not end")
-        self.unassigned_steps = 0
 
     def step(
         self,
@@ -180,24 +171,21 @@ class DecisionTransitions:
         rl_next: bool,
         terminated: bool,
         truncated: bool,
-        info: dict[str, Any],
     ) -> DecisionTransition | None:
         """Account for one env step (o_t, a_t, r_t, o_{t+1}); the finished decision transition, if any."""
         if rl_acted:
             if self._open is not None:  # the previous decision's stretch ended at this π_RL state
                 raise EnvStateError("π_RL acted while a decision transition was open (rl_next was not reported)")
-            self._open = _Pending(obs, np.asarray(replay_action, dtype=np.float32), info, float(reward), self.gamma, 1)
+            self._open = _Pending(obs, np.asarray(replay_action, dtype=np.float32), float(reward), self.gamma, 1)
         elif self._open is not None:
             stretch = self._open
             stretch.ret += stretch.discount * float(reward)
             stretch.discount *= self.gamma
             stretch.steps += 1
-            stretch.info = info
-        else:
-            self.unassigned_steps += 1  # π_MB's approach before the episode's first π_RL decision
+        # else: π_MB's approach before the episode's first π_RL decision, part of no decision
         done = self._open
         if done is None or not (rl_next or terminated or truncated):
             return None
         self._open = None
         return DecisionTransition(done.obs, done.action, done.ret, next_obs, done.discount, bool(terminated),
-                                  bool(truncated and not terminated), done.steps, done.info)
+                                  bool(truncated and not terminated), done.steps)

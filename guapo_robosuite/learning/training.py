@@ -1,8 +1,8 @@
 """Training GUAPO and its learning baselines (§IV-D, §V-A): ``guapo train --method guapo|sac|residual ...``.
 
 The paper's schedule (§IV-D): 60 iterations × 2 episodes × at most 1000 steps (20 Hz), episodes ending at success.
-Each env step is: render the 64×64 wrist image, encode it once with the frozen β-VAE (§IV-C), apply the switch of
-eq. 2 (:class:`~guapo_robosuite.learning.hybrid_env.GuapoEnv`). Steps are folded into π_RL's decision transitions
+Each env step applies the switch of eq. 2 (:class:`~guapo_robosuite.learning.hybrid_env.GuapoEnv`); where π_RL
+acts next, the 64×64 wrist image is rendered and encoded once with the frozen β-VAE (§IV-C). Steps are folded into π_RL's decision transitions
 (:class:`~guapo_robosuite.learning.replay.DecisionTransitions`: a π_RL step and the π_MB stretch after it form one
 k-step transition with discount γᵏ, so every reward enters the buffer and the critic bootstraps only at states where
 π_RL acts), stored with the *executed* action (§III-C,
@@ -33,7 +33,7 @@ final parameters).
 **SAC hyper-parameters** (the paper gives none; chosen on training seeds only; see :class:`TrainConfig`):
 ``learning_starts=1000`` (one full episode of warm-up data; for GUAPO most of it is π_MB's approach, which is cheap
 guidance, and uniform random actions inside Ŝ_u, the exploration that can find the hole), ``batch_size=256``,
-one gradient step per env step (the UTD ratio of SAC; more would multiply the ~17 ms update cost),
+one gradient step per stored decision transition (the UTD ratio of SAC; more would multiply the ~17 ms update cost),
 ``buffer_size=120_000`` (the whole 120-episode budget: nothing is ever overwritten), ``gamma=0.99`` (a 100-step
 effective horizon, longer than a typical insertion phase inside Ŝ_u, which matters with the −1 per step reward),
 the learnt entropy coefficient with target −dim(A) = −3 started at α = 0.1 instead of SB3's 1.0 (with rewards of
@@ -534,9 +534,9 @@ def _explore(model: SAC, obs: np.ndarray, eps: np.ndarray | None) -> np.ndarray:
         action, _ = model.predict(obs, deterministic=False)
         return np.asarray(action, dtype=np.float32)
     with torch.no_grad():
+        # (log σ comes clamped to SB3's [LOG_STD_MIN, LOG_STD_MAX])
         mean, log_std, _ = model.actor.get_action_dist_params(torch.as_tensor(obs[None], dtype=torch.float32))
-        std = torch.clamp(log_std, -20.0, 2.0).exp()
-        u = mean + std * torch.as_tensor(eps[None], dtype=torch.float32)
+        u = mean + log_std.exp() * torch.as_tensor(eps[None], dtype=torch.float32)
     return np.asarray(torch.tanh(u)[0].numpy(), dtype=np.float32)
 
 
@@ -554,7 +554,7 @@ def _hold_ent_coef(model: SAC, value: float) -> None:
 
 
 def _run_episode(
-    model: SAC, genv: GuapoEnv, buffer: ExecutedActionReplayBuffer, seed: int, config: TrainConfig | None = None
+    model: SAC, genv: GuapoEnv, buffer: ExecutedActionReplayBuffer, seed: int, config: TrainConfig
 ) -> dict[str, Any]:
     """One episode, as SB3's ``collect_rollouts`` + ``train`` would run it on π_RL's decision transitions.
 
@@ -562,7 +562,6 @@ def _run_episode(
     k-step transition, stored with its executed action and γᵏ); each stored transition is followed by
     ``gradient_steps`` SAC updates once ``learning_starts`` env steps have been taken.
     """
-    config = config if config is not None else TrainConfig()
     folder = DecisionTransitions(float(model.gamma))
     eps = _exploration_noise(config, seed)
     hold = config.ent_coef_hold_until_success and not _has_success(buffer)
@@ -589,7 +588,7 @@ def _run_episode(
         entered_hat |= bool(info["in_S_u_hat"])
         done = terminated or truncated
         tr = folder.step(obs, info[REPLAY_ACTION_KEY], reward, new_obs, rl_acted=bool(info["rl_active"]),
-                         rl_next=bool(info["rl_active_next"]), terminated=terminated, truncated=truncated, info=info)
+                         rl_next=bool(info["rl_active_next"]), terminated=terminated, truncated=truncated)
         obs = new_obs
         rl_now = bool(info["rl_active_next"])
         if tr is not None:
