@@ -205,6 +205,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         workers=args.workers,
         progress=not args.no_progress,
         report_only=args.report_only,
+        variants=tuple(args.variant or ()),
     )
     print("\n".join(summary_lines(result)))
     return 1 if result["failed"] else 0
@@ -353,6 +354,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="continue the unfinished run in <out>.partial (same settings; starts afresh if none)")
     tp.set_defaults(func=cmd_train_perception)
 
+    from guapo_robosuite.experiments.rows import VARIANTS
     from guapo_robosuite.experiments.study import PRESETS
 
     rp = sub.add_parser("reproduce", help="the whole study: Table I, Fig. 4, generalisation, videos, manifest")
@@ -365,6 +367,9 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     rp.add_argument("--report-only", action="store_true",
                     help="run nothing: rebuild the tables and curves from the jobs finished so far")
+    rp.add_argument("--variant", action="append", choices=sorted(VARIANTS), metavar="NAME",
+                    help="add a learned row trained with a named config change, once per row "
+                         f"({', '.join(sorted(VARIANTS))}: GUAPO with the paper's SAC exploration); default: none")
     rp.set_defaults(func=cmd_reproduce)
 
     cu = sub.add_parser("curves", help="Fig. 4 (training success and steps per iteration) from `guapo train` folders")

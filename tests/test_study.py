@@ -312,3 +312,50 @@ def test_a_finished_job_trained_with_another_train_config_is_refused(tmp_path: P
         with pytest.raises(ConfigError, match=r"'guapo-seed0'.*rl_action_scale=0\.5 \(this code: 1\.0\)"):
             reproduce("tiny", SEEDS, out, workers=1, progress=False, report_only=report_only)
     assert {p: p.stat().st_mtime_ns for p in (out / "jobs").iterdir()} == before  # nothing was rerun or lost
+
+
+def test_a_variant_row_is_added_to_a_finished_study_and_trained_with_its_changes(tmp_path: Path) -> None:
+    """``variants=("guapo-paper-sac",)`` on a finished folder: only the variant's jobs run; its row follows
+    GUAPO's in every report, with GUAPO's paper numbers, trained with the paper's SAC exploration."""
+    out = copy_of(tmp_path)
+    before = {p.name: p.read_bytes() for p in (out / "jobs").iterdir()}
+    result = reproduce("tiny", SEEDS, out, workers=2, progress=False, variants=("guapo-paper-sac",))
+    assert {j for j, s in result["jobs"].items() if s != "resumed"} == {
+        "guapo-paper-sac-seed0", "generalisation-guapo-paper-sac-seed0"}
+    assert result["failed"] == [] and all((out / "jobs" / n).read_bytes() == b for n, b in before.items())
+    config = load(out / "jobs" / "guapo-paper-sac-seed0.json")["result"]["train_config"]
+    default = load(out / "jobs" / "guapo-seed0.json")["result"]["train_config"]
+    assert config["method"] == "guapo"
+    assert (config["exploration_noise"], config["ent_coef_hold_until_success"]) == ("white", False)
+    assert (default["exploration_noise"], default["ent_coef_hold_until_success"]) == ("pink", True)
+    assert {k for k in config if config[k] != default[k]} == {"exploration_noise", "ent_coef_hold_until_success"}
+    table = load(out / "table.json")
+    assert [r["method"] for r in table["rows"]] == [*ALL_METHODS, "guapo-paper-sac"]
+    assert table["rows"][-1]["paper"] == table["rows"][-2]["paper"] and table["rows"][-1]["n_seeds"] == SEEDS
+    assert "GUAPO (paper's SAC noise)" in (out / "table.md").read_text()
+    gen = [r["method"] for r in load(out / "generalisation.json")["rows"]]
+    assert gen[-3:] == ["guapo-paper-sac"] * 3
+    assert [r["method"] for r in load(out / "diagnostics.json")["rows"]][-1] == "guapo-paper-sac"
+    manifest = load(out / "manifest.json")
+    assert manifest["variants"] == ["guapo-paper-sac"]
+    assert manifest["jobs"]["guapo-paper-sac-seed0"]["git_commit"] == manifest["driver_runs"][-1]["git_commit"]
+
+
+def test_variants_are_checked_and_planned_after_the_papers_methods() -> None:
+    for bad, match in ((["nope"], "unknown variant"), ("guapo-paper-sac", "list of names"),
+                       (["guapo-paper-sac", "guapo-paper-sac"], "must not repeat")):
+        with pytest.raises(ConfigError, match=match):
+            reproduce("tiny", 1, "/nonexistent/never-made", progress=False, variants=bad)  # type: ignore[arg-type]
+    jobs = [j.job_id for j in plan_jobs(PRESETS["tiny"], 2, "simulated", ("guapo-paper-sac",)) if j.kind == "learned"]
+    assert jobs == [f"{m}-seed{k}" for k in range(2) for m in LEARNED_METHODS] + [
+        f"guapo-paper-sac-seed{k}" for k in range(2)]
+
+
+def test_reproduce_cli_takes_variants_by_name() -> None:
+    from guapo_robosuite.cli import build_parser
+
+    args = build_parser().parse_args(["reproduce", "--preset", "tiny", "--out", "x", "--variant", "guapo-paper-sac"])
+    assert args.variant == ["guapo-paper-sac"]
+    assert build_parser().parse_args(["reproduce", "--preset", "tiny", "--out", "x"]).variant is None
+    with pytest.raises(SystemExit):
+        build_parser().parse_args(["reproduce", "--preset", "tiny", "--out", "x", "--variant", "nope"])

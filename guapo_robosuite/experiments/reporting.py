@@ -21,6 +21,7 @@ import numpy as np
 
 from guapo_robosuite.errors import ConfigError, DataFileError
 from guapo_robosuite.experiments.evaluation import ALL_METHODS, LEARNED_METHODS
+from guapo_robosuite.experiments.rows import VARIANTS
 from guapo_robosuite.experiments.statistics import band, mean_ci
 from guapo_robosuite.fileio import atomic_write_bytes, atomic_write_json
 
@@ -60,9 +61,17 @@ PAPER_TABLE: dict[str, dict[str, float | None]] = {
 DISPLAY_NAMES = {
     "mb-perfect": "MB-Perfect", "mb-dope": "MB-DOPE", "mb-rand-perfect": "MB-Rand-Perfect",
     "mb-rand-dope": "MB-Rand-DOPE", "sac": "SAC", "residual": "Residual", "guapo": "GUAPO",
+    **{name: v.display_name for name, v in VARIANTS.items()},
 }
+# a variant row shows the paper's numbers of its method
+PAPER_TABLE.update({name: PAPER_TABLE[v.method] for name, v in VARIANTS.items()})
 CI_NOTE_ONE_SEED = ("With one seed there is no spread to estimate: every interval is the degenerate [mean, mean]. "
                     "Run with --seeds 2 or more for Student-t 95% intervals.")
+
+
+def _row_order(per_row: Mapping[str, Any], base: Sequence[str] = ALL_METHODS) -> list[str]:
+    """``base`` (every row, given or not), then the other keys of ``per_row`` in their order."""
+    return [*base, *(r for r in per_row if r not in base)]
 
 
 def _seed_note(seeds: Sequence[Any]) -> list[str]:
@@ -111,9 +120,13 @@ def cell_of(results: Sequence[Mapping[str, Any] | None], metric: str) -> dict[st
 
 
 def table_rows(per_method: Mapping[str, Sequence[Mapping[str, Any] | None]]) -> list[dict[str, Any]]:
-    """Table I rows in the paper's order: ``{"method", <metric>: {"mean", "ci95", "n", "per_seed"}, "paper"}``."""
+    """Table I rows: ``{"method", <metric>: {"mean", "ci95", "n", "per_seed"}, "paper"}``.
+
+    The rows are the paper's seven methods in its order, then any other row of ``per_method`` (a variant, see
+    :mod:`~guapo_robosuite.experiments.rows`) in ``per_method``'s order.
+    """
     rows = []
-    for method in ALL_METHODS:
+    for method in _row_order(per_method):
         results = list(per_method.get(method, []))
         row: dict[str, Any] = {"method": method, "n_seeds": sum(r is not None for r in results)}
         for metric, _ in METRICS:
@@ -214,8 +227,8 @@ def write_curves(
     FigureCanvasAgg(fig)
     axes = fig.subplots(1, 2)
     series: dict[str, Any] = {}
-    colors = {"guapo": "tab:blue", "sac": "tab:orange", "residual": "tab:green"}
-    for method in LEARNED_METHODS:
+    colors = {"guapo": "tab:blue", "sac": "tab:orange", "residual": "tab:green", "guapo-paper-sac": "tab:purple"}
+    for method in _row_order(curves, LEARNED_METHODS):
         runs = curves.get(method, [])
         if not runs:
             continue
@@ -326,7 +339,7 @@ def write_generalisation(
     from pathlib import Path
 
     rows = []
-    for method in LEARNED_METHODS:
+    for method in _row_order(data, LEARNED_METHODS):
         for key, label in GENERALISATION_SETTINGS:
             results = list(data.get(method, {}).get(key, []))
             row: dict[str, Any] = {"method": method, "setting": key, "label": label,
@@ -414,7 +427,7 @@ def write_diagnostics(
     from pathlib import Path
 
     rows = []
-    for method in ALL_METHODS:
+    for method in _row_order(evaluations):
         results = list(evaluations.get(method, []))
         runs = list(progress.get(method, []))
         per_seed = [None if r is None else seed_diagnostics(r, runs[i] if i < len(runs) else None)

@@ -16,6 +16,10 @@ job id                 what it does                                             
 ``video-guapo-seed0``  GIFs of GUAPO's first P.video_episodes evaluation trials             ``guapo-seed0``
 =====================  =================================================================  ===================
 
+A *variant* row (``variants=``, :mod:`~guapo_robosuite.experiments.rows`; for example ``guapo-paper-sac``, GUAPO
+with the paper's SAC exploration) adds ``<variant>-seed<k>`` and ``generalisation-<variant>-seed<k>`` jobs, run
+like its method's with the variant's ``TrainConfig`` changes.
+
 **Seeds.** Seed index k trains with seed ``k`` (training episodes draw their seeds from
 ``training_episode_seed(k, ·)``, a SeedSequence tagged apart from the evaluation's) and evaluates with
 ``EVAL_SEED_BASE + k`` (trial i: ``episode_seed(EVAL_SEED_BASE + k, i)``, the same box poses and perception
@@ -70,6 +74,7 @@ from typing import TYPE_CHECKING, Any
 
 from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.experiments.evaluation import ALL_METHODS, LEARNED_METHODS
+from guapo_robosuite.experiments.rows import VARIANTS, base_method, check_variants, learned_rows
 from guapo_robosuite.fileio import atomic_write_bytes, atomic_write_json, remove_stale_temp_files
 from guapo_robosuite.geometry import check_int
 
@@ -253,15 +258,20 @@ def learned_job_id(method: str, k: int) -> str:
     return f"{method}-seed{k}"
 
 
-def plan_jobs(preset: StudyPreset, seeds: int, detector: str) -> list[JobSpec]:
-    """Every job of the study, in scheduling priority order (the β-VAE, training, then the rest)."""
+def plan_jobs(preset: StudyPreset, seeds: int, detector: str, variants: Sequence[str] = ()) -> list[JobSpec]:
+    """Every job of the study, in scheduling priority order (the β-VAE, training, then the rest).
+
+    ``variants`` (:data:`~guapo_robosuite.experiments.rows.VARIANTS`) add learned rows: their training jobs come
+    after those of the paper's methods, and their job ids use the variant's name in place of the method's.
+    """
     jobs = [JobSpec("vae", "vae", preset, detector)]
+    for group in (LEARNED_METHODS, tuple(variants)):
+        for k in range(seeds):
+            for m in group:
+                jobs.append(JobSpec(learned_job_id(m, k), "learned", preset, detector, m, k, k, EVAL_SEED_BASE + k,
+                                    ("vae",)))
     for k in range(seeds):
-        for m in LEARNED_METHODS:
-            jobs.append(JobSpec(learned_job_id(m, k), "learned", preset, detector, m, k, k, EVAL_SEED_BASE + k,
-                                ("vae",)))
-    for k in range(seeds):
-        for m in LEARNED_METHODS:
+        for m in learned_rows(variants):
             jobs.append(JobSpec(f"generalisation-{m}-seed{k}", "generalisation", preset, detector, m, k, k,
                                 GENERALISATION_SEED_BASE + k, (learned_job_id(m, k),)))
     jobs.append(JobSpec("video-guapo-seed0", "video", preset, detector, "guapo", 0, 0, EVAL_SEED_BASE,
@@ -332,7 +342,8 @@ def _read_progress(path: Path) -> list[dict[str, Any]]:
 
 
 def learned_train_config(spec: JobSpec, vae_path: str) -> TrainConfig:
-    """The :class:`TrainConfig` of a learned job: the preset's schedule, every other field the code's default.
+    """The :class:`TrainConfig` of a learned job: the preset's schedule, a variant's changes (if the job's row is
+    one), every other field the code's default.
 
     A finished job's record keeps it (``result["train_config"]``, with ``vae_path="vae.pt"``), and a rerun
     refuses a folder whose finished jobs were trained with another one (:func:`_check_train_config`).
@@ -341,12 +352,13 @@ def learned_train_config(spec: JobSpec, vae_path: str) -> TrainConfig:
 
     p = spec.preset
     assert spec.method is not None and spec.train_seed is not None
+    changes = dict(VARIANTS[spec.method].train_changes) if spec.method in VARIANTS else {}
     return TrainConfig(
-        method=spec.method,  # type: ignore[arg-type]
+        method=base_method(spec.method),  # type: ignore[arg-type]
         vae_path=vae_path, detector=spec.detector,  # type: ignore[arg-type]
         iterations=p.iterations, episodes_per_iteration=p.episodes_per_iteration, horizon=p.horizon,
         seed=spec.train_seed, box_placement="fixed", learning_starts=p.learning_starts, batch_size=p.batch_size,
-        buffer_size=p.buffer_size, net_arch=p.net_arch,
+        buffer_size=p.buffer_size, net_arch=p.net_arch, **changes,
     )
 
 
@@ -360,9 +372,10 @@ def _job_learned(spec: JobSpec, work: Path) -> tuple[dict[str, Any], Artifacts]:
     config = learned_train_config(spec, str(work / "vae.pt"))
     summary = train(config, run, resume=True, progress=False)
     rel = _run_dir(spec.method, spec.seed_index)
-    fixed = evaluate(spec.method, trials=p.eval_trials, seed=spec.eval_seed, env_kwargs=_eval_env_kwargs(p),
+    method = base_method(spec.method)
+    fixed = evaluate(method, trials=p.eval_trials, seed=spec.eval_seed, env_kwargs=_eval_env_kwargs(p),
                      progress=False, detector=spec.detector, checkpoint=str(run), setting="fixed")
-    moved = evaluate(spec.method, trials=p.generalisation_trials, seed=spec.eval_seed, env_kwargs=_eval_env_kwargs(p),
+    moved = evaluate(method, trials=p.generalisation_trials, seed=spec.eval_seed, env_kwargs=_eval_env_kwargs(p),
                      progress=False, detector=spec.detector, checkpoint=str(run), setting="moved")
     wall = ("wall_time_s", "total_wall_time_s")
     train_summary = {k: v for k, v in summary.items() if k not in ("out_dir", "checkpoint", "steps_per_s", "final")}
@@ -396,8 +409,8 @@ def _job_generalisation(spec: JobSpec, work: Path) -> tuple[dict[str, Any], Arti
     rel = _run_dir(spec.method, spec.seed_index)
     env_kwargs = _eval_env_kwargs(p, box_x_range_m=p.generalisation_box_x_range_m,
                                   box_y_range_m=p.generalisation_box_y_range_m)
-    result = evaluate(spec.method, trials=p.generalisation_trials, seed=spec.eval_seed, env_kwargs=env_kwargs,
-                      progress=False, detector=spec.detector, checkpoint=str(work / rel), setting="moved")
+    result = evaluate(base_method(spec.method), trials=p.generalisation_trials, seed=spec.eval_seed,
+                      env_kwargs=env_kwargs, progress=False, detector=spec.detector, checkpoint=str(work / rel), setting="moved")
     return {"evaluation": _sanitize_eval(result, rel), "env_kwargs": {k: list(v) if isinstance(v, tuple) else v
                                                                      for k, v in env_kwargs.items()}}, {}
 
@@ -452,7 +465,7 @@ def run_job(spec: JobSpec) -> dict[str, Any]:
     """
     t0 = time.perf_counter()
     record: dict[str, Any] = {"job_id": spec.job_id, "spec": spec.key(), "host": socket.gethostname(),
-                              "pid": os.getpid(), "started_at": _now()}
+                              "pid": os.getpid(), "git_commit": _git_commit(), "started_at": _now()}
     try:
         import torch
 
@@ -608,7 +621,7 @@ def _remove_stale_temp_files(out: Path) -> list[Path]:
 
 
 def _build_reports(out: Path, preset: StudyPreset, seeds: int, detector: str,
-                   records: Mapping[str, dict[str, Any]]) -> dict[str, Any]:
+                   records: Mapping[str, dict[str, Any]], variants: Sequence[str] = ()) -> dict[str, Any]:
     from guapo_robosuite.experiments import reporting
 
     def result_of(job_id: str, key: str = "evaluation") -> dict[str, Any] | None:
@@ -619,19 +632,21 @@ def _build_reports(out: Path, preset: StudyPreset, seeds: int, detector: str,
         return res
 
     ks = list(range(seeds))
-    per_method = {m: [result_of(f"{m}-seed{k}") for k in ks] for m in ALL_METHODS}
+    per_method = {m: [result_of(f"{m}-seed{k}") for k in ks] for m in (*ALL_METHODS, *variants)}
     info = {"preset": preset.name, "seeds": ks, "evaluation_seeds": [EVAL_SEED_BASE + k for k in ks],
-            "detector": detector, "eval_trials": preset.eval_trials, "horizon": preset.horizon}
+            "detector": detector, "variants": {v: {"method": VARIANTS[v].method,
+                                                   "train_changes": dict(VARIANTS[v].train_changes)}
+                                               for v in variants}, "eval_trials": preset.eval_trials, "horizon": preset.horizon}
     rows = reporting.table_rows(per_method)
     reporting.write_table(out, rows, info)
     progress = {m: [r["result"]["progress"] if (r := records.get(learned_job_id(m, k))) and r["status"] == "ok" else None
-                    for k in ks] for m in LEARNED_METHODS}  # per seed, None: not finished
+                    for k in ks] for m in learned_rows(variants)}  # per seed, None: not finished
     reporting.write_diagnostics(out, per_method, progress, info)
     curves = {m: [rows for rows in runs if rows is not None] for m, runs in progress.items()}
     reporting.write_curves(out, curves, f"Training curves (Fig. 4), preset {preset.name}: mean over {seeds} seed(s)"
                            + (", band: 95% CI" if seeds > 1 else ""), horizon=preset.horizon)
     gen = {m: {"fixed": per_method[m], "moved": [result_of(learned_job_id(m, k), "moved") for k in ks],
-               "outside": [result_of(f"generalisation-{m}-seed{k}") for k in ks]} for m in LEARNED_METHODS}
+               "outside": [result_of(f"generalisation-{m}-seed{k}") for k in ks]} for m in learned_rows(variants)}
     reporting.write_generalisation(out, gen, {
         **info, "generalisation_trials": preset.generalisation_trials,
         "generalisation_seeds": [GENERALISATION_SEED_BASE + k for k in ks],
@@ -651,6 +666,7 @@ def reproduce(
     workers: int = 2,
     progress: bool = True,
     report_only: bool = False,
+    variants: Sequence[str] = (),
 ) -> dict[str, Any]:
     """Run (or resume) the study into ``out``; see the module docstring for the jobs and files.
 
@@ -667,6 +683,9 @@ def reproduce(
         report_only: run nothing: rebuild the tables, curves and generalisation report from the jobs finished so
             far (safe while another ``reproduce`` works on the folder; it writes neither the manifest nor job
             files). The folder must hold a study of this preset and detector.
+        variants: extra learned rows (:data:`~guapo_robosuite.experiments.rows.VARIANTS`), each trained and
+            evaluated for every seed. They may be added to a folder whose other jobs are finished: only the new
+            rows' jobs run.
 
     Returns ``{"out", "rows" (Table I rows), "jobs": {job id: status}, "failed", "skipped", "wall_time_s",
     "manifest"}``. Failed jobs do not raise: they are listed (tracebacks in manifest.json).
@@ -677,6 +696,7 @@ def reproduce(
     from guapo_robosuite.perception.perceive import DETECTORS
 
     p = get_preset(preset)
+    variants = check_variants(variants)
     _check_positive_int("reproduce", "seeds", seeds)
     _check_positive_int("reproduce", "workers", workers)
     if detector not in DETECTORS:
@@ -689,9 +709,9 @@ def reproduce(
     root.mkdir(parents=True, exist_ok=True)
     _check_study_file(root, p, detector)
     t0 = time.perf_counter()
-    specs = plan_jobs(p, seeds, detector)
+    specs = plan_jobs(p, seeds, detector, variants)
     if report_only:
-        return _report_only(root, p, seeds, detector, specs, t0)
+        return _report_only(root, p, seeds, detector, specs, t0, variants)
     _remove_stale_temp_files(root)
     started, commit = _now(), _git_commit()  # this run's: a later checkout must not relabel it
     prior_runs = _prior_driver_runs(root)
@@ -709,7 +729,7 @@ def reproduce(
                 engine_info["cluster"] = engine.cluster()
     # this run is on record from its start: a driver killed before its end is listed as unfinished next time
     _manifest(root, p, seeds, detector, engine_info, specs, records, status, resumed, started, commit, 0.0,
-              prior_runs, finished=False)
+              prior_runs, finished=False, variants=variants)
     bar = tqdm(total=len(specs), initial=len(resumed), desc=f"reproduce {p.name}", unit="job", disable=not progress)
     if resumed and progress:
         tqdm.write(f"resume: {len(resumed)} of {len(specs)} jobs already finished in {root}")
@@ -752,9 +772,9 @@ def reproduce(
         with contextlib.suppress(OSError):
             (root / SCRATCH_DIR).rmdir()  # only if empty: a failed job's scratch folder stays for the rerun
         finished = {k: v for k, v in records.items() if v.get("status") == "ok"}
-        report = _build_reports(root, p, seeds, detector, finished)
+        report = _build_reports(root, p, seeds, detector, finished, variants)
         manifest = _manifest(root, p, seeds, detector, engine_info, specs, records, status, resumed, started,
-                             commit, time.perf_counter() - t0, prior_runs)
+                             commit, time.perf_counter() - t0, prior_runs, variants=variants)
     failed = [j for j, s in status.items() if s == "failed"]
     skipped = [j for j, s in status.items() if s == "skipped"]
     return {"out": str(root), "rows": report["rows"], "jobs": status, "failed": failed, "skipped": skipped,
@@ -762,12 +782,12 @@ def reproduce(
 
 
 def _report_only(root: Path, p: StudyPreset, seeds: int, detector: str, specs: list[JobSpec],
-                 t0: float) -> dict[str, Any]:
+                 t0: float, variants: Sequence[str] = ()) -> dict[str, Any]:
     """:func:`reproduce` with ``report_only``: the reports from the finished jobs; the others are ``pending``
     (a job that failed is pending too: only finished records are read; manifest.json holds the failure)."""
     records = _finished_records(root, specs)
     status = {s.job_id: "ok" if s.job_id in records else "pending" for s in specs}
-    report = _build_reports(root, p, seeds, detector, records)
+    report = _build_reports(root, p, seeds, detector, records, variants)
     return {"out": str(root), "rows": report["rows"], "jobs": status, "failed": [], "skipped": [],
             "pending": [j for j, s in status.items() if s == "pending"],
             "wall_time_s": time.perf_counter() - t0, "manifest": None, "report_only": True}
@@ -776,7 +796,7 @@ def _report_only(root: Path, p: StudyPreset, seeds: int, detector: str, specs: l
 def _manifest(root: Path, p: StudyPreset, seeds: int, detector: str, engine_info: dict[str, Any],
               specs: list[JobSpec], records: Mapping[str, dict[str, Any]], status: Mapping[str, str],
               resumed: set[str], started: str, commit: str | None, wall: float, prior_runs: list[dict[str, Any]],
-              finished: bool = True) -> dict[str, Any]:
+              finished: bool = True, variants: Sequence[str] = ()) -> dict[str, Any]:
     """Write ``manifest.json``; ``driver_runs`` lists every ``reproduce`` run on this folder, this one last."""
     jobs = {}
     for spec in specs:
@@ -784,7 +804,8 @@ def _manifest(root: Path, p: StudyPreset, seeds: int, detector: str, engine_info
         entry: dict[str, Any] = {"kind": spec.kind, "method": spec.method, "status": status[spec.job_id],
                                  "resumed": spec.job_id in resumed, "deps": list(spec.deps),
                                  "wall_time_s": rec.get("wall_time_s"), "host": rec.get("host"),
-                                 "engine": rec.get("engine"), "started_at": rec.get("started_at"),
+                                 "engine": rec.get("engine"), "git_commit": rec.get("git_commit"),
+                                 "started_at": rec.get("started_at"),
                                  "finished_at": rec.get("finished_at")}
         if rec.get("status") == "failed":
             entry["error"] = rec.get("error")
@@ -796,6 +817,7 @@ def _manifest(root: Path, p: StudyPreset, seeds: int, detector: str, engine_info
         "argv": sys.argv,
         "preset": p.to_dict(),
         "detector": detector,
+        "variants": list(variants),
         "seeds": {"indices": ks, "training": ks, "evaluation": [EVAL_SEED_BASE + k for k in ks],
                   "generalisation": [GENERALISATION_SEED_BASE + k for k in ks], "vae_collection": VAE_COLLECTION_SEED,
                   "note": "training episode seeds: training_episode_seed(k, episode), a SeedSequence tagged apart "

@@ -1,0 +1,66 @@
+"""The rows of Table I: the seven methods of the paper, and named variants of a learned method.
+
+A *variant* is a learned method trained with a few :class:`~guapo_robosuite.learning.training.TrainConfig`
+fields changed. It lets a study report a change from the paper beside the paper's own configuration (or the
+reverse): each variant is its own row, with its own training jobs, evaluated exactly like its method.
+
+``guapo-paper-sac``
+    GUAPO with SAC's exploration as the paper runs it (§IV-D: SAC, Haarnoja et al. 2018): white Gaussian
+    action noise drawn from the policy, and the temperature α auto-tuned from the first update. The ``guapo``
+    row uses the package's defaults instead: temporally correlated (pink, 1/f) noise and α held at its initial
+    value until the first success is in the buffer (``exploration_noise``, ``ent_coef_hold_until_success``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from guapo_robosuite.errors import ConfigError
+from guapo_robosuite.experiments.evaluation import LEARNED_METHODS
+
+
+@dataclass(frozen=True)
+class Variant:
+    """A learned method trained with some :class:`TrainConfig` fields changed."""
+
+    method: str
+    """The learned method (``guapo``, ``sac`` or ``residual``) it trains and evaluates."""
+    display_name: str
+    """Its label in the reports."""
+    train_changes: Mapping[str, Any] = field(default_factory=dict)
+    """``TrainConfig`` field → value, applied over the study's schedule and the code's defaults."""
+
+
+VARIANTS: dict[str, Variant] = {
+    "guapo-paper-sac": Variant(
+        "guapo", "GUAPO (paper's SAC noise)",
+        {"exploration_noise": "white", "ent_coef_hold_until_success": False},
+    ),
+}
+
+
+def check_variants(variants: Sequence[str]) -> tuple[str, ...]:
+    """``variants`` as a tuple of known, distinct names; :class:`ConfigError` names the known ones otherwise."""
+    if isinstance(variants, str) or not all(isinstance(v, str) for v in variants):
+        raise ConfigError(f"variants must be a list of names, got {variants!r}")
+    unknown = [v for v in variants if v not in VARIANTS]
+    if unknown:
+        raise ConfigError(f"unknown variant(s) {unknown}; choose from {sorted(VARIANTS)}")
+    if len(set(variants)) != len(variants):
+        raise ConfigError(f"variants must not repeat, got {list(variants)}")
+    return tuple(variants)
+
+
+def base_method(row: str) -> str:
+    """The method a row trains and evaluates: the row itself, or a variant's method."""
+    return VARIANTS[row].method if row in VARIANTS else row
+
+
+def learned_rows(variants: Sequence[str] = ()) -> tuple[str, ...]:
+    """The learned rows: the paper's learned methods, then the variants in the given order."""
+    return (*LEARNED_METHODS, *variants)
+
+
+__all__ = ["VARIANTS", "Variant", "base_method", "check_variants", "learned_rows"]
