@@ -2,8 +2,10 @@
 
 Importing the package registers the ``PegInHole`` environment with robosuite, so that
 ``robosuite.make("PegInHole", robots="Panda")`` works, and its gymnasium interface with gymnasium, so that
-``gymnasium.make("guapo_robosuite/PegInHole-v0")`` works. It also sets robosuite's image convention
-to OpenCV's (top row first) and, where no GL backend was chosen, picks headless EGL rendering.
+``gymnasium.make("guapo_robosuite/PegInHole-v0")`` works. Where no GL backend was chosen, it picks headless EGL
+rendering. It leaves robosuite's process-wide settings alone (``robosuite.macros.IMAGE_CONVENTION`` included):
+PegInHole renders its own images, top row first, whatever that setting says, and other robosuite envs in the
+process keep theirs.
 """
 
 from __future__ import annotations
@@ -14,16 +16,14 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 if os.environ["MUJOCO_GL"] in ("egl", "osmesa"):
     os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
 
-import robosuite.macros as _macros  # noqa: E402
-
-_macros.IMAGE_CONVENTION = "opencv"
-
 import gymnasium as _gym  # noqa: E402
 
 from guapo_robosuite.environments import GYM_ENV_ID, PegInHole, PegInHoleConfig  # noqa: E402
+from guapo_robosuite.environments.gym_env import GYM_ENTRY_POINT  # noqa: E402
 
 if GYM_ENV_ID not in _gym.registry:  # gymnasium.make("guapo_robosuite/PegInHole-v0", **robosuite_make_kwargs)
-    _gym.register(id=GYM_ENV_ID, entry_point="guapo_robosuite.environments.gym_env:PegInHoleGymEnv")
+    # no max_episode_steps: the env truncates at its own horizon, which the made env's spec reports (gym_env.py)
+    _gym.register(id=GYM_ENV_ID, entry_point=GYM_ENTRY_POINT)
 
 __version__ = "0.1.0"
 __all__ = ["PegInHole", "PegInHoleConfig", "__version__"]

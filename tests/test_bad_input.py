@@ -58,7 +58,7 @@ def test_unknown_setting_and_wrong_robot() -> None:
     with pytest.raises(ConfigError, match="unknown PegInHole setting"):
         PegInHoleConfig().replace(hole_size=0.03)
     with pytest.raises(ConfigError, match="robots"):
-        robosuite.make("PegInHole", robots="Sawyer")
+        robosuite.make("PegInHole", robots="Baxter")
     with pytest.raises(ConfigError, match="horizon"):
         robosuite.make("PegInHole", robots="Panda", task_config={"horizon": -1})
     # robosuite itself would raise a bare TypeError naming only the first; the package names every one
@@ -66,11 +66,10 @@ def test_unknown_setting_and_wrong_robot() -> None:
         robosuite.make("PegInHole", robots="Panda", use_object_ob=True, hole_size=0.03)
     with pytest.raises(ConfigError, match="'control_freq' is set by PegInHole itself"):
         robosuite.make("PegInHole", robots="Panda", control_freq=10)
-    for bad, match in (({"camera_names": "agentview"}, "camera_names must be 'robot0_eye_in_hand'"),
-                       ({"camera_heights": 84}, "camera_heights must be wrist_camera_size_px=64"),
-                       ({"camera_widths": [64, 84]}, r"camera_widths must be wrist_camera_size_px=64.*\[64, 84\]"),
-                       ({"camera_depths": True}, "camera_depths must be False or None")):
-        with pytest.raises(ConfigError, match=match):  # robosuite would silently ignore them (no camera obs)
+    for bad, match in (({"camera_heights": 84}, "square"),
+                       ({"camera_widths": [64, 84]}, "camera_widths must be one value or a list of 1"),
+                       ({"camera_names": "no_such_camera"}, "agentview")):  # the error lists the cameras there are
+        with pytest.raises(ConfigError, match=match):
             robosuite.make("PegInHole", robots="Panda", **bad)
     for flag in ("use_camera_obs", "use_object_obs", "ignore_done"):
         with pytest.raises(ConfigError, match=f"{flag} must be a bool, got 'yes'"):

@@ -153,7 +153,7 @@ PEG_ONCE_UNVALIDATED = {
     "use_wrist_camera": "yes", "hold_orientation": "no", "lean_control": None, "lean_wrist_render": 2,
     "global_camera_pos_world": (math.nan, 0.0, 1.0), "global_camera_target_world": "centre",
 }
-PEG_FLAGS = ("use_wrist_camera", "hold_orientation", "lean_control", "lean_wrist_render")
+PEG_FLAGS = ("use_wrist_camera", "hold_orientation", "lean_control", "lean_wrist_render", "estimate_observation")
 
 POS = bad_real(0.0, lo_open=True)
 CAMERA_POINT = st.tuples(*[_floats(-3.0, 3.0)] * 3)
@@ -169,7 +169,10 @@ PEG_SPEC = Spec(
         **{n: bad_tuple(2, extra=REVERSED_PAIR) for n in ("box_x_range_m", "box_y_range_m", "box_yaw_range_rad")},
         "S_u_half_extents_m": bad_tuple(3, _floats(1e-4, 0.1), extra=one_bad_element(3, _floats(1e-4, 0.1),
                                                                                       _floats(-1.0, 0.0))),
-        "init_qpos": bad_tuple(7),
+        "init_qpos": st.one_of(  # None is the arm's own start; 6 or 7 angles (UR5e, the others)
+            st.lists(GOOD_ELEMENT, max_size=10).filter(lambda v: len(v) not in (6, 7)).map(tuple),
+            one_bad_element(7, GOOD_ELEMENT, BAD_ELEMENT), one_bad_element(6, GOOD_ELEMENT, BAD_ELEMENT),
+            st.floats(), st.integers(), st.text(max_size=8), st.booleans()),
         "min_start_distance_m": NONNEG,
         "contact_friction": NONNEG,
         "chamfer_m": bad_real(0.0, min(PEG.hole_depth_m, (PEG.box_size_xy_m - PEG.hole_width_m) / 2) / 2, hi_open=True),
@@ -179,6 +182,7 @@ PEG_SPEC = Spec(
         "wrist_camera_fovy_deg": bad_real(0.0, 180.0, lo_open=True, hi_open=True),
         "reward_mode": bad_choice(("sparse", "shaped")),
         "box_placement": bad_choice(("random", "fixed")),
+        "S_u_hat_source": bad_choice(("manual", "true", "simulated_perception")),
         **{n: bad_bool() for n in PEG_FLAGS},
         **{n: bad_tuple(3, extra=st.just(getattr(PEG, other)))  # the other point: pos == target is refused
            for n, other in (("global_camera_pos_world", "global_camera_target_world"),
@@ -211,6 +215,7 @@ PEG_SPEC = Spec(
         "wrist_camera_fovy_deg": _floats(1.0, 180.0, hi_open=True),
         "reward_mode": st.sampled_from(["sparse", "shaped"]),
         "box_placement": st.sampled_from(["random", "fixed"]),
+        "S_u_hat_source": st.sampled_from(["manual", "true", "simulated_perception"]),
         **{n: st.booleans() for n in PEG_FLAGS},
         "global_camera_pos_world": CAMERA_POINT.filter(lambda v: v != PEG.global_camera_target_world),
         "global_camera_target_world": CAMERA_POINT.filter(lambda v: v != PEG.global_camera_pos_world),

@@ -60,7 +60,7 @@ def test_lean_osc_matches_robosuite_controller_over_random_states() -> None:
     model, data = env.sim.model._model, env.sim.data._data
     idx = np.asarray(robot._ref_actuators_indexes_dict["right"])
     rng = np.random.default_rng(0)
-    q0 = np.array(env.config.init_qpos)
+    q0 = np.array(env.arm_init_qpos)
     worst = 0.0
     # robosuite refreshes its cached state lazily (after each run_controller); one call puts it in step
     robot.control(np.zeros(3), policy_step=True)

@@ -15,10 +15,13 @@ M the joint-space inertia, J = [J_p; J_o] the reference-site Jacobian, q0 the in
     u      = k_n (q0 - q) - 2 √k_n q̇,  k_n = 10                   (nullspace posture task)
     τ      = J_pᵀ Λ_p F + J_oᵀ Λ_o τ_ori + b(q, q̇) + N ᵀ M u,   N = I - M⁻¹ Jᵀ Λ J
 
-and Nᵀ M u simplifies to M u - Jᵀ Λ J u (because Λ J M⁻¹ M u = Λ J u), which saves a 7×7 product.
+and Nᵀ M u simplifies to M u - Jᵀ Λ J u (because Λ J M⁻¹ M u = Λ J u), which saves an n×n product.
+Nothing here is specific to one arm: n is the arm's joint count (7, or 6 on the UR5e; for a 6-joint arm J is
+square, N = 0 and the posture task drops out, as in robosuite).
 Cholesky solves with the well-conditioned 3×3 and 6×6 operational-space matrices replace robosuite's
 pseudo-inverses; away from kinematic singularities they agree to floating-point precision
-(``tests/test_physics.py`` checks the torques against robosuite's controller over random states).
+(``tests/test_physics.py`` and ``tests/test_robots.py`` check the torques against robosuite's controller
+over random states, on every supported arm).
 """
 
 from __future__ import annotations
@@ -55,7 +58,7 @@ class LeanOSCPosition:
         controller: a constructed robosuite ``OperationalSpaceController`` (OSC_POSITION, fixed
             impedance, delta input, no interpolation); its gains, limits, reference site, joint
             indices and initial joints are read from it.
-        actuator_ids: the indices into ``data.ctrl`` of the arm's torque actuators, shape (7,).
+        actuator_ids: the indices into ``data.ctrl`` of the arm's torque actuators, shape (n,), n the arm's joints.
         held_ori_world: if given, the orientation goal stays this rotation matrix (3, 3) instead of
             being re-based on the current orientation at each policy step (see
             :attr:`PegInHoleConfig.hold_orientation`).
@@ -103,12 +106,15 @@ class LeanOSCPosition:
         self.action_input_transform = (self.input_max + self.input_min) / 2.0
         self.input_ref_frame = controller.input_ref_frame
         self.origin_ori = np.array(controller.origin_ori if controller.origin_ori is not None else np.eye(3))
-        self.initial_joint = np.array(controller.initial_joint, dtype=np.float64)  # (7,)
+        self.initial_joint = np.array(controller.initial_joint, dtype=np.float64)  # (n,)
         nv = model.nv
-        if nv != len(self.qvel_index) or not np.array_equal(self.qvel_index, np.arange(nv)):
+        arm_dofs = np.arange(nv)
+        if (nv != len(self.qvel_index) or not np.array_equal(self.qvel_index, arm_dofs)
+                or not np.array_equal(self.qpos_index, arm_dofs) or len(self.actuator_ids) != nv):
             raise ConfigError(
-                f"lean_control needs the arm's joints to be the model's only degrees of freedom "
-                f"(qvel_index 0..{nv - 1}), got qvel_index={self.qvel_index.tolist()} with nv={nv}"
+                f"lean_control needs the arm's joints to be the model's only degrees of freedom, each with one "
+                f"actuator (qpos_index and qvel_index 0..{nv - 1}), got qpos_index={self.qpos_index.tolist()}, "
+                f"qvel_index={self.qvel_index.tolist()} and {len(self.actuator_ids)} actuators with nv={nv}"
             )
         self._n = nv
         self._jac = np.zeros((6, nv))
@@ -143,7 +149,7 @@ class LeanOSCPosition:
             self.goal_ori_world = np.array(self.data.site_xmat[self.site_id]).reshape(3, 3)
 
     def compute_torques(self) -> FloatArray:
-        """Joint torques for the current state (after ``mj_step1``), clipped to the actuator range, shape (7,).
+        """Joint torques for the current state (after ``mj_step1``), clipped to the actuator range, shape (n,).
 
         M⁻¹ Jᵀ and M u use MuJoCo's own factorisation of M (``mj_solveM``, ``mj_mulM``), and the
         operational-space systems are solved by Cholesky (``mju_cholFactor``/``mju_cholSolve``):
@@ -151,17 +157,17 @@ class LeanOSCPosition:
         """
         model, data = self.model, self.data
         mujoco.mj_jacSite(model, data, self._jac[:3], self._jac[3:], self.site_id)
-        jac = self._jac  # (6, 7) = [J_p; J_o]
+        jac = self._jac  # (6, n) = [J_p; J_o]
         qvel = data.qvel
         twist = jac @ qvel  # (6,) site linear and angular velocity
         ref_pos = data.site_xpos[self.site_id]
         ref_ori = data.site_xmat[self.site_id].reshape(3, 3)
         force = self.kp[:3] * (self.goal_pos_world - ref_pos) - self.kd[:3] * twist[:3]
         torque = self.kp[3:] * orientation_error(self.goal_ori_world, ref_ori) - self.kd[3:] * twist[3:]
-        mujoco.mj_solveM(model, data, self._minv_jt_rows, jac)  # rows: (M⁻¹ Jᵀ)ᵀ, (6, 7)
+        mujoco.mj_solveM(model, data, self._minv_jt_rows, jac)  # rows: (M⁻¹ Jᵀ)ᵀ, (6, n)
         lam_inv = jac @ self._minv_jt_rows.T  # (6, 6) J M⁻¹ Jᵀ
-        u = self._kn * (self.initial_joint - data.qpos[: self._n]) - self._kvn * qvel  # (7,)
-        mujoco.mj_mulM(model, data, self._mu, u)  # M u, (7,)
+        u = self._kn * (self.initial_joint - data.qpos[: self._n]) - self._kvn * qvel  # (n,)
+        mujoco.mj_mulM(model, data, self._mu, u)  # M u, (n,)
         f_pos = self._spd_solve(lam_inv[:3, :3].copy(), force)  # Λ_p F
         f_ori = self._spd_solve(lam_inv[3:, 3:].copy(), torque)  # Λ_o τ_ori
         f_null = self._spd_solve(lam_inv.copy(), jac @ u)  # Λ J u

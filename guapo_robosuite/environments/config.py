@@ -18,8 +18,10 @@ from guapo_robosuite.errors import ConfigError
 
 RewardMode = Literal["sparse", "shaped"]
 BoxPlacement = Literal["random", "fixed"]
+SUHatSource = Literal["manual", "true", "simulated_perception"]
 REWARD_MODES: tuple[str, ...] = ("sparse", "shaped")
 BOX_PLACEMENTS: tuple[str, ...] = ("random", "fixed")
+S_U_HAT_SOURCES: tuple[str, ...] = ("manual", "true", "simulated_perception")
 
 #: Panda joints (rad) that put the hand vertical, pointing down, about 45 cm to the robot's left of
 #: the box area, so that the peg tip starts at least 30 cm from any hole position.
@@ -84,8 +86,10 @@ class PegInHoleConfig:
     """Range of the box yaw about world z, radians."""
 
     # ----- robot, control and time --------------------------------------------------------------
-    init_qpos: tuple[float, ...] = DEFAULT_INIT_QPOS
-    """Initial Panda joint positions, radians (7 values)."""
+    init_qpos: tuple[float, ...] | None = None
+    """Start joint positions of the arm, radians, one per joint (6 for the UR5e, 7 for the others); None: the arm's
+    own start, hand vertical above the workspace (:data:`~guapo_robosuite.environments.robots.ARMS`; the Panda's
+    is ``DEFAULT_INIT_QPOS``)."""
     init_qpos_noise_rad: float = 0.03
     """Half-width of the uniform noise added to each of ``init_qpos``'s joints at every reset, radians, >= 0
     (0: every episode starts from the same pose). It moves the start of the peg tip by about 1-3 cm, so that
@@ -108,11 +112,28 @@ class PegInHoleConfig:
 
     # ----- reward -------------------------------------------------------------------------------
     reward_mode: RewardMode = "sparse"
-    """'sparse' (GUAPO, §IV-E): -1 per step, 0 on success. 'shaped' (baselines): -L2 to μ̂_hole, 0 in Ŝ_u, 1 on success."""
+    """'sparse' (GUAPO, §IV-E): -1 per step, 0 on success. 'shaped' (baselines): -L2 to μ̂_hole, 0 in Ŝ_u, 1 on success.
+
+    The shaped reward needs the estimate Ŝ_u in every episode: set ``S_u_hat_source`` (a gymnasium or SB3 user, who
+    cannot act between reset and step), or call ``set_S_u_hat`` after each reset."""
+    S_u_hat_source: SUHatSource = "manual"
+    """Where the env's estimate Ŝ_u of the uncertain region (with μ̂_hole, its centre, and σ, its per-axis std; world
+    frame, metres) comes from at every reset. It is what the shaped reward, ``info["in_S_u_hat"]`` and the
+    ``estimate_observation`` keys use.
+
+    * ``'manual'``: the caller fills it with ``set_S_u_hat(region)`` after reset (GUAPO's trainer and evaluation do,
+      from their own perception); a random box placement clears it at every reset, a fixed one keeps it.
+    * ``'true'``: the true S_u (perfect perception): μ̂_hole is the true hole opening and σ = 0.
+    * ``'simulated_perception'``: the package's simulated DOPE-style detector (``perception.EnvPerception`` with the
+      ``'simulated'`` detector, seeded from the env seed) on the workspace camera, run once per reset (a few tenths
+      of a second; it needs ``has_offscreen_renderer=True``). Ŝ_u, μ̂_hole and σ are its estimate, and the wide
+      prior region (:attr:`PegInHole.prior_region`) where it fails; ``env.pose_estimate`` holds the whole result."""
 
     # ----- cameras ------------------------------------------------------------------------------
     use_wrist_camera: bool = True
-    """Render the 64x64 wrist camera (robot0_eye_in_hand) into the observation every step."""
+    """Render the 64x64 wrist camera (robot0_eye_in_hand) into the observation every step. robosuite's own camera
+    arguments (``camera_names``, ``camera_heights``, ``camera_widths``, ``camera_depths``, ``use_camera_obs``) keep
+    their robosuite meaning and settle this field and ``wrist_camera_size_px`` (see ``environments/cameras.py``)."""
     wrist_camera_size_px: int = 64
     """Side of the square wrist image, pixels."""
     lean_wrist_render: bool = True
@@ -160,6 +181,15 @@ class PegInHoleConfig:
     global_camera_target_world: tuple[float, float, float] = (0.0, -0.1, 0.8)
     """Point the workspace camera looks at, world frame, metres."""
 
+    # ----- observations -------------------------------------------------------------------------
+    estimate_observation: bool = False
+    """Add the observations ``hole_pos_estimate``, μ̂_hole (the estimated centre of the hole opening, world frame,
+    metres, shape (3,)), and ``hole_pos_std``, σ (its per-world-axis standard deviation, metres, shape (3,)), of the
+    env's current estimate (``S_u_hat_source``); robosuite also concatenates them, in that order, into
+    ``estimate-state``. Until an estimate is set (``'manual'``, before ``set_S_u_hat``) they hold the wide prior
+    region's centre and half extents, as a failed perception estimate does. A region given to ``set_S_u_hat``
+    yields its centre and its widening beyond S_u (``half_extents - S_u_half_extents_m``, the σ of perception's Ŝ_u)."""
+
     # ----- safety -------------------------------------------------------------------------------
     min_start_distance_m: float = 0.30
     """A reset whose peg tip starts closer than this to the hole opening is re-sampled, metres."""
@@ -204,6 +234,8 @@ class PegInHoleConfig:
             raise ConfigError(f"reward_mode must be one of {REWARD_MODES}, got {self.reward_mode!r}")
         if self.box_placement not in BOX_PLACEMENTS:
             raise ConfigError(f"box_placement must be one of {BOX_PLACEMENTS}, got {self.box_placement!r}")
+        if not isinstance(self.S_u_hat_source, str) or self.S_u_hat_source not in S_U_HAT_SOURCES:
+            raise ConfigError(f"S_u_hat_source must be one of {S_U_HAT_SOURCES}, got {self.S_u_hat_source!r}")
         for name in ("box_x_range_m", "box_y_range_m", "box_yaw_range_rad"):
             lo_hi = getattr(self, name)
             if not _finite_reals(lo_hi, 2) or lo_hi[0] > lo_hi[1]:
@@ -212,13 +244,14 @@ class PegInHoleConfig:
             raise ConfigError(f"S_u_half_extents_m must be three positive numbers, got {self.S_u_half_extents_m!r}")
         if not _finite_real(self.init_qpos_noise_rad) or not 0 <= self.init_qpos_noise_rad <= 0.5:
             raise ConfigError(f"init_qpos_noise_rad must be in [0, 0.5] radians, got {self.init_qpos_noise_rad!r}")
-        if not _finite_reals(self.init_qpos, 7):
-            raise ConfigError(f"init_qpos must hold 7 finite joint angles, got {self.init_qpos!r}")
+        if self.init_qpos is not None and not (_finite_reals(self.init_qpos, 6) or _finite_reals(self.init_qpos, 7)):
+            raise ConfigError(f"init_qpos must be None or hold 6 or 7 finite joint angles (one per arm joint), "
+                              f"got {self.init_qpos!r}")
         if not _finite_real(self.min_start_distance_m) or self.min_start_distance_m < 0:
             raise ConfigError(f"min_start_distance_m must be >= 0, got {self.min_start_distance_m!r}")
         if self.global_camera_fovy_deg >= 180:
             raise ConfigError(f"global_camera_fovy_deg must be < 180, got {self.global_camera_fovy_deg!r}")
-        for name in ("hold_orientation", "lean_control", "use_wrist_camera", "lean_wrist_render"):
+        for name in ("hold_orientation", "lean_control", "use_wrist_camera", "lean_wrist_render", "estimate_observation"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"{name} must be a bool, got {getattr(self, name)!r}")
         for name in ("global_camera_pos_world", "global_camera_target_world"):

@@ -1,13 +1,30 @@
 """Gymnasium interface to PegInHole, with gymnasium's and SB3's observation conventions.
 
-robosuite's own ``GymWrapper`` reports the horizon as ``terminated``, returns float64 vectors and no
-success flag. :class:`PegInHoleGymEnv` instead returns a ``Dict`` observation of float32 vectors and
-uint8 images, reports success as ``terminated`` and the time limit as ``truncated`` (so that SAC
-bootstraps through time-outs), and puts the task info (success, regions, true hole) in ``info``.
+``gymnasium.make("guapo_robosuite/PegInHole-v0", **kwargs)`` (after ``import guapo_robosuite``) builds a
+:class:`PegInHoleGymEnv`; every keyword argument of ``robosuite.make("PegInHole", ...)`` passes on unchanged,
+``robots`` (default ``"Panda"``) included.
+
+robosuite's own ``robosuite.wrappers.GymWrapper(robosuite.make("PegInHole", robots="Panda"))`` works too, with
+robosuite's conventions: it reports the horizon as ``terminated`` (which makes SAC stop bootstrapping at a
+time-out), returns float64 vectors and no success flag. :class:`PegInHoleGymEnv` instead returns a ``Dict``
+observation of float32 vectors and uint8 images, reports success as ``terminated`` and the time limit as
+``truncated`` (so that SAC bootstraps through time-outs), and puts the task info (success, regions, true hole) in
+``info``.
+
+**Time limit.** The env ends its own episodes at ``horizon`` (a config field: pass ``horizon=``), reported as
+``truncated``. The registration has no ``max_episode_steps``, so ``gymnasium.make`` adds no ``TimeLimit`` of its
+own that could double or contradict it, and the made env's ``spec.max_episode_steps`` is the env's horizon. A
+``max_episode_steps=`` given to ``gymnasium.make`` adds gymnasium's ``TimeLimit``, which can only end episodes
+earlier than the horizon: pass ``horizon=`` to make them longer.
+
+**Rendering.** ``render_mode="rgb_array"`` (the default) returns the workspace camera frame; ``"rgb_array_list"``
+collects them (gymnasium's ``RenderCollection``). There is no on-screen ``"human"`` mode: it is refused, as it is
+on a headless machine, where PegInHole is meant to run.
 """
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Sequence
 from typing import Any
 
@@ -15,22 +32,39 @@ import gymnasium as gym
 import numpy as np
 import robosuite
 from gymnasium import spaces
+from gymnasium.envs.registration import EnvSpec
 from numpy.typing import NDArray
 
+from guapo_robosuite.environments.estimates import HOLE_POS_ESTIMATE_KEY, HOLE_POS_STD_KEY
 from guapo_robosuite.environments.peg_in_hole import WRIST_CAMERA, PegInHole
 from guapo_robosuite.errors import ConfigError
 
 WRIST_IMAGE_KEY = f"{WRIST_CAMERA}_image"
 #: The gymnasium id of :class:`PegInHoleGymEnv`, registered by ``import guapo_robosuite``.
 GYM_ENV_ID = "guapo_robosuite/PegInHole-v0"
-#: Observation keys of the gymnasium env: proprioception, the peg tip and the wrist image.
-DEFAULT_OBS_KEYS: tuple[str, ...] = (
-    "robot0_joint_pos",
-    "robot0_joint_vel",
-    "robot0_eef_pos",
-    "peg_tip_pos",
-    WRIST_IMAGE_KEY,
+#: The entry point ``gymnasium.make(GYM_ENV_ID)`` calls (:func:`make_gym_env`).
+GYM_ENTRY_POINT = "guapo_robosuite.environments.gym_env:make_gym_env"
+#: Vector observation keys of the gymnasium env by default: proprioception and the peg tip.
+VECTOR_OBS_KEYS: tuple[str, ...] = ("robot0_joint_pos", "robot0_joint_vel", "robot0_eef_pos", "peg_tip_pos")
+#: Observation keys of the gymnasium env with the default settings: proprioception, the peg tip and the wrist image.
+DEFAULT_OBS_KEYS: tuple[str, ...] = (*VECTOR_OBS_KEYS, WRIST_IMAGE_KEY)
+HUMAN_RENDER_ERROR = (
+    "render_mode='human' (an on-screen window) is not supported: PegInHole renders off-screen. Use "
+    "render_mode='rgb_array' and show the frames yourself, or, on a machine with a display and pygame, "
+    f"gymnasium.wrappers.HumanRendering(gymnasium.make({GYM_ENV_ID!r}, render_mode='rgb_array'))"
 )
+
+
+def default_obs_keys(env: PegInHole) -> tuple[str, ...]:
+    """The gymnasium env's observation keys for ``env``: :data:`VECTOR_OBS_KEYS` (without the peg tip where
+    ``use_object_obs=False``), every observed camera's ``<camera>_image`` and ``<camera>_depth``, and the estimate
+    keys where ``estimate_observation`` is on. With the default settings this is :data:`DEFAULT_OBS_KEYS`."""
+    keys = [k for k in VECTOR_OBS_KEYS if k != "peg_tip_pos" or env.use_object_obs]
+    for cam in env.observed_cameras:
+        keys += [cam.image_key, cam.depth_key] if cam.depth else [cam.image_key]
+    if env.config.estimate_observation:
+        keys += [HOLE_POS_ESTIMATE_KEY, HOLE_POS_STD_KEY]
+    return tuple(keys)
 
 
 class PegInHoleGymEnv(gym.Env[dict[str, NDArray[Any]], NDArray[np.float32]]):
@@ -38,31 +72,45 @@ class PegInHoleGymEnv(gym.Env[dict[str, NDArray[Any]], NDArray[np.float32]]):
 
     Args:
         env: an existing PegInHole env; if None, one is made with ``robosuite.make("PegInHole", **make_kwargs)``.
-        obs_keys: robosuite observation keys to expose (vectors become float32 Boxes, images uint8 Boxes).
+        obs_keys: robosuite observation keys to expose (vectors become float32 Boxes, images uint8 Boxes); None:
+            :func:`default_obs_keys` (proprioception, peg tip, every observed camera, the estimate keys if on).
         render_mode: ``"rgb_array"`` (the workspace camera; the only mode) or None.
-        **make_kwargs: passed to ``robosuite.make`` (config fields such as ``reward_mode``, ``seed``...).
+        **make_kwargs: passed to ``robosuite.make`` (``robots``, default ``"Panda"``; config fields such as
+            ``reward_mode``, ``horizon``, ``seed``; robosuite's camera arguments...). Refused when ``env`` is given.
 
-    After ``import guapo_robosuite`` it is also ``gymnasium.make(GYM_ENV_ID, **make_kwargs)``.
+    After ``import guapo_robosuite`` it is also ``gymnasium.make(GYM_ENV_ID, **make_kwargs)``, whose ``spec``
+    carries ``max_episode_steps`` = the env's horizon. The shaped reward needs Ŝ_u at every reset, which a
+    gymnasium user cannot set between reset and step: pass ``S_u_hat_source='true'`` or ``'simulated_perception'``.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
+    _spec: EnvSpec | None = None
 
-    def __init__(self, env: PegInHole | None = None, obs_keys: Sequence[str] = DEFAULT_OBS_KEYS,
+    def __init__(self, env: PegInHole | None = None, obs_keys: Sequence[str] | None = None,
                  render_mode: str | None = "rgb_array", **make_kwargs: Any):
         super().__init__()
+        if render_mode == "human":
+            raise ConfigError(HUMAN_RENDER_ERROR)
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ConfigError(f"render_mode must be 'rgb_array' or None, got {render_mode!r}")
-        self.env: PegInHole = env if env is not None else robosuite.make("PegInHole", robots="Panda", **make_kwargs)
+        if env is not None and make_kwargs:
+            raise ConfigError(f"the arguments {sorted(make_kwargs)} make a new env, but env is given: pass them to "
+                              f"robosuite.make for that env instead")
+        self.env: PegInHole = env if env is not None else robosuite.make("PegInHole", **{"robots": "Panda", **make_kwargs})
         if not isinstance(self.env, PegInHole):
             raise ConfigError(f"env must be a PegInHole, got {type(self.env).__name__}")
         if self.env.ignore_done:
             raise ConfigError("env has ignore_done=True: a gymnasium env's episodes must end (success or horizon)")
+        if render_mode is not None and not self.env.has_offscreen_renderer:
+            raise ConfigError(f"render_mode={render_mode!r} renders the workspace camera, which "
+                              f"has_offscreen_renderer=False rules out: pass render_mode=None")
         self.render_mode = render_mode
         obs = self.env.reset()
-        missing = [k for k in obs_keys if k not in obs]
+        keys = default_obs_keys(self.env) if obs_keys is None else tuple(obs_keys)
+        missing = [k for k in keys if k not in obs]
         if missing:
             raise ConfigError(f"obs_keys {missing} are not observations of PegInHole; available: {sorted(obs)}")
-        self.obs_keys = tuple(obs_keys)
+        self.obs_keys = keys
         space: dict[str, spaces.Space[Any]] = {}
         for key in self.obs_keys:
             value = np.asarray(obs[key])
@@ -74,6 +122,19 @@ class PegInHoleGymEnv(gym.Env[dict[str, NDArray[Any]], NDArray[np.float32]]):
         low, high = self.env.action_spec
         self.action_space = spaces.Box(np.float32(low), np.float32(high), dtype=np.float32)
         self._last_obs: dict[str, Any] = dict(obs)
+
+    @property  # type: ignore[override]
+    def spec(self) -> EnvSpec | None:
+        """gymnasium's spec (set by ``gymnasium.make``), its ``max_episode_steps`` the env's horizon where the
+        registration gives none."""
+        return self._spec
+
+    @spec.setter
+    def spec(self, value: EnvSpec | None) -> None:
+        if value is not None and value.max_episode_steps is None:
+            value = copy.copy(value)
+            value.max_episode_steps = int(self.env.horizon)
+        self._spec = value
 
     def _convert(self, obs: dict[str, Any]) -> dict[str, NDArray[Any]]:
         out: dict[str, NDArray[Any]] = {}
@@ -113,3 +174,17 @@ class PegInHoleGymEnv(gym.Env[dict[str, NDArray[Any]], NDArray[np.float32]]):
     def close(self) -> None:
         self.env.close_renderers()
         self.env.close()
+
+
+def make_gym_env(render_mode: str | None = "rgb_array", **kwargs: Any) -> gym.Env[Any, Any]:
+    """``gymnasium.make(GYM_ENV_ID, **kwargs)``'s entry point: a :class:`PegInHoleGymEnv`.
+
+    It is a function, not the class, so that gymnasium passes ``render_mode="human"`` on to be refused with the way
+    out (for a class whose metadata lists ``"rgb_array"``, gymnasium would wrap ``HumanRendering``, which fails on a
+    headless machine at the first step); ``"rgb_array_list"`` gets gymnasium's ``RenderCollection``, as it would.
+    """
+    if isinstance(render_mode, str) and render_mode.endswith("_list"):
+        base = render_mode[: -len("_list")]
+        if base in PegInHoleGymEnv.metadata["render_modes"]:
+            return gym.wrappers.RenderCollection(PegInHoleGymEnv(render_mode=base, **kwargs))
+    return PegInHoleGymEnv(render_mode=render_mode, **kwargs)

@@ -1,15 +1,20 @@
 """The PegInHole task of the GUAPO paper (§IV–V), as a robosuite ``ManipulationEnv``.
 
-A Panda with a peg welded to its hand must insert the peg into a square hole in a box that sits
-somewhere on the table. Actions are 3-D end-effector displacements through robosuite's
-OSC_POSITION controller (the stand-in for the paper's RMPs) at 20 Hz; the controller runs at every
+A Panda (or another arm of ``environments/robots.py``) with a peg welded to its hand must insert the peg
+into a square hole in a box that sits somewhere on the table. Actions are 3-D end-effector displacements
+through robosuite's OSC_POSITION controller (the stand-in for the paper's RMPs) at 20 Hz; the controller runs at every
 500 Hz physics substep. After ``import guapo_robosuite``::
 
     env = robosuite.make("PegInHole", robots="Panda")
 
 gives the paper's setting. Task settings are the fields of :class:`PegInHoleConfig`; pass them as
 keyword arguments (``robosuite.make("PegInHole", robots="Panda", reward_mode="shaped")``) or as
-``task_config=PegInHoleConfig(...)``.
+``task_config=PegInHoleConfig(...)``. robosuite's own arguments keep their robosuite meaning: the camera ones
+(``camera_names``, ``camera_heights``, ``camera_widths``, ``camera_depths``; ``environments/cameras.py``), the
+renderer flags, ``use_camera_obs``, ``use_object_obs``, ``ignore_done``, and ``reward_scale``, which robosuite's
+``GymWrapper`` reads. ``robosuite.wrappers.GymWrapper(env)`` works unpatched, and, as for every robosuite env,
+reports the horizon as ``terminated``; ``gymnasium.make("guapo_robosuite/PegInHole-v0")`` (``gym_env.py``) reports
+it as ``truncated``, as gymnasium's time limits are.
 """
 
 from __future__ import annotations
@@ -30,25 +35,37 @@ from robosuite.utils.mjcf_utils import array_to_string, find_elements
 from robosuite.utils.observables import Observable, sensor
 
 from guapo_robosuite.controllers.lean_osc import LeanOSCPosition
+from guapo_robosuite.environments import estimates
+from guapo_robosuite.environments.cameras import (
+    WRIST_CAMERA,
+    CameraObs,
+    camera_observables,
+    check_camera_names,
+    check_renderer_flags,
+    resolve_cameras,
+)
 from guapo_robosuite.environments.config import PegInHoleConfig, check_field_names
 from guapo_robosuite.environments.objects import HoleBoxObject, make_peg
 from guapo_robosuite.environments.regions import BoxRegion
 from guapo_robosuite.environments.rendering import (
     ROBOT_VISUAL_GROUP,
     CameraRenderer,
+    RendererCache,
     look_at_quat_wxyz,
     wrist_camera_quat_wxyz,
 )
+from guapo_robosuite.environments.robots import adapt_robot_model, check_robots, resolve_init_qpos
 from guapo_robosuite.errors import ActionError, ConfigError, EnvStateError
 from guapo_robosuite.geometry import finite_scalar, finite_vector
 
 if TYPE_CHECKING:
     from guapo_robosuite.perception.camera import GlobalCameraView
     from guapo_robosuite.perception.cuboid import Cuboid
+    from guapo_robosuite.perception.estimate import PoseEstimate
+    from guapo_robosuite.perception.perceive import EnvPerception
 
 FloatArray = NDArray[np.float64]
 
-WRIST_CAMERA = "robot0_eye_in_hand"
 GLOBAL_CAMERA = "workspace"
 TABLE_FULL_SIZE_M = (0.8, 0.8, 0.05)
 TABLE_OFFSET_M = (0.0, 0.0, 0.8)
@@ -62,14 +79,14 @@ PENETRATION_TOLERANCE_M = 0.01
 MAX_PLACEMENT_TRIES = 100
 
 
-def default_controller_config(action_scale_m: float) -> dict[str, Any]:
-    """robosuite's BASIC composite config for the Panda with OSC_POSITION on the arm (±action_scale_m per step)."""
-    cfg = load_composite_controller_config(controller="BASIC", robot="Panda")
+def default_controller_config(action_scale_m: float, robot: str = "Panda") -> dict[str, Any]:
+    """robosuite's BASIC composite config for ``robot`` with OSC_POSITION on the arm (±action_scale_m per step)."""
+    cfg = load_composite_controller_config(controller="BASIC", robot=robot)
     arm = load_part_controller_config(default_controller="OSC_POSITION")
     arm["output_max"] = [action_scale_m] * 3
     arm["output_min"] = [-action_scale_m] * 3
     arm["gripper"] = {"type": "GRIP"}
-    cfg["body_parts"] = {"right": arm}  # the Panda has no legs, torso, head or base to control
+    cfg["body_parts"] = {"right": arm}  # the supported arms have no legs, torso, head or base to control
     return dict(cfg)
 
 
@@ -77,25 +94,6 @@ def default_controller_config(action_scale_m: float) -> dict[str, Any]:
 _MANIPULATION_ENV_ARGS = frozenset(inspect.signature(ManipulationEnv.__init__).parameters) - {
     "self", "robots", "controller_configs", "gripper_types", "initialization_noise", "use_camera_obs",
     "control_freq", "horizon", "ignore_done", "hard_reset", "seed"}
-
-
-def _check_camera_args(kwargs: Mapping[str, Any], wrist_px: int) -> None:
-    """robosuite's camera arguments, which robomimic's tools pass, must ask for what PegInHole renders: the wrist
-    camera only, ``wrist_px`` square, RGB. A ConfigError names the argument, else it would be silently ignored."""
-
-    def as_list(value: Any) -> list[Any]:
-        return list(value) if isinstance(value, (list, tuple)) else [value]
-
-    if "camera_names" in kwargs and as_list(kwargs["camera_names"]) != [WRIST_CAMERA]:
-        raise ConfigError(f"camera_names must be {WRIST_CAMERA!r}, the only camera PegInHole observes "
-                          f"(use_wrist_camera), got {kwargs['camera_names']!r}")
-    for name in ("camera_heights", "camera_widths"):
-        if name in kwargs and any(v != wrist_px for v in as_list(kwargs[name])):
-            raise ConfigError(f"{name} must be wrist_camera_size_px={wrist_px} (set that field to change the "
-                              f"wrist image size), got {kwargs[name]!r}")
-    for name in ("camera_depths", "camera_segmentations"):
-        if any(v not in (False, None) for v in as_list(kwargs.get(name))):
-            raise ConfigError(f"{name} must be False or None: PegInHole renders RGB only, got {kwargs[name]!r}")
 
 
 def _start_noise_rng(seed: int | None) -> np.random.Generator:
@@ -107,19 +105,23 @@ class PegInHole(ManipulationEnv):
     """Peg insertion into a box with a hole (Lee, Florensa et al., ICRA 2020, §IV–V).
 
     Args:
-        robots: must be ``"Panda"`` (the paper's robot).
+        robots: one of :data:`~guapo_robosuite.environments.robots.SUPPORTED_ROBOTS` (``"Panda"``, the paper's robot,
+            by default); the peg replaces the arm's gripper (see :mod:`guapo_robosuite.environments.robots`).
         task_config: a :class:`PegInHoleConfig`, or a mapping of its fields; keyword arguments
             that name config fields override it.
         controller_configs: robosuite composite controller config; default OSC_POSITION on the arm.
         seed: seeds the env's RNG (box placement).
         hard_reset: rebuild the MuJoCo model at each reset (robosuite's default, ~1.5 s); default False.
-        use_camera_obs: robosuite's flag; when given it sets ``use_wrist_camera`` (and wins over it), so
-            robomimic's ``EnvRobosuite``, which always passes it, gets the image observations it asks for.
+        use_camera_obs: robosuite's flag; when given it turns the camera observations of ``camera_names`` (default
+            the wrist camera) on or off and sets ``use_wrist_camera`` (winning over it), so robomimic's
+            ``EnvRobosuite``, which always passes it, gets the image observations it asks for.
         use_object_obs: robosuite's flag: False drops the ``object-state`` observation (the peg tip).
         ignore_done: robosuite's flag: True lets an episode run past its horizon and past a success (the
             step never reports done, except for a diverged simulation). robomimic's env adapter sets it.
-        **kwargs: config field overrides, plus robosuite ``ManipulationEnv`` arguments
-            (``has_renderer``, ``renderer``, ``render_camera``, ...).
+        **kwargs: config field overrides, plus robosuite ``ManipulationEnv`` arguments (``camera_names``,
+            ``camera_heights``, ``camera_widths``, ``camera_depths``: see ``environments/cameras.py``;
+            ``has_renderer``, which needs a display; ``has_offscreen_renderer``, without which the env renders
+            nothing; ``renderer``, ``render_camera``, ...).
 
     With these three flags, ``robosuite.make("PegInHole", **env_kwargs)`` accepts exactly the call that
     robomimic's ``EnvRobosuite`` makes from a demo file's ``env_args``, and a reset from a model XML
@@ -145,8 +147,6 @@ class PegInHole(ManipulationEnv):
         for name, flag in flags.items():
             if not isinstance(flag, (bool, np.bool_)):
                 raise ConfigError(f"{name} must be a bool, got {flag!r}")
-        if use_camera_obs is not None:
-            kwargs["use_wrist_camera"] = bool(use_camera_obs)
         self.use_object_obs = bool(use_object_obs)
         config_overrides = {k: kwargs.pop(k) for k in list(kwargs) if k in PegInHoleConfig.__dataclass_fields__}
         if task_config is None:
@@ -158,9 +158,9 @@ class PegInHole(ManipulationEnv):
         else:
             raise ConfigError(f"task_config must be a PegInHoleConfig or a mapping, got {type(task_config).__name__}")
         self.config = config.replace(**check_field_names(config_overrides)) if config_overrides else config
-        robot_list = [robots] if isinstance(robots, str) else list(robots)
-        if robot_list != ["Panda"]:
-            raise ConfigError(f"robots must be 'Panda' (the paper's robot), got {robots!r}")
+        self.arm_spec = check_robots(robots)
+        #: The arm's start joints (``init_qpos``, or the arm's own where it is left at its default).
+        self.arm_init_qpos = resolve_init_qpos(self.arm_spec, self.config.init_qpos)
         for name in ("gripper_types", "control_freq"):  # (horizon is a config field, taken above)
             if name in kwargs:
                 raise ConfigError(f"{name!r} is set by PegInHole itself; use the task config fields instead")
@@ -168,18 +168,30 @@ class PegInHole(ManipulationEnv):
         if unknown:  # robosuite would raise a bare TypeError for the first one only
             raise ConfigError(f"unknown PegInHole argument(s) {unknown}: neither PegInHoleConfig fields nor robosuite "
                               f"ManipulationEnv arguments (those are {sorted(_MANIPULATION_ENV_ARGS)})")
-        _check_camera_args(kwargs, self.config.wrist_camera_size_px)
+        self.camera_setup = resolve_cameras(kwargs, self.config, use_camera_obs)  # (takes robosuite's camera arguments)
+        self.config = self.camera_setup.config
+        self._has_offscreen = check_renderer_flags(kwargs, self.camera_setup.use_camera_obs)
+        if self.config.S_u_hat_source == "simulated_perception" and not self._has_offscreen:
+            raise ConfigError("S_u_hat_source='simulated_perception' renders the workspace camera at every reset, which "
+                              "has_offscreen_renderer=False rules out: pass has_offscreen_renderer=True, or "
+                              "S_u_hat_source='true' or 'manual'")
         if controller_configs is None:
-            controller_configs = default_controller_config(self.config.action_scale_m)
+            controller_configs = default_controller_config(self.config.action_scale_m, self.arm_spec.name)
 
         self.S_u_hat: BoxRegion | None = None
         self.box_pos_world = np.zeros(3)
         self.box_yaw_rad = 0.0
         self._fixed_box_pose: tuple[FloatArray, float] | None = None
         self._lean_osc: LeanOSCPosition | None = None
+        self._renderers = RendererCache()
         self._wrist_renderer: CameraRenderer | None = None
         self._global_renderer: CameraRenderer | None = None
-        self._renderer_model: Any = None
+        #: μ̂_hole and σ of the current estimate (``S_u_hat_source``, ``set_S_u_hat``); None where none is set.
+        self.hole_estimate: estimates.HoleEstimate | None = None
+        #: The last reset's perception result (``S_u_hat_source='simulated_perception'``), else None.
+        self.pose_estimate: PoseEstimate | None = None
+        self._perception: EnvPerception | None = None
+        self._perception_env_seed = seed
         self._step_success: bool | None = None
         self._warning_count = 0
         self._start_rng = _start_noise_rng(seed)
@@ -188,18 +200,34 @@ class PegInHole(ManipulationEnv):
         self.defer_wrist_render = False
 
         super().__init__(
-            robots=robot_list,
+            robots=[self.arm_spec.name],
             controller_configs=controller_configs,
             gripper_types=None,
             initialization_noise=initialization_noise,
-            use_camera_obs=False,
+            use_camera_obs=False,  # robosuite's own camera sensors stay off: PegInHole renders its cameras itself
             control_freq=self.config.control_freq_hz,
             horizon=self.config.horizon,
             ignore_done=bool(ignore_done),
             hard_reset=hard_reset,
             seed=seed,
+            **self.camera_setup.robosuite_kwargs(),
             **kwargs,
         )
+        #: robosuite's flag, with its meaning: whether ``camera_names`` add image observations (GymWrapper reads it).
+        self.use_camera_obs = self.camera_setup.use_camera_obs
+
+    @property
+    def reward_scale(self) -> float:
+        """robosuite's ``reward_scale``: the factor on the task's reward. PegInHole's rewards are the paper's, unscaled
+        (sparse: -1 per step, 0 on success; shaped: at most 1, on success), so it is 1.0. robosuite's ``GymWrapper``
+        reads it for its ``reward_range`` (0, reward_scale), which does not bound the sparse reward from below."""
+        return 1.0
+
+    @property
+    def observed_cameras(self) -> tuple[CameraObs, ...]:
+        """The cameras whose ``<camera>_image`` (and ``<camera>_depth``) are observations (empty with
+        ``use_camera_obs=False``)."""
+        return self.camera_setup.observed
 
     # ------------------------------------------------------------------------------------------
     # model
@@ -209,7 +237,8 @@ class PegInHole(ManipulationEnv):
         c = self.config
         robot_model = self.robots[0].robot_model
         robot_model.set_base_xpos(robot_model.base_xpos_offset["table"](TABLE_FULL_SIZE_M[0]))
-        self.robots[0].init_qpos = np.array(c.init_qpos)
+        self.robots[0].init_qpos = self.arm_init_qpos.copy()
+        adapt_robot_model(robot_model, self.arm_spec)
 
         arena = TableArena(table_full_size=TABLE_FULL_SIZE_M, table_offset=TABLE_OFFSET_M)
         arena.set_origin([0, 0, 0])
@@ -255,7 +284,11 @@ class PegInHole(ManipulationEnv):
                 raw.geom_group[gid] = ROBOT_VISUAL_GROUP
 
     def _setup_observables(self) -> OrderedDict[str, Observable]:
-        observables: OrderedDict[str, Observable] = super()._setup_observables()
+        camera_obs, self.use_camera_obs = self.use_camera_obs, False  # robosuite's camera sensors stay off
+        try:
+            observables: OrderedDict[str, Observable] = super()._setup_observables()
+        finally:
+            self.use_camera_obs = camera_obs
 
         @sensor(modality="object")
         def peg_tip_pos(obs_cache: dict[str, Any]) -> FloatArray:
@@ -263,53 +296,47 @@ class PegInHole(ManipulationEnv):
 
         observables["peg_tip_pos"] = Observable(
             name="peg_tip_pos", sensor=peg_tip_pos, sampling_rate=self.control_freq, active=self.use_object_obs)
-        if self.config.use_wrist_camera:
-
-            @sensor(modality="image")
-            def robot0_eye_in_hand_image(obs_cache: dict[str, Any]) -> NDArray[np.uint8]:
-                if self.defer_wrist_render:  # the caller renders on demand (render_wrist) where it needs the frame
-                    size = self.config.wrist_camera_size_px
-                    return np.zeros((size, size, 3), dtype=np.uint8)
-                return self.render_wrist()
-
-            name = f"{WRIST_CAMERA}_image"
-            observables[name] = Observable(name=name, sensor=robot0_eye_in_hand_image, sampling_rate=self.control_freq)
+        check_camera_names(self.camera_setup.names, self.sim.model.camera_names)
+        observables.update(camera_observables(self, self.camera_setup.observed))
+        if self.config.estimate_observation:
+            observables.update(estimates.estimate_observables(self))
         return observables
 
     # ------------------------------------------------------------------------------------------
     # rendering
     # ------------------------------------------------------------------------------------------
-    def _ensure_renderers(self) -> None:
-        raw = self.sim.model._model
-        if self._renderer_model is raw:
-            return
-        self.close_renderers()
-        c = self.config
-        self._wrist_renderer = CameraRenderer(
-            raw, WRIST_CAMERA, c.wrist_camera_size_px, c.wrist_camera_size_px, lean=c.lean_wrist_render
-        )
-        self._global_renderer = CameraRenderer(
-            raw, GLOBAL_CAMERA, c.global_camera_width_px, c.global_camera_height_px, lean=False
-        )
-        self._renderer_model = raw
+    def _renderer(self, camera_name: str, width: int, height: int) -> CameraRenderer:
+        """The renderer of one camera at one size: lean for the wrist camera (``lean_wrist_render``), else full."""
+        if not self._has_offscreen:
+            raise EnvStateError("this PegInHole was made with has_offscreen_renderer=False, so it renders no camera "
+                                "frame: make it with has_offscreen_renderer=True (robosuite's default)")
+        lean = camera_name == WRIST_CAMERA and self.config.lean_wrist_render
+        return self._renderers.get(self.sim.model._model, camera_name, width, height, lean)
 
     def close_renderers(self) -> None:
-        for r in (self._wrist_renderer, self._global_renderer):
-            if r is not None:
-                r.close()
+        self._renderers.close()
         self._wrist_renderer = self._global_renderer = None
-        self._renderer_model = None
+
+    def render_camera_frame(
+        self, camera_name: str, width: int, height: int, depth: bool = False
+    ) -> tuple[NDArray[np.uint8], NDArray[np.float32] | None]:
+        """One camera's frame, uint8 (height, width, 3), top row first, and, with ``depth``, its depth map in
+        robosuite's convention (float32 (height, width, 1), normalised buffer in [0, 1]), else None. The wrist camera
+        is rendered lean (``lean_wrist_render``), the others with the full scene."""
+        renderer = self._renderer(camera_name, width, height)
+        data = self.sim.data._data
+        return renderer.render(data), (renderer.render_depth(data) if depth else None)
 
     def render_wrist(self) -> NDArray[np.uint8]:
         """The wrist camera frame, uint8 (size, size, 3), OpenCV orientation."""
-        self._ensure_renderers()
-        assert self._wrist_renderer is not None
+        size = self.config.wrist_camera_size_px
+        self._wrist_renderer = self._renderer(WRIST_CAMERA, size, size)
         return self._wrist_renderer.render(self.sim.data._data)
 
     def render_global(self) -> NDArray[np.uint8]:
         """The workspace camera frame, uint8 (height, width, 3), rendered on request (perception at reset)."""
-        self._ensure_renderers()
-        assert self._global_renderer is not None
+        c = self.config
+        self._global_renderer = self._renderer(GLOBAL_CAMERA, c.global_camera_width_px, c.global_camera_height_px)
         return self._global_renderer.render(self.sim.data._data)
 
     def global_camera_pose(self) -> tuple[FloatArray, FloatArray, float]:
@@ -375,14 +402,13 @@ class PegInHole(ManipulationEnv):
     def _reset_internal(self) -> None:
         super()._reset_internal()
         c = self.config
-        self.S_u_hat = None if c.box_placement == "random" else self.S_u_hat
         self.sim.forward()
         robot = self.robots[0]
         arm = robot.part_controllers["right"]
         nominal_ori_world = np.array(self.sim.data.site_xmat[self.sim.model.site_name2id(arm.ref_name)]).reshape(3, 3)
         if c.init_qpos_noise_rad > 0 and not self.deterministic_reset:
-            noise = self._start_rng.uniform(-c.init_qpos_noise_rad, c.init_qpos_noise_rad, len(c.init_qpos))
-            self.sim.data.qpos[robot._ref_joint_pos_indexes] = np.array(c.init_qpos) + noise
+            noise = self._start_rng.uniform(-c.init_qpos_noise_rad, c.init_qpos_noise_rad, len(self.arm_init_qpos))
+            self.sim.data.qpos[robot._ref_joint_pos_indexes] = self.arm_init_qpos + noise
             self.sim.forward()
         if self.deterministic_reset:  # reset_from_xml_string (robomimic's reset_to): the XML holds the box pose
             q_wxyz = np.array(self.sim.model.body_quat[self.box_body_id])
@@ -417,6 +443,7 @@ class PegInHole(ManipulationEnv):
                 np.asarray(robot._ref_actuators_indexes_dict["right"]),
                 held_ori_world=held_ori_world,
             )
+        estimates.fill_at_reset(self)  # Ŝ_u of the new episode (S_u_hat_source)
 
     @staticmethod
     def _pin_orientation_goal(arm: Any, held_ori_world: FloatArray) -> None:
@@ -437,10 +464,19 @@ class PegInHole(ManipulationEnv):
         arm.set_goal = set_goal
 
     def reseed(self, seed: int | None) -> None:
-        """Reset the env's RNGs (box placement, start noise); a fixed box is re-sampled at the next reset."""
+        """Reset the env's RNGs (box placement, start noise, simulated perception); a fixed box is re-sampled at the
+        next reset."""
         self.rng = np.random.default_rng(seed)
         self._start_rng = _start_noise_rng(seed)
         self._fixed_box_pose = None
+        self._perception_env_seed = seed
+        self._perception = None  # remade from the new seed when it is next needed
+
+    def perception(self) -> EnvPerception:
+        """The simulated-detector perception that ``S_u_hat_source='simulated_perception'`` runs at every reset."""
+        if self._perception is None:
+            self._perception = estimates.make_perception(self, self._perception_env_seed)
+        return self._perception
 
     def reseed_start_noise(self, seed: int | None) -> None:
         """Reset only the stream of ``init_qpos_noise_rad`` (a fixed box keeps its pose): the next reset's start pose
@@ -486,10 +522,13 @@ class PegInHole(ManipulationEnv):
         return BoxRegion(center, half, self.box_yaw_rad, name="S_g")
 
     def set_S_u_hat(self, region: BoxRegion | None) -> None:
-        """Fill the Ŝ_u slot (perception's estimate, §III-A); None clears it."""
+        """Fill the Ŝ_u slot (perception's estimate, §III-A); None clears it. μ̂_hole and σ (:attr:`hole_estimate`)
+        become the region's centre and its widening beyond S_u (see ``estimate_observation``)."""
         if region is not None and not isinstance(region, BoxRegion):
             raise ConfigError(f"S_u_hat must be a BoxRegion or None, got {type(region).__name__}")
         self.S_u_hat = region
+        self.hole_estimate = None if region is None else estimates.estimate_of_region(region, self.config.S_u_half_extents_m)
+        self.pose_estimate = None
 
     # ------------------------------------------------------------------------------------------
     # stepping
@@ -520,6 +559,13 @@ class PegInHole(ManipulationEnv):
         reward, done, info = self._post_action(a)
         for observable in self._observables.values():
             observable.update(timestep=self.control_timestep, obs_cache=self._obs_cache, force=True)
+        viewer: Any = self.viewer
+        if viewer is not None and self.renderer != "mujoco":  # has_renderer: as robosuite's own step does
+            viewer.update()
+        elif self.has_renderer and self.renderer == "mjviewer" and viewer is None:
+            self.initialize_renderer()
+            started: Any = self.viewer
+            started.update()
         return self._get_observations(), reward, done, info
 
     def _post_action(self, action: FloatArray) -> tuple[float, bool, dict[str, Any]]:
@@ -578,7 +624,9 @@ class PegInHole(ManipulationEnv):
         if self.config.reward_mode == "sparse":
             return 0.0 if success else -1.0
         if self.S_u_hat is None:
-            raise EnvStateError("reward_mode='shaped' needs the estimate Ŝ_u: call set_S_u_hat(region) after reset")
+            raise EnvStateError("reward_mode='shaped' needs the estimate Ŝ_u: call set_S_u_hat(region) after each reset, "
+                                "or make the env with S_u_hat_source='true' or 'simulated_perception' to fill it at "
+                                "every reset (as a gymnasium or SB3 user must)")
         if success:
             return 1.0
         tip = self.peg_tip_pos_world

@@ -4,7 +4,9 @@ robosuite renders every camera through one context with shadows, reflections, th
 Panda's 352k-vertex visual meshes; a 64×64 wrist frame then costs about 85 ms on llvmpipe. The wrist
 camera only needs the peg, the box and the table, so the lean wrist view turns those features off
 and hides the robot's link meshes (moved to :data:`ROBOT_VISUAL_GROUP`), which brings a frame to a
-few milliseconds. The global workspace camera, rendered once per reset, keeps the full scene.
+few milliseconds. The global workspace camera, rendered once per reset, keeps the full scene, as do the
+other cameras a user names (``camera_names``). Every frame is top row first (OpenCV's convention), whatever
+``robosuite.macros.IMAGE_CONVENTION`` says.
 """
 
 from __future__ import annotations
@@ -34,6 +36,9 @@ class CameraRenderer:
         if self.camera_id < 0:
             raise KeyError(f"camera {camera_name!r} not in the model")
         samples = int(model.vis.quality.offsamples)
+        # grow the off-screen framebuffer where the image is larger (robosuite's MjRenderContext does the same)
+        model.vis.global_.offwidth = max(int(model.vis.global_.offwidth), int(width))
+        model.vis.global_.offheight = max(int(model.vis.global_.offheight), int(height))
         if lean:
             model.vis.quality.offsamples = 0  # read when the GL context's buffers are made
         try:
@@ -57,8 +62,49 @@ class CameraRenderer:
         self.renderer.update_scene(data, camera=self.camera_id, scene_option=self.option)
         return self.renderer.render()
 
+    def render_depth(self, data: mujoco.MjData) -> NDArray[np.float32]:
+        """The current depth map in robosuite's convention: float32 (height, width, 1), the normalised depth buffer
+        in [0, 1] that ``robosuite.utils.camera_utils.get_real_depth_map`` turns into metres. (MuJoCo's renderer
+        gives metres ``d``; this is ``(1 - near / d) / (1 - near / far)``, the inverse of robosuite's map.)"""
+        self.renderer.update_scene(data, camera=self.camera_id, scene_option=self.option)
+        self.renderer.enable_depth_rendering()
+        try:
+            metres = self.renderer.render().astype(np.float64)
+        finally:
+            self.renderer.disable_depth_rendering()
+        extent = float(self.model.stat.extent)
+        near, far = float(self.model.vis.map.znear) * extent, float(self.model.vis.map.zfar) * extent
+        buffer = (1.0 - near / np.maximum(metres, near)) / (1.0 - near / far)
+        return np.clip(buffer, 0.0, 1.0).astype(np.float32)[..., None]
+
     def close(self) -> None:
         self.renderer.close()
+
+
+class RendererCache:
+    """One :class:`CameraRenderer` per (camera, width, height, lean) of the current model, made on first use.
+
+    A new MuJoCo model (hard reset, ``reset_from_xml_string``) closes the renderers of the old one."""
+
+    def __init__(self) -> None:
+        self._model: mujoco.MjModel | None = None
+        self._renderers: dict[tuple[str, int, int, bool], CameraRenderer] = {}
+
+    def get(self, model: mujoco.MjModel, camera_name: str, width: int, height: int, lean: bool) -> CameraRenderer:
+        if model is not self._model:
+            self.close()
+            self._model = model
+        key = (camera_name, int(width), int(height), bool(lean))
+        renderer = self._renderers.get(key)
+        if renderer is None:
+            renderer = self._renderers[key] = CameraRenderer(model, camera_name, int(width), int(height), lean=lean)
+        return renderer
+
+    def close(self) -> None:
+        for renderer in self._renderers.values():
+            renderer.close()
+        self._renderers.clear()
+        self._model = None
 
 
 def look_at_quat_wxyz(eye_world: NDArray[np.float64], target_world: NDArray[np.float64]) -> NDArray[np.float64]:

@@ -325,7 +325,7 @@ class PerceptionScene(PegInHole):
         m = self.sim.model._model
         d = self.sim.data._data
         r = self.randomization
-        init = np.array(self.config.init_qpos)
+        init = np.array(self.arm_init_qpos)
         if rng.random() < r.arm_wide_prob:
             mid = self.arm_ranges.mean(axis=1)
             half = 0.35 * (self.arm_ranges[:, 1] - self.arm_ranges[:, 0])
