@@ -13,11 +13,12 @@ install: $(VENV)/.installed
 # torch is pinned to the CPU wheel this kind of machine keeps on disk; an unpinned torch would pull a
 # multi-GB CUDA build. robosuite depends on opencv-python (GUI build); it and opencv-python-headless
 # share the cv2 package folder, so the GUI wheel is removed and the headless one reinstalled over it.
+# The ray extra (about 30 s and 0.4 GB more) is installed so that tests/test_study_ray.py runs in `make test`.
 $(VENV)/.installed: setup.cfg pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
 	$(BIN)/pip install -q torch==2.13.0
-	$(BIN)/pip install -q -e ".[dev]"
+	$(BIN)/pip install -q -e ".[dev,ray]"
 	$(BIN)/pip uninstall -y -q opencv-python || true
 	$(BIN)/pip install -q --force-reinstall --no-deps "opencv-python-headless==$$($(BIN)/python -c 'import importlib.metadata as m; print(m.version("opencv-python-headless"))')"
 	$(BIN)/python -c "import cv2, numpy as np; ok, _ = cv2.imencode('.png', np.zeros((4, 4, 3), np.uint8)); assert ok; print('cv2', cv2.__version__, 'headless OK')"
@@ -29,8 +30,8 @@ demo: install
 	cat runs/reproduce-quick/table.md
 
 lint: install
-	$(BIN)/ruff check guapo_robosuite tests
-	$(BIN)/mypy guapo_robosuite
+	$(BIN)/ruff check guapo_robosuite guapo_robosuite_cli tests
+	$(BIN)/mypy guapo_robosuite guapo_robosuite_cli
 
 test: lint
 	$(BIN)/pytest

@@ -2,17 +2,142 @@
 
 Usage errors (bad flags, bad values, an output that exists without ``--force``) end with a one-line
 message and exit status 2; the library's own errors (:class:`guapo_robosuite.errors.GuapoError`)
-are reported the same way, without a traceback.
+are reported the same way, without a traceback, and with the library's names for a value (``vae_path``,
+``checkpoint``, ``setting='moved'``) replaced by the flag the user typed (``--vae``, ``--checkpoint``,
+``--setting moved``): see :func:`name_flags`.
+
+Every option's ``--help`` line ends with its default (:class:`DefaultsHelpFormatter`).
+
+The ``guapo`` console script starts in :mod:`guapo_robosuite_cli`, which imports the library with robosuite's
+import-time warnings silenced, then calls :func:`main`.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import importlib
+import re
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from typing import Any
 
 from guapo_robosuite.errors import GuapoError
+
+
+class DefaultsHelpFormatter(argparse.HelpFormatter):
+    """Ends every option's help with ``(default: X)``.
+
+    X is argparse's default; for an option whose default is ``None`` because a config class holds the real one, it
+    is that class's value (:func:`_default_from`, looked up only when help is shown); an option whose ``None`` means
+    something else says so in its help text (``(default: ...)``), which is then left as written. Options that are off
+    unless given (``store_true``) and required options show none.
+    """
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        text = action.help or ""
+        if "(default" in text or action.default is argparse.SUPPRESS or action.required or not action.option_strings:
+            return text
+        describe: Callable[[], str] | None = getattr(action, "describe_default", None)
+        if describe is not None:
+            return f"{text} (default: {describe()})".lstrip().replace("%", "%%")
+        if action.default is None or (action.nargs == 0 and isinstance(action.default, bool)):
+            return text
+        return f"{text} (default: %(default)s)".lstrip()
+
+
+def _show(value: Any) -> str:
+    if isinstance(value, bool):
+        return "on" if value else "off"
+    if isinstance(value, (tuple, list)):
+        return " ".join(map(str, value))
+    return str(value)
+
+
+def _describe_default(action: argparse.Action, describe: Callable[[], str]) -> argparse.Action:
+    """Show ``describe()`` as ``action``'s default in ``--help`` (called only when help is shown)."""
+    action.describe_default = describe  # type: ignore[attr-defined]
+    return action
+
+
+def _default_from(action: argparse.Action, module: str, cls: str, field: str) -> argparse.Action:
+    """Show the default of ``module.cls.field`` (a dataclass field) as ``action``'s default in ``--help``; the
+    option itself keeps ``None`` (the config applies its own default), so the value is written in one place only."""
+
+    def describe() -> str:
+        klass = getattr(importlib.import_module(module), cls)
+        (f,) = (f for f in dataclasses.fields(klass) if f.name == field)
+        return _show(f.default)
+
+    return _describe_default(action, describe)
+
+
+def _vae_preset_default(field: str) -> Callable[[], str]:
+    """The value of ``VAETrainingConfig`` field ``field`` in each ``train-vae --preset``."""
+
+    def describe() -> str:
+        from guapo_robosuite.learning.vae import VAETrainingConfig
+
+        return "the --preset's: " + ", ".join(
+            f"{name} {_show(getattr(VAETrainingConfig.preset(name), field))}" for name in ("cpu", "paper"))
+
+    return describe
+
+
+_TRAIN_CONFIG = ("guapo_robosuite.learning.training", "TrainConfig")
+_PERCEPTION_CONFIG = ("guapo_robosuite.perception.learned", "PerceptionTrainingConfig")
+
+#: Library names (config fields, function parameters) that differ from the flag of a command (by default a flag
+#: ``--x-y`` is named ``x_y`` in the library); :func:`name_flags` rewrites them in error messages.
+FIELD_FLAGS: dict[str, dict[str, str]] = {
+    "evaluate-perception": {"covariance_scale": "--covariance-scale"},
+    "train": {"vae_path": "--vae", "perception_covariance_scale": "--covariance-scale"},
+    "train-vae": {"latent_dim": "--latent", "dataset_path": "--dataset"},
+    "train-perception": {"n_train_images": "--images", "n_val_images": "--val-images", "n_val_trials": "--val-trials"},
+    "explore": {"S_u_half_extents_m": "--S-u-half-extents"},
+    "probe-latent": {"vae_path": "--vae"},
+}
+
+
+def name_flags(message: str, flags: Mapping[str, str]) -> str:
+    """``message`` (a library error) with the library's names for a value replaced by the user's flags.
+
+    ``flags`` maps a library name to its flag (``{"vae_path": "--vae", "checkpoint": "--checkpoint"}``). Where a name
+    stands for the value, it is rewritten: ``name=value`` becomes ``--flag value``; a name with an underscore (an
+    identifier, never an English word) becomes ``--flag`` wherever it stands as a word; a plain word (``checkpoint``,
+    ``seed``) only after "pass" (``pass checkpoint``) or where it opens a clause about it (at the start of the
+    message or after its leading ``'path': ``, ``(``, ``,`` or ``;``, followed by "must", "is not", "has" or ":"), so
+    "a checkpoint of method 'guapo'" stays as it is. Quoted text and paths are never touched.
+    """
+    for name, flag in sorted(flags.items(), key=lambda kv: -len(kv[0])):
+        word = re.escape(name)  # "\0" stands for the flag until this name's rules are done
+        # name=value, value quoted or bare: "--flag value"
+        message = re.sub(rf"(?<![\w.'\-/]){word}=(?:'([^']*)'|([^\s,;:)']+))",
+                         lambda m: f"\0 {m.group(1) if m.group(1) is not None else m.group(2)}", message)
+        if "_" in name:
+            message = re.sub(rf"(?<![\w.'\-/\"]){word}(?![\w'\-/\"=])", "\0", message)
+        else:
+            message = re.sub(rf"\b(pass (?:no )?){word}\b(?![\-'/\"=])", "\\g<1>\0", message)
+            message = re.sub(rf"(^'[^']*': |^|[(;,] ?){word}(?=(?: must| is not| has|:) )", "\\g<1>\0", message)
+        message = message.replace("\0", flag)
+    return message
+
+
+def _leaf_commands(parser: argparse.ArgumentParser, prefix: str = "") -> Iterator[tuple[str, argparse.ArgumentParser]]:
+    """``("train", parser)``, ..., ``("bench env", parser)``: every subcommand that runs something."""
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for name, sub in action.choices.items():
+                inner = list(_leaf_commands(sub, f"{prefix}{name} "))
+                yield from inner or [(f"{prefix}{name}", sub)]
+
+
+def _record_flag_names(parser: argparse.ArgumentParser) -> None:
+    """Give each subcommand its ``flag_names`` (library name -> flag) for :func:`name_flags`."""
+    for command, sub in _leaf_commands(parser):
+        flags = {a.dest: next(o for o in a.option_strings if o.startswith("--"))
+                 for a in sub._actions if any(o.startswith("--") for o in a.option_strings) and a.dest != "help"}
+        sub.set_defaults(flag_names={**flags, **FIELD_FLAGS.get(command, {})})
 
 
 def _int_at_least(minimum: int, what: str) -> Callable[[str], int]:
@@ -35,7 +160,7 @@ _non_negative_int = _int_at_least(0, "a non-negative integer")
 
 
 def _add_json_output(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--json", help="write the results as JSON to this path")
+    parser.add_argument("--json", help="write the results as JSON to this path (default: none, print only)")
     parser.add_argument("--force", action="store_true", help="overwrite an existing --json file")
 
 
@@ -66,9 +191,9 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
             detector=args.detector,
             checkpoint=args.checkpoint,
             setting=args.setting,
-            env_kwargs={"horizon": args.horizon},
+            env_kwargs={"horizon": args.horizon, "robots": args.robot},
         ),
-        lambda result: format_table([result]),
+        lambda result: format_table([result]) + (f"\ndetector: {result['detector']}" if result.get("detector") else ""),
     )
 
 
@@ -153,7 +278,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         "exploration_noise": args.exploration_noise,
         "ent_coef_hold_until_success": args.ent_coef_hold_until_success,
     }
-    config = TrainConfig(method=args.method, vae_path=args.vae, **{k: v for k, v in optional.items() if v is not None})
+    config = TrainConfig(method=args.method, vae_path=args.vae or "", **{k: v for k, v in optional.items() if v is not None})
     result = train(config, args.out, resume=args.resume)
     speed = result["steps_per_s"]
     print(
@@ -267,30 +392,36 @@ def cmd_probe_latent(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from guapo_robosuite.experiments.evaluation import ALL_METHODS, LEARNED_METHODS, SETTINGS
+    from guapo_robosuite.environments.robots import SUPPORTED_ROBOTS
+    from guapo_robosuite.experiments.evaluation import ALL_METHODS, DEFAULT_SCRIPTED_DETECTOR, LEARNED_METHODS, SETTINGS
     from guapo_robosuite.perception.perceive import DETECTORS
 
     parser = argparse.ArgumentParser(prog="guapo", description="GUAPO on robosuite: evaluate, benchmark, reproduce.")
-    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=_Parser)
 
     ev = sub.add_parser("evaluate", help="evaluate a method on PegInHole and print Table I's metrics")
     ev.add_argument("--method", required=True, choices=ALL_METHODS, help="the method to evaluate")
-    ev.add_argument("--trials", type=_positive_int, default=30, help="number of trials (default 30)")
-    ev.add_argument("--seed", type=_non_negative_int, default=0, help="evaluation seed (default 0)")
-    ev.add_argument("--horizon", type=_positive_int, default=1000, help="steps per trial (default 1000, the paper's)")
+    ev.add_argument("--trials", type=_positive_int, default=30, help="number of trials")
+    ev.add_argument("--seed", type=_non_negative_int, default=0, help="evaluation seed")
+    ev.add_argument("--horizon", type=_positive_int, default=1000, help="steps per trial (the paper's 1000)")
     _add_json_output(ev)
-    ev.add_argument("--detector", choices=DETECTORS, default="simulated", help="perception of the methods that perceive")
-    ev.add_argument("--checkpoint", help=f"training output folder of a learned method ({', '.join(LEARNED_METHODS)})")
+    ev.add_argument("--detector", choices=DETECTORS, default=None,
+                    help="perception of the methods that perceive (default: a learned method's own, the one its "
+                         f"checkpoint was trained with; {DEFAULT_SCRIPTED_DETECTOR} for the scripted methods)")
+    ev.add_argument("--checkpoint", help=f"training output folder of a learned method ({', '.join(LEARNED_METHODS)}; "
+                                         "default: none, required for them)")
     ev.add_argument("--setting", choices=SETTINGS, default="fixed", help="learned methods: training box pose or moved box")
+    ev.add_argument("--robot", choices=SUPPORTED_ROBOTS, default="Panda",
+                    help="the robosuite arm holding the peg (the learned methods: 7-joint arms, as trained)")
     ev.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     ev.set_defaults(func=cmd_evaluate)
 
     ep = sub.add_parser("evaluate-perception", help="calibrate a detector: hole error, coverage of S_u, volume ratio")
-    ep.add_argument("--detector", choices=DETECTORS, default="simulated")
-    ep.add_argument("--trials", type=_positive_int, default=200, help="number of box poses (default 200)")
-    ep.add_argument("--seed", type=_non_negative_int, default=0)
-    ep.add_argument("--json", help="write the results as JSON to this path")
-    ep.add_argument("--figure", help="write a Fig. 2a-like PNG of the first trial to this path")
+    ep.add_argument("--detector", choices=DETECTORS, default="simulated", help="the detector to calibrate")
+    ep.add_argument("--trials", type=_positive_int, default=200, help="number of box poses")
+    ep.add_argument("--seed", type=_non_negative_int, default=0, help="evaluation seed")
+    ep.add_argument("--json", help="write the results as JSON to this path (default: none, print only)")
+    ep.add_argument("--figure", help="write a Fig. 2a-like PNG of the first trial to this path (default: none)")
     ep.add_argument("--covariance-scale", type=float, default=1.0, help="factor on the fitted keypoint covariances")
     ep.add_argument("--force", action="store_true", help="overwrite existing output files")
     ep.add_argument("--no-progress", action="store_true", help="hide the progress bar")
@@ -300,17 +431,20 @@ def build_parser() -> argparse.ArgumentParser:
     co.add_argument("--episodes", type=_positive_int, required=True, help="number of demos the file should hold")
     co.add_argument("--out", required=True, help="the .hdf5 file to write")
     co.add_argument("--resume", action="store_true", help="append to an existing file (after an interruption)")
-    co.add_argument("--seed", type=_non_negative_int, default=None, help="collection seed (default 0, or the file's)")
-    co.add_argument("--horizon", type=_positive_int, default=None, help="steps per demo (default 300)")
+    co.add_argument("--seed", type=_non_negative_int, default=None,
+                    help="collection seed (default: 0, or with --resume the file's)")
+    _default_from(co.add_argument("--horizon", type=_positive_int, default=None, help="steps per demo"),
+                  "guapo_robosuite.demos.collection", "CollectionConfig", "horizon")
     co.set_defaults(func=cmd_collect)
 
     tv = sub.add_parser("train-vae", help="train the beta-VAE of the wrist image and joint velocities")
     tv.add_argument("--dataset", required=True, help="HDF5 file from `guapo collect`")
     tv.add_argument("--out", required=True, help="checkpoint path (.pt); a <stem>_recon.png grid is written beside it")
     tv.add_argument("--preset", choices=("cpu", "paper"), default="cpu", help="cpu: minutes on 2 cores; paper: 12 epochs")
-    tv.add_argument("--epochs", type=_positive_int, default=None)
-    tv.add_argument("--beta", type=float, default=None, help="weight of the KL term")
-    tv.add_argument("--latent", type=_positive_int, default=None, help="latent size (paper: 64)")
+    for flag, field, kind, what in (("--epochs", "epochs", _positive_int, "passes over the dataset"),
+                                    ("--beta", "beta", float, "weight of the KL term"),
+                                    ("--latent", "latent_dim", _positive_int, "latent size (paper: 64)")):
+        _describe_default(tv.add_argument(flag, type=kind, default=None, help=what), _vae_preset_default(field))
     tv.add_argument(
         "--force", action="store_true",
         help="overwrite an existing checkpoint; without --resume also discard an interrupted run's <out>.partial.pt",
@@ -323,32 +457,40 @@ def build_parser() -> argparse.ArgumentParser:
 
     tr = sub.add_parser("train", help="train GUAPO or a learned baseline (SAC, Residual)")
     tr.add_argument("--method", required=True, choices=LEARNED_METHODS)
-    tr.add_argument("--vae", required=True, help="frozen beta-VAE checkpoint from `guapo train-vae`")
-    # Defaults (None here) come from TrainConfig, the one place they live.
-    tr.add_argument("--detector", choices=DETECTORS, default=None, help="perception at reset (default learned)")
-    tr.add_argument("--iterations", type=_positive_int, default=None, help="training iterations (paper: 60)")
-    tr.add_argument("--episodes-per-iteration", type=_positive_int, default=None, help="episodes per iteration (paper: 2)")
-    tr.add_argument("--horizon", type=_positive_int, default=None, help="steps per episode (paper: 1000)")
-    tr.add_argument("--seed", type=_non_negative_int, default=None, help="training seed (default 0)")
-    tr.add_argument("--box-placement", choices=("fixed", "random"), default=None, help="default fixed")
-    tr.add_argument("--covariance-scale", type=float, default=None, help="factor on perception's keypoint covariances")
-    tr.add_argument("--rl-action-scale", type=float, default=None, help="pi_RL's actions are executed times this")
-    tr.add_argument("--attractor-funnel-slope", type=float, default=None, help="GUAPO's pi_MB approach-cone slope")
-    tr.add_argument("--exploration-noise", choices=("white", "pink"), default=None,
-                    help="pi_RL's exploration noise: 1/f pink noise (the default) or SAC's own white noise (the paper's)")
-    tr.add_argument("--ent-coef-hold-until-success", action=argparse.BooleanOptionalAction, default=None,
-                    help="hold SAC's temperature alpha at its initial value until the first success (default on)")
+    tr.add_argument("--vae", help="frozen beta-VAE checkpoint from `guapo train-vae` (default: the encoder shipped "
+                                  "with the package, guapo_robosuite/models/vae.pt)")
+    # Defaults (None here) come from TrainConfig, the one place they live; --help shows TrainConfig's values.
+    for args_, field, kw in (
+        (("--detector",), "detector", dict(choices=DETECTORS, help="perception at reset; evaluation uses it too")),
+        (("--iterations",), "iterations", dict(type=_positive_int, help="training iterations (paper: 60)")),
+        (("--episodes-per-iteration",), "episodes_per_iteration",
+         dict(type=_positive_int, help="episodes per iteration (paper: 2)")),
+        (("--horizon",), "horizon", dict(type=_positive_int, help="steps per episode (paper: 1000)")),
+        (("--seed",), "seed", dict(type=_non_negative_int, help="training seed")),
+        (("--box-placement",), "box_placement", dict(choices=("fixed", "random"), help="one box pose, or a new one per episode")),
+        (("--covariance-scale",), "perception_covariance_scale",
+         dict(type=float, help="factor on perception's keypoint covariances")),
+        (("--rl-action-scale",), "rl_action_scale", dict(type=float, help="pi_RL's actions are executed times this")),
+        (("--attractor-funnel-slope",), "attractor_funnel_slope", dict(type=float, help="GUAPO's pi_MB approach-cone slope")),
+        (("--exploration-noise",), "exploration_noise",
+         dict(choices=("white", "pink"), help="pi_RL's exploration noise: 1/f pink noise or SAC's own white noise (the paper's)")),
+        (("--ent-coef-hold-until-success",), "ent_coef_hold_until_success",
+         dict(action=argparse.BooleanOptionalAction,
+              help="hold SAC's temperature alpha at its initial value until the first success")),
+    ):
+        _default_from(tr.add_argument(*args_, default=None, **kw), *_TRAIN_CONFIG, field)
     tr.add_argument("--out", required=True, help="run folder (checkpoints, progress.csv, TensorBoard logs)")
     tr.add_argument("--resume", action="store_true", help="continue (or extend) the run in --out")
     tr.set_defaults(func=cmd_train)
 
     tp = sub.add_parser("train-perception", help="train the DOPE-like keypoint CNN on domain-randomised renders")
     tp.add_argument("--out", required=True, help="weights path (.pt); a .json of the run's figures is written beside it")
-    tp.add_argument("--seed", type=_non_negative_int, default=0)
-    tp.add_argument("--images", type=_positive_int, default=None, help="training renders (default 3000)")
-    tp.add_argument("--epochs", type=_positive_int, default=None, help="training epochs (default 12)")
-    tp.add_argument("--val-images", type=_non_negative_int, default=None, help="held-out renders (default 200)")
-    tp.add_argument("--val-trials", type=_non_negative_int, default=None, help="held-out env resets (default 60)")
+    tp.add_argument("--seed", type=_non_negative_int, default=0, help="training seed")
+    for flag, field, kind, what in (("--images", "n_train_images", _positive_int, "training renders"),
+                                    ("--epochs", "epochs", _positive_int, "training epochs"),
+                                    ("--val-images", "n_val_images", _non_negative_int, "held-out renders"),
+                                    ("--val-trials", "n_val_trials", _non_negative_int, "held-out env resets")):
+        _default_from(tp.add_argument(flag, type=kind, default=None, help=what), *_PERCEPTION_CONFIG, field)
     tp.add_argument("--force", action="store_true", help="overwrite existing weights (and discard an unfinished run)")
     tp.add_argument("--resume", action="store_true",
                     help="continue the unfinished run in <out>.partial (same settings; starts afresh if none)")
@@ -361,9 +503,11 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--preset", choices=sorted(PRESETS), required=True, help="quick: <= 10 min on 2 cores; paper: the paper's budget")
     rp.add_argument("--seeds", type=_positive_int, default=1, help="training seeds per learned method")
     rp.add_argument("--out", required=True, help="study folder (a rerun with the same folder resumes)")
-    rp.add_argument("--detector", choices=DETECTORS, default="simulated")
-    rp.add_argument("--ray-address", default=None, help="run the jobs on a Ray cluster (ADDR or auto)")
-    rp.add_argument("--workers", type=_positive_int, default=2, help="local worker processes (default 2)")
+    rp.add_argument("--detector", choices=DETECTORS, default="simulated",
+                    help="perception of every method that perceives, in training and evaluation alike")
+    rp.add_argument("--ray-address", default=None,
+                    help="run the jobs on a Ray cluster (ADDR or auto; default: none, local processes)")
+    rp.add_argument("--workers", type=_positive_int, default=2, help="local worker processes")
     rp.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     rp.add_argument("--report-only", action="store_true",
                     help="run nothing: rebuild the tables and curves from the jobs finished so far")
@@ -375,17 +519,21 @@ def build_parser() -> argparse.ArgumentParser:
     cu = sub.add_parser("curves", help="Fig. 4 (training success and steps per iteration) from `guapo train` folders")
     cu.add_argument("runs", nargs="+", help="run folders; runs of the same method are seeds of one band")
     cu.add_argument("--out", required=True, help="PNG path")
-    cu.add_argument("--title", default=None)
+    cu.add_argument("--title", default=None, help="figure title (default: none)")
     cu.add_argument("--force", action="store_true", help="overwrite an existing --out")
     cu.set_defaults(func=cmd_curves)
 
     ex = sub.add_parser("explore", help="how often pi_RL's random exploration inside S_u inserts (no learning)")
-    ex.add_argument("--episodes", type=_positive_int, default=24)
-    ex.add_argument("--horizon", type=_positive_int, default=1000)
+    ex.add_argument("--episodes", type=_positive_int, default=24, help="episodes, each with a new box pose")
+    ex.add_argument("--horizon", type=_positive_int, default=1000, help="steps per episode")
     ex.add_argument("--seed", type=_non_negative_int, default=100, help="a training-side seed")
-    ex.add_argument("--rl-action-scale", type=float, default=None, help="default: TrainConfig's")
-    ex.add_argument("--funnel-slope", type=float, default=None, help="pi_MB's cone slope (default: TrainConfig's)")
-    ex.add_argument("--S-u-half-extents", type=float, nargs=3, default=None, metavar=("X", "Y", "Z"), help="metres")
+    _default_from(ex.add_argument("--rl-action-scale", type=float, default=None, help="pi_RL's action range (TrainConfig's)"),
+                  *_TRAIN_CONFIG, "rl_action_scale")
+    _default_from(ex.add_argument("--funnel-slope", type=float, default=None, help="pi_MB's cone slope (TrainConfig's)"),
+                  *_TRAIN_CONFIG, "attractor_funnel_slope")
+    _default_from(ex.add_argument("--S-u-half-extents", type=float, nargs=3, default=None, metavar=("X", "Y", "Z"),
+                                  help="S_u's half-size, metres (PegInHoleConfig's)"),
+                  "guapo_robosuite.environments.config", "PegInHoleConfig", "S_u_half_extents_m")
     _add_json_output(ex)
     ex.set_defaults(func=cmd_explore)
 
@@ -394,28 +542,37 @@ def build_parser() -> argparse.ArgumentParser:
     )
     pl.add_argument("--vae", required=True, help="frozen beta-VAE checkpoint from `guapo train-vae`")
     pl.add_argument("--camera", choices=("stock", "tilted"), default="stock",
-                    help="wrist camera mount: robosuite's stock one (the default) or PegInHoleConfig.TILTED_WRIST_CAMERA")
-    pl.add_argument("--box-poses", type=_int_at_least(2, "an integer >= 2"), default=12, help="box poses (default 12)")
-    pl.add_argument("--frames-per-pose", type=_positive_int, default=40, help="tip targets per box pose (default 40)")
-    pl.add_argument("--seed", type=_non_negative_int, default=200, help="a training-side seed (default 200)")
+                    help="wrist camera mount: robosuite's stock one or PegInHoleConfig.TILTED_WRIST_CAMERA")
+    pl.add_argument("--box-poses", type=_int_at_least(2, "an integer >= 2"), default=12, help="box poses")
+    pl.add_argument("--frames-per-pose", type=_positive_int, default=40, help="tip targets per box pose")
+    pl.add_argument("--seed", type=_non_negative_int, default=200, help="a training-side seed")
     _add_json_output(pl)
     pl.set_defaults(func=cmd_probe_latent)
 
     bench = sub.add_parser("bench", help="speed benchmarks, with ratios against a baseline measured in the same run")
-    bench_sub = bench.add_subparsers(dest="bench_command", required=True, metavar="BENCH")
+    bench_sub = bench.add_subparsers(dest="bench_command", required=True, metavar="BENCH", parser_class=_Parser)
     be = bench_sub.add_parser("env", help="PegInHole steps/s with the wrist camera vs stock robosuite Lift")
-    be.add_argument("--steps", type=_positive_int, default=300, help="timed steps per env (default 300)")
-    be.add_argument("--seed", type=_non_negative_int, default=0)
+    be.add_argument("--steps", type=_positive_int, default=300, help="timed steps per env")
+    be.add_argument("--seed", type=_non_negative_int, default=0, help="env seed")
     _add_json_output(be)
     be.add_argument("--skip-stock-path", action="store_true", help="skip PegInHole on robosuite's own control/render")
     be.set_defaults(func=cmd_bench_env)
     bt = bench_sub.add_parser("train", help="GUAPO training steps/s and time split vs the naive SB3 pipeline")
-    bt.add_argument("--steps", type=_positive_int, default=2000, help="GUAPO training steps (default 2000)")
-    bt.add_argument("--seed", type=_non_negative_int, default=0)
+    bt.add_argument("--steps", type=_positive_int, default=2000, help="GUAPO training steps")
+    bt.add_argument("--seed", type=_non_negative_int, default=0, help="training seed")
     _add_json_output(bt)
     bt.add_argument("--skip-naive", action="store_true", help="skip the naive pipeline")
     bt.set_defaults(func=cmd_bench_train)
+    _record_flag_names(parser)
     return parser
+
+
+class _Parser(argparse.ArgumentParser):
+    """The subcommands' parser: its ``--help`` shows every default (:class:`DefaultsHelpFormatter`)."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        kwargs.setdefault("formatter_class", DefaultsHelpFormatter)
+        super().__init__(*args, **kwargs)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -425,8 +582,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return func(args)
     except GuapoError as exc:
-        prog: Any = f"guapo {args.command}"
-        print(f"{prog}: error: {exc}", file=sys.stderr)
+        command = " ".join(c for c in (args.command, getattr(args, "bench_command", None)) if c)
+        message = name_flags(str(exc), getattr(args, "flag_names", {}))
+        print(f"guapo {command}: error: {message}", file=sys.stderr)
         return 2
 
 

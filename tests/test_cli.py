@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import argparse
+import configparser
 import json
 import subprocess
 import sys
@@ -9,9 +11,17 @@ from pathlib import Path
 
 import pytest
 
+from guapo_robosuite.cli import DefaultsHelpFormatter, build_parser, main, name_flags
 
-def guapo(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "guapo_robosuite.cli", *args], capture_output=True, text=True, timeout=600)
+REPO = Path(__file__).resolve().parents[1]
+#: What robosuite logs when it is imported on a machine like this one (no private macros, no robosuite_models, no mink).
+ROBOSUITE_IMPORT_WARNINGS = ("[robosuite WARNING]", "private macro file", "robosuite_models", "mink")
+
+
+def guapo(*args: str, env: dict[str, str] | None = None) -> subprocess.CompletedProcess[str]:
+    """``guapo ARGS`` as the console script runs it (its launcher module, so no reinstall is needed)."""
+    return subprocess.run([sys.executable, "-m", "guapo_robosuite_cli", *args], capture_output=True, text=True,
+                          timeout=600, env=env)
 
 
 def test_evaluate_writes_the_documented_json(tmp_path: Path) -> None:
@@ -83,7 +93,7 @@ def test_collect_train_vae_train_and_evaluate_a_learned_method(tmp_path: Path) -
     wrong = guapo("evaluate", "--method", "sac", "--checkpoint", str(run), "--trials", "1", "--no-progress")
     assert wrong.returncode == 2 and "Traceback" not in wrong.stderr
     missing = guapo("evaluate", "--method", "guapo", "--trials", "1", "--no-progress")
-    assert missing.returncode == 2 and "checkpoint" in missing.stderr
+    assert missing.returncode == 2 and "pass --checkpoint" in missing.stderr
     png = tmp_path / "fig4.png"
     proc = guapo("curves", str(run), "--out", str(png))
     assert proc.returncode == 0, proc.stderr
@@ -138,7 +148,8 @@ def test_explore_runs_on_a_tiny_budget_and_reports_its_settings(tmp_path: Path) 
     # 40 steps from >= 30 cm away: the attractor has not brought the tip down to the opening yet
     assert result["min_depth_below_opening_m"] < 0.0 and result["over_opening_steps"] == 0
     bad = guapo("explore", "--S-u-half-extents", "0.01", "-0.01", "0.04")
-    assert bad.returncode == 2 and "S_u_half_extents_m" in bad.stderr and "Traceback" not in bad.stderr
+    assert bad.returncode == 2 and "--S-u-half-extents" in bad.stderr and "Traceback" not in bad.stderr
+    assert "S_u_half_extents_m" not in bad.stderr
 
 
 def test_train_flags_default_to_the_train_config() -> None:
@@ -150,3 +161,135 @@ def test_train_flags_default_to_the_train_config() -> None:
              "covariance_scale", "rl_action_scale", "attractor_funnel_slope")
     assert all(getattr(args, f) is None for f in flags)  # TrainConfig's defaults apply, nothing is duplicated
     assert TrainConfig(vae_path="v.pt").iterations == 60
+
+
+# ------------------------------------------------------------------------------------------------
+# robosuite's import-time warnings, flag names in error messages, defaults in --help, the detector default
+# ------------------------------------------------------------------------------------------------
+def test_the_console_script_prints_no_robosuite_warnings() -> None:
+    setup = configparser.ConfigParser()
+    setup.read(REPO / "setup.cfg")
+    assert setup["options.entry_points"]["console_scripts"].split() == ["guapo", "=", "guapo_robosuite_cli:main"]
+    installed = Path(sys.executable).parent / "guapo"  # the script pip wrote from that entry point
+    assert "guapo_robosuite_cli" in installed.read_text(), f"{installed} is stale: rerun `make install`"
+    commands = [[str(installed), "--help"], [str(installed), "evaluate", "--help"],
+                [sys.executable, "-m", "guapo_robosuite_cli", "train", "--help"]]
+    for command in commands:
+        proc = subprocess.run(command, capture_output=True, text=True, timeout=120)
+        assert proc.returncode == 0, proc.stderr
+        assert "usage: guapo" in proc.stdout
+        assert proc.stderr == "", (command, proc.stderr)
+        for fragment in ROBOSUITE_IMPORT_WARNINGS:
+            assert fragment not in proc.stdout, (command, fragment)
+
+
+def test_the_launcher_silences_only_the_import() -> None:
+    """After the CLI's quiet import, robosuite's logger works again (library users keep robosuite's behaviour)."""
+    code = ("import logging, guapo_robosuite_cli as c; c.import_quietly(); "
+            "logging.getLogger(c.ROBOSUITE_LOGGER).warning('after the import')")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert "after the import" in proc.stderr
+    assert not any(fragment in proc.stderr for fragment in ROBOSUITE_IMPORT_WARNINGS[1:])
+
+
+@pytest.mark.parametrize(
+    "message, flags, expected",
+    [
+        ("method 'guapo' is trained: pass checkpoint (the `guapo train` output folder)", {"checkpoint": "--checkpoint"},
+         "method 'guapo' is trained: pass --checkpoint (the `guapo train` output folder)"),
+        ("'/data/vae_path/v.pt': vae_path is not a file", {"vae_path": "--vae"}, "'/data/vae_path/v.pt': --vae is not a file"),
+        ("'/r/iter_1' was trained with box_placement='random': only setting='moved' applies", {"setting": "--setting"},
+         "'/r/iter_1' was trained with box_placement='random': only --setting moved applies"),
+        ("'/r/meta.json': is a checkpoint of method 'guapo', not 'sac'", {"checkpoint": "--checkpoint", "method": "--method"},
+         "'/r/meta.json': is a checkpoint of method 'guapo', not 'sac'"),
+        ("cannot resume 'm.json' with a different config (detector: checkpoint 'learned' vs now 'simulated')",
+         {"detector": "--detector"}, "cannot resume 'm.json' with a different config (--detector: checkpoint 'learned' vs now 'simulated')"),
+        ("seed must be at most 2**32 - 1, got 5000000000", {"seed": "--seed"}, "--seed must be at most 2**32 - 1, got 5000000000"),
+        ("output folder 'o' is not empty; pass --resume to continue", {"resume": "--resume"},
+         "output folder 'o' is not empty; pass --resume to continue"),
+    ],
+)
+def test_name_flags_rewrites_only_the_names_of_values(message: str, flags: dict[str, str], expected: str) -> None:
+    assert name_flags(message, flags) == expected
+
+
+@pytest.mark.parametrize(
+    "argv, flag, internal",
+    [
+        (["evaluate", "--method", "guapo", "--trials", "1", "--no-progress"], "pass --checkpoint", "pass checkpoint"),
+        (["evaluate", "--method", "mb-perfect", "--checkpoint", "run", "--no-progress"], "--checkpoint", "no checkpoint"),
+        (["train", "--method", "sac", "--vae", "no-such-vae.pt", "--out", "{tmp}/run"], "--vae", "vae_path"),
+        (["train", "--method", "sac", "--vae", "v.pt", "--covariance-scale", "-1", "--out", "{tmp}/run"],
+         "--covariance-scale must", "perception_covariance_scale"),
+    ],
+)
+def test_library_errors_name_the_flag_the_user_typed(
+    argv: list[str], flag: str, internal: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main([a.replace("{tmp}", str(tmp_path)) for a in argv]) == 2
+    err = capsys.readouterr().err
+    assert flag in err and internal not in err, err
+    assert err.startswith(f"guapo {argv[0]}: error: ") and "Traceback" not in err
+
+
+def _leaf_parsers(parser: argparse.ArgumentParser, prefix: str = "") -> dict[str, argparse.ArgumentParser]:
+    out: dict[str, argparse.ArgumentParser] = {}
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for name, sub in action.choices.items():
+                out.update(_leaf_parsers(sub, f"{prefix}{name} ") or {f"{prefix}{name}": sub})
+    return out
+
+
+def test_every_option_shows_its_default_in_help() -> None:
+    parsers = _leaf_parsers(build_parser())
+    assert {"evaluate", "evaluate-perception", "train", "reproduce", "bench env", "bench train"} <= set(parsers)
+    for command, parser in parsers.items():
+        formatter = parser._get_formatter()
+        assert isinstance(formatter, DefaultsHelpFormatter), command
+        for action in parser._actions:
+            if not action.option_strings or action.required or action.default is argparse.SUPPRESS:
+                continue
+            if action.nargs == 0 and isinstance(action.default, bool):  # a flag, off unless given
+                continue
+            text = formatter._get_help_string(action) or ""
+            assert "default" in text, f"guapo {command} {action.option_strings[0]}: {text!r}"
+
+
+def test_help_shows_the_config_defaults_the_options_leave_to_the_config(monkeypatch: pytest.MonkeyPatch) -> None:
+    from guapo_robosuite.learning.training import TrainConfig
+
+    monkeypatch.setenv("COLUMNS", "300")
+    parsers = _leaf_parsers(build_parser())
+    train_help = " ".join(parsers["train"].format_help().split())
+    config = TrainConfig(vae_path="v.pt")
+    assert f"training iterations (paper: 60) (default: {config.iterations})" in train_help
+    assert f"(default: {config.detector})" in train_help and f"(default: {config.exploration_noise})" in train_help
+    evaluate_help = " ".join(parsers["evaluate"].format_help().split())
+    assert "number of trials (default: 30)" in evaluate_help
+    assert "checkpoint was trained with; simulated for the scripted methods" in evaluate_help
+
+
+def test_evaluate_uses_the_detector_the_checkpoint_was_trained_with(
+    vae_file: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    run = tmp_path / "run"
+    # train's default detector (TrainConfig's: learned), stored in the checkpoint's meta.json
+    assert main(["train", "--method", "sac", "--vae", vae_file, "--iterations", "1", "--episodes-per-iteration", "1",
+                 "--horizon", "10", "--out", str(run)]) == 0
+    from guapo_robosuite.learning.checkpoint import read_meta, resolve_checkpoint
+
+    assert read_meta(resolve_checkpoint(run))["config"]["detector"] == "learned"
+    evaluate = ["evaluate", "--method", "sac", "--checkpoint", str(run), "--setting", "moved", "--trials", "1",
+                "--horizon", "5", "--no-progress", "--json"]
+    assert main([*evaluate, str(tmp_path / "own.json")]) == 0  # perception runs every trial in the moved setting
+    own = json.loads((tmp_path / "own.json").read_text())
+    assert own["detector"] == "learned" and own["episodes"][0]["perception"]
+    assert main([*evaluate, str(tmp_path / "override.json"), "--detector", "simulated"]) == 0
+    assert json.loads((tmp_path / "override.json").read_text())["detector"] == "simulated"
+    assert "detector: simulated" in capsys.readouterr().out
+    # the scripted methods keep the simulated detector as their default
+    assert main(["evaluate", "--method", "mb-dope", "--trials", "1", "--horizon", "5", "--no-progress",
+                 "--json", str(tmp_path / "scripted.json")]) == 0
+    assert json.loads((tmp_path / "scripted.json").read_text())["detector"] == "simulated"

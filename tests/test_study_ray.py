@@ -1,5 +1,9 @@
-"""``guapo reproduce --ray-address``: the same jobs on a real local Ray instance (loopback, 2 CPUs) give the same
-outputs as the local process pool. Needs the optional extra (``pip install 'guapo_robosuite[ray]'``)."""
+"""``guapo reproduce --ray-address``: the same jobs on a real local Ray instance (loopback, 2 CPUs, no dashboard),
+started and stopped by this module, give the same outputs as the local process pool.
+
+Needs the optional extra (``pip install 'guapo_robosuite[ray]'``), which ``make install`` installs, so ``make test``
+runs it; without the extra it is skipped. The local study is the one test_study.py runs (:func:`tiny_study` runs once
+per pytest process), so in the whole suite this adds one tiny study on Ray plus Ray's start (about 8 s)."""
 
 from __future__ import annotations
 

@@ -93,21 +93,28 @@ ALL_METHODS: tuple[str, ...] = ("mb-perfect", "mb-dope", "mb-rand-perfect", "mb-
 SETTINGS: tuple[str, ...] = ("fixed", "moved")
 
 
+#: The detector of the scripted methods that perceive when none is named (the learned methods default to the one
+#: they were trained with, stored in their checkpoint).
+DEFAULT_SCRIPTED_DETECTOR = "simulated"
+
+
 def make_method(
     name: str,
     env: PegInHole,
-    detector: str = "simulated",
+    detector: str | None = None,
     checkpoint: str | None = None,
     setting: str = "fixed",
 ) -> Method:
     """The method called ``name``; :class:`ConfigError` lists the known names otherwise.
 
     Learned methods are loaded from ``checkpoint`` (a ``guapo train`` output folder) and evaluated in
-    ``setting`` ``"fixed"`` (the training box pose, localisation carried over) or ``"moved"``.
+    ``setting`` ``"fixed"`` (the training box pose, localisation carried over) or ``"moved"``. ``detector``
+    ``None`` means the detector the checkpoint was trained with for the learned methods, and
+    :data:`DEFAULT_SCRIPTED_DETECTOR` for the scripted ones.
     """
     if name not in ALL_METHODS:
         raise ConfigError(f"unknown method {name!r}; choose one of {list(ALL_METHODS)}")
-    if detector not in DETECTORS:
+    if detector is not None and detector not in DETECTORS:
         raise ConfigError(f"unknown detector {detector!r}; choose one of {list(DETECTORS)}")
     if name in LEARNED_METHODS:
         if checkpoint is None:
@@ -116,8 +123,8 @@ def make_method(
 
         return load_learned_method(name, checkpoint, env, detector, setting=setting)  # type: ignore[arg-type]
     if checkpoint is not None:
-        raise ConfigError(f"method {name!r} is scripted and takes no checkpoint")
-    return METHODS[name](env, detector)
+        raise ConfigError(f"method {name!r} is scripted: pass no checkpoint")
+    return METHODS[name](env, DEFAULT_SCRIPTED_DETECTOR if detector is None else detector)
 
 
 def episode_seed(seed: int, trial: int) -> int:
@@ -213,14 +220,16 @@ def evaluate(
     env: PegInHole | None = None,
     env_kwargs: dict[str, Any] | None = None,
     progress: bool = True,
-    detector: str = "simulated",
+    detector: str | None = None,
     checkpoint: str | None = None,
     setting: str = "fixed",
 ) -> dict[str, Any]:
     """Evaluate ``method`` on ``trials`` episodes; see the module docstring for the metrics.
 
-    ``detector`` (``"simulated"`` or ``"learned"``) is used by the methods that run perception;
-    ``checkpoint`` and ``setting`` by the learned methods (see :func:`make_method`).
+    ``detector`` (``"simulated"`` or ``"learned"``) is used by the methods that run perception; ``None`` (the
+    default) is the detector a learned method was trained with (its checkpoint's) and ``"simulated"`` for the
+    scripted methods. ``checkpoint`` and ``setting`` are used by the learned methods (see :func:`make_method`).
+    The result names the detector used (``"detector"``) for every method that perceives and every learned method.
     """
     if not isinstance(trials, int) or isinstance(trials, bool) or trials < 1:
         raise ConfigError(f"trials must be a positive integer, got {trials!r}")
@@ -230,8 +239,8 @@ def evaluate(
     if env is None:
         import robosuite
 
-        kwargs = {"use_wrist_camera": method in LEARNED_METHODS, **(env_kwargs or {})}
-        env = robosuite.make("PegInHole", robots="Panda", **kwargs)
+        kwargs = {"robots": "Panda", "use_wrist_camera": method in LEARNED_METHODS, **(env_kwargs or {})}
+        env = robosuite.make("PegInHole", **kwargs)  # env_kwargs may name the arm: {"robots": "Sawyer"}
     episodes = []
     try:
         runner = make_method(method, env, detector, checkpoint, setting)
@@ -244,10 +253,12 @@ def evaluate(
         if own_env:
             env.close_renderers()
             env.close()
-    result = summarize(method, trials, seed, episodes, detector if runner.perception is not None else None)
+    used = runner.perception.detector_name if runner.perception is not None else None
+    result = summarize(method, trials, seed, episodes, used)
     if method in LEARNED_METHODS:
         result["checkpoint"] = str(checkpoint)
         result["setting"] = setting
+        result["detector"] = used
     return result
 
 

@@ -149,12 +149,15 @@ def record_videos(
     episodes: int,
     horizon: int,
     stride: int = 1,
-    detector: str = "simulated",
+    detector: str | None = None,
     setting: str = "fixed",
     env_kwargs: Mapping[str, Any] | None = None,
 ) -> list[dict[str, Any]]:
     """GIFs of evaluation trials 0..episodes-1 of ``method_name`` (seed ``eval_seed``): list of dicts with the
-    summary of :func:`record_episode` plus ``"gif"`` (bytes) and ``"trial"``."""
+    summary of :func:`record_episode` plus ``"gif"`` (bytes) and ``"trial"``.
+
+    ``detector`` None: a learned method's own (the one its checkpoint was trained with), the simulated one for a
+    scripted method (as :func:`~guapo_robosuite.experiments.evaluation.make_method`)."""
     import robosuite
 
     import guapo_robosuite  # noqa: F401  (registers PegInHole)

@@ -5,7 +5,8 @@ A checkpoint here is a folder written as a whole (into ``<name>.tmp``, then rena
 atomically last), so a crash leaves either the previous checkpoint or the complete new one::
 
     checkpoints/iter_000012/
-        meta.json        format, format_version, method, the TrainConfig, library versions, observation size
+        meta.json        format, format_version, method, the TrainConfig (its ``detector`` is the one evaluation
+                         uses by default), library versions, observation size
         policy.pt        SACPolicy.state_dict() (actor, critic, critic_target)      torch.save, weights_only load
         optim.pt         actor / critic / entropy optimiser state, log α, torch RNG  torch.save, weights_only load
         replay.npz       the filled part of the replay buffer + pos, full             np.savez, allow_pickle=False

@@ -130,7 +130,7 @@ def load_learned_method(
     name: str,
     checkpoint_dir: str | Path,
     env: PegInHole,
-    detector: str,
+    detector: str | None = None,
     setting: Literal["fixed", "moved"] = "fixed",
     encoder: LatentEncoder | None = None,
 ) -> Method:
@@ -140,13 +140,14 @@ def load_learned_method(
         name: the method; a checkpoint of another method raises :class:`DataFileError` naming meta.json.
         checkpoint_dir: the training output folder (its latest checkpoint is used) or a checkpoint folder.
         env: the evaluation PegInHole env (perception renders its workspace camera).
-        detector: ``"learned"`` or ``"simulated"`` perception for the episodes that perceive.
+        detector: ``"learned"`` or ``"simulated"`` perception for the episodes that perceive; ``None`` (the default)
+            is the detector the run was trained with (``TrainConfig.detector``, stored in the checkpoint's meta.json).
         setting: ``"fixed"`` (training box pose, localisation carried over) or ``"moved"`` (see module docstring).
         encoder: override the run's β-VAE (default: the run's ``vae.pt``, checked against its SHA-256).
     """
     if name not in MODES:
         raise ConfigError(f"name must be one of {MODES}, got {name!r}")
-    if detector not in DETECTORS:
+    if detector is not None and detector not in DETECTORS:
         raise ConfigError(f"detector must be one of {DETECTORS}, got {detector!r}")
     if setting not in SETTINGS:
         raise ConfigError(f"setting must be one of {SETTINGS}, got {setting!r}")
@@ -156,6 +157,8 @@ def load_learned_method(
         config = TrainConfig.from_dict(meta["config"])
     except (ConfigError, TypeError) as exc:
         raise DataFileError(f"{str(ckpt / 'meta.json')!r}: invalid config: {exc}") from exc
+    if detector is None:
+        detector = config.detector  # the run's own perception (meta.json's TrainConfig)
     if encoder is None:
         from guapo_robosuite.learning.vae import FrozenEncoder
 

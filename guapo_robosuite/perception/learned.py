@@ -74,6 +74,7 @@ from guapo_robosuite.environments.config import PegInHoleConfig
 from guapo_robosuite.errors import ConfigError, DataFileError
 from guapo_robosuite.fileio import atomic_write_bytes, atomic_write_json, remove_stale_temp_files
 from guapo_robosuite.geometry import check_int, check_real
+from guapo_robosuite.models import PERCEPTION_WEIGHTS, packaged_path
 from guapo_robosuite.perception.camera import (
     CameraIntrinsics,
     GlobalCameraView,
@@ -91,8 +92,9 @@ FORMAT_NAME = "guapo_perception_dope"
 FORMAT_VERSION = 1
 #: Output stride of :class:`BeliefNet` relative to its input, pixels.
 NET_STRIDE = 4
-#: The committed weights (written by ``guapo train-perception --out data/perception_dope.pt``).
-DEFAULT_WEIGHTS = Path(__file__).resolve().parents[2] / "data" / "perception_dope.pt"
+#: The shipped weights, package data of :mod:`guapo_robosuite.models` (found with ``importlib.resources``, so a wheel
+#: install has them too); written by ``guapo train-perception --out guapo_robosuite/models/perception_dope.pt``.
+DEFAULT_WEIGHTS: Path = packaged_path(PERCEPTION_WEIGHTS)
 #: Validation on the real PegInHole env uses ``robosuite.make(..., seed=VAL_ENV_SEED_BASE + seed)``; training data
 #: come from ``np.random.default_rng([seed, 0])`` and the randomised validation images from ``[seed, 1]``.
 VAL_ENV_SEED_BASE = 1_000_000
@@ -102,7 +104,7 @@ _INPUT_MEAN, _INPUT_STD = 0.5, 0.25
 
 @dataclass(frozen=True)
 class PerceptionTrainingConfig:
-    """Settings of :func:`train_perception` (defaults: the committed ``data/perception_dope.pt``)."""
+    """Settings of :func:`train_perception` (defaults: the shipped weights, :data:`DEFAULT_WEIGHTS`)."""
 
     n_train_images: int = 3000
     """Domain-randomised training renders, images."""
@@ -415,8 +417,8 @@ class LearnedDetector:
     """The trained belief-map network as a :class:`~guapo_robosuite.perception.detectors.Detector`.
 
     Args:
-        weights_path: a checkpoint written by :func:`train_perception`; default the committed
-            ``data/perception_dope.pt``.
+        weights_path: a checkpoint written by :func:`train_perception`; default the weights shipped with the
+            package (:data:`DEFAULT_WEIGHTS`, ``guapo_robosuite/models/perception_dope.pt``).
 
     Raises:
         DataFileError: the weights file is missing, corrupt or incompatible (message names the file).

@@ -1,0 +1,80 @@
+"""Model files shipped inside the package (package data), found with :mod:`importlib.resources`.
+
+Every file in this folder that matches ``setup.cfg``'s ``[options.package_data]`` (``*.pt``, ``*.json``) goes into
+the wheel, so an installed package finds its models wherever it is installed, not through a path relative to a
+source checkout::
+
+    perception_dope.pt     the learned keypoint detector (``guapo train-perception --out ...``), the default weights
+                           of :class:`~guapo_robosuite.perception.learned.LearnedDetector`
+    perception_dope.json   its sidecar: command, seed, config, validation figures
+    vae.pt                 (not shipped yet) the default frozen β-VAE for ``guapo train --vae``, see
+                           :func:`default_vae_path`
+
+Nothing here imports robosuite, torch or MuJoCo.
+"""
+
+from __future__ import annotations
+
+import atexit
+import contextlib
+import importlib.resources
+from pathlib import Path
+
+from guapo_robosuite.errors import DataFileError
+
+#: The learned keypoint detector's weights and their ``.json`` sidecar (same stem).
+PERCEPTION_WEIGHTS = "perception_dope.pt"
+PERCEPTION_SIDECAR = "perception_dope.json"
+#: The default β-VAE of ``guapo train --vae``, once the package ships one.
+VAE = "vae.pt"
+
+_extracted = contextlib.ExitStack()  # files extracted from a zipped install live until the interpreter exits
+atexit.register(_extracted.close)
+
+
+def packaged_path(name: str) -> Path:
+    """The file-system path of model file ``name`` of this package, whether or not it exists.
+
+    From a normal (unzipped) install or a source checkout this is the file inside the installed package folder. From
+    a zipped import the file is extracted to a temporary file that lives until the interpreter exits.
+    """
+    if not name or "/" in name or "\\" in name or name in (".", ".."):
+        raise ValueError(f"a packaged model file name has no folder part, got {name!r}")
+    resource = importlib.resources.files(__name__) / name
+    if isinstance(resource, Path):
+        return resource
+    if not resource.is_file():  # a zipped install without this file: a path that does not exist
+        return Path(str(resource))
+    return Path(_extracted.enter_context(importlib.resources.as_file(resource)))
+
+
+def has_model(name: str) -> bool:
+    """Whether the package ships model file ``name``."""
+    return importlib.resources.files(__name__).joinpath(name).is_file()
+
+
+def model_path(name: str) -> Path:
+    """The path of shipped model file ``name``; :class:`DataFileError` (naming the file) if the package lacks it."""
+    if not has_model(name):
+        raise DataFileError(f"the package ships no model file {name!r} (looked in {str(packaged_path(name).parent)!r})")
+    return packaged_path(name)
+
+
+def default_vae_path() -> Path:
+    """The β-VAE checkpoint shipped with the package (``guapo_robosuite/models/vae.pt``), the default of
+    ``guapo train --vae``.
+
+    Raises:
+        DataFileError: the package ships no β-VAE; the message says to pass ``--vae`` and how to make one.
+    """
+    if not has_model(VAE):
+        raise DataFileError(
+            f"this installation ships no default β-VAE ({str(packaged_path(VAE))!r} is absent): pass --vae PATH with "
+            f"a checkpoint made by `guapo collect --episodes N --out demos.hdf5` then "
+            f"`guapo train-vae --dataset demos.hdf5 --out vae.pt`"
+        )
+    return packaged_path(VAE)
+
+
+__all__ = ["PERCEPTION_SIDECAR", "PERCEPTION_WEIGHTS", "VAE", "default_vae_path", "has_model", "model_path",
+           "packaged_path"]
