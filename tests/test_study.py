@@ -200,7 +200,10 @@ def test_bad_preset_names_the_field(changes: dict[str, Any], field: str) -> None
 def test_presets_and_bad_arguments(tmp_path: Path) -> None:
     paper = get_preset("paper")
     assert (paper.iterations, paper.episodes_per_iteration, paper.horizon, paper.eval_trials) == (60, 2, 1000, 30)
-    assert get_preset("quick").eval_trials == 30
+    quick = get_preset("quick")
+    assert (quick.horizon, quick.vae_source) == (paper.horizon, "shipped")  # the paper's episodes, shipped encoder
+    with pytest.raises(ConfigError, match="vae_source"):
+        paper.replace(vae_source="download")
     assert isinstance(get_preset(paper), StudyPreset)
     with pytest.raises(ConfigError, match="unknown preset"):
         get_preset("huge")
@@ -359,3 +362,17 @@ def test_reproduce_cli_takes_variants_by_name() -> None:
     assert build_parser().parse_args(["reproduce", "--preset", "tiny", "--out", "x"]).variant is None
     with pytest.raises(SystemExit):
         build_parser().parse_args(["reproduce", "--preset", "tiny", "--out", "x", "--variant", "nope"])
+
+
+def test_a_shipped_encoder_preset_copies_the_packages_vae_without_collecting() -> None:
+    import hashlib
+
+    from guapo_robosuite.experiments.study import JobSpec, run_job
+    from guapo_robosuite.models import default_vae_path
+
+    spec = JobSpec("vae", "vae", PRESETS["tiny"].replace(vae_source="shipped"), "simulated")
+    record = run_job(spec)
+    assert record["status"] == "ok", record.get("traceback")
+    data = default_vae_path().read_bytes()
+    assert record["artifacts"] == {"runs/vae/vae.pt": data}
+    assert record["result"] == {"vae": {"source": "shipped", "sha256": hashlib.sha256(data).hexdigest()}}

@@ -169,3 +169,11 @@ def test_pink_exploration_noise_is_seeded_and_correlated_in_time() -> None:
     lag1 = [np.corrcoef(a[:-1, j], a[1:, j])[0, 1] for j in range(3)]
     assert min(lag1) > 0.5, lag1  # white noise would give ~0
     assert _exploration_noise(TrainConfig(exploration_noise="white"), 1) is None  # white: SAC's own sampling
+
+
+def test_without_a_vae_path_the_run_uses_the_encoder_shipped_with_the_package(tmp_path: Path) -> None:
+    from guapo_robosuite.models import default_vae_path
+
+    out = tmp_path / "run"
+    train(small("", method="sac", iterations=1, horizon=20, learning_starts=10), out, progress=False)
+    assert (out / "vae.pt").read_bytes() == default_vae_path().read_bytes()

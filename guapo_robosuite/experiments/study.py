@@ -128,6 +128,10 @@ class StudyPreset:
     """Scripted demos collected for the β-VAE."""
     vae_demo_horizon: int = 300
     """Steps per demo."""
+    vae_source: str = "train"
+    """Where the ``vae`` job's β-VAE comes from: ``train`` (collect ``vae_demo_episodes`` scripted demos and train it
+    with the ``vae_*`` fields below) or ``shipped`` (the package's encoder, trained at the paper's budget:
+    :func:`guapo_robosuite.models.default_vae_path`; the ``vae_*`` fields are then unused)."""
     vae_preset: str = "cpu"
     """``VAETrainingConfig.preset`` name (``cpu`` or ``paper``) the overrides below apply to."""
     vae_epochs: int = 10
@@ -156,6 +160,8 @@ class StudyPreset:
         _check_positive_int(owner, "learning_starts", self.learning_starts, minimum=0)
         if self.vae_max_frames is not None:
             _check_positive_int(owner, "vae_max_frames", self.vae_max_frames, minimum=2)
+        if self.vae_source not in ("train", "shipped"):
+            raise ConfigError(f"{owner}.vae_source must be 'train' or 'shipped', got {self.vae_source!r}")
         if self.vae_preset not in ("cpu", "paper"):
             raise ConfigError(f"{owner}.vae_preset must be 'cpu' or 'paper', got {self.vae_preset!r}")
         for name in ("generalisation_box_x_range_m", "generalisation_box_y_range_m"):
@@ -197,13 +203,13 @@ PRESETS: dict[str, StudyPreset] = {
         vae_preset="cpu", vae_epochs=12, vae_max_frames=160_000, vae_batch_size=64, video_episodes=3,
         video_stride=2,
     ),
-    # ≤ 10 minutes on a 2-core CPU machine: a short horizon and a few iterations (the learners barely start;
-    # the scripted methods show the picture: MB-Perfect ≫ MB-DOPE, random actions help a wrong estimate).
+    # ≤ 10 minutes on a 2-core CPU machine: the paper's 1000-step horizon, 6 of its 60 iterations, the shipped
+    # β-VAE instead of a new one, smaller SAC nets (64×64, batch 64) and 10 evaluation trials. Enough for GUAPO
+    # to localise the hole and learn the insertion at the training pose; SAC and Residual get the same budget.
     "quick": StudyPreset(
-        name="quick", iterations=3, episodes_per_iteration=2, horizon=200, learning_starts=200,
-        eval_trials=30, generalisation_trials=10, vae_demo_episodes=10, vae_demo_horizon=200,
-        vae_preset="cpu", vae_epochs=3, vae_max_frames=2_000, vae_batch_size=64, video_episodes=1,
-        video_stride=2,
+        name="quick", iterations=6, episodes_per_iteration=2, horizon=1000, learning_starts=1000,
+        eval_trials=10, generalisation_trials=5, vae_source="shipped", video_episodes=1, video_stride=4,
+        batch_size=64, net_arch=(64, 64),
     ),
     # Tests only: seconds per job.
     "tiny": StudyPreset(
@@ -301,6 +307,8 @@ def _job_vae(spec: JobSpec, work: Path) -> tuple[dict[str, Any], Artifacts]:
     from guapo_robosuite.learning.vae import VAETrainingConfig, recon_png_path, train_vae
 
     p = spec.preset
+    if p.vae_source == "shipped":
+        return _shipped_vae()
     demos = work / "demos.hdf5"
     collection = collect(p.vae_demo_episodes, demos, seed=VAE_COLLECTION_SEED, resume=demos.exists(),
                          progress=False, env_kwargs={"horizon": p.vae_demo_horizon})
@@ -317,6 +325,16 @@ def _job_vae(spec: JobSpec, work: Path) -> tuple[dict[str, Any], Artifacts]:
         arts[f"{RUNS_DIR}/vae/vae_recon.png"] = png.read_bytes()
     keep = {k: v for k, v in summary.items() if k in ("final", "split")}
     return {"collection": collection, "vae": keep}, arts
+
+
+def _shipped_vae() -> tuple[dict[str, Any], Artifacts]:
+    """The ``vae`` job of a preset with ``vae_source="shipped"``: the package's encoder, with its file's digest."""
+    import hashlib
+
+    from guapo_robosuite.models import default_vae_path
+
+    data = default_vae_path().read_bytes()
+    return {"vae": {"source": "shipped", "sha256": hashlib.sha256(data).hexdigest()}}, {f"{RUNS_DIR}/vae/vae.pt": data}
 
 
 def _sanitize_eval(result: dict[str, Any], checkpoint: str) -> dict[str, Any]:

@@ -118,7 +118,8 @@ class TrainConfig:
     method: Literal["guapo", "sac", "residual"] = "guapo"
     """Which learner: GUAPO (switch, sparse reward), SAC (RL everywhere) or Residual (a_MB + a_RL), §V-A."""
     vae_path: str = ""
-    """Path of the frozen β-VAE checkpoint (``guapo train-vae``); copied into the run folder. Required."""
+    """Path of the frozen β-VAE checkpoint (``guapo train-vae``), copied into the run folder; ``""``: the encoder
+    shipped with the package (:func:`guapo_robosuite.models.default_vae_path`)."""
     detector: Literal["learned", "simulated"] = "learned"
     """Perception at reset: the trained keypoint CNN (DOPE stand-in) or the simulated detector."""
     iterations: int = 60
@@ -400,9 +401,9 @@ def train(config: TrainConfig, out_dir: str | Path, resume: bool = False, progre
         raise OutputExistsError(f"output folder {str(out)!r} is not empty; pass --resume to continue the run in it")
     src: Path | None = None
     if ckpt is None:  # a fresh run: check the β-VAE before the output folder is created or written
-        if not config.vae_path:
-            raise ConfigError("vae_path must name the frozen β-VAE checkpoint (train one with `guapo train-vae`)")
-        src = Path(config.vae_path)
+        from guapo_robosuite.models import default_vae_path
+
+        src = Path(config.vae_path) if config.vae_path else default_vae_path()
         if not src.is_file():
             raise DataFileError(f"{str(src)!r}: vae_path is not a file")
         FrozenEncoder.load(src)  # validate before copying
