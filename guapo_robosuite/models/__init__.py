@@ -7,7 +7,7 @@ source checkout::
     perception_dope.pt     the learned keypoint detector (``guapo train-perception --out ...``), the default weights
                            of :class:`~guapo_robosuite.perception.learned.LearnedDetector`
     perception_dope.json   its sidecar: command, seed, config, validation figures
-    vae.pt                 (not shipped yet) the default frozen β-VAE for ``guapo train --vae``, see
+    vae.pt                 the default frozen β-VAE for ``guapo train --vae`` (sidecar vae.json), see
                            :func:`default_vae_path`
 
 Nothing here imports robosuite, torch or MuJoCo.
