@@ -195,7 +195,8 @@ def test_resume_with_another_config_is_refused_naming_the_fields(interrupted: Pa
     shutil.copytree(partial_state_dir(out), partial_state_dir(cli_out))
     proc = subprocess.run([sys.executable, "-m", "guapo_robosuite.cli", "train-perception", "--out", str(cli_out),
                            "--images", "5", "--resume"], cwd=REPO, capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 2 and "n_train_images: saved 4 vs now 5" in proc.stderr, proc.stderr[-2000:]
+    # the library's field name becomes the flag the user typed (cli.name_flags)
+    assert proc.returncode == 2 and "--images: saved 4 vs now 5" in proc.stderr, proc.stderr[-2000:]
     assert "Traceback" not in proc.stderr
     assert partial_state_dir(out).is_dir()  # nothing was discarded
 

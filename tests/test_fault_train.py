@@ -269,11 +269,12 @@ def test_resume_removes_stray_temp_files_of_a_killed_write(vae_file: str, tmp_pa
     assert _atomic_temp_leftovers(out) == set()
 
 
-@pytest.mark.parametrize("vae_path, error", [("", "ConfigError"), ("missing.pt", "DataFileError")])
+@pytest.mark.parametrize("vae_path, error", [("missing.pt", "DataFileError"), (".", "DataFileError")])
 def test_train_refuses_a_bad_vae_path_before_creating_the_run_folder(tmp_path: Path, vae_path: str, error: str) -> None:
+    """A path that is no file (missing, or a folder) is refused; "" is the shipped encoder (test_training.py)."""
     out = tmp_path / "run"
     with pytest.raises(Exception) as info:
-        train(TrainConfig(vae_path=str(tmp_path / vae_path) if vae_path else ""), out, progress=False)
+        train(TrainConfig(vae_path=str(tmp_path / vae_path)), out, progress=False)
     assert type(info.value).__name__ == error and "vae_path" in str(info.value)
     assert not out.exists()
 
