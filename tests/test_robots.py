@@ -230,3 +230,27 @@ def test_guapo_evaluate_takes_the_arm_by_name(tmp_path: Path) -> None:
     with pytest.raises(SystemExit) as refused:  # argparse refuses an arm it does not list
         main([*argv[:4], "Baxter", *argv[5:]])
     assert refused.value.code == 2
+
+
+def test_demos_record_the_arm_they_were_collected_with(tmp_path: Path) -> None:
+    import h5py
+
+    from guapo_robosuite.demos.collection import collect
+
+    path = tmp_path / "ur5e.hdf5"
+    collect(episodes=1, out=path, seed=0, env_kwargs={"horizon": 10, "robots": "UR5e"}, progress=False)
+    with h5py.File(path, "r") as f:
+        env_args = json.loads(f["data"].attrs["env_args"])
+    assert env_args["env_kwargs"]["robots"] == "UR5e"
+
+
+def test_the_learned_methods_refuse_an_arm_without_seven_joints() -> None:
+    from guapo_robosuite.learning import FrozenEncoder
+    from guapo_robosuite.learning.hybrid_env import GuapoEnv
+    from guapo_robosuite.models import default_vae_path
+    from guapo_robosuite.perception.perceive import EnvPerception
+
+    env = robosuite.make("PegInHole", robots="UR5e", horizon=10)
+    with pytest.raises(ConfigError, match="7 joint velocities.*UR5e has 6 joints"):
+        GuapoEnv(env, FrozenEncoder.load(default_vae_path()), EnvPerception(env, "simulated"))
+    env.close()

@@ -351,3 +351,21 @@ def test_estimate_observation_is_opt_in_and_holds_the_envs_estimate() -> None:
         env.close()
     with pytest.raises(ConfigError, match="estimate_observation must be a bool"):
         PegInHoleConfig(estimate_observation="yes")
+
+
+def test_robosuites_reward_shaping_argument_means_the_shaped_reward() -> None:
+    """robomimic passes ``reward_shaping=`` (robosuite's dense-reward flag); it maps onto ``reward_mode``."""
+    env = robosuite.make("PegInHole", robots="Panda", horizon=20, reward_shaping=True, use_wrist_camera=False)
+    assert (env.config.reward_mode, env.config.S_u_hat_source) == ("shaped", "true")
+    env.reset()
+    _, reward, _, _ = env.step(np.zeros(3))
+    tip_to_hole = float(np.linalg.norm(env.peg_tip_pos_world - env.hole_pos_world))
+    assert reward < 0 and tip_to_hole > 0.05  # −distance to μ̂_hole outside Ŝ_u, the true hole with "true"
+    env.close()
+    sparse = robosuite.make("PegInHole", robots="Panda", horizon=20, reward_shaping=False, use_wrist_camera=False)
+    assert sparse.config.reward_mode == "sparse"
+    sparse.close()
+    with pytest.raises(ConfigError, match="pass one of them"):
+        robosuite.make("PegInHole", robots="Panda", reward_shaping=True, reward_mode="sparse")
+    with pytest.raises(ConfigError, match="reward_shaping must be a bool"):
+        robosuite.make("PegInHole", robots="Panda", reward_shaping="yes")

@@ -285,7 +285,7 @@ def env_args_of(env: Any, extra_kwargs: Mapping[str, Any]) -> dict[str, Any]:
         "env_name": ENV_NAME,
         "type": ROBOSUITE_ENV_TYPE,
         "env_version": robosuite.__version__,
-        "env_kwargs": {"robots": "Panda", **env.config.to_dict(), **extra},
+        "env_kwargs": {"robots": env.arm_spec.name, **env.config.to_dict(), **extra},
     }
 
 

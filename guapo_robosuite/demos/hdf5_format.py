@@ -8,7 +8,7 @@ Layout (robomimic, ``docs/datasets/overview.md``; N = num_samples of a demo, H =
     /data                           group
         attrs["total"]              int: Σ num_samples over the demos
         attrs["env_args"]           JSON: {"env_name": "PegInHole", "type": 1, "env_version": ...,
-                                           "env_kwargs": {"robots": "Panda", <every PegInHoleConfig field>, ...}}
+                                           "env_kwargs": {"robots": <the arm, e.g. "Panda">, <every PegInHoleConfig field>, ...}}
         attrs["guapo_format"]       "guapo-demos" (this module's tag; absent in foreign robomimic files)
         attrs["guapo_format_version"]  int, FORMAT_VERSION
         attrs["collection"]         JSON: how the demos were collected (seed, policy config); optional

@@ -328,3 +328,26 @@ def check_field_names(values: Mapping[str, Any]) -> dict[str, Any]:
     if unknown:
         raise ConfigError(f"unknown PegInHole setting(s) {unknown}; known settings are {sorted(known)}")
     return dict(values)
+
+
+def reward_shaping_overrides(reward_shaping: Any, config: PegInHoleConfig,
+                             overrides: Mapping[str, Any]) -> dict[str, Any]:
+    """The config changes that robosuite's ``reward_shaping`` argument (robomimic passes it) stands for.
+
+    ``True`` is ``reward_mode="shaped"``, and, where Ŝ_u would otherwise wait for ``set_S_u_hat``,
+    ``S_u_hat_source="true"`` (robosuite's dense rewards use the true object state); ``False`` is
+    ``reward_mode="sparse"``; None changes nothing. A ``reward_mode`` given beside it must agree.
+    """
+    if reward_shaping is None:
+        return {}
+    if not isinstance(reward_shaping, bool) and type(reward_shaping).__name__ != "bool_":  # Python or NumPy bool
+        raise ConfigError(f"reward_shaping must be a bool, got {reward_shaping!r}")
+    mode = "shaped" if reward_shaping else "sparse"
+    given = overrides.get("reward_mode", config.reward_mode)
+    if "reward_mode" in overrides and given != mode:
+        raise ConfigError(f"reward_shaping={bool(reward_shaping)} means reward_mode={mode!r}, but reward_mode={given!r} "
+                          "was given too: pass one of them")
+    changes: dict[str, Any] = {"reward_mode": mode}
+    if reward_shaping and overrides.get("S_u_hat_source", config.S_u_hat_source) == "manual":
+        changes["S_u_hat_source"] = "true"
+    return changes

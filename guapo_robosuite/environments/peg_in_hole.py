@@ -44,7 +44,7 @@ from guapo_robosuite.environments.cameras import (
     check_renderer_flags,
     resolve_cameras,
 )
-from guapo_robosuite.environments.config import PegInHoleConfig, check_field_names
+from guapo_robosuite.environments.config import PegInHoleConfig, check_field_names, reward_shaping_overrides
 from guapo_robosuite.environments.objects import HoleBoxObject, make_peg
 from guapo_robosuite.environments.regions import BoxRegion
 from guapo_robosuite.environments.rendering import (
@@ -157,6 +157,7 @@ class PegInHole(ManipulationEnv):
             config = PegInHoleConfig.from_dict(task_config)
         else:
             raise ConfigError(f"task_config must be a PegInHoleConfig or a mapping, got {type(task_config).__name__}")
+        config_overrides.update(reward_shaping_overrides(kwargs.pop("reward_shaping", None), config, config_overrides))
         self.config = config.replace(**check_field_names(config_overrides)) if config_overrides else config
         self.arm_spec = check_robots(robots)
         #: The arm's start joints (``init_qpos``, or the arm's own where it is left at its default).

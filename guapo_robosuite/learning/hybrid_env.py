@@ -333,6 +333,10 @@ class GuapoEnv(gym.Env[Any, NDArray[np.float32]]):
             raise ConfigError(f"config must be a HybridEnvConfig, got {type(self.config).__name__}")
         if not env.config.use_wrist_camera:
             raise ConfigError("env must render the wrist camera (use_wrist_camera=True): π_RL observes it (§IV-C)")
+        if env.arm_spec.n_joints != JOINT_VEL_DIM:
+            raise ConfigError(f"the β-VAE and π_RL observe {JOINT_VEL_DIM} joint velocities (§IV-C), and the "
+                              f"{env.arm_spec.name} has {env.arm_spec.n_joints} joints: use a 7-joint arm (Panda, "
+                              "Sawyer, IIWA, Kinova3) for the learned methods")
         want = "sparse" if self.config.mode == "guapo" else "shaped"
         if env.config.reward_mode != want:
             raise ConfigError(f"reward_mode must be {want!r} for mode {self.config.mode!r} (§IV-E), got {env.config.reward_mode!r}")
