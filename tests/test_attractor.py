@@ -363,7 +363,7 @@ def test_mb_policy_rejects_bad_observations_and_targets() -> None:
 
 
 def test_controllers_do_not_import_the_simulator() -> None:
-    """controllers/{__init__,attractor,scripted,policy}.py stay pure NumPy at run time."""
+    """controllers/{__init__,attractor,scripted,policy}.py import neither the simulator nor the env at module level."""
     pkg = Path(__file__).resolve().parents[1] / "guapo_robosuite" / "controllers"
     for name in ("__init__.py", "attractor.py", "scripted.py", "policy.py"):
         tree = ast.parse((pkg / name).read_text())

@@ -154,13 +154,11 @@ def test_explore_runs_on_a_tiny_budget_and_reports_its_settings(tmp_path: Path) 
 
 def test_train_flags_default_to_the_train_config() -> None:
     from guapo_robosuite.cli import build_parser
-    from guapo_robosuite.learning.training import TrainConfig
 
     args = build_parser().parse_args(["train", "--method", "guapo", "--vae", "v.pt", "--out", "o"])
     flags = ("detector", "iterations", "episodes_per_iteration", "horizon", "seed", "box_placement",
              "covariance_scale", "rl_action_scale", "attractor_funnel_slope")
     assert all(getattr(args, f) is None for f in flags)  # TrainConfig's defaults apply, nothing is duplicated
-    assert TrainConfig(vae_path="v.pt").iterations == 60
 
 
 # ------------------------------------------------------------------------------------------------

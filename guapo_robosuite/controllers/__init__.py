@@ -1,7 +1,8 @@
 """Controllers and policies: the Policy interface, the model-based attractor and the scripted baselines.
 
-Pure NumPy: importing this package imports neither robosuite nor MuJoCo (``lean_osc`` does, and is
-imported on its own).
+Its modules, except ``lean_osc``, import neither robosuite nor MuJoCo at module level (test_attractor.py checks
+this layering rule). Importing the package still imports robosuite, through ``guapo_robosuite/__init__``, which
+registers PegInHole.
 """
 
 from guapo_robosuite.controllers.attractor import Attractor, AttractorConfig, box_signed_distance

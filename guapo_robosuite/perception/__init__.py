@@ -2,7 +2,8 @@
 
 Pipeline: belief maps (a :class:`Detector`) -> peaks -> one 2-D Gaussian per keypoint -> ``n`` sampled keypoint
 sets -> ``n`` PnP poses -> hole-opening samples -> diagonal 3-D Gaussian -> Ŝ_u (:class:`PoseEstimate`).
-Nothing here imports robosuite or MuJoCo.
+The geometry (camera, cuboid, keypoints, PnP) imports neither robosuite nor MuJoCo; the estimator and the
+detectors use the env's region type, and ``perceive``, ``synthetic`` and ``learned`` render the scene with them.
 """
 
 from guapo_robosuite.perception.camera import (
