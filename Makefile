@@ -37,7 +37,7 @@ test: lint
 	$(BIN)/pytest
 
 bench: install
-	$(BIN)/guapo bench env --json runs/bench/env.json --force
+	$(BIN)/guapo dev bench env --json runs/bench/env.json --force
 
 clean:
 	rm -rf $(VENV) runs .pytest_cache .mypy_cache .ruff_cache

@@ -94,7 +94,7 @@ FIELD_FLAGS: dict[str, dict[str, str]] = {
     "train": {"vae_path": "--vae", "perception_covariance_scale": "--covariance-scale"},
     "train-vae": {"latent_dim": "--latent", "dataset_path": "--dataset"},
     "train-perception": {"n_train_images": "--images", "n_val_images": "--val-images", "n_val_trials": "--val-trials"},
-    "explore": {"S_u_half_extents_m": "--S-u-half-extents"},
+    "dev explore": {"S_u_half_extents_m": "--S-u-half-extents"},
     "probe-latent": {"vae_path": "--vae"},
 }
 
@@ -124,7 +124,7 @@ def name_flags(message: str, flags: Mapping[str, str]) -> str:
 
 
 def _leaf_commands(parser: argparse.ArgumentParser, prefix: str = "") -> Iterator[tuple[str, argparse.ArgumentParser]]:
-    """``("train", parser)``, ..., ``("bench env", parser)``: every subcommand that runs something."""
+    """``("train", parser)``, ..., ``("dev bench env", parser)``: every subcommand that runs something."""
     for action in parser._actions:
         if isinstance(action, argparse._SubParsersAction):
             for name, sub in action.choices.items():
@@ -388,7 +388,9 @@ def cmd_probe_latent(args: argparse.Namespace) -> int:
         seed=args.seed,
         env_kwargs=dict(PegInHoleConfig.TILTED_WRIST_CAMERA) if args.camera == "tilted" else {},
     )
-    return _run_with_json(args, lambda: probe_latent(args.vae, config), format_probe)
+    from guapo_robosuite.models import default_vae_path
+
+    return _run_with_json(args, lambda: probe_latent(args.vae or str(default_vae_path()), config), format_probe)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -523,7 +525,22 @@ def build_parser() -> argparse.ArgumentParser:
     cu.add_argument("--force", action="store_true", help="overwrite an existing --out")
     cu.set_defaults(func=cmd_curves)
 
-    ex = sub.add_parser("explore", help="how often pi_RL's random exploration inside S_u inserts (no learning)")
+    pl = sub.add_parser(
+        "probe-latent", help="how well a ridge probe on the frozen beta-VAE latent locates the hole from the tip (mm)"
+    )
+    pl.add_argument("--vae", help="frozen beta-VAE checkpoint from `guapo train-vae` (default: the encoder shipped "
+                                  "with the package, guapo_robosuite/models/vae.pt)")
+    pl.add_argument("--camera", choices=("stock", "tilted"), default="stock",
+                    help="wrist camera mount: robosuite's stock one or PegInHoleConfig.TILTED_WRIST_CAMERA")
+    pl.add_argument("--box-poses", type=_int_at_least(2, "an integer >= 2"), default=12, help="box poses")
+    pl.add_argument("--frames-per-pose", type=_positive_int, default=40, help="tip targets per box pose")
+    pl.add_argument("--seed", type=_non_negative_int, default=200, help="a training-side seed")
+    _add_json_output(pl)
+    pl.set_defaults(func=cmd_probe_latent)
+
+    dev = sub.add_parser("dev", help="developer tools: speed benchmarks and exploration counts")
+    dev_sub = dev.add_subparsers(dest="dev_command", required=True, metavar="TOOL", parser_class=_Parser)
+    ex = dev_sub.add_parser("explore", help="how often pi_RL's random exploration inside S_u inserts (no learning)")
     ex.add_argument("--episodes", type=_positive_int, default=24, help="episodes, each with a new box pose")
     ex.add_argument("--horizon", type=_positive_int, default=1000, help="steps per episode")
     ex.add_argument("--seed", type=_non_negative_int, default=100, help="a training-side seed")
@@ -537,19 +554,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_json_output(ex)
     ex.set_defaults(func=cmd_explore)
 
-    pl = sub.add_parser(
-        "probe-latent", help="how well a ridge probe on the frozen beta-VAE latent locates the hole from the tip (mm)"
-    )
-    pl.add_argument("--vae", required=True, help="frozen beta-VAE checkpoint from `guapo train-vae`")
-    pl.add_argument("--camera", choices=("stock", "tilted"), default="stock",
-                    help="wrist camera mount: robosuite's stock one or PegInHoleConfig.TILTED_WRIST_CAMERA")
-    pl.add_argument("--box-poses", type=_int_at_least(2, "an integer >= 2"), default=12, help="box poses")
-    pl.add_argument("--frames-per-pose", type=_positive_int, default=40, help="tip targets per box pose")
-    pl.add_argument("--seed", type=_non_negative_int, default=200, help="a training-side seed")
-    _add_json_output(pl)
-    pl.set_defaults(func=cmd_probe_latent)
-
-    bench = sub.add_parser("bench", help="speed benchmarks, with ratios against a baseline measured in the same run")
+    bench = dev_sub.add_parser("bench", help="speed benchmarks, with ratios against a baseline measured in the same run")
     bench_sub = bench.add_subparsers(dest="bench_command", required=True, metavar="BENCH", parser_class=_Parser)
     be = bench_sub.add_parser("env", help="PegInHole steps/s with the wrist camera vs stock robosuite Lift")
     be.add_argument("--steps", type=_positive_int, default=300, help="timed steps per env")

@@ -45,7 +45,7 @@ def test_evaluate_writes_the_documented_json(tmp_path: Path) -> None:
         (["evaluate", "--method", "mb-psychic"], "invalid choice"),
         (["evaluate", "--method", "mb-perfect", "--trials", "0"], "positive integer"),
         (["evaluate", "--method", "mb-perfect", "--seed", "-3"], "non-negative"),
-        (["bench", "env", "--steps", "many"], "positive integer"),
+        (["dev", "bench", "env", "--steps", "many"], "positive integer"),
         (["frobnicate"], "invalid choice"),
     ],
 )
@@ -58,7 +58,7 @@ def test_usage_errors_exit_2_without_traceback(args: list[str], fragment: str) -
 
 def test_bench_env_runs_on_a_tiny_budget(tmp_path: Path) -> None:
     out = tmp_path / "bench.json"
-    proc = guapo("bench", "env", "--steps", "5", "--skip-stock-path", "--json", str(out))
+    proc = guapo("dev", "bench", "env", "--steps", "5", "--skip-stock-path", "--json", str(out))
     assert proc.returncode == 0, proc.stderr
     result = json.loads(out.read_text())
     assert result["peg_in_hole_steps_per_s"] > 0 and result["stock_lift_wrist_camera_steps_per_s"] > 0
@@ -118,7 +118,7 @@ def test_train_perception_on_a_tiny_budget(tmp_path: Path) -> None:
 
 def test_bench_train_runs_on_a_tiny_budget(tmp_path: Path) -> None:
     out = tmp_path / "bench_train.json"
-    proc = guapo("bench", "train", "--steps", "20", "--skip-naive", "--json", str(out))
+    proc = guapo("dev", "bench", "train", "--steps", "20", "--skip-naive", "--json", str(out))
     assert proc.returncode == 0, proc.stderr
     result = json.loads(out.read_text())
     assert result["guapo"]["steps_per_s"] > 0
@@ -138,7 +138,7 @@ def test_reproduce_runs_the_tiny_preset_and_resumes(tmp_path: Path) -> None:
 
 def test_explore_runs_on_a_tiny_budget_and_reports_its_settings(tmp_path: Path) -> None:
     out = tmp_path / "explore.json"
-    proc = guapo("explore", "--episodes", "2", "--horizon", "40", "--seed", "3", "--rl-action-scale", "0.4", "--json", str(out))
+    proc = guapo("dev", "explore", "--episodes", "2", "--horizon", "40", "--seed", "3", "--rl-action-scale", "0.4", "--json", str(out))
     assert proc.returncode == 0, proc.stderr
     result = json.loads(out.read_text())
     assert result["settings"]["rl_action_scale"] == 0.4 and result["settings"]["seed"] == 3
@@ -147,7 +147,7 @@ def test_explore_runs_on_a_tiny_budget_and_reports_its_settings(tmp_path: Path) 
     assert 0.0 <= result["rl_fraction"] <= 1.0
     # 40 steps from >= 30 cm away: the attractor has not brought the tip down to the opening yet
     assert result["min_depth_below_opening_m"] < 0.0 and result["over_opening_steps"] == 0
-    bad = guapo("explore", "--S-u-half-extents", "0.01", "-0.01", "0.04")
+    bad = guapo("dev", "explore", "--S-u-half-extents", "0.01", "-0.01", "0.04")
     assert bad.returncode == 2 and "--S-u-half-extents" in bad.stderr and "Traceback" not in bad.stderr
     assert "S_u_half_extents_m" not in bad.stderr
 
@@ -242,7 +242,7 @@ def _leaf_parsers(parser: argparse.ArgumentParser, prefix: str = "") -> dict[str
 
 def test_every_option_shows_its_default_in_help() -> None:
     parsers = _leaf_parsers(build_parser())
-    assert {"evaluate", "evaluate-perception", "train", "reproduce", "bench env", "bench train"} <= set(parsers)
+    assert {"evaluate", "evaluate-perception", "train", "reproduce", "dev bench env", "dev bench train", "dev explore"} <= set(parsers)
     for command, parser in parsers.items():
         formatter = parser._get_formatter()
         assert isinstance(formatter, DefaultsHelpFormatter), command

@@ -73,7 +73,7 @@ class PegInHoleConfig:
     the play). It does not hold the whole hole footprint or the hole's bottom 2 cm, which the tip cannot reach or
     only reaches after success. It is small enough for π_RL's random exploration to find the opening: with
     Ŝ_u = S_u and uniform random actions the tip was over the opening in 476 of 24,000 steps, against 8 with
-    6 × 6 × 14 cm and a steep π_MB funnel (``guapo explore``, docs/results.md)."""
+    6 × 6 × 14 cm and a steep π_MB funnel (``guapo dev explore``, docs/results.md)."""
 
     # ----- box placement ------------------------------------------------------------------------
     box_placement: BoxPlacement = "random"

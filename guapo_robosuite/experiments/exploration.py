@@ -1,4 +1,4 @@
-"""How often does π_RL's random exploration inside S_u insert the peg? (``guapo explore``)
+"""How often does π_RL's random exploration inside S_u insert the peg? (``guapo dev explore``)
 
 GUAPO's sparse reward (−1 per step, 0 on success, §IV-E) gives SAC no signal before the first insertion, so that
 first insertion has to come from exploration: SAC's warm-up actions (uniform in [−1, 1]³) and its initial

@@ -1,4 +1,4 @@
-"""``guapo bench train``: GUAPO training speed, its time split, and the naive pipeline measured in the same run.
+"""``guapo dev bench train``: GUAPO training speed, its time split, and the naive pipeline measured in the same run.
 
 **GUAPO** (:func:`bench_train`): the real trainer, :func:`guapo_robosuite.learning.training.train`, runs ``steps``
 env steps (``iterations × 1 episode × horizon``, horizon ≤ 1000; an episode ends early only at success) into a

@@ -171,7 +171,7 @@ class TrainConfig:
     """GUAPO only: slope of π_MB's approach cone (:attr:`AttractorConfig.funnel_slope`), dimensionless, > 0. The
     scripted MB baselines keep 2.0 (a steep funnel that re-centres a knocked peg by lifting it). For GUAPO, π_MB
     mostly re-captures exploratory steps that left Ŝ_u, and a steep cone lifts them to the top of Ŝ_u, away from
-    the opening; ``guapo explore --funnel-slope 2.0`` against the default measures it (docs/results.md)."""
+    the opening; ``guapo dev explore --funnel-slope 2.0`` against the default measures it (docs/results.md)."""
     ent_coef_hold_until_success: bool = True
     """Hold SAC's temperature α at ``ent_coef_init`` until the buffer holds a success, then learn it as usual
     (Haarnoja et al. 2018's automatic tuning). With −1 on every step and no reward yet, the automatic tuning drives
