@@ -1,0 +1,35 @@
+"""Screening: short GUAPO trainings over seeds and settings (training seeds only)."""
+import json, sys, time
+from pathlib import Path
+import torch
+torch.set_num_threads(1)
+from guapo_robosuite.learning.training import TrainConfig, train
+from guapo_robosuite.learning.vae import CHECKPOINT_FORMAT, CHECKPOINT_VERSION, BetaVAE, VAETrainingConfig
+
+root = Path("runs/screen")
+vae = root / "random_vae.pt"
+if not vae.exists():
+    torch.manual_seed(0)
+    cfg = VAETrainingConfig.preset("cpu")
+    torch.save({"format": CHECKPOINT_FORMAT, "format_version": CHECKPOINT_VERSION,
+                "state_dict": BetaVAE.from_config(cfg).state_dict(), "metadata": {"config": cfg.to_dict()}}, vae)
+name = sys.argv[1]
+changes = json.loads(sys.argv[2])
+seeds = [int(x) for x in sys.argv[3].split(",")]
+vae_path = changes.pop("vae", str(vae))
+for seed in seeds:
+    out = root / name / f"seed{seed}"
+    if (out / "progress.csv").exists() and (out / "done").exists():
+        continue
+    cfg = TrainConfig(vae_path=vae_path, detector="simulated", seed=seed, **changes)
+    t0 = time.time()
+    res = train(cfg, out, resume=True, progress=False)
+    rows = res["final"]
+    import csv
+    prog = list(csv.DictReader(open(out / "progress.csv")))
+    succ = [float(r["success"]) for r in prog]
+    first = next((i + 1 for i, v in enumerate(succ) if v > 0), None)
+    rl = [round(float(r["rl_fraction"]), 2) for r in prog]
+    print(json.dumps({"name": name, "seed": seed, "first": first, "succ_total": sum(succ) * cfg.episodes_per_iteration,
+                      "succ": succ, "rl": rl, "wall": round(time.time() - t0)}), flush=True)
+    (out / "done").write_text("")
