@@ -319,10 +319,13 @@ def cmd_train_perception(args: argparse.Namespace) -> int:
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
-    from guapo_robosuite.experiments.study import reproduce, summary_lines
+    from guapo_robosuite.experiments.study import get_preset, reproduce, summary_lines
 
+    preset = get_preset(args.preset)
+    if args.vae_source is not None:
+        preset = preset.replace(vae_source=args.vae_source)
     result = reproduce(
-        args.preset,
+        preset,
         args.seeds,
         args.out,
         detector=args.detector,
@@ -503,6 +506,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     rp = sub.add_parser("reproduce", help="the whole study: Table I, Fig. 4, generalisation, videos, manifest")
     rp.add_argument("--preset", choices=sorted(PRESETS), required=True, help="quick: <= 10 min on 2 cores; paper: the paper's budget")
+    rp.add_argument("--vae-source", choices=("train", "shipped"), default=None,
+                    help="the β-VAE: train it as the preset says, or use the encoder shipped with the package (for "
+                         "a second study, e.g. --detector learned, that should not train the same encoder again; "
+                         "default: the preset's)")
     rp.add_argument("--seeds", type=_positive_int, default=1, help="training seeds per learned method")
     rp.add_argument("--out", required=True, help="study folder (a rerun with the same folder resumes)")
     rp.add_argument("--detector", choices=DETECTORS, default="simulated",

@@ -376,3 +376,23 @@ def test_a_shipped_encoder_preset_copies_the_packages_vae_without_collecting() -
     data = default_vae_path().read_bytes()
     assert record["artifacts"] == {"runs/vae/vae.pt": data}
     assert record["result"] == {"vae": {"source": "shipped", "sha256": hashlib.sha256(data).hexdigest()}}
+
+
+def test_reproduce_cli_can_take_the_shipped_encoder_in_place_of_the_presets() -> None:
+    from guapo_robosuite.cli import build_parser
+
+    args = build_parser().parse_args(["reproduce", "--preset", "paper", "--out", "x", "--vae-source", "shipped"])
+    assert args.vae_source == "shipped"
+    assert build_parser().parse_args(["reproduce", "--preset", "paper", "--out", "x"]).vae_source is None
+    assert get_preset("paper").replace(vae_source="shipped").to_dict()["vae_source"] == "shipped"  # study.json keeps it
+
+
+def test_reproduce_cli_hands_the_vae_source_to_the_study(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """The tiny study's folder was made with the tiny preset as it is: with --vae-source shipped it is another one."""
+    from guapo_robosuite.cli import main
+
+    out = copy_of(tmp_path)
+    assert main(["reproduce", "--preset", "tiny", "--out", str(out), "--report-only", "--no-progress"]) == 0
+    assert main(["reproduce", "--preset", "tiny", "--out", str(out), "--report-only", "--no-progress",
+                 "--vae-source", "shipped"]) == 2
+    assert "another preset" in capsys.readouterr().err
