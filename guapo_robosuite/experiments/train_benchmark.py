@@ -271,8 +271,6 @@ def _bench_naive(steps: int, seed: int, learning_starts: int, torch_threads: int
     import guapo_robosuite  # noqa: F401  (registers PegInHole)
 
     raw = robosuite.make("PegInHole", robots="Panda", lean_control=False, lean_wrist_render=False, seed=seed)
-    if not hasattr(raw, "reward_scale"):
-        raw.reward_scale = 1.0  # GymWrapper reads it for reward_range only; PegInHole's rewards are in [-1, 1]
     old_threads = torch.get_num_threads()
     torch.set_num_threads(torch_threads)
     try:
