@@ -51,14 +51,15 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from guapo_robosuite.config import Config, setting
 from guapo_robosuite.errors import ActionError, ConfigError
-from guapo_robosuite.geometry import finite_scalar, finite_vector, yaw_matrix
+from guapo_robosuite.geometry import finite_vector, yaw_matrix
 
 if TYPE_CHECKING:  # imported only for typing: importing controllers stays light (pure NumPy)
     from guapo_robosuite.environments.regions import BoxRegion
@@ -69,63 +70,35 @@ _E_Z = np.array([0.0, 0.0, 1.0])
 
 
 @dataclass(frozen=True)
-class AttractorConfig:
-    """Gains and limits of :class:`Attractor` (defaults: Panda, robosuite OSC_POSITION at 20 Hz).
+class AttractorConfig(Config):
+    """Gains and limits of :class:`Attractor` (defaults: Panda, robosuite OSC_POSITION at 20 Hz)."""
 
-    Attributes:
-        gain_per_step: fraction of the remaining error closed per 20 Hz step, dimensionless, in (0, 1].
-        max_step_m: saturation of the step length ‖Δ‖, metres per step, in (0, action_scale_m].
-        approach_height_m: height above the target at which the point travels while far from it
-            horizontally, metres, ≥ 0.
-        funnel_slope: slope of the approach cone h(e) = funnel_slope · (e − xy_align_tol_m), metres of
-            height per metre of horizontal error, dimensionless, > 0.
-        xy_align_tol_m: horizontal error below which the point descends onto the target, metres, > 0.
-        rise_band_m: height band below the safe height over which horizontal motion fades in;
-            further below, the point rises vertically first, metres, > 0.
-        barrier_margin_m: influence distance of obstacle barriers, metres, > 0 (with obstacles it
-            must exceed max_step_m, so one step cannot jump into an obstacle).
-        barrier_gain: strength k_b of the repulsion k_b (1/d − 1/m), square metres (metres of push
-            per 1/metre), ≥ 0.
-        barrier_min_distance_m: d_min, lower bound on d in the repulsion, metres, in (0, barrier_margin_m).
-        slide_gain: weight of the head-on tie-break that slides up over an obstacle, dimensionless, ≥ 0.
-        action_scale_m: end-effector displacement of an action of 1.0, metres per step, > 0
-            (robosuite OSC_POSITION output_max = 0.05).
-    """
-
-    gain_per_step: float = 0.5
-    max_step_m: float = 0.03
-    approach_height_m: float = 0.06
-    funnel_slope: float = 2.0
-    xy_align_tol_m: float = 0.004
-    rise_band_m: float = 0.06
-    barrier_margin_m: float = 0.05
-    barrier_gain: float = 1e-4
-    barrier_min_distance_m: float = 0.002
-    slide_gain: float = 1.0
-    action_scale_m: float = 0.05
-
-    def __post_init__(self) -> None:
-        for f in fields(self):
-            object.__setattr__(self, f.name, finite_scalar(f.name, getattr(self, f.name)))
-        if not 0.0 < self.gain_per_step <= 1.0:
-            raise ConfigError(f"gain_per_step must be in (0, 1], got {self.gain_per_step}")
-        if self.action_scale_m <= 0.0:
-            raise ConfigError(f"action_scale_m must be > 0, got {self.action_scale_m}")
-        if not 0.0 < self.max_step_m <= self.action_scale_m:
-            raise ConfigError(f"max_step_m must be in (0, action_scale_m={self.action_scale_m}], got {self.max_step_m}")
-        if self.approach_height_m < 0.0:
-            raise ConfigError(f"approach_height_m must be >= 0, got {self.approach_height_m}")
-        for name in ("xy_align_tol_m", "funnel_slope", "rise_band_m", "barrier_margin_m"):
-            if getattr(self, name) <= 0.0:
-                raise ConfigError(f"{name} must be > 0, got {getattr(self, name)}")
-        for name in ("barrier_gain", "slide_gain"):
-            if getattr(self, name) < 0.0:
-                raise ConfigError(f"{name} must be >= 0, got {getattr(self, name)}")
-        if not 0.0 < self.barrier_min_distance_m < self.barrier_margin_m:
-            raise ConfigError(
-                f"barrier_min_distance_m must be in (0, barrier_margin_m={self.barrier_margin_m}), "
-                f"got {self.barrier_min_distance_m}"
-            )
+    gain_per_step: float = setting(0.5, low=0.0, low_open=True, high=1.0)
+    """Fraction of the remaining error closed per 20 Hz step, dimensionless."""
+    max_step_m: float = setting(0.03, low=0.0, low_open=True, high="action_scale_m")
+    """Saturation of the step length ‖Δ‖, metres per step."""
+    approach_height_m: float = setting(0.06, low=0.0)
+    """Height above the target at which the point travels while far from it horizontally, metres."""
+    funnel_slope: float = setting(2.0, low=0.0, low_open=True)
+    """Slope of the approach cone h(e) = funnel_slope · (e − xy_align_tol_m), metres of height per metre of
+    horizontal error, dimensionless. 2.0 is the scripted baselines' steep funnel, which re-centres a knocked peg by
+    lifting it; GUAPO trains with a shallower one (``TrainConfig.attractor``)."""
+    xy_align_tol_m: float = setting(0.004, low=0.0, low_open=True)
+    """Horizontal error below which the point descends onto the target, metres."""
+    rise_band_m: float = setting(0.06, low=0.0, low_open=True)
+    """Height band below the safe height over which horizontal motion fades in; further below, the point rises
+    vertically first, metres."""
+    barrier_margin_m: float = setting(0.05, low=0.0, low_open=True)
+    """Influence distance of obstacle barriers, metres (with obstacles it must exceed max_step_m, so one step
+    cannot jump into an obstacle)."""
+    barrier_gain: float = setting(1e-4, low=0.0)
+    """Strength k_b of the repulsion k_b (1/d − 1/m), square metres (metres of push per 1/metre)."""
+    barrier_min_distance_m: float = setting(0.002, low=0.0, low_open=True, high="barrier_margin_m", high_open=True)
+    """d_min, lower bound on d in the repulsion, metres."""
+    slide_gain: float = setting(1.0, low=0.0)
+    """Weight of the head-on tie-break that slides up over an obstacle, dimensionless."""
+    action_scale_m: float = setting(0.05, low=0.0, low_open=True)
+    """End-effector displacement of an action of 1.0, metres per step (robosuite OSC_POSITION output_max = 0.05)."""
 
 
 def _point(name: str, value: ArrayLike) -> FloatArray:

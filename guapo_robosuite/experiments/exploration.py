@@ -40,7 +40,7 @@ def _defaults() -> tuple[float, float]:
     from guapo_robosuite.learning.training import TrainConfig
 
     train = TrainConfig(vae_path="")
-    return train.rl_action_scale, train.attractor_funnel_slope
+    return train.switch.rl_action_scale, train.attractor.funnel_slope
 
 
 @dataclass(frozen=True)
@@ -54,9 +54,9 @@ class ExplorationConfig:
     seed: int = 100
     """Seed of the box poses and the random actions (a training-side seed)."""
     rl_action_scale: float | None = None
-    """π_RL's action range (``TrainConfig.rl_action_scale``), dimensionless, in (0, 1]."""
+    """π_RL's action range (``TrainConfig.switch.rl_action_scale``), dimensionless, in (0, 1]."""
     funnel_slope: float | None = None
-    """Slope of π_MB's approach cone (``TrainConfig.attractor_funnel_slope``), dimensionless, > 0."""
+    """Slope of π_MB's approach cone (``TrainConfig.attractor.funnel_slope``), dimensionless, > 0."""
     S_u_half_extents_m: tuple[float, float, float] | None = None
     """S_u's half-size (``PegInHoleConfig.S_u_half_extents_m``), metres."""
     resolved: dict[str, Any] = field(init=False, repr=False, compare=False)
@@ -96,7 +96,7 @@ def explore(config: ExplorationConfig | None = None) -> dict[str, Any]:
     import robosuite
 
     import guapo_robosuite  # noqa: F401  (registers PegInHole)
-    from guapo_robosuite.learning.hybrid_env import HybridController, Localization
+    from guapo_robosuite.learning.hybrid_env import HybridController, HybridEnvConfig, Localization
 
     cfg = config if config is not None else ExplorationConfig()
     s = cfg.resolved
@@ -115,9 +115,8 @@ def explore(config: ExplorationConfig | None = None) -> dict[str, Any]:
             env.reset()
             hole = env.hole_pos_world  # (3,) world metres
             R_box_world = yaw_matrix(env.box_yaw_rad).T
-            controller = HybridController(
-                "guapo", Attractor(AttractorConfig(funnel_slope=s["funnel_slope"])), rl_action_scale=s["rl_action_scale"]
-            )
+            controller = HybridController(HybridEnvConfig(mode="guapo", rl_action_scale=s["rl_action_scale"]),
+                                          Attractor(AttractorConfig(funnel_slope=s["funnel_slope"])))
             region = BoxRegion(hole, half, 0.0, name="S_u_hat")
             controller.set_localization(Localization(region, hole, np.zeros(3), True, "success", None))
             env.set_S_u_hat(region)

@@ -8,7 +8,7 @@ reverse): each variant is its own row, with its own training jobs, evaluated exa
     GUAPO with SAC's exploration as the paper runs it (§IV-D: SAC, Haarnoja et al. 2018): white Gaussian
     action noise drawn from the policy, and the temperature α auto-tuned from the first update. The ``guapo``
     row uses the package's defaults instead: temporally correlated (pink, 1/f) noise and α held at its initial
-    value until the first success is in the buffer (``exploration_noise``, ``ent_coef_hold_until_success``).
+    value until the first success is in the buffer (``TrainConfig.sac``: ``exploration_noise``, ``ent_coef_hold_until_success``).
 """
 
 from __future__ import annotations
@@ -30,7 +30,8 @@ class Variant:
     display_name: str
     """Its label in the reports."""
     train_changes: Mapping[str, Any] = field(default_factory=dict)
-    """``TrainConfig`` field → value, applied over the study's schedule and the code's defaults."""
+    """``TrainConfig`` field → value, applied with ``TrainConfig.replace`` over the study's schedule and the code's
+    defaults (a field of a nested config by its flat name, ``TrainConfig.LEGACY_KEYS``, as study.json records it)."""
 
 
 VARIANTS: dict[str, Variant] = {

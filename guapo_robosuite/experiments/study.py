@@ -370,18 +370,19 @@ def learned_train_config(spec: JobSpec, vae_path: str) -> TrainConfig:
     A finished job's record keeps it (``result["train_config"]``, with ``vae_path="vae.pt"``), and a rerun
     refuses a folder whose finished jobs were trained with another one (:func:`_check_train_config`).
     """
-    from guapo_robosuite.learning.training import TrainConfig
+    from guapo_robosuite.learning.training import SACConfig, TrainConfig
 
     p = spec.preset
     assert spec.method is not None and spec.train_seed is not None
-    changes = dict(VARIANTS[spec.method].train_changes) if spec.method in VARIANTS else {}
-    return TrainConfig(
+    config = TrainConfig(
         method=base_method(spec.method),  # type: ignore[arg-type]
         vae_path=vae_path, detector=spec.detector,  # type: ignore[arg-type]
         iterations=p.iterations, episodes_per_iteration=p.episodes_per_iteration, horizon=p.horizon,
-        seed=spec.train_seed, box_placement="fixed", learning_starts=p.learning_starts, batch_size=p.batch_size,
-        buffer_size=p.buffer_size, net_arch=p.net_arch, **changes,
+        seed=spec.train_seed, box_placement="fixed",
+        sac=SACConfig(learning_starts=p.learning_starts, batch_size=p.batch_size, buffer_size=p.buffer_size,
+                      net_arch=p.net_arch),
     )
+    return config.replace(**VARIANTS[spec.method].train_changes) if spec.method in VARIANTS else config
 
 
 def _job_learned(spec: JobSpec, work: Path) -> tuple[dict[str, Any], Artifacts]:
@@ -531,6 +532,14 @@ def _load_record(out: Path, spec: JobSpec) -> dict[str, Any] | None:
     return record
 
 
+def _dotted(values: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """A nested config dict, JSON-normalised, as one level of dotted names (``{"sac.gamma": 0.99, ...}``)."""
+    out: dict[str, Any] = {}
+    for k, v in json.loads(json.dumps(values)).items():
+        out.update(_dotted(v, f"{prefix}{k}.") if isinstance(v, dict) else {f"{prefix}{k}": v})
+    return out
+
+
 def _check_train_config(spec: JobSpec, record: Mapping[str, Any]) -> None:
     """Refuse a finished learned job trained with another :class:`TrainConfig` than this code would use.
 
@@ -540,7 +549,14 @@ def _check_train_config(spec: JobSpec, record: Mapping[str, Any]) -> None:
     saved = (record.get("result") or {}).get("train_config")
     if spec.kind != "learned" or not isinstance(saved, dict):
         return
-    mine = json.loads(json.dumps(learned_train_config(spec, RECORDED_VAE_PATH).to_dict()))
+    from guapo_robosuite.learning.training import TrainConfig
+
+    mine = _dotted(learned_train_config(spec, RECORDED_VAE_PATH).to_dict())
+    try:  # a record in the flat layout of older versions is compared field by field (TrainConfig.LEGACY_KEYS)
+        saved = _dotted(TrainConfig.from_dict(saved).to_dict())
+    except ConfigError as exc:
+        raise ConfigError(f"finished job {spec.job_id!r} has an unreadable train_config ({exc}); "
+                          "use another --out, or delete its jobs/ record to retrain it") from None
     differing = sorted(k for k in set(mine) | set(saved) if mine.get(k) != saved.get(k))
     if differing:
         shown = ", ".join(f"{k}={saved.get(k)!r} (this code: {mine.get(k)!r})" for k in differing)

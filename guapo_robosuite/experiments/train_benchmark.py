@@ -165,7 +165,7 @@ def _instrumented_trainer(timers: _Timers, fast_update: bool) -> Iterator[None]:
 
     def build_sac(config: Any, env: Any) -> Any:
         model: Any = orig_build_sac(config, env)
-        update = model.train  # FastSAC.train when config.fast_update
+        update = model.train  # FastSAC.train when config.sac.fast_update
 
         def timed_update(gradient_steps: int, batch_size: int = 64) -> None:
             t = time.perf_counter()
@@ -206,7 +206,7 @@ def _schedule(steps: int) -> tuple[int, int]:
 
 
 def _bench_guapo(steps: int, seed: int, learning_starts: int, fast_update: bool, torch_threads: int) -> dict[str, Any]:
-    from guapo_robosuite.learning.training import TrainConfig, train
+    from guapo_robosuite.learning.training import SACConfig, TrainConfig, train
 
     iterations, horizon = _schedule(steps)
     timers = _Timers()
@@ -214,8 +214,8 @@ def _bench_guapo(steps: int, seed: int, learning_starts: int, fast_update: bool,
         vae_path = write_random_vae(Path(tmp) / "vae_random.pt", seed)
         config = TrainConfig(
             method="guapo", vae_path=str(vae_path), detector="simulated", iterations=iterations,
-            episodes_per_iteration=1, horizon=horizon, seed=seed, learning_starts=learning_starts,
-            buffer_size=max(steps, 1) + horizon, torch_threads=torch_threads, fast_update=fast_update,
+            episodes_per_iteration=1, horizon=horizon, seed=seed, torch_threads=torch_threads,
+            sac=SACConfig(learning_starts=learning_starts, buffer_size=max(steps, 1) + horizon, fast_update=fast_update),
         )  # fmt: skip
         with _instrumented_trainer(timers, fast_update):
             t = time.perf_counter()

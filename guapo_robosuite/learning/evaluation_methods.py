@@ -57,17 +57,14 @@ class HybridPolicy:
 
     def __init__(
         self,
-        mode: str,
         actor: SACPolicy,
         encoder: LatentEncoder,
         env: PegInHole,
-        insertion_depth_m: float = 0.04,
-        rl_action_scale: float = 1.0,
+        switch: HybridEnvConfig,
         attractor: Attractor | None = None,
     ) -> None:
-        self.controller = HybridController(
-            mode, attractor=attractor, insertion_depth_m=insertion_depth_m, rl_action_scale=rl_action_scale
-        )
+        """``switch``: the trained run's switch settings (its mode, π_RL's action range, ``TrainConfig.switch``)."""
+        self.controller = HybridController(switch, attractor)
         self.actor = actor
         self.encoder = encoder
         self.env = env
@@ -114,12 +111,12 @@ class HybridPolicy:
 
 def load_actor(config: TrainConfig, ckpt_dir: Path, obs_dim: int) -> SACPolicy:
     """The SACPolicy built from ``config`` with the checkpoint's weights, in eval mode."""
-    lr = config.learning_rate
+    lr = config.sac.learning_rate
     policy = SACPolicy(
         spaces.Box(-np.inf, np.inf, shape=(obs_dim,), dtype=np.float32),
         spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32),
         lambda _: lr,
-        net_arch=list(config.net_arch),
+        net_arch=list(config.sac.net_arch),
     )
     load_into_policy(policy, ckpt_dir)
     policy.set_training_mode(False)
@@ -181,9 +178,8 @@ def load_learned_method(
         raise DataFileError(f"{str(state_path)!r}: malformed trainer state: {exc}") from exc
     if setting == "fixed" and box_pose is None:
         raise ConfigError(f"{str(ckpt)!r} was trained with box_placement='random': only setting='moved' applies")
-    policy = HybridPolicy(name, actor, encoder, env, rl_action_scale=config.rl_action_scale, attractor=attractor_for(config))
-    estimator = EstimatorConfig(covariance_scale=config.perception_covariance_scale)
-    method = Method(f"{name}", policy, lambda env, seed: None, perception=EnvPerception(env, detector, config=estimator),
+    policy = HybridPolicy(actor, encoder, env, config.switch, attractor=attractor_for(config))
+    method = Method(f"{name}", policy, lambda env, seed: None, perception=EnvPerception(env, detector, config=config.estimator),
                     episode_stats=policy.episode_stats)
 
     def setup(env: PegInHole, episode_seed: int) -> None:

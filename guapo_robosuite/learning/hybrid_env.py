@@ -43,7 +43,7 @@ pose is never used for control. Loop closure is GUAPO's (``mode="guapo"``); the 
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from typing import Any, Literal, Protocol
 
 import gymnasium as gym
@@ -51,6 +51,7 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import ArrayLike, NDArray
 
+from guapo_robosuite.config import Config, setting
 from guapo_robosuite.controllers.attractor import Attractor
 from guapo_robosuite.controllers.scripted import MBPolicy
 from guapo_robosuite.environments.gym_env import WRIST_IMAGE_KEY
@@ -190,21 +191,16 @@ class HybridController:
       to the opening, then down through it; :class:`~guapo_robosuite.controllers.scripted.MBPolicy`).
     """
 
-    def __init__(
-        self,
-        mode: str,
-        attractor: Attractor | None = None,
-        insertion_depth_m: float = 0.04,
-        rl_action_scale: float = 1.0,
-    ) -> None:
-        _check_mode(mode)
-        k = rl_action_scale
-        if isinstance(k, bool) or not isinstance(k, (int, float)) or not 0.0 < k <= 1.0:
-            raise ConfigError(f"rl_action_scale must be in (0, 1], got {k!r}")
-        self.mode = mode
-        self.rl_action_scale = float(rl_action_scale)
+    def __init__(self, config: HybridEnvConfig | None = None, attractor: Attractor | None = None) -> None:
+        """``config``: the mode, π_RL's action range and the Residual insertion depth (:class:`HybridEnvConfig`,
+        whose defaults apply if None); ``attractor``: π_MB, a default :class:`Attractor` if None."""
+        config = HybridEnvConfig() if config is None else config
+        if not isinstance(config, HybridEnvConfig):
+            raise ConfigError(f"config must be a HybridEnvConfig, got {type(config).__name__}")
+        self.mode = config.mode
+        self.rl_action_scale = config.rl_action_scale
         self.attractor = attractor if attractor is not None else Attractor()
-        self._mb = MBPolicy(np.zeros(3), attractor=self.attractor, insertion_depth_m=insertion_depth_m)
+        self._mb = MBPolicy(np.zeros(3), attractor=self.attractor, insertion_depth_m=config.residual_insertion_depth_m)
         self.localization = Localization()
 
     def set_localization(self, loc: Localization) -> None:
@@ -254,45 +250,28 @@ class HybridController:
 # the gymnasium wrapper
 # ------------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
-class HybridEnvConfig:
-    """Settings of :class:`GuapoEnv`.
-
-    Attributes:
-        mode: ``"guapo"`` (switch + loop closure, sparse reward), ``"sac"`` or ``"residual"`` (shaped reward).
-        loop_closure: Algorithm 1's Ŝ_u ← S_u(ĥ) after a success (GUAPO only; ignored by the baselines).
-        expose_estimate_obs: if True the observation is a Dict ``{"local": o^l, "estimate": (12,)}`` holding
-            [μ̂_hole, σ, Ŝ_u centre, Ŝ_u half-extents] (metres); for inspection, not for training π_RL (§III-C).
-        residual_insertion_depth_m: how far below μ̂_hole the Residual baseline's π_MB drives the tip, metres.
-        rl_action_scale: π_RL's action a is executed as rl_action_scale · a, dimensionless, in (0, 1]; the replay
-            action is executed / rl_action_scale, exactly: a π_MB step larger than π_RL's range is stored with its
-            true length and direction, outside [-1, 1].
-        observe_mb_steps: if False, a step after which π_MB acts (α(s_{t+1}) = 0, episode not over) returns a zero
-            observation and neither renders nor encodes the wrist camera: nothing observes it, since π_MB acts on
-            the tip position and the trainer stores no transition from it (its decision transitions start and end
-            where π_RL acts). True (the default) observes every step, as a gymnasium env is expected to.
-    """
+class HybridEnvConfig(Config):
+    """Settings of :class:`GuapoEnv` and of its switch (:class:`HybridController`, eq. 2)."""
 
     mode: Mode = "guapo"
+    """``"guapo"`` (switch + loop closure, sparse reward), ``"sac"`` or ``"residual"`` (shaped reward)."""
     loop_closure: bool = True
+    """Algorithm 1's Ŝ_u ← S_u(ĥ) after a success (GUAPO only; ignored by the baselines)."""
     expose_estimate_obs: bool = False
-    residual_insertion_depth_m: float = 0.04
-    rl_action_scale: float = 1.0
+    """If True the observation is a Dict ``{"local": o^l, "estimate": (12,)}`` holding [μ̂_hole, σ, Ŝ_u centre, Ŝ_u
+    half-extents] (metres); for inspection, not for training π_RL (§III-C)."""
+    residual_insertion_depth_m: float = setting(0.04, low=0.0)
+    """How far below μ̂_hole the Residual baseline's π_MB drives the tip, metres."""
+    rl_action_scale: float = setting(1.0, low=0.0, low_open=True, high=1.0)
+    """π_RL's action a ∈ [-1, 1]³ is executed as rl_action_scale · a (1.0 = 5 cm per step, the controller's whole
+    range), dimensionless. The replay action is executed / rl_action_scale, exactly: a π_MB step larger than π_RL's
+    range is stored with its true length and direction, outside [-1, 1]. The paper gives no range for π_RL's Δx; a
+    smaller range makes π_RL's steps finer but its search of Ŝ_u slower (docs/results/learning_fixes.md)."""
     observe_mb_steps: bool = True
-
-    def __post_init__(self) -> None:
-        _check_mode(self.mode)
-        k = self.rl_action_scale
-        if isinstance(k, bool) or not isinstance(k, (int, float)) or not 0.0 < k <= 1.0:
-            raise ConfigError(f"rl_action_scale must be in (0, 1], got {k!r}")
-        for name in ("loop_closure", "expose_estimate_obs", "observe_mb_steps"):
-            if not isinstance(getattr(self, name), bool):
-                raise ConfigError(f"{name} must be a bool, got {getattr(self, name)!r}")
-        d = self.residual_insertion_depth_m
-        if isinstance(d, bool) or not isinstance(d, (int, float)) or not 0 <= d <= np.finfo(np.float64).max:
-            raise ConfigError(f"residual_insertion_depth_m must be a finite number >= 0, got {d!r}")
-
-    def to_dict(self) -> dict[str, Any]:
-        return {f.name: getattr(self, f.name) for f in fields(self)}
+    """If False, a step after which π_MB acts (α(s_{t+1}) = 0, episode not over) returns a zero observation and
+    neither renders nor encodes the wrist camera: nothing observes it, since π_MB acts on the tip position and the
+    trainer stores no transition from it (its decision transitions start and end where π_RL acts). True observes
+    every step, as a gymnasium env is expected to."""
 
 
 class GuapoEnv(gym.Env[Any, NDArray[np.float32]]):
@@ -344,9 +323,7 @@ class GuapoEnv(gym.Env[Any, NDArray[np.float32]]):
         self.env.defer_wrist_render = not self.config.observe_mb_steps
         self.encoder = encoder
         self.perception = perception
-        self.controller = HybridController(
-            self.config.mode, attractor, self.config.residual_insertion_depth_m, self.config.rl_action_scale
-        )
+        self.controller = HybridController(self.config, attractor)
         self.render_mode = "rgb_array"
         dim = observation_dim(self.config.mode, int(encoder.latent_dim))
         local = spaces.Box(-np.inf, np.inf, shape=(dim,), dtype=np.float32)

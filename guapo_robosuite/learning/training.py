@@ -49,9 +49,10 @@ import csv
 import hashlib
 import io
 import time
-from dataclasses import asdict, dataclass, fields
+from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, ClassVar, Literal
 
 import numpy as np
 import torch
@@ -59,6 +60,7 @@ from stable_baselines3 import SAC
 from stable_baselines3.common.logger import configure
 from tqdm import tqdm
 
+from guapo_robosuite.config import Config, setting
 from guapo_robosuite.controllers.attractor import Attractor, AttractorConfig
 from guapo_robosuite.errors import ConfigError, DataFileError, OutputExistsError
 from guapo_robosuite.fileio import atomic_write_bytes, remove_stale_temp_files
@@ -71,16 +73,16 @@ from guapo_robosuite.learning.checkpoint import (
     save_checkpoint,
 )
 from guapo_robosuite.learning.hybrid_env import (
-    MODES,
     REPLAY_ACTION_KEY,
     GuapoEnv,
     HybridEnvConfig,
     Localization,
+    Mode,
     box_pose_of,
 )
 from guapo_robosuite.learning.replay import DISCOUNT_KEY, DecisionTransitions, ExecutedActionReplayBuffer
 from guapo_robosuite.perception.detectors import EstimatorConfig
-from guapo_robosuite.perception.perceive import DETECTORS, EnvPerception
+from guapo_robosuite.perception.perceive import EnvPerception
 
 VAE_COPY = "vae.pt"
 PROGRESS = "progress.csv"
@@ -112,66 +114,31 @@ def training_episode_seed(seed: int, episode: int) -> int:
 
 
 @dataclass(frozen=True)
-class TrainConfig:
-    """One training run (defaults: the paper's schedule, §IV-D; SAC settings: see the module docstring)."""
+class SACConfig(Config):
+    """SAC's settings (the paper gives none; chosen on training seeds only, see the module docstring)."""
 
-    method: Literal["guapo", "sac", "residual"] = "guapo"
-    """Which learner: GUAPO (switch, sparse reward), SAC (RL everywhere) or Residual (a_MB + a_RL), §V-A."""
-    vae_path: str = ""
-    """Path of the frozen β-VAE checkpoint (``guapo train-vae``), copied into the run folder; ``""``: the encoder
-    shipped with the package (:func:`guapo_robosuite.models.default_vae_path`)."""
-    detector: Literal["learned", "simulated"] = "learned"
-    """Perception at reset: the trained keypoint CNN (DOPE stand-in) or the simulated detector."""
-    iterations: int = 60
-    """Training iterations; a checkpoint is written after each (§IV-D: 60)."""
-    episodes_per_iteration: int = 2
-    """Episodes per iteration (§IV-D: 2)."""
-    horizon: int = 1000
-    """Maximum steps per episode at 20 Hz; an episode also ends at success (§IV-D: 1000)."""
-    seed: int = 0
-    """Training seed (networks, replay sampling, perception noise, box pose). Keep it apart from evaluation seeds."""
-    box_placement: Literal["fixed", "random"] = "fixed"
-    """'fixed': one box pose for the whole run (the paper's set-up, where loop closure pays off); 'random': a new
-    pose every episode (localisation is then forgotten at every reset)."""
-    loop_closure: bool = True
-    """GUAPO's Ŝ_u ← S_u(ĥ) after the first success (Algorithm 1); ignored by the baselines."""
-    learning_starts: int = 1000
+    learning_starts: int = setting(1000, low=0)
     """Env steps of uniform random agent actions before SAC updates start, steps."""
-    batch_size: int = 256
+    batch_size: int = setting(256, low=1)
     """SAC minibatch size, transitions."""
-    gradient_steps: int = 1
+    gradient_steps: int = setting(1, low=1)
     """SAC updates per env step (update-to-data ratio)."""
-    buffer_size: int = 120_000
+    buffer_size: int = setting(120_000, low=1)
     """Replay capacity, transitions (default: the whole 60 × 2 × 1000-step budget)."""
-    gamma: float = 0.99
-    """Discount factor per 20 Hz step, dimensionless, in (0, 1)."""
-    tau: float = 0.005
-    """Polyak coefficient of the target critics, dimensionless, in (0, 1]."""
-    learning_rate: float = 3e-4
+    gamma: float = setting(0.99, low=0.0, low_open=True, high=1.0, high_open=True)
+    """Discount factor per 20 Hz step, dimensionless."""
+    tau: float = setting(0.005, low=0.0, low_open=True, high=1.0)
+    """Polyak coefficient of the target critics, dimensionless."""
+    learning_rate: float = setting(3e-4, low=0.0, low_open=True)
     """Adam learning rate of actor, critics and entropy coefficient."""
-    ent_coef_init: float = 0.1
-    """Initial value of SAC's learnt entropy coefficient α, > 0."""
+    ent_coef_init: float = setting(0.1, low=0.0, low_open=True)
+    """Initial value of SAC's learnt entropy coefficient α."""
     target_entropy: float = -3.0
     """SAC's entropy target, nats (−dim(A) for the 3-D Δx action)."""
-    net_arch: tuple[int, ...] = (256, 256)
+    net_arch: tuple[int, ...] = setting((256, 256), low=1)
     """Hidden layer widths of the actor and critic MLPs (§IV-C: a 2-layer MLP)."""
     residual_zero_init: bool = True
     """Residual only: zero the actor's mean layer so the initial residual mean is 0 (as RPL does)."""
-    torch_threads: int = 1
-    """torch CPU threads (1 measured fastest for these small nets on a shared 2-core machine)."""
-    perception_covariance_scale: float = 1.0
-    """Factor on the fitted keypoint covariances (:attr:`EstimatorConfig.covariance_scale`), dimensionless, > 0;
-    1.0 is the paper's method. Smaller values tighten Ŝ_u (choose on training renders, keeping coverage of S_u)."""
-    rl_action_scale: float = 1.0
-    """π_RL's action a ∈ [-1, 1]³ is executed as rl_action_scale · a (1.0 = 5 cm per step, the controller's whole
-    range), dimensionless, in (0, 1]. The paper gives no range for π_RL's Δx. A smaller range makes π_RL's steps
-    finer but its search of Ŝ_u slower; the measurements behind the default are in docs/results/learning_fixes.md
-    (training seeds only)."""
-    attractor_funnel_slope: float = 0.2
-    """GUAPO only: slope of π_MB's approach cone (:attr:`AttractorConfig.funnel_slope`), dimensionless, > 0. The
-    scripted MB baselines keep 2.0 (a steep funnel that re-centres a knocked peg by lifting it). For GUAPO, π_MB
-    mostly re-captures exploratory steps that left Ŝ_u, and a steep cone lifts them to the top of Ŝ_u, away from
-    the opening; ``guapo dev explore --funnel-slope 2.0`` against the default measures it (docs/results.md)."""
     ent_coef_hold_until_success: bool = True
     """Hold SAC's temperature α at ``ent_coef_init`` until the buffer holds a success, then learn it as usual
     (Haarnoja et al. 2018's automatic tuning). With −1 on every step and no reward yet, the automatic tuning drives
@@ -187,76 +154,71 @@ class TrainConfig:
     fewer Python-level tensor ops and a fused Adam (parameters agree with SB3's update to ~1e-8; with
     ``fused_adam=False`` bit for bit). False uses SB3's own ``SAC.train``."""
 
-    def __post_init__(self) -> None:
-        for name in ("perception_covariance_scale", "attractor_funnel_slope"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0.0 < v <= np.finfo(np.float64).max:
-                raise ConfigError(f"{name} must be a finite number > 0, got {v!r}")
-        v = self.rl_action_scale
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0.0 < v <= 1.0:
-            raise ConfigError(f"rl_action_scale must be a number in (0, 1.0], got {v!r}")
-        if self.method not in MODES:
-            raise ConfigError(f"method must be one of {MODES}, got {self.method!r}")
-        if self.detector not in DETECTORS:
-            raise ConfigError(f"detector must be one of {DETECTORS}, got {self.detector!r}")
-        if self.box_placement not in ("fixed", "random"):
-            raise ConfigError(f"box_placement must be 'fixed' or 'random', got {self.box_placement!r}")
-        if not isinstance(self.vae_path, str):
-            raise ConfigError(f"vae_path must be a string, got {self.vae_path!r}")
-        positive_ints = ("iterations", "episodes_per_iteration", "horizon", "batch_size", "gradient_steps", "buffer_size")
-        for name in (*positive_ints, "torch_threads"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-                raise ConfigError(f"{name} must be a positive integer, got {v!r}")
-        for name in ("seed", "learning_starts"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 0:
-                raise ConfigError(f"{name} must be a non-negative integer, got {v!r}")
-        if self.seed > MAX_SEED:  # SB3's set_random_seed (numpy's legacy seeding) takes 32-bit seeds
-            raise ConfigError(f"seed must be at most 2**32 - 1 = {MAX_SEED}, got {self.seed!r}")
-        for name in ("gamma", "tau", "learning_rate", "ent_coef_init", "target_entropy"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not abs(v) <= np.finfo(np.float64).max:
-                raise ConfigError(f"{name} must be a finite number, got {v!r}")
-        if not 0.0 < self.gamma < 1.0:
-            raise ConfigError(f"gamma must be in (0, 1), got {self.gamma}")
-        if not 0.0 < self.tau <= 1.0:
-            raise ConfigError(f"tau must be in (0, 1], got {self.tau}")
-        for name in ("learning_rate", "ent_coef_init"):
-            if getattr(self, name) <= 0:
-                raise ConfigError(f"{name} must be > 0, got {getattr(self, name)}")
-        arch = self.net_arch
-        if not isinstance(arch, tuple) or not arch or any(isinstance(w, bool) or not isinstance(w, int) or w < 1 for w in arch):
-            raise ConfigError(f"net_arch must be a non-empty tuple of positive ints, got {arch!r}")
-        if self.exploration_noise not in ("white", "pink"):
-            raise ConfigError(f"exploration_noise must be 'white' or 'pink', got {self.exploration_noise!r}")
-        for name in ("loop_closure", "residual_zero_init", "fast_update", "ent_coef_hold_until_success"):
-            if not isinstance(getattr(self, name), bool):
-                raise ConfigError(f"{name} must be a bool, got {getattr(self, name)!r}")
 
-    def replace(self, **changes: Any) -> TrainConfig:
-        """A copy with ``changes``; unknown names raise :class:`ConfigError`."""
-        known = {f.name for f in fields(self)}
-        unknown = sorted(set(changes) - known)
-        if unknown:
-            raise ConfigError(f"unknown TrainConfig field(s) {unknown}")
-        return TrainConfig(**{**asdict(self), **changes})
+#: Where the keys of the flat TrainConfig layout (written before the configs were composed: checkpoints'
+#: meta.json, study jobs' ``train_config``) live now; :meth:`Config.from_dict` moves them.
+_FLAT_TRAIN_KEYS: dict[str, tuple[str, ...]] = {
+    "loop_closure": ("switch", "loop_closure"),
+    "rl_action_scale": ("switch", "rl_action_scale"),
+    "perception_covariance_scale": ("estimator", "covariance_scale"),
+    "attractor_funnel_slope": ("attractor", "funnel_slope"),
+    **{name: ("sac", name) for name in (
+        "learning_starts", "batch_size", "gradient_steps", "buffer_size", "gamma", "tau", "learning_rate",
+        "ent_coef_init", "target_entropy", "net_arch", "residual_zero_init", "ent_coef_hold_until_success",
+        "exploration_noise", "fast_update")},
+}
 
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-ready values (tuples become lists)."""
-        return {f.name: list(v) if isinstance(v := getattr(self, f.name), tuple) else v for f in fields(self)}
 
-    @classmethod
-    def from_dict(cls, values: dict[str, Any]) -> TrainConfig:
-        """Inverse of :meth:`to_dict`; unknown names raise :class:`ConfigError`."""
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(values) - known)
-        if unknown:
-            raise ConfigError(f"unknown TrainConfig field(s) {unknown}")
-        vals = dict(values)
-        if "net_arch" in vals and isinstance(vals["net_arch"], list):
-            vals["net_arch"] = tuple(vals["net_arch"])
-        return cls(**vals)
+@dataclass(frozen=True)
+class TrainConfig(Config):
+    """One training run (defaults: the paper's schedule, §IV-D), holding the configs of its parts.
+
+    ``from_dict`` also reads the flat layout of files written before the parts were nested (``rl_action_scale``,
+    ``attractor_funnel_slope``, ``gamma``, ...: :data:`_FLAT_TRAIN_KEYS`).
+    """
+
+    LEGACY_KEYS: ClassVar[Mapping[str, tuple[str, ...]]] = _FLAT_TRAIN_KEYS
+
+    method: Mode = "guapo"
+    """Which learner: GUAPO (switch, sparse reward), SAC (RL everywhere) or Residual (a_MB + a_RL), §V-A."""
+    vae_path: str = ""
+    """Path of the frozen β-VAE checkpoint (``guapo train-vae``), copied into the run folder; ``""``: the encoder
+    shipped with the package (:func:`guapo_robosuite.models.default_vae_path`)."""
+    detector: Literal["learned", "simulated"] = "learned"
+    """Perception at reset: the trained keypoint CNN (DOPE stand-in) or the simulated detector."""
+    iterations: int = setting(60, low=1)
+    """Training iterations; a checkpoint is written after each (§IV-D: 60)."""
+    episodes_per_iteration: int = setting(2, low=1)
+    """Episodes per iteration (§IV-D: 2)."""
+    horizon: int = setting(1000, low=1)
+    """Maximum steps per episode at 20 Hz; an episode also ends at success (§IV-D: 1000)."""
+    seed: int = setting(0, low=0, high=MAX_SEED)
+    """Training seed (networks, replay sampling, perception noise, box pose); at most 2**32 - 1, the seeds SB3's
+    ``set_random_seed`` (numpy's legacy seeding) takes. Keep it apart from evaluation seeds."""
+    box_placement: Literal["fixed", "random"] = "fixed"
+    """'fixed': one box pose for the whole run (the paper's set-up, where loop closure pays off); 'random': a new
+    pose every episode (localisation is then forgotten at every reset)."""
+    torch_threads: int = setting(1, low=1)
+    """torch CPU threads (1 measured fastest for these small nets on a shared 2-core machine)."""
+    switch: HybridEnvConfig = HybridEnvConfig(observe_mb_steps=False)
+    """The switch of eq. 2 (:class:`HybridEnvConfig`: loop closure, π_RL's action range). Its ``mode`` is always
+    ``method`` (set from it). ``observe_mb_steps`` is off: π_MB's steps are folded into decision transitions, so no
+    frame is needed there."""
+    estimator: EstimatorConfig = EstimatorConfig()
+    """Perception's pose estimator (:class:`EstimatorConfig`); ``covariance_scale`` 1.0 is the paper's method,
+    smaller values tighten Ŝ_u (choose on training renders, keeping coverage of S_u)."""
+    attractor: AttractorConfig = AttractorConfig(funnel_slope=0.2)
+    """GUAPO only: π_MB (:class:`AttractorConfig`), with a shallower approach cone (``funnel_slope`` 0.2) than the
+    scripted MB baselines' 2.0, whose steep funnel re-centres a knocked peg by lifting it. For GUAPO, π_MB mostly
+    re-captures exploratory steps that left Ŝ_u, and a steep cone lifts them to the top of Ŝ_u, away from the
+    opening; ``guapo dev explore --funnel-slope 2.0`` against the default measures it (docs/results.md). The
+    baselines (SAC, Residual) use the default :class:`AttractorConfig`, as MB-DOPE does."""
+    sac: SACConfig = SACConfig()
+    """SAC's settings (:class:`SACConfig`)."""
+
+    def check(self) -> None:
+        if self.switch.mode != self.method:  # the switch's mode is the run's method, never another one
+            object.__setattr__(self, "switch", self.switch.replace(mode=self.method))
 
 
 # ------------------------------------------------------------------------------------------------
@@ -286,48 +248,42 @@ def make_env(config: TrainConfig, encoder: Any, box_placement: str | None = None
         box_placement=box_placement or config.box_placement,
         use_wrist_camera=True,
     )
-    perception = EnvPerception(
-        env, config.detector, seed=config.seed, config=EstimatorConfig(covariance_scale=config.perception_covariance_scale)
-    )
-    hybrid = HybridEnvConfig(
-        mode=config.method, loop_closure=config.loop_closure, rl_action_scale=config.rl_action_scale,
-        observe_mb_steps=False,  # π_MB's steps are folded into decision transitions: no frame is needed there
-    )
-    return GuapoEnv(env, encoder, perception, hybrid, attractor=attractor_for(config))
+    perception = EnvPerception(env, config.detector, seed=config.seed, config=config.estimator)
+    return GuapoEnv(env, encoder, perception, config.switch, attractor=attractor_for(config))
 
 
 def attractor_for(config: TrainConfig) -> Attractor | None:
-    """GUAPO's π_MB with ``attractor_funnel_slope``; None (the default attractor, as MB-DOPE's) for the baselines."""
+    """GUAPO's π_MB (``config.attractor``); None (the default attractor, as MB-DOPE's) for the baselines."""
     if config.method != "guapo":
         return None
-    return Attractor(AttractorConfig(funnel_slope=config.attractor_funnel_slope))
+    return Attractor(config.attractor)
 
 
 def build_sac(config: TrainConfig, env: GuapoEnv) -> SAC:
     """SB3 SAC rebuilt from the config (the checkpoint's states are loaded into it, never unpickled)."""
     from guapo_robosuite.learning.fast_sac import FastSAC
 
-    model = (FastSAC if config.fast_update else SAC)(
+    model = (FastSAC if config.sac.fast_update else SAC)(
         "MlpPolicy",
         env,
-        learning_rate=config.learning_rate,
-        buffer_size=config.buffer_size,
-        learning_starts=config.learning_starts,
-        batch_size=config.batch_size,
-        tau=config.tau,
-        gamma=config.gamma,
+        learning_rate=config.sac.learning_rate,
+        buffer_size=config.sac.buffer_size,
+        learning_starts=config.sac.learning_starts,
+        batch_size=config.sac.batch_size,
+        tau=config.sac.tau,
+        gamma=config.sac.gamma,
         train_freq=1,
-        gradient_steps=config.gradient_steps,
+        gradient_steps=config.sac.gradient_steps,
         replay_buffer_class=ExecutedActionReplayBuffer,
-        replay_buffer_kwargs={"gamma": config.gamma},
-        ent_coef=f"auto_{config.ent_coef_init}",
-        target_entropy=config.target_entropy,
-        policy_kwargs={"net_arch": list(config.net_arch)},
+        replay_buffer_kwargs={"gamma": config.sac.gamma},
+        ent_coef=f"auto_{config.sac.ent_coef_init}",
+        target_entropy=config.sac.target_entropy,
+        policy_kwargs={"net_arch": list(config.sac.net_arch)},
         seed=config.seed,
         device="cpu",
         verbose=0,
     )
-    if config.method == "residual" and config.residual_zero_init:
+    if config.method == "residual" and config.sac.residual_zero_init:
         mu = model.actor.mu  # the last layer of the actor's mean (nn.Linear)
         assert isinstance(mu, torch.nn.Linear)
         with torch.no_grad():
@@ -364,9 +320,22 @@ def _write_progress(out: Path, rows: list[dict[str, Any]]) -> None:
     atomic_write_bytes(out / PROGRESS, buf.getvalue().encode())
 
 
+def _flat_fields(values: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Nested config dicts as one level of dotted names (``{"sac": {"gamma": g}}`` → ``{"sac.gamma": g}``)."""
+    out: dict[str, Any] = {}
+    for k, v in values.items():
+        out.update(_flat_fields(v, f"{prefix}{k}.") if isinstance(v, Mapping) else {f"{prefix}{k}": v})
+    return out
+
+
 def _check_resumable(saved: dict[str, Any], config: TrainConfig, path: Path) -> None:
-    """Every field but ``iterations`` (a run may be extended) must match the checkpoint's config."""
-    mine = config.to_dict()
+    """Every field but ``iterations`` (a run may be extended) must match the checkpoint's config (compared field by
+    field, so a checkpoint written in the flat layout of older versions resumes: :data:`_FLAT_TRAIN_KEYS`)."""
+    try:
+        saved = _flat_fields(TrainConfig.from_dict(saved).to_dict())
+    except ConfigError as exc:
+        raise ConfigError(f"cannot resume {str(path)!r}: its config does not load ({exc})") from None
+    mine = _flat_fields(config.to_dict())
     differ = sorted(k for k in set(saved) | set(mine) if k != "iterations" and saved.get(k) != mine.get(k))
     if differ:
         detail = ", ".join(f"{k}: checkpoint {saved.get(k)!r} vs now {mine.get(k)!r}" for k in differ)
@@ -521,7 +490,7 @@ def _run(config: TrainConfig, out: Path, ckpt: Path | None, genv: GuapoEnv, vae_
 
 def _exploration_noise(config: TrainConfig, seed: int) -> np.ndarray | None:
     """ε (horizon, 3) of ``exploration_noise="pink"``: unit-variance 1/f noise per action axis, from the episode seed."""
-    if config.exploration_noise != "pink":
+    if config.sac.exploration_noise != "pink":
         return None
     import colorednoise
 
@@ -565,7 +534,7 @@ def _run_episode(
     """
     folder = DecisionTransitions(float(model.gamma))
     eps = _exploration_noise(config, seed)
-    hold = config.ent_coef_hold_until_success and not _has_success(buffer)
+    hold = config.sac.ent_coef_hold_until_success and not _has_success(buffer)
     obs, info = genv.reset(seed=seed)
     rl_now = genv.controller.rl_active(genv.env.peg_tip_pos_world)  # α(s_0)
     steps = rl_steps = decisions = 0
@@ -602,7 +571,7 @@ def _run_episode(
             if model.num_timesteps > model.learning_starts:
                 model.train(gradient_steps=model.gradient_steps, batch_size=model.batch_size)
                 if hold:
-                    _hold_ent_coef(model, config.ent_coef_init)
+                    _hold_ent_coef(model, config.sac.ent_coef_init)
             if hold and tr.terminated:  # the first success is in the buffer: α is learnt from now on
                 hold = False
                 if model.ent_coef_optimizer is not None:

@@ -39,10 +39,11 @@ import cv2
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from guapo_robosuite.config import Config, setting
 from guapo_robosuite.environments.config import PegInHoleConfig, _finite_reals
 from guapo_robosuite.environments.regions import BoxRegion
 from guapo_robosuite.errors import ConfigError, EnvStateError
-from guapo_robosuite.geometry import check_int, check_real, describe, yaw_matrix
+from guapo_robosuite.geometry import check_int, describe, yaw_matrix
 from guapo_robosuite.perception.camera import (
     CameraIntrinsics,
     GlobalCameraView,
@@ -68,61 +69,40 @@ class Detector(Protocol):
 
 
 @dataclass(frozen=True)
-class EstimatorConfig:
-    """Settings of :class:`KeypointPoseEstimator`."""
+class EstimatorConfig(Config):
+    """Settings of :class:`KeypointPoseEstimator` and of :func:`~guapo_robosuite.perception.estimate.estimate_from_gaussians`."""
 
-    peak_smoothing_sigma_px: float = 1.0
-    """Std of the Gaussian smoothing before peak finding, belief-map pixels (>= 0; DOPE uses 3 on 1/8 maps)."""
-    peak_threshold: float = 0.1
+    peak_smoothing_sigma_px: float = setting(1.0, low=0.0)
+    """Std of the Gaussian smoothing before peak finding, belief-map pixels (DOPE uses 3 on 1/8 maps)."""
+    peak_threshold: float = setting(0.1, low=0.0)
     """Minimum smoothed belief for a peak, belief units (DOPE's ``thresh_map`` is 0.01, ``thresh_points`` 0.1)."""
-    fit_window_px: int = 5
+    fit_window_px: int = setting(5, low=1)
     """Half-size of the Gaussian-fit window, belief-map pixels (5 -> an 11x11 window, as DOPE's refinement)."""
-    min_variance_px2: float = 1.0 / 12.0
+    min_variance_px2: float = setting(1.0 / 12.0, low=0.0, low_open=True)
     """Floor on each principal variance of a fitted Gaussian, belief-map pixels²."""
-    n_samples: int = 100
+    n_samples: int = setting(100, low=2)
     """Keypoint sets drawn per image (the paper uses 100)."""
-    min_valid_samples: int = 50
+    min_valid_samples: int = setting(50, low=2, high="n_samples")
     """Fewer successful PnP samples than this -> failure result."""
-    min_keypoints: int = 5
+    min_keypoints: int = setting(5, low=4, high=NUM_KEYPOINTS)
     """Fewer detected keypoints than this -> failure result (PnP itself needs >= 4)."""
-    pnp_flag: int = cv2.SOLVEPNP_ITERATIVE
+    pnp_flag: int = setting(cv2.SOLVEPNP_ITERATIVE, choices=sorted(SUPPORTED_FLAGS))
     """OpenCV PnP flag; ITERATIVE (EPnP/nominal-seeded LM), EPNP or SQPNP, see ``pnp.py``."""
     seed_samples_with_nominal: bool = True
-    """Seed each sample's ITERATIVE PnP with the pose solved on the keypoint means."""
-    min_depth_m: float = 0.05
+    """Seed each sample's ITERATIVE PnP with the pose solved on the keypoint means (keeps samples on the same local
+    solution, avoids per-sample EPnP flips); otherwise each sample is seeded by its own EPnP."""
+    min_depth_m: float = setting(0.05, low=0.0)
     """A pose sample whose box origin has camera z <= this (metres) is rejected as degenerate/behind the camera."""
-    max_depth_m: float = 10.0
+    max_depth_m: float = setting(10.0, low="min_depth_m", low_open=True)
     """A pose sample whose box origin has camera z >= this (metres) is rejected as degenerate."""
-    outlier_threshold_px: float | None = 10.0
+    outlier_threshold_px: float | None = setting(10.0, low=0.0, low_open=True)
     """Keypoints whose reprojection residual under the nominal pose exceeds this (image pixels) are dropped as
     false positives; None disables the check."""
-    covariance_scale: float = 1.0
-    """Factor on every fitted keypoint covariance before sampling, dimensionless, > 0. 1.0 is the paper's method
+    covariance_scale: float = setting(1.0, low=0.0, low_open=True)
+    """Factor on every fitted keypoint covariance before sampling, dimensionless. 1.0 is the paper's method
     (the spread of the belief blob around its peak). A blob can be much wider than the keypoint's actual error
     (the learned detector's 4 px blobs against 0.6 px errors), which makes Ŝ_u needlessly large; a smaller
     factor, chosen on training renders so that Ŝ_u still covers S_u (the ε of eq. 1), tightens it."""
-
-    def __post_init__(self) -> None:
-        check_real("peak_smoothing_sigma_px", self.peak_smoothing_sigma_px, low=0.0)
-        check_real("peak_threshold", self.peak_threshold, low=0.0)
-        check_int("fit_window_px", self.fit_window_px, 1)
-        check_real("min_variance_px2", self.min_variance_px2, low=0.0, low_open=True)
-        check_int("n_samples", self.n_samples, 2)
-        check_int("min_valid_samples", self.min_valid_samples, 2)
-        if self.min_valid_samples > self.n_samples:
-            raise ConfigError(f"min_valid_samples must be <= n_samples={self.n_samples}, got {self.min_valid_samples}")
-        check_int("min_keypoints", self.min_keypoints, 4)
-        if self.min_keypoints > NUM_KEYPOINTS:
-            raise ConfigError(f"min_keypoints must be <= {NUM_KEYPOINTS}, got {self.min_keypoints}")
-        if isinstance(self.pnp_flag, bool) or not isinstance(self.pnp_flag, (int, np.integer)) or self.pnp_flag not in SUPPORTED_FLAGS:
-            raise ConfigError(f"pnp_flag must be one of {sorted(SUPPORTED_FLAGS)}, got {self.pnp_flag!r}")
-        if not isinstance(self.seed_samples_with_nominal, bool):
-            raise ConfigError(f"seed_samples_with_nominal must be a bool, got {self.seed_samples_with_nominal!r}")
-        check_real("min_depth_m", self.min_depth_m, low=0.0)
-        check_real("max_depth_m", self.max_depth_m, low=self.min_depth_m, low_open=True)
-        if self.outlier_threshold_px is not None:
-            check_real("outlier_threshold_px", self.outlier_threshold_px, low=0.0, low_open=True)
-        check_real("covariance_scale", self.covariance_scale, low=0.0, low_open=True)
 
 
 @dataclass(frozen=True)
@@ -228,43 +208,28 @@ class KeypointPoseEstimator:
 
 
 @dataclass(frozen=True)
-class SimulatedDetectorConfig:
+class SimulatedDetectorConfig(Config):
     """Noise model of :class:`SimulatedDetector`; defaults calibrated for :class:`CalibrationScene` (see module)."""
 
-    stride: int = 4
+    stride: int = setting(4, low=1)
     """Image pixels per belief-map cell (a 320x240 image gives 80x60 maps)."""
-    blob_sigma_px: float = 4.0
+    blob_sigma_px: float = setting(4.0, low=0.0, low_open=True)
     """Std of each rendered belief blob, image pixels; this is what the fitted covariance measures."""
-    keypoint_noise_px: float = 1.4
+    keypoint_noise_px: float = setting(1.4, low=0.0)
     """Std of the independent per-keypoint, per-image displacement of the blob centre, image pixels."""
-    bias_px: float = 0.5
+    bias_px: float = setting(0.5, low=0.0)
     """Magnitude of the systematic displacement shared by all keypoints, image pixels; its direction is drawn
     uniformly once per episode (in :meth:`SimulatedDetector.set_truth`)."""
-    peak_amplitude: float = 1.0
+    peak_amplitude: float = setting(1.0, low=0.0, low_open=True)
     """Height of a true blob, belief units."""
-    miss_prob: float = 0.03
+    miss_prob: float = setting(0.03, low=0.0, high=1.0)
     """Probability that a visible keypoint is not rendered (missed detection), per keypoint and image."""
-    false_peak_prob: float = 0.05
+    false_peak_prob: float = setting(0.05, low=0.0, high=1.0)
     """Probability of one extra false blob at a uniformly random place in a map, per map and image."""
-    false_peak_amplitude: float = 0.4
+    false_peak_amplitude: float = setting(0.4, low=0.0, high="peak_amplitude", high_open=True)
     """Height of a false blob, belief units (weaker than ``peak_amplitude``, so the true peak wins)."""
-    edge_margin_px: float = 0.0
+    edge_margin_px: float = setting(0.0, low=0.0)
     """Keypoints projecting closer than this to the image border (image pixels) are not rendered."""
-
-    def __post_init__(self) -> None:
-        check_int("stride", self.stride, 1)
-        check_real("blob_sigma_px", self.blob_sigma_px, low=0.0, low_open=True)
-        check_real("keypoint_noise_px", self.keypoint_noise_px, low=0.0)
-        check_real("bias_px", self.bias_px, low=0.0)
-        check_real("peak_amplitude", self.peak_amplitude, low=0.0, low_open=True)
-        check_real("miss_prob", self.miss_prob, low=0.0, high=1.0)
-        check_real("false_peak_prob", self.false_peak_prob, low=0.0, high=1.0)
-        check_real("false_peak_amplitude", self.false_peak_amplitude, low=0.0)
-        if self.false_peak_amplitude >= self.peak_amplitude:
-            raise ConfigError(
-                f"false_peak_amplitude must be < peak_amplitude={self.peak_amplitude}, got {self.false_peak_amplitude}"
-            )
-        check_real("edge_margin_px", self.edge_margin_px, low=0.0)
 
 
 class SimulatedDetector:
