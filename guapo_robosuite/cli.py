@@ -91,7 +91,7 @@ _PERCEPTION_CONFIG = ("guapo_robosuite.perception.learned", "PerceptionTrainingC
 #: ``--x-y`` is named ``x_y`` in the library); :func:`name_flags` rewrites them in error messages.
 FIELD_FLAGS: dict[str, dict[str, str]] = {
     "evaluate-perception": {"covariance_scale": "--covariance-scale"},
-    "train": {"vae_path": "--vae", "perception_covariance_scale": "--covariance-scale"},
+    "train": {"vae_path": "--vae"},
     "train-vae": {"latent_dim": "--latent", "dataset_path": "--dataset"},
     "train-perception": {"n_train_images": "--images", "n_val_images": "--val-images", "n_val_trials": "--val-trials"},
     "dev explore": {"S_u_half_extents_m": "--S-u-half-extents"},
@@ -130,6 +130,17 @@ def _leaf_commands(parser: argparse.ArgumentParser, prefix: str = "") -> Iterato
             for name, sub in action.choices.items():
                 inner = list(_leaf_commands(sub, f"{prefix}{name} "))
                 yield from inner or [(f"{prefix}{name}", sub)]
+
+
+def _config_field_names(message: str, flags: Mapping[str, str]) -> str:
+    """``message`` with a config's qualified field name (``EstimatorConfig.covariance_scale``, as
+    :mod:`guapo_robosuite.config` names a field) shortened to the field where a flag stands for it."""
+
+    def shorten(m: re.Match[str]) -> str:
+        leaf = m.group(0).rsplit(".", 1)[-1]
+        return leaf if leaf in flags else m.group(0)
+
+    return re.sub(r"\b[A-Z]\w*Config(?:\.\w+)+", shorten, message)
 
 
 def _record_flag_names(parser: argparse.ArgumentParser) -> None:
@@ -263,22 +274,10 @@ def cmd_train_vae(args: argparse.Namespace) -> int:
 
 
 def cmd_train(args: argparse.Namespace) -> int:
+    from guapo_robosuite.config import from_args
     from guapo_robosuite.learning.training import TrainConfig, train
 
-    optional = {
-        "detector": args.detector,
-        "iterations": args.iterations,
-        "episodes_per_iteration": args.episodes_per_iteration,
-        "horizon": args.horizon,
-        "seed": args.seed,
-        "box_placement": args.box_placement,
-        "perception_covariance_scale": args.covariance_scale,
-        "rl_action_scale": args.rl_action_scale,
-        "attractor_funnel_slope": args.attractor_funnel_slope,
-        "exploration_noise": args.exploration_noise,
-        "ent_coef_hold_until_success": args.ent_coef_hold_until_success,
-    }
-    config = TrainConfig(method=args.method, vae_path=args.vae or "", **{k: v for k, v in optional.items() if v is not None})
+    config = from_args(args, TrainConfig, TRAIN_FLAGS, method=args.method, vae_path=args.vae or "")
     result = train(config, args.out, resume=args.resume)
     speed = result["steps_per_s"]
     print(
@@ -460,30 +459,16 @@ def build_parser() -> argparse.ArgumentParser:
     )
     tv.set_defaults(func=cmd_train_vae)
 
+    sub._parser_class = _ConfigParser  # (argparse's add_parser takes no parser class of its own)
     tr = sub.add_parser("train", help="train GUAPO or a learned baseline (SAC, Residual)")
+    sub._parser_class = _Parser
     tr.add_argument("--method", required=True, choices=LEARNED_METHODS)
     tr.add_argument("--vae", help="frozen beta-VAE checkpoint from `guapo train-vae` (default: the encoder shipped "
                                   "with the package, guapo_robosuite/models/vae.pt)")
-    # Defaults (None here) come from TrainConfig, the one place they live; --help shows TrainConfig's values.
-    for args_, field, kw in (
-        (("--detector",), "detector", dict(choices=DETECTORS, help="perception at reset; evaluation uses it too")),
-        (("--iterations",), "iterations", dict(type=_positive_int, help="training iterations (paper: 60)")),
-        (("--episodes-per-iteration",), "episodes_per_iteration",
-         dict(type=_positive_int, help="episodes per iteration (paper: 2)")),
-        (("--horizon",), "horizon", dict(type=_positive_int, help="steps per episode (paper: 1000)")),
-        (("--seed",), "seed", dict(type=_non_negative_int, help="training seed")),
-        (("--box-placement",), "box_placement", dict(choices=("fixed", "random"), help="one box pose, or a new one per episode")),
-        (("--covariance-scale",), "perception_covariance_scale",
-         dict(type=float, help="factor on perception's keypoint covariances")),
-        (("--rl-action-scale",), "rl_action_scale", dict(type=float, help="pi_RL's actions are executed times this")),
-        (("--attractor-funnel-slope",), "attractor_funnel_slope", dict(type=float, help="GUAPO's pi_MB approach-cone slope")),
-        (("--exploration-noise",), "exploration_noise",
-         dict(choices=("white", "pink"), help="pi_RL's exploration noise: 1/f pink noise or SAC's own white noise (the paper's)")),
-        (("--ent-coef-hold-until-success",), "ent_coef_hold_until_success",
-         dict(action=argparse.BooleanOptionalAction,
-              help="hold SAC's temperature alpha at its initial value until the first success")),
-    ):
-        _default_from(tr.add_argument(*args_, default=None, **kw), *_TRAIN_CONFIG, field)
+    # The run's settings: flags, defaults, choices and help from TrainConfig's field declarations
+    # (guapo_robosuite.config.add_arguments), added when `train` is parsed or its help shown (importing the trainer
+    # takes seconds, which the other commands should not pay).
+    tr.populate = _add_train_config_flags  # type: ignore[attr-defined]
     tr.add_argument("--out", required=True, help="run folder (checkpoints, progress.csv, TensorBoard logs)")
     tr.add_argument("--resume", action="store_true", help="continue (or extend) the run in --out")
     tr.set_defaults(func=cmd_train)
@@ -587,6 +572,52 @@ class _Parser(argparse.ArgumentParser):
         super().__init__(*args, **kwargs)
 
 
+class _ConfigParser(_Parser):
+    """A subcommand whose config flags are added by its ``populate(parser)`` when it is first parsed or its help or
+    usage is shown (:func:`ensure_populated`), so that building the whole parser imports no heavy module."""
+
+    populate: Callable[[argparse.ArgumentParser], None] | None = None
+
+    def parse_known_args(self, *args: Any, **kwargs: Any) -> Any:  # type: ignore[override]
+        ensure_populated(self)
+        return super().parse_known_args(*args, **kwargs)
+
+    def format_help(self) -> str:
+        ensure_populated(self)
+        return super().format_help()
+
+    def format_usage(self) -> str:
+        ensure_populated(self)
+        return super().format_usage()
+
+
+def ensure_populated(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """Add a :class:`_ConfigParser`'s config flags (once) and its flag names for :func:`name_flags`."""
+    populate = getattr(parser, "populate", None)
+    if populate is not None:
+        parser.populate = None  # type: ignore[attr-defined]
+        names = populate(parser)
+        parser.set_defaults(flag_names={**parser.get_default("flag_names"), **names})
+    return parser
+
+
+#: The TrainConfig fields `guapo train` has a flag for (dotted paths; the flag is the leaf name, see
+#: guapo_robosuite.config.flag_of); every other field keeps its declared default.
+TRAIN_FLAGS: tuple[str, ...] = (
+    "detector", "iterations", "episodes_per_iteration", "horizon", "seed", "box_placement",
+    "estimator.covariance_scale", "switch.rl_action_scale", "attractor.funnel_slope", "sac.exploration_noise",
+    "sac.ent_coef_hold_until_success",
+)
+
+
+def _add_train_config_flags(parser: argparse.ArgumentParser) -> dict[str, str]:
+    from guapo_robosuite.config import add_arguments
+    from guapo_robosuite.learning.training import TrainConfig
+
+    # --attractor-funnel-slope: the flag's name before the flags came from the declarations (docs, old scripts)
+    return add_arguments(parser, TrainConfig, TRAIN_FLAGS, aliases={"attractor.funnel_slope": ("--attractor-funnel-slope",)})
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -595,7 +626,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return func(args)
     except GuapoError as exc:
         command = " ".join(c for c in (args.command, getattr(args, "bench_command", None)) if c)
-        message = name_flags(str(exc), getattr(args, "flag_names", {}))
+        flags = getattr(args, "flag_names", {})
+        message = name_flags(_config_field_names(str(exc), flags), flags)
         print(f"guapo {command}: error: {message}", file=sys.stderr)
         return 2
 

@@ -40,12 +40,12 @@ import dataclasses
 import inspect
 import math
 import numbers
+import re
 import textwrap
 import types
 import typing
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from functools import cache
 from typing import Any, ClassVar, Literal, TypeVar, Union
 
 from guapo_robosuite.errors import ConfigError
@@ -159,13 +159,21 @@ def _kind_of(hint: Any) -> tuple[str, tuple[Any, ...] | None, type[Config] | Non
     raise TypeError(f"unsupported config annotation {hint!r}")
 
 
-@cache
+_SPECS: dict[type, dict[str, FieldSpec]] = {}
+
+
 def field_specs(cls: type[Config]) -> dict[str, FieldSpec]:
-    """Name → :class:`FieldSpec` of every init field of ``cls``, in declaration order."""
+    """Name → :class:`FieldSpec` of every init field of ``cls``, in declaration order (read once per class)."""
+    if cls not in _SPECS:
+        _SPECS[cls] = _read_specs(cls)
+    return _SPECS[cls]
+
+
+def _read_specs(cls: type[Config]) -> dict[str, FieldSpec]:
     hints = typing.get_type_hints(cls)
     docs = _attribute_docs(cls)
     out: dict[str, FieldSpec] = {}
-    for f in dataclasses.fields(cls):
+    for f in dataclasses.fields(cls):  # type: ignore[arg-type]  (a Config subclass is a dataclass)
         if not f.init:
             continue
         hint, nullable = hints[f.name], False
@@ -459,7 +467,7 @@ def add_arguments(
         if spec is None:
             raise ConfigError(f"{cls.__name__} has no field {dotted!r}; fields: {sorted('.'.join(p) for p in all_leaves)}")
         flag = flag_of(path, prefix)
-        text = (help or {}).get(dotted) or spec.doc.split(". ")[0].rstrip(".") or spec.name
+        text = (help or {}).get(dotted) or re.split(r"\.\s+(?=[A-Z(`])", spec.doc)[0].rstrip(".") or spec.name
         kw: dict[str, Any] = {"dest": _dest(path, prefix), "default": default_at(cls, path), "help": text}
         if spec.kind == "bool":
             kw["action"] = argparse.BooleanOptionalAction
@@ -471,6 +479,8 @@ def add_arguments(
                 lengths = spec.bounds.lengths
                 kw["nargs"] = lengths[0] if lengths and len(lengths) == 1 else "+"
                 kw["metavar"] = spec.name.split("_")[0].upper()
+            elif spec.choices is None:
+                kw["metavar"] = spec.name.upper()
         parser.add_argument(flag, *(aliases or {}).get(dotted, ()), **kw)
         flags[spec.name] = flag
     return flags

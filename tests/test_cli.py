@@ -152,13 +152,35 @@ def test_explore_runs_on_a_tiny_budget_and_reports_its_settings(tmp_path: Path) 
     assert "S_u_half_extents_m" not in bad.stderr
 
 
-def test_train_flags_default_to_the_train_config() -> None:
-    from guapo_robosuite.cli import build_parser
+#: The subcommands whose flags come from a config's declarations: (config class, the flagged field paths).
+def _config_commands() -> dict[str, tuple[type, tuple[str, ...]]]:
+    from guapo_robosuite.cli import TRAIN_FLAGS
+    from guapo_robosuite.learning.training import TrainConfig
 
+    return {"train": (TrainConfig, TRAIN_FLAGS)}
+
+
+def test_every_config_flag_defaults_to_its_config_field() -> None:
+    """Each flag of a subcommand that builds a config defaults to the field's declared default (one place), and
+    parsing no flag builds the config of the declared defaults."""
+    from guapo_robosuite.cli import build_parser, ensure_populated
+    from guapo_robosuite.config import default_at, flag_of, from_args
+
+    parsers = _leaf_parsers(build_parser())
+    for command, (cls, paths) in _config_commands().items():
+        parser = ensure_populated(parsers[command])
+        by_flag = {o: a for a in parser._actions for o in a.option_strings}
+        for dotted in paths:
+            path = dotted.split(".")
+            action = by_flag[flag_of(path)]
+            assert action.default == default_at(cls, path), (command, dotted)
     args = build_parser().parse_args(["train", "--method", "guapo", "--vae", "v.pt", "--out", "o"])
-    flags = ("detector", "iterations", "episodes_per_iteration", "horizon", "seed", "box_placement",
-             "covariance_scale", "rl_action_scale", "attractor_funnel_slope")
-    assert all(getattr(args, f) is None for f in flags)  # TrainConfig's defaults apply, nothing is duplicated
+    from guapo_robosuite.cli import TRAIN_FLAGS
+    from guapo_robosuite.learning.training import TrainConfig
+
+    assert from_args(args, TrainConfig, TRAIN_FLAGS, method="guapo", vae_path="v.pt") == TrainConfig(vae_path="v.pt")
+    old = build_parser().parse_args(["train", "--method", "guapo", "--out", "o", "--attractor-funnel-slope", "0.7"])
+    assert from_args(old, TrainConfig, TRAIN_FLAGS, method="guapo").attractor.funnel_slope == 0.7  # the old name
 
 
 # ------------------------------------------------------------------------------------------------
@@ -262,8 +284,8 @@ def test_help_shows_the_config_defaults_the_options_leave_to_the_config(monkeypa
     parsers = _leaf_parsers(build_parser())
     train_help = " ".join(parsers["train"].format_help().split())
     config = TrainConfig(vae_path="v.pt")
-    assert f"training iterations (paper: 60) (default: {config.iterations})" in train_help
-    assert f"(default: {config.detector})" in train_help and f"(default: {config.exploration_noise})" in train_help
+    assert f"(§IV-D: 60) (default: {config.iterations})" in train_help
+    assert f"(default: {config.detector})" in train_help and f"(default: {config.sac.exploration_noise})" in train_help
     evaluate_help = " ".join(parsers["evaluate"].format_help().split())
     assert "number of trials (default: 30)" in evaluate_help
     assert "checkpoint was trained with; simulated for the scripted methods" in evaluate_help

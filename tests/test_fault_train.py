@@ -63,7 +63,7 @@ def _api_command(vae: str, out: Path, resume: bool) -> list[str]:
     script = textwrap.dedent(
         f"""
         from guapo_robosuite.learning.training import TrainConfig, train
-        train(TrainConfig(vae_path={vae!r}, **{API_SETTINGS!r}), {str(out)!r}, resume=True, progress=False)
+        train(TrainConfig.from_dict(dict(vae_path={vae!r}, **{API_SETTINGS!r})), {str(out)!r}, resume=True, progress=False)
         """
     )
     return [sys.executable, "-c", script]
@@ -117,7 +117,7 @@ def _check_whole_files(out: Path, vae_src: str, settings: dict[str, Any]) -> dic
     ckpt = resolve_checkpoint(out)
     assert ckpt.name == f"iter_{it:06d}" and latest["checkpoint"] == f"checkpoints/{ckpt.name}"
     meta = read_meta(ckpt, settings["method"])
-    assert meta["config"] == TrainConfig(vae_path=vae_src, **settings).to_dict()
+    assert meta["config"] == TrainConfig.from_dict(dict(vae_path=vae_src, **settings)).to_dict()
     policy = load_policy_state(ckpt)
     optim = torch.load(ckpt / "optim.pt", map_location="cpu", weights_only=True)
     assert {"actor", "critic", "torch_rng", "ent_coef", "log_ent_coef"} <= set(optim)
@@ -199,7 +199,7 @@ def test_sigkilled_training_resumes_to_the_uninterrupted_run(variant: str, vae_f
     command, settings, phase = VARIANTS[variant]
     rng = random.Random(f"fault-train-{variant}")
     killed, ref = tmp_path / "killed", tmp_path / "reference"
-    train(TrainConfig(vae_path=vae_file, **settings), ref, progress=False)  # uninterrupted, in this process
+    train(TrainConfig.from_dict(dict(vae_path=vae_file, **settings)), ref, progress=False)  # uninterrupted, in this process
     ref_rows = _rows(ref)
     assert len(ref_rows) == ITERATIONS
 
@@ -253,7 +253,7 @@ def test_sigkilled_training_resumes_to_the_uninterrupted_run(variant: str, vae_f
 def test_resume_removes_stray_temp_files_of_a_killed_write(vae_file: str, tmp_path: Path) -> None:
     """Once a gap: the ``.<name>.<random>.tmp`` file of a SIGKILLed atomic write stayed in the run folder forever."""
     out = tmp_path / "run"
-    cfg = TrainConfig(vae_path=vae_file, **{**CLI_SETTINGS, "iterations": 1})
+    cfg = TrainConfig.from_dict({"vae_path": vae_file, **CLI_SETTINGS, "iterations": 1})
     train(cfg, out, progress=False)
     ckpt = resolve_checkpoint(out)
     strays = [out / ".progress.csv.k1ll3d.tmp",  # what a SIGKILL between the temp file's creation and the rename leaves

@@ -14,7 +14,7 @@ from guapo_robosuite.perception.detectors import EstimatorConfig, KeypointPoseEs
 
 
 def _controller(mode: str, scale: float) -> HybridController:
-    c = HybridController(mode, rl_action_scale=scale)
+    c = HybridController(HybridEnvConfig(mode=mode, rl_action_scale=scale))
     region = BoxRegion(np.zeros(3), np.full(3, 0.1), name="S_u_hat")
     c.set_localization(Localization(S_u_hat=region, mu_hole_world=np.zeros(3), source="perception"))
     return c
@@ -41,7 +41,7 @@ def test_bad_scales_name_the_field(value: object) -> None:
     with pytest.raises(ConfigError, match="rl_action_scale"):
         HybridEnvConfig(rl_action_scale=value)  # type: ignore[arg-type]
     with pytest.raises(ConfigError, match="rl_action_scale"):
-        TrainConfig(vae_path="x", rl_action_scale=value)  # type: ignore[arg-type]
+        TrainConfig(vae_path="x").replace(rl_action_scale=value)
     with pytest.raises(ConfigError, match="covariance_scale"):
         EstimatorConfig(covariance_scale=-abs(float(value)) if value else 0.0)
 
@@ -62,8 +62,8 @@ def test_covariance_scale_multiplies_the_fitted_covariances() -> None:
 def test_guapo_pi_mb_uses_the_configured_funnel_slope_and_the_baselines_keep_mb_dope_s() -> None:
     from guapo_robosuite.learning.training import attractor_for
 
-    guapo = attractor_for(TrainConfig(vae_path="x", method="guapo", attractor_funnel_slope=0.7))
+    guapo = attractor_for(TrainConfig(vae_path="x", method="guapo").replace(attractor_funnel_slope=0.7))
     assert guapo is not None and guapo.config.funnel_slope == 0.7
-    assert attractor_for(TrainConfig(vae_path="x", method="residual", attractor_funnel_slope=0.7)) is None
-    with pytest.raises(ConfigError, match="attractor_funnel_slope"):
-        TrainConfig(vae_path="x", attractor_funnel_slope=0.0)
+    assert attractor_for(TrainConfig(vae_path="x", method="residual").replace(attractor_funnel_slope=0.7)) is None
+    with pytest.raises(ConfigError, match="funnel_slope"):
+        TrainConfig(vae_path="x").replace(attractor_funnel_slope=0.0)

@@ -16,7 +16,7 @@ from guapo_robosuite.errors import ConfigError, DataFileError, OutputExistsError
 from guapo_robosuite.experiments.evaluation import run_episode
 from guapo_robosuite.learning.checkpoint import resolve_checkpoint
 from guapo_robosuite.learning.evaluation_methods import load_learned_method
-from guapo_robosuite.learning.training import PROGRESS_COLUMNS, TrainConfig, train
+from guapo_robosuite.learning.training import PROGRESS_COLUMNS, SACConfig, TrainConfig, train
 
 torch.set_num_threads(1)
 WALL = {"wall_time_s", "total_wall_time_s"}
@@ -26,7 +26,7 @@ def small(vae: str, **kw: object) -> TrainConfig:
     base = dict(vae_path=vae, detector="simulated", horizon=40, iterations=2, learning_starts=20, batch_size=32,
                 buffer_size=1000, net_arch=(32, 32), seed=3)
     base.update(kw)
-    return TrainConfig(**base)  # type: ignore[arg-type]
+    return TrainConfig.from_dict(base)  # flat names (TrainConfig.LEGACY_KEYS) for the nested SAC settings
 
 
 def rows(out: Path) -> list[dict[str, str]]:
@@ -137,11 +137,11 @@ def test_learned_method_evaluates_and_bad_checkpoints_are_refused(vae_file: str,
 
 def test_config_validation_names_the_field() -> None:
     with pytest.raises(ConfigError, match="gamma"):
-        TrainConfig(gamma=1.5)
+        TrainConfig().replace(gamma=1.5)
     with pytest.raises(ConfigError, match="method"):
         TrainConfig(method="ppo")  # type: ignore[arg-type]
     with pytest.raises(ConfigError, match="net_arch"):
-        TrainConfig(net_arch=())
+        TrainConfig(sac=SACConfig(net_arch=()))
     assert TrainConfig.from_dict(TrainConfig().to_dict()) == TrainConfig()
 
 
@@ -160,7 +160,7 @@ def test_pink_exploration_noise_is_seeded_and_correlated_in_time() -> None:
     """exploration_noise="pink": ε per episode from its seed, unit variance per axis, strongly correlated step to step."""
     from guapo_robosuite.learning.training import _exploration_noise
 
-    cfg = TrainConfig(exploration_noise="pink", horizon=1000)
+    cfg = TrainConfig(horizon=1000, sac=SACConfig(exploration_noise="pink"))
     a, b, c = (_exploration_noise(cfg, s) for s in (1, 1, 2))
     assert a is not None and b is not None and c is not None and a.shape == (1000, 3)
     np.testing.assert_array_equal(a, b)
@@ -168,7 +168,7 @@ def test_pink_exploration_noise_is_seeded_and_correlated_in_time() -> None:
     np.testing.assert_allclose(a.std(axis=0), 1.0, atol=0.35)
     lag1 = [np.corrcoef(a[:-1, j], a[1:, j])[0, 1] for j in range(3)]
     assert min(lag1) > 0.5, lag1  # white noise would give ~0
-    assert _exploration_noise(TrainConfig(exploration_noise="white"), 1) is None  # white: SAC's own sampling
+    assert _exploration_noise(TrainConfig(sac=SACConfig(exploration_noise="white")), 1) is None  # white: SAC's own sampling
 
 
 def test_without_a_vae_path_the_run_uses_the_encoder_shipped_with_the_package(tmp_path: Path) -> None:

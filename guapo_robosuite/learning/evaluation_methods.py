@@ -41,6 +41,7 @@ from guapo_robosuite.learning.hybrid_env import (
     MODES,
     PEG_TIP_KEY,
     HybridController,
+    HybridEnvConfig,
     LatentEncoder,
     Localization,
     box_pose_of,
@@ -48,7 +49,6 @@ from guapo_robosuite.learning.hybrid_env import (
     observation_dim,
 )
 from guapo_robosuite.learning.training import TrainConfig, attractor_for, file_sha256
-from guapo_robosuite.perception.detectors import EstimatorConfig
 from guapo_robosuite.perception.perceive import DETECTORS, EnvPerception
 
 
