@@ -173,7 +173,7 @@ def _read_specs(cls: type[Config]) -> dict[str, FieldSpec]:
     hints = typing.get_type_hints(cls)
     docs = _attribute_docs(cls)
     out: dict[str, FieldSpec] = {}
-    for f in dataclasses.fields(cls):  # type: ignore[arg-type]  (a Config subclass is a dataclass)
+    for f in dataclasses.fields(cls):  # type: ignore[arg-type]
         if not f.init:
             continue
         hint, nullable = hints[f.name], False
