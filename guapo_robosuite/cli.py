@@ -66,8 +66,12 @@ def _default_from(action: argparse.Action, module: str, cls: str, field: str) ->
 
     def describe() -> str:
         klass = getattr(importlib.import_module(module), cls)
-        (f,) = (f for f in dataclasses.fields(klass) if f.name == field)
-        return _show(f.default)
+        first, *rest = field.split(".")  # a dotted field: a field of a nested config (TrainConfig.switch....)
+        (f,) = (f for f in dataclasses.fields(klass) if f.name == first)
+        value = f.default
+        for name in rest:
+            value = getattr(value, name)
+        return _show(value)
 
     return _describe_default(action, describe)
 
@@ -537,9 +541,9 @@ def build_parser() -> argparse.ArgumentParser:
     ex.add_argument("--horizon", type=_positive_int, default=1000, help="steps per episode")
     ex.add_argument("--seed", type=_non_negative_int, default=100, help="a training-side seed")
     _default_from(ex.add_argument("--rl-action-scale", type=float, default=None, help="pi_RL's action range (TrainConfig's)"),
-                  *_TRAIN_CONFIG, "rl_action_scale")
+                  *_TRAIN_CONFIG, "switch.rl_action_scale")
     _default_from(ex.add_argument("--funnel-slope", type=float, default=None, help="pi_MB's cone slope (TrainConfig's)"),
-                  *_TRAIN_CONFIG, "attractor_funnel_slope")
+                  *_TRAIN_CONFIG, "attractor.funnel_slope")
     _default_from(ex.add_argument("--S-u-half-extents", type=float, nargs=3, default=None, metavar=("X", "Y", "Z"),
                                   help="S_u's half-size, metres (PegInHoleConfig's)"),
                   "guapo_robosuite.environments.config", "PegInHoleConfig", "S_u_half_extents_m")

@@ -1,0 +1,52 @@
+"""The config base (guapo_robosuite/config.py) and the flat TrainConfig layout of files written before the configs
+were composed (tests/data/train_config_flat_v1.json: TrainConfig().to_dict() and a changed one, as written then)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from guapo_robosuite.controllers.attractor import AttractorConfig
+from guapo_robosuite.errors import ConfigError
+from guapo_robosuite.learning.hybrid_env import HybridEnvConfig
+from guapo_robosuite.learning.training import SACConfig, TrainConfig, _check_resumable
+from guapo_robosuite.perception.detectors import EstimatorConfig
+
+FLAT = json.loads((Path(__file__).parent / "data" / "train_config_flat_v1.json").read_text())
+
+
+def test_the_flat_layout_of_older_files_loads_as_the_nested_config() -> None:
+    assert TrainConfig.from_dict(FLAT["default"]) == TrainConfig()
+    changed = TrainConfig.from_dict(FLAT["changed"])
+    assert changed == TrainConfig(
+        method="residual", vae_path="vae.pt", detector="simulated", iterations=3, seed=7,
+        switch=HybridEnvConfig(mode="residual", loop_closure=False, rl_action_scale=0.5, observe_mb_steps=False),
+        estimator=EstimatorConfig(covariance_scale=0.5), attractor=AttractorConfig(funnel_slope=0.7),
+        sac=SACConfig(learning_starts=10, batch_size=32, exploration_noise="white", ent_coef_hold_until_success=False,
+                      net_arch=(64, 32), gamma=0.95, fast_update=False),
+    )
+    assert TrainConfig.from_dict(changed.to_dict()) == changed
+
+
+def test_a_checkpoint_in_the_flat_layout_resumes_and_a_changed_field_is_still_refused(tmp_path: Path) -> None:
+    _check_resumable(FLAT["changed"], TrainConfig.from_dict(FLAT["changed"]).replace(iterations=9), tmp_path)
+    with pytest.raises(ConfigError, match="sac.gamma"):
+        _check_resumable(FLAT["changed"], TrainConfig.from_dict(FLAT["changed"]).replace(gamma=0.9), tmp_path)
+
+
+def test_the_defaults_that_differ_between_callers_are_kept_by_name() -> None:
+    assert TrainConfig().attractor.funnel_slope == 0.2 and AttractorConfig().funnel_slope == 2.0
+    assert TrainConfig().switch.observe_mb_steps is False and HybridEnvConfig().observe_mb_steps is True
+    assert TrainConfig(method="sac").switch.mode == "sac"
+
+
+def test_errors_name_the_config_the_field_the_range_and_the_value() -> None:
+    with pytest.raises(ConfigError, match=r"AttractorConfig.max_step_m must be .* \(0.0, action_scale_m=0.05\], got 0.06"):
+        AttractorConfig(max_step_m=0.06)
+    with pytest.raises(ConfigError, match=r"unknown TrainConfig key\(s\) \['nope'\]; known: \["):
+        TrainConfig.from_dict({"nope": 1})
+    with pytest.raises(ConfigError, match="given twice"):
+        TrainConfig.from_dict({"gamma": 0.9, "sac": {"gamma": 0.8}})
+    assert TrainConfig().replace(sac={"gamma": 0.5}).sac == SACConfig(gamma=0.5)
