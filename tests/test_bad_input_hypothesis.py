@@ -222,8 +222,8 @@ PEG_SPEC = Spec(
     },
 )
 
-TRAIN_SPEC = Spec(
-    TrainConfig,
+TRAIN_SPEC = Spec(  # TrainConfig's fields by their flat names (TrainConfig.LEGACY_KEYS), each refused by its part
+    lambda **kw: TrainConfig().replace(**kw),
     bad={
         "method": bad_choice(tuple(MODES)), "detector": bad_choice(tuple(DETECTORS)),
         "box_placement": bad_choice(("fixed", "random")),
@@ -256,6 +256,7 @@ TRAIN_SPEC = Spec(
         "loop_closure": st.booleans(), "residual_zero_init": st.booleans(), "fast_update": st.booleans(),
         "ent_coef_hold_until_success": st.booleans(), "exploration_noise": st.sampled_from(["white", "pink"]),
     },
+    names={flat: (path[-1],) for flat, path in TrainConfig.LEGACY_KEYS.items()},
 )
 
 EST = EstimatorConfig()
@@ -341,12 +342,14 @@ HYBRID_SPEC = Spec(
 )
 
 CONTROLLER_SPEC = Spec(
-    lambda **kw: HybridController(kw.pop("mode", "guapo"), **kw),
+    lambda attractor=None, **kw: HybridController(HybridEnvConfig().replace(**{
+        "residual_insertion_depth_m" if k == "insertion_depth_m" else k: v for k, v in kw.items()}), attractor),
     bad={"mode": bad_choice(tuple(MODES)), "rl_action_scale": bad_real(0.0, 1.0, lo_open=True),
          "insertion_depth_m": NONNEG,
          "attractor": st.one_of(st.text(max_size=3), st.integers(), st.builds(AttractorConfig), st.builds(object))},
     valid={"mode": st.sampled_from(list(MODES)), "rl_action_scale": _floats(0.0, 1.0, lo_open=True),
            "insertion_depth_m": _floats(0.0, 0.2), "attractor": st.none() | st.builds(Attractor)},
+    names={"insertion_depth_m": ("residual_insertion_depth_m",)},
 )
 
 VAE_SPEC = Spec(
@@ -492,7 +495,7 @@ def test_peg_in_hole_config_refuses_a_bad_flag_or_camera_point(name: str) -> Non
                                     {"fast_update": "no"}, {"seed": 2**32}], ids=lambda c: next(iter(c)))
 def test_train_config_refuses_an_infinite_scale_a_non_bool_flag_or_a_64_bit_seed(change: dict[str, Any]) -> None:
     """Once a gap: these passed TrainConfig and train() failed late, after creating the run folder."""
-    _refused(TrainConfig, change, tuple(change))
+    _refused(TrainConfig().replace, change, tuple(TrainConfig.LEGACY_KEYS.get(k, (k,))[-1] for k in change))
     assert TrainConfig(seed=2**32 - 1).seed == 2**32 - 1  # the largest seed SB3's set_random_seed takes
 
 
@@ -506,7 +509,8 @@ def test_train_config_refuses_an_infinite_scale_a_non_bool_flag_or_a_64_bit_seed
 @given(keys=st.lists(st.text(alphabet="abcdefghijklmnopqrstuvwxyz_", min_size=1, max_size=12), min_size=1, max_size=3))
 def test_unknown_field_names_are_refused_naming_them(make: Callable[..., Any], keys: list[str]) -> None:
     owner = getattr(make, "__self__", None)
-    known = {f.name for f in fields(owner if isinstance(owner, type) else type(owner))}
+    cls = owner if isinstance(owner, type) else type(owner)
+    known = {f.name for f in fields(cls)} | set(getattr(cls, "LEGACY_KEYS", {}))  # (flat names of older files)
     unknown = [k for k in keys if k not in known]
     if not unknown:
         return
