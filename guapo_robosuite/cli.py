@@ -166,7 +166,7 @@ def _add_json_output(parser: argparse.ArgumentParser) -> None:
 
 def _run_with_json(args: argparse.Namespace, run: Callable[[], dict[str, Any]], show: Callable[[dict[str, Any]], str]) -> int:
     """Refuse an existing ``--json`` (unless ``--force``) before running, print ``show(result)``, write the JSON atomically."""
-    from guapo_robosuite.fileio import atomic_write_json, check_output_path
+    from guapo_robosuite.io.atomic import atomic_write_json, check_output_path
 
     if args.json:
         check_output_path(args.json, args.force)
@@ -199,7 +199,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
 def cmd_evaluate_perception(args: argparse.Namespace) -> int:
     from guapo_robosuite.experiments.perception_evaluation import evaluate_perception
-    from guapo_robosuite.fileio import atomic_write_json, check_output_path
+    from guapo_robosuite.io.atomic import atomic_write_json, check_output_path
 
     for path in (args.json, args.figure):
         if path:
@@ -293,7 +293,7 @@ def cmd_train_perception(args: argparse.Namespace) -> int:
     """An existing ``--out`` needs ``--force``; an unfinished run's ``<out>.partial`` needs ``--resume`` (continue
     it) or ``--force`` (discard it). Ctrl-C exits with status 130; the partial state stays for ``--resume``."""
     from guapo_robosuite.errors import OutputExistsError
-    from guapo_robosuite.fileio import check_output_path
+    from guapo_robosuite.io.atomic import check_output_path
     from guapo_robosuite.perception.learned import PerceptionTrainingConfig, partial_state_dir, train_perception
 
     check_output_path(args.out, args.force)
@@ -373,7 +373,7 @@ def cmd_explore(args: argparse.Namespace) -> int:
 
 def cmd_curves(args: argparse.Namespace) -> int:
     from guapo_robosuite.experiments.reporting import plot_runs
-    from guapo_robosuite.fileio import check_output_path
+    from guapo_robosuite.io.atomic import check_output_path
 
     check_output_path(args.out, args.force)
     series = plot_runs(args.runs, args.out, title=args.title or "")

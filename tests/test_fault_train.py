@@ -6,7 +6,7 @@ The kill lands at a seeded-random point inside a training iteration (the run is 
 every phase: an episode, the progress.csv write, the checkpoint folder write, the ``latest.json`` swap, the removal
 of the old checkpoint.
 
-What "whole" means after a SIGKILL (``fileio.atomic_write_bytes`` and ``checkpoint.save_checkpoint``): every file
+What "whole" means after a SIGKILL (``io.atomic.atomic_write_bytes`` and ``checkpoint.save_checkpoint``): every file
 with its final name is complete; the only leftovers allowed are temporary names, ``.<name>.<random>.tmp`` files of
 an interrupted atomic write and a ``checkpoints/iter_<n>.tmp/`` folder of an interrupted checkpoint. The resumed run
 removes both: the checkpoint folders, and the stray ``.<name>.*.tmp`` files in the run folder and its checkpoint
@@ -103,7 +103,7 @@ def _atomic_temp_leftovers(root: Path) -> set[str]:
 def _check_whole_files(out: Path, vae_src: str, settings: dict[str, Any]) -> dict[str, Any]:
     """Every finally-named file of the run folder is complete; returns what the checks read."""
     temp = [p for p in out.rglob("*") if _is_temp(p, out)]
-    for p in temp:  # only the two temp forms of fileio / checkpoint
+    for p in temp:  # only the two temp forms of io.atomic / checkpoint
         rel = p.relative_to(out)
         tmp_dirs = [part for part in rel.parts if part.endswith(".tmp")]
         assert (rel.parts[0] == "checkpoints" and rel.parts[1].endswith(".tmp")) or (

@@ -1,6 +1,6 @@
 """Files the package writes get the usual permissions (``0o666`` less the umask, as ``open(path, "w")``), not the
 ``0o600`` of :func:`tempfile.mkstemp`; and the ``.<name>.<random>.tmp`` leftovers of a killed atomic write are
-removed by :func:`guapo_robosuite.fileio.remove_stale_temp_files` (train, train-vae, the perception trainer and
+removed by :func:`guapo_robosuite.io.atomic.remove_stale_temp_files` (train, train-vae, the perception trainer and
 ``guapo reproduce`` call it when they resume)."""
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from guapo_robosuite.demos import DemoWriter
-from guapo_robosuite.fileio import atomic_write_bytes, atomic_write_json, create_temp_file, remove_stale_temp_files
+from guapo_robosuite.io.atomic import atomic_write_bytes, atomic_write_json, create_temp_file, remove_stale_temp_files
 
 ENV_ARGS = {"env_name": "PegInHole", "type": 1, "env_version": "1.5.2", "env_kwargs": {"robots": "Panda"}}
 

@@ -22,7 +22,7 @@ from guapo_robosuite.controllers.attractor import Attractor
 from guapo_robosuite.environments.config import PegInHoleConfig
 from guapo_robosuite.environments.peg_in_hole import WRIST_CAMERA
 from guapo_robosuite.errors import ConfigError
-from guapo_robosuite.fileio import atomic_write_json
+from guapo_robosuite.io.atomic import atomic_write_json
 
 torch.set_num_threads(1)
 

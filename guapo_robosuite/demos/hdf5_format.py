@@ -70,7 +70,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from guapo_robosuite.errors import ConfigError, DataFileError, OutputExistsError
-from guapo_robosuite.fileio import create_temp_file
+from guapo_robosuite.io.atomic import create_temp_file
 
 FORMAT_NAME = "guapo-demos"
 FORMAT_VERSION = 1

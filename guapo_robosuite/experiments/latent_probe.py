@@ -254,7 +254,7 @@ def wrist_contact_sheet(
 
     import guapo_robosuite  # noqa: F401
     from guapo_robosuite.controllers.attractor import Attractor
-    from guapo_robosuite.fileio import atomic_write_bytes
+    from guapo_robosuite.io.atomic import atomic_write_bytes
 
     rows = []
     for label, kwargs in mounts.items():

@@ -23,7 +23,7 @@ from guapo_robosuite.errors import ConfigError, DataFileError
 from guapo_robosuite.experiments.evaluation import ALL_METHODS, LEARNED_METHODS
 from guapo_robosuite.experiments.rows import VARIANTS
 from guapo_robosuite.experiments.statistics import band, mean_ci
-from guapo_robosuite.fileio import atomic_write_bytes, atomic_write_json
+from guapo_robosuite.io.atomic import atomic_write_bytes, atomic_write_json
 
 #: The four metrics of Table I, as the evaluation JSON names them, with their row labels.
 METRICS: tuple[tuple[str, str], ...] = (

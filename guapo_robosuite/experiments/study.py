@@ -75,8 +75,8 @@ from typing import TYPE_CHECKING, Any
 from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.experiments.evaluation import ALL_METHODS, LEARNED_METHODS
 from guapo_robosuite.experiments.rows import VARIANTS, base_method, check_variants, learned_rows
-from guapo_robosuite.fileio import atomic_write_bytes, atomic_write_json, remove_stale_temp_files
 from guapo_robosuite.geometry import check_int
+from guapo_robosuite.io.atomic import atomic_write_bytes, atomic_write_json, remove_stale_temp_files
 
 if TYPE_CHECKING:
     from guapo_robosuite.learning.training import TrainConfig

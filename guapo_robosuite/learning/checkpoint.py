@@ -32,7 +32,7 @@ import torch
 from stable_baselines3 import SAC
 
 from guapo_robosuite.errors import DataFileError
-from guapo_robosuite.fileio import atomic_write_bytes, atomic_write_json
+from guapo_robosuite.io.atomic import atomic_write_bytes, atomic_write_json
 from guapo_robosuite.learning.replay import ExecutedActionReplayBuffer
 
 CHECKPOINT_FORMAT = "guapo-sac-checkpoint"

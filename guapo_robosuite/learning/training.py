@@ -61,7 +61,7 @@ from tqdm import tqdm
 
 from guapo_robosuite.controllers.attractor import Attractor, AttractorConfig
 from guapo_robosuite.errors import ConfigError, DataFileError, OutputExistsError
-from guapo_robosuite.fileio import atomic_write_bytes, remove_stale_temp_files
+from guapo_robosuite.io.atomic import atomic_write_bytes, remove_stale_temp_files
 from guapo_robosuite.learning.checkpoint import (
     CHECKPOINTS_DIR,
     LATEST,

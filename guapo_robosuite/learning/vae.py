@@ -412,7 +412,7 @@ def save_recon_grid(model: BetaVAE, frames: FrameSet, n: int, path: Path) -> Pat
     """A PNG with ``n`` frames: originals (top row) and reconstructions from μ (bottom row)."""
     import imageio.v3 as iio
 
-    from guapo_robosuite.fileio import atomic_write_bytes
+    from guapo_robosuite.io.atomic import atomic_write_bytes
 
     model.eval()
     idx = torch.linspace(0, len(frames) - 1, steps=min(n, len(frames))).round().long()
@@ -552,7 +552,7 @@ def train_vae(
     from tqdm import tqdm
 
     from guapo_robosuite.demos.hdf5_format import file_sha256
-    from guapo_robosuite.fileio import atomic_write_bytes, remove_stale_temp_files
+    from guapo_robosuite.io.atomic import atomic_write_bytes, remove_stale_temp_files
 
     cfg = config or VAETrainingConfig.preset("cpu")
     if not isinstance(cfg, VAETrainingConfig):

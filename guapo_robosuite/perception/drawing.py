@@ -76,7 +76,7 @@ def draw_estimate(
 
 def write_png(path: str, image_rgb: NDArray[np.uint8]) -> None:
     """Write an RGB image as PNG atomically."""
-    from guapo_robosuite.fileio import atomic_write_bytes
+    from guapo_robosuite.io.atomic import atomic_write_bytes
 
     ok, buf = cv2.imencode(".png", cv2.cvtColor(image_rgb, cv2.COLOR_RGB2BGR))
     if not ok:

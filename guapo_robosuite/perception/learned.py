@@ -72,8 +72,8 @@ from torch import nn
 
 from guapo_robosuite.environments.config import PegInHoleConfig
 from guapo_robosuite.errors import ConfigError, DataFileError
-from guapo_robosuite.fileio import atomic_write_bytes, atomic_write_json, remove_stale_temp_files
 from guapo_robosuite.geometry import check_int, check_real
+from guapo_robosuite.io.atomic import atomic_write_bytes, atomic_write_json, remove_stale_temp_files
 from guapo_robosuite.models import PERCEPTION_WEIGHTS, packaged_path
 from guapo_robosuite.perception.camera import (
     CameraIntrinsics,
