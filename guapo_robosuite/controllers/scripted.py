@@ -28,9 +28,7 @@ from numpy.typing import ArrayLike, NDArray
 from guapo_robosuite.controllers.attractor import Attractor, FloatArray
 from guapo_robosuite.errors import ActionError, ConfigError
 from guapo_robosuite.geometry import finite_scalar, finite_vector
-
-#: Observation key of the peg tip position, world frame, metres, (3,).
-PEG_TIP_KEY = "peg_tip_pos"
+from guapo_robosuite.keys import PEG_TIP_KEY
 
 #: Default σ of MB-Rand-Perfect's additive noise, metres of displacement per axis (paper §V-A).
 DOPE_NOISE_STD_M = 0.025

@@ -49,13 +49,13 @@ from guapo_robosuite.controllers.attractor import Attractor, AttractorConfig
 from guapo_robosuite.controllers.scripted import MBPolicy
 from guapo_robosuite.demos.hdf5_format import (
     OBS_KEYS,
-    PEG_TIP_KEY,
     ROBOSUITE_ENV_TYPE,
     Demo,
     DemoWriter,
     json_roundtrip,
 )
 from guapo_robosuite.errors import ConfigError
+from guapo_robosuite.keys import PEG_TIP_KEY
 
 FloatArray = NDArray[np.float64]
 ENV_NAME = "PegInHole"

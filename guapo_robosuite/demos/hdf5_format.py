@@ -71,17 +71,15 @@ from numpy.typing import NDArray
 
 from guapo_robosuite.errors import ConfigError, DataFileError, OutputExistsError
 from guapo_robosuite.io.atomic import create_temp_file
+from guapo_robosuite.keys import EEF_POS_KEY, JOINT_POS_KEY, JOINT_VEL_KEY, PEG_TIP_KEY, WRIST_IMAGE_KEY
 
 FORMAT_NAME = "guapo-demos"
 FORMAT_VERSION = 1
 #: robomimic's env type of robosuite environments (``EnvType.ROBOSUITE_TYPE``).
 ROBOSUITE_ENV_TYPE = 1
 
-IMAGE_KEY = "robot0_eye_in_hand_image"
-JOINT_POS_KEY = "robot0_joint_pos"
-JOINT_VEL_KEY = "robot0_joint_vel"
-EEF_POS_KEY = "robot0_eef_pos"
-PEG_TIP_KEY = "peg_tip_pos"
+#: The wrist image's observation key under the name the demo readers use.
+IMAGE_KEY = WRIST_IMAGE_KEY
 #: The observation keys the collector stores, in file order.
 OBS_KEYS: tuple[str, ...] = (IMAGE_KEY, JOINT_POS_KEY, JOINT_VEL_KEY, EEF_POS_KEY, PEG_TIP_KEY)
 #: Keys a demo must hold under obs/ and next_obs/ for this package's readers (VAE training).

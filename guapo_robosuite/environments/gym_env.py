@@ -36,16 +36,16 @@ from gymnasium.envs.registration import EnvSpec
 from numpy.typing import NDArray
 
 from guapo_robosuite.environments.estimates import HOLE_POS_ESTIMATE_KEY, HOLE_POS_STD_KEY
-from guapo_robosuite.environments.peg_in_hole import WRIST_CAMERA, PegInHole
+from guapo_robosuite.environments.peg_in_hole import PegInHole
 from guapo_robosuite.errors import ConfigError
+from guapo_robosuite.keys import EEF_POS_KEY, JOINT_POS_KEY, JOINT_VEL_KEY, PEG_TIP_KEY, WRIST_IMAGE_KEY
 
-WRIST_IMAGE_KEY = f"{WRIST_CAMERA}_image"
 #: The gymnasium id of :class:`PegInHoleGymEnv`, registered by ``import guapo_robosuite``.
 GYM_ENV_ID = "guapo_robosuite/PegInHole-v0"
 #: The entry point ``gymnasium.make(GYM_ENV_ID)`` calls (:func:`make_gym_env`).
 GYM_ENTRY_POINT = "guapo_robosuite.environments.gym_env:make_gym_env"
 #: Vector observation keys of the gymnasium env by default: proprioception and the peg tip.
-VECTOR_OBS_KEYS: tuple[str, ...] = ("robot0_joint_pos", "robot0_joint_vel", "robot0_eef_pos", "peg_tip_pos")
+VECTOR_OBS_KEYS: tuple[str, ...] = (JOINT_POS_KEY, JOINT_VEL_KEY, EEF_POS_KEY, PEG_TIP_KEY)
 #: Observation keys of the gymnasium env with the default settings: proprioception, the peg tip and the wrist image.
 DEFAULT_OBS_KEYS: tuple[str, ...] = (*VECTOR_OBS_KEYS, WRIST_IMAGE_KEY)
 HUMAN_RENDER_ERROR = (
@@ -59,7 +59,7 @@ def default_obs_keys(env: PegInHole) -> tuple[str, ...]:
     """The gymnasium env's observation keys for ``env``: :data:`VECTOR_OBS_KEYS` (without the peg tip where
     ``use_object_obs=False``), every observed camera's ``<camera>_image`` and ``<camera>_depth``, and the estimate
     keys where ``estimate_observation`` is on. With the default settings this is :data:`DEFAULT_OBS_KEYS`."""
-    keys = [k for k in VECTOR_OBS_KEYS if k != "peg_tip_pos" or env.use_object_obs]
+    keys = [k for k in VECTOR_OBS_KEYS if k != PEG_TIP_KEY or env.use_object_obs]
     for cam in env.observed_cameras:
         keys += [cam.image_key, cam.depth_key] if cam.depth else [cam.image_key]
     if env.config.estimate_observation:

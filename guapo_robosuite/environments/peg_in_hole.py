@@ -57,6 +57,7 @@ from guapo_robosuite.environments.rendering import (
 from guapo_robosuite.environments.robots import adapt_robot_model, check_robots, resolve_init_qpos
 from guapo_robosuite.errors import ActionError, ConfigError, EnvStateError
 from guapo_robosuite.geometry import finite_scalar, finite_vector
+from guapo_robosuite.keys import PEG_TIP_KEY
 
 if TYPE_CHECKING:
     from guapo_robosuite.perception.camera import GlobalCameraView
@@ -295,8 +296,8 @@ class PegInHole(ManipulationEnv):
         def peg_tip_pos(obs_cache: dict[str, Any]) -> FloatArray:
             return self.peg_tip_pos_world
 
-        observables["peg_tip_pos"] = Observable(
-            name="peg_tip_pos", sensor=peg_tip_pos, sampling_rate=self.control_freq, active=self.use_object_obs)
+        observables[PEG_TIP_KEY] = Observable(
+            name=PEG_TIP_KEY, sensor=peg_tip_pos, sampling_rate=self.control_freq, active=self.use_object_obs)
         check_camera_names(self.camera_setup.names, self.sim.model.camera_names)
         observables.update(camera_observables(self, self.camera_setup.observed))
         if self.config.estimate_observation:

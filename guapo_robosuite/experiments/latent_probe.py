@@ -29,6 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from guapo_robosuite.errors import ConfigError
+from guapo_robosuite.keys import JOINT_VEL_KEY, WRIST_IMAGE_KEY
 
 FloatArray = NDArray[np.float64]
 
@@ -117,8 +118,8 @@ def collect_probe_frames(config: ProbeConfig) -> dict[str, NDArray[Any]]:
                     rng.uniform(0.0, cfg.height_max_m),
                 ])
                 obs = _drive_to(env, attractor, hole + delta, cfg.max_steps_per_target)
-                images.append(np.asarray(obs["robot0_eye_in_hand_image"], dtype=np.uint8))
-                jvs.append(np.asarray(obs["robot0_joint_vel"], dtype=np.float64))
+                images.append(np.asarray(obs[WRIST_IMAGE_KEY], dtype=np.uint8))
+                jvs.append(np.asarray(obs[JOINT_VEL_KEY], dtype=np.float64))
                 offsets.append(env.peg_tip_pos_world - hole)
                 poses.append(pose)
     finally:

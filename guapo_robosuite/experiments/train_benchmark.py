@@ -52,6 +52,7 @@ import numpy as np
 import torch
 
 from guapo_robosuite.geometry import check_int
+from guapo_robosuite.keys import JOINT_VEL_KEY, WRIST_IMAGE_KEY
 
 #: Timed buckets of one GUAPO training step, in the order they are reported.
 BUCKETS: tuple[str, ...] = ("physics", "render", "encoder", "sac_update", "policy", "reset", "rest")
@@ -258,7 +259,7 @@ def _bench_guapo(steps: int, seed: int, learning_starts: int, fast_update: bool,
 # ------------------------------------------------------------------------------------------------
 # the naive pipeline
 # ------------------------------------------------------------------------------------------------
-NAIVE_KEYS: tuple[str, ...] = ("robot0_joint_vel", "robot0_eye_in_hand_image")
+NAIVE_KEYS: tuple[str, ...] = (JOINT_VEL_KEY, WRIST_IMAGE_KEY)
 
 
 def _bench_naive(steps: int, seed: int, learning_starts: int, torch_threads: int) -> dict[str, Any]:

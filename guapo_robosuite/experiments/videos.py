@@ -23,10 +23,10 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from guapo_robosuite.environments.gym_env import WRIST_IMAGE_KEY
 from guapo_robosuite.environments.peg_in_hole import PegInHole
 from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.experiments.evaluation import Method, episode_seed, make_method
+from guapo_robosuite.keys import PEG_TIP_KEY, WRIST_IMAGE_KEY
 from guapo_robosuite.perception.camera import GlobalCameraView
 from guapo_robosuite.perception.drawing import BLUE, WHITE, draw_box, project_world
 
@@ -35,7 +35,6 @@ PANEL_PX = 144
 #: Upscaling of the 64×64 wrist image in the panel.
 WRIST_SCALE = 2
 MB_COLOR, RL_COLOR = (40, 200, 40), (230, 60, 30)
-PEG_TIP_KEY = "peg_tip_pos"
 CONTROL_HZ = 20.0
 
 

@@ -32,14 +32,13 @@ from numpy.typing import NDArray
 from stable_baselines3.sac.policies import SACPolicy
 
 from guapo_robosuite.controllers.attractor import Attractor
-from guapo_robosuite.environments.gym_env import WRIST_IMAGE_KEY
 from guapo_robosuite.environments.peg_in_hole import PegInHole
 from guapo_robosuite.errors import ConfigError, DataFileError
 from guapo_robosuite.experiments.evaluation import SETTINGS, Method
+from guapo_robosuite.keys import PEG_TIP_KEY, WRIST_IMAGE_KEY
 from guapo_robosuite.learning.checkpoint import STATE, load_into_policy, read_meta, resolve_checkpoint
 from guapo_robosuite.learning.hybrid_env import (
     MODES,
-    PEG_TIP_KEY,
     HybridController,
     LatentEncoder,
     Localization,

@@ -53,11 +53,11 @@ from numpy.typing import ArrayLike, NDArray
 
 from guapo_robosuite.controllers.attractor import Attractor
 from guapo_robosuite.controllers.scripted import MBPolicy
-from guapo_robosuite.environments.gym_env import WRIST_IMAGE_KEY
 from guapo_robosuite.environments.peg_in_hole import PegInHole
 from guapo_robosuite.environments.regions import BoxRegion
 from guapo_robosuite.errors import ActionError, ConfigError, EnvStateError
 from guapo_robosuite.geometry import finite_vector
+from guapo_robosuite.keys import JOINT_VEL_KEY, PEG_TIP_KEY, WRIST_IMAGE_KEY
 from guapo_robosuite.perception.estimate import PoseEstimate
 from guapo_robosuite.perception.perceive import EnvPerception
 
@@ -65,8 +65,6 @@ FloatArray = NDArray[np.float64]
 Mode = Literal["guapo", "sac", "residual"]
 MODES: tuple[str, ...] = ("guapo", "sac", "residual")
 
-JOINT_VEL_KEY = "robot0_joint_vel"
-PEG_TIP_KEY = "peg_tip_pos"
 #: The info key holding the action the replay buffer stores (agent parametrisation, normalised [-1, 1]).
 REPLAY_ACTION_KEY = "replay_action"
 #: Dimension of the joint-velocity part of the local observation.
