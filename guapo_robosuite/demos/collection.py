@@ -56,6 +56,7 @@ from guapo_robosuite.demos.hdf5_format import (
 )
 from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.keys import PEG_TIP_KEY
+from guapo_robosuite.seeding import episode_seed
 
 FloatArray = NDArray[np.float64]
 ENV_NAME = "PegInHole"
@@ -246,11 +247,6 @@ class CollectionPolicy:
             action = action + self._rng.normal(0.0, self.plan.explore_std, size=3)
             self.explored_steps += 1
         return np.clip(action, -1.0, 1.0)
-
-
-def episode_seed(seed: int, episode: int) -> int:
-    """The 32-bit seed of episode ``episode`` of a collection with base ``seed``."""
-    return int(np.random.SeedSequence([seed, episode]).generate_state(1)[0])
 
 
 def make_env(env_kwargs: Mapping[str, Any], seed: int) -> Any:

@@ -28,6 +28,7 @@ from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.perception.estimate import PoseEstimate
 from guapo_robosuite.perception.metrics import trial_record
 from guapo_robosuite.perception.perceive import DETECTORS, EnvPerception
+from guapo_robosuite.seeding import episode_seed
 
 #: Called after each reset, before the first action: sets targets, runs perception, fills Ŝ_u.
 EpisodeSetup = Callable[[PegInHole, int], None]
@@ -125,11 +126,6 @@ def make_method(
     if checkpoint is not None:
         raise ConfigError(f"method {name!r} is scripted: pass no checkpoint")
     return METHODS[name](env, DEFAULT_SCRIPTED_DETECTOR if detector is None else detector)
-
-
-def episode_seed(seed: int, trial: int) -> int:
-    """An independent 32-bit seed for trial ``trial`` of an evaluation with base ``seed``."""
-    return int(np.random.SeedSequence([seed, trial]).generate_state(1)[0])
 
 
 def run_episode(env: PegInHole, method: Method, seed: int) -> dict[str, Any]:

@@ -25,10 +25,11 @@ from numpy.typing import NDArray
 
 from guapo_robosuite.environments.peg_in_hole import PegInHole
 from guapo_robosuite.errors import ConfigError
-from guapo_robosuite.experiments.evaluation import Method, episode_seed, make_method
+from guapo_robosuite.experiments.evaluation import Method, make_method
 from guapo_robosuite.keys import PEG_TIP_KEY, WRIST_IMAGE_KEY
 from guapo_robosuite.perception.camera import GlobalCameraView
 from guapo_robosuite.perception.drawing import BLUE, WHITE, draw_box, project_world
+from guapo_robosuite.seeding import episode_seed
 
 #: Width of the side panel holding the wrist inset and the labels, pixels.
 PANEL_PX = 144
