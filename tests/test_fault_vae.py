@@ -152,7 +152,7 @@ def test_resume_refuses_other_config_or_dataset_then_matches(interrupted: dict, 
     for changes, field in [({"beta": 2.0}, "beta"), ({"latent_dim": 8}, "latent_dim"), ({"epochs": 5}, "epochs")]:
         with pytest.raises(ConfigError, match=field) as info:
             train_vae(data, out, SMALL.replace(**changes), progress=False, resume=True)
-        assert "v.pt.partial.pt" in str(info.value) and "(saved)" in str(info.value)
+        assert "v.pt.partial.pt" in str(info.value) and f"{field}: saved" in str(info.value)
     # through the CLI: one line, exit status 2 (the cpu preset differs from SMALL in more fields, beta among them)
     rc = main(["train-vae", "--dataset", str(data), "--out", str(out), "--resume", "--beta", "2"])
     err = capsys.readouterr().err

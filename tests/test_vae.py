@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 import torch
 
-from guapo_robosuite.demos.hdf5_format import IMAGE_KEY, Demo, DemoWriter, file_sha256
+from guapo_robosuite.demos.hdf5_format import IMAGE_KEY, Demo, DemoWriter
 from guapo_robosuite.errors import ConfigError, DataFileError, OutputExistsError
+from guapo_robosuite.io.provenance import file_sha256
 from guapo_robosuite.learning.vae import (
     CHECKPOINT_FORMAT,
     FrozenEncoder,

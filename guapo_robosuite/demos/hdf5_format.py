@@ -71,10 +71,15 @@ from numpy.typing import NDArray
 
 from guapo_robosuite.errors import ConfigError, DataFileError, OutputExistsError
 from guapo_robosuite.io.atomic import create_temp_file
+from guapo_robosuite.io.header import FileFormat
 from guapo_robosuite.keys import EEF_POS_KEY, JOINT_POS_KEY, JOINT_VEL_KEY, PEG_TIP_KEY, WRIST_IMAGE_KEY
 
 FORMAT_NAME = "guapo-demos"
 FORMAT_VERSION = 1
+#: The file's header (:mod:`guapo_robosuite.io.header`), kept as attributes of the ``data`` group under
+#: :data:`HEADER_ATTRS`; robomimic files written elsewhere have neither attribute and are read as they are.
+DEMOS = FileFormat(FORMAT_NAME, FORMAT_VERSION)
+HEADER_ATTRS = ("guapo_format", "guapo_format_version")
 #: robomimic's env type of robosuite environments (``EnvType.ROBOSUITE_TYPE``).
 ROBOSUITE_ENV_TYPE = 1
 
@@ -292,8 +297,8 @@ class DemoWriter:
                 data = f.create_group("data")
                 data.attrs["total"] = 0
                 data.attrs["env_args"] = to_json(self.env_args)
-                data.attrs["guapo_format"] = FORMAT_NAME
-                data.attrs["guapo_format_version"] = FORMAT_VERSION
+                for key, value in DEMOS.header(HEADER_ATTRS).items():
+                    data.attrs[key] = value
                 data.attrs["collection"] = to_json(dict(collection))
                 _write_masks(f)
             os.replace(tmp, self.path)
@@ -550,9 +555,7 @@ def _inspect(
     if "data" not in f or not isinstance(f["data"], h5py.Group):
         raise err("no 'data' group: not a robomimic-style demo file")
     data = f["data"]
-    version = data.attrs.get("guapo_format_version")
-    if version is not None and int(version) > FORMAT_VERSION:
-        raise err(f"format version {int(version)} is newer than this reader's ({FORMAT_VERSION})")
+    version = DEMOS.check(data.attrs, p, keys=HEADER_ATTRS) if any(k in data.attrs for k in HEADER_ATTRS) else None
     if "env_args" not in data.attrs:
         raise err("data.attrs['env_args'] is missing")
     try:
@@ -666,23 +669,8 @@ def _inspect(
         valid=splits["valid"],
         obs_keys=obs_keys or (),
         incomplete=tuple(incomplete),
-        format_version=None if version is None else int(version),
+        format_version=version,
     )
-
-
-def file_sha256(path: str | os.PathLike[str], block_bytes: int = 1 << 22) -> str:
-    """SHA-256 hex digest of a file's bytes (the dataset hash recorded by consumers)."""
-    import hashlib
-
-    h = hashlib.sha256()
-    p = Path(path)
-    try:
-        with p.open("rb") as handle:
-            while chunk := handle.read(block_bytes):
-                h.update(chunk)
-    except OSError as exc:
-        raise DataFileError(f"{str(p)!r} cannot be read: {exc}") from exc
-    return h.hexdigest()
 
 
 # ------------------------------------------------------------------------------------------------

@@ -62,7 +62,6 @@ import os
 import platform
 import shutil
 import socket
-import subprocess
 import sys
 import tempfile
 import time
@@ -77,6 +76,8 @@ from guapo_robosuite.experiments.evaluation import ALL_METHODS, LEARNED_METHODS
 from guapo_robosuite.experiments.rows import VARIANTS, base_method, check_variants, learned_rows
 from guapo_robosuite.geometry import check_int
 from guapo_robosuite.io.atomic import atomic_write_bytes, atomic_write_json, remove_stale_temp_files
+from guapo_robosuite.io.provenance import git_commit, versions
+from guapo_robosuite.io.resume import check_identity
 
 if TYPE_CHECKING:
     from guapo_robosuite.learning.training import TrainConfig
@@ -96,6 +97,9 @@ TRAIN_BOX_Y_RANGE_M = (-0.20, -0.10)
 JOBS_DIR, RUNS_DIR, SCRATCH_DIR, VIDEOS_DIR = "jobs", "runs", "scratch", "videos"
 STUDY_FILE, MANIFEST_FILE = "study.json", "manifest.json"
 JOB_KINDS = ("vae", "learned", "scripted", "generalisation", "video")
+#: The libraries whose versions manifest.json records (beside python's).
+STUDY_DISTRIBUTIONS = ("guapo_robosuite", "robosuite", "mujoco", "torch", "stable_baselines3", "gymnasium", "numpy",
+                       "scipy", "matplotlib", "imageio", "ray")
 
 
 def _check_positive_int(owner: str, name: str, value: Any, minimum: int = 1) -> None:
@@ -487,7 +491,7 @@ def run_job(spec: JobSpec) -> dict[str, Any]:
     """
     t0 = time.perf_counter()
     record: dict[str, Any] = {"job_id": spec.job_id, "spec": spec.key(), "host": socket.gethostname(),
-                              "pid": os.getpid(), "git_commit": _git_commit(), "started_at": _now()}
+                              "pid": os.getpid(), "git_commit": git_commit(), "started_at": _now()}
     try:
         import torch
 
@@ -588,26 +592,9 @@ def _store(out: Path, record: dict[str, Any], engine_name: str) -> dict[str, Any
     return stored
 
 
-def _git_commit() -> str | None:
-    try:
-        res = subprocess.run(["git", "rev-parse", "HEAD"], cwd=Path(__file__).resolve().parent, capture_output=True,
-                             text=True, timeout=10, check=False)
-    except (OSError, subprocess.SubprocessError):
-        return None
-    return res.stdout.strip() or None if res.returncode == 0 else None
-
-
 def _versions() -> dict[str, str | None]:
-    import importlib.metadata as md
-
-    out: dict[str, str | None] = {"python": platform.python_version()}
-    for dist in ("guapo_robosuite", "robosuite", "mujoco", "torch", "stable_baselines3", "gymnasium", "numpy",
-                 "scipy", "matplotlib", "imageio", "ray"):
-        try:
-            out[dist] = md.version(dist)
-        except md.PackageNotFoundError:
-            out[dist] = None
-    return out
+    """The manifest's ``versions``: python and :data:`STUDY_DISTRIBUTIONS`."""
+    return {"python": platform.python_version(), **versions(STUDY_DISTRIBUTIONS)}
 
 
 def _machine() -> dict[str, Any]:
@@ -616,6 +603,10 @@ def _machine() -> dict[str, Any]:
 
 
 def _check_study_file(out: Path, preset: StudyPreset, detector: str) -> None:
+    """The study's identity (preset and detector) must equal the one in ``study.json`` (:func:`check_identity`).
+
+    An unreadable ``study.json`` (a driver killed before the atomic writes existed) is written afresh.
+    """
     path = out / STUDY_FILE
     mine = {"preset": preset.to_dict(), "detector": detector}
     if path.is_file():
@@ -623,11 +614,9 @@ def _check_study_file(out: Path, preset: StudyPreset, detector: str) -> None:
             saved = json.loads(path.read_text())
         except ValueError:
             saved = None
-        if isinstance(saved, dict) and (saved.get("preset") != mine["preset"] or saved.get("detector") != detector):
-            raise ConfigError(
-                f"{str(out)!r} holds a study with another preset or detector (preset "
-                f"{(saved.get('preset') or {}).get('name')!r}, detector {saved.get('detector')!r}); use another --out"
-            )
+        if isinstance(saved, dict):
+            check_identity({k: saved.get(k) for k in mine}, json.loads(json.dumps(mine)), out,
+                           what="preset or detector", remedy="use another --out")
     atomic_write_json(path, mine)
 
 
@@ -735,7 +724,7 @@ def reproduce(
     if report_only:
         return _report_only(root, p, seeds, detector, specs, t0, variants)
     _remove_stale_temp_files(root)
-    started, commit = _now(), _git_commit()  # this run's: a later checkout must not relabel it
+    started, commit = _now(), git_commit()  # this run's: a later checkout must not relabel it
     prior_runs = _prior_driver_runs(root)
     records = _finished_records(root, specs)
     resumed = set(records)

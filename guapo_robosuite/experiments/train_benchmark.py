@@ -84,8 +84,7 @@ def write_random_vae(path: Path, seed: int = 0) -> Path:
     cfg = vae.VAETrainingConfig()
     model = vae.BetaVAE.from_config(cfg)
     ckpt = {
-        "format": vae.CHECKPOINT_FORMAT,
-        "format_version": vae.CHECKPOINT_VERSION,
+        **vae.CHECKPOINT.header(),
         "state_dict": {k: v.detach().clone() for k, v in model.state_dict().items()},
         "metadata": {"config": cfg.to_dict(), "note": "random weights, for speed benchmarks only"},
     }

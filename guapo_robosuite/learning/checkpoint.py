@@ -33,10 +33,13 @@ from stable_baselines3 import SAC
 
 from guapo_robosuite.errors import DataFileError
 from guapo_robosuite.io.atomic import atomic_write_bytes, atomic_write_json
+from guapo_robosuite.io.header import FileFormat
 from guapo_robosuite.learning.replay import ExecutedActionReplayBuffer
 
 CHECKPOINT_FORMAT = "guapo-sac-checkpoint"
 FORMAT_VERSION = 1
+#: The header of ``meta.json`` (:mod:`guapo_robosuite.io.header`).
+SAC_CHECKPOINT = FileFormat(CHECKPOINT_FORMAT, FORMAT_VERSION)
 LATEST = "latest.json"
 CHECKPOINTS_DIR = "checkpoints"
 META, POLICY, OPTIM, REPLAY, STATE = "meta.json", "policy.pt", "optim.pt", "replay.npz", "state.json"
@@ -116,7 +119,7 @@ def save_checkpoint(run_dir: Path, name: str, model: SAC, meta: dict[str, Any], 
     buffer = model.replay_buffer
     if not isinstance(buffer, ExecutedActionReplayBuffer):
         raise DataFileError("the model's replay buffer must be an ExecutedActionReplayBuffer to be checkpointed")
-    atomic_write_json(tmp / META, {"format": CHECKPOINT_FORMAT, "format_version": FORMAT_VERSION, **meta})
+    atomic_write_json(tmp / META, {**SAC_CHECKPOINT.header(), **meta})
     atomic_write_bytes(tmp / POLICY, _torch_bytes(model.policy.state_dict()))
     optim: dict[str, Any] = {
         "actor": model.actor.optimizer.state_dict(),
@@ -166,11 +169,7 @@ def read_meta(ckpt_dir: Path, method: str | None = None) -> dict[str, Any]:
     """The checkpoint's metadata, checked for format, version and (if given) method."""
     path = ckpt_dir / META
     meta = _load_json(path)
-    if meta.get("format") != CHECKPOINT_FORMAT:
-        raise _err(path, f"not a {CHECKPOINT_FORMAT} checkpoint (format {meta.get('format')!r})")
-    version = meta.get("format_version")
-    if not isinstance(version, int) or not 1 <= version <= FORMAT_VERSION:
-        raise _err(path, f"unsupported format_version {version!r} (this code reads 1..{FORMAT_VERSION})")
+    SAC_CHECKPOINT.check(meta, path)
     if method is not None and meta.get("method") != method:
         raise _err(path, f"is a checkpoint of method {meta.get('method')!r}, not {method!r}")
     if not isinstance(meta.get("config"), dict):

@@ -35,6 +35,7 @@ from guapo_robosuite.controllers.attractor import Attractor
 from guapo_robosuite.environments.peg_in_hole import PegInHole
 from guapo_robosuite.errors import ConfigError, DataFileError
 from guapo_robosuite.experiments.evaluation import SETTINGS, Method
+from guapo_robosuite.io.provenance import file_sha256
 from guapo_robosuite.keys import PEG_TIP_KEY, WRIST_IMAGE_KEY
 from guapo_robosuite.learning.checkpoint import STATE, load_into_policy, read_meta, resolve_checkpoint
 from guapo_robosuite.learning.hybrid_env import (
@@ -46,7 +47,7 @@ from guapo_robosuite.learning.hybrid_env import (
     localization_from_estimate,
     observation_dim,
 )
-from guapo_robosuite.learning.training import TrainConfig, attractor_for, file_sha256
+from guapo_robosuite.learning.training import TrainConfig, attractor_for
 from guapo_robosuite.perception.detectors import EstimatorConfig
 from guapo_robosuite.perception.perceive import DETECTORS, EnvPerception
 

@@ -46,7 +46,6 @@ lr = 3e-4 and the 2-layer 256-unit MLP of §IV-C for actor and critics.
 from __future__ import annotations
 
 import csv
-import hashlib
 import io
 import time
 from dataclasses import asdict, dataclass, fields
@@ -62,6 +61,8 @@ from tqdm import tqdm
 from guapo_robosuite.controllers.attractor import Attractor, AttractorConfig
 from guapo_robosuite.errors import ConfigError, DataFileError, OutputExistsError
 from guapo_robosuite.io.atomic import atomic_write_bytes, remove_stale_temp_files
+from guapo_robosuite.io.provenance import file_sha256, versions
+from guapo_robosuite.io.resume import check_identity, decide_start
 from guapo_robosuite.learning.checkpoint import (
     CHECKPOINTS_DIR,
     LATEST,
@@ -100,6 +101,8 @@ PROGRESS_COLUMNS: tuple[str, ...] = (
     "wall_time_s",
     "total_wall_time_s",
 )
+#: The libraries whose versions a checkpoint's meta.json records.
+TRAINING_DISTRIBUTIONS = ("guapo_robosuite", "stable_baselines3", "torch", "numpy", "gymnasium", "robosuite", "mujoco")
 #: The largest training seed: SB3's ``set_random_seed`` seeds numpy's legacy generator, which takes 32 bits.
 MAX_SEED = 2**32 - 1
 #: Mixed into the training episode seeds so they never coincide with ``evaluation.episode_seed(seed, trial)``.
@@ -262,14 +265,6 @@ class TrainConfig:
 # ------------------------------------------------------------------------------------------------
 # building the pieces
 # ------------------------------------------------------------------------------------------------
-def file_sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
-
-
 def make_env(config: TrainConfig, encoder: Any, box_placement: str | None = None) -> GuapoEnv:
     """PegInHole (wrist camera, sparse reward for GUAPO / shaped for the baselines) wrapped in :class:`GuapoEnv`."""
     import robosuite
@@ -336,25 +331,6 @@ def build_sac(config: TrainConfig, env: GuapoEnv) -> SAC:
     return model
 
 
-def _versions() -> dict[str, str]:
-    import gymnasium
-    import mujoco
-    import robosuite
-    import stable_baselines3
-
-    import guapo_robosuite
-
-    return {
-        "guapo_robosuite": guapo_robosuite.__version__,
-        "stable_baselines3": stable_baselines3.__version__,
-        "torch": torch.__version__,
-        "numpy": np.__version__,
-        "gymnasium": gymnasium.__version__,
-        "robosuite": robosuite.__version__,
-        "mujoco": mujoco.__version__,
-    }
-
-
 def _write_progress(out: Path, rows: list[dict[str, Any]]) -> None:
     buf = io.StringIO()
     writer = csv.DictWriter(buf, fieldnames=list(PROGRESS_COLUMNS), lineterminator="\n")
@@ -362,15 +338,6 @@ def _write_progress(out: Path, rows: list[dict[str, Any]]) -> None:
     for row in rows:
         writer.writerow({k: "" if row.get(k) is None else row[k] for k in PROGRESS_COLUMNS})
     atomic_write_bytes(out / PROGRESS, buf.getvalue().encode())
-
-
-def _check_resumable(saved: dict[str, Any], config: TrainConfig, path: Path) -> None:
-    """Every field but ``iterations`` (a run may be extended) must match the checkpoint's config."""
-    mine = config.to_dict()
-    differ = sorted(k for k in set(saved) | set(mine) if k != "iterations" and saved.get(k) != mine.get(k))
-    if differ:
-        detail = ", ".join(f"{k}: checkpoint {saved.get(k)!r} vs now {mine.get(k)!r}" for k in differ)
-        raise ConfigError(f"cannot resume {str(path)!r} with a different config ({detail})")
 
 
 # ------------------------------------------------------------------------------------------------
@@ -393,12 +360,14 @@ def train(config: TrainConfig, out_dir: str | Path, resume: bool = False, progre
         raise OutputExistsError(f"output {str(out)!r} exists and is not a folder")
     ckpt: Path | None = None
     meta: dict[str, Any] = {}
-    if resume and (out / LATEST).exists():
+    # the folder is the run's state (there is no separate output, and no --force): resume it, or refuse it if not empty
+    plan = decide_start(None, out, resume=resume, force=False, state_exists=out.is_dir() and any(out.iterdir()),
+                         state_holds="files of an earlier run", force_flag=None)
+    if plan.resume and (out / LATEST).exists():  # resumed before its first checkpoint: it starts at iteration 0
         ckpt = resolve_checkpoint(out)
         meta = read_meta(ckpt, config.method)
-        _check_resumable(meta["config"], config, ckpt / "meta.json")
-    elif not resume and out.exists() and any(out.iterdir()):
-        raise OutputExistsError(f"output folder {str(out)!r} is not empty; pass --resume to continue the run in it")
+        check_identity(meta["config"], config.to_dict(), ckpt / "meta.json", ignore=("iterations",),
+                       remedy="resume with the same settings (only iterations may change), or train into another folder")
     src: Path | None = None
     if ckpt is None:  # a fresh run: check the β-VAE before the output folder is created or written
         from guapo_robosuite.models import default_vae_path
@@ -459,7 +428,7 @@ def _run(config: TrainConfig, out: Path, ckpt: Path | None, genv: GuapoEnv, vae_
     meta = {
         "method": config.method,
         "config": config.to_dict(),
-        "versions": _versions(),
+        "versions": versions(TRAINING_DISTRIBUTIONS),
         "observation_dim": int(genv.observation_space.shape[0]) if genv.observation_space.shape else 0,
         "vae_file": VAE_COPY,
         "vae_sha256": vae_sha,

@@ -68,12 +68,18 @@ from numpy.typing import ArrayLike, NDArray
 from torch import Tensor, nn
 from torch.nn import functional as F
 
-from guapo_robosuite.errors import ConfigError, DataFileError, OutputExistsError
+from guapo_robosuite.errors import ConfigError, DataFileError
+from guapo_robosuite.io.header import FileFormat
 
 CHECKPOINT_FORMAT = "guapo-beta-vae"
 CHECKPOINT_VERSION = 1
 PARTIAL_FORMAT = "guapo-beta-vae-partial"
 PARTIAL_VERSION = 1
+#: The headers of the checkpoint and of the resume file (:mod:`guapo_robosuite.io.header`).
+CHECKPOINT = FileFormat(CHECKPOINT_FORMAT, CHECKPOINT_VERSION)
+PARTIAL = FileFormat(PARTIAL_FORMAT, PARTIAL_VERSION)
+#: What to do about a resume file that cannot be used (ends every such message).
+_PARTIAL_REMEDY = "delete it, or rerun without --resume and with --force to start over"
 IMAGE_SIZE = 64
 IMAGE_CHANNELS = 3
 JOINT_VEL_DIM = 7
@@ -446,9 +452,7 @@ def read_partial(path: str | os.PathLike[str]) -> dict[str, Any]:
     p = Path(path)
 
     def err(what: str) -> DataFileError:
-        return DataFileError(
-            f"{str(p)!r}: {what}; delete it, or rerun without --resume and with --force to start over"
-        )
+        return DataFileError(f"{str(p)!r}: {what}; {_PARTIAL_REMEDY}")
 
     if p.is_dir():
         raise err("is a directory, not a partial VAE run")
@@ -456,11 +460,7 @@ def read_partial(path: str | os.PathLike[str]) -> dict[str, Any]:
         state = torch.load(p, map_location="cpu", weights_only=True)
     except Exception as exc:  # UnpicklingError, RuntimeError, EOFError, OSError, ... for bad files
         raise err(f"not a loadable partial VAE run (empty, truncated, corrupt, or holds non-tensor objects): {exc}") from exc
-    if not isinstance(state, dict) or state.get("format") != PARTIAL_FORMAT:
-        raise err(f"not a {PARTIAL_FORMAT} file (missing or wrong 'format' key)")
-    version = state.get("format_version")
-    if not isinstance(version, int) or version < 1 or version > PARTIAL_VERSION:
-        raise err(f"unsupported format_version {version!r} (this code reads 1..{PARTIAL_VERSION})")
+    PARTIAL.check(state, p, hint=f"; {_PARTIAL_REMEDY}")
     config, done, history = state.get("config"), state.get("epochs_done"), state.get("history")
     if not isinstance(config, dict) or not isinstance(config.get("epochs"), int):
         raise err("'config' is missing or invalid")
@@ -489,22 +489,6 @@ def read_partial(path: str | os.PathLike[str]) -> dict[str, Any]:
     if not isinstance(resumes, list) or not all(isinstance(e, int) for e in resumes):
         raise err("'resumed_at_epochs' must be a list of epoch numbers")
     return state
-
-
-def _check_partial_config(state: Mapping[str, Any], path: Path, config: VAETrainingConfig) -> None:
-    """:class:`ConfigError` naming every field where ``config`` differs from the resume file's."""
-    saved: Mapping[str, Any] = state["config"]
-    given = config.to_dict()
-    diffs = [
-        f"{name} {saved.get(name, '<missing>')!r} (saved) vs {given.get(name, '<missing>')!r} (given)"
-        for name in sorted(set(saved) | set(given), key=lambda k: (k not in given, k))
-        if saved.get(name, "<missing>") != given.get(name, "<missing>")
-    ]
-    if diffs:
-        raise ConfigError(
-            f"cannot resume from {str(path)!r}: it was written with a different config: {'; '.join(diffs)}. "
-            "Resume with the same settings, or rerun without --resume and with --force to start over"
-        )
 
 
 def train_vae(
@@ -537,10 +521,13 @@ def train_vae(
 
     Output rules:
 
+    Output rules (the package's one rule, :func:`guapo_robosuite.io.resume.decide_start`, with the resume
+    file as the run's state):
+
     * ``resume=True`` with a resume file: it must hold the same config (else :class:`ConfigError`
-      naming each differing field) and the same dataset bytes (else :class:`DataFileError`); a
-      corrupt file raises :class:`DataFileError` naming it. An existing ``out_path`` is replaced at
-      the end (the interrupted run was started to replace it).
+      naming each differing field, :func:`~guapo_robosuite.io.resume.check_identity`) and the same
+      dataset bytes (else :class:`DataFileError`); a corrupt file raises :class:`DataFileError` naming
+      it. An existing ``out_path`` is replaced at the end (the interrupted run was started to replace it).
     * ``resume=True`` without a resume file: a fresh run (the rules below apply).
     * an existing ``out_path`` raises :class:`OutputExistsError` unless ``force``;
     * without ``resume`` an existing resume file raises :class:`OutputExistsError` (so an
@@ -551,8 +538,9 @@ def train_vae(
     """
     from tqdm import tqdm
 
-    from guapo_robosuite.demos.hdf5_format import file_sha256
     from guapo_robosuite.io.atomic import atomic_write_bytes, remove_stale_temp_files
+    from guapo_robosuite.io.provenance import file_sha256
+    from guapo_robosuite.io.resume import check_identity, decide_start
 
     cfg = config or VAETrainingConfig.preset("cpu")
     if not isinstance(cfg, VAETrainingConfig):
@@ -560,24 +548,13 @@ def train_vae(
     out = Path(out_path)
     partial = partial_path(out)
     saved: dict[str, Any] | None = None
-    if resume and partial.exists():
+    plan = decide_start(out, partial, resume=resume, force=force)
+    if plan.resume:
         saved = read_partial(partial)
-        _check_partial_config(saved, partial, cfg)
-    if out.exists() and not force and saved is None:
-        if resume:
-            raise OutputExistsError(
-                f"output {str(out)!r} exists and there is no interrupted run ({partial.name}) to resume; "
-                "pass --force to train it again"
-            )
-        raise OutputExistsError(f"output {str(out)!r} exists; pass --force to overwrite it")
+        check_identity(saved["config"], cfg.to_dict(), partial)
     if out.suffix != ".pt":
         raise ConfigError(f"out_path must end in .pt, got {str(out)!r}")
-    if saved is None and partial.exists():
-        if not force:
-            raise OutputExistsError(
-                f"{str(partial)!r} holds an interrupted run for this output; pass --resume to continue it "
-                "or --force to start over"
-            )
+    if plan.discard_state:
         partial.unlink()
     png_path = recon_png_path(out)
     for target in (out, partial, png_path):
@@ -623,7 +600,7 @@ def train_vae(
             except (RuntimeError, ValueError, KeyError, TypeError, IndexError) as exc:
                 raise DataFileError(
                     f"{str(partial)!r}: the saved training state does not fit this model/optimizer: {exc}; "
-                    "delete it, or rerun without --resume and with --force to start over"
+                    f"{_PARTIAL_REMEDY}"
                 ) from exc
             start_epoch = int(saved["epochs_done"])
             history = list(saved["history"])
@@ -674,8 +651,7 @@ def train_vae(
                 }
                 history.append(row)
                 progress_state = {
-                    "format": PARTIAL_FORMAT,
-                    "format_version": PARTIAL_VERSION,
+                    **PARTIAL.header(),
                     "epochs_done": epoch + 1,
                     "config": cfg.to_dict(),
                     "dataset_path": str(Path(dataset_path).resolve()),
@@ -727,8 +703,7 @@ def train_vae(
         }
         metadata = json.loads(json.dumps(metadata))  # plain JSON types only (weights_only loading)
         ckpt = {
-            "format": CHECKPOINT_FORMAT,
-            "format_version": CHECKPOINT_VERSION,
+            **CHECKPOINT.header(),
             "state_dict": {k: v.detach().cpu().clone() for k, v in model.state_dict().items()},
             "metadata": metadata,
         }
@@ -759,11 +734,7 @@ def load_checkpoint(path: str | os.PathLike[str]) -> tuple[BetaVAE, dict[str, An
         ckpt = torch.load(p, map_location="cpu", weights_only=True)
     except Exception as exc:  # torch raises many types for bad files (UnpicklingError, RuntimeError, EOFError, ...)
         raise err(f"not a loadable VAE checkpoint (empty, truncated, corrupt, or holds non-tensor objects): {exc}") from exc
-    if not isinstance(ckpt, dict) or ckpt.get("format") != CHECKPOINT_FORMAT:
-        raise err(f"not a {CHECKPOINT_FORMAT} checkpoint (missing or wrong 'format' key)")
-    version = ckpt.get("format_version")
-    if not isinstance(version, int) or version < 1 or version > CHECKPOINT_VERSION:
-        raise err(f"unsupported checkpoint format_version {version!r} (this code reads 1..{CHECKPOINT_VERSION})")
+    CHECKPOINT.check(ckpt, p)
     state, meta = ckpt.get("state_dict"), ckpt.get("metadata")
     if not isinstance(state, dict) or not all(isinstance(v, Tensor) for v in state.values()):
         raise err("'state_dict' must map names to tensors")
