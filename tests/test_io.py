@@ -33,14 +33,14 @@ def test_header_round_trip_and_renamed_keys() -> None:
     fmt = FileFormat("guapo-thing", 3, oldest_readable=2)
     assert fmt.header() == {"format": "guapo-thing", "format_version": 3}
     assert list(fmt.header()) == ["format", "format_version"]  # the first two fields, in this order
-    assert fmt.check({**fmt.header(), "x": 1}, "a.pt") == 3
-    assert fmt.check({"format": "guapo-thing", "format_version": 2}, "a.pt") == 2  # an older readable version
+    assert check_header({**fmt.header(), "x": 1}, fmt, "a.pt") == 3
+    assert check_header({"format": "guapo-thing", "format_version": 2}, fmt, "a.pt") == 2  # an older readable version
     attrs = fmt.header(("guapo_format", "guapo_format_version"))
     assert attrs == {"guapo_format": "guapo-thing", "guapo_format_version": 3}
     # HDF5 attributes come back as numpy integers
-    assert fmt.check({"guapo_format": "guapo-thing", "guapo_format_version": np.int64(3)}, "d.hdf5",
+    assert check_header({"guapo_format": "guapo-thing", "guapo_format_version": np.int64(3)}, fmt, "d.hdf5",
                      keys=("guapo_format", "guapo_format_version")) == 3
-    with pytest.raises(ValueError, match="oldest_readable"):
+    with pytest.raises(ConfigError, match="oldest_readable"):
         FileFormat("x", 1, oldest_readable=2)
 
 
@@ -60,7 +60,7 @@ def test_header_round_trip_and_renamed_keys() -> None:
 def test_header_mismatch_names_path_expected_and_found(obj: object, fragments: list[str]) -> None:
     fmt = FileFormat("guapo-thing", 3, oldest_readable=2)
     with pytest.raises(DataFileError) as info:
-        fmt.check(obj, Path("/runs/a.pt"), what="weights file", hint="; retrain it")
+        check_header(obj, fmt, Path("/runs/a.pt"), what="weights file", hint="; retrain it")
     message = str(info.value)
     assert message.startswith("weights file '/runs/a.pt': ") and message.endswith("; retrain it")
     for fragment in fragments:
@@ -69,7 +69,7 @@ def test_header_mismatch_names_path_expected_and_found(obj: object, fragments: l
 
 def test_check_header_single_version_and_no_what() -> None:
     with pytest.raises(DataFileError, match=r"^'x.json': unsupported format_version 2 of f \(this code reads 1\)$"):
-        check_header({"format": "f", "format_version": 2}, "f", range(1, 2), "x.json")
+        check_header({"format": "f", "format_version": 2}, FileFormat("f"), "x.json")
 
 
 def test_shipped_models_and_todays_files_load_through_the_header() -> None:
@@ -79,12 +79,12 @@ def test_shipped_models_and_todays_files_load_through_the_header() -> None:
     from guapo_robosuite.perception import learned
 
     shipped_vae = torch.load(default_vae_path(), map_location="cpu", weights_only=True)
-    assert vae.CHECKPOINT.check(shipped_vae, default_vae_path()) == 1
+    assert check_header(shipped_vae, vae.CHECKPOINT, default_vae_path()) == 1
     model, meta = vae.load_checkpoint(default_vae_path())  # the whole loader, which now checks through io.header
     assert not model.training and meta["latent_dim"] == meta["config"]["latent_dim"]
     weights = packaged_path(learned.PERCEPTION_WEIGHTS)
     shipped_dope = torch.load(weights, map_location="cpu", weights_only=True)
-    assert FileFormat(learned.FORMAT_NAME, learned.FORMAT_VERSION).check(shipped_dope, weights) == 1
+    assert check_header(shipped_dope, FileFormat(learned.FORMAT_NAME, learned.FORMAT_VERSION), weights) == 1
     learned.load_checkpoint(weights)
     # the names and versions of today's artefacts are the ones the package has always written
     assert vae.CHECKPOINT.header() == {"format": "guapo-beta-vae", "format_version": 1}
@@ -110,7 +110,7 @@ def test_legacy_sac_meta_and_demo_attrs_pass(tmp_path: Path) -> None:
         data.attrs["guapo_format"] = "guapo-demos"
         data.attrs["guapo_format_version"] = 1
     with h5py.File(path, "r") as f:
-        assert DEMOS.check(f["data"].attrs, path, keys=HEADER_ATTRS) == 1
+        assert check_header(f["data"].attrs, DEMOS, path, keys=HEADER_ATTRS) == 1
 
 
 # ------------------------------------------------------------------------------------------------

@@ -71,7 +71,7 @@ from numpy.typing import NDArray
 
 from guapo_robosuite.errors import ConfigError, DataFileError, OutputExistsError
 from guapo_robosuite.io.atomic import create_temp_file
-from guapo_robosuite.io.header import FileFormat
+from guapo_robosuite.io.header import FileFormat, check_header
 from guapo_robosuite.keys import EEF_POS_KEY, JOINT_POS_KEY, JOINT_VEL_KEY, PEG_TIP_KEY, WRIST_IMAGE_KEY
 
 FORMAT_NAME = "guapo-demos"
@@ -555,7 +555,7 @@ def _inspect(
     if "data" not in f or not isinstance(f["data"], h5py.Group):
         raise err("no 'data' group: not a robomimic-style demo file")
     data = f["data"]
-    version = DEMOS.check(data.attrs, p, keys=HEADER_ATTRS) if any(k in data.attrs for k in HEADER_ATTRS) else None
+    version = check_header(data.attrs, DEMOS, p, keys=HEADER_ATTRS) if any(k in data.attrs for k in HEADER_ATTRS) else None
     if "env_args" not in data.attrs:
         raise err("data.attrs['env_args'] is missing")
     try:

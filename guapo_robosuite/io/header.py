@@ -6,8 +6,9 @@ one message that names the file, the format and versions this code reads, and wh
 versions are those the package has always written (``guapo-beta-vae`` 1, ``guapo-sac-checkpoint`` 1,
 ``guapo-demos`` 1, ...), so every file written before this module existed still loads.
 
-HDF5 files keep the fields as attributes under other keys (``guapo_format``, ``guapo_format_version`` of the
-``data`` group, beside robomimic's own); :meth:`FileFormat.check` takes the keys to read.
+Written one way (:meth:`FileFormat.header`) and checked one way (:func:`check_header`). HDF5 files keep the fields
+as attributes under other keys (``guapo_format``, ``guapo_format_version`` of the ``data`` group, beside
+robomimic's own); both take the keys to use.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from guapo_robosuite.errors import DataFileError
+from guapo_robosuite.errors import ConfigError, DataFileError
 
 FORMAT_KEY = "format"
 VERSION_KEY = "format_version"
@@ -37,7 +38,7 @@ class FileFormat:
 
     def __post_init__(self) -> None:
         if not self.name or not 1 <= self.oldest_readable <= self.version:
-            raise ValueError(f"FileFormat({self.name!r}): need a name and 1 <= oldest_readable <= version")
+            raise ConfigError(f"FileFormat({self.name!r}): need a name and 1 <= oldest_readable <= version")
 
     def header(self, keys: tuple[str, str] = (FORMAT_KEY, VERSION_KEY)) -> dict[str, Any]:
         """``{"format": name, "format_version": version}``: the first two fields of a file written now.
@@ -47,37 +48,25 @@ class FileFormat:
         format_key, version_key = keys
         return {format_key: self.name, version_key: self.version}
 
-    def check(
-        self,
-        obj: object,
-        path: str | os.PathLike[str],
-        *,
-        what: str = "",
-        hint: str = "",
-        keys: tuple[str, str] = (FORMAT_KEY, VERSION_KEY),
-    ) -> int:
-        """The ``format_version`` of ``obj`` (a file's loaded top-level mapping), after checking its header.
-
-        Raises :class:`DataFileError` ``"<what> '<path>': ..."`` when ``obj`` is no mapping, its format is not
-        :attr:`name`, or its version is not an integer in ``oldest_readable..version``; the message names the
-        expected format and versions and the ones found, and ends with ``hint`` (e.g. what to do about it).
-        ``keys`` are the names of the two fields (HDF5 attributes use ``guapo_format``/``guapo_format_version``).
-        """
-        return check_header(obj, self.name, range(self.oldest_readable, self.version + 1), path,
-                            what=what, hint=hint, keys=keys)
-
 
 def check_header(
     obj: object,
-    expected_format: str,
-    supported_versions: range,
+    expected: FileFormat,
     path: str | os.PathLike[str],
     *,
     what: str = "",
     hint: str = "",
     keys: tuple[str, str] = (FORMAT_KEY, VERSION_KEY),
 ) -> int:
-    """Check the ``format``/``format_version`` fields of ``obj``; return the version (see :meth:`FileFormat.check`)."""
+    """The ``format_version`` of ``obj`` (a file's loaded top-level mapping), after checking its header.
+
+    Raises :class:`DataFileError` ``"<what> '<path>': ..."`` when ``obj`` is no mapping, its format is not
+    ``expected.name``, or its version is not an integer in ``expected.oldest_readable..expected.version``; the
+    message names the expected format and versions and the ones found, and ends with ``hint`` (e.g. what to do
+    about it). ``keys`` are the names of the two fields (HDF5 attributes: ``guapo_format``/``guapo_format_version``).
+    """
+    expected_format = expected.name
+    supported_versions = range(expected.oldest_readable, expected.version + 1)
     where = f"{what} {str(path)!r}" if what else repr(str(path))
     format_key, version_key = keys
     found = obj.get(format_key) if isinstance(obj, Mapping) else None

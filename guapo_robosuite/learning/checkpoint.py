@@ -33,7 +33,7 @@ from stable_baselines3 import SAC
 
 from guapo_robosuite.errors import DataFileError
 from guapo_robosuite.io.atomic import atomic_write_bytes, atomic_write_json
-from guapo_robosuite.io.header import FileFormat
+from guapo_robosuite.io.header import FileFormat, check_header
 from guapo_robosuite.learning.replay import ExecutedActionReplayBuffer
 
 CHECKPOINT_FORMAT = "guapo-sac-checkpoint"
@@ -169,7 +169,7 @@ def read_meta(ckpt_dir: Path, method: str | None = None) -> dict[str, Any]:
     """The checkpoint's metadata, checked for format, version and (if given) method."""
     path = ckpt_dir / META
     meta = _load_json(path)
-    SAC_CHECKPOINT.check(meta, path)
+    check_header(meta, SAC_CHECKPOINT, path)
     if method is not None and meta.get("method") != method:
         raise _err(path, f"is a checkpoint of method {meta.get('method')!r}, not {method!r}")
     if not isinstance(meta.get("config"), dict):

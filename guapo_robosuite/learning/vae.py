@@ -69,7 +69,7 @@ from torch import Tensor, nn
 from torch.nn import functional as F
 
 from guapo_robosuite.errors import ConfigError, DataFileError
-from guapo_robosuite.io.header import FileFormat
+from guapo_robosuite.io.header import FileFormat, check_header
 
 CHECKPOINT_FORMAT = "guapo-beta-vae"
 CHECKPOINT_VERSION = 1
@@ -460,7 +460,7 @@ def read_partial(path: str | os.PathLike[str]) -> dict[str, Any]:
         state = torch.load(p, map_location="cpu", weights_only=True)
     except Exception as exc:  # UnpicklingError, RuntimeError, EOFError, OSError, ... for bad files
         raise err(f"not a loadable partial VAE run (empty, truncated, corrupt, or holds non-tensor objects): {exc}") from exc
-    PARTIAL.check(state, p, hint=f"; {_PARTIAL_REMEDY}")
+    check_header(state, PARTIAL, p, hint=f"; {_PARTIAL_REMEDY}")
     config, done, history = state.get("config"), state.get("epochs_done"), state.get("history")
     if not isinstance(config, dict) or not isinstance(config.get("epochs"), int):
         raise err("'config' is missing or invalid")
@@ -734,7 +734,7 @@ def load_checkpoint(path: str | os.PathLike[str]) -> tuple[BetaVAE, dict[str, An
         ckpt = torch.load(p, map_location="cpu", weights_only=True)
     except Exception as exc:  # torch raises many types for bad files (UnpicklingError, RuntimeError, EOFError, ...)
         raise err(f"not a loadable VAE checkpoint (empty, truncated, corrupt, or holds non-tensor objects): {exc}") from exc
-    CHECKPOINT.check(ckpt, p)
+    check_header(ckpt, CHECKPOINT, p)
     state, meta = ckpt.get("state_dict"), ckpt.get("metadata")
     if not isinstance(state, dict) or not all(isinstance(v, Tensor) for v in state.values()):
         raise err("'state_dict' must map names to tensors")
