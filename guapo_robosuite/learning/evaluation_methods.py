@@ -32,14 +32,14 @@ from numpy.typing import NDArray
 from stable_baselines3.sac.policies import SACPolicy
 
 from guapo_robosuite.controllers.attractor import Attractor
-from guapo_robosuite.environments.gym_env import WRIST_IMAGE_KEY
 from guapo_robosuite.environments.peg_in_hole import PegInHole
 from guapo_robosuite.errors import ConfigError, DataFileError
 from guapo_robosuite.experiments.evaluation import SETTINGS, Method
+from guapo_robosuite.io.provenance import file_sha256
+from guapo_robosuite.keys import PEG_TIP_KEY, WRIST_IMAGE_KEY
 from guapo_robosuite.learning.checkpoint import STATE, load_into_policy, read_meta, resolve_checkpoint
 from guapo_robosuite.learning.hybrid_env import (
     MODES,
-    PEG_TIP_KEY,
     HybridController,
     HybridEnvConfig,
     LatentEncoder,
@@ -48,7 +48,7 @@ from guapo_robosuite.learning.hybrid_env import (
     localization_from_estimate,
     observation_dim,
 )
-from guapo_robosuite.learning.training import TrainConfig, attractor_for, file_sha256
+from guapo_robosuite.learning.training import TrainConfig, attractor_for
 from guapo_robosuite.perception.perceive import DETECTORS, EnvPerception
 
 
