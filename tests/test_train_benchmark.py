@@ -12,9 +12,9 @@ from guapo_robosuite.learning import training
 
 
 def test_bench_train_tiny() -> None:
-    originals = (training.make_env, training.build_sac, training._run_episode)
+    module_before = dict(vars(training))
     r = bench_train(80, seed=0, naive_steps=6, learning_starts=5, update_reps=1)
-    assert (training.make_env, training.build_sac, training._run_episode) == originals  # patches undone
+    assert {k: v for k, v in vars(training).items() if module_before.get(k) is not v} == {}  # the module untouched
     json.dumps(r)  # JSON-ready
     g = r["guapo"]
     # one update per stored π_RL decision after the warm-up; π_MB's approach (~40 steps) stores none

@@ -2,9 +2,10 @@
 
 **GUAPO** (:func:`bench_train`): the real trainer, :func:`guapo_robosuite.learning.training.train`, runs ``steps``
 env steps (``iterations × 1 episode × horizon``, horizon ≤ 1000; an episode ends early only at success) into a
-temporary folder, with per-step timers put around the pieces *at benchmark time*, without editing them: the
-trainer's ``make_env`` / ``build_sac`` / ``_run_episode`` module attributes are swapped, for the duration of the
-call only, for versions that wrap instance methods with timing closures:
+temporary folder, with per-step timers put around the pieces *at benchmark time*, without editing them: a
+:class:`~guapo_robosuite.learning.callbacks.TrainingCallback` passed as ``train(..., callbacks=...)`` wraps methods
+of the env and model instances the trainer hands it with timing closures, and clocks each episode between its
+start and end events:
 
 * ``physics``: ``PegInHole.step`` minus the wrist renders made inside it (controller, MuJoCo, observables);
 * ``render``: ``PegInHole.render_wrist`` (the 64×64 wrist frame π_RL observes);
@@ -36,14 +37,13 @@ fast_train` on the same 71-d GUAPO-sized networks and a filled buffer, interleav
 
 from __future__ import annotations
 
-import contextlib
 import io
 import math
 import platform
 import statistics
 import tempfile
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -52,6 +52,7 @@ import numpy as np
 import torch
 
 from guapo_robosuite.geometry import check_int
+from guapo_robosuite.learning.callbacks import TrainingCallback
 
 #: Timed buckets of one GUAPO training step, in the order they are reported.
 BUCKETS: tuple[str, ...] = ("physics", "render", "encoder", "sac_update", "policy", "reset", "rest")
@@ -121,18 +122,23 @@ class _TimedEncoder:
             self.add(time.perf_counter() - t)
 
 
-@contextlib.contextmanager
-def _instrumented_trainer(timers: _Timers, fast_update: bool) -> Iterator[None]:
-    """Swap ``training.make_env`` / ``build_sac`` / ``_run_episode`` for timed versions, restored on exit."""
-    from guapo_robosuite.learning import training
+class _TimingCallback(TrainingCallback):
+    """The benchmark's timers, put in through the trainer's hooks (:mod:`guapo_robosuite.learning.callbacks`).
 
-    orig_make_env, orig_build_sac, orig_run_episode = training.make_env, training.build_sac, training._run_episode
-    sec = timers.seconds
+    ``on_env_made`` / ``on_model_built`` wrap methods of the env and model instances they are handed (the trainer's
+    module is left alone); each wrapper returns what the method returns and draws no random numbers, so the timed
+    run is the run :func:`~guapo_robosuite.learning.training.train` makes without callbacks.
+    """
 
-    def make_env(config: Any, encoder: Any, box_placement: str | None = None) -> Any:
-        genv: Any = orig_make_env(config, encoder, box_placement)
+    def __init__(self, timers: _Timers) -> None:
+        self.timers = timers
+        self._episode_t0 = 0.0
+        self._episode_steps0 = 0
+
+    def on_env_made(self, genv: Any) -> None:
+        timers, sec = self.timers, self.timers.seconds
         env: Any = genv.env
-        raw_render, raw_step, raw_reset = env.render_wrist, env.step, genv.reset
+        raw_render, raw_step = env.render_wrist, env.step
 
         def render_wrist() -> Any:
             t = time.perf_counter()
@@ -160,11 +166,10 @@ def _instrumented_trainer(timers: _Timers, fast_update: bool) -> Iterator[None]:
         env.render_wrist = render_wrist
         env.step = step
         genv.encoder = _TimedEncoder(genv.encoder, add_encoder)
-        genv.reset = _timed(raw_reset, lambda dt: sec.__setitem__("reset", sec["reset"] + dt))
-        return genv
+        genv.reset = _timed(genv.reset, lambda dt: sec.__setitem__("reset", sec["reset"] + dt))
 
-    def build_sac(config: Any, env: Any) -> Any:
-        model: Any = orig_build_sac(config, env)
+    def on_model_built(self, model: Any) -> None:
+        timers, sec = self.timers, self.timers.seconds
         update = model.train  # FastSAC.train when config.fast_update
 
         def timed_update(gradient_steps: int, batch_size: int = 64) -> None:
@@ -180,23 +185,15 @@ def _instrumented_trainer(timers: _Timers, fast_update: bool) -> Iterator[None]:
 
         model.train = timed_update
         model.predict = _timed(model.predict, lambda dt: sec.__setitem__("policy", sec["policy"] + dt))
-        return model
 
-    def run_episode(model: Any, genv: Any, buffer: Any, seed: int, config: Any) -> dict[str, Any]:
-        start_steps = model.num_timesteps
-        timers.last_update = None  # the update-phase clock skips the reset between episodes
-        t = time.perf_counter()
-        out = orig_run_episode(model, genv, buffer, seed, config)
-        dt = time.perf_counter() - t
-        timers.episodes_s += dt
-        timers.steps += model.num_timesteps - start_steps
-        return out
+    def on_episode_start(self, model: Any, genv: Any, episode: int) -> None:
+        self._episode_steps0 = model.num_timesteps
+        self.timers.last_update = None  # the update-phase clock skips the reset between episodes
+        self._episode_t0 = time.perf_counter()
 
-    training.make_env, training.build_sac, training._run_episode = make_env, build_sac, run_episode
-    try:
-        yield
-    finally:
-        training.make_env, training.build_sac, training._run_episode = orig_make_env, orig_build_sac, orig_run_episode
+    def on_episode_end(self, model: Any, genv: Any, episode: int, record: dict[str, Any]) -> None:
+        self.timers.episodes_s += time.perf_counter() - self._episode_t0
+        self.timers.steps += model.num_timesteps - self._episode_steps0
 
 
 def _schedule(steps: int) -> tuple[int, int]:
@@ -217,10 +214,9 @@ def _bench_guapo(steps: int, seed: int, learning_starts: int, fast_update: bool,
             episodes_per_iteration=1, horizon=horizon, seed=seed, learning_starts=learning_starts,
             buffer_size=max(steps, 1) + horizon, torch_threads=torch_threads, fast_update=fast_update,
         )  # fmt: skip
-        with _instrumented_trainer(timers, fast_update):
-            t = time.perf_counter()
-            summary = train(config, Path(tmp) / "run", progress=False)
-            wall = time.perf_counter() - t
+        t = time.perf_counter()
+        summary = train(config, Path(tmp) / "run", progress=False, callbacks=[_TimingCallback(timers)])
+        wall = time.perf_counter() - t
     s = timers.seconds
     s["physics"] = max(0.0, timers.env_step_s - timers.render_in_step_s)
     timed = sum(v for k, v in s.items() if k != "rest")
@@ -263,14 +259,13 @@ NAIVE_KEYS: tuple[str, ...] = ("robot0_joint_vel", "robot0_eye_in_hand_image")
 
 def _bench_naive(steps: int, seed: int, learning_starts: int, torch_threads: int) -> dict[str, Any]:
     """Stock SB3 SAC("MultiInputPolicy") + robosuite GymWrapper on raw wrist images (see the module docstring)."""
-    import robosuite
     from robosuite.wrappers import GymWrapper
     from stable_baselines3 import SAC
     from stable_baselines3.common.callbacks import BaseCallback
 
-    import guapo_robosuite  # noqa: F401  (registers PegInHole)
+    from guapo_robosuite.environments.make import make_peg_in_hole
 
-    raw = robosuite.make("PegInHole", robots="Panda", lean_control=False, lean_wrist_render=False, seed=seed)
+    raw = make_peg_in_hole(lean_control=False, lean_wrist_render=False, seed=seed)  # robosuite.make("PegInHole", ...)
     old_threads = torch.get_num_threads()
     torch.set_num_threads(torch_threads)
     try:

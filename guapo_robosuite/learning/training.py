@@ -12,6 +12,9 @@ k-step transition with discount γᵏ, so every reward enters the buffer and the
 The loop is written here, not SB3's ``learn()``: ``learn`` counts steps, not episodes, and its callback can only
 stop it *before* a transition is stored; this loop calls the same pieces (``predict``, the warm-up
 ``action_space.sample()``, ``ReplayBuffer.add``, ``SAC.train``) in the same order as SB3's ``collect_rollouts``.
+In place of SB3's callbacks, ``train(..., callbacks=[...])`` takes the trainer's own hooks
+(:class:`~guapo_robosuite.learning.callbacks.TrainingCallback`: env made, model built, episode start/end, iteration
+end, training end; ``guapo dev bench train`` times the training step's pieces with them).
 
 Output folder ``DIR``::
 
@@ -49,6 +52,7 @@ import csv
 import hashlib
 import io
 import time
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Any, Literal
@@ -62,6 +66,7 @@ from tqdm import tqdm
 from guapo_robosuite.controllers.attractor import Attractor, AttractorConfig
 from guapo_robosuite.errors import ConfigError, DataFileError, OutputExistsError
 from guapo_robosuite.fileio import atomic_write_bytes, remove_stale_temp_files
+from guapo_robosuite.learning.callbacks import CallbackList, TrainingCallback
 from guapo_robosuite.learning.checkpoint import (
     CHECKPOINTS_DIR,
     LATEST,
@@ -272,14 +277,10 @@ def file_sha256(path: Path) -> str:
 
 def make_env(config: TrainConfig, encoder: Any, box_placement: str | None = None) -> GuapoEnv:
     """PegInHole (wrist camera, sparse reward for GUAPO / shaped for the baselines) wrapped in :class:`GuapoEnv`."""
-    import robosuite
-
-    import guapo_robosuite  # noqa: F401  (registers PegInHole)
+    from guapo_robosuite.environments.make import make_peg_in_hole
 
     reward_mode = "sparse" if config.method == "guapo" else "shaped"
-    env = robosuite.make(
-        "PegInHole",
-        robots="Panda",
+    env = make_peg_in_hole(
         seed=config.seed,
         horizon=config.horizon,
         reward_mode=reward_mode,
@@ -376,16 +377,29 @@ def _check_resumable(saved: dict[str, Any], config: TrainConfig, path: Path) -> 
 # ------------------------------------------------------------------------------------------------
 # the training loop
 # ------------------------------------------------------------------------------------------------
-def train(config: TrainConfig, out_dir: str | Path, resume: bool = False, progress: bool = True) -> dict[str, Any]:
+def train(
+    config: TrainConfig,
+    out_dir: str | Path,
+    resume: bool = False,
+    progress: bool = True,
+    *,
+    callbacks: Sequence[TrainingCallback] = (),
+) -> dict[str, Any]:
     """Train ``config.method`` into ``out_dir`` (see the module docstring); returns a summary dict.
 
     Without ``resume`` an existing non-empty ``out_dir`` raises :class:`OutputExistsError`. With ``resume`` the
     run continues from the latest checkpoint in ``out_dir`` (or starts there if it has none yet) up to
     ``config.iterations``; its config must otherwise equal the checkpoint's (:class:`ConfigError` names the
     fields that differ), and a checkpoint of another method raises :class:`DataFileError`.
+
+    ``callbacks``: :class:`~guapo_robosuite.learning.callbacks.TrainingCallback` hooks, called in the order given
+    at the events listed in ``callbacks.py`` (env made, model built, episode start/end, iteration end, training
+    end); none by default. Hooks that only observe (or time) what they are handed leave the run bit for bit as
+    it is without them.
     """
     if not isinstance(config, TrainConfig):
         raise ConfigError(f"config must be a TrainConfig, got {type(config).__name__}")
+    hooks = CallbackList(callbacks)
     from guapo_robosuite.learning.vae import FrozenEncoder
 
     out = Path(out_dir)
@@ -428,14 +442,17 @@ def train(config: TrainConfig, out_dir: str | Path, resume: bool = False, progre
     torch.use_deterministic_algorithms(True)
     genv = make_env(config, encoder)
     try:
-        return _run(config, out, ckpt, genv, vae_sha, progress)
+        hooks.on_env_made(genv)
+        return _run(config, out, ckpt, genv, vae_sha, progress, hooks)
     finally:
         genv.close()
         torch.set_num_threads(old_threads)
         torch.use_deterministic_algorithms(old_det)
 
 
-def _run(config: TrainConfig, out: Path, ckpt: Path | None, genv: GuapoEnv, vae_sha: str, progress: bool) -> dict[str, Any]:
+def _run(
+    config: TrainConfig, out: Path, ckpt: Path | None, genv: GuapoEnv, vae_sha: str, progress: bool, hooks: CallbackList
+) -> dict[str, Any]:
     model = build_sac(config, genv)
     model.set_logger(configure(str(out / "tb"), ["tensorboard"]))
     rows: list[dict[str, Any]] = []
@@ -452,6 +469,7 @@ def _run(config: TrainConfig, out: Path, ckpt: Path | None, genv: GuapoEnv, vae_
             genv.restore_localization(Localization.from_dict(state["localization"]))
         except (KeyError, TypeError, ValueError, ConfigError) as exc:
             raise DataFileError(f"{str(ckpt / 'state.json')!r}: malformed trainer state: {exc}") from exc
+    hooks.on_model_built(model)
     if config.box_placement == "fixed":
         genv.env.reseed(config.seed)  # the fixed box pose is a function of the seed alone
     buffer = model.replay_buffer
@@ -473,7 +491,10 @@ def _run(config: TrainConfig, out: Path, ckpt: Path | None, genv: GuapoEnv, vae_
         t0 = time.perf_counter()
         ep_records = []
         for _ in range(config.episodes_per_iteration):
-            ep_records.append(_run_episode(model, genv, buffer, training_episode_seed(config.seed, episode), config))
+            hooks.on_episode_start(model, genv, episode)
+            record = _run_episode(model, genv, buffer, training_episode_seed(config.seed, episode), config)
+            hooks.on_episode_end(model, genv, episode, record)
+            ep_records.append(record)
             episode += 1
             pose = list(box_pose_of(genv.env))
             if config.box_placement == "fixed":
@@ -499,6 +520,7 @@ def _run(config: TrainConfig, out: Path, ckpt: Path | None, genv: GuapoEnv, vae_
         }
         _write_progress(out, rows)
         save_checkpoint(out, f"iter_{it + 1:06d}", model, meta, state_out)
+        hooks.on_iteration_end(model, it + 1, row)
         bar.set_postfix(success=row["success"], rl=f"{row['rl_fraction']:.2f}", loc=int(row["goal_localized"]))
     elapsed = time.perf_counter() - t_run
     steps = model.num_timesteps - start_steps
@@ -506,7 +528,7 @@ def _run(config: TrainConfig, out: Path, ckpt: Path | None, genv: GuapoEnv, vae_
         _write_progress(out, rows)
     if model.logger is not None:
         model.logger.close()
-    return {
+    summary = {
         "out_dir": str(out),
         "method": config.method,
         "iterations": len(rows),
@@ -517,6 +539,8 @@ def _run(config: TrainConfig, out: Path, ckpt: Path | None, genv: GuapoEnv, vae_
         "checkpoint": str(resolve_checkpoint(out)) if (out / LATEST).exists() else None,
         "goal_localized": genv.goal_localized,
     }
+    hooks.on_training_end(model, summary)
+    return summary
 
 
 def _exploration_noise(config: TrainConfig, seed: int) -> np.ndarray | None:
