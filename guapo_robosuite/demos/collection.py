@@ -255,15 +255,11 @@ def episode_seed(seed: int, episode: int) -> int:
 
 def make_env(env_kwargs: Mapping[str, Any], seed: int) -> Any:
     """``robosuite.make("PegInHole", robots="Panda", seed=seed, **env_kwargs)`` with the wrist camera on."""
-    import robosuite
+    from guapo_robosuite.environments.make import make_peg_in_hole
 
-    import guapo_robosuite  # noqa: F401  (registers PegInHole)
-
-    kwargs = dict(env_kwargs)
-    robots = kwargs.pop("robots", "Panda")
-    if kwargs.get("use_wrist_camera", True) is False:
+    if env_kwargs.get("use_wrist_camera", True) is False:
         raise ConfigError("use_wrist_camera must be True for demo collection (the VAE trains on the wrist image)")
-    return robosuite.make(ENV_NAME, robots=robots, seed=seed, **kwargs)
+    return make_peg_in_hole(seed=seed, **env_kwargs)
 
 
 def env_args_of(env: Any, extra_kwargs: Mapping[str, Any]) -> dict[str, Any]:

@@ -30,12 +30,12 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-import robosuite
 from gymnasium import spaces
 from gymnasium.envs.registration import EnvSpec
 from numpy.typing import NDArray
 
 from guapo_robosuite.environments.estimates import HOLE_POS_ESTIMATE_KEY, HOLE_POS_STD_KEY
+from guapo_robosuite.environments.make import make_peg_in_hole
 from guapo_robosuite.environments.peg_in_hole import WRIST_CAMERA, PegInHole
 from guapo_robosuite.errors import ConfigError
 
@@ -96,7 +96,7 @@ class PegInHoleGymEnv(gym.Env[dict[str, NDArray[Any]], NDArray[np.float32]]):
         if env is not None and make_kwargs:
             raise ConfigError(f"the arguments {sorted(make_kwargs)} make a new env, but env is given: pass them to "
                               f"robosuite.make for that env instead")
-        self.env: PegInHole = env if env is not None else robosuite.make("PegInHole", **{"robots": "Panda", **make_kwargs})
+        self.env: PegInHole = env if env is not None else make_peg_in_hole(**make_kwargs)
         if not isinstance(self.env, PegInHole):
             raise ConfigError(f"env must be a PegInHole, got {type(self.env).__name__}")
         if self.env.ignore_done:

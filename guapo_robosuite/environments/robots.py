@@ -267,12 +267,10 @@ def solve_hand_ik(
 def solve_init_qpos(name: str) -> FloatArray:
     """The start joints of the arm ``name``: the hand at (START_HAND_POS_WORLD, START_HAND_ROT_WORLD),
     solved by :func:`solve_hand_ik` on PegInHole's model of that arm from robosuite's start joints."""
-    import robosuite
-
-    import guapo_robosuite  # noqa: F401  (registers PegInHole)
+    from guapo_robosuite.environments.make import make_peg_in_hole
 
     arm = check_robots(name)
-    env = robosuite.make("PegInHole", robots=name, use_wrist_camera=False, init_qpos_noise_rad=0.0, min_start_distance_m=0.0)
+    env = make_peg_in_hole(robots=name, use_wrist_camera=False, init_qpos_noise_rad=0.0, min_start_distance_m=0.0)
     try:
         env.reset()
         robot = env.robots[0]

@@ -37,15 +37,17 @@ def bench_env(steps: int = 300, seed: int = 0, include_stock_path: bool = True) 
         raise ConfigError(f"steps must be a positive integer, got {steps!r}")
     import robosuite
 
+    from guapo_robosuite.environments.make import make_peg_in_hole
+
     results: dict[str, Any] = {"steps": steps, "seed": seed, "machine": platform.processor() or platform.machine()}
 
-    env = robosuite.make("PegInHole", robots="Panda", seed=seed)
+    env = make_peg_in_hole(seed=seed)
     results["peg_in_hole_steps_per_s"] = _steps_per_second(lambda a: bool(env.step(a)[2]), env.reset, steps, seed)
     env.close_renderers()
     env.close()
 
     if include_stock_path:
-        slow = robosuite.make("PegInHole", robots="Panda", seed=seed, lean_control=False, lean_wrist_render=False)
+        slow = make_peg_in_hole(seed=seed, lean_control=False, lean_wrist_render=False)
         results["peg_in_hole_stock_paths_steps_per_s"] = _steps_per_second(
             lambda a: bool(slow.step(a)[2]), slow.reset, steps, seed
         )

@@ -237,10 +237,10 @@ def evaluate(
         raise ConfigError(f"seed must be a non-negative integer, got {seed!r}")
     own_env = env is None
     if env is None:
-        import robosuite
+        from guapo_robosuite.environments.make import make_peg_in_hole
 
-        kwargs = {"robots": "Panda", "use_wrist_camera": method in LEARNED_METHODS, **(env_kwargs or {})}
-        env = robosuite.make("PegInHole", **kwargs)  # env_kwargs may name the arm: {"robots": "Sawyer"}
+        # env_kwargs may name the arm: {"robots": "Sawyer"}
+        env = make_peg_in_hole(**{"use_wrist_camera": method in LEARNED_METHODS, **(env_kwargs or {})})
     episodes = []
     try:
         runner = make_method(method, env, detector, checkpoint, setting)

@@ -93,16 +93,14 @@ def explore(config: ExplorationConfig | None = None) -> dict[str, Any]:
     steps with p_tip ∈ Ŝ_u), ``min_depth_below_opening_m`` (deepest tip position reached, > 0 means inside the
     hole), ``wall_time_s``.
     """
-    import robosuite
-
-    import guapo_robosuite  # noqa: F401  (registers PegInHole)
+    from guapo_robosuite.environments.make import make_peg_in_hole
     from guapo_robosuite.learning.hybrid_env import HybridController, Localization
 
     cfg = config if config is not None else ExplorationConfig()
     s = cfg.resolved
     half = np.array(s["S_u_half_extents_m"])  # (3,)
-    env = robosuite.make(
-        "PegInHole", robots="Panda", seed=cfg.seed, horizon=cfg.horizon, use_wrist_camera=False,
+    env = make_peg_in_hole(
+        seed=cfg.seed, horizon=cfg.horizon, use_wrist_camera=False,
         box_placement="random", S_u_half_extents_m=tuple(half),
     )
     play_m = (env.config.hole_width_m - 2 * env.config.peg_radius_m) / 2

@@ -93,14 +93,12 @@ def _drive_to(env: Any, attractor: Any, target_world: FloatArray, max_steps: int
 def collect_probe_frames(config: ProbeConfig) -> dict[str, NDArray[Any]]:
     """Frames around the opening: ``images`` (N, 64, 64, 3) uint8, ``joint_vel`` (N, 7) rad/s, ``offset_m`` (N, 3)
     tip − opening (world frame, metres), ``pose`` (N,) the box-pose index of each frame."""
-    import robosuite
-
-    import guapo_robosuite  # noqa: F401  (registers PegInHole)
     from guapo_robosuite.controllers.attractor import Attractor
+    from guapo_robosuite.environments.make import make_peg_in_hole
 
     cfg = config
     kwargs = {"horizon": 10**6, **dict(cfg.env_kwargs)}
-    env = robosuite.make("PegInHole", robots="Panda", seed=cfg.seed, box_placement="random", ignore_done=True, **kwargs)
+    env = make_peg_in_hole(seed=cfg.seed, box_placement="random", ignore_done=True, **kwargs)
     rng = np.random.default_rng(cfg.seed)
     attractor = Attractor()
     images, jvs, offsets, poses = [], [], [], []
@@ -249,17 +247,15 @@ def wrist_contact_sheet(
     (world frame, metres), each frame enlarged ``scale`` times (nearest neighbour); written atomically."""
     import io
 
-    import robosuite
     from PIL import Image, ImageDraw
 
-    import guapo_robosuite  # noqa: F401
     from guapo_robosuite.controllers.attractor import Attractor
+    from guapo_robosuite.environments.make import make_peg_in_hole
     from guapo_robosuite.fileio import atomic_write_bytes
 
     rows = []
     for label, kwargs in mounts.items():
-        env = robosuite.make("PegInHole", robots="Panda", seed=seed, box_placement="fixed", ignore_done=True,
-                             horizon=10**6, **dict(kwargs))
+        env = make_peg_in_hole(seed=seed, box_placement="fixed", ignore_done=True, horizon=10**6, **dict(kwargs))
         env.reset()
         attractor = Attractor()
         row = []

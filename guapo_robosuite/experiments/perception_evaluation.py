@@ -34,9 +34,9 @@ def evaluate_perception(
         raise ConfigError(f"trials must be a positive integer, got {trials!r}")
     own_env = env is None
     if env is None:
-        import robosuite
+        from guapo_robosuite.environments.make import make_peg_in_hole
 
-        env = robosuite.make("PegInHole", robots="Panda", use_wrist_camera=False)
+        env = make_peg_in_hole(use_wrist_camera=False)
     records = []
     try:
         perception = EnvPerception(env, detector, config=EstimatorConfig(covariance_scale=covariance_scale))

@@ -158,13 +158,11 @@ def record_videos(
 
     ``detector`` None: a learned method's own (the one its checkpoint was trained with), the simulated one for a
     scripted method (as :func:`~guapo_robosuite.experiments.evaluation.make_method`)."""
-    import robosuite
-
-    import guapo_robosuite  # noqa: F401  (registers PegInHole)
+    from guapo_robosuite.environments.make import make_peg_in_hole
 
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
         raise ConfigError(f"episodes must be a positive integer, got {episodes!r}")
-    env = robosuite.make("PegInHole", robots="Panda", **{"use_wrist_camera": True, "horizon": horizon, **(env_kwargs or {})})
+    env = make_peg_in_hole(**{"use_wrist_camera": True, "horizon": horizon, **(env_kwargs or {})})
     out = []
     try:
         method = make_method(method_name, env, detector, checkpoint, setting)

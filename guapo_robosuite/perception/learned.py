@@ -501,13 +501,11 @@ def evaluate_on_env(
     ``KeypointPoseEstimator(detector, env.box_cuboid()).estimate(view, env.S_u, env.prior_region, rng)``.
     Returns :func:`summarize_estimates` plus ``env_seed`` and the per-trial hole errors (cm, NaN on failure).
     """
-    import robosuite
-
-    import guapo_robosuite  # noqa: F401  (registers PegInHole)
+    from guapo_robosuite.environments.make import make_peg_in_hole
 
     check_int("n_trials", n_trials, 1)
     cfg = (task_config if task_config is not None else PegInHoleConfig()).replace(use_wrist_camera=False)
-    env = robosuite.make("PegInHole", robots="Panda", task_config=cfg, seed=env_seed)
+    env = make_peg_in_hole(cfg, seed=env_seed)
     rng = np.random.default_rng(env_seed)
     estimates: list[PoseEstimate] = []
     holes: list[FloatArray] = []
