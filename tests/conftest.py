@@ -10,10 +10,9 @@ from collections.abc import Iterator  # noqa: E402
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
-import robosuite  # noqa: E402
 
-import guapo_robosuite  # noqa: E402,F401  (registers PegInHole)
-from guapo_robosuite.environments import PegInHole  # noqa: E402
+import guapo_robosuite  # noqa: E402,F401  (registers PegInHole with robosuite and gymnasium)
+from guapo_robosuite.environments import PegInHole, make_peg_in_hole  # noqa: E402
 
 
 def drive_tip_to(env: PegInHole, target_world: np.ndarray, steps: int, gain: float = 0.8) -> dict:
@@ -32,7 +31,7 @@ def drive_tip_to(env: PegInHole, target_world: np.ndarray, steps: int, gain: flo
 
 @pytest.fixture(scope="module")
 def env() -> Iterator[PegInHole]:
-    e = robosuite.make("PegInHole", robots="Panda", seed=0)
+    e = make_peg_in_hole(seed=0)
     yield e
     e.close_renderers()
     e.close()
@@ -40,7 +39,7 @@ def env() -> Iterator[PegInHole]:
 
 @pytest.fixture(scope="module")
 def env_no_camera() -> Iterator[PegInHole]:
-    e = robosuite.make("PegInHole", robots="Panda", seed=0, use_wrist_camera=False)
+    e = make_peg_in_hole(seed=0, use_wrist_camera=False)
     yield e
     e.close()
 

@@ -19,6 +19,7 @@ import robosuite
 import guapo_robosuite  # noqa: F401
 from guapo_robosuite.demos import IMAGE_KEY, OBS_KEYS, Demo, DemoFile, DemoWriter, restore_state
 from guapo_robosuite.demos.collection import collect
+from guapo_robosuite.environments import make_peg_in_hole
 from guapo_robosuite.errors import ConfigError, DataFileError, OutputExistsError
 
 HORIZON = 40
@@ -132,7 +133,7 @@ def test_resume_appends_and_matches_uninterrupted(collected: tuple[Path, dict], 
 def test_playback_reproduces_observation(collected: tuple[Path, dict]) -> None:
     with DemoFile(collected[0]) as df:
         demo = df.load_demo("demo_0")
-    env = robosuite.make("PegInHole", robots="Panda", seed=123, horizon=HORIZON)
+    env = make_peg_in_hole(seed=123, horizon=HORIZON)
     try:
         env.reset()
         t = demo.num_samples // 2

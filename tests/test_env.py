@@ -8,7 +8,7 @@ import robosuite
 from gymnasium.utils.env_checker import check_env as gym_check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
-from guapo_robosuite.environments import DEFAULT_OBS_KEYS, WRIST_IMAGE_KEY, PegInHole, PegInHoleGymEnv
+from guapo_robosuite.environments import DEFAULT_OBS_KEYS, WRIST_IMAGE_KEY, PegInHole, PegInHoleGymEnv, make_peg_in_hole
 
 
 def test_registered_with_robosuite_and_defaults_to_paper_setting(env: PegInHole) -> None:
@@ -62,7 +62,7 @@ def test_same_seed_same_box_and_trajectory() -> None:
     actions = np.random.default_rng(3).uniform(-1, 1, size=(15, 3))
     runs = []
     for _ in range(2):
-        e = robosuite.make("PegInHole", robots="Panda", seed=11, use_wrist_camera=False)
+        e = make_peg_in_hole(seed=11, use_wrist_camera=False)
         e.reset()
         box = (e.box_pos_world.copy(), e.box_yaw_rad)
         tips = [e.step(a)[0]["peg_tip_pos"].copy() for a in actions]
@@ -75,7 +75,7 @@ def test_same_seed_same_box_and_trajectory() -> None:
 
 
 def test_random_placement_moves_the_box_and_fixed_keeps_it() -> None:
-    e = robosuite.make("PegInHole", robots="Panda", seed=5, use_wrist_camera=False)
+    e = make_peg_in_hole(seed=5, use_wrist_camera=False)
     poses = []
     for _ in range(3):
         e.reset()
@@ -86,7 +86,7 @@ def test_random_placement_moves_the_box_and_fixed_keeps_it() -> None:
         assert c.box_x_range_m[0] <= p[0] <= c.box_x_range_m[1]
         assert c.box_y_range_m[0] <= p[1] <= c.box_y_range_m[1]
     e.close()
-    f = robosuite.make("PegInHole", robots="Panda", seed=5, use_wrist_camera=False, box_placement="fixed")
+    f = make_peg_in_hole(seed=5, use_wrist_camera=False, box_placement="fixed")
     fixed = []
     for _ in range(3):
         f.reset()
@@ -147,7 +147,7 @@ def test_gymnasium_make_builds_the_gym_env_from_robosuite_kwargs() -> None:
 
 def test_robosuite_task_flags_keep_their_robosuite_meaning() -> None:
     """use_camera_obs / use_object_obs / ignore_done, which robomimic's EnvRobosuite always passes."""
-    env = robosuite.make("PegInHole", robots="Panda", horizon=5, use_camera_obs=False, use_object_obs=False, ignore_done=True)
+    env = make_peg_in_hole(horizon=5, use_camera_obs=False, use_object_obs=False, ignore_done=True)
     try:
         assert env.config.use_wrist_camera is False  # use_camera_obs sets the config field
         obs = env.reset()
@@ -158,7 +158,7 @@ def test_robosuite_task_flags_keep_their_robosuite_meaning() -> None:
         assert env.timestep == 8
     finally:
         env.close()
-    env = robosuite.make("PegInHole", robots="Panda", horizon=5, use_wrist_camera=False)
+    env = make_peg_in_hole(horizon=5, use_wrist_camera=False)
     try:
         obs = env.reset()
         np.testing.assert_array_equal(obs["object-state"], env.peg_tip_pos_world)  # the default keeps object obs
@@ -167,3 +167,26 @@ def test_robosuite_task_flags_keep_their_robosuite_meaning() -> None:
         assert done is True and info["time_limit_reached"] is True
     finally:
         env.close()
+
+
+def test_make_peg_in_hole_is_robosuite_make_with_the_packages_choices() -> None:
+    """``make_peg_in_hole(config, **kw)`` builds the env ``robosuite.make("PegInHole", robots="Panda", ...)`` does
+    (users keep the latter): same class, arm, config and seeded box pose; a config given as task_config= is refused."""
+    from guapo_robosuite.environments import PegInHoleConfig
+    from guapo_robosuite.errors import ConfigError
+
+    config = PegInHoleConfig(horizon=7, use_wrist_camera=False)
+    ours = make_peg_in_hole(config, seed=13, box_placement="fixed")
+    theirs = robosuite.make("PegInHole", robots="Panda", task_config=config, seed=13, box_placement="fixed")
+    try:
+        assert type(ours) is type(theirs) and ours.robots[0].name == theirs.robots[0].name == "Panda"
+        assert ours.config == theirs.config and ours.config.horizon == 7 and ours.config.box_placement == "fixed"
+        ours.reset()
+        theirs.reset()
+        np.testing.assert_array_equal(ours.box_pos_world, theirs.box_pos_world)
+        assert ours.box_yaw_rad == theirs.box_yaw_rad
+    finally:
+        for e in (ours, theirs):
+            e.close()
+    with pytest.raises(ConfigError, match="task_config"):
+        make_peg_in_hole(task_config=config)

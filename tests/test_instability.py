@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import numpy as np
-import robosuite
 
-from guapo_robosuite.environments import PegInHole
+from guapo_robosuite.environments import PegInHole, make_peg_in_hole
 
 
 def _env() -> PegInHole:
-    return robosuite.make("PegInHole", robots="Panda", use_wrist_camera=False, seed=0)
+    return make_peg_in_hole(use_wrist_camera=False, seed=0)
 
 
 def test_a_normal_step_is_not_flagged() -> None:

@@ -4,11 +4,11 @@ and perception is skipped while the box stays put; moving the box forgets the lo
 from __future__ import annotations
 
 import numpy as np
-import robosuite
 import torch
 
 import guapo_robosuite  # noqa: F401  (registers PegInHole)
 from guapo_robosuite.controllers.scripted import mb_perfect
+from guapo_robosuite.environments import make_peg_in_hole
 from guapo_robosuite.learning.hybrid_env import GuapoEnv, HybridEnvConfig, Localization, box_pose_of
 from guapo_robosuite.learning.vae import BetaVAE, FrozenEncoder
 from guapo_robosuite.perception.perceive import EnvPerception
@@ -18,7 +18,7 @@ torch.set_num_threads(1)
 
 def make_genv(placement: str, loop_closure: bool = True) -> GuapoEnv:
     torch.manual_seed(0)
-    env = robosuite.make("PegInHole", robots="Panda", seed=0, box_placement=placement, horizon=300)
+    env = make_peg_in_hole(seed=0, box_placement=placement, horizon=300)
     return GuapoEnv(env, FrozenEncoder(BetaVAE()), EnvPerception(env, "simulated", seed=0),
                     HybridEnvConfig(loop_closure=loop_closure))
 

@@ -10,9 +10,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-import robosuite
 
-from guapo_robosuite.environments import PegInHole
+from guapo_robosuite.environments import PegInHole, make_peg_in_hole
 from guapo_robosuite.experiments.evaluation import evaluate
 from guapo_robosuite.experiments.perception_evaluation import evaluate_perception
 from guapo_robosuite.perception.perceive import EnvPerception
@@ -20,7 +19,7 @@ from guapo_robosuite.perception.perceive import EnvPerception
 
 @pytest.fixture(scope="module")
 def env() -> PegInHole:
-    return robosuite.make("PegInHole", robots="Panda", use_wrist_camera=False, horizon=150)
+    return make_peg_in_hole(use_wrist_camera=False, horizon=150)
 
 
 def test_simulated_detector_on_env_renders_covers_S_u(env: PegInHole) -> None:

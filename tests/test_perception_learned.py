@@ -8,10 +8,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import robosuite
 import torch
 
 import guapo_robosuite  # noqa: F401  (registers PegInHole)
+from guapo_robosuite.environments import make_peg_in_hole
 from guapo_robosuite.errors import ConfigError, DataFileError
 from guapo_robosuite.perception import CameraIntrinsics, GlobalCameraView, KeypointPoseEstimator
 from guapo_robosuite.perception.keypoints import belief_to_image_gaussian, fit_gaussian
@@ -104,7 +104,7 @@ def test_targets_follow_the_stride_convention() -> None:
 
 
 def test_learned_detector_finds_the_box_in_a_fresh_render(detector: LearnedDetector) -> None:
-    env = robosuite.make("PegInHole", robots="Panda", use_wrist_camera=False, seed=FRESH_ENV_SEED)
+    env = make_peg_in_hole(use_wrist_camera=False, seed=FRESH_ENV_SEED)
     try:
         env.reset()
         view = env.global_view()

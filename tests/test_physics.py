@@ -3,9 +3,8 @@
 from __future__ import annotations
 
 import numpy as np
-import robosuite
 
-from guapo_robosuite.environments import PegInHole
+from guapo_robosuite.environments import PegInHole, make_peg_in_hole
 from tests.conftest import drive_tip_to
 
 
@@ -62,7 +61,7 @@ def _peg_geom_contacts(env: PegInHole) -> list:
 
 
 def test_contact_friction_reaches_every_peg_and_box_contact_geom() -> None:
-    env = robosuite.make("PegInHole", robots="Panda", seed=0, use_wrist_camera=False, box_placement="fixed",
+    env = make_peg_in_hole(seed=0, use_wrist_camera=False, box_placement="fixed",
                          contact_friction=0.45)
     env.reset()
     m = env.sim.model._model
@@ -116,12 +115,12 @@ def _press_down_at(env: PegInHole, x: float, y: float) -> dict:
 
 def test_chamfer_guides_a_peg_pressed_off_axis_into_the_hole() -> None:
     kwargs = {"robots": "Panda", "seed": 0, "use_wrist_camera": False, "box_placement": "fixed"}
-    env = robosuite.make("PegInHole", **kwargs, chamfer_m=0.0025)
+    env = make_peg_in_hole(**kwargs, chamfer_m=0.0025)
     # 3.5 mm off the axis: the peg's rim lands on the bevel, beyond the 3 mm radial clearance
     assert _press_down_at(env, 0.0035, 0.0).get("is_success")
     assert _press_down_at(env, 0.0, -0.0035).get("is_success")
     env.close()
-    sharp = robosuite.make("PegInHole", **kwargs, chamfer_m=0.0)
+    sharp = make_peg_in_hole(**kwargs, chamfer_m=0.0)
     assert not _press_down_at(sharp, 0.0035, 0.0).get("is_success"), "a sharp rim holds the same peg up"
     sharp.close()
 

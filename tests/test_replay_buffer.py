@@ -5,11 +5,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import robosuite
 import torch
 from gymnasium import spaces
 
 import guapo_robosuite  # noqa: F401  (registers PegInHole)
+from guapo_robosuite.environments import make_peg_in_hole
 from guapo_robosuite.environments.regions import BoxRegion
 from guapo_robosuite.errors import EnvStateError
 from guapo_robosuite.learning.hybrid_env import REPLAY_ACTION_KEY, GuapoEnv, HybridEnvConfig, Localization, box_pose_of
@@ -58,7 +58,7 @@ def test_state_arrays_round_trip() -> None:
 
 def test_mb_and_rl_steps_through_the_wrapper() -> None:
     torch.manual_seed(0)
-    env = robosuite.make("PegInHole", robots="Panda", seed=0, box_placement="fixed", horizon=100)
+    env = make_peg_in_hole(seed=0, box_placement="fixed", horizon=100)
     genv = GuapoEnv(env, FrozenEncoder(BetaVAE()), EnvPerception(env, "simulated", seed=0), HybridEnvConfig())
     try:
         obs, _ = genv.reset(seed=0)
@@ -197,7 +197,7 @@ def test_steps_that_pi_mb_acts_after_are_not_observed_when_asked_and_the_rest_is
     encoder = FrozenEncoder(BetaVAE())
     runs = {}
     for observe in (True, False):
-        env = robosuite.make("PegInHole", robots="Panda", seed=0, box_placement="fixed", horizon=80)
+        env = make_peg_in_hole(seed=0, box_placement="fixed", horizon=80)
         genv = GuapoEnv(env, encoder, EnvPerception(env, "simulated", seed=0), HybridEnvConfig(observe_mb_steps=observe))
         try:
             obs, _ = genv.reset(seed=0)

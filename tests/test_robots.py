@@ -9,9 +9,8 @@ from pathlib import Path
 import mujoco
 import numpy as np
 import pytest
-import robosuite
 
-from guapo_robosuite.environments import PegInHole
+from guapo_robosuite.environments import PegInHole, make_peg_in_hole
 from guapo_robosuite.environments.config import DEFAULT_INIT_QPOS
 from guapo_robosuite.environments.robots import (
     ARMS,
@@ -29,7 +28,7 @@ WRIST_CAMERA = "robot0_eye_in_hand"
 
 
 def _make(name: str, **kwargs: object) -> PegInHole:
-    return robosuite.make("PegInHole", robots=name, use_wrist_camera=False, **kwargs)
+    return make_peg_in_hole(robots=name, use_wrist_camera=False, **kwargs)
 
 
 @pytest.fixture(scope="module")
@@ -69,7 +68,7 @@ def test_the_five_robosuite_arms_are_supported() -> None:
 @pytest.mark.parametrize("robots", ["Baxter", "GR1", "panda", ["Panda", "Sawyer"], [], 5, None])
 def test_an_unsupported_robot_is_refused_naming_the_supported_ones(robots: object) -> None:
     with pytest.raises(ConfigError, match="supported arms") as err:
-        robosuite.make("PegInHole", robots=robots, use_wrist_camera=False)
+        make_peg_in_hole(robots=robots, use_wrist_camera=False)
     assert all(name in str(err.value) for name in SUPPORTED_ROBOTS)
 
 
@@ -250,7 +249,7 @@ def test_the_learned_methods_refuse_an_arm_without_seven_joints() -> None:
     from guapo_robosuite.models import default_vae_path
     from guapo_robosuite.perception.perceive import EnvPerception
 
-    env = robosuite.make("PegInHole", robots="UR5e", horizon=10)
+    env = make_peg_in_hole(robots="UR5e", horizon=10)
     with pytest.raises(ConfigError, match="7 joint velocities.*UR5e has 6 joints"):
         GuapoEnv(env, FrozenEncoder.load(default_vae_path()), EnvPerception(env, "simulated"))
     env.close()

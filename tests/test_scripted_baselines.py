@@ -4,15 +4,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import robosuite
 
-from guapo_robosuite.environments import PegInHole
+from guapo_robosuite.environments import PegInHole, make_peg_in_hole
 from guapo_robosuite.experiments.evaluation import evaluate
 
 
 @pytest.fixture(scope="module")
 def short_env() -> PegInHole:
-    return robosuite.make("PegInHole", robots="Panda", use_wrist_camera=False, horizon=300)
+    return make_peg_in_hole(use_wrist_camera=False, horizon=300)
 
 
 def test_mb_perfect_succeeds_in_at_least_95_percent_of_10_trials(short_env: PegInHole) -> None:
@@ -48,7 +47,7 @@ def test_trials_on_one_fixed_box_start_from_different_poses(noise: float | None,
     from guapo_robosuite.experiments.evaluation import Method, run_episode, summarize
 
     kw = {} if noise is None else {"init_qpos_noise_rad": noise}
-    env = robosuite.make("PegInHole", robots="Panda", use_wrist_camera=False, horizon=60, **kw)
+    env = make_peg_in_hole(use_wrist_camera=False, horizon=60, **kw)
     policy = MBPolicy(np.zeros(3))
 
     def setup(env: PegInHole, seed: int) -> None:  # the box pinned at one pose, as a learned method's "fixed" setting

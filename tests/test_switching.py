@@ -7,12 +7,12 @@ from collections.abc import Iterator
 
 import numpy as np
 import pytest
-import robosuite
 import torch
 
 import guapo_robosuite  # noqa: F401  (registers PegInHole)
 from guapo_robosuite.controllers.attractor import Attractor
 from guapo_robosuite.controllers.scripted import MBPolicy
+from guapo_robosuite.environments import make_peg_in_hole
 from guapo_robosuite.environments.regions import BoxRegion
 from guapo_robosuite.errors import ActionError, ConfigError, EnvStateError
 from guapo_robosuite.learning.hybrid_env import (
@@ -32,7 +32,7 @@ def make_genv(mode: str, **env_kw: object) -> GuapoEnv:
     torch.manual_seed(0)
     encoder = FrozenEncoder(BetaVAE())  # random weights: the switch does not depend on what the latent means
     reward_mode = "sparse" if mode == "guapo" else "shaped"
-    env = robosuite.make("PegInHole", robots="Panda", seed=0, box_placement="fixed", reward_mode=reward_mode, **env_kw)
+    env = make_peg_in_hole(seed=0, box_placement="fixed", reward_mode=reward_mode, **env_kw)
     return GuapoEnv(env, encoder, EnvPerception(env, "simulated", seed=0), HybridEnvConfig(mode=mode))
 
 
@@ -115,7 +115,7 @@ def test_step_before_reset_refused() -> None:
 
 
 def test_wrong_reward_mode_refused() -> None:
-    env = robosuite.make("PegInHole", robots="Panda", seed=0, reward_mode="shaped", horizon=5)
+    env = make_peg_in_hole(seed=0, reward_mode="shaped", horizon=5)
     try:
         with pytest.raises(ConfigError, match="reward_mode"):
             GuapoEnv(env, FrozenEncoder(BetaVAE()), EnvPerception(env, "simulated"), HybridEnvConfig(mode="guapo"))
@@ -157,7 +157,7 @@ def test_baseline_observation_is_74_with_relative_tip() -> None:
 
 def test_expose_estimate_obs_dict() -> None:
     torch.manual_seed(0)
-    env = robosuite.make("PegInHole", robots="Panda", seed=0, horizon=5)
+    env = make_peg_in_hole(seed=0, horizon=5)
     genv = GuapoEnv(env, FrozenEncoder(BetaVAE()), EnvPerception(env, "simulated", seed=0),
                     HybridEnvConfig(expose_estimate_obs=True))
     try:

@@ -8,10 +8,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import robosuite
 import torch
 
 import guapo_robosuite  # noqa: F401  (registers PegInHole)
+from guapo_robosuite.environments import make_peg_in_hole
 from guapo_robosuite.errors import ConfigError, DataFileError, OutputExistsError
 from guapo_robosuite.experiments.evaluation import run_episode
 from guapo_robosuite.learning.checkpoint import resolve_checkpoint
@@ -107,7 +107,7 @@ def test_resume_gives_the_same_run_bitwise(vae_file: str, tmp_path: Path) -> Non
 def test_learned_method_evaluates_and_bad_checkpoints_are_refused(vae_file: str, tmp_path: Path) -> None:
     out = tmp_path / "run"
     train(small(vae_file, iterations=1, horizon=20), out, progress=False)
-    env = robosuite.make("PegInHole", robots="Panda", seed=0, horizon=20)
+    env = make_peg_in_hole(seed=0, horizon=20)
     try:
         for setting in ("fixed", "moved"):
             method = load_learned_method("guapo", out, env, "simulated", setting=setting)

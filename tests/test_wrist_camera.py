@@ -14,11 +14,11 @@ import json
 import mujoco
 import numpy as np
 import pytest
-import robosuite
 import torch
 
 from guapo_robosuite.cli import main
 from guapo_robosuite.controllers.attractor import Attractor
+from guapo_robosuite.environments import make_peg_in_hole
 from guapo_robosuite.environments.config import PegInHoleConfig
 from guapo_robosuite.environments.peg_in_hole import WRIST_CAMERA
 from guapo_robosuite.errors import ConfigError
@@ -89,7 +89,7 @@ def _visibility(env, seg_renderer, cam_id):
 @pytest.mark.parametrize("mount", ["tilted", "stock"])
 def test_opening_visible_at_handover_poses(mount):
     kwargs = dict(PegInHoleConfig.TILTED_WRIST_CAMERA if mount == "tilted" else PegInHoleConfig.STOCK_WRIST_CAMERA)
-    env = robosuite.make("PegInHole", robots="Panda", box_placement="fixed", seed=3, ignore_done=True, **kwargs)
+    env = make_peg_in_hole(box_placement="fixed", seed=3, ignore_done=True, **kwargs)
     try:
         env.reset()
         model, data = env.sim.model._model, env.sim.data._data
@@ -125,7 +125,7 @@ def test_stock_values_reproduce_robosuite_mount():
     from robosuite.utils.mjcf_utils import find_elements, string_to_array
 
     stock = find_elements(root=Panda().worldbody, tags="camera", attribs={"name": WRIST_CAMERA}, return_first=True)
-    env = robosuite.make("PegInHole", robots="Panda", use_wrist_camera=False, **PegInHoleConfig.STOCK_WRIST_CAMERA)
+    env = make_peg_in_hole(use_wrist_camera=False, **PegInHoleConfig.STOCK_WRIST_CAMERA)
     try:
         model = env.sim.model._model
         cam_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, WRIST_CAMERA)
