@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 import os
+import shutil
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 from collections.abc import Iterator  # noqa: E402
+from pathlib import Path  # noqa: E402
+from typing import Any  # noqa: E402
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
@@ -58,3 +61,28 @@ def vae_file(tmp_path_factory: pytest.TempPathFactory) -> str:
     torch.save({"format": CHECKPOINT_FORMAT, "format_version": CHECKPOINT_VERSION, "state_dict": model.state_dict(),
                 "metadata": {"config": cfg.to_dict()}}, path)
     return str(path)
+
+
+#: The tiny study of :func:`tiny_study`: one seed (the ``tiny`` preset of experiments/study.py).
+TINY_STUDY_SEEDS = 1
+
+
+@pytest.fixture(scope="session")
+def tiny_study(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, Any]]:
+    """``reproduce("tiny", 1, DIR, workers=2)``, run once per pytest session: (DIR, the result dict).
+
+    Shared by the end-to-end, CLI, file-permission and fault tests (about 80 s on two idle cores, so once, not once
+    per module). Tests only read it; a test that changes a study works on :func:`tiny_study_copy`.
+    """
+    from guapo_robosuite.experiments.study import reproduce
+
+    out = tmp_path_factory.mktemp("tiny-study") / "study"
+    return out, reproduce("tiny", TINY_STUDY_SEEDS, out, workers=2, progress=False)
+
+
+@pytest.fixture
+def tiny_study_copy(tiny_study: tuple[Path, dict[str, Any]], tmp_path: Path) -> Path:
+    """A private copy of the finished :func:`tiny_study` folder (``tmp_path/study``), for a test to change."""
+    dst = tmp_path / "study"
+    shutil.copytree(tiny_study[0], dst)
+    return dst

@@ -124,16 +124,26 @@ def test_bench_train_runs_on_a_tiny_budget(tmp_path: Path) -> None:
     assert result["guapo"]["steps_per_s"] > 0
 
 
-def test_reproduce_runs_the_tiny_preset_and_resumes(tmp_path: Path) -> None:
+def test_reproduce_runs_the_tiny_preset(tmp_path: Path) -> None:
+    """The CLI's one end-to-end study (the session's ``tiny_study`` fixture runs the API's): exit 0, seven rows."""
     out = tmp_path / "study"
     proc = guapo("reproduce", "--preset", "tiny", "--seeds", "1", "--out", str(out), "--no-progress")
     assert proc.returncode == 0, proc.stderr
     rows = json.loads((out / "table.json").read_text())["rows"]
     assert [r["method"] for r in rows] == ["mb-perfect", "mb-dope", "mb-rand-perfect", "mb-rand-dope", "sac", "residual", "guapo"]
-    again = guapo("reproduce", "--preset", "tiny", "--seeds", "1", "--out", str(out), "--no-progress")
-    assert again.returncode == 0, again.stderr
     bad = guapo("reproduce", "--preset", "huge", "--out", str(out))
     assert bad.returncode == 2 and "invalid choice" in bad.stderr
+
+
+def test_reproduce_on_a_finished_study_resumes_every_job_and_changes_no_result(tiny_study_copy: Path) -> None:
+    out = tiny_study_copy
+    records = {p.name: p.read_bytes() for p in (out / "jobs").iterdir()}
+    table = (out / "table.json").read_bytes()
+    again = guapo("reproduce", "--preset", "tiny", "--seeds", "1", "--out", str(out), "--no-progress")
+    assert again.returncode == 0, again.stderr
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert {j["status"] for j in manifest["jobs"].values()} == {"resumed"} and manifest["driver_runs"][-1]["jobs_run"] == 0
+    assert {p.name: p.read_bytes() for p in (out / "jobs").iterdir()} == records and (out / "table.json").read_bytes() == table
 
 
 def test_explore_runs_on_a_tiny_budget_and_reports_its_settings(tmp_path: Path) -> None:

@@ -337,15 +337,39 @@ def _check_study_files(out: Path) -> None:
             assert p.name.startswith("."), f"unexpected leftover {p.relative_to(out)}"
 
 
-def test_sigkilled_study_reruns_only_unfinished_jobs(tmp_path: Path) -> None:
-    """~100 s on 2 shared cores (the tiny study alone takes ~80 s there); in the default run, as issue 7 asks."""
+#: The job the killed rerun of :func:`test_sigkilled_study_reruns_only_unfinished_jobs` finishes first, and the
+#: two that need it (in flight at the kill).
+KILLED_JOBS = ("guapo-seed0", "generalisation-guapo-seed0", "video-guapo-seed0")
+#: The reports a study writes once all its jobs are done (none exist while it runs).
+REPORT_FILES = ("table.md", "table.csv", "table.json", "curves.png", "generalisation.md", "generalisation.json",
+                "diagnostics.md", "diagnostics.json")
+
+
+def _wait_job_finished(proc: subprocess.Popen[bytes], out: Path, job: str, log: Path, timeout_s: float = 300) -> None:
+    deadline = time.monotonic() + timeout_s
+    while f"{job}.json" not in _job_files(out) and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.02)
+    assert proc.poll() is None, f"the study ended before {job} finished: {log.read_text()[-2000:]}"
+    assert f"{job}.json" in _job_files(out), f"{job} did not finish in time"
+
+
+def test_sigkilled_study_reruns_only_unfinished_jobs(tiny_study: tuple[Path, dict[str, Any]], tiny_study_copy: Path,
+                                                     tmp_path: Path) -> None:
+    """A copy of the session's tiny study, put back to where a study stands while GUAPO trains (GUAPO's job and the
+    two that need it unfinished, no reports yet); ``guapo reproduce`` reruns them and is SIGKILLed (driver and pool
+    workers) at a seeded-random point just after GUAPO's job is stored, with its two dependents in flight. The rerun
+    after the kill runs only the unfinished jobs, rewrites no finished record and gives the study's own tables."""
     from guapo_robosuite.experiments.evaluation import ALL_METHODS
 
-    out, log = tmp_path / "study", tmp_path / "study.log"
+    out, log = tiny_study_copy, tmp_path / "study.log"
+    for job in KILLED_JOBS:
+        (out / "jobs" / f"{job}.json").unlink()
+    for name in REPORT_FILES:
+        (out / name).unlink()
     rng = random.Random("fault-reproduce")
     proc = _start_reproduce(out, log)
     try:
-        _wait_first_job(proc, out, log)
+        _wait_job_finished(proc, out, KILLED_JOBS[0], log)
         time.sleep(rng.uniform(0.0, 0.5))
         os.killpg(proc.pid, signal.SIGKILL)  # the whole run: driver and pool workers (a crash of the machine's job)
         proc.wait(timeout=30)
@@ -354,7 +378,8 @@ def test_sigkilled_study_reruns_only_unfinished_jobs(tmp_path: Path) -> None:
             os.killpg(proc.pid, signal.SIGKILL)
         _wait_group_gone(proc.pid, 10)
     finished = _job_files(out)
-    assert finished and not (out / "table.json").exists()
+    assert f"{KILLED_JOBS[0]}.json" in finished and not (out / "table.json").exists()
+    assert {f"{j}.json" for j in KILLED_JOBS[1:]} - set(finished), "the kill came after every job had finished"
     _check_study_files(out)
     leftovers_at_kill = _atomic_temp_leftovers(out)
 
@@ -365,7 +390,8 @@ def test_sigkilled_study_reruns_only_unfinished_jobs(tmp_path: Path) -> None:
         assert after[name] == (data, mtime), f"{name} was rewritten"
     manifest = json.loads((out / "manifest.json").read_text())
     assert manifest["failed"] == [] and manifest["skipped"] == []
-    killed, rerun = manifest["driver_runs"]  # the killed run stays on record, unfinished
+    first, killed, rerun = manifest["driver_runs"]  # the study's own run, then the killed one, unfinished, on record
+    assert first["finished_at"] and first["jobs_run"] == len(manifest["jobs"])
     assert killed["finished_at"] is None and killed["wall_time_s"] is None and killed["started_at"]
     assert rerun["finished_at"] and rerun["wall_time_s"] > 0 and rerun["started_at"] >= killed["started_at"]
     for job_id, entry in manifest["jobs"].items():
@@ -373,6 +399,8 @@ def test_sigkilled_study_reruns_only_unfinished_jobs(tmp_path: Path) -> None:
         assert entry["status"] == ("resumed" if entry["resumed"] else "ok"), job_id
     table = json.loads((out / "table.json").read_text())
     assert [r["method"] for r in table["rows"]] == list(ALL_METHODS) and len(ALL_METHODS) == 7
+    for name in ("table.json", "generalisation.json"):  # seeded: the killed and rerun jobs give the study's numbers
+        assert (out / name).read_bytes() == (tiny_study[0] / name).read_bytes(), name
     assert not (out / "scratch").exists()  # every interrupted job's work folder was resumed and removed
     _check_study_files(out)
     assert _atomic_temp_leftovers(out) <= leftovers_at_kill

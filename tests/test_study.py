@@ -1,20 +1,17 @@
 """``guapo reproduce`` (experiments/study.py) on the tiny preset: every file, seven rows with CIs, resume,
 failure isolation, valid figure and videos; presets, seeds and statistics.
 
-The study itself runs once per pytest process (:func:`tiny_study`, one seed, also used by test_study_ray.py),
-under a minute on two idle cores; every other test works on copies of its folder. Intervals over several seeds
+The study itself runs once per pytest session (conftest's ``tiny_study`` fixture, one seed, shared with
+test_study_ray.py, test_cli.py, test_file_formats_permissions.py and test_fault_train.py), about 80 s on two idle
+cores; every test that changes a study works on a copy of its folder (``tiny_study_copy``). Intervals over several seeds
 are checked on the report functions directly (:func:`test_table_of_three_seeds_has_student_t_intervals`).
 """
 
 from __future__ import annotations
 
-import atexit
 import csv
-import functools
 import json
 import math
-import shutil
-import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -29,35 +26,23 @@ from guapo_robosuite.experiments.statistics import mean_ci
 from guapo_robosuite.experiments.study import PRESETS, StudyPreset, get_preset, plan_jobs, reproduce
 from guapo_robosuite.experiments.videos import PANEL_PX, frame_count
 from guapo_robosuite.learning.training import training_episode_seed
+from tests.conftest import TINY_STUDY_SEEDS
 
-SEEDS = 1
+SEEDS = TINY_STUDY_SEEDS
 FILES = ("table.md", "table.csv", "table.json", "curves.png", "generalisation.md", "generalisation.json",
          "diagnostics.md", "diagnostics.json", "manifest.json", "study.json")
 METRICS = ("success_rate", "avg_steps_to_success", "entered_S_u", "entered_S_u_hat")
 
 
-@functools.cache
-def tiny_study(seeds: int = SEEDS) -> tuple[Path, dict[str, Any]]:
-    """The tiny study with ``seeds`` seeds on the local pool, run once per process (folder removed at exit)."""
-    root = Path(tempfile.mkdtemp(prefix="guapo-study-"))
-    atexit.register(shutil.rmtree, root, True)
-    out = root / "study"
-    return out, reproduce("tiny", seeds, out, workers=2, progress=False)
-
-
-def copy_of(tmp_path: Path) -> Path:
-    src, _ = tiny_study()
-    dst = tmp_path / "study"
-    shutil.copytree(src, dst)
-    return dst
+TinyStudy = tuple[Path, dict[str, Any]]
 
 
 def load(path: Path) -> Any:
     return json.loads(path.read_text())
 
 
-def test_end_to_end_every_file_and_seven_rows_with_cis() -> None:
-    out, result = tiny_study()
+def test_end_to_end_every_file_and_seven_rows_with_cis(tiny_study: TinyStudy) -> None:
+    out, result = tiny_study
     assert result["failed"] == [] and result["skipped"] == []
     for name in FILES:
         assert (out / name).is_file(), name
@@ -103,8 +88,8 @@ def test_end_to_end_every_file_and_seven_rows_with_cis() -> None:
     assert all(j["status"] == "ok" and j["wall_time_s"] > 0 for j in manifest["jobs"].values())
 
 
-def test_figure_and_videos_decode_with_the_expected_frames_and_size() -> None:
-    out, _ = tiny_study()
+def test_figure_and_videos_decode_with_the_expected_frames_and_size(tiny_study: TinyStudy) -> None:
+    out, _ = tiny_study
     png = iio.imread(out / "curves.png")
     assert png.shape[:2] == (400, 1000) and png.std() > 0
     record = load(out / "jobs" / "video-guapo-seed0.json")
@@ -121,8 +106,8 @@ def test_figure_and_videos_decode_with_the_expected_frames_and_size() -> None:
     assert videos[0]["steps"] == trial0["steps"] and videos[0]["success"] == trial0["success"]  # the same trial
 
 
-def test_resume_skips_finished_jobs_and_reruns_a_missing_one(tmp_path: Path) -> None:
-    out = copy_of(tmp_path)
+def test_resume_skips_finished_jobs_and_reruns_a_missing_one(tiny_study_copy: Path) -> None:
+    out = tiny_study_copy
     before = (out / "table.json").read_text()
     again = reproduce("tiny", SEEDS, out, workers=2, progress=False)
     assert set(again["jobs"].values()) == {"resumed"} and again["wall_time_s"] < 20
@@ -137,8 +122,8 @@ def test_resume_skips_finished_jobs_and_reruns_a_missing_one(tmp_path: Path) -> 
     assert (out / "table.json").read_text() == before  # seeded: the rerun gives the same numbers
 
 
-def test_a_failed_job_is_reported_and_the_others_are_kept(tmp_path: Path) -> None:
-    out = copy_of(tmp_path)
+def test_a_failed_job_is_reported_and_the_others_are_kept(tiny_study_copy: Path) -> None:
+    out = tiny_study_copy
     (out / "runs" / "vae" / "vae.pt").write_bytes(b"not a checkpoint")
     for job in ("guapo-seed0", "generalisation-guapo-seed0", "video-guapo-seed0"):
         (out / "jobs" / f"{job}.json").unlink()
@@ -180,8 +165,8 @@ def test_table_of_three_seeds_has_student_t_intervals(tmp_path: Path) -> None:
         assert float(next(csv.DictReader(f))["success_rate_ci95_hi"]) == pytest.approx(0.6 + half)
 
 
-def test_a_folder_of_another_preset_is_refused(tmp_path: Path) -> None:
-    out = copy_of(tmp_path)
+def test_a_folder_of_another_preset_is_refused(tiny_study_copy: Path) -> None:
+    out = tiny_study_copy
     with pytest.raises(ConfigError, match="another preset"):
         reproduce("quick", 1, out, progress=False)
 
@@ -278,11 +263,12 @@ def test_seed_diagnostics_reduce_episodes_and_progress() -> None:
     assert seed_diagnostics(None)["final_tip_to_hole_cm"] is None
 
 
-def test_report_only_rebuilds_the_reports_from_the_finished_jobs_and_runs_nothing(tmp_path: Path) -> None:
+def test_report_only_rebuilds_the_reports_from_the_finished_jobs_and_runs_nothing(tmp_path: Path,
+                                                                                  tiny_study_copy: Path) -> None:
     import subprocess
     import sys
 
-    out = copy_of(tmp_path)
+    out = tiny_study_copy
     for job in ("guapo-seed0", "mb-dope-seed0"):  # as if still running
         (out / "jobs" / f"{job}.json").unlink()
     kept = {p: p.stat().st_mtime_ns for p in [out / "manifest.json", *(out / "jobs").iterdir()]}
@@ -302,9 +288,9 @@ def test_report_only_rebuilds_the_reports_from_the_finished_jobs_and_runs_nothin
         reproduce("tiny", SEEDS, tmp_path / "empty", progress=False, report_only=True)
 
 
-def test_a_finished_job_trained_with_another_train_config_is_refused(tmp_path: Path) -> None:
+def test_a_finished_job_trained_with_another_train_config_is_refused(tiny_study_copy: Path) -> None:
     """A changed code default must not mix old and new trainings in one table: the rerun names the field."""
-    out = copy_of(tmp_path)
+    out = tiny_study_copy
     path = out / "jobs" / "guapo-seed0.json"
     record = load(path)
     assert record["result"]["train_config"]["rl_action_scale"] == 1.0  # the default it was trained with
@@ -317,10 +303,10 @@ def test_a_finished_job_trained_with_another_train_config_is_refused(tmp_path: P
     assert {p: p.stat().st_mtime_ns for p in (out / "jobs").iterdir()} == before  # nothing was rerun or lost
 
 
-def test_a_variant_row_is_added_to_a_finished_study_and_trained_with_its_changes(tmp_path: Path) -> None:
+def test_a_variant_row_is_added_to_a_finished_study_and_trained_with_its_changes(tiny_study_copy: Path) -> None:
     """``variants=("guapo-paper-sac",)`` on a finished folder: only the variant's jobs run; its row follows
     GUAPO's in every report, with GUAPO's paper numbers, trained with the paper's SAC exploration."""
-    out = copy_of(tmp_path)
+    out = tiny_study_copy
     before = {p.name: p.read_bytes() for p in (out / "jobs").iterdir()}
     result = reproduce("tiny", SEEDS, out, workers=2, progress=False, variants=("guapo-paper-sac",))
     assert {j for j, s in result["jobs"].items() if s != "resumed"} == {
@@ -388,11 +374,12 @@ def test_reproduce_cli_can_take_the_shipped_encoder_in_place_of_the_presets() ->
     assert get_preset("paper").replace(vae_source="shipped").to_dict()["vae_source"] == "shipped"  # study.json keeps it
 
 
-def test_reproduce_cli_hands_the_vae_source_to_the_study(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_reproduce_cli_hands_the_vae_source_to_the_study(capsys: pytest.CaptureFixture[str],
+                                                         tiny_study_copy: Path) -> None:
     """The tiny study's folder was made with the tiny preset as it is: with --vae-source shipped it is another one."""
     from guapo_robosuite.cli import main
 
-    out = copy_of(tmp_path)
+    out = tiny_study_copy
     assert main(["reproduce", "--preset", "tiny", "--out", str(out), "--report-only", "--no-progress"]) == 0
     assert main(["reproduce", "--preset", "tiny", "--out", str(out), "--report-only", "--no-progress",
                  "--vae-source", "shipped"]) == 2

@@ -2,8 +2,8 @@
 started and stopped by this module, give the same outputs as the local process pool.
 
 Needs the optional extra (``pip install 'guapo_robosuite[ray]'``), which ``make install`` installs, so ``make test``
-runs it; without the extra it is skipped. The local study is the one test_study.py runs (:func:`tiny_study` runs once
-per pytest process), so in the whole suite this adds one tiny study on Ray plus Ray's start (about 8 s)."""
+runs it; without the extra it is skipped. The local study is the session's (conftest's ``tiny_study`` fixture runs it once
+per pytest session), so in the whole suite this adds one tiny study on Ray plus Ray's start (about 8 s)."""
 
 from __future__ import annotations
 
@@ -19,7 +19,7 @@ ray = pytest.importorskip("ray", reason="Ray is an optional extra: pip install '
 
 from guapo_robosuite.experiments.engines import WORKER_ENV  # noqa: E402
 from guapo_robosuite.experiments.study import reproduce  # noqa: E402
-from tests.test_study import SEEDS, tiny_study  # noqa: E402
+from tests.test_study import SEEDS, TinyStudy  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -36,8 +36,9 @@ def load(path: Path) -> Any:
     return json.loads(path.read_text())
 
 
-def test_ray_gives_the_same_outputs_as_the_local_pool(local_ray: None, tmp_path: Path) -> None:
-    local, res_local = tiny_study()  # the same study on the local process pool
+def test_ray_gives_the_same_outputs_as_the_local_pool(local_ray: None, tmp_path: Path,
+                                                     tiny_study: TinyStudy) -> None:
+    local, res_local = tiny_study  # the same study on the local process pool
     on_ray = tmp_path / "ray"
     res_ray = reproduce("tiny", SEEDS, on_ray, ray_address="auto", progress=False)
     assert res_ray["failed"] == [] and set(res_ray["jobs"].values()) == {"ok"}
