@@ -9,12 +9,15 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import numbers
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import Any, ClassVar, Literal
 
 from guapo_robosuite.errors import ConfigError
+
+# the predicates live in geometry.validation (perception shares them); this module keeps its private names for them
+from guapo_robosuite.geometry.validation import is_finite_real as _finite_real
+from guapo_robosuite.geometry.validation import is_finite_reals as _finite_reals
 
 RewardMode = Literal["sparse", "shaped"]
 BoxPlacement = Literal["random", "fixed"]
@@ -302,23 +305,6 @@ class PegInHoleConfig:
             k: tuple(v) if k in tuple_fields and isinstance(v, list) else v for k, v in checked.items()
         }
         return cls(**values_fixed)
-
-
-def _finite_real(value: Any) -> bool:
-    """Whether ``value`` is a real number (not a bool) within the finite float range (no NaN, inf or huge int)."""
-    if not isinstance(value, numbers.Real) or isinstance(value, bool):
-        return False
-    try:
-        return math.isfinite(value)
-    except OverflowError:  # an int beyond the float range
-        return False
-
-
-def _finite_reals(value: Any, n: int) -> bool:
-    """Whether ``value`` is a sequence (tuple, list, 1-d array) of exactly ``n`` finite real numbers."""
-    if isinstance(value, (str, bytes)) or not hasattr(value, "__len__") or not hasattr(value, "__getitem__"):
-        return False
-    return len(value) == n and all(_finite_real(value[i]) for i in range(n))
 
 
 def check_field_names(values: Mapping[str, Any]) -> dict[str, Any]:

@@ -1,13 +1,16 @@
-"""Small geometry and validation helpers shared by the environments, controllers and perception.
+"""Validation helpers shared by every layer: finite numbers, vectors and integers, or an error that names the value.
 
-This module imports only NumPy, so that the pure-NumPy parts of the package (controllers, perception
-maths) stay importable without robosuite.
+The ``finite_*`` and ``check_*`` functions raise the package's :class:`~guapo_robosuite.errors.ConfigError` (or the
+error type given) with the argument's name and its value; the ``is_*`` predicates only answer. This module imports
+only NumPy, so that the pure-NumPy parts of the package (controllers, perception maths) stay importable without
+robosuite.
 """
 
 from __future__ import annotations
 
 import math
 import numbers
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -15,12 +18,6 @@ from numpy.typing import ArrayLike, NDArray
 from guapo_robosuite.errors import ConfigError, GuapoError
 
 FloatArray = NDArray[np.float64]
-
-
-def yaw_matrix(yaw_rad: float) -> FloatArray:
-    """Rotation about world z by ``yaw_rad``: R_world_frame, shape (3, 3)."""
-    c, s = math.cos(yaw_rad), math.sin(yaw_rad)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
 def describe(value: object) -> str:
@@ -90,3 +87,20 @@ def check_real(name: str, value: object, *, low: float | None = None, high: floa
         bounds = ([f"{'>' if low_open else '>='} {low}"] if low is not None else []) + (
             [f"<= {high}"] if high is not None else [])
         raise error(f"{name} must be {' and '.join(bounds)}, got {describe(value)}")
+
+
+def is_finite_real(value: Any) -> bool:
+    """Whether ``value`` is a real number (not a bool) within the finite float range (no NaN, inf or huge int)."""
+    if not isinstance(value, numbers.Real) or isinstance(value, bool):
+        return False
+    try:
+        return math.isfinite(value)
+    except OverflowError:  # an int beyond the float range
+        return False
+
+
+def is_finite_reals(value: Any, n: int) -> bool:
+    """Whether ``value`` is a sequence (tuple, list, 1-d array) of exactly ``n`` finite real numbers."""
+    if isinstance(value, (str, bytes)) or not hasattr(value, "__len__") or not hasattr(value, "__getitem__"):
+        return False
+    return len(value) == n and all(is_finite_real(value[i]) for i in range(n))
