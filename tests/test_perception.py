@@ -8,8 +8,8 @@ import cv2
 import numpy as np
 import pytest
 
-from guapo_robosuite.environments.regions import BoxRegion
 from guapo_robosuite.errors import ConfigError, EnvStateError
+from guapo_robosuite.geometry.regions import BoxRegion
 from guapo_robosuite.perception import (
     CalibrationScene,
     CameraIntrinsics,
@@ -118,6 +118,25 @@ def test_look_at_and_scene_view_see_the_box() -> None:
         GlobalCameraView(np.zeros((240, 320, 3), np.uint8), view.intrinsics, np.zeros((4, 4)))
     with pytest.raises(ConfigError, match="up_world"):
         look_at_T_world_cam((0, 0, 1), (0, 0, 0))
+
+
+def test_calibration_scene_is_the_envs_default_geometry() -> None:
+    """CalibrationScene keeps its own copy of the env's default geometry (perception does not import the env):
+    camera, box, table, placement ranges and S_u agree with PegInHoleConfig's defaults."""
+    from guapo_robosuite.environments.config import PegInHoleConfig
+    from guapo_robosuite.environments.peg_in_hole import TABLE_OFFSET_M
+
+    env = PegInHoleConfig()
+    assert (SCENE.width, SCENE.height, SCENE.fovy_deg) == (
+        env.global_camera_width_px, env.global_camera_height_px, env.global_camera_fovy_deg)
+    assert (SCENE.camera_pos_world, SCENE.camera_target_world) == (
+        env.global_camera_pos_world, env.global_camera_target_world)
+    assert SCENE.box_size_m == (env.box_size_xy_m, env.box_size_xy_m, env.box_height_m)
+    assert SCENE.hole_offset_box_m == (0.0, 0.0, env.box_height_m / 2)  # the top face's centre, as env.box_cuboid()
+    assert SCENE.table_top_z_m == TABLE_OFFSET_M[2]
+    assert (SCENE.box_x_range_m, SCENE.box_y_range_m, SCENE.box_yaw_range_rad) == (
+        env.box_x_range_m, env.box_y_range_m, env.box_yaw_range_rad)
+    assert SCENE.S_u_half_extents_m == env.S_u_half_extents_m
 
 
 def test_cuboid_keypoints_order() -> None:

@@ -39,10 +39,10 @@ import cv2
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from guapo_robosuite.environments.config import PegInHoleConfig, _finite_reals
-from guapo_robosuite.environments.regions import BoxRegion
 from guapo_robosuite.errors import ConfigError, EnvStateError
-from guapo_robosuite.geometry import check_int, check_real, describe, yaw_matrix
+from guapo_robosuite.geometry.frames import yaw_matrix
+from guapo_robosuite.geometry.regions import BoxRegion
+from guapo_robosuite.geometry.validation import check_int, check_real, describe, is_finite_reals
 from guapo_robosuite.perception.camera import (
     CameraIntrinsics,
     GlobalCameraView,
@@ -378,14 +378,15 @@ class CalibrationScene:
     """Range of the box centroid's world y, metres."""
     box_yaw_range_rad: tuple[float, float] = (-math.pi / 8, math.pi / 8)
     """Range of the box yaw about world z, radians."""
-    S_u_half_extents_m: tuple[float, float, float] = field(default_factory=lambda: PegInHoleConfig().S_u_half_extents_m)
-    """Half extents of the axis-aligned S_u centred at the hole opening, metres (default: the env's)."""
+    S_u_half_extents_m: tuple[float, float, float] = (0.015, 0.015, 0.04)
+    """Half extents of the axis-aligned S_u centred at the hole opening, metres (default: the env's,
+    ``PegInHoleConfig.S_u_half_extents_m``, which tests/test_perception.py checks it equals)."""
     cuboid: Cuboid = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         for name in ("box_x_range_m", "box_y_range_m", "box_yaw_range_rad"):
             lo_hi = getattr(self, name)
-            if not _finite_reals(lo_hi, 2) or not lo_hi[0] <= lo_hi[1]:
+            if not is_finite_reals(lo_hi, 2) or not lo_hi[0] <= lo_hi[1]:
                 raise ConfigError(f"{name} must be a finite (low, high) pair with low <= high, got {describe(lo_hi)}")
         object.__setattr__(self, "cuboid", Cuboid(np.array(self.box_size_m), np.array(self.hole_offset_box_m)))
 

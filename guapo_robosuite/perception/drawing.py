@@ -14,7 +14,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from guapo_robosuite.environments.regions import BoxRegion
+from guapo_robosuite.geometry.regions import BoxRegion
 from guapo_robosuite.perception.camera import GlobalCameraView, invert_transform, transform_points
 from guapo_robosuite.perception.cuboid import Cuboid
 from guapo_robosuite.perception.estimate import PoseEstimate

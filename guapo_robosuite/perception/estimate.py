@@ -45,8 +45,8 @@ import cv2
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from guapo_robosuite.environments.regions import BoxRegion
 from guapo_robosuite.errors import ConfigError
+from guapo_robosuite.geometry.regions import BoxRegion
 from guapo_robosuite.perception.camera import CameraIntrinsics
 from guapo_robosuite.perception.cuboid import NUM_KEYPOINTS, Cuboid
 from guapo_robosuite.perception.keypoints import sample_keypoint_sets

@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from guapo_robosuite.environments.regions import BoxRegion
+from guapo_robosuite.geometry.regions import BoxRegion
 from guapo_robosuite.perception.estimate import PoseEstimate
 
 
