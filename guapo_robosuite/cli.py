@@ -76,7 +76,7 @@ def _vae_preset_default(field: str) -> Callable[[], str]:
     """The value of ``VAETrainingConfig`` field ``field`` in each ``train-vae --preset``."""
 
     def describe() -> str:
-        from guapo_robosuite.learning.vae import VAETrainingConfig
+        from guapo_robosuite.vae.beta_vae import VAETrainingConfig
 
         return "the --preset's: " + ", ".join(
             f"{name} {_show(getattr(VAETrainingConfig.preset(name), field))}" for name in ("cpu", "paper"))
@@ -84,7 +84,7 @@ def _vae_preset_default(field: str) -> Callable[[], str]:
     return describe
 
 
-_TRAIN_CONFIG = ("guapo_robosuite.learning.training", "TrainConfig")
+_TRAIN_CONFIG = ("guapo_robosuite.training", "TrainConfig")
 _PERCEPTION_CONFIG = ("guapo_robosuite.perception.learned", "PerceptionTrainingConfig")
 
 #: Library names (config fields, function parameters) that differ from the flag of a command (by default a flag
@@ -244,7 +244,7 @@ def cmd_collect(args: argparse.Namespace) -> int:
 
 
 def cmd_train_vae(args: argparse.Namespace) -> int:
-    from guapo_robosuite.learning.vae import VAETrainingConfig, partial_path, train_vae
+    from guapo_robosuite.vae.beta_vae import VAETrainingConfig, partial_path, train_vae
 
     overrides = {k: v for k, v in (("epochs", args.epochs), ("beta", args.beta), ("latent_dim", args.latent)) if v is not None}
     config = VAETrainingConfig.preset(args.preset, **overrides)
@@ -263,7 +263,7 @@ def cmd_train_vae(args: argparse.Namespace) -> int:
 
 
 def cmd_train(args: argparse.Namespace) -> int:
-    from guapo_robosuite.learning.training import TrainConfig, train
+    from guapo_robosuite.training import TrainConfig, train
 
     optional = {
         "detector": args.detector,
@@ -294,7 +294,8 @@ def cmd_train_perception(args: argparse.Namespace) -> int:
     it) or ``--force`` (discard it). Ctrl-C exits with status 130; the partial state stays for ``--resume``."""
     from guapo_robosuite.errors import OutputExistsError
     from guapo_robosuite.fileio import check_output_path
-    from guapo_robosuite.perception.learned import PerceptionTrainingConfig, partial_state_dir, train_perception
+    from guapo_robosuite.perception.learned import PerceptionTrainingConfig
+    from guapo_robosuite.perception.training.learned import partial_state_dir, train_perception
 
     check_output_path(args.out, args.force)
     partial = partial_state_dir(args.out)
@@ -340,7 +341,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def cmd_bench_env(args: argparse.Namespace) -> int:
-    from guapo_robosuite.experiments.benchmarks import bench_env, format_env_bench
+    from guapo_robosuite.benchmarks.env_benchmark import bench_env, format_env_bench
 
     return _run_with_json(
         args,
@@ -350,7 +351,7 @@ def cmd_bench_env(args: argparse.Namespace) -> int:
 
 
 def cmd_bench_train(args: argparse.Namespace) -> int:
-    from guapo_robosuite.experiments.train_benchmark import bench_train, format_train_bench
+    from guapo_robosuite.benchmarks.train_benchmark import bench_train, format_train_bench
 
     return _run_with_json(
         args, lambda: bench_train(args.steps, seed=args.seed, include_naive=not args.skip_naive), format_train_bench
@@ -358,7 +359,7 @@ def cmd_bench_train(args: argparse.Namespace) -> int:
 
 
 def cmd_explore(args: argparse.Namespace) -> int:
-    from guapo_robosuite.experiments.exploration import ExplorationConfig, explore, format_exploration
+    from guapo_robosuite.benchmarks.exploration import ExplorationConfig, explore, format_exploration
 
     config = ExplorationConfig(
         episodes=args.episodes,
@@ -397,9 +398,9 @@ def cmd_probe_latent(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from guapo_robosuite.environments.perception import DETECTORS
     from guapo_robosuite.environments.robots import SUPPORTED_ROBOTS
     from guapo_robosuite.experiments.evaluation import ALL_METHODS, DEFAULT_SCRIPTED_DETECTOR, LEARNED_METHODS, SETTINGS
-    from guapo_robosuite.perception.perceive import DETECTORS
 
     parser = argparse.ArgumentParser(prog="guapo", description="GUAPO on robosuite: evaluate, benchmark, reproduce.")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=_Parser)

@@ -1,12 +1,12 @@
 """Training GUAPO and its learning baselines (§IV-D, §V-A): ``guapo train --method guapo|sac|residual ...``.
 
 The paper's schedule (§IV-D): 60 iterations × 2 episodes × at most 1000 steps (20 Hz), episodes ending at success.
-Each env step applies the switch of eq. 2 (:class:`~guapo_robosuite.learning.hybrid_env.GuapoEnv`); where π_RL
+Each env step applies the switch of eq. 2 (:class:`~guapo_robosuite.guapo.hybrid_env.GuapoEnv`); where π_RL
 acts next, the 64×64 wrist image is rendered and encoded once with the frozen β-VAE (§IV-C). Steps are folded into π_RL's decision transitions
-(:class:`~guapo_robosuite.learning.replay.DecisionTransitions`: a π_RL step and the π_MB stretch after it form one
+(:class:`~guapo_robosuite.sac.replay.DecisionTransitions`: a π_RL step and the π_MB stretch after it form one
 k-step transition with discount γᵏ, so every reward enters the buffer and the critic bootstraps only at states where
 π_RL acts), stored with the *executed* action (§III-C,
-:class:`~guapo_robosuite.learning.replay.ExecutedActionReplayBuffer`); each stored transition is followed by
+:class:`~guapo_robosuite.sac.replay.ExecutedActionReplayBuffer`); each stored transition is followed by
 ``gradient_steps`` SAC updates once ``learning_starts`` env steps have been taken.
 
 The loop is written here, not SB3's ``learn()``: ``learn`` counts steps, not episodes, and its callback can only
@@ -18,7 +18,7 @@ Output folder ``DIR``::
     vae.pt            a copy of the frozen β-VAE used (the run is self-contained; SHA-256 in meta.json)
     progress.csv      one row per iteration (see :data:`PROGRESS_COLUMNS`)
     tb/               TensorBoard logs (SAC losses, entropy coefficient, per-iteration metrics)
-    checkpoints/...   the latest checkpoint (every iteration; the last one is the final state), see ``checkpoint.py``
+    checkpoints/...   the latest checkpoint (every iteration; the last one is the final state), see sac/checkpoint.py
     latest.json       pointer to it
 
 **Resume.** Checkpoints are taken at iteration boundaries (no episode in flight) and hold every state that the
@@ -60,17 +60,10 @@ from stable_baselines3.common.logger import configure
 from tqdm import tqdm
 
 from guapo_robosuite.controllers.attractor import Attractor, AttractorConfig
+from guapo_robosuite.environments.perception import DETECTORS, EnvPerception
 from guapo_robosuite.errors import ConfigError, DataFileError, OutputExistsError
 from guapo_robosuite.fileio import atomic_write_bytes, remove_stale_temp_files
-from guapo_robosuite.learning.checkpoint import (
-    CHECKPOINTS_DIR,
-    LATEST,
-    read_meta,
-    resolve_checkpoint,
-    restore_sac,
-    save_checkpoint,
-)
-from guapo_robosuite.learning.hybrid_env import (
+from guapo_robosuite.guapo.hybrid_env import (
     MODES,
     REPLAY_ACTION_KEY,
     GuapoEnv,
@@ -78,9 +71,16 @@ from guapo_robosuite.learning.hybrid_env import (
     Localization,
     box_pose_of,
 )
-from guapo_robosuite.learning.replay import DISCOUNT_KEY, DecisionTransitions, ExecutedActionReplayBuffer
 from guapo_robosuite.perception.detectors import EstimatorConfig
-from guapo_robosuite.perception.perceive import DETECTORS, EnvPerception
+from guapo_robosuite.sac.checkpoint import (
+    CHECKPOINTS_DIR,
+    LATEST,
+    read_meta,
+    resolve_checkpoint,
+    restore_sac,
+    save_checkpoint,
+)
+from guapo_robosuite.sac.replay import DISCOUNT_KEY, DecisionTransitions, ExecutedActionReplayBuffer
 
 VAE_COPY = "vae.pt"
 PROGRESS = "progress.csv"
@@ -183,7 +183,7 @@ class TrainConfig:
     al., ICLR 2023), so exploratory steps are correlated in time and the tip sweeps across Ŝ_u instead of jittering
     in place. The SAC update is unchanged. The measurements behind the default are in docs/results/learning_fixes.md."""
     fast_update: bool = True
-    """Run SAC's gradient update through :func:`~guapo_robosuite.learning.fast_sac.fast_train`: SB3's maths with
+    """Run SAC's gradient update through :func:`~guapo_robosuite.sac.fast_sac.fast_train`: SB3's maths with
     fewer Python-level tensor ops and a fused Adam (parameters agree with SB3's update to ~1e-8; with
     ``fused_adam=False`` bit for bit). False uses SB3's own ``SAC.train``."""
 
@@ -305,7 +305,7 @@ def attractor_for(config: TrainConfig) -> Attractor | None:
 
 def build_sac(config: TrainConfig, env: GuapoEnv) -> SAC:
     """SB3 SAC rebuilt from the config (the checkpoint's states are loaded into it, never unpickled)."""
-    from guapo_robosuite.learning.fast_sac import FastSAC
+    from guapo_robosuite.sac.fast_sac import FastSAC
 
     model = (FastSAC if config.fast_update else SAC)(
         "MlpPolicy",
@@ -386,7 +386,7 @@ def train(config: TrainConfig, out_dir: str | Path, resume: bool = False, progre
     """
     if not isinstance(config, TrainConfig):
         raise ConfigError(f"config must be a TrainConfig, got {type(config).__name__}")
-    from guapo_robosuite.learning.vae import FrozenEncoder
+    from guapo_robosuite.vae.beta_vae import FrozenEncoder
 
     out = Path(out_dir)
     if out.exists() and not out.is_dir():

@@ -50,7 +50,7 @@ def vae_file(tmp_path_factory: pytest.TempPathFactory) -> str:
     """A β-VAE checkpoint with random weights in train_vae's file format; enough to exercise training."""
     import torch
 
-    from guapo_robosuite.learning.vae import CHECKPOINT_FORMAT, CHECKPOINT_VERSION, BetaVAE, VAETrainingConfig
+    from guapo_robosuite.vae.beta_vae import CHECKPOINT_FORMAT, CHECKPOINT_VERSION, BetaVAE, VAETrainingConfig
 
     torch.manual_seed(0)
     cfg = VAETrainingConfig.preset("cpu")

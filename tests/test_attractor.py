@@ -12,8 +12,8 @@ from numpy.typing import NDArray
 from guapo_robosuite.controllers.attractor import Attractor, AttractorConfig, box_signed_distance
 from guapo_robosuite.controllers.policy import Policy
 from guapo_robosuite.controllers.scripted import MBPolicy, mb_perfect, mb_rand_perfect
-from guapo_robosuite.environments.regions import BoxRegion
 from guapo_robosuite.errors import ActionError, ConfigError
+from guapo_robosuite.geometry.regions import BoxRegion
 
 FloatArray = NDArray[np.float64]
 

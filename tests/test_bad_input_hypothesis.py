@@ -28,18 +28,18 @@ from hypothesis import strategies as st
 from guapo_robosuite.controllers.attractor import Attractor, AttractorConfig
 from guapo_robosuite.demos import DemoFile, DemoWriter
 from guapo_robosuite.environments import PegInHole, PegInHoleConfig
-from guapo_robosuite.environments.regions import BoxRegion
+from guapo_robosuite.environments.perception import DETECTORS
 from guapo_robosuite.errors import ActionError, ConfigError, DataFileError
 from guapo_robosuite.experiments.study import PRESETS as STUDY_PRESETS
 from guapo_robosuite.experiments.study import StudyPreset, get_preset
-from guapo_robosuite.learning.hybrid_env import MODES, HybridController, HybridEnvConfig
-from guapo_robosuite.learning.training import TrainConfig
-from guapo_robosuite.learning.vae import PRESETS as VAE_PRESETS
-from guapo_robosuite.learning.vae import VAETrainingConfig
+from guapo_robosuite.geometry.regions import BoxRegion
+from guapo_robosuite.guapo.hybrid_env import MODES, HybridController, HybridEnvConfig
 from guapo_robosuite.perception.detectors import EstimatorConfig, SimulatedDetectorConfig
 from guapo_robosuite.perception.learned import PerceptionTrainingConfig
-from guapo_robosuite.perception.perceive import DETECTORS
 from guapo_robosuite.perception.pnp import SUPPORTED_FLAGS
+from guapo_robosuite.training import TrainConfig
+from guapo_robosuite.vae.beta_vae import PRESETS as VAE_PRESETS
+from guapo_robosuite.vae.beta_vae import VAETrainingConfig
 
 SWEEP = settings(max_examples=250, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 VALID = settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])

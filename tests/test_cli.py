@@ -256,7 +256,7 @@ def test_every_option_shows_its_default_in_help() -> None:
 
 
 def test_help_shows_the_config_defaults_the_options_leave_to_the_config(monkeypatch: pytest.MonkeyPatch) -> None:
-    from guapo_robosuite.learning.training import TrainConfig
+    from guapo_robosuite.training import TrainConfig
 
     monkeypatch.setenv("COLUMNS", "300")
     parsers = _leaf_parsers(build_parser())
@@ -276,7 +276,7 @@ def test_evaluate_uses_the_detector_the_checkpoint_was_trained_with(
     # train's default detector (TrainConfig's: learned), stored in the checkpoint's meta.json
     assert main(["train", "--method", "sac", "--vae", vae_file, "--iterations", "1", "--episodes-per-iteration", "1",
                  "--horizon", "10", "--out", str(run)]) == 0
-    from guapo_robosuite.learning.checkpoint import read_meta, resolve_checkpoint
+    from guapo_robosuite.sac.checkpoint import read_meta, resolve_checkpoint
 
     assert read_meta(resolve_checkpoint(run))["config"]["detector"] == "learned"
     evaluate = ["evaluate", "--method", "sac", "--checkpoint", str(run), "--setting", "moved", "--trials", "1",

@@ -12,9 +12,9 @@ from gymnasium import spaces
 from stable_baselines3 import SAC
 from stable_baselines3.common.logger import configure
 
-from guapo_robosuite.learning.fast_sac import FastSAC, fast_train, fast_train_unsupported_reason
-from guapo_robosuite.learning.hybrid_env import REPLAY_ACTION_KEY
-from guapo_robosuite.learning.replay import ExecutedActionReplayBuffer
+from guapo_robosuite.guapo.hybrid_env import REPLAY_ACTION_KEY
+from guapo_robosuite.sac.fast_sac import FastSAC, fast_train, fast_train_unsupported_reason
+from guapo_robosuite.sac.replay import ExecutedActionReplayBuffer
 
 OBS_DIM, ACT_DIM, N_TRANSITIONS, BATCH = 71, 3, 600, 64
 LOSS_KEYS = ("train/critic_loss", "train/actor_loss", "train/ent_coef", "train/ent_coef_loss", "train/learning_rate")

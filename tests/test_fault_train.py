@@ -31,8 +31,8 @@ import numpy as np
 import pytest
 import torch
 
-from guapo_robosuite.learning.checkpoint import LATEST, load_policy_state, read_meta, resolve_checkpoint
-from guapo_robosuite.learning.training import PROGRESS_COLUMNS, TrainConfig, train
+from guapo_robosuite.sac.checkpoint import LATEST, load_policy_state, read_meta, resolve_checkpoint
+from guapo_robosuite.training import PROGRESS_COLUMNS, TrainConfig, train
 
 REPO = Path(__file__).resolve().parents[1]
 WALL = {"wall_time_s", "total_wall_time_s"}
@@ -62,7 +62,7 @@ def _api_command(vae: str, out: Path, resume: bool) -> list[str]:
     # resume=True on the first call too, as the study's learned jobs do (it starts the run if there is none)
     script = textwrap.dedent(
         f"""
-        from guapo_robosuite.learning.training import TrainConfig, train
+        from guapo_robosuite.training import TrainConfig, train
         train(TrainConfig(vae_path={vae!r}, **{API_SETTINGS!r}), {str(out)!r}, resume=True, progress=False)
         """
     )

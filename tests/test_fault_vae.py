@@ -1,4 +1,4 @@
-"""Interrupting and resuming `guapo train-vae` (guapo_robosuite.learning.vae): SIGKILL, config/dataset mismatch, bad resume files."""
+"""Interrupting and resuming `guapo train-vae` (guapo_robosuite.vae): SIGKILL, config/dataset mismatch, bad resume files."""
 
 from __future__ import annotations
 
@@ -16,11 +16,11 @@ import numpy as np
 import pytest
 import torch
 
-import guapo_robosuite.learning.vae as vae_module
+import guapo_robosuite.vae.beta_vae as vae_module
 from guapo_robosuite.cli import main
 from guapo_robosuite.demos.hdf5_format import DemoWriter
 from guapo_robosuite.errors import ConfigError, DataFileError, OutputExistsError
-from guapo_robosuite.learning.vae import (
+from guapo_robosuite.vae.beta_vae import (
     PARTIAL_FORMAT,
     VAETrainingConfig,
     load_checkpoint,

@@ -13,9 +13,9 @@ import pytest
 import robosuite
 
 from guapo_robosuite.environments import PegInHole
+from guapo_robosuite.environments.perception import EnvPerception
 from guapo_robosuite.experiments.evaluation import evaluate
 from guapo_robosuite.experiments.perception_evaluation import evaluate_perception
-from guapo_robosuite.perception.perceive import EnvPerception
 
 
 @pytest.fixture(scope="module")

@@ -18,13 +18,11 @@ from guapo_robosuite.perception.keypoints import belief_to_image_gaussian, fit_g
 from guapo_robosuite.perception.learned import (
     DEFAULT_WEIGHTS,
     FORMAT_VERSION,
-    VAL_ENV_SEED_BASE,
     LearnedDetector,
     PerceptionTrainingConfig,
-    keypoint_targets,
     load_checkpoint,
-    train_perception,
 )
+from guapo_robosuite.perception.training.learned import VAL_ENV_SEED_BASE, keypoint_targets, train_perception
 
 #: An env seed used neither for the training renders (numpy seeds [seed, 0/1]) nor for validation
 #: (VAL_ENV_SEED_BASE + seed).

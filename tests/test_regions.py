@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from guapo_robosuite.environments.regions import BoxRegion
 from guapo_robosuite.errors import ConfigError
+from guapo_robosuite.geometry.regions import BoxRegion
 
 
 def test_contains_point_and_batch() -> None:

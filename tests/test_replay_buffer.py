@@ -10,12 +10,12 @@ import torch
 from gymnasium import spaces
 
 import guapo_robosuite  # noqa: F401  (registers PegInHole)
-from guapo_robosuite.environments.regions import BoxRegion
+from guapo_robosuite.environments.perception import EnvPerception
 from guapo_robosuite.errors import EnvStateError
-from guapo_robosuite.learning.hybrid_env import REPLAY_ACTION_KEY, GuapoEnv, HybridEnvConfig, Localization, box_pose_of
-from guapo_robosuite.learning.replay import ExecutedActionReplayBuffer
-from guapo_robosuite.learning.vae import BetaVAE, FrozenEncoder
-from guapo_robosuite.perception.perceive import EnvPerception
+from guapo_robosuite.geometry.regions import BoxRegion
+from guapo_robosuite.guapo.hybrid_env import REPLAY_ACTION_KEY, GuapoEnv, HybridEnvConfig, Localization, box_pose_of
+from guapo_robosuite.sac.replay import ExecutedActionReplayBuffer
+from guapo_robosuite.vae.beta_vae import BetaVAE, FrozenEncoder
 
 torch.set_num_threads(1)
 
@@ -91,7 +91,7 @@ def test_mb_and_rl_steps_through_the_wrapper() -> None:
 # ------------------------------------------------------------------------------------------------
 def _fold(gamma: float, steps: list[tuple[bool, float, bool]], end: str = "none"):
     """Feed DecisionTransitions with (rl_acted, reward, rl_next) steps; o_t = t; returns the transitions."""
-    from guapo_robosuite.learning.replay import DecisionTransitions
+    from guapo_robosuite.sac.replay import DecisionTransitions
 
     folder = DecisionTransitions(gamma)
     out = []
@@ -134,8 +134,8 @@ def test_the_buffer_samples_each_transitions_own_discount_into_sacs_target() -> 
     """SB3's SAC.train and fast_train both bootstrap with γᵏ: a k-step transition's target is r + γᵏ V(s')."""
     from stable_baselines3 import SAC
 
-    from guapo_robosuite.learning.fast_sac import fast_train
-    from guapo_robosuite.learning.replay import DISCOUNT_KEY
+    from guapo_robosuite.sac.fast_sac import fast_train
+    from guapo_robosuite.sac.replay import DISCOUNT_KEY
 
     buf = make_buffer(size=10)
     obs = np.zeros((1, 4), np.float32)
@@ -181,7 +181,7 @@ def test_the_buffer_samples_each_transitions_own_discount_into_sacs_target() -> 
 
 
 def test_discounts_survive_the_checkpoint_arrays() -> None:
-    from guapo_robosuite.learning.replay import DISCOUNT_KEY
+    from guapo_robosuite.sac.replay import DISCOUNT_KEY
 
     buf = make_buffer(size=5)
     o = np.zeros((1, 4), np.float32)

@@ -245,10 +245,10 @@ def test_demos_record_the_arm_they_were_collected_with(tmp_path: Path) -> None:
 
 
 def test_the_learned_methods_refuse_an_arm_without_seven_joints() -> None:
-    from guapo_robosuite.learning import FrozenEncoder
-    from guapo_robosuite.learning.hybrid_env import GuapoEnv
+    from guapo_robosuite.environments.perception import EnvPerception
+    from guapo_robosuite.guapo.hybrid_env import GuapoEnv
     from guapo_robosuite.models import default_vae_path
-    from guapo_robosuite.perception.perceive import EnvPerception
+    from guapo_robosuite.vae import FrozenEncoder
 
     env = robosuite.make("PegInHole", robots="UR5e", horizon=10)
     with pytest.raises(ConfigError, match="7 joint velocities.*UR5e has 6 joints"):

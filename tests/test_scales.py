@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from guapo_robosuite.environments.regions import BoxRegion
 from guapo_robosuite.errors import ConfigError
-from guapo_robosuite.learning.hybrid_env import HybridController, HybridEnvConfig, Localization
-from guapo_robosuite.learning.training import TrainConfig
+from guapo_robosuite.geometry.regions import BoxRegion
+from guapo_robosuite.guapo.hybrid_env import HybridController, HybridEnvConfig, Localization
 from guapo_robosuite.perception.cuboid import Cuboid
 from guapo_robosuite.perception.detectors import EstimatorConfig, KeypointPoseEstimator, SimulatedDetector
+from guapo_robosuite.training import TrainConfig
 
 
 def _controller(mode: str, scale: float) -> HybridController:
@@ -60,7 +60,7 @@ def test_covariance_scale_multiplies_the_fitted_covariances() -> None:
 
 
 def test_guapo_pi_mb_uses_the_configured_funnel_slope_and_the_baselines_keep_mb_dope_s() -> None:
-    from guapo_robosuite.learning.training import attractor_for
+    from guapo_robosuite.training import attractor_for
 
     guapo = attractor_for(TrainConfig(vae_path="x", method="guapo", attractor_funnel_slope=0.7))
     assert guapo is not None and guapo.config.funnel_slope == 0.7

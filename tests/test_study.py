@@ -28,7 +28,7 @@ from guapo_robosuite.experiments.reporting import table_rows, write_table
 from guapo_robosuite.experiments.statistics import mean_ci
 from guapo_robosuite.experiments.study import PRESETS, StudyPreset, get_preset, plan_jobs, reproduce
 from guapo_robosuite.experiments.videos import PANEL_PX, frame_count
-from guapo_robosuite.learning.training import training_episode_seed
+from guapo_robosuite.training import training_episode_seed
 
 SEEDS = 1
 FILES = ("table.md", "table.csv", "table.json", "curves.png", "generalisation.md", "generalisation.json",

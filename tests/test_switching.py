@@ -13,17 +13,17 @@ import torch
 import guapo_robosuite  # noqa: F401  (registers PegInHole)
 from guapo_robosuite.controllers.attractor import Attractor
 from guapo_robosuite.controllers.scripted import MBPolicy
-from guapo_robosuite.environments.regions import BoxRegion
+from guapo_robosuite.environments.perception import EnvPerception
 from guapo_robosuite.errors import ActionError, ConfigError, EnvStateError
-from guapo_robosuite.learning.hybrid_env import (
+from guapo_robosuite.geometry.regions import BoxRegion
+from guapo_robosuite.guapo.hybrid_env import (
     GuapoEnv,
     HybridController,
     HybridEnvConfig,
     Localization,
     box_pose_of,
 )
-from guapo_robosuite.learning.vae import BetaVAE, FrozenEncoder
-from guapo_robosuite.perception.perceive import EnvPerception
+from guapo_robosuite.vae.beta_vae import BetaVAE, FrozenEncoder
 
 torch.set_num_threads(1)
 

@@ -6,9 +6,9 @@ import json
 
 import pytest
 
+from guapo_robosuite import training
+from guapo_robosuite.benchmarks.train_benchmark import BUCKETS, bench_train, format_train_bench
 from guapo_robosuite.errors import ConfigError
-from guapo_robosuite.experiments.train_benchmark import BUCKETS, bench_train, format_train_bench
-from guapo_robosuite.learning import training
 
 
 def test_bench_train_tiny() -> None:

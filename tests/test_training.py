@@ -14,9 +14,9 @@ import torch
 import guapo_robosuite  # noqa: F401  (registers PegInHole)
 from guapo_robosuite.errors import ConfigError, DataFileError, OutputExistsError
 from guapo_robosuite.experiments.evaluation import run_episode
-from guapo_robosuite.learning.checkpoint import resolve_checkpoint
-from guapo_robosuite.learning.evaluation_methods import load_learned_method
-from guapo_robosuite.learning.training import PROGRESS_COLUMNS, TrainConfig, train
+from guapo_robosuite.experiments.learned_methods import load_learned_method
+from guapo_robosuite.sac.checkpoint import resolve_checkpoint
+from guapo_robosuite.training import PROGRESS_COLUMNS, TrainConfig, train
 
 torch.set_num_threads(1)
 WALL = {"wall_time_s", "total_wall_time_s"}
@@ -158,7 +158,7 @@ def test_guapo_learns_to_insert_with_the_simulated_detector(vae_file: str, tmp_p
 
 def test_pink_exploration_noise_is_seeded_and_correlated_in_time() -> None:
     """exploration_noise="pink": ε per episode from its seed, unit variance per axis, strongly correlated step to step."""
-    from guapo_robosuite.learning.training import _exploration_noise
+    from guapo_robosuite.training import _exploration_noise
 
     cfg = TrainConfig(exploration_noise="pink", horizon=1000)
     a, b, c = (_exploration_noise(cfg, s) for s in (1, 1, 2))

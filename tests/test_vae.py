@@ -1,4 +1,4 @@
-"""The β-VAE (guapo_robosuite.learning.vae): tiny training, checkpoint format, frozen encoder, config errors."""
+"""The β-VAE (guapo_robosuite.vae.beta_vae): tiny training, checkpoint format, frozen encoder, config errors."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import torch
 
 from guapo_robosuite.demos.hdf5_format import IMAGE_KEY, Demo, DemoWriter, file_sha256
 from guapo_robosuite.errors import ConfigError, DataFileError, OutputExistsError
-from guapo_robosuite.learning.vae import (
+from guapo_robosuite.vae.beta_vae import (
     CHECKPOINT_FORMAT,
     FrozenEncoder,
     VAETrainingConfig,

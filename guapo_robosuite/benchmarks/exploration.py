@@ -28,16 +28,16 @@ import numpy as np
 
 from guapo_robosuite.controllers.attractor import Attractor, AttractorConfig
 from guapo_robosuite.environments.config import PegInHoleConfig
-from guapo_robosuite.environments.regions import BoxRegion
 from guapo_robosuite.errors import ConfigError
-from guapo_robosuite.geometry import yaw_matrix
+from guapo_robosuite.geometry.frames import yaw_matrix
+from guapo_robosuite.geometry.regions import BoxRegion
 
 #: The tip counts as over the opening below this height above it, metres (one 20 Hz step of a 0.1 action).
 OVER_OPENING_HEIGHT_M = 0.005
 
 
 def _defaults() -> tuple[float, float]:
-    from guapo_robosuite.learning.training import TrainConfig
+    from guapo_robosuite.training import TrainConfig
 
     train = TrainConfig(vae_path="")
     return train.rl_action_scale, train.attractor_funnel_slope
@@ -96,7 +96,7 @@ def explore(config: ExplorationConfig | None = None) -> dict[str, Any]:
     import robosuite
 
     import guapo_robosuite  # noqa: F401  (registers PegInHole)
-    from guapo_robosuite.learning.hybrid_env import HybridController, Localization
+    from guapo_robosuite.guapo.hybrid_env import HybridController, Localization
 
     cfg = config if config is not None else ExplorationConfig()
     s = cfg.resolved

@@ -1,6 +1,6 @@
 """``guapo dev bench train``: GUAPO training speed, its time split, and the naive pipeline measured in the same run.
 
-**GUAPO** (:func:`bench_train`): the real trainer, :func:`guapo_robosuite.learning.training.train`, runs ``steps``
+**GUAPO** (:func:`bench_train`): the real trainer, :func:`guapo_robosuite.training.train`, runs ``steps``
 env steps (``iterations × 1 episode × horizon``, horizon ≤ 1000; an episode ends early only at success) into a
 temporary folder, with per-step timers put around the pieces *at benchmark time*, without editing them: the
 trainer's ``make_env`` / ``build_sac`` / ``_run_episode`` module attributes are swapped, for the duration of the
@@ -30,7 +30,7 @@ trained end to end on the raw 64×64 wrist images, SB3 defaults otherwise (batch
 same ``learning_starts`` and a buffer sized to the run, with the same torch thread count as GUAPO.
 ``ratio_vs_naive`` = GUAPO's update-phase steps/s ÷ the naive pipeline's update-phase steps/s.
 
-**Update micro-benchmark** (same call): SB3's ``SAC.train`` against :func:`~guapo_robosuite.learning.fast_sac.
+**Update micro-benchmark** (same call): SB3's ``SAC.train`` against :func:`~guapo_robosuite.sac.fast_sac.
 fast_train` on the same 71-d GUAPO-sized networks and a filled buffer, interleaved in blocks, median ms per update.
 """
 
@@ -51,7 +51,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from guapo_robosuite.geometry import check_int
+from guapo_robosuite.geometry.validation import check_int
 
 #: Timed buckets of one GUAPO training step, in the order they are reported.
 BUCKETS: tuple[str, ...] = ("physics", "render", "encoder", "sac_update", "policy", "reset", "rest")
@@ -77,7 +77,7 @@ class _Timers:
 
 def write_random_vae(path: Path, seed: int = 0) -> Path:
     """A β-VAE checkpoint with seeded random weights (``cpu`` preset architecture), loadable by ``FrozenEncoder``."""
-    from guapo_robosuite.learning import vae
+    from guapo_robosuite.vae import beta_vae as vae
 
     torch.manual_seed(seed)
     cfg = vae.VAETrainingConfig()
@@ -124,7 +124,7 @@ class _TimedEncoder:
 @contextlib.contextmanager
 def _instrumented_trainer(timers: _Timers, fast_update: bool) -> Iterator[None]:
     """Swap ``training.make_env`` / ``build_sac`` / ``_run_episode`` for timed versions, restored on exit."""
-    from guapo_robosuite.learning import training
+    from guapo_robosuite import training
 
     orig_make_env, orig_build_sac, orig_run_episode = training.make_env, training.build_sac, training._run_episode
     sec = timers.seconds
@@ -206,7 +206,7 @@ def _schedule(steps: int) -> tuple[int, int]:
 
 
 def _bench_guapo(steps: int, seed: int, learning_starts: int, fast_update: bool, torch_threads: int) -> dict[str, Any]:
-    from guapo_robosuite.learning.training import TrainConfig, train
+    from guapo_robosuite.training import TrainConfig, train
 
     iterations, horizon = _schedule(steps)
     timers = _Timers()
@@ -371,7 +371,7 @@ def bench_update(reps: int = 20, blocks: int = 5, seed: int = 0, threads: tuple[
     The variants run interleaved in ``blocks`` blocks of ``reps`` updates each (the machine is shared), for each
     torch thread count in ``threads``.
     """
-    from guapo_robosuite.learning.fast_sac import fast_train
+    from guapo_robosuite.sac.fast_sac import fast_train
 
     variants: dict[str, Callable[[Any], None]] = {
         "sb3": lambda m: m.train(1, 256),
@@ -426,7 +426,7 @@ def bench_train(
         include_naive: also measure the naive pipeline (stock SB3 MultiInputPolicy on raw images) in this call.
         naive_steps: its env steps (default min(steps, 200): it is slow; its rate is a per-step steady state).
         learning_starts: warm-up steps without updates, for both pipelines (default min(1000, steps // 10)).
-        fast_update: GUAPO's SAC update by :func:`~guapo_robosuite.learning.fast_sac.fast_train` (same maths) or
+        fast_update: GUAPO's SAC update by :func:`~guapo_robosuite.sac.fast_sac.fast_train` (same maths) or
             SB3's ``SAC.train``.
         torch_threads: torch CPU threads of both pipelines.
         update_reps: updates per block of the SB3-vs-fast update micro-benchmark (0: skip it).

@@ -58,10 +58,11 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from guapo_robosuite.errors import ActionError, ConfigError
-from guapo_robosuite.geometry import finite_scalar, finite_vector, yaw_matrix
+from guapo_robosuite.geometry.frames import yaw_matrix
+from guapo_robosuite.geometry.validation import finite_scalar, finite_vector
 
 if TYPE_CHECKING:  # imported only for typing: importing controllers stays light (pure NumPy)
-    from guapo_robosuite.environments.regions import BoxRegion
+    from guapo_robosuite.geometry.regions import BoxRegion
 
 FloatArray = NDArray[np.float64]
 
@@ -172,7 +173,7 @@ class Attractor:
     """Target attractor with approach from above and box barriers (paper §III-B, §IV-B).
 
     See the module docstring for the formulas. ``obstacles`` are the (over-approximated) obstacle
-    sets Ŝ_u^obst to be kept out of, as :class:`~guapo_robosuite.environments.regions.BoxRegion`.
+    sets Ŝ_u^obst to be kept out of, as :class:`~guapo_robosuite.geometry.regions.BoxRegion`.
     """
 
     def __init__(self, config: AttractorConfig | None = None, obstacles: Sequence[BoxRegion] = ()) -> None:

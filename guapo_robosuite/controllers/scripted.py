@@ -27,7 +27,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from guapo_robosuite.controllers.attractor import Attractor, FloatArray
 from guapo_robosuite.errors import ActionError, ConfigError
-from guapo_robosuite.geometry import finite_scalar, finite_vector
+from guapo_robosuite.geometry.validation import finite_scalar, finite_vector
 
 #: Observation key of the peg tip position, world frame, metres, (3,).
 PEG_TIP_KEY = "peg_tip_pos"

@@ -1,10 +1,18 @@
-"""The PegInHole task: robosuite env, its config, its regions and its gymnasium interface."""
+"""The PegInHole task: the robosuite env, its config and parts, perception run on it, and its gymnasium interface.
+
+* :mod:`~guapo_robosuite.environments.peg_in_hole`: the env (§IV); its config :mod:`~.config`, its models
+  (:mod:`~.objects`, :mod:`~.robots`), cameras and renderers (:mod:`~.cameras`, :mod:`~.rendering`).
+* :mod:`~guapo_robosuite.environments.perception`: :class:`EnvPerception`, the perception pipeline run on the env's
+  workspace camera (Algorithm 1's "Run perception", §III-A); :mod:`~.estimates`: the env's Ŝ_u, μ̂_hole and σ.
+* :mod:`~guapo_robosuite.environments.gym_env`: the gymnasium interface.
+
+The task's regions are :class:`~guapo_robosuite.geometry.regions.BoxRegion` objects (a layer below).
+"""
 
 from guapo_robosuite.environments.config import PegInHoleConfig
 from guapo_robosuite.environments.estimates import HOLE_POS_ESTIMATE_KEY, HOLE_POS_STD_KEY
 from guapo_robosuite.environments.gym_env import DEFAULT_OBS_KEYS, GYM_ENV_ID, WRIST_IMAGE_KEY, PegInHoleGymEnv
 from guapo_robosuite.environments.peg_in_hole import PegInHole
-from guapo_robosuite.environments.regions import BoxRegion
 
 __all__ = ["DEFAULT_OBS_KEYS", "GYM_ENV_ID", "HOLE_POS_ESTIMATE_KEY", "HOLE_POS_STD_KEY", "WRIST_IMAGE_KEY",
-           "BoxRegion", "PegInHole", "PegInHoleConfig", "PegInHoleGymEnv"]
+           "PegInHole", "PegInHoleConfig", "PegInHoleGymEnv"]

@@ -15,11 +15,11 @@ import numpy as np
 from numpy.typing import NDArray
 from robosuite.utils.observables import Observable, sensor
 
-from guapo_robosuite.environments.regions import BoxRegion
+from guapo_robosuite.geometry.regions import BoxRegion
 
 if TYPE_CHECKING:
     from guapo_robosuite.environments.peg_in_hole import PegInHole
-    from guapo_robosuite.perception.perceive import EnvPerception
+    from guapo_robosuite.environments.perception import EnvPerception
 
 FloatArray = NDArray[np.float64]
 
@@ -55,7 +55,7 @@ def perception_seed(env_seed: int | None) -> int | None:
 
 def make_perception(env: PegInHole, env_seed: int | None) -> EnvPerception:
     """The simulated-detector perception of ``env`` ('simulated_perception')."""
-    from guapo_robosuite.perception.perceive import EnvPerception
+    from guapo_robosuite.environments.perception import EnvPerception
 
     return EnvPerception(env, "simulated", seed=perception_seed(env_seed))
 

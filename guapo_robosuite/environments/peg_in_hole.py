@@ -46,7 +46,6 @@ from guapo_robosuite.environments.cameras import (
 )
 from guapo_robosuite.environments.config import PegInHoleConfig, check_field_names, reward_shaping_overrides
 from guapo_robosuite.environments.objects import HoleBoxObject, make_peg
-from guapo_robosuite.environments.regions import BoxRegion
 from guapo_robosuite.environments.rendering import (
     ROBOT_VISUAL_GROUP,
     CameraRenderer,
@@ -56,13 +55,14 @@ from guapo_robosuite.environments.rendering import (
 )
 from guapo_robosuite.environments.robots import adapt_robot_model, check_robots, resolve_init_qpos
 from guapo_robosuite.errors import ActionError, ConfigError, EnvStateError
-from guapo_robosuite.geometry import finite_scalar, finite_vector
+from guapo_robosuite.geometry.regions import BoxRegion
+from guapo_robosuite.geometry.validation import finite_scalar, finite_vector
 
 if TYPE_CHECKING:
+    from guapo_robosuite.environments.perception import EnvPerception
     from guapo_robosuite.perception.camera import GlobalCameraView
     from guapo_robosuite.perception.cuboid import Cuboid
     from guapo_robosuite.perception.estimate import PoseEstimate
-    from guapo_robosuite.perception.perceive import EnvPerception
 
 FloatArray = NDArray[np.float64]
 

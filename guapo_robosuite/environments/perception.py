@@ -12,8 +12,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from guapo_robosuite.environments.regions import BoxRegion
 from guapo_robosuite.errors import ConfigError
+from guapo_robosuite.geometry.regions import BoxRegion
 from guapo_robosuite.perception.camera import GlobalCameraView
 from guapo_robosuite.perception.cuboid import Cuboid
 from guapo_robosuite.perception.detectors import Detector, EstimatorConfig, KeypointPoseEstimator, SimulatedDetector

@@ -24,10 +24,10 @@ from tqdm import tqdm
 from guapo_robosuite.controllers.policy import Policy
 from guapo_robosuite.controllers.scripted import DOPE_NOISE_STD_M, MBPolicy
 from guapo_robosuite.environments.peg_in_hole import PegInHole
+from guapo_robosuite.environments.perception import DETECTORS, EnvPerception
 from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.perception.estimate import PoseEstimate
 from guapo_robosuite.perception.metrics import trial_record
-from guapo_robosuite.perception.perceive import DETECTORS, EnvPerception
 
 #: Called after each reset, before the first action: sets targets, runs perception, fills Ŝ_u.
 EpisodeSetup = Callable[[PegInHole, int], None]
@@ -119,7 +119,7 @@ def make_method(
     if name in LEARNED_METHODS:
         if checkpoint is None:
             raise ConfigError(f"method {name!r} is trained: pass checkpoint (the `guapo train` output folder)")
-        from guapo_robosuite.learning.evaluation_methods import load_learned_method
+        from guapo_robosuite.experiments.learned_methods import load_learned_method
 
         return load_learned_method(name, checkpoint, env, detector, setting=setting)  # type: ignore[arg-type]
     if checkpoint is not None:

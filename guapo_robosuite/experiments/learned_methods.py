@@ -4,7 +4,7 @@
 stored config and weights (no pickle), and returns a ``Method`` whose
 
 * ``policy.predict(obs)`` takes the robosuite observation dict of ``env.step`` and applies the same switch as in
-  training (:class:`~guapo_robosuite.learning.hybrid_env.HybridController`; eq. 2 for GUAPO), encoding the wrist
+  training (:class:`~guapo_robosuite.guapo.hybrid_env.HybridController`; eq. 2 for GUAPO), encoding the wrist
   image with the run's frozen β-VAE only when π_RL acts; the RL action is the deterministic (mean) SAC action;
 * ``setup(env, episode_seed)`` forms Ŝ_u and μ̂_hole for the episode, in one of two settings:
 
@@ -34,10 +34,10 @@ from stable_baselines3.sac.policies import SACPolicy
 from guapo_robosuite.controllers.attractor import Attractor
 from guapo_robosuite.environments.gym_env import WRIST_IMAGE_KEY
 from guapo_robosuite.environments.peg_in_hole import PegInHole
+from guapo_robosuite.environments.perception import DETECTORS, EnvPerception
 from guapo_robosuite.errors import ConfigError, DataFileError
 from guapo_robosuite.experiments.evaluation import SETTINGS, Method
-from guapo_robosuite.learning.checkpoint import STATE, load_into_policy, read_meta, resolve_checkpoint
-from guapo_robosuite.learning.hybrid_env import (
+from guapo_robosuite.guapo.hybrid_env import (
     MODES,
     PEG_TIP_KEY,
     HybridController,
@@ -47,9 +47,9 @@ from guapo_robosuite.learning.hybrid_env import (
     localization_from_estimate,
     observation_dim,
 )
-from guapo_robosuite.learning.training import TrainConfig, attractor_for, file_sha256
 from guapo_robosuite.perception.detectors import EstimatorConfig
-from guapo_robosuite.perception.perceive import DETECTORS, EnvPerception
+from guapo_robosuite.sac.checkpoint import STATE, load_into_policy, read_meta, resolve_checkpoint
+from guapo_robosuite.training import TrainConfig, attractor_for, file_sha256
 
 
 class HybridPolicy:
@@ -160,7 +160,7 @@ def load_learned_method(
     if detector is None:
         detector = config.detector  # the run's own perception (meta.json's TrainConfig)
     if encoder is None:
-        from guapo_robosuite.learning.vae import FrozenEncoder
+        from guapo_robosuite.vae.beta_vae import FrozenEncoder
 
         vae = ckpt.parent.parent / str(meta.get("vae_file", "vae.pt"))
         if not vae.is_file():

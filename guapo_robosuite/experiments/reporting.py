@@ -297,7 +297,7 @@ def plot_runs(run_dirs: Sequence[Any], out_png: Any, title: str = "") -> dict[st
     """
     from pathlib import Path
 
-    from guapo_robosuite.learning.checkpoint import read_meta, resolve_checkpoint
+    from guapo_robosuite.sac.checkpoint import read_meta, resolve_checkpoint
 
     if not run_dirs:
         raise ConfigError("run_dirs must name at least one `guapo train` output folder")

@@ -1,6 +1,6 @@
 """The rows of Table I: the seven methods of the paper, and named variants of a learned method.
 
-A *variant* is a learned method trained with a few :class:`~guapo_robosuite.learning.training.TrainConfig`
+A *variant* is a learned method trained with a few :class:`~guapo_robosuite.training.TrainConfig`
 fields changed. It lets a study report a change from the paper beside the paper's own configuration (or the
 reverse): each variant is its own row, with its own training jobs, evaluated exactly like its method.
 

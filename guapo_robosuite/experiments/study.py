@@ -76,10 +76,10 @@ from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.experiments.evaluation import ALL_METHODS, LEARNED_METHODS
 from guapo_robosuite.experiments.rows import VARIANTS, base_method, check_variants, learned_rows
 from guapo_robosuite.fileio import atomic_write_bytes, atomic_write_json, remove_stale_temp_files
-from guapo_robosuite.geometry import check_int
+from guapo_robosuite.geometry.validation import check_int
 
 if TYPE_CHECKING:
-    from guapo_robosuite.learning.training import TrainConfig
+    from guapo_robosuite.training import TrainConfig
 
 RECORDED_VAE_PATH = "vae.pt"
 """``vae_path`` as a learned job's record keeps it (the job's own copy, relative to its work folder)."""
@@ -308,7 +308,7 @@ def _eval_env_kwargs(preset: StudyPreset, **extra: Any) -> dict[str, Any]:
 
 def _job_vae(spec: JobSpec, work: Path) -> tuple[dict[str, Any], Artifacts]:
     from guapo_robosuite.demos.collection import collect
-    from guapo_robosuite.learning.vae import VAETrainingConfig, recon_png_path, train_vae
+    from guapo_robosuite.vae.beta_vae import VAETrainingConfig, recon_png_path, train_vae
 
     p = spec.preset
     if p.vae_source == "shipped":
@@ -350,7 +350,7 @@ def _sanitize_eval(result: dict[str, Any], checkpoint: str) -> dict[str, Any]:
 
 def _bundle(run: Path, prefix: str) -> Artifacts:
     """The files an evaluation of the run needs (no replay buffer or optimiser state), keyed DIR-relative."""
-    from guapo_robosuite.learning.checkpoint import LATEST, META, POLICY, STATE, resolve_checkpoint
+    from guapo_robosuite.sac.checkpoint import LATEST, META, POLICY, STATE, resolve_checkpoint
 
     ckpt = resolve_checkpoint(run)
     files = [run / LATEST, run / "vae.pt", run / "progress.csv", *(ckpt / n for n in (META, POLICY, STATE))]
@@ -370,7 +370,7 @@ def learned_train_config(spec: JobSpec, vae_path: str) -> TrainConfig:
     A finished job's record keeps it (``result["train_config"]``, with ``vae_path="vae.pt"``), and a rerun
     refuses a folder whose finished jobs were trained with another one (:func:`_check_train_config`).
     """
-    from guapo_robosuite.learning.training import TrainConfig
+    from guapo_robosuite.training import TrainConfig
 
     p = spec.preset
     assert spec.method is not None and spec.train_seed is not None
@@ -386,7 +386,7 @@ def learned_train_config(spec: JobSpec, vae_path: str) -> TrainConfig:
 
 def _job_learned(spec: JobSpec, work: Path) -> tuple[dict[str, Any], Artifacts]:
     from guapo_robosuite.experiments.evaluation import evaluate
-    from guapo_robosuite.learning.training import train
+    from guapo_robosuite.training import train
 
     p = spec.preset
     assert spec.method is not None and spec.eval_seed is not None
@@ -714,8 +714,8 @@ def reproduce(
     """
     from tqdm import tqdm
 
+    from guapo_robosuite.environments.perception import DETECTORS
     from guapo_robosuite.experiments.engines import RayEngine, make_engine
-    from guapo_robosuite.perception.perceive import DETECTORS
 
     p = get_preset(preset)
     variants = check_variants(variants)

@@ -47,7 +47,7 @@ def frame_count(steps: int, stride: int) -> int:
 def active_controller(method: Method, obs: Mapping[str, Any]) -> str:
     """``"RL"`` if the method's switch hands the state ``obs`` to π_RL (α = 1), else ``"MB"``.
 
-    Learned methods (:class:`~guapo_robosuite.learning.evaluation_methods.HybridPolicy`) expose their
+    Learned methods (:class:`~guapo_robosuite.experiments.learned_methods.HybridPolicy`) expose their
     ``controller``; SAC and Residual are always "RL", the scripted methods always "MB".
     """
     controller = getattr(method.policy, "controller", None)

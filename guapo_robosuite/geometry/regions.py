@@ -12,7 +12,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from guapo_robosuite.errors import ConfigError
-from guapo_robosuite.geometry import finite_vector, yaw_matrix
+from guapo_robosuite.geometry.frames import yaw_matrix
+from guapo_robosuite.geometry.validation import finite_vector
 
 FloatArray = NDArray[np.float64]
 

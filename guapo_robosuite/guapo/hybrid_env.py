@@ -24,7 +24,7 @@ the executed action in the agent's own parametrisation (executed / rl_action_sca
 action for GUAPO and SAC; for Residual the *effective residual* (clip(a_MB + k a_RL, −1, 1) − a_MB) / k (the base
 action is a function of the state, so the critic is learnt over residuals as in Johannink et al. 2019).
 ``info["rl_active"]`` is α(s_t) and ``info["rl_active_next"]`` is α(s_{t+1}), from which the trainer folds each
-π_MB stretch into the π_RL step before it (:class:`~guapo_robosuite.learning.replay.DecisionTransitions`), so that
+π_MB stretch into the π_RL step before it (:class:`~guapo_robosuite.sac.replay.DecisionTransitions`), so that
 SAC's critic bootstraps only where π_RL acts.
 
 **Loop closure (Algorithm 1, §III-D).** At reset, perception runs (``EnvPerception.estimate``) unless the goal is
@@ -55,11 +55,11 @@ from guapo_robosuite.controllers.attractor import Attractor
 from guapo_robosuite.controllers.scripted import MBPolicy
 from guapo_robosuite.environments.gym_env import WRIST_IMAGE_KEY
 from guapo_robosuite.environments.peg_in_hole import PegInHole
-from guapo_robosuite.environments.regions import BoxRegion
+from guapo_robosuite.environments.perception import EnvPerception
 from guapo_robosuite.errors import ActionError, ConfigError, EnvStateError
-from guapo_robosuite.geometry import finite_vector
+from guapo_robosuite.geometry.regions import BoxRegion
+from guapo_robosuite.geometry.validation import finite_vector
 from guapo_robosuite.perception.estimate import PoseEstimate
-from guapo_robosuite.perception.perceive import EnvPerception
 
 FloatArray = NDArray[np.float64]
 Mode = Literal["guapo", "sac", "residual"]
@@ -78,7 +78,7 @@ ESTIMATE_DIM = 12
 
 
 class LatentEncoder(Protocol):
-    """The frozen β-VAE encoder (``learning.vae.FrozenEncoder``): (image (64,64,3) uint8, joint vel (7,)) → μ (d,)."""
+    """The frozen β-VAE encoder (``vae.FrozenEncoder``): (image (64,64,3) uint8, joint vel (7,)) → μ (d,)."""
 
     latent_dim: int
 

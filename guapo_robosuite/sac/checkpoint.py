@@ -33,7 +33,7 @@ from stable_baselines3 import SAC
 
 from guapo_robosuite.errors import DataFileError
 from guapo_robosuite.fileio import atomic_write_bytes, atomic_write_json
-from guapo_robosuite.learning.replay import ExecutedActionReplayBuffer
+from guapo_robosuite.sac.replay import ExecutedActionReplayBuffer
 
 CHECKPOINT_FORMAT = "guapo-sac-checkpoint"
 FORMAT_VERSION = 1

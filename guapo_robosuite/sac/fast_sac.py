@@ -12,7 +12,7 @@ steps, exactly the maths and order of operations of ``stable_baselines3.sac.SAC.
    J(log α) = −mean(log α · (log π(ã|s) + H̄)) with H̄ the target entropy; one Adam step on log α.
 4. Soft target: y = r + (1 − d) · γ_i · (min_k Q̄_k(s', a') − α · log π(a'|s')), a' ~ π(·|s') (a second ε draw),
    without gradients, Q̄_k the target critics; γ_i is the transition's own discount (the buffer's ``discounts``:
-   γᵏ for a k-step decision transition, :mod:`~guapo_robosuite.learning.replay`; γ for a plain ReplayBuffer).
+   γᵏ for a k-step decision transition, :mod:`~guapo_robosuite.sac.replay`; γ for a plain ReplayBuffer).
 5. Critic: J_Q = ½ Σ_k mean((Q_k(s, a) − y)²); one Adam step on the critics.
 6. Actor: J_π = mean(α · log π(ã|s) − min_k Q_k(s, ã)) with the critics *after* step 5; one Adam step on the actor.
 7. Every ``target_update_interval``-th gradient step of the call (SB3 counts ``gradient_step`` within the call):
@@ -62,7 +62,7 @@ from stable_baselines3.common.torch_layers import FlattenExtractor
 from stable_baselines3.sac.policies import LOG_STD_MAX, LOG_STD_MIN
 from torch import Tensor
 
-from guapo_robosuite.learning.replay import ExecutedActionReplayBuffer
+from guapo_robosuite.sac.replay import ExecutedActionReplayBuffer
 
 __all__ = ["FastSAC", "fast_train", "fast_train_unsupported_reason", "tune_glibc_malloc"]
 

@@ -1,8 +1,11 @@
-"""Learned components of GUAPO: the β-VAE state representation of π_RL (paper §IV-C, §IV-D)."""
+"""The β-VAE state representation of π_RL (paper §III-C, §IV-C, §IV-D): its model, training and frozen encoder.
+
+:mod:`~guapo_robosuite.vae.beta_vae` holds it all; this package re-exports its public names.
+"""
 
 from __future__ import annotations
 
-from guapo_robosuite.learning.vae import (
+from guapo_robosuite.vae.beta_vae import (
     PRESETS,
     BetaVAE,
     FrozenEncoder,

@@ -3,8 +3,8 @@ import json, sys, time
 from pathlib import Path
 import torch
 torch.set_num_threads(1)
-from guapo_robosuite.learning.training import TrainConfig, train
-from guapo_robosuite.learning.vae import CHECKPOINT_FORMAT, CHECKPOINT_VERSION, BetaVAE, VAETrainingConfig
+from guapo_robosuite.training import TrainConfig, train
+from guapo_robosuite.vae.beta_vae import CHECKPOINT_FORMAT, CHECKPOINT_VERSION, BetaVAE, VAETrainingConfig
 
 root = Path("runs/screen")
 vae = root / "random_vae.pt"

@@ -3,7 +3,7 @@ import json, sys, time, csv
 from pathlib import Path
 import torch
 torch.set_num_threads(1)
-from guapo_robosuite.learning.training import TrainConfig, train
+from guapo_robosuite.training import TrainConfig, train
 from guapo_robosuite.experiments.evaluation import evaluate
 
 root = Path("runs/quick")
