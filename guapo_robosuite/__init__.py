@@ -6,6 +6,12 @@ Importing the package registers the ``PegInHole`` environment with robosuite, so
 rendering. It leaves robosuite's process-wide settings alone (``robosuite.macros.IMAGE_CONVENTION`` included):
 PegInHole renders its own images, top row first, whatever that setting says, and other robosuite envs in the
 process keep theirs.
+
+Registration with robosuite happens when the ``PegInHole`` class is defined (robosuite's env metaclass), that is when
+:mod:`guapo_robosuite.environments.peg_in_hole` is imported; registration with gymnasium happens here. Python runs
+this file before any module of the package, so no module needs ``import guapo_robosuite`` to make
+``robosuite.make("PegInHole", ...)`` work. In the layer order of docs/design.md this file sits just above
+:mod:`guapo_robosuite.environments`.
 """
 
 from __future__ import annotations

@@ -274,8 +274,6 @@ def make_env(config: TrainConfig, encoder: Any, box_placement: str | None = None
     """PegInHole (wrist camera, sparse reward for GUAPO / shaped for the baselines) wrapped in :class:`GuapoEnv`."""
     import robosuite
 
-    import guapo_robosuite  # noqa: F401  (registers PegInHole)
-
     reward_mode = "sparse" if config.method == "guapo" else "shaped"
     env = robosuite.make(
         "PegInHole",

@@ -95,7 +95,6 @@ def explore(config: ExplorationConfig | None = None) -> dict[str, Any]:
     """
     import robosuite
 
-    import guapo_robosuite  # noqa: F401  (registers PegInHole)
     from guapo_robosuite.guapo.hybrid_env import HybridController, Localization
 
     cfg = config if config is not None else ExplorationConfig()

@@ -268,8 +268,6 @@ def _bench_naive(steps: int, seed: int, learning_starts: int, torch_threads: int
     from stable_baselines3 import SAC
     from stable_baselines3.common.callbacks import BaseCallback
 
-    import guapo_robosuite  # noqa: F401  (registers PegInHole)
-
     raw = robosuite.make("PegInHole", robots="Panda", lean_control=False, lean_wrist_render=False, seed=seed)
     old_threads = torch.get_num_threads()
     torch.set_num_threads(torch_threads)

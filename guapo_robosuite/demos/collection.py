@@ -257,8 +257,6 @@ def make_env(env_kwargs: Mapping[str, Any], seed: int) -> Any:
     """``robosuite.make("PegInHole", robots="Panda", seed=seed, **env_kwargs)`` with the wrist camera on."""
     import robosuite
 
-    import guapo_robosuite  # noqa: F401  (registers PegInHole)
-
     kwargs = dict(env_kwargs)
     robots = kwargs.pop("robots", "Panda")
     if kwargs.get("use_wrist_camera", True) is False:

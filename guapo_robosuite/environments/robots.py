@@ -269,8 +269,6 @@ def solve_init_qpos(name: str) -> FloatArray:
     solved by :func:`solve_hand_ik` on PegInHole's model of that arm from robosuite's start joints."""
     import robosuite
 
-    import guapo_robosuite  # noqa: F401  (registers PegInHole)
-
     arm = check_robots(name)
     env = robosuite.make("PegInHole", robots=name, use_wrist_camera=False, init_qpos_noise_rad=0.0, min_start_distance_m=0.0)
     try:

@@ -95,7 +95,6 @@ def collect_probe_frames(config: ProbeConfig) -> dict[str, NDArray[Any]]:
     tip − opening (world frame, metres), ``pose`` (N,) the box-pose index of each frame."""
     import robosuite
 
-    import guapo_robosuite  # noqa: F401  (registers PegInHole)
     from guapo_robosuite.controllers.attractor import Attractor
 
     cfg = config
@@ -252,7 +251,6 @@ def wrist_contact_sheet(
     import robosuite
     from PIL import Image, ImageDraw
 
-    import guapo_robosuite  # noqa: F401
     from guapo_robosuite.controllers.attractor import Attractor
     from guapo_robosuite.fileio import atomic_write_bytes
 

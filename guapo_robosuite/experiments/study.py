@@ -491,8 +491,6 @@ def run_job(spec: JobSpec) -> dict[str, Any]:
     try:
         import torch
 
-        import guapo_robosuite  # noqa: F401  (registers PegInHole; sets MUJOCO_GL before any rendering)
-
         torch.set_num_threads(1)
         with contextlib.suppress(ImportError):
             from robosuite.utils.log_utils import ROBOSUITE_DEFAULT_LOGGER

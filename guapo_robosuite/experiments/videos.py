@@ -160,8 +160,6 @@ def record_videos(
     scripted method (as :func:`~guapo_robosuite.experiments.evaluation.make_method`)."""
     import robosuite
 
-    import guapo_robosuite  # noqa: F401  (registers PegInHole)
-
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
         raise ConfigError(f"episodes must be a positive integer, got {episodes!r}")
     env = robosuite.make("PegInHole", robots="Panda", **{"use_wrist_camera": True, "horizon": horizon, **(env_kwargs or {})})

@@ -215,8 +215,6 @@ def evaluate_on_env(
     """
     import robosuite
 
-    import guapo_robosuite  # noqa: F401  (registers PegInHole)
-
     check_int("n_trials", n_trials, 1)
     cfg = (task_config if task_config is not None else PegInHoleConfig()).replace(use_wrist_camera=False)
     env = robosuite.make("PegInHole", robots="Panda", task_config=cfg, seed=env_seed)
