@@ -2,9 +2,6 @@
 
 from __future__ import annotations
 
-import ast
-from pathlib import Path
-
 import numpy as np
 import pytest
 from numpy.typing import NDArray
@@ -360,21 +357,6 @@ def test_mb_policy_rejects_bad_observations_and_targets() -> None:
         mb_rand_perfect(TARGET, noise_std_m=-1.0)
     with pytest.raises(ConfigError, match="seed"):
         policy.seed(-3)
-
-
-def test_controllers_do_not_import_the_simulator() -> None:
-    """controllers/{__init__,attractor,scripted,policy}.py import neither the simulator nor the env at module level."""
-    pkg = Path(__file__).resolve().parents[1] / "guapo_robosuite" / "controllers"
-    for name in ("__init__.py", "attractor.py", "scripted.py", "policy.py"):
-        tree = ast.parse((pkg / name).read_text())
-        for node in tree.body:  # module-level imports only; `if TYPE_CHECKING:` blocks are skipped
-            modules: list[str] = []
-            if isinstance(node, ast.Import):
-                modules = [alias.name for alias in node.names]
-            elif isinstance(node, ast.ImportFrom):
-                modules = [node.module or ""]
-            for module in modules:
-                assert not module.startswith(("robosuite", "mujoco", "guapo_robosuite.environments")), (name, module)
 
 
 def test_repulsion_follows_the_barrier_formula() -> None:

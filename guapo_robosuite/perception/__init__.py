@@ -2,8 +2,12 @@
 
 Pipeline: belief maps (a :class:`Detector`) -> peaks -> one 2-D Gaussian per keypoint -> ``n`` sampled keypoint
 sets -> ``n`` PnP poses -> hole-opening samples -> diagonal 3-D Gaussian -> Ŝ_u (:class:`PoseEstimate`).
-The geometry (camera, cuboid, keypoints, PnP) imports neither robosuite nor MuJoCo; the estimator and the
-detectors use the env's region type, and ``perceive``, ``synthetic`` and ``learned`` render the scene with them.
+This package is inference only: its modules (the learned detector's network and weights, ``learned``, included)
+import neither the env, robosuite nor MuJoCo; regions are :class:`~guapo_robosuite.geometry.regions.BoxRegion`.
+tests/test_architecture.py checks it, also in a fresh interpreter that loads them without the package's
+``__init__``; importing them as part of the package still imports robosuite, through ``guapo_robosuite/__init__``,
+which registers PegInHole. Perception run on the env is :mod:`guapo_robosuite.environments.perception`; the learned
+detector's training, which renders the env, is :mod:`guapo_robosuite.perception.training`.
 """
 
 from guapo_robosuite.perception.camera import (

@@ -399,11 +399,11 @@ def _render_set(kind: str, n: int, seed_seq: list[int], partial: Path, digest: s
                 randomization: Any, task: PegInHoleConfig, progress: bool) -> tuple[Any, int, float]:
     """``generate_dataset(n, default_rng(seed_seq), roi, ...)``, rendered in chunks saved under ``partial``.
 
-    The same random stream as :func:`~guapo_robosuite.perception.training.synthetic.generate_dataset` (one scene seeded by
-    the generator's first draw, then one ``scene.sample(rng)`` per image), so the data do not depend on chunking or
-    interruptions. Chunks already on disk are loaded; rendering goes on from the generator state saved with the
-    last one, in a new scene with the saved scene seed (``PerceptionScene.randomize`` redraws the whole scene from
-    the generator, so a new scene renders the same images).
+    The same random stream as :func:`~guapo_robosuite.perception.training.synthetic.generate_dataset` (one scene
+    seeded by the generator's first draw, then one ``scene.sample(rng)`` per image), so the data do not depend on
+    chunking or interruptions. Chunks already on disk are loaded; rendering goes on from the generator state saved
+    with the last one, in a new scene with the saved scene seed (``PerceptionScene.randomize`` redraws the whole
+    scene from the generator, so a new scene renders the same images).
 
     Returns:
         ``(SyntheticDataset, chunks reused, render seconds of all chunks)``.

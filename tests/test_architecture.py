@@ -1,0 +1,314 @@
+"""The package's layers (docs/design.md, "Architecture"): imports go down the layer order only, with no cycle.
+
+Every module of ``guapo_robosuite`` and ``guapo_robosuite_cli`` is read with :mod:`ast`, and every import of the
+package it makes -- at module level, inside a function, under ``if TYPE_CHECKING:`` alike -- is mapped to the layer
+of :data:`LAYERS` that holds the imported module. A module may import from its own layer and from layers below it;
+an import from a layer above, an import of a module the package does not have, and a module that belongs to no layer
+all fail, naming the module, the line and the import. The graph of imports between layers must also be acyclic
+(which the order implies; checked on its own so that a cycle is reported as one). The checker is itself tested on
+small in-memory sources, so that a test that cannot fail would show.
+
+The layers without the simulator (errors, geometry, fileio, models, controllers but ``lean_osc``, perception but
+its ``training`` sub-package) must not import robosuite or MuJoCo: checked on the sources, and in a fresh
+interpreter that imports them without the package's ``__init__`` (which imports robosuite to register PegInHole).
+"""
+
+from __future__ import annotations
+
+import ast
+import json
+import os
+import re
+import subprocess
+import sys
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+PACKAGES = ("guapo_robosuite", "guapo_robosuite_cli")
+ROOT = "guapo_robosuite"
+
+#: The layers, bottom to top. A module belongs to the layer of the longest name that is the module or a package
+#: above it, except that ``guapo_robosuite`` (the package ``__init__``, which registers PegInHole) holds only itself.
+LAYERS: tuple[str, ...] = (
+    "guapo_robosuite.errors",
+    "guapo_robosuite.geometry",
+    "guapo_robosuite.fileio",
+    "guapo_robosuite.models",
+    "guapo_robosuite.controllers",
+    "guapo_robosuite.perception",
+    "guapo_robosuite.environments",
+    "guapo_robosuite",
+    "guapo_robosuite.demos",
+    "guapo_robosuite.perception.training",
+    "guapo_robosuite.vae",
+    "guapo_robosuite.guapo",
+    "guapo_robosuite.sac",
+    "guapo_robosuite.training",
+    "guapo_robosuite.experiments",
+    "guapo_robosuite.benchmarks",
+    "guapo_robosuite.cli",
+    "guapo_robosuite_cli",
+)
+
+#: Modules (and packages, with all below them) that import neither robosuite nor MuJoCo, anywhere.
+SIMULATOR_FREE: tuple[str, ...] = (
+    "guapo_robosuite.errors",
+    "guapo_robosuite.geometry",
+    "guapo_robosuite.fileio",
+    "guapo_robosuite.models",
+    "guapo_robosuite.controllers",
+    "guapo_robosuite.perception",
+)
+#: ... except these, which build or drive the simulation.
+SIMULATOR_FREE_EXCEPT: tuple[str, ...] = ("guapo_robosuite.controllers.lean_osc", "guapo_robosuite.perception.training")
+SIMULATOR_PACKAGES = ("robosuite", "mujoco")
+
+
+@dataclass(frozen=True)
+class Import:
+    """``module`` imports ``target`` at ``line`` (``target``: the imported module, or the package a name is from)."""
+
+    module: str
+    target: str
+    line: int
+
+
+def _under(module: str, prefix: str) -> bool:
+    return module == prefix or module.startswith(prefix + ".")
+
+
+def layer_of(module: str) -> int | None:
+    """The index in :data:`LAYERS` of the layer that holds ``module``, or None."""
+    if module == ROOT:
+        return LAYERS.index(ROOT)
+    best: int | None = None
+    for i, prefix in enumerate(LAYERS):
+        if prefix != ROOT and _under(module, prefix) and (best is None or len(prefix) > len(LAYERS[best])):
+            best = i
+    return best
+
+
+def module_sources(base: Path = REPO) -> dict[str, tuple[str, bool]]:
+    """``{module name: (source, is_package)}`` of every ``.py`` file of :data:`PACKAGES`."""
+    out = {}
+    for package in PACKAGES:
+        for path in sorted((base / package).rglob("*.py")):
+            parts = path.relative_to(base).with_suffix("").parts
+            is_package = parts[-1] == "__init__"
+            out[".".join(parts[:-1] if is_package else parts)] = (path.read_text(encoding="utf-8"), is_package)
+    return out
+
+
+def imports_of(module: str, source: str, is_package: bool, known: Iterable[str]) -> list[Import]:
+    """Every import of :data:`PACKAGES` that ``source`` (the text of ``module``) makes, wherever it stands.
+
+    ``from P import name`` imports ``P.name`` when that is a module in ``known``, else ``P`` itself; relative imports
+    are resolved against ``module``.
+    """
+    modules = set(known)
+    out = []
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Import):
+            out += [Import(module, alias.name, node.lineno) for alias in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                here = module.split(".") if is_package else module.split(".")[:-1]
+                here = here[:len(here) - node.level + 1]
+                base = ".".join([*here, base] if base else here)
+            for alias in node.names:
+                name = f"{base}.{alias.name}"
+                out.append(Import(module, name if name in modules else base, node.lineno))
+    return [imp for imp in out if imp.target.split(".")[0] in PACKAGES]
+
+
+def all_imports(sources: Mapping[str, tuple[str, bool]]) -> list[Import]:
+    return [imp for name, (src, is_pkg) in sources.items() for imp in imports_of(name, src, is_pkg, sources)]
+
+
+def layer_violations(sources: Mapping[str, tuple[str, bool]]) -> list[str]:
+    """One message per module without a layer, import of a missing module, and import from a higher layer."""
+    problems = [f"{name} belongs to no layer: add it to LAYERS (tests/test_architecture.py) and docs/design.md"
+                for name in sources if layer_of(name) is None]
+    for imp in all_imports(sources):
+        own, theirs = layer_of(imp.module), layer_of(imp.target)
+        if imp.target not in sources:
+            problems.append(f"{imp.module}:{imp.line} imports {imp.target}, which is no module of the package")
+        elif own is not None and theirs is not None and theirs > own:
+            problems.append(f"{imp.module}:{imp.line} imports {imp.target}: layer {LAYERS[theirs]!r} is above "
+                            f"{imp.module}'s layer {LAYERS[own]!r} (the order is in docs/design.md)")
+    return problems
+
+
+def layer_cycles(imports: Iterable[Import]) -> list[list[str]]:
+    """The cycles of the graph of imports between layers (each as its layers, first repeated last)."""
+    graph: dict[str, set[str]] = {}
+    for imp in imports:
+        a, b = layer_of(imp.module), layer_of(imp.target)
+        if a is not None and b is not None and a != b:
+            graph.setdefault(LAYERS[a], set()).add(LAYERS[b])
+    cycles: list[list[str]] = []
+    state: dict[str, int] = {}  # 1: on the current path, 2: done
+    path: list[str] = []
+
+    def visit(node: str) -> None:
+        state[node] = 1
+        path.append(node)
+        for nxt in sorted(graph.get(node, ())):
+            if state.get(nxt) == 1:
+                cycles.append([*path[path.index(nxt):], nxt])
+            elif nxt not in state:
+                visit(nxt)
+        path.pop()
+        state[node] = 2
+
+    for node in sorted(graph):
+        if node not in state:
+            visit(node)
+    return cycles
+
+
+def _simulator_free(module: str) -> bool:
+    return any(_under(module, p) for p in SIMULATOR_FREE) and not any(_under(module, p) for p in SIMULATOR_FREE_EXCEPT)
+
+
+def simulator_imports(sources: Mapping[str, tuple[str, bool]]) -> list[str]:
+    """``module:line imports name`` for every robosuite / MuJoCo import of a simulator-free module."""
+    out = []
+    for name, (src, _) in sources.items():
+        if not _simulator_free(name):
+            continue
+        for node in ast.walk(ast.parse(src)):
+            names = ([a.name for a in node.names] if isinstance(node, ast.Import)
+                     else [node.module or ""] if isinstance(node, ast.ImportFrom) and not node.level else [])
+            out += [f"{name}:{node.lineno} imports {n}" for n in names if n.split(".")[0] in SIMULATOR_PACKAGES]
+    return out
+
+
+SOURCES = module_sources()
+
+
+# ------------------------------------------------------------------------------------------------
+# the package
+# ------------------------------------------------------------------------------------------------
+def test_every_import_goes_down_the_layers() -> None:
+    problems = layer_violations(SOURCES)
+    assert not problems, "layering violations:\n" + "\n".join(problems)
+
+
+def test_the_layers_import_each_other_without_a_cycle() -> None:
+    cycles = layer_cycles(all_imports(SOURCES))
+    assert not cycles, "import cycles between layers: " + "; ".join(" -> ".join(c) for c in cycles)
+
+
+def test_the_design_doc_states_the_layer_order_of_this_test() -> None:
+    """docs/design.md's one-line chain names the layers of :data:`LAYERS`, in the same order."""
+    text = (REPO / "docs" / "design.md").read_text(encoding="utf-8")
+    chains = [line for line in text.splitlines() if line.startswith("`") and line.count(" → `") >= 3]
+    assert len(chains) == 1, f"docs/design.md should hold one layer chain line (`a` → `b` → ...), found {chains}"
+    named = re.findall(r"`([^`]+)`", chains[0])
+    expected = [("guapo_robosuite (__init__)" if p == ROOT else p.removeprefix(ROOT + ".")) for p in LAYERS]
+    assert named == expected, f"docs/design.md's chain {named} differs from LAYERS {expected}"
+
+
+def test_the_simulator_free_layers_import_no_simulator_in_their_sources() -> None:
+    """errors, geometry, fileio, models, controllers (but lean_osc) and perception's inference modules import
+    neither robosuite nor MuJoCo: not at module level, not in a function, not under TYPE_CHECKING."""
+    found = simulator_imports(SOURCES)
+    assert not found, f"simulator imports in simulator-free modules: {found}"
+    assert _simulator_free("guapo_robosuite.perception.learned") and _simulator_free("guapo_robosuite.controllers")
+    assert not _simulator_free("guapo_robosuite.perception.training.learned")
+
+
+#: Imports the named modules into a fresh interpreter whose ``guapo_robosuite`` is the bare package folder (its
+#: ``__init__`` not run: it imports robosuite to register PegInHole) and prints the robosuite / MuJoCo modules loaded.
+_BARE_IMPORT = """
+import importlib, json, sys, types
+package = types.ModuleType("guapo_robosuite")
+package.__path__ = [sys.argv[1]]
+sys.modules["guapo_robosuite"] = package
+for name in sys.argv[2:]:
+    importlib.import_module(name)
+print(json.dumps(sorted(m for m in sys.modules if m.split(".")[0] in ("robosuite", "mujoco"))))
+"""
+
+
+def _loaded_simulator_modules(modules: list[str]) -> list[str]:
+    path = os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")]).rstrip(os.pathsep)
+    env = {**os.environ, "PYTHONPATH": path}
+    proc = subprocess.run([sys.executable, "-c", _BARE_IMPORT, str(REPO / ROOT), *modules], capture_output=True,
+                          text=True, timeout=300, env=env)
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    loaded: list[str] = json.loads(proc.stdout.strip().splitlines()[-1])
+    return loaded
+
+
+def test_the_simulator_free_layers_load_no_simulator() -> None:
+    """Importing every simulator-free module (and what it imports in turn) loads no robosuite or MuJoCo module;
+    the same harness does see MuJoCo arrive with ``controllers.lean_osc``."""
+    free = [m for m in SOURCES if _simulator_free(m)]
+    assert "guapo_robosuite.perception.learned" in free and "guapo_robosuite.controllers.attractor" in free
+    assert _loaded_simulator_modules(free) == []
+    assert "mujoco" in _loaded_simulator_modules(["guapo_robosuite.controllers.lean_osc"])
+
+
+# ------------------------------------------------------------------------------------------------
+# the checker itself, on in-memory sources
+# ------------------------------------------------------------------------------------------------
+def _fake(modules: Mapping[str, str]) -> dict[str, tuple[str, bool]]:
+    """The real package plus ``modules`` (name -> source; a name ending in ``.__init__`` is a package)."""
+    out = dict(SOURCES)
+    for name, src in modules.items():
+        out[name.removesuffix(".__init__")] = (src, name.endswith(".__init__"))
+    return out
+
+
+@pytest.mark.parametrize("source", [
+    "from guapo_robosuite.environments.peg_in_hole import PegInHole\n",
+    "def f():\n    import guapo_robosuite.environments.peg_in_hole\n",
+    "from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    from guapo_robosuite.environments import PegInHole\n",
+    "from guapo_robosuite import training\n",
+    "from .. import environments\n",
+])
+def test_the_checker_flags_an_import_from_a_higher_layer(source: str) -> None:
+    problems = layer_violations(_fake({"guapo_robosuite.perception.fake": source}))
+    assert len(problems) == 1 and problems[0].startswith("guapo_robosuite.perception.fake:"), problems
+    assert "is above" in problems[0] and "'guapo_robosuite.perception'" in problems[0], problems
+
+
+def test_the_checker_passes_imports_down_and_within_a_layer() -> None:
+    source = ("from guapo_robosuite.geometry.regions import BoxRegion\nfrom guapo_robosuite.perception import camera\n"
+              "from . import cuboid\nimport numpy\n")
+    assert layer_violations(_fake({"guapo_robosuite.perception.fake": source})) == []
+    imports = imports_of("guapo_robosuite.perception.fake", source, False, SOURCES)
+    assert [i.target for i in imports] == ["guapo_robosuite.geometry.regions", "guapo_robosuite.perception.camera",
+                                           "guapo_robosuite.perception.cuboid"]
+
+
+def test_the_checker_flags_missing_modules_and_modules_without_a_layer() -> None:
+    problems = layer_violations(_fake({"guapo_robosuite.sac.fake": "from guapo_robosuite.learning.vae import X\n",
+                                       "guapo_robosuite.newpart.__init__": ""}))
+    assert problems == [
+        "guapo_robosuite.newpart belongs to no layer: add it to LAYERS (tests/test_architecture.py) and docs/design.md",
+        "guapo_robosuite.sac.fake:1 imports guapo_robosuite.learning.vae, which is no module of the package",
+    ]
+
+
+def test_the_checker_finds_a_cycle_between_layers() -> None:
+    imports = [Import("guapo_robosuite.sac.replay", "guapo_robosuite.guapo.hybrid_env", 1),
+               Import("guapo_robosuite.guapo.hybrid_env", "guapo_robosuite.training", 2),
+               Import("guapo_robosuite.training", "guapo_robosuite.sac.replay", 3),
+               Import("guapo_robosuite.training", "guapo_robosuite.errors", 4)]
+    assert layer_cycles(imports) == [["guapo_robosuite.guapo", "guapo_robosuite.training", "guapo_robosuite.sac",
+                                      "guapo_robosuite.guapo"]]
+    assert layer_cycles(imports[:2] + imports[3:]) == []
+
+
+def test_the_checker_flags_a_simulator_import_in_a_simulator_free_module() -> None:
+    sources = _fake({"guapo_robosuite.perception.fake": "def f():\n    import mujoco\n",
+                     "guapo_robosuite.perception.training.fake": "import robosuite\n"})
+    assert simulator_imports(sources) == ["guapo_robosuite.perception.fake:2 imports mujoco"]
