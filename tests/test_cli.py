@@ -165,7 +165,7 @@ def test_explore_runs_on_a_tiny_budget_and_reports_its_settings(tmp_path: Path) 
 #: The subcommands whose flags come from a config's declarations: (config class, the flagged field paths).
 def _config_commands() -> dict[str, tuple[type, tuple[str, ...]]]:
     from guapo_robosuite.cli import TRAIN_FLAGS
-    from guapo_robosuite.learning.training import TrainConfig
+    from guapo_robosuite.training import TrainConfig
 
     return {"train": (TrainConfig, TRAIN_FLAGS)}
 
@@ -186,7 +186,7 @@ def test_every_config_flag_defaults_to_its_config_field() -> None:
             assert action.default == default_at(cls, path), (command, dotted)
     args = build_parser().parse_args(["train", "--method", "guapo", "--vae", "v.pt", "--out", "o"])
     from guapo_robosuite.cli import TRAIN_FLAGS
-    from guapo_robosuite.learning.training import TrainConfig
+    from guapo_robosuite.training import TrainConfig
 
     assert from_args(args, TrainConfig, TRAIN_FLAGS, method="guapo", vae_path="v.pt") == TrainConfig(vae_path="v.pt")
     old = build_parser().parse_args(["train", "--method", "guapo", "--out", "o", "--attractor-funnel-slope", "0.7"])
@@ -288,7 +288,7 @@ def test_every_option_shows_its_default_in_help() -> None:
 
 
 def test_help_shows_the_config_defaults_the_options_leave_to_the_config(monkeypatch: pytest.MonkeyPatch) -> None:
-    from guapo_robosuite.learning.training import TrainConfig
+    from guapo_robosuite.training import TrainConfig
 
     monkeypatch.setenv("COLUMNS", "300")
     parsers = _leaf_parsers(build_parser())
@@ -308,7 +308,7 @@ def test_evaluate_uses_the_detector_the_checkpoint_was_trained_with(
     # train's default detector (TrainConfig's: learned), stored in the checkpoint's meta.json
     assert main(["train", "--method", "sac", "--vae", vae_file, "--iterations", "1", "--episodes-per-iteration", "1",
                  "--horizon", "10", "--out", str(run)]) == 0
-    from guapo_robosuite.learning.checkpoint import read_meta, resolve_checkpoint
+    from guapo_robosuite.sac.checkpoint import read_meta, resolve_checkpoint
 
     assert read_meta(resolve_checkpoint(run))["config"]["detector"] == "learned"
     evaluate = ["evaluate", "--method", "sac", "--checkpoint", str(run), "--setting", "moved", "--trials", "1",

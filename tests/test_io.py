@@ -74,9 +74,10 @@ def test_check_header_single_version_and_no_what() -> None:
 
 def test_shipped_models_and_todays_files_load_through_the_header() -> None:
     """Files written before ``io.header`` existed carry the same names and versions: they pass the one check."""
-    from guapo_robosuite.learning import checkpoint, vae
     from guapo_robosuite.models import default_vae_path, packaged_path
     from guapo_robosuite.perception import learned
+    from guapo_robosuite.sac import checkpoint
+    from guapo_robosuite.vae import beta_vae as vae
 
     shipped_vae = torch.load(default_vae_path(), map_location="cpu", weights_only=True)
     assert check_header(shipped_vae, vae.CHECKPOINT, default_vae_path()) == 1
@@ -97,7 +98,7 @@ def test_legacy_sac_meta_and_demo_attrs_pass(tmp_path: Path) -> None:
     import h5py
 
     from guapo_robosuite.demos.hdf5_format import DEMOS, HEADER_ATTRS
-    from guapo_robosuite.learning.checkpoint import read_meta
+    from guapo_robosuite.sac.checkpoint import read_meta
 
     ckpt = tmp_path / "iter_000001"
     ckpt.mkdir()

@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 from guapo_robosuite.environments import PegInHole, make_peg_in_hole
+from guapo_robosuite.environments.perception import EnvPerception
 from guapo_robosuite.experiments.evaluation import evaluate
 from guapo_robosuite.experiments.perception_evaluation import evaluate_perception
-from guapo_robosuite.perception.perceive import EnvPerception
 
 
 @pytest.fixture(scope="module")

@@ -25,7 +25,7 @@ from guapo_robosuite.experiments.reporting import table_rows, write_table
 from guapo_robosuite.experiments.statistics import mean_ci
 from guapo_robosuite.experiments.study import PRESETS, StudyPreset, get_preset, plan_jobs, reproduce
 from guapo_robosuite.experiments.videos import PANEL_PX, frame_count
-from guapo_robosuite.learning.training import training_episode_seed
+from guapo_robosuite.training import training_episode_seed
 from tests.conftest import TINY_STUDY_SEEDS
 
 SEEDS = TINY_STUDY_SEEDS

@@ -1,4 +1,4 @@
-"""``train(..., callbacks=...)`` (learning/callbacks.py): events in order, across a resume, without changing the run;
+"""``train(..., callbacks=...)`` (callbacks.py): events in order, across a resume, without changing the run;
 and ``guapo dev bench train`` times the trainer through them, not by patching the training module."""
 
 from __future__ import annotations
@@ -12,12 +12,12 @@ from typing import Any
 import pytest
 import torch
 
+from guapo_robosuite import training
+from guapo_robosuite.benchmarks import train_benchmark
+from guapo_robosuite.callbacks import TrainingCallback
 from guapo_robosuite.errors import ConfigError
-from guapo_robosuite.experiments import train_benchmark
-from guapo_robosuite.learning import training
-from guapo_robosuite.learning.callbacks import TrainingCallback
-from guapo_robosuite.learning.checkpoint import resolve_checkpoint
-from guapo_robosuite.learning.training import PROGRESS_COLUMNS, TrainConfig, train
+from guapo_robosuite.sac.checkpoint import resolve_checkpoint
+from guapo_robosuite.training import PROGRESS_COLUMNS, SACConfig, TrainConfig, train
 
 WALL = {"wall_time_s", "total_wall_time_s"}
 
@@ -25,7 +25,7 @@ WALL = {"wall_time_s", "total_wall_time_s"}
 def _config(vae: str, iterations: int) -> TrainConfig:
     # horizon 60: π_MB brings the tip into Ŝ_u, so π_RL decides, transitions are stored and SAC updates run
     return TrainConfig(vae_path=vae, detector="simulated", horizon=60, iterations=iterations, episodes_per_iteration=2,
-                       learning_starts=20, batch_size=16, buffer_size=1000, net_arch=(32, 32), seed=4)
+                       sac=SACConfig(learning_starts=20, batch_size=16, buffer_size=1000, net_arch=(32, 32)), seed=4)
 
 
 def _rows(out: Path) -> list[dict[str, str]]:
@@ -142,7 +142,7 @@ def test_the_train_benchmark_assigns_to_no_attribute_of_the_training_module() ->
     the hooks. No assignment, ``setattr`` or ``del`` in its source may target the training module's attributes."""
     assert _attribute_assignments(ast.parse(inspect.getsource(train_benchmark))) == []
     # the check finds the old patching, in each spelling
-    for src in ("from guapo_robosuite.learning import training as t\nt.make_env, t.build_sac = 1, 2\n",
-                "import guapo_robosuite.learning.training\nguapo_robosuite.learning.training._run_episode = 1\n",
-                "from guapo_robosuite.learning import training\nsetattr(training, 'build_sac', 1)\n"):
+    for src in ("from guapo_robosuite import training as t\nt.make_env, t.build_sac = 1, 2\n",
+                "import guapo_robosuite.training\nguapo_robosuite.training._run_episode = 1\n",
+                "from guapo_robosuite import training\nsetattr(training, 'build_sac', 1)\n"):
         assert len(_attribute_assignments(ast.parse(src))) == 1, src

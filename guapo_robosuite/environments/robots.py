@@ -267,6 +267,7 @@ def solve_hand_ik(
 def solve_init_qpos(name: str) -> FloatArray:
     """The start joints of the arm ``name``: the hand at (START_HAND_POS_WORLD, START_HAND_ROT_WORLD),
     solved by :func:`solve_hand_ik` on PegInHole's model of that arm from robosuite's start joints."""
+
     from guapo_robosuite.environments.make import make_peg_in_hole
 
     arm = check_robots(name)

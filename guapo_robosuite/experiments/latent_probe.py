@@ -94,6 +94,7 @@ def _drive_to(env: Any, attractor: Any, target_world: FloatArray, max_steps: int
 def collect_probe_frames(config: ProbeConfig) -> dict[str, NDArray[Any]]:
     """Frames around the opening: ``images`` (N, 64, 64, 3) uint8, ``joint_vel`` (N, 7) rad/s, ``offset_m`` (N, 3)
     tip − opening (world frame, metres), ``pose`` (N,) the box-pose index of each frame."""
+
     from guapo_robosuite.controllers.attractor import Attractor
     from guapo_robosuite.environments.make import make_peg_in_hole
 
@@ -190,13 +191,13 @@ def fit_and_score(features: FloatArray, offset_m: FloatArray, pose: NDArray[np.i
 
 
 def probe_latent(encoder: Any, config: ProbeConfig | None = None, encoder_path: str | None = None) -> dict[str, Any]:
-    """Run the probe (module docstring) with ``encoder`` (a :class:`~guapo_robosuite.learning.vae.FrozenEncoder`,
+    """Run the probe (module docstring) with ``encoder`` (a :class:`~guapo_robosuite.vae.beta_vae.FrozenEncoder`,
     or the path of a ``guapo train-vae`` checkpoint); a JSON-ready result."""
     from guapo_robosuite.environments.config import PegInHoleConfig
 
     cfg = config if config is not None else ProbeConfig()
     if isinstance(encoder, (str, bytes)) or hasattr(encoder, "__fspath__"):
-        from guapo_robosuite.learning.vae import FrozenEncoder
+        from guapo_robosuite.vae.beta_vae import FrozenEncoder
 
         encoder_path = str(encoder)
         encoder = FrozenEncoder.load(encoder_path)

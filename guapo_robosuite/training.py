@@ -1,19 +1,19 @@
 """Training GUAPO and its learning baselines (§IV-D, §V-A): ``guapo train --method guapo|sac|residual ...``.
 
 The paper's schedule (§IV-D): 60 iterations × 2 episodes × at most 1000 steps (20 Hz), episodes ending at success.
-Each env step applies the switch of eq. 2 (:class:`~guapo_robosuite.learning.hybrid_env.GuapoEnv`); where π_RL
+Each env step applies the switch of eq. 2 (:class:`~guapo_robosuite.guapo.hybrid_env.GuapoEnv`); where π_RL
 acts next, the 64×64 wrist image is rendered and encoded once with the frozen β-VAE (§IV-C). Steps are folded into π_RL's decision transitions
-(:class:`~guapo_robosuite.learning.replay.DecisionTransitions`: a π_RL step and the π_MB stretch after it form one
+(:class:`~guapo_robosuite.sac.replay.DecisionTransitions`: a π_RL step and the π_MB stretch after it form one
 k-step transition with discount γᵏ, so every reward enters the buffer and the critic bootstraps only at states where
 π_RL acts), stored with the *executed* action (§III-C,
-:class:`~guapo_robosuite.learning.replay.ExecutedActionReplayBuffer`); each stored transition is followed by
+:class:`~guapo_robosuite.sac.replay.ExecutedActionReplayBuffer`); each stored transition is followed by
 ``gradient_steps`` SAC updates once ``learning_starts`` env steps have been taken.
 
 The loop is written here, not SB3's ``learn()``: ``learn`` counts steps, not episodes, and its callback can only
 stop it *before* a transition is stored; this loop calls the same pieces (``predict``, the warm-up
 ``action_space.sample()``, ``ReplayBuffer.add``, ``SAC.train``) in the same order as SB3's ``collect_rollouts``.
 In place of SB3's callbacks, ``train(..., callbacks=[...])`` takes the trainer's own hooks
-(:class:`~guapo_robosuite.learning.callbacks.TrainingCallback`: env made, model built, episode start/end, iteration
+(:class:`~guapo_robosuite.callbacks.TrainingCallback`: env made, model built, episode start/end, iteration
 end, training end; ``guapo dev bench train`` times the training step's pieces with them).
 
 Output folder ``DIR``::
@@ -21,7 +21,7 @@ Output folder ``DIR``::
     vae.pt            a copy of the frozen β-VAE used (the run is self-contained; SHA-256 in meta.json)
     progress.csv      one row per iteration (see :data:`PROGRESS_COLUMNS`)
     tb/               TensorBoard logs (SAC losses, entropy coefficient, per-iteration metrics)
-    checkpoints/...   the latest checkpoint (every iteration; the last one is the final state), see ``checkpoint.py``
+    checkpoints/...   the latest checkpoint (every iteration; the last one is the final state), see sac/checkpoint.py
     latest.json       pointer to it
 
 **Resume.** Checkpoints are taken at iteration boundaries (no episode in flight) and hold every state that the
@@ -62,22 +62,12 @@ from stable_baselines3 import SAC
 from stable_baselines3.common.logger import configure
 from tqdm import tqdm
 
+from guapo_robosuite.callbacks import CallbackList, TrainingCallback
 from guapo_robosuite.config import Config, setting
 from guapo_robosuite.controllers.attractor import Attractor, AttractorConfig
+from guapo_robosuite.environments.perception import EnvPerception
 from guapo_robosuite.errors import ConfigError, DataFileError, OutputExistsError
-from guapo_robosuite.io.atomic import atomic_write_bytes, remove_stale_temp_files
-from guapo_robosuite.io.provenance import file_sha256, versions
-from guapo_robosuite.io.resume import check_identity, decide_start
-from guapo_robosuite.learning.callbacks import CallbackList, TrainingCallback
-from guapo_robosuite.learning.checkpoint import (
-    CHECKPOINTS_DIR,
-    LATEST,
-    read_meta,
-    resolve_checkpoint,
-    restore_sac,
-    save_checkpoint,
-)
-from guapo_robosuite.learning.hybrid_env import (
+from guapo_robosuite.guapo.hybrid_env import (
     REPLAY_ACTION_KEY,
     GuapoEnv,
     HybridEnvConfig,
@@ -85,9 +75,19 @@ from guapo_robosuite.learning.hybrid_env import (
     Mode,
     box_pose_of,
 )
-from guapo_robosuite.learning.replay import DISCOUNT_KEY, DecisionTransitions, ExecutedActionReplayBuffer
+from guapo_robosuite.io.atomic import atomic_write_bytes, remove_stale_temp_files
+from guapo_robosuite.io.provenance import file_sha256, versions
+from guapo_robosuite.io.resume import check_identity, decide_start
 from guapo_robosuite.perception.detectors import EstimatorConfig
-from guapo_robosuite.perception.perceive import EnvPerception
+from guapo_robosuite.sac.checkpoint import (
+    CHECKPOINTS_DIR,
+    LATEST,
+    read_meta,
+    resolve_checkpoint,
+    restore_sac,
+    save_checkpoint,
+)
+from guapo_robosuite.sac.replay import DISCOUNT_KEY, DecisionTransitions, ExecutedActionReplayBuffer
 
 VAE_COPY = "vae.pt"
 PROGRESS = "progress.csv"
@@ -157,7 +157,7 @@ class SACConfig(Config):
     al., ICLR 2023), so exploratory steps are correlated in time and the tip sweeps across Ŝ_u instead of jittering
     in place. The SAC update is unchanged. The measurements behind the default are in docs/results/learning_fixes.md."""
     fast_update: bool = True
-    """Run SAC's gradient update through :func:`~guapo_robosuite.learning.fast_sac.fast_train`: SB3's maths with
+    """Run SAC's gradient update through :func:`~guapo_robosuite.sac.fast_sac.fast_train`: SB3's maths with
     fewer Python-level tensor ops and a fused Adam (parameters agree with SB3's update to ~1e-8; with
     ``fused_adam=False`` bit for bit). False uses SB3's own ``SAC.train``."""
 
@@ -233,6 +233,7 @@ class TrainConfig(Config):
 # ------------------------------------------------------------------------------------------------
 def make_env(config: TrainConfig, encoder: Any, box_placement: str | None = None) -> GuapoEnv:
     """PegInHole (wrist camera, sparse reward for GUAPO / shaped for the baselines) wrapped in :class:`GuapoEnv`."""
+
     from guapo_robosuite.environments.make import make_peg_in_hole
 
     reward_mode = "sparse" if config.method == "guapo" else "shaped"
@@ -256,7 +257,7 @@ def attractor_for(config: TrainConfig) -> Attractor | None:
 
 def build_sac(config: TrainConfig, env: GuapoEnv) -> SAC:
     """SB3 SAC rebuilt from the config (the checkpoint's states are loaded into it, never unpickled)."""
-    from guapo_robosuite.learning.fast_sac import FastSAC
+    from guapo_robosuite.sac.fast_sac import FastSAC
 
     model = (FastSAC if config.sac.fast_update else SAC)(
         "MlpPolicy",
@@ -313,6 +314,13 @@ def _resume_identity(saved: Mapping[str, Any], path: Path) -> dict[str, Any]:
         raise ConfigError(f"cannot resume {str(path)!r}: its config does not load ({exc})") from None
 
 
+def _check_resumable(saved: Mapping[str, Any], config: TrainConfig, path: Path) -> None:
+    """Every field but ``iterations`` (a run may be extended) must match the checkpoint's config, compared field by
+    field after loading both through :class:`TrainConfig` (so the flat layout of older checkpoints resumes)."""
+    check_identity(_resume_identity(saved, path), _flat_fields(config.to_dict()), path, ignore=("iterations",),
+                   remedy="resume with the same settings (only iterations may change), or train into another folder")
+
+
 # ------------------------------------------------------------------------------------------------
 # the training loop
 # ------------------------------------------------------------------------------------------------
@@ -331,7 +339,7 @@ def train(
     ``config.iterations``; its config must otherwise equal the checkpoint's (:class:`ConfigError` names the
     fields that differ), and a checkpoint of another method raises :class:`DataFileError`.
 
-    ``callbacks``: :class:`~guapo_robosuite.learning.callbacks.TrainingCallback` hooks, called in the order given
+    ``callbacks``: :class:`~guapo_robosuite.callbacks.TrainingCallback` hooks, called in the order given
     at the events listed in ``callbacks.py`` (env made, model built, episode start/end, iteration end, training
     end); none by default. Hooks that only observe (or time) what they are handed leave the run bit for bit as
     it is without them.
@@ -339,7 +347,7 @@ def train(
     if not isinstance(config, TrainConfig):
         raise ConfigError(f"config must be a TrainConfig, got {type(config).__name__}")
     hooks = CallbackList(callbacks)
-    from guapo_robosuite.learning.vae import FrozenEncoder
+    from guapo_robosuite.vae.beta_vae import FrozenEncoder
 
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
@@ -352,9 +360,7 @@ def train(
     if plan.resume and (out / LATEST).exists():  # resumed before its first checkpoint: it starts at iteration 0
         ckpt = resolve_checkpoint(out)
         meta = read_meta(ckpt, config.method)
-        check_identity(_resume_identity(meta["config"], ckpt / "meta.json"), _flat_fields(config.to_dict()),
-                       ckpt / "meta.json", ignore=("iterations",),
-                       remedy="resume with the same settings (only iterations may change), or train into another folder")
+        _check_resumable(meta["config"], config, ckpt / "meta.json")
     src: Path | None = None
     if ckpt is None:  # a fresh run: check the β-VAE before the output folder is created or written
         from guapo_robosuite.models import default_vae_path

@@ -1,9 +1,9 @@
 """``guapo dev bench train``: GUAPO training speed, its time split, and the naive pipeline measured in the same run.
 
-**GUAPO** (:func:`bench_train`): the real trainer, :func:`guapo_robosuite.learning.training.train`, runs ``steps``
+**GUAPO** (:func:`bench_train`): the real trainer, :func:`guapo_robosuite.training.train`, runs ``steps``
 env steps (``iterations × 1 episode × horizon``, horizon ≤ 1000; an episode ends early only at success) into a
 temporary folder, with per-step timers put around the pieces *at benchmark time*, without editing them: a
-:class:`~guapo_robosuite.learning.callbacks.TrainingCallback` passed as ``train(..., callbacks=...)`` wraps methods
+:class:`~guapo_robosuite.callbacks.TrainingCallback` passed as ``train(..., callbacks=...)`` wraps methods
 of the env and model instances the trainer hands it with timing closures, and clocks each episode between its
 start and end events:
 
@@ -31,7 +31,7 @@ trained end to end on the raw 64×64 wrist images, SB3 defaults otherwise (batch
 same ``learning_starts`` and a buffer sized to the run, with the same torch thread count as GUAPO.
 ``ratio_vs_naive`` = GUAPO's update-phase steps/s ÷ the naive pipeline's update-phase steps/s.
 
-**Update micro-benchmark** (same call): SB3's ``SAC.train`` against :func:`~guapo_robosuite.learning.fast_sac.
+**Update micro-benchmark** (same call): SB3's ``SAC.train`` against :func:`~guapo_robosuite.sac.fast_sac.
 fast_train` on the same 71-d GUAPO-sized networks and a filled buffer, interleaved in blocks, median ms per update.
 """
 
@@ -51,9 +51,9 @@ from typing import Any
 import numpy as np
 import torch
 
-from guapo_robosuite.geometry import check_int
+from guapo_robosuite.callbacks import TrainingCallback
+from guapo_robosuite.geometry.validation import check_int
 from guapo_robosuite.keys import JOINT_VEL_KEY, WRIST_IMAGE_KEY
-from guapo_robosuite.learning.callbacks import TrainingCallback
 
 #: Timed buckets of one GUAPO training step, in the order they are reported.
 BUCKETS: tuple[str, ...] = ("physics", "render", "encoder", "sac_update", "policy", "reset", "rest")
@@ -79,7 +79,7 @@ class _Timers:
 
 def write_random_vae(path: Path, seed: int = 0) -> Path:
     """A β-VAE checkpoint with seeded random weights (``cpu`` preset architecture), loadable by ``FrozenEncoder``."""
-    from guapo_robosuite.learning import vae
+    from guapo_robosuite.vae import beta_vae as vae
 
     torch.manual_seed(seed)
     cfg = vae.VAETrainingConfig()
@@ -123,11 +123,11 @@ class _TimedEncoder:
 
 
 class _TimingCallback(TrainingCallback):
-    """The benchmark's timers, put in through the trainer's hooks (:mod:`guapo_robosuite.learning.callbacks`).
+    """The benchmark's timers, put in through the trainer's hooks (:mod:`guapo_robosuite.callbacks`).
 
     ``on_env_made`` / ``on_model_built`` wrap methods of the env and model instances they are handed (the trainer's
     module is left alone); each wrapper returns what the method returns and draws no random numbers, so the timed
-    run is the run :func:`~guapo_robosuite.learning.training.train` makes without callbacks.
+    run is the run :func:`~guapo_robosuite.training.train` makes without callbacks.
     """
 
     def __init__(self, timers: _Timers) -> None:
@@ -203,7 +203,7 @@ def _schedule(steps: int) -> tuple[int, int]:
 
 
 def _bench_guapo(steps: int, seed: int, learning_starts: int, fast_update: bool, torch_threads: int) -> dict[str, Any]:
-    from guapo_robosuite.learning.training import SACConfig, TrainConfig, train
+    from guapo_robosuite.training import SACConfig, TrainConfig, train
 
     iterations, horizon = _schedule(steps)
     timers = _Timers()
@@ -366,7 +366,7 @@ def bench_update(reps: int = 20, blocks: int = 5, seed: int = 0, threads: tuple[
     The variants run interleaved in ``blocks`` blocks of ``reps`` updates each (the machine is shared), for each
     torch thread count in ``threads``.
     """
-    from guapo_robosuite.learning.fast_sac import fast_train
+    from guapo_robosuite.sac.fast_sac import fast_train
 
     variants: dict[str, Callable[[Any], None]] = {
         "sb3": lambda m: m.train(1, 256),
@@ -421,7 +421,7 @@ def bench_train(
         include_naive: also measure the naive pipeline (stock SB3 MultiInputPolicy on raw images) in this call.
         naive_steps: its env steps (default min(steps, 200): it is slow; its rate is a per-step steady state).
         learning_starts: warm-up steps without updates, for both pipelines (default min(1000, steps // 10)).
-        fast_update: GUAPO's SAC update by :func:`~guapo_robosuite.learning.fast_sac.fast_train` (same maths) or
+        fast_update: GUAPO's SAC update by :func:`~guapo_robosuite.sac.fast_sac.fast_train` (same maths) or
             SB3's ``SAC.train``.
         torch_threads: torch CPU threads of both pipelines.
         update_reps: updates per block of the SB3-vs-fast update micro-benchmark (0: skip it).

@@ -1,4 +1,4 @@
-"""Hooks into the GUAPO trainer (:func:`guapo_robosuite.learning.training.train`): ``train(..., callbacks=[...])``.
+"""Hooks into the GUAPO trainer (:func:`guapo_robosuite.training.train`): ``train(..., callbacks=[...])``.
 
 The trainer runs its own loop over iterations and episodes (§IV-D's schedule; see ``training.py`` for why it is
 not SB3's ``learn()``), so SB3's :class:`~stable_baselines3.common.callbacks.BaseCallback`, whose ``_on_step`` SB3
@@ -35,7 +35,7 @@ from guapo_robosuite.errors import ConfigError
 if TYPE_CHECKING:
     from stable_baselines3 import SAC
 
-    from guapo_robosuite.learning.hybrid_env import GuapoEnv
+    from guapo_robosuite.guapo.hybrid_env import GuapoEnv
 
 
 class TrainingCallback:
@@ -43,7 +43,7 @@ class TrainingCallback:
     docstring for the order of events and what a hook may do)."""
 
     def on_env_made(self, genv: GuapoEnv) -> None:
-        """The env is built (PegInHole wrapped in :class:`~guapo_robosuite.learning.hybrid_env.GuapoEnv`)."""
+        """The env is built (PegInHole wrapped in :class:`~guapo_robosuite.guapo.hybrid_env.GuapoEnv`)."""
 
     def on_model_built(self, model: SAC) -> None:
         """The SAC model is built, its logger set and, on resume, its state restored from the checkpoint."""
@@ -58,7 +58,7 @@ class TrainingCallback:
         """Iteration ``iteration`` (1-based) is written to progress.csv and checkpointed; ``row`` is its row."""
 
     def on_training_end(self, model: SAC, summary: dict[str, Any]) -> None:
-        """The run is over; ``summary`` is the dict :func:`~guapo_robosuite.learning.training.train` returns."""
+        """The run is over; ``summary`` is the dict :func:`~guapo_robosuite.training.train` returns."""
 
 
 class CallbackList(TrainingCallback):
