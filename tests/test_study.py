@@ -293,12 +293,12 @@ def test_a_finished_job_trained_with_another_train_config_is_refused(tiny_study_
     out = tiny_study_copy
     path = out / "jobs" / "guapo-seed0.json"
     record = load(path)
-    assert record["result"]["train_config"]["rl_action_scale"] == 1.0  # the default it was trained with
-    record["result"]["train_config"]["rl_action_scale"] = 0.5  # as if trained before the default changed
+    assert record["result"]["train_config"]["switch"]["rl_action_scale"] == 1.0  # the default it was trained with
+    record["result"]["train_config"]["switch"]["rl_action_scale"] = 0.5  # as if trained before the default changed
     path.write_text(json.dumps(record))
     before = {p: p.stat().st_mtime_ns for p in (out / "jobs").iterdir()}
     for report_only in (False, True):
-        with pytest.raises(ConfigError, match=r"'guapo-seed0'.*rl_action_scale=0\.5 \(this code: 1\.0\)"):
+        with pytest.raises(ConfigError, match=r"'guapo-seed0'.*switch\.rl_action_scale=0\.5 \(this code: 1\.0\)"):
             reproduce("tiny", SEEDS, out, workers=1, progress=False, report_only=report_only)
     assert {p: p.stat().st_mtime_ns for p in (out / "jobs").iterdir()} == before  # nothing was rerun or lost
 
@@ -315,9 +315,11 @@ def test_a_variant_row_is_added_to_a_finished_study_and_trained_with_its_changes
     config = load(out / "jobs" / "guapo-paper-sac-seed0.json")["result"]["train_config"]
     default = load(out / "jobs" / "guapo-seed0.json")["result"]["train_config"]
     assert config["method"] == "guapo"
-    assert (config["exploration_noise"], config["ent_coef_hold_until_success"]) == ("white", False)
-    assert (default["exploration_noise"], default["ent_coef_hold_until_success"]) == ("pink", True)
-    assert {k for k in config if config[k] != default[k]} == {"exploration_noise", "ent_coef_hold_until_success"}
+    assert (config["sac"]["exploration_noise"], config["sac"]["ent_coef_hold_until_success"]) == ("white", False)
+    assert (default["sac"]["exploration_noise"], default["sac"]["ent_coef_hold_until_success"]) == ("pink", True)
+    assert {k for k in config if config[k] != default[k]} == {"sac"}
+    assert {k for k in config["sac"] if config["sac"][k] != default["sac"][k]} == {
+        "exploration_noise", "ent_coef_hold_until_success"}
     table = load(out / "table.json")
     assert [r["method"] for r in table["rows"]] == [*ALL_METHODS, "guapo-paper-sac"]
     assert table["rows"][-1]["paper"] == table["rows"][-2]["paper"] and table["rows"][-1]["n_seeds"] == SEEDS
