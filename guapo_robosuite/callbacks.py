@@ -35,7 +35,7 @@ from guapo_robosuite.errors import ConfigError
 if TYPE_CHECKING:
     from stable_baselines3 import SAC
 
-    from guapo_robosuite.guapo.hybrid_env import GuapoEnv
+    from guapo_robosuite.guapo.wrapper import GuapoEnv
 
 
 class TrainingCallback:
@@ -43,7 +43,7 @@ class TrainingCallback:
     docstring for the order of events and what a hook may do)."""
 
     def on_env_made(self, genv: GuapoEnv) -> None:
-        """The env is built (PegInHole wrapped in :class:`~guapo_robosuite.guapo.hybrid_env.GuapoEnv`)."""
+        """The env is built (PegInHole wrapped in :class:`~guapo_robosuite.guapo.wrapper.GuapoEnv`)."""
 
     def on_model_built(self, model: SAC) -> None:
         """The SAC model is built, its logger set and, on resume, its state restored from the checkpoint."""

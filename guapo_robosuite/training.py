@@ -1,7 +1,7 @@
 """Training GUAPO and its learning baselines (§IV-D, §V-A): ``guapo train --method guapo|sac|residual ...``.
 
 The paper's schedule (§IV-D): 60 iterations × 2 episodes × at most 1000 steps (20 Hz), episodes ending at success.
-Each env step applies the switch of eq. 2 (:class:`~guapo_robosuite.guapo.hybrid_env.GuapoEnv`); where π_RL
+Each env step applies the switch of eq. 2 (:class:`~guapo_robosuite.guapo.wrapper.GuapoEnv`); where π_RL
 acts next, the 64×64 wrist image is rendered and encoded once with the frozen β-VAE (§IV-C). Steps are folded into π_RL's decision transitions
 (:class:`~guapo_robosuite.sac.replay.DecisionTransitions`: a π_RL step and the π_MB stretch after it form one
 k-step transition with discount γᵏ, so every reward enters the buffer and the critic bootstraps only at states where
@@ -67,14 +67,8 @@ from guapo_robosuite.config import Config, setting
 from guapo_robosuite.controllers.attractor import Attractor, AttractorConfig
 from guapo_robosuite.environments.perception import EnvPerception
 from guapo_robosuite.errors import ConfigError, DataFileError, OutputExistsError
-from guapo_robosuite.guapo.hybrid_env import (
-    REPLAY_ACTION_KEY,
-    GuapoEnv,
-    HybridEnvConfig,
-    Localization,
-    Mode,
-    box_pose_of,
-)
+from guapo_robosuite.guapo.switch import HybridEnvConfig, Localization, Mode, box_pose_of
+from guapo_robosuite.guapo.wrapper import REPLAY_ACTION_KEY, GuapoEnv
 from guapo_robosuite.io.atomic import atomic_write_bytes, remove_stale_temp_files
 from guapo_robosuite.io.provenance import file_sha256, versions
 from guapo_robosuite.io.resume import check_identity, decide_start

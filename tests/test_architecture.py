@@ -306,8 +306,8 @@ def test_the_checker_flags_missing_modules_and_modules_without_a_layer() -> None
 
 
 def test_the_checker_finds_a_cycle_between_layers() -> None:
-    imports = [Import("guapo_robosuite.sac.replay", "guapo_robosuite.guapo.hybrid_env", 1),
-               Import("guapo_robosuite.guapo.hybrid_env", "guapo_robosuite.training", 2),
+    imports = [Import("guapo_robosuite.sac.replay", "guapo_robosuite.guapo.wrapper", 1),
+               Import("guapo_robosuite.guapo.wrapper", "guapo_robosuite.training", 2),
                Import("guapo_robosuite.training", "guapo_robosuite.sac.replay", 3),
                Import("guapo_robosuite.training", "guapo_robosuite.errors", 4)]
     assert layer_cycles(imports) == [["guapo_robosuite.guapo", "guapo_robosuite.training", "guapo_robosuite.sac",

@@ -33,7 +33,7 @@ from guapo_robosuite.errors import ActionError, ConfigError, DataFileError
 from guapo_robosuite.experiments.study import PRESETS as STUDY_PRESETS
 from guapo_robosuite.experiments.study import StudyPreset, get_preset
 from guapo_robosuite.geometry.regions import BoxRegion
-from guapo_robosuite.guapo.hybrid_env import MODES, HybridController, HybridEnvConfig
+from guapo_robosuite.guapo.switch import MODES, HybridController, HybridEnvConfig
 from guapo_robosuite.perception.detectors import EstimatorConfig, SimulatedDetectorConfig
 from guapo_robosuite.perception.learned import PerceptionTrainingConfig
 from guapo_robosuite.perception.pnp import SUPPORTED_FLAGS

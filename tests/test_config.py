@@ -10,7 +10,7 @@ import pytest
 
 from guapo_robosuite.controllers.attractor import AttractorConfig
 from guapo_robosuite.errors import ConfigError
-from guapo_robosuite.guapo.hybrid_env import HybridEnvConfig
+from guapo_robosuite.guapo.switch import HybridEnvConfig
 from guapo_robosuite.perception.detectors import EstimatorConfig
 from guapo_robosuite.training import SACConfig, TrainConfig, _check_resumable
 

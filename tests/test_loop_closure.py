@@ -10,7 +10,8 @@ import guapo_robosuite  # noqa: F401  (registers PegInHole)
 from guapo_robosuite.controllers.scripted import mb_perfect
 from guapo_robosuite.environments import make_peg_in_hole
 from guapo_robosuite.environments.perception import EnvPerception
-from guapo_robosuite.guapo.hybrid_env import GuapoEnv, HybridEnvConfig, Localization, box_pose_of
+from guapo_robosuite.guapo.switch import HybridEnvConfig, Localization, box_pose_of
+from guapo_robosuite.guapo.wrapper import GuapoEnv
 from guapo_robosuite.vae.beta_vae import BetaVAE, FrozenEncoder
 
 torch.set_num_threads(1)

@@ -245,7 +245,7 @@ def test_demos_record_the_arm_they_were_collected_with(tmp_path: Path) -> None:
 
 def test_the_learned_methods_refuse_an_arm_without_seven_joints() -> None:
     from guapo_robosuite.environments.perception import EnvPerception
-    from guapo_robosuite.guapo.hybrid_env import GuapoEnv
+    from guapo_robosuite.guapo.wrapper import GuapoEnv
     from guapo_robosuite.models import default_vae_path
     from guapo_robosuite.vae import FrozenEncoder
 

@@ -95,7 +95,7 @@ def explore(config: ExplorationConfig | None = None) -> dict[str, Any]:
     """
 
     from guapo_robosuite.environments.make import make_peg_in_hole
-    from guapo_robosuite.guapo.hybrid_env import HybridController, HybridEnvConfig, Localization
+    from guapo_robosuite.guapo.switch import HybridController, HybridEnvConfig, Localization
 
 
     cfg = config if config is not None else ExplorationConfig()

@@ -4,7 +4,7 @@
 stored config and weights (no pickle), and returns a ``Method`` whose
 
 * ``policy.predict(obs)`` takes the robosuite observation dict of ``env.step`` and applies the same switch as in
-  training (:class:`~guapo_robosuite.guapo.hybrid_env.HybridController`; eq. 2 for GUAPO), encoding the wrist
+  training (:class:`~guapo_robosuite.guapo.switch.HybridController`; eq. 2 for GUAPO), encoding the wrist
   image with the run's frozen β-VAE only when π_RL acts; the RL action is the deterministic (mean) SAC action;
 * ``setup(env, episode_seed)`` forms Ŝ_u and μ̂_hole for the episode, in one of two settings:
 
@@ -36,7 +36,7 @@ from guapo_robosuite.environments.peg_in_hole import PegInHole
 from guapo_robosuite.environments.perception import DETECTORS, EnvPerception
 from guapo_robosuite.errors import ConfigError, DataFileError
 from guapo_robosuite.experiments.evaluation import SETTINGS, Method
-from guapo_robosuite.guapo.hybrid_env import (
+from guapo_robosuite.guapo.switch import (
     MODES,
     HybridController,
     HybridEnvConfig,

@@ -1,5 +1,7 @@
-"""GUAPO's hybrid policy as one gymnasium env: the uncertainty switch (eq. 2), π_MB outside Ŝ_u, π_RL inside,
-and the loop closure of Algorithm 1; the SAC and Residual baselines of §V-A are modes of the same wrapper.
+"""GUAPO's switch (eq. 2): π_MB outside Ŝ_u, π_RL inside, the local observation o^l, and the belief Ŝ_u that the
+loop closure of Algorithm 1 updates; the SAC and Residual baselines of §V-A are modes of the same controller.
+
+The gymnasium env SAC trains on, which runs this switch every step, is :class:`~guapo_robosuite.guapo.wrapper.GuapoEnv`.
 
 **The switch (eq. 2, §III-A, §III-C).** With α(s) = 1[peg tip ∈ Ŝ_u] evaluated on the state *before* the
 action,
@@ -8,7 +10,7 @@ action,
 
 where π_MB is the :class:`~guapo_robosuite.controllers.attractor.Attractor` aimed at the centroid of Ŝ_u
 (it approaches from above, §IV-B) and π_RL is the agent's (SAC's) proposal, the action passed to
-:meth:`GuapoEnv.step`. The switch goes both ways: an exploratory RL step that leaves Ŝ_u hands control back
+:meth:`~guapo_robosuite.guapo.wrapper.GuapoEnv.step`. The switch goes both ways: an exploratory RL step that leaves Ŝ_u hands control back
 to π_MB at the next step. Actions are normalised OSC_POSITION deltas in [-1, 1]^3 (1.0 = ``action_scale_m``,
 5 cm per 20 Hz step on the Panda).
 
@@ -18,26 +20,14 @@ global. The baselines (``mode="sac"`` / ``"residual"``) also get the peg tip rel
 p_tip − μ̂_hole (3, metres), i.e. (74,) float32: without it a policy acting everywhere has no way to find a hole
 30 cm away from a local camera, so this is their fair chance (the paper does not say what they observed).
 
-**Replay (§III-C, last sentence).** Every step reports the action that was *executed*: ``info["executed_action"]``
-is the command sent to the robot, ``info["policy_action"]`` the agent's proposal and ``info[REPLAY_ACTION_KEY]``
-the executed action in the agent's own parametrisation (executed / rl_action_scale, not clipped): the executed
-action for GUAPO and SAC; for Residual the *effective residual* (clip(a_MB + k a_RL, −1, 1) − a_MB) / k (the base
-action is a function of the state, so the critic is learnt over residuals as in Johannink et al. 2019).
-``info["rl_active"]`` is α(s_t) and ``info["rl_active_next"]`` is α(s_{t+1}), from which the trainer folds each
-π_MB stretch into the π_RL step before it (:class:`~guapo_robosuite.sac.replay.DecisionTransitions`), so that
-SAC's critic bootstraps only where π_RL acts.
-
-**Loop closure (Algorithm 1, §III-D).** At reset, perception runs (``EnvPerception.estimate``) unless the goal is
-localised. On the first success the hole opening is estimated from the robot's own kinematics as
+**Loop closure (Algorithm 1, §III-D).** At reset, :class:`~guapo_robosuite.guapo.wrapper.GuapoEnv` runs perception
+(``EnvPerception.estimate``) unless the goal is localised (:class:`Localization`). On the first success the hole opening is estimated from the robot's own kinematics as
 ĥ = p_tip + [0, 0, goal_depth_m] (the tip has just passed goal_depth_m below the opening; error ≤ one step in z,
 ≤ the clearance in x, y) and Ŝ_u ← S_u(ĥ), the user's S_u template centred there, with
 ``goal_localized = True``. Localisation is kept across episodes as long as the box does not move; when a reset
 places the box elsewhere (``box_placement="random"``, or a reseed), it is forgotten and perception runs again.
 The "box moved" signal is the env's placement event (the experimenter knows when the box is moved); the true
 pose is never used for control. Loop closure is GUAPO's (``mode="guapo"``); the baselines perceive every episode.
-
-**Rewards (§IV-E).** GUAPO uses the env's sparse reward (−1 per step, 0 on success); the baselines its shaped one
-(−‖p_tip − μ̂_hole‖, 0 inside Ŝ_u, 1 on success), both computed by the env with ``env.S_u_hat`` set here.
 """
 
 from __future__ import annotations
@@ -46,19 +36,15 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, Literal, Protocol
 
-import gymnasium as gym
 import numpy as np
-from gymnasium import spaces
 from numpy.typing import ArrayLike, NDArray
 
 from guapo_robosuite.config import Config, setting
 from guapo_robosuite.controllers.attractor import Attractor
 from guapo_robosuite.controllers.scripted import MBPolicy
 from guapo_robosuite.environments.peg_in_hole import PegInHole
-from guapo_robosuite.environments.perception import EnvPerception
-from guapo_robosuite.errors import ActionError, ConfigError, EnvStateError
+from guapo_robosuite.errors import ConfigError, EnvStateError
 from guapo_robosuite.geometry.regions import BoxRegion
-from guapo_robosuite.geometry.validation import finite_vector
 from guapo_robosuite.keys import JOINT_VEL_KEY, PEG_TIP_KEY, WRIST_IMAGE_KEY
 from guapo_robosuite.perception.estimate import PoseEstimate
 
@@ -66,14 +52,10 @@ FloatArray = NDArray[np.float64]
 Mode = Literal["guapo", "sac", "residual"]
 MODES: tuple[str, ...] = ("guapo", "sac", "residual")
 
-#: The info key holding the action the replay buffer stores (agent parametrisation, normalised [-1, 1]).
-REPLAY_ACTION_KEY = "replay_action"
 #: Dimension of the joint-velocity part of the local observation.
 JOINT_VEL_DIM = 7
 #: Dimension of the baselines' extra observation p_tip − μ̂_hole, metres.
 RELATIVE_TIP_DIM = 3
-#: Dimension of the optional ``"estimate"`` observation: μ̂_hole (3), σ (3), Ŝ_u centre (3), Ŝ_u half-extents (3).
-ESTIMATE_DIM = 12
 
 
 class LatentEncoder(Protocol):
@@ -178,6 +160,34 @@ def localization_from_success(env: PegInHole, box_pose: tuple[float, float, floa
 
 
 # ------------------------------------------------------------------------------------------------
+# the switch's settings
+# ------------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class HybridEnvConfig(Config):
+    """Settings of :class:`GuapoEnv` and of its switch (:class:`HybridController`, eq. 2)."""
+
+    mode: Mode = "guapo"
+    """``"guapo"`` (switch + loop closure, sparse reward), ``"sac"`` or ``"residual"`` (shaped reward)."""
+    loop_closure: bool = True
+    """Algorithm 1's Ŝ_u ← S_u(ĥ) after a success (GUAPO only; ignored by the baselines)."""
+    expose_estimate_obs: bool = False
+    """If True the observation is a Dict ``{"local": o^l, "estimate": (12,)}`` holding [μ̂_hole, σ, Ŝ_u centre, Ŝ_u
+    half-extents] (metres); for inspection, not for training π_RL (§III-C)."""
+    residual_insertion_depth_m: float = setting(0.04, low=0.0)
+    """How far below μ̂_hole the Residual baseline's π_MB drives the tip, metres."""
+    rl_action_scale: float = setting(1.0, low=0.0, low_open=True, high=1.0)
+    """π_RL's action a ∈ [-1, 1]³ is executed as rl_action_scale · a (1.0 = 5 cm per step, the controller's whole
+    range), dimensionless. The replay action is executed / rl_action_scale, exactly: a π_MB step larger than π_RL's
+    range is stored with its true length and direction, outside [-1, 1]. The paper gives no range for π_RL's Δx; a
+    smaller range makes π_RL's steps finer but its search of Ŝ_u slower (docs/results/learning_fixes.md)."""
+    observe_mb_steps: bool = True
+    """If False, a step after which π_MB acts (α(s_{t+1}) = 0, episode not over) returns a zero observation and
+    neither renders nor encodes the wrist camera: nothing observes it, since π_MB acts on the tip position and the
+    trainer stores no transition from it (its decision transitions start and end where π_RL acts). True observes
+    every step, as a gymnasium env is expected to."""
+
+
+# ------------------------------------------------------------------------------------------------
 # the switch, shared by training (GuapoEnv) and evaluation (HybridPolicy)
 # ------------------------------------------------------------------------------------------------
 class HybridController:
@@ -242,220 +252,3 @@ class HybridController:
         if self.mode != "guapo":
             parts.append((tip_world - self.localization.mu_hole_world).astype(np.float32))  # (3,)
         return np.concatenate(parts)
-
-
-# ------------------------------------------------------------------------------------------------
-# the gymnasium wrapper
-# ------------------------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class HybridEnvConfig(Config):
-    """Settings of :class:`GuapoEnv` and of its switch (:class:`HybridController`, eq. 2)."""
-
-    mode: Mode = "guapo"
-    """``"guapo"`` (switch + loop closure, sparse reward), ``"sac"`` or ``"residual"`` (shaped reward)."""
-    loop_closure: bool = True
-    """Algorithm 1's Ŝ_u ← S_u(ĥ) after a success (GUAPO only; ignored by the baselines)."""
-    expose_estimate_obs: bool = False
-    """If True the observation is a Dict ``{"local": o^l, "estimate": (12,)}`` holding [μ̂_hole, σ, Ŝ_u centre, Ŝ_u
-    half-extents] (metres); for inspection, not for training π_RL (§III-C)."""
-    residual_insertion_depth_m: float = setting(0.04, low=0.0)
-    """How far below μ̂_hole the Residual baseline's π_MB drives the tip, metres."""
-    rl_action_scale: float = setting(1.0, low=0.0, low_open=True, high=1.0)
-    """π_RL's action a ∈ [-1, 1]³ is executed as rl_action_scale · a (1.0 = 5 cm per step, the controller's whole
-    range), dimensionless. The replay action is executed / rl_action_scale, exactly: a π_MB step larger than π_RL's
-    range is stored with its true length and direction, outside [-1, 1]. The paper gives no range for π_RL's Δx; a
-    smaller range makes π_RL's steps finer but its search of Ŝ_u slower (docs/results/learning_fixes.md)."""
-    observe_mb_steps: bool = True
-    """If False, a step after which π_MB acts (α(s_{t+1}) = 0, episode not over) returns a zero observation and
-    neither renders nor encodes the wrist camera: nothing observes it, since π_MB acts on the tip position and the
-    trainer stores no transition from it (its decision transitions start and end where π_RL acts). True observes
-    every step, as a gymnasium env is expected to."""
-
-
-class GuapoEnv(gym.Env[Any, NDArray[np.float32]]):
-    """``robosuite.make("PegInHole")`` wrapped for SB3: perception at reset, the switch of eq. 2, loop closure.
-
-    Args:
-        env: the PegInHole env (wrist camera on); its ``reward_mode`` is set from the mode (sparse for GUAPO,
-            shaped for the baselines) and must already match.
-        encoder: the frozen β-VAE encoder (:class:`LatentEncoder`).
-        perception: the pose estimator run at reset ("Run perception" of Algorithm 1).
-        config: :class:`HybridEnvConfig`.
-        attractor: π_MB; a default :class:`Attractor` if None.
-
-    ``reset(seed=s)`` reseeds perception and the start-pose noise with ``s`` and, when the box is placed at random,
-    the box placement;
-    a fixed box keeps its pose (reseed it with ``env.reseed`` before reset to choose it).
-
-    Spaces: observation Box (71,) float32 for GUAPO / (74,) for the baselines (or the Dict of
-    ``expose_estimate_obs``); action Box [-1, 1]^3 float32. Success is ``terminated``, the horizon ``truncated``
-    (also reported as ``info["TimeLimit.truncated"]`` for SB3's timeout handling).
-    """
-
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
-
-    def __init__(
-        self,
-        env: PegInHole,
-        encoder: LatentEncoder,
-        perception: EnvPerception,
-        config: HybridEnvConfig | None = None,
-        attractor: Attractor | None = None,
-    ) -> None:
-        super().__init__()
-        if not isinstance(env, PegInHole):
-            raise ConfigError(f"env must be a PegInHole, got {type(env).__name__}")
-        self.config = config if config is not None else HybridEnvConfig()
-        if not isinstance(self.config, HybridEnvConfig):
-            raise ConfigError(f"config must be a HybridEnvConfig, got {type(self.config).__name__}")
-        if not env.config.use_wrist_camera:
-            raise ConfigError("env must render the wrist camera (use_wrist_camera=True): π_RL observes it (§IV-C)")
-        if env.arm_spec.n_joints != JOINT_VEL_DIM:
-            raise ConfigError(f"the β-VAE and π_RL observe {JOINT_VEL_DIM} joint velocities (§IV-C), and the "
-                              f"{env.arm_spec.name} has {env.arm_spec.n_joints} joints: use a 7-joint arm (Panda, "
-                              "Sawyer, IIWA, Kinova3) for the learned methods")
-        want = "sparse" if self.config.mode == "guapo" else "shaped"
-        if env.config.reward_mode != want:
-            raise ConfigError(f"reward_mode must be {want!r} for mode {self.config.mode!r} (§IV-E), got {env.config.reward_mode!r}")
-        self.env = env
-        self.env.defer_wrist_render = not self.config.observe_mb_steps
-        self.encoder = encoder
-        self.perception = perception
-        self.controller = HybridController(self.config, attractor)
-        self.render_mode = "rgb_array"
-        dim = observation_dim(self.config.mode, int(encoder.latent_dim))
-        local = spaces.Box(-np.inf, np.inf, shape=(dim,), dtype=np.float32)
-        if self.config.expose_estimate_obs:
-            est = spaces.Box(-np.inf, np.inf, shape=(ESTIMATE_DIM,), dtype=np.float32)
-            self.observation_space = spaces.Dict({"local": local, "estimate": est})
-        else:
-            self.observation_space = local
-        self.action_space = spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
-        self.last_estimate: PoseEstimate | None = None
-        self._needs_reset = True
-        self.episode_steps = 0
-        self.rl_steps = 0
-
-    # ----- state -------------------------------------------------------------------------------
-    @property
-    def localization(self) -> Localization:
-        """The current belief (Ŝ_u, μ̂_hole, goal_localized); see :class:`Localization`."""
-        return self.controller.localization
-
-    @property
-    def goal_localized(self) -> bool:
-        """Algorithm 1's ``goal_localized``."""
-        return self.controller.localization.goal_localized
-
-    def restore_localization(self, loc: Localization) -> None:
-        """Put back a checkpointed belief (applied, or forgotten if the box moved, at the next reset)."""
-        self.controller.localization = loc
-
-    # ----- gymnasium API -----------------------------------------------------------------------
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
-        """New episode: reset the robot, run perception unless the goal is localised (Algorithm 1)."""
-        super().reset(seed=seed)
-        if seed is not None:
-            self.perception.reseed(seed)
-            self.env.reseed_start_noise(seed)
-            if self.env.config.box_placement == "random":
-                self.env.reseed(seed)
-        obs = self.env.reset()
-        pose = box_pose_of(self.env)
-        loc = self.controller.localization
-        if loc.box_pose is not None and loc.box_pose != pose:
-            loc = Localization()  # the box moved: forget (Algorithm 1 assumes a fixed goal)
-        perceived = False
-        self.last_estimate = None
-        if not loc.goal_localized:
-            estimate = self.perception.estimate(self.env)
-            self.last_estimate = estimate
-            loc = localization_from_estimate(estimate, pose)
-            perceived = True
-        self.controller.set_localization(loc)
-        self.env.set_S_u_hat(loc.S_u_hat)
-        self._needs_reset = False
-        self.episode_steps = 0
-        self.rl_steps = 0
-        tip = self.env.peg_tip_pos_world
-        info = self.env.task_info()
-        info.update(self._estimate_info(perceived))
-        return self._make_obs(obs, tip), info
-
-    def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
-        """Apply eq. 2's switch to the agent's ``action`` (3,) in [-1, 1], step the robot, close the loop on success."""
-        if self._needs_reset:
-            raise EnvStateError("step() before reset() or after the episode ended; call reset() first")
-        # exactly (3,), as PegInHole.step (SB3's VecEnv hands each env its (3,) row; (1, 3) and (3, 1) are refused)
-        proposal = finite_vector("action", action, ActionError, size=3)
-        tip = self.env.peg_tip_pos_world  # (3,) the state s_t on which α is evaluated
-        executed, replay, rl = self.controller.act(tip, proposal)
-        obs, reward, done, info = self.env.step(executed)
-        self.episode_steps += 1
-        self.rl_steps += int(rl)
-        success = bool(info["is_success"])
-        loop_closed = False
-        if success and self.config.mode == "guapo" and self.config.loop_closure and not self.goal_localized:
-            self.controller.set_localization(localization_from_success(self.env, box_pose_of(self.env)))
-            loop_closed = True
-        terminated = success
-        truncated = bool(done and not success)
-        self._needs_reset = bool(done)
-        info.update(
-            {
-                "executed_action": executed.astype(np.float32),
-                "policy_action": np.clip(proposal, -1.0, 1.0).astype(np.float32),
-                REPLAY_ACTION_KEY: replay.astype(np.float32),
-                "rl_active": rl,
-                "rl_active_next": bool(done) or self.controller.rl_active(self.env.peg_tip_pos_world),
-                "loop_closed": loop_closed,
-                "goal_localized": self.goal_localized,
-                "TimeLimit.truncated": truncated,
-                "episode_rl_steps": self.rl_steps,
-            }
-        )
-        if not self.config.observe_mb_steps and not info["rl_active_next"]:
-            return self._blank_obs(), float(reward), terminated, truncated, info
-        return self._make_obs(obs, self.env.peg_tip_pos_world), float(reward), terminated, truncated, info
-
-    def render(self) -> NDArray[np.uint8]:  # type: ignore[override]
-        """The workspace camera frame."""
-        return self.env.render_global()
-
-    def close(self) -> None:
-        self.env.close_renderers()
-        self.env.close()
-
-    # ----- helpers -----------------------------------------------------------------------------
-    def _blank_obs(self) -> Any:
-        """The zero observation of a step that nothing observes (``observe_mb_steps=False``)."""
-        space = self.observation_space
-        if isinstance(space, spaces.Dict):
-            return {k: np.zeros(sub.shape or (), dtype=np.float32) for k, sub in space.spaces.items()}
-        return np.zeros(space.shape or (), dtype=np.float32)
-
-    def _make_obs(self, obs: Mapping[str, Any], tip: FloatArray) -> Any:
-        if self.env.defer_wrist_render:  # render the frame now, for this observation only
-            obs = {**obs, WRIST_IMAGE_KEY: self.env.render_wrist()}
-        local = self.controller.observation(self.encoder, obs, tip)
-        if not self.config.expose_estimate_obs:
-            return local
-        loc = self.controller.localization
-        assert loc.S_u_hat is not None
-        est = np.concatenate([loc.mu_hole_world, loc.sigma_hole_m, loc.S_u_hat.center_world, loc.S_u_hat.half_extents_m])
-        return {"local": local, "estimate": est.astype(np.float32)}
-
-    def _estimate_info(self, perceived: bool) -> dict[str, Any]:
-        loc = self.controller.localization
-        est = self.last_estimate
-        return {
-            "perception_ran": perceived,
-            "perception_failed": bool(est.failed) if est is not None else False,
-            "goal_localized": loc.goal_localized,
-            "localization_source": loc.source,
-            "S_u_hat": loc.S_u_hat,
-            "mu_hole_world": loc.mu_hole_world.copy(),
-            "sigma_hole_m": loc.sigma_hole_m.copy(),
-            "pose_samples_world": None if est is None else est.pose_samples_world,
-            "hole_samples_world": None if est is None else est.hole_samples_world,
-        }

@@ -2,7 +2,7 @@
 
 * :mod:`~guapo_robosuite.sac.replay`: the replay buffer of π_RL's decision transitions (a π_RL step and the π_MB
   stretch after it form one k-step transition, discount γᵏ), stored with the *executed* action that
-  :class:`~guapo_robosuite.guapo.hybrid_env.GuapoEnv` reports (§III-C).
+  :class:`~guapo_robosuite.guapo.wrapper.GuapoEnv` reports (§III-C).
 * :mod:`~guapo_robosuite.sac.fast_sac`: SB3's SAC update with the same maths and fewer Python-level operations.
 * :mod:`~guapo_robosuite.sac.checkpoint`: a training run's checkpoints as tensors, arrays and JSON (no pickle).
 
