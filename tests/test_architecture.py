@@ -50,7 +50,6 @@ LAYERS: tuple[str, ...] = (
     "guapo_robosuite.vae",
     "guapo_robosuite.guapo",
     "guapo_robosuite.sac",
-    "guapo_robosuite.callbacks",
     "guapo_robosuite.training",
     "guapo_robosuite.experiments",
     "guapo_robosuite.benchmarks",

@@ -158,7 +158,7 @@ def test_guapo_learns_to_insert_with_the_simulated_detector(vae_file: str, tmp_p
 
 def test_pink_exploration_noise_is_seeded_and_correlated_in_time() -> None:
     """exploration_noise="pink": ε per episode from its seed, unit variance per axis, strongly correlated step to step."""
-    from guapo_robosuite.training import _exploration_noise
+    from guapo_robosuite.training.episode import _exploration_noise
 
     cfg = TrainConfig(horizon=1000, sac=SACConfig(exploration_noise="pink"))
     a, b, c = (_exploration_noise(cfg, s) for s in (1, 1, 2))

@@ -14,10 +14,10 @@ import torch
 
 from guapo_robosuite import training
 from guapo_robosuite.benchmarks import train_benchmark
-from guapo_robosuite.callbacks import TrainingCallback
 from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.sac.checkpoint import resolve_checkpoint
 from guapo_robosuite.training import PROGRESS_COLUMNS, SACConfig, TrainConfig, train
+from guapo_robosuite.training.callbacks import TrainingCallback
 
 WALL = {"wall_time_s", "total_wall_time_s"}
 

@@ -3,7 +3,7 @@
 **GUAPO** (:func:`bench_train`): the real trainer, :func:`guapo_robosuite.training.train`, runs ``steps``
 env steps (``iterations × 1 episode × horizon``, horizon ≤ 1000; an episode ends early only at success) into a
 temporary folder, with per-step timers put around the pieces *at benchmark time*, without editing them: a
-:class:`~guapo_robosuite.callbacks.TrainingCallback` passed as ``train(..., callbacks=...)`` wraps methods
+:class:`~guapo_robosuite.training.callbacks.TrainingCallback` passed as ``train(..., callbacks=...)`` wraps methods
 of the env and model instances the trainer hands it with timing closures, and clocks each episode between its
 start and end events:
 
@@ -51,9 +51,9 @@ from typing import Any
 import numpy as np
 import torch
 
-from guapo_robosuite.callbacks import TrainingCallback
 from guapo_robosuite.geometry.validation import check_int
 from guapo_robosuite.keys import JOINT_VEL_KEY, WRIST_IMAGE_KEY
+from guapo_robosuite.training.callbacks import TrainingCallback
 
 #: Timed buckets of one GUAPO training step, in the order they are reported.
 BUCKETS: tuple[str, ...] = ("physics", "render", "encoder", "sac_update", "policy", "reset", "rest")
@@ -123,7 +123,7 @@ class _TimedEncoder:
 
 
 class _TimingCallback(TrainingCallback):
-    """The benchmark's timers, put in through the trainer's hooks (:mod:`guapo_robosuite.callbacks`).
+    """The benchmark's timers, put in through the trainer's hooks (:mod:`guapo_robosuite.training.callbacks`).
 
     ``on_env_made`` / ``on_model_built`` wrap methods of the env and model instances they are handed (the trainer's
     module is left alone); each wrapper returns what the method returns and draws no random numbers, so the timed

@@ -1,7 +1,7 @@
 """Hooks into the GUAPO trainer (:func:`guapo_robosuite.training.train`): ``train(..., callbacks=[...])``.
 
-The trainer runs its own loop over iterations and episodes (§IV-D's schedule; see ``training.py`` for why it is
-not SB3's ``learn()``), so SB3's :class:`~stable_baselines3.common.callbacks.BaseCallback`, whose ``_on_step`` SB3
+The trainer runs its own loop over iterations and episodes (§IV-D's schedule; see :mod:`~guapo_robosuite.training.loop`
+for why it is not SB3's ``learn()``), so SB3's :class:`~stable_baselines3.common.callbacks.BaseCallback`, whose ``_on_step`` SB3
 calls from ``collect_rollouts``, has no place to be called from. :class:`TrainingCallback` is the trainer's own
 hook interface instead, at the granularity of its loop. Events, in the order one call of ``train`` emits them::
 
@@ -14,7 +14,7 @@ hook interface instead, at the granularity of its loop. Events, in the order one
                                               after its last step and SAC update; ``record`` is the episode summary
                                               (success, steps, rl_steps, decisions, return, entered_S_u, ...)
         on_iteration_end(model, i, row)       after progress.csv and the iteration's checkpoint are written;
-                                              ``row`` is the progress.csv row (:data:`training.PROGRESS_COLUMNS`)
+                                              ``row`` is the progress.csv row (:data:`~guapo_robosuite.training.progress.PROGRESS_COLUMNS`)
     on_training_end(model, summary)           once, with the dict ``train`` returns
 
 A hook may read anything it is handed and may wrap methods *of the objects it is handed* (e.g. put a timer

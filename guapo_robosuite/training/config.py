@@ -1,0 +1,164 @@
+"""The settings of one training run (§IV-D, §V-A): :class:`TrainConfig`, composed of the switch's, perception's,
+π_MB's and SAC's configs (:class:`SACConfig`), and the rule that a resumed run keeps its checkpoint's settings.
+
+**SAC hyper-parameters** (the paper gives none; chosen on training seeds only; see :class:`TrainConfig`):
+``learning_starts=1000`` (one full episode of warm-up data; for GUAPO most of it is π_MB's approach, which is cheap
+guidance, and uniform random actions inside Ŝ_u, the exploration that can find the hole), ``batch_size=256``,
+one gradient step per stored decision transition (the UTD ratio of SAC; more would multiply the ~17 ms update cost),
+``buffer_size=120_000`` (the whole 120-episode budget: nothing is ever overwritten), ``gamma=0.99`` (a 100-step
+effective horizon, longer than a typical insertion phase inside Ŝ_u, which matters with the −1 per step reward),
+the learnt entropy coefficient with target −dim(A) = −3 started at α = 0.1 instead of SB3's 1.0 (with rewards of
+magnitude ≤ 1 per step, α = 1 makes the first thousands of updates pure entropy maximisation) and held there until
+the first success is in the buffer (``ent_coef_hold_until_success``: with −1 on every step and an entropy above the target, the automatic
+tuning otherwise lowers α steadily before anything rewarding has been found), τ = 0.005,
+lr = 3e-4 and the 2-layer 256-unit MLP of §IV-C for actor and critics.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, ClassVar, Literal
+
+from guapo_robosuite.config import Config, setting
+from guapo_robosuite.controllers.attractor import AttractorConfig
+from guapo_robosuite.errors import ConfigError
+from guapo_robosuite.guapo.switch import HybridEnvConfig, Mode
+from guapo_robosuite.io.resume import check_identity
+from guapo_robosuite.perception.detectors import EstimatorConfig
+
+#: The largest training seed: SB3's ``set_random_seed`` seeds numpy's legacy generator, which takes 32 bits.
+MAX_SEED = 2**32 - 1
+
+
+@dataclass(frozen=True)
+class SACConfig(Config):
+    """SAC's settings (the paper gives none; chosen on training seeds only, see the module docstring)."""
+
+    learning_starts: int = setting(1000, low=0)
+    """Env steps of uniform random agent actions before SAC updates start, steps."""
+    batch_size: int = setting(256, low=1)
+    """SAC minibatch size, transitions."""
+    gradient_steps: int = setting(1, low=1)
+    """SAC updates per env step (update-to-data ratio)."""
+    buffer_size: int = setting(120_000, low=1)
+    """Replay capacity, transitions (default: the whole 60 × 2 × 1000-step budget)."""
+    gamma: float = setting(0.99, low=0.0, low_open=True, high=1.0, high_open=True)
+    """Discount factor per 20 Hz step, dimensionless."""
+    tau: float = setting(0.005, low=0.0, low_open=True, high=1.0)
+    """Polyak coefficient of the target critics, dimensionless."""
+    learning_rate: float = setting(3e-4, low=0.0, low_open=True)
+    """Adam learning rate of actor, critics and entropy coefficient."""
+    ent_coef_init: float = setting(0.1, low=0.0, low_open=True)
+    """Initial value of SAC's learnt entropy coefficient α."""
+    target_entropy: float = -3.0
+    """SAC's entropy target, nats (−dim(A) for the 3-D Δx action)."""
+    net_arch: tuple[int, ...] = setting((256, 256), low=1)
+    """Hidden layer widths of the actor and critic MLPs (§IV-C: a 2-layer MLP)."""
+    residual_zero_init: bool = True
+    """Residual only: zero the actor's mean layer so the initial residual mean is 0 (as RPL does)."""
+    ent_coef_hold_until_success: bool = True
+    """Hold SAC's temperature α at ``ent_coef_init`` until the buffer holds a success, then learn it as usual
+    (Haarnoja et al. 2018's automatic tuning). With −1 on every step and no reward yet, the automatic tuning drives
+    α toward 0 and the policy toward a deterministic action before anything has been found; False is SB3's
+    default (learn α from the first update)."""
+    exploration_noise: Literal["white", "pink"] = "pink"
+    """How π_RL's exploratory actions are drawn: ``"white"`` is SAC's own tanh(μ + σ ⊙ ε) with ε i.i.d. per step
+    (the paper's SAC); ``"pink"`` draws ε from a 1/f (pink) noise sequence per episode and action axis (Eberhard et
+    al., ICLR 2023), so exploratory steps are correlated in time and the tip sweeps across Ŝ_u instead of jittering
+    in place. The SAC update is unchanged. The measurements behind the default are in docs/results/learning_fixes.md."""
+    fast_update: bool = True
+    """Run SAC's gradient update through :func:`~guapo_robosuite.sac.fast_sac.fast_train`: SB3's maths with
+    fewer Python-level tensor ops and a fused Adam (parameters agree with SB3's update to ~1e-8; with
+    ``fused_adam=False`` bit for bit). False uses SB3's own ``SAC.train``."""
+
+
+#: Where the keys of the flat TrainConfig layout (written before the configs were composed: checkpoints'
+#: meta.json, study jobs' ``train_config``) live now; :meth:`Config.from_dict` moves them.
+_FLAT_TRAIN_KEYS: dict[str, tuple[str, ...]] = {
+    "loop_closure": ("switch", "loop_closure"),
+    "rl_action_scale": ("switch", "rl_action_scale"),
+    "perception_covariance_scale": ("estimator", "covariance_scale"),
+    "attractor_funnel_slope": ("attractor", "funnel_slope"),
+    **{name: ("sac", name) for name in (
+        "learning_starts", "batch_size", "gradient_steps", "buffer_size", "gamma", "tau", "learning_rate",
+        "ent_coef_init", "target_entropy", "net_arch", "residual_zero_init", "ent_coef_hold_until_success",
+        "exploration_noise", "fast_update")},
+}
+
+
+@dataclass(frozen=True)
+class TrainConfig(Config):
+    """One training run (defaults: the paper's schedule, §IV-D), holding the configs of its parts.
+
+    ``from_dict`` also reads the flat layout of files written before the parts were nested (``rl_action_scale``,
+    ``attractor_funnel_slope``, ``gamma``, ...: :data:`_FLAT_TRAIN_KEYS`).
+    """
+
+    LEGACY_KEYS: ClassVar[Mapping[str, tuple[str, ...]]] = _FLAT_TRAIN_KEYS
+
+    method: Mode = "guapo"
+    """Which learner: GUAPO (switch, sparse reward), SAC (RL everywhere) or Residual (a_MB + a_RL), §V-A."""
+    vae_path: str = ""
+    """Path of the frozen β-VAE checkpoint (``guapo train-vae``), copied into the run folder; ``""``: the encoder
+    shipped with the package (:func:`guapo_robosuite.models.default_vae_path`)."""
+    detector: Literal["learned", "simulated"] = "learned"
+    """Perception at reset: the trained keypoint CNN (DOPE stand-in) or the simulated detector."""
+    iterations: int = setting(60, low=1)
+    """Training iterations; a checkpoint is written after each (§IV-D: 60)."""
+    episodes_per_iteration: int = setting(2, low=1)
+    """Episodes per iteration (§IV-D: 2)."""
+    horizon: int = setting(1000, low=1)
+    """Maximum steps per episode at 20 Hz; an episode also ends at success (§IV-D: 1000)."""
+    seed: int = setting(0, low=0, high=MAX_SEED)
+    """Training seed (networks, replay sampling, perception noise, box pose); at most 2**32 - 1, the seeds SB3's
+    ``set_random_seed`` (numpy's legacy seeding) takes. Keep it apart from evaluation seeds."""
+    box_placement: Literal["fixed", "random"] = "fixed"
+    """'fixed': one box pose for the whole run (the paper's set-up, where loop closure pays off); 'random': a new
+    pose every episode (localisation is then forgotten at every reset)."""
+    torch_threads: int = setting(1, low=1)
+    """torch CPU threads (1 measured fastest for these small nets on a shared 2-core machine)."""
+    switch: HybridEnvConfig = HybridEnvConfig(observe_mb_steps=False)
+    """The switch of eq. 2 (:class:`HybridEnvConfig`: loop closure, π_RL's action range). Its ``mode`` is always
+    ``method`` (set from it). ``observe_mb_steps`` is off: π_MB's steps are folded into decision transitions, so no
+    frame is needed there."""
+    estimator: EstimatorConfig = EstimatorConfig()
+    """Perception's pose estimator (:class:`EstimatorConfig`); ``covariance_scale`` 1.0 is the paper's method,
+    smaller values tighten Ŝ_u (choose on training renders, keeping coverage of S_u)."""
+    attractor: AttractorConfig = AttractorConfig(funnel_slope=0.2)
+    """GUAPO only: π_MB (:class:`AttractorConfig`), with a shallower approach cone (``funnel_slope`` 0.2) than the
+    scripted MB baselines' 2.0, whose steep funnel re-centres a knocked peg by lifting it. For GUAPO, π_MB mostly
+    re-captures exploratory steps that left Ŝ_u, and a steep cone lifts them to the top of Ŝ_u, away from the
+    opening; ``guapo dev explore --funnel-slope 2.0`` against the default measures it (docs/results.md). The
+    baselines (SAC, Residual) use the default :class:`AttractorConfig`, as MB-DOPE does."""
+    sac: SACConfig = SACConfig()
+    """SAC's settings (:class:`SACConfig`)."""
+
+    def check(self) -> None:
+        if self.switch.mode != self.method:  # the switch's mode is the run's method, never another one
+            object.__setattr__(self, "switch", self.switch.replace(mode=self.method))
+
+
+def _flat_fields(values: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Nested config dicts as one level of dotted names (``{"sac": {"gamma": g}}`` → ``{"sac.gamma": g}``)."""
+    out: dict[str, Any] = {}
+    for k, v in values.items():
+        out.update(_flat_fields(v, f"{prefix}{k}.") if isinstance(v, Mapping) else {f"{prefix}{k}": v})
+    return out
+
+
+def _resume_identity(saved: Mapping[str, Any], path: Path) -> dict[str, Any]:
+    """A checkpoint's config as dotted field names, loaded through :meth:`TrainConfig.from_dict` first so that a
+    checkpoint written in the flat layout of older versions compares field by field with today's nested one."""
+    try:
+        return _flat_fields(TrainConfig.from_dict(dict(saved)).to_dict())
+    except ConfigError as exc:
+        raise ConfigError(f"cannot resume {str(path)!r}: its config does not load ({exc})") from None
+
+
+def _check_resumable(saved: Mapping[str, Any], config: TrainConfig, path: Path) -> None:
+    """Every field but ``iterations`` (a run may be extended) must match the checkpoint's config, compared field by
+    field after loading both through :class:`TrainConfig` (so the flat layout of older checkpoints resumes)."""
+    check_identity(_resume_identity(saved, path), _flat_fields(config.to_dict()), path, ignore=("iterations",),
+                   remedy="resume with the same settings (only iterations may change), or train into another folder")
