@@ -80,7 +80,7 @@ def _vae_preset_default(field: str) -> Callable[[], str]:
     """The value of ``VAETrainingConfig`` field ``field`` in each ``train-vae --preset``."""
 
     def describe() -> str:
-        from guapo_robosuite.vae.beta_vae import VAETrainingConfig
+        from guapo_robosuite.vae.config import VAETrainingConfig
 
         return "the --preset's: " + ", ".join(
             f"{name} {_show(getattr(VAETrainingConfig.preset(name), field))}" for name in ("cpu", "paper"))
@@ -259,7 +259,7 @@ def cmd_collect(args: argparse.Namespace) -> int:
 
 
 def cmd_train_vae(args: argparse.Namespace) -> int:
-    from guapo_robosuite.vae.beta_vae import VAETrainingConfig, partial_path, train_vae
+    from guapo_robosuite.vae import VAETrainingConfig, partial_path, train_vae
 
     overrides = {k: v for k, v in (("epochs", args.epochs), ("beta", args.beta), ("latent_dim", args.latent)) if v is not None}
     config = VAETrainingConfig.preset(args.preset, **overrides)

@@ -52,7 +52,8 @@ def vae_file(tmp_path_factory: pytest.TempPathFactory) -> str:
     """A β-VAE checkpoint with random weights in train_vae's file format; enough to exercise training."""
     import torch
 
-    from guapo_robosuite.vae.beta_vae import CHECKPOINT_FORMAT, CHECKPOINT_VERSION, BetaVAE, VAETrainingConfig
+    from guapo_robosuite.vae import BetaVAE, VAETrainingConfig
+    from guapo_robosuite.vae.checkpoint import CHECKPOINT_FORMAT, CHECKPOINT_VERSION
 
     torch.manual_seed(0)
     cfg = VAETrainingConfig.preset("cpu")

@@ -38,8 +38,8 @@ from guapo_robosuite.perception.detectors import EstimatorConfig, SimulatedDetec
 from guapo_robosuite.perception.learned import PerceptionTrainingConfig
 from guapo_robosuite.perception.pnp import SUPPORTED_FLAGS
 from guapo_robosuite.training import TrainConfig
-from guapo_robosuite.vae.beta_vae import PRESETS as VAE_PRESETS
-from guapo_robosuite.vae.beta_vae import VAETrainingConfig
+from guapo_robosuite.vae.config import PRESETS as VAE_PRESETS
+from guapo_robosuite.vae.config import VAETrainingConfig
 
 SWEEP = settings(max_examples=250, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 VALID = settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])

@@ -16,19 +16,12 @@ import numpy as np
 import pytest
 import torch
 
-import guapo_robosuite.vae.beta_vae as vae_module
+import guapo_robosuite.vae.training as vae_module
 from guapo_robosuite.cli import main
 from guapo_robosuite.demos.hdf5_format import DemoWriter
 from guapo_robosuite.errors import ConfigError, DataFileError, OutputExistsError
-from guapo_robosuite.vae.beta_vae import (
-    PARTIAL_FORMAT,
-    VAETrainingConfig,
-    load_checkpoint,
-    partial_path,
-    read_partial,
-    recon_png_path,
-    train_vae,
-)
+from guapo_robosuite.vae import VAETrainingConfig, load_checkpoint, partial_path, recon_png_path, train_vae
+from guapo_robosuite.vae.checkpoint import PARTIAL_FORMAT, read_partial
 from tests.test_vae import ENV_ARGS, TINY, _synthetic_demo
 
 REPO = Path(__file__).resolve().parents[1]

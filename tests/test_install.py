@@ -57,7 +57,7 @@ def test_the_wheel_holds_the_model_files_and_an_install_from_it_loads_them(tmp_p
     code = (
         "import json, guapo_robosuite\n"
         "from guapo_robosuite.perception.learned import DEFAULT_WEIGHTS, LearnedDetector\n"
-        "from guapo_robosuite.vae.beta_vae import FrozenEncoder\n"
+        "from guapo_robosuite.vae.frozen import FrozenEncoder\n"
         "from guapo_robosuite.models import default_vae_path\n"
         "det = LearnedDetector()\n"
         "FrozenEncoder.load(default_vae_path())\n"
@@ -90,7 +90,7 @@ def test_the_shipped_vae_is_the_default_encoder_and_without_it_the_error_says_ho
     import hashlib
 
     import guapo_robosuite.models as models
-    from guapo_robosuite.vae.beta_vae import FrozenEncoder
+    from guapo_robosuite.vae.frozen import FrozenEncoder
 
     assert has_model(VAE) and default_vae_path() == MODELS / VAE
     FrozenEncoder.load(default_vae_path())

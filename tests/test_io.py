@@ -77,7 +77,7 @@ def test_shipped_models_and_todays_files_load_through_the_header() -> None:
     from guapo_robosuite.models import default_vae_path, packaged_path
     from guapo_robosuite.perception import learned
     from guapo_robosuite.sac import checkpoint
-    from guapo_robosuite.vae import beta_vae as vae
+    from guapo_robosuite.vae import checkpoint as vae
 
     shipped_vae = torch.load(default_vae_path(), map_location="cpu", weights_only=True)
     assert check_header(shipped_vae, vae.CHECKPOINT, default_vae_path()) == 1

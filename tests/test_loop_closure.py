@@ -12,7 +12,7 @@ from guapo_robosuite.environments import make_peg_in_hole
 from guapo_robosuite.environments.perception import EnvPerception
 from guapo_robosuite.guapo.switch import HybridEnvConfig, Localization, box_pose_of
 from guapo_robosuite.guapo.wrapper import GuapoEnv
-from guapo_robosuite.vae.beta_vae import BetaVAE, FrozenEncoder
+from guapo_robosuite.vae import BetaVAE, FrozenEncoder
 
 torch.set_num_threads(1)
 

@@ -16,7 +16,7 @@ from guapo_robosuite.geometry.regions import BoxRegion
 from guapo_robosuite.guapo.switch import HybridEnvConfig, Localization, box_pose_of
 from guapo_robosuite.guapo.wrapper import REPLAY_ACTION_KEY, GuapoEnv
 from guapo_robosuite.sac.replay import ExecutedActionReplayBuffer
-from guapo_robosuite.vae.beta_vae import BetaVAE, FrozenEncoder
+from guapo_robosuite.vae import BetaVAE, FrozenEncoder
 
 torch.set_num_threads(1)
 

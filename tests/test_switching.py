@@ -18,7 +18,7 @@ from guapo_robosuite.errors import ActionError, ConfigError, EnvStateError
 from guapo_robosuite.geometry.regions import BoxRegion
 from guapo_robosuite.guapo.switch import HybridController, HybridEnvConfig, Localization, box_pose_of
 from guapo_robosuite.guapo.wrapper import GuapoEnv
-from guapo_robosuite.vae.beta_vae import BetaVAE, FrozenEncoder
+from guapo_robosuite.vae import BetaVAE, FrozenEncoder
 
 torch.set_num_threads(1)
 

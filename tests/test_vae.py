@@ -1,4 +1,4 @@
-"""The β-VAE (guapo_robosuite.vae.beta_vae): tiny training, checkpoint format, frozen encoder, config errors."""
+"""The β-VAE (guapo_robosuite.vae): tiny training, checkpoint format, frozen encoder, config errors."""
 
 from __future__ import annotations
 
@@ -12,15 +12,9 @@ import torch
 from guapo_robosuite.demos.hdf5_format import IMAGE_KEY, Demo, DemoWriter
 from guapo_robosuite.errors import ConfigError, DataFileError, OutputExistsError
 from guapo_robosuite.io.provenance import file_sha256
-from guapo_robosuite.vae.beta_vae import (
-    CHECKPOINT_FORMAT,
-    FrozenEncoder,
-    VAETrainingConfig,
-    _to_input,
-    load_checkpoint,
-    recon_png_path,
-    train_vae,
-)
+from guapo_robosuite.vae import FrozenEncoder, VAETrainingConfig, load_checkpoint, recon_png_path, train_vae
+from guapo_robosuite.vae.checkpoint import CHECKPOINT_FORMAT
+from guapo_robosuite.vae.data import to_input as _to_input
 
 torch.set_num_threads(1)
 

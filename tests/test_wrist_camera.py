@@ -166,7 +166,7 @@ def test_tilt_needs_an_off_axis_position():
 
 def test_probe_json_tiny_budget(tmp_path):
     from guapo_robosuite.experiments.latent_probe import ProbeConfig, format_probe, probe_latent
-    from guapo_robosuite.vae.beta_vae import BetaVAE, FrozenEncoder
+    from guapo_robosuite.vae import BetaVAE, FrozenEncoder
 
     torch.manual_seed(0)
     result = probe_latent(FrozenEncoder(BetaVAE()), ProbeConfig(box_poses=3, frames_per_pose=4, max_steps_per_target=10))

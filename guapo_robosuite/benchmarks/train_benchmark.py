@@ -79,13 +79,14 @@ class _Timers:
 
 def write_random_vae(path: Path, seed: int = 0) -> Path:
     """A β-VAE checkpoint with seeded random weights (``cpu`` preset architecture), loadable by ``FrozenEncoder``."""
-    from guapo_robosuite.vae import beta_vae as vae
+    from guapo_robosuite.vae import BetaVAE, VAETrainingConfig
+    from guapo_robosuite.vae.checkpoint import CHECKPOINT
 
     torch.manual_seed(seed)
-    cfg = vae.VAETrainingConfig()
-    model = vae.BetaVAE.from_config(cfg)
+    cfg = VAETrainingConfig()
+    model = BetaVAE.from_config(cfg)
     ckpt = {
-        **vae.CHECKPOINT.header(),
+        **CHECKPOINT.header(),
         "state_dict": {k: v.detach().clone() for k, v in model.state_dict().items()},
         "metadata": {"config": cfg.to_dict(), "note": "random weights, for speed benchmarks only"},
     }

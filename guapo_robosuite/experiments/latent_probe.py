@@ -191,13 +191,13 @@ def fit_and_score(features: FloatArray, offset_m: FloatArray, pose: NDArray[np.i
 
 
 def probe_latent(encoder: Any, config: ProbeConfig | None = None, encoder_path: str | None = None) -> dict[str, Any]:
-    """Run the probe (module docstring) with ``encoder`` (a :class:`~guapo_robosuite.vae.beta_vae.FrozenEncoder`,
+    """Run the probe (module docstring) with ``encoder`` (a :class:`~guapo_robosuite.vae.frozen.FrozenEncoder`,
     or the path of a ``guapo train-vae`` checkpoint); a JSON-ready result."""
     from guapo_robosuite.environments.config import PegInHoleConfig
 
     cfg = config if config is not None else ProbeConfig()
     if isinstance(encoder, (str, bytes)) or hasattr(encoder, "__fspath__"):
-        from guapo_robosuite.vae.beta_vae import FrozenEncoder
+        from guapo_robosuite.vae.frozen import FrozenEncoder
 
         encoder_path = str(encoder)
         encoder = FrozenEncoder.load(encoder_path)

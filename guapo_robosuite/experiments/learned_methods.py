@@ -157,7 +157,7 @@ def load_learned_method(
     if detector is None:
         detector = config.detector  # the run's own perception (meta.json's TrainConfig)
     if encoder is None:
-        from guapo_robosuite.vae.beta_vae import FrozenEncoder
+        from guapo_robosuite.vae.frozen import FrozenEncoder
 
         vae = ckpt.parent.parent / str(meta.get("vae_file", "vae.pt"))
         if not vae.is_file():

@@ -315,7 +315,7 @@ def _eval_env_kwargs(preset: StudyPreset, **extra: Any) -> dict[str, Any]:
 
 def _job_vae(spec: JobSpec, work: Path) -> tuple[dict[str, Any], Artifacts]:
     from guapo_robosuite.demos.collection import collect
-    from guapo_robosuite.vae.beta_vae import VAETrainingConfig, recon_png_path, train_vae
+    from guapo_robosuite.vae import VAETrainingConfig, recon_png_path, train_vae
 
     p = spec.preset
     if p.vae_source == "shipped":

@@ -90,7 +90,7 @@ def train(
     if not isinstance(config, TrainConfig):
         raise ConfigError(f"config must be a TrainConfig, got {type(config).__name__}")
     hooks = CallbackList(callbacks)
-    from guapo_robosuite.vae.beta_vae import FrozenEncoder
+    from guapo_robosuite.vae.frozen import FrozenEncoder
 
     out = Path(out_dir)
     if out.exists() and not out.is_dir():

@@ -4,7 +4,8 @@ from pathlib import Path
 import torch
 torch.set_num_threads(1)
 from guapo_robosuite.training import TrainConfig, train
-from guapo_robosuite.vae.beta_vae import CHECKPOINT_FORMAT, CHECKPOINT_VERSION, BetaVAE, VAETrainingConfig
+from guapo_robosuite.vae import BetaVAE, VAETrainingConfig
+from guapo_robosuite.vae.checkpoint import CHECKPOINT_FORMAT, CHECKPOINT_VERSION
 
 root = Path("runs/screen")
 vae = root / "random_vae.pt"
