@@ -4,6 +4,7 @@
   stretch after it form one k-step transition, discount γᵏ), stored with the *executed* action that
   :class:`~guapo_robosuite.guapo.wrapper.GuapoEnv` reports (§III-C).
 * :mod:`~guapo_robosuite.sac.fast_sac`: SB3's SAC update with the same maths and fewer Python-level operations.
+* :mod:`~guapo_robosuite.sac.batch_views`: the replay buffer as zero-copy torch views and an in-place minibatch, for it.
 * :mod:`~guapo_robosuite.sac.checkpoint`: a training run's checkpoints as tensors, arrays and JSON (no pickle).
 
 It sits above :mod:`guapo_robosuite.guapo` (the replay reads the executed-action key the wrapper writes) and below

@@ -49,9 +49,7 @@ features extractor, n-step or memory-optimised replay, VecNormalize, a non-Adam 
 from __future__ import annotations
 
 import math
-import weakref
 from collections.abc import Sequence
-from dataclasses import dataclass
 
 import numpy as np
 import torch
@@ -62,6 +60,7 @@ from stable_baselines3.common.torch_layers import FlattenExtractor
 from stable_baselines3.sac.policies import LOG_STD_MAX, LOG_STD_MIN
 from torch import Tensor
 
+from guapo_robosuite.sac.batch_views import views_of
 from guapo_robosuite.sac.replay import ExecutedActionReplayBuffer
 
 __all__ = ["FastSAC", "fast_train", "fast_train_unsupported_reason", "tune_glibc_malloc"]
@@ -70,103 +69,6 @@ __all__ = ["FastSAC", "fast_train", "fast_train_unsupported_reason", "tune_glibc
 _LOG_SQRT_2PI = math.log(math.sqrt(2 * math.pi))
 #: SB3's ``SquashedDiagGaussianDistribution.epsilon`` in log(1 − tanh(u)² + ε).
 _SQUASH_EPS = 1e-6
-
-
-@dataclass
-class _Batch:
-    """Pre-allocated minibatch tensors, filled in place by ``index_select``."""
-
-    observations: Tensor  # (B, obs_dim)
-    actions: Tensor  # (B, act_dim)
-    next_observations: Tensor  # (B, obs_dim)
-    dones: Tensor  # (B, 1)
-    timeouts: Tensor  # (B, 1)
-    rewards: Tensor  # (B, 1)
-    discounts: Tensor  # (B, 1): γ for a plain buffer, γᵏ per transition for ExecutedActionReplayBuffer
-
-
-class _BufferViews:
-    """Zero-copy torch views of a replay buffer's numpy arrays, flattened over (position, env)."""
-
-    def __init__(self, buffer: ReplayBuffer, gamma: float) -> None:
-        self.gamma = gamma
-        self.arrays = (
-            buffer.observations,
-            buffer.actions,
-            buffer.next_observations,
-            buffer.dones,
-            buffer.timeouts,
-            buffer.rewards,
-            _discounts_of(buffer, gamma),
-        )
-        n = buffer.buffer_size * buffer.n_envs
-        self.observations = torch.from_numpy(buffer.observations).view(n, -1)
-        self.actions = torch.from_numpy(buffer.actions).view(n, -1)
-        self.next_observations = torch.from_numpy(buffer.next_observations).view(n, -1)
-        self.dones = torch.from_numpy(buffer.dones).view(n, 1)
-        self.timeouts = torch.from_numpy(buffer.timeouts).view(n, 1)
-        self.rewards = torch.from_numpy(buffer.rewards).view(n, 1)
-        self.discounts = torch.from_numpy(self.arrays[6]).view(n, 1)
-        self.batch: _Batch | None = None
-
-    def valid_for(self, buffer: ReplayBuffer, gamma: float) -> bool:
-        mine = self.arrays
-        return (
-            mine[0] is buffer.observations
-            and mine[1] is buffer.actions
-            and mine[2] is buffer.next_observations
-            and mine[3] is buffer.dones
-            and mine[4] is buffer.timeouts
-            and mine[5] is buffer.rewards
-            and (mine[6] is buffer.discounts if hasattr(buffer, "discounts") else self.gamma == gamma)
-        )
-
-    def sample(self, flat_indices: Tensor) -> _Batch:
-        """Gather rows ``flat_indices`` (B,) int64 into the pre-allocated batch (reallocated when B changes)."""
-        b = int(flat_indices.shape[0])
-        if self.batch is None or self.batch.rewards.shape[0] != b:
-            self.batch = _Batch(
-                *(
-                    torch.empty((b, src.shape[1]), dtype=src.dtype)
-                    for src in (
-                        self.observations,
-                        self.actions,
-                        self.next_observations,
-                        self.dones,
-                        self.timeouts,
-                        self.rewards,
-                        self.discounts,
-                    )
-                )
-            )
-        out = self.batch
-        torch.index_select(self.observations, 0, flat_indices, out=out.observations)
-        torch.index_select(self.actions, 0, flat_indices, out=out.actions)
-        torch.index_select(self.next_observations, 0, flat_indices, out=out.next_observations)
-        torch.index_select(self.dones, 0, flat_indices, out=out.dones)
-        torch.index_select(self.timeouts, 0, flat_indices, out=out.timeouts)
-        torch.index_select(self.rewards, 0, flat_indices, out=out.rewards)
-        torch.index_select(self.discounts, 0, flat_indices, out=out.discounts)
-        return out
-
-
-def _discounts_of(buffer: ReplayBuffer, gamma: float) -> np.ndarray:
-    """The buffer's per-transition discounts (ExecutedActionReplayBuffer), else γ for every (one-step) transition."""
-    d = getattr(buffer, "discounts", None)
-    if isinstance(d, np.ndarray) and d.shape == buffer.rewards.shape and d.dtype == np.float32:
-        return d
-    return np.full(buffer.rewards.shape, gamma, dtype=np.float32)
-
-
-_VIEWS: weakref.WeakKeyDictionary[ReplayBuffer, _BufferViews] = weakref.WeakKeyDictionary()
-
-
-def _views_of(buffer: ReplayBuffer, gamma: float) -> _BufferViews:
-    views = _VIEWS.get(buffer)
-    if views is None or not views.valid_for(buffer, gamma):
-        views = _BufferViews(buffer, gamma)
-        _VIEWS[buffer] = views
-    return views
 
 
 _MALLOC_TUNED = False
@@ -202,6 +104,15 @@ def tune_glibc_malloc(mmap_threshold: int = 64 << 20, trim_threshold: int = 256 
 
 def fast_train_unsupported_reason(model: SAC) -> str | None:
     """Why :func:`fast_train` would fall back to ``SAC.train`` for ``model``, or None when it runs the fast path."""
+    for check in (_replay_reason, _policy_reason, _batch_reason, _optimizer_reason):
+        reason = check(model)
+        if reason is not None:
+            return reason
+    return None
+
+
+def _replay_reason(model: SAC) -> str | None:
+    """The fast path samples a plain (or executed-action) ReplayBuffer of one-step rows itself."""
     buffer = model.replay_buffer
     if not isinstance(buffer, ReplayBuffer) or type(buffer).sample is not ReplayBuffer.sample:
         return "the replay buffer is not a plain ReplayBuffer (custom sample, dict observations or n-step)"
@@ -209,22 +120,37 @@ def fast_train_unsupported_reason(model: SAC) -> str | None:
         return "the replay buffer overrides _get_samples"
     if buffer.optimize_memory_usage:
         return "optimize_memory_usage replay"
+    return None
+
+
+def _policy_reason(model: SAC) -> str | None:
+    """The fast path runs the actor and critics on raw, unnormalised, flattened observations without gSDE."""
     if model._vec_normalize_env is not None:
         return "VecNormalize"
     if model.use_sde:
         return "gSDE"
-    policy = model.policy
-    if policy.share_features_extractor:
+    if model.policy.share_features_extractor:
         return "shared features extractor"
     if not isinstance(model.actor.features_extractor, FlattenExtractor) or not isinstance(
         model.critic.features_extractor, FlattenExtractor
     ):
         return "a features extractor other than FlattenExtractor"
+    return None
+
+
+def _batch_reason(model: SAC) -> str | None:
+    """The fast path reads float32 replay arrays as tensors and keeps no batch-norm statistics."""
+    buffer = model.replay_buffer
     for name in ("observations", "actions", "next_observations", "rewards", "dones", "timeouts"):
         if getattr(buffer, name).dtype != np.float32:
             return f"replay array {name!r} is not float32"
     if len(model.batch_norm_stats) or len(model.batch_norm_stats_target):
         return "batch-norm statistics in the critic"
+    return None
+
+
+def _optimizer_reason(model: SAC) -> str | None:
+    """The fast path's own Adam step is that of a one-group plain ``torch.optim.Adam`` with a float learning rate."""
     optimizers = [model.actor.optimizer, model.critic.optimizer]
     if model.ent_coef_optimizer is not None:
         optimizers.append(model.ent_coef_optimizer)
@@ -328,7 +254,7 @@ def fast_train(model: SAC, gradient_steps: int, batch_size: int = 64, *, fused_a
 
     buffer = model.replay_buffer
     assert isinstance(buffer, ReplayBuffer)
-    views = _views_of(buffer, float(model.gamma))
+    views = views_of(buffer, float(model.gamma))
     actor_params: list[Tensor] = list(actor_opt.param_groups[0]["params"])
     critic_params: list[Tensor] = list(critic_opt.param_groups[0]["params"])
     q_nets = list(model.critic.q_networks)
