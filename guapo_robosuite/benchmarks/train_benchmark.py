@@ -23,16 +23,13 @@ Perception uses the simulated detector (it runs once per episode, outside the pe
 ``learning_starts`` defaults to min(1000, steps // 10) so that most steps carry an update, as in the paper's
 budget (1000 warm-up steps of 120 000); ``update_phase_steps_per_s`` is measured over those steps only.
 
-**Naive pipeline** (measured in the same call): what a user would write first — stock SB3
-``SAC("MultiInputPolicy")`` on robosuite's own ``GymWrapper(env, keys=["robot0_joint_vel",
-"robot0_eye_in_hand_image"], flatten_obs=False)`` around ``robosuite.make("PegInHole", robots="Panda",
-lean_control=False, lean_wrist_render=False)`` (robosuite's OSC path and renderer), SB3's default ``NatureCNN``
-trained end to end on the raw 64×64 wrist images, SB3 defaults otherwise (batch 256, one update per step), the
-same ``learning_starts`` and a buffer sized to the run, with the same torch thread count as GUAPO.
-``ratio_vs_naive`` = GUAPO's update-phase steps/s ÷ the naive pipeline's update-phase steps/s.
+**Naive pipeline** (:mod:`~guapo_robosuite.benchmarks.naive_pipeline`, measured in the same call): stock SB3
+``SAC("MultiInputPolicy")`` on robosuite's own ``GymWrapper`` around robosuite's OSC path and renderer, trained
+end to end on the raw 64×64 wrist images. ``ratio_vs_naive`` = GUAPO's update-phase steps/s ÷ the naive
+pipeline's update-phase steps/s.
 
-**Update micro-benchmark** (same call): SB3's ``SAC.train`` against :func:`~guapo_robosuite.sac.fast_sac.
-fast_train` on the same 71-d GUAPO-sized networks and a filled buffer, interleaved in blocks, median ms per update.
+**Update micro-benchmark** (:mod:`~guapo_robosuite.benchmarks.update_benchmark`, same call): SB3's ``SAC.train``
+against :func:`~guapo_robosuite.sac.fast_sac.fast_train`, median ms per update.
 """
 
 from __future__ import annotations
@@ -40,7 +37,6 @@ from __future__ import annotations
 import io
 import math
 import platform
-import statistics
 import tempfile
 import time
 from collections.abc import Callable
@@ -48,11 +44,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import torch
 
+from guapo_robosuite.benchmarks.naive_pipeline import bench_naive
+from guapo_robosuite.benchmarks.update_benchmark import bench_update
 from guapo_robosuite.geometry.validation import check_int
-from guapo_robosuite.keys import JOINT_VEL_KEY, WRIST_IMAGE_KEY
 from guapo_robosuite.training.callbacks import TrainingCallback
 
 #: Timed buckets of one GUAPO training step, in the order they are reported.
@@ -253,154 +249,6 @@ def _bench_guapo(steps: int, seed: int, learning_starts: int, fast_update: bool,
 
 
 # ------------------------------------------------------------------------------------------------
-# the naive pipeline
-# ------------------------------------------------------------------------------------------------
-NAIVE_KEYS: tuple[str, ...] = (JOINT_VEL_KEY, WRIST_IMAGE_KEY)
-
-
-def _bench_naive(steps: int, seed: int, learning_starts: int, torch_threads: int) -> dict[str, Any]:
-    """Stock SB3 SAC("MultiInputPolicy") + robosuite GymWrapper on raw wrist images (see the module docstring)."""
-    from robosuite.wrappers import GymWrapper
-    from stable_baselines3 import SAC
-    from stable_baselines3.common.callbacks import BaseCallback
-
-    from guapo_robosuite.environments.make import make_peg_in_hole
-
-    raw = make_peg_in_hole(lean_control=False, lean_wrist_render=False, seed=seed)  # robosuite.make("PegInHole", ...)
-    old_threads = torch.get_num_threads()
-    torch.set_num_threads(torch_threads)
-    try:
-        env = GymWrapper(raw, keys=list(NAIVE_KEYS), flatten_obs=False)
-        model = SAC(
-            "MultiInputPolicy",
-            env,
-            buffer_size=steps + 1,
-            learning_starts=learning_starts,
-            seed=seed,
-            device="cpu",
-            verbose=0,
-        )
-
-        class StepClock(BaseCallback):
-            def __init__(self) -> None:
-                super().__init__()
-                self.times: list[float] = []
-
-            def _on_step(self) -> bool:
-                self.times.append(time.perf_counter())
-                return True
-
-        clock = StepClock()
-        t = time.perf_counter()
-        model.learn(total_timesteps=steps, callback=clock)
-        wall = time.perf_counter() - t
-    finally:
-        torch.set_num_threads(old_threads)
-        raw.close_renderers()
-        raw.close()
-    # clock.times[i] is taken after env step i+1 (SB3 trains after the step's callback, before the next step)
-    times = clock.times
-    k = learning_starts  # times[k] ends the first step after the first update
-    up = (len(times) - 1 - k) / (times[-1] - times[k]) if len(times) - 1 > k and times[-1] > times[k] else None
-    return {
-        "env_steps": len(times),
-        "learning_starts": learning_starts,
-        "torch_threads": torch_threads,
-        "steps_per_s": len(times) / wall if wall > 0 else None,
-        "update_phase_steps_per_s": up,
-        "update_phase_steps": max(0, len(times) - 1 - k),
-        "wall_s": wall,
-        "policy": "SAC('MultiInputPolicy'), NatureCNN on raw 64x64 wrist images, robosuite GymWrapper",
-    }
-
-
-# ------------------------------------------------------------------------------------------------
-# the update micro-benchmark
-# ------------------------------------------------------------------------------------------------
-def _update_model(seed: int, n: int = 2048) -> Any:
-    """A GUAPO-sized SAC (71-d obs, 3-d action, 256×256) with a buffer of ``n`` random transitions."""
-    import gymnasium as gym
-    from gymnasium import spaces
-    from stable_baselines3 import SAC
-    from stable_baselines3.common.logger import configure
-
-    class _Spaces(gym.Env[Any, Any]):
-        observation_space = spaces.Box(-np.inf, np.inf, (71,), np.float32)
-        action_space = spaces.Box(-1.0, 1.0, (3,), np.float32)
-
-        def reset(
-            self, *, seed: int | None = None, options: dict[str, Any] | None = None
-        ) -> tuple[Any, dict[str, Any]]:
-            return np.zeros(71, np.float32), {}
-
-        def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
-            return np.zeros(71, np.float32), 0.0, False, False, {}
-
-    model = SAC(
-        "MlpPolicy",
-        _Spaces(),
-        buffer_size=n,
-        batch_size=256,
-        learning_starts=0,
-        ent_coef="auto_0.1",
-        target_entropy=-3.0,
-        policy_kwargs={"net_arch": [256, 256]},
-        seed=seed,
-        device="cpu",
-    )
-    model.set_logger(configure(None, []))
-    rng = np.random.default_rng(seed)
-    buffer = model.replay_buffer
-    assert buffer is not None
-    for _ in range(n):
-        buffer.add(
-            rng.normal(size=(1, 71)).astype(np.float32), rng.normal(size=(1, 71)).astype(np.float32),
-            rng.uniform(-1, 1, (1, 3)).astype(np.float32), np.array([-1.0], np.float32),
-            np.array([rng.random() < 0.01]), [{"TimeLimit.truncated": False}],
-        )  # fmt: skip
-    return model
-
-
-def bench_update(reps: int = 20, blocks: int = 5, seed: int = 0, threads: tuple[int, ...] = (1,)) -> dict[str, Any]:
-    """Median ms per SAC update (batch 256): SB3 ``SAC.train`` vs ``fast_train`` (fused and reference Adam).
-
-    The variants run interleaved in ``blocks`` blocks of ``reps`` updates each (the machine is shared), for each
-    torch thread count in ``threads``.
-    """
-    from guapo_robosuite.sac.fast_sac import fast_train
-
-    variants: dict[str, Callable[[Any], None]] = {
-        "sb3": lambda m: m.train(1, 256),
-        "fast": lambda m: fast_train(m, 1, 256),
-        "fast_reference_adam": lambda m: fast_train(m, 1, 256, fused_adam=False),
-    }
-    old = torch.get_num_threads()
-    out: dict[str, Any] = {"batch_size": 256, "reps": reps, "blocks": blocks}
-    try:
-        for th in threads:
-            torch.set_num_threads(th)
-            models = {k: _update_model(seed) for k in variants}
-            for k, f in variants.items():
-                for _ in range(3):
-                    f(models[k])
-            samples: dict[str, list[float]] = {k: [] for k in variants}
-            for _ in range(blocks):
-                for k, f in variants.items():
-                    t = time.perf_counter()
-                    for _ in range(reps):
-                        f(models[k])
-                    samples[k].append(1e3 * (time.perf_counter() - t) / reps)
-            med = {k: statistics.median(v) for k, v in samples.items()}
-            out[f"threads_{th}"] = {
-                **{f"{k}_ms": v for k, v in med.items()},
-                "speedup_fast_vs_sb3": med["sb3"] / med["fast"],
-            }
-    finally:
-        torch.set_num_threads(old)
-    return out
-
-
-# ------------------------------------------------------------------------------------------------
 # the command
 # ------------------------------------------------------------------------------------------------
 def bench_train(
@@ -455,7 +303,7 @@ def bench_train(
     if include_naive:
         n_naive = min(steps, 200) if naive_steps is None else naive_steps
         n_ls = min(ls, max(n_naive // 4, 0))
-        results["naive"] = nv = _bench_naive(n_naive, seed, n_ls, torch_threads)
+        results["naive"] = nv = bench_naive(n_naive, seed, n_ls, torch_threads)
         if nv["update_phase_steps_per_s"] and g["update_phase_steps_per_s"]:
             results["ratio_vs_naive"] = g["update_phase_steps_per_s"] / nv["update_phase_steps_per_s"]
         elif nv["steps_per_s"] and g["steps_per_s"]:
