@@ -33,13 +33,13 @@ from guapo_robosuite.errors import ActionError, ConfigError, DataFileError
 from guapo_robosuite.experiments.study import PRESETS as STUDY_PRESETS
 from guapo_robosuite.experiments.study import StudyPreset, get_preset
 from guapo_robosuite.geometry.regions import BoxRegion
-from guapo_robosuite.guapo.hybrid_env import MODES, HybridController, HybridEnvConfig
+from guapo_robosuite.guapo.switch import MODES, HybridController, HybridEnvConfig
 from guapo_robosuite.perception.detectors import EstimatorConfig, SimulatedDetectorConfig
 from guapo_robosuite.perception.learned import PerceptionTrainingConfig
 from guapo_robosuite.perception.pnp import SUPPORTED_FLAGS
 from guapo_robosuite.training import TrainConfig
-from guapo_robosuite.vae.beta_vae import PRESETS as VAE_PRESETS
-from guapo_robosuite.vae.beta_vae import VAETrainingConfig
+from guapo_robosuite.vae.config import PRESETS as VAE_PRESETS
+from guapo_robosuite.vae.config import VAETrainingConfig
 
 SWEEP = settings(max_examples=250, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 VALID = settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
