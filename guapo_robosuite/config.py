@@ -101,13 +101,20 @@ def setting(
     return dataclasses.field(default=default, metadata={_META: bounds})
 
 
+def setting_like(default: Any, cls: type[Config], name: str) -> Any:
+    """A config field with ``default`` that admits what field ``name`` of ``cls`` admits (its :class:`Bounds`), for
+    a setting that stands for another config's field (a ``None`` default: "take that config's value")."""
+    return dataclasses.field(default=default, metadata={_META: field_specs(cls)[name].bounds})
+
+
 # ------------------------------------------------------------------------------------------------
 # what a declaration says
 # ------------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class FieldSpec:
     """One field as its declaration states it: ``kind`` is ``"bool"``, ``"int"``, ``"float"``, ``"str"``,
-    ``"config"`` or ``"tuple"`` (then ``item`` is the elements' kind); ``config`` the nested class."""
+    ``"config"``, ``"mapping"`` (a ``Mapping``/``dict`` annotation: any mapping, e.g. keyword arguments passed on)
+    or ``"tuple"`` (then ``item`` is the elements' kind); ``config`` the nested class."""
 
     name: str
     kind: str
@@ -126,6 +133,8 @@ class FieldSpec:
         """The admissible values in words, e.g. ``"an integer >= 1"``, ``"one of ('fixed', 'random')"``."""
         if self.choices is not None:
             text = f"one of {self.choices}"
+        elif self.kind == "mapping":
+            text = "a mapping"
         elif self.kind == "config":
             assert self.config is not None
             text = f"a {self.config.__name__}"
@@ -156,6 +165,8 @@ def _kind_of(hint: Any) -> tuple[str, tuple[Any, ...] | None, type[Config] | Non
         return _SCALARS[type(choices[0])], choices, None
     if isinstance(hint, type) and issubclass(hint, Config):
         return "config", None, hint
+    if hint in (dict, Mapping) or typing.get_origin(hint) in (dict, Mapping):
+        return "mapping", None, None
     raise TypeError(f"unsupported config annotation {hint!r}")
 
 
@@ -182,7 +193,9 @@ def _read_specs(cls: type[Config]) -> dict[str, FieldSpec]:
             (hint,) = (a for a in args if a is not type(None))
             nullable = True
         bounds: Bounds = f.metadata.get(_META, Bounds())
-        default = f.default if f.default is not dataclasses.MISSING else dataclasses.MISSING
+        default = f.default
+        if default is dataclasses.MISSING and f.default_factory is not dataclasses.MISSING:
+            default = f.default_factory()
         if typing.get_origin(hint) is tuple:
             targs = typing.get_args(hint)
             item, choices, _ = _kind_of(targs[0])
@@ -272,6 +285,10 @@ def _checked(owner: Any, spec: FieldSpec, value: Any, *, with_refs: bool) -> Any
         if type(value) is not spec.config:
             raise TypeError
         return value
+    if spec.kind == "mapping":
+        if not isinstance(value, Mapping):
+            raise TypeError
+        return value
     if spec.kind == "tuple":
         assert spec.item is not None
         if not isinstance(value, tuple) or (len(value) not in b.lengths if b.lengths else not value):
@@ -331,6 +348,8 @@ class Config:
         def plain(v: Any) -> Any:
             if isinstance(v, Config):
                 return v.to_dict()
+            if isinstance(v, Mapping):
+                return dict(v)
             return list(v) if isinstance(v, tuple) else v
 
         return {name: plain(getattr(self, name)) for name in field_specs(type(self))}
@@ -506,5 +525,5 @@ def from_args(args: argparse.Namespace, cls: type[C], paths: Sequence[str], *, p
 
 __all__ = [
     "Bounds", "Config", "FieldSpec", "add_arguments", "check_fields", "default_at", "field_specs", "flag_of",
-    "from_args", "leaves", "setting",
+    "from_args", "leaves", "setting", "setting_like",
 ]

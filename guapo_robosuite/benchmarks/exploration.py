@@ -26,11 +26,12 @@ from typing import Any
 
 import numpy as np
 
+from guapo_robosuite.config import Config, setting, setting_like
 from guapo_robosuite.controllers.attractor import Attractor, AttractorConfig
 from guapo_robosuite.environments.config import PegInHoleConfig
-from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.geometry.frames import yaw_matrix
 from guapo_robosuite.geometry.regions import BoxRegion
+from guapo_robosuite.guapo.hybrid_env import HybridEnvConfig
 
 #: The tip counts as over the opening below this height above it, metres (one 20 Hz step of a 0.1 action).
 OVER_OPENING_HEIGHT_M = 0.005
@@ -44,40 +45,29 @@ def _defaults() -> tuple[float, float]:
 
 
 @dataclass(frozen=True)
-class ExplorationConfig:
+class ExplorationConfig(Config):
     """Settings of :func:`explore`; ``None`` fields take GUAPO's training defaults (``TrainConfig``, ``PegInHoleConfig``)."""
 
-    episodes: int = 24
+    episodes: int = setting(24, low=1)
     """Episodes, each with a new box pose."""
-    horizon: int = 1000
+    horizon: int = setting(1000, low=1)
     """Steps per episode (20 Hz); an episode ends at success."""
-    seed: int = 100
+    seed: int = setting(100, low=0)
     """Seed of the box poses and the random actions (a training-side seed)."""
-    rl_action_scale: float | None = None
+    rl_action_scale: float | None = setting_like(None, HybridEnvConfig, "rl_action_scale")
     """π_RL's action range (``TrainConfig.switch.rl_action_scale``), dimensionless, in (0, 1]."""
-    funnel_slope: float | None = None
+    funnel_slope: float | None = setting_like(None, AttractorConfig, "funnel_slope")
     """Slope of π_MB's approach cone (``TrainConfig.attractor.funnel_slope``), dimensionless, > 0."""
-    S_u_half_extents_m: tuple[float, float, float] | None = None
+    S_u_half_extents_m: tuple[float, float, float] | None = setting_like(None, PegInHoleConfig, "S_u_half_extents_m")
     """S_u's half-size (``PegInHoleConfig.S_u_half_extents_m``), metres."""
     resolved: dict[str, Any] = field(init=False, repr=False, compare=False)
+    """The settings with GUAPO's training defaults in place of the ``None`` fields (JSON-ready)."""
 
-    def __post_init__(self) -> None:
-        for name in ("episodes", "horizon"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-                raise ConfigError(f"{name} must be a positive integer, got {v!r}")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
-            raise ConfigError(f"seed must be a non-negative integer, got {self.seed!r}")
+    def check(self) -> None:
         scale, slope = _defaults()
         scale = scale if self.rl_action_scale is None else self.rl_action_scale
         slope = slope if self.funnel_slope is None else self.funnel_slope
         half = PegInHoleConfig().S_u_half_extents_m if self.S_u_half_extents_m is None else self.S_u_half_extents_m
-        if isinstance(scale, bool) or not isinstance(scale, (int, float)) or not 0.0 < scale <= 1.0:
-            raise ConfigError(f"rl_action_scale must be in (0, 1], got {scale!r}")
-        if len(half) != 3:
-            raise ConfigError(f"S_u_half_extents_m must be three positive numbers, got {half!r}")
-        PegInHoleConfig(S_u_half_extents_m=(half[0], half[1], half[2]))  # validates the half-extents (ConfigError names them)
-        AttractorConfig(funnel_slope=slope)  # validates the slope
         object.__setattr__(
             self,
             "resolved",
@@ -95,7 +85,7 @@ def explore(config: ExplorationConfig | None = None) -> dict[str, Any]:
     """
 
     from guapo_robosuite.environments.make import make_peg_in_hole
-    from guapo_robosuite.guapo.hybrid_env import HybridController, HybridEnvConfig, Localization
+    from guapo_robosuite.guapo.hybrid_env import HybridController, Localization
 
 
     cfg = config if config is not None else ExplorationConfig()

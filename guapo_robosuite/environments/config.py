@@ -7,24 +7,23 @@ docstring gives its unit.
 
 from __future__ import annotations
 
-import dataclasses
 import math
+import typing
 from collections.abc import Mapping
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import Any, ClassVar, Literal
 
-from guapo_robosuite.errors import ConfigError
+import numpy as np
 
-# the predicates live in geometry.validation (perception shares them); this module keeps its private names for them
-from guapo_robosuite.geometry.validation import is_finite_real as _finite_real
-from guapo_robosuite.geometry.validation import is_finite_reals as _finite_reals
+from guapo_robosuite.config import Config, field_specs, setting
+from guapo_robosuite.errors import ConfigError
 
 RewardMode = Literal["sparse", "shaped"]
 BoxPlacement = Literal["random", "fixed"]
 SUHatSource = Literal["manual", "true", "simulated_perception"]
-REWARD_MODES: tuple[str, ...] = ("sparse", "shaped")
-BOX_PLACEMENTS: tuple[str, ...] = ("random", "fixed")
-S_U_HAT_SOURCES: tuple[str, ...] = ("manual", "true", "simulated_perception")
+REWARD_MODES: tuple[str, ...] = typing.get_args(RewardMode)
+BOX_PLACEMENTS: tuple[str, ...] = typing.get_args(BoxPlacement)
+S_U_HAT_SOURCES: tuple[str, ...] = typing.get_args(SUHatSource)
 
 #: Panda joints (rad) that put the hand vertical, pointing down, about 45 cm to the robot's left of
 #: the box area, so that the peg tip starts at least 30 cm from any hole position.
@@ -32,25 +31,25 @@ DEFAULT_INIT_QPOS: tuple[float, ...] = (0.55, 0.18, 0.0, -2.35, 0.0, 2.53, math.
 
 
 @dataclass(frozen=True)
-class PegInHoleConfig:
+class PegInHoleConfig(Config):
     """Geometry, randomisation, reward and rendering settings of :class:`PegInHole`."""
 
     # ----- peg and hole -------------------------------------------------------------------------
-    peg_radius_m: float = 0.012
+    peg_radius_m: float = setting(0.012, low=0.0, low_open=True)
     """Radius of the cylindrical peg, metres (2.4 cm diameter)."""
-    peg_length_m: float = 0.10
+    peg_length_m: float = setting(0.10, low=0.0, low_open=True)
     """Length of the peg below the hand flange, metres."""
-    hole_width_m: float = 0.030
+    hole_width_m: float = setting(0.030, low=0.0, low_open=True, high="box_size_xy_m", high_open=True)
     """Side of the square hole, metres. Clearance = hole_width_m - 2 * peg_radius_m (6 mm by default)."""
-    hole_depth_m: float = 0.06
+    hole_depth_m: float = setting(0.06, low=0.0, low_open=True, high="box_height_m", high_open=True)
     """Depth of the (blind) hole below the box's top face, metres."""
-    box_size_xy_m: float = 0.14
+    box_size_xy_m: float = setting(0.14, low=0.0, low_open=True)
     """Outer side of the square box, metres."""
-    box_height_m: float = 0.08
+    box_height_m: float = setting(0.08, low=0.0, low_open=True)
     """Height of the box above the table, metres; must exceed hole_depth_m (the rest is the floor)."""
-    goal_depth_m: float = 0.03
+    goal_depth_m: float = setting(0.03, low=0.0, low_open=True, high="hole_depth_m")
     """S_g: the peg tip must be at least this far below the hole opening, metres."""
-    contact_friction: float = 0.3
+    contact_friction: float = setting(0.3, low=0.0)
     """Sliding (Coulomb) friction coefficient μ of the peg and of every box geom, dimensionless, >= 0.
 
     MuJoCo takes the larger of two touching geoms' coefficients, so both carry it. 0.3 is typical of a metal or
@@ -60,14 +59,14 @@ class PegInHoleConfig:
     down also pushes the tip sideways, by 0.7 to 0.95 of the normal force over the box area, so with μ below
     that a pressed peg also creeps along that push. 1.0 (the torsional and rolling coefficients stay at
     MuJoCo's 0.005 and 0.0001) reproduces the earlier, sticky contact."""
-    chamfer_m: float = 0.0025
+    chamfer_m: float = setting(0.0025, low=0.0)
     """Size of the 45-degree chamfer (bevel) on the hole's rim, metres, >= 0; 0 means a sharp rim.
 
     The top chamfer_m of each wall is cut back by chamfer_m, so the opening is hole_width_m + 2 chamfer_m wide at
     the top face and narrows to hole_width_m at chamfer_m below it; the bevel is real collision geometry (four
     45-degree box geoms along the rim edges), so a peg pressed down up to about chamfer_m beyond the clearance
     off the hole axis is pushed sideways into the hole. The box's outer cuboid (perception) is unchanged."""
-    S_u_half_extents_m: tuple[float, float, float] = (0.015, 0.015, 0.04)
+    S_u_half_extents_m: tuple[float, float, float] = setting((0.015, 0.015, 0.04), low=0.0, low_open=True)
     """Half-size of the user-given uncertain region S_u, centred on the hole opening, metres (x, y, z).
 
     The paper gives only "a rectangle centred at the opening of the hole" (§IV-A). 3 × 3 × 8 cm holds every tip
@@ -89,21 +88,21 @@ class PegInHoleConfig:
     """Range of the box yaw about world z, radians."""
 
     # ----- robot, control and time --------------------------------------------------------------
-    init_qpos: tuple[float, ...] | None = None
+    init_qpos: tuple[float, ...] | None = setting(None, lengths=(6, 7))
     """Start joint positions of the arm, radians, one per joint (6 for the UR5e, 7 for the others); None: the arm's
     own start, hand vertical above the workspace (:data:`~guapo_robosuite.environments.robots.ARMS`; the Panda's
     is ``DEFAULT_INIT_QPOS``)."""
-    init_qpos_noise_rad: float = 0.03
+    init_qpos_noise_rad: float = setting(0.03, low=0.0, high=0.5)
     """Half-width of the uniform noise added to each of ``init_qpos``'s joints at every reset, radians, >= 0
     (0: every episode starts from the same pose). It moves the start of the peg tip by about 1-3 cm, so that
     evaluation trials differ even when the box, the estimate and the policy are fixed. It is drawn from its own
     stream of the env's seed (the box placement is unchanged), and the held hand orientation is the nominal one
     of ``init_qpos`` (hand vertical), which the controller restores."""
-    horizon: int = 1000
+    horizon: int = setting(1000, low=1)
     """Episode length in policy steps (20 Hz); reaching it is reported as truncation, not termination."""
-    control_freq_hz: float = 20.0
+    control_freq_hz: float = setting(20.0, low=0.0, low_open=True)
     """Policy rate, Hz. The OSC controller runs at every physics substep (500 Hz)."""
-    action_scale_m: float = 0.05
+    action_scale_m: float = setting(0.05, low=0.0, low_open=True)
     """End-effector displacement commanded by an action of 1.0, metres per policy step (OSC output_max)."""
     hold_orientation: bool = True
     """Pin the OSC orientation goal to the hand's orientation at reset. robosuite's OSC_POSITION re-bases
@@ -137,7 +136,7 @@ class PegInHoleConfig:
     """Render the 64x64 wrist camera (robot0_eye_in_hand) into the observation every step. robosuite's own camera
     arguments (``camera_names``, ``camera_heights``, ``camera_widths``, ``camera_depths``, ``use_camera_obs``) keep
     their robosuite meaning and settle this field and ``wrist_camera_size_px`` (see ``environments/cameras.py``)."""
-    wrist_camera_size_px: int = 64
+    wrist_camera_size_px: int = setting(64, low=1)
     """Side of the square wrist image, pixels."""
     lean_wrist_render: bool = True
     """Wrist view without shadows, reflections, skybox and robot link meshes (it sees the peg, box and table)."""
@@ -150,14 +149,14 @@ class PegInHoleConfig:
     box's centre), but the peg hides the opening when the tip is less than about 1 cm off its axis.
     :attr:`TILTED_WRIST_CAMERA` holds a mount 10 cm off the axis and 6 cm below the flange, tilted 60 degrees
     towards the tip, that sees the tip and the opening together (``config.replace(**PegInHoleConfig.TILTED_WRIST_CAMERA)``)."""
-    wrist_camera_tilt_deg: float = 0.0
+    wrist_camera_tilt_deg: float = setting(0.0, low=0.0, high=90.0, high_open=True)
     """Angle between the wrist camera's optical axis and the peg axis (hand +z), degrees, in [0, 90).
 
     The axis is turned towards the peg axis, in the plane through the peg axis and the camera position (which must then
     be off the peg axis). 0 looks parallel to the peg (robosuite's stock camera); at (0.10, 0, 0.06) m, 60 aims at
     the peg axis 1.8 cm beyond the tip. Image up is the hand +z direction's projection away from the peg, so the peg
     comes in from the bottom edge and the scene beyond its tip is in the upper half."""
-    wrist_camera_fovy_deg: float = 75.0
+    wrist_camera_fovy_deg: float = setting(75.0, low=0.0, low_open=True, high=180.0, high_open=True)
     """Vertical (= horizontal, the image is square) field of view of the wrist camera, degrees, in (0, 180);
     robosuite's stock camera has 75."""
     STOCK_WRIST_CAMERA: ClassVar[dict[str, Any]] = {
@@ -173,11 +172,11 @@ class PegInHoleConfig:
     }
     """A mount that sees the peg tip and the hole opening together at the hand-over poses (tip 0-3 cm above the
     opening, up to 3 cm off its axis); with the tip at goal depth the camera is still 1 cm above the box top."""
-    global_camera_width_px: int = 320
+    global_camera_width_px: int = setting(320, low=1)
     """Width of the workspace camera image rendered at reset for perception, pixels."""
-    global_camera_height_px: int = 240
+    global_camera_height_px: int = setting(240, low=1)
     """Height of the workspace camera image, pixels."""
-    global_camera_fovy_deg: float = 45.0
+    global_camera_fovy_deg: float = setting(45.0, low=0.0, low_open=True, high=180.0, high_open=True)
     """Vertical field of view of the workspace camera, degrees."""
     global_camera_pos_world: tuple[float, float, float] = (1.0, 0.0, 1.75)
     """Position of the workspace camera in the world frame, metres."""
@@ -194,90 +193,46 @@ class PegInHoleConfig:
     yields its centre and its widening beyond S_u (``half_extents - S_u_half_extents_m``, the σ of perception's Ŝ_u)."""
 
     # ----- safety -------------------------------------------------------------------------------
-    min_start_distance_m: float = 0.30
+    min_start_distance_m: float = setting(0.30, low=0.0)
     """A reset whose peg tip starts closer than this to the hole opening is re-sampled, metres."""
 
     def __post_init__(self) -> None:
-        positive = [
-            "peg_radius_m", "peg_length_m", "hole_width_m", "hole_depth_m", "box_size_xy_m", "box_height_m",
-            "goal_depth_m", "control_freq_hz", "action_scale_m", "global_camera_fovy_deg",
-        ]
-        for name in positive:
+        # tuple fields given as lists or arrays (robosuite keyword arguments, JSON) are read as tuples
+        for name, spec in field_specs(PegInHoleConfig).items():
             value = getattr(self, name)
-            if not isinstance(value, (int, float)) or not _finite_real(value) or value <= 0:
-                raise ConfigError(f"{name} must be a positive finite number, got {value!r}")
-        for name in ("horizon", "wrist_camera_size_px", "global_camera_width_px", "global_camera_height_px"):
-            value = getattr(self, name)
-            if not isinstance(value, int) or isinstance(value, bool) or value <= 0:
-                raise ConfigError(f"{name} must be a positive integer, got {value!r}")
+            if spec.kind == "tuple" and isinstance(value, (list, np.ndarray)):
+                object.__setattr__(self, name, tuple(value.tolist() if isinstance(value, np.ndarray) else value))
+        super().__post_init__()
+
+    def check(self) -> None:
+        """The rules between fields that are not a bound: the peg fits the hole, the chamfer fits the walls, each
+        range is a (low, high) pair with low <= high, the workspace camera looks somewhere, a tilted wrist camera
+        is off the peg axis."""
         if self.hole_width_m <= 2 * self.peg_radius_m:
             raise ConfigError(
                 f"hole_width_m ({self.hole_width_m}) must be wider than the peg (2 * peg_radius_m = "
                 f"{2 * self.peg_radius_m})"
             )
-        if self.hole_width_m >= self.box_size_xy_m:
-            raise ConfigError(f"hole_width_m ({self.hole_width_m}) must be smaller than box_size_xy_m ({self.box_size_xy_m})")
-        if self.hole_depth_m >= self.box_height_m:
-            raise ConfigError(f"hole_depth_m ({self.hole_depth_m}) must be less than box_height_m ({self.box_height_m})")
-        if self.goal_depth_m > self.hole_depth_m:
-            raise ConfigError(f"goal_depth_m ({self.goal_depth_m}) must not exceed hole_depth_m ({self.hole_depth_m})")
-        if not _finite_real(self.contact_friction) or self.contact_friction < 0:
-            raise ConfigError(f"contact_friction must be a finite number >= 0, got {self.contact_friction!r}")
-        if not _finite_real(self.chamfer_m) or self.chamfer_m < 0:
-            raise ConfigError(f"chamfer_m must be a finite number of metres >= 0, got {self.chamfer_m!r}")
-        if self.chamfer_m > 0:
-            wall_w = (self.box_size_xy_m - self.hole_width_m) / 2
-            limit = min(self.hole_depth_m, wall_w) / 2
-            if self.chamfer_m >= limit:
-                raise ConfigError(
-                    f"chamfer_m ({self.chamfer_m}) must be less than half the hole depth and half the wall width "
-                    f"(min(hole_depth_m, (box_size_xy_m - hole_width_m) / 2) / 2 = {limit})"
-                )
-        if self.reward_mode not in REWARD_MODES:
-            raise ConfigError(f"reward_mode must be one of {REWARD_MODES}, got {self.reward_mode!r}")
-        if self.box_placement not in BOX_PLACEMENTS:
-            raise ConfigError(f"box_placement must be one of {BOX_PLACEMENTS}, got {self.box_placement!r}")
-        if not isinstance(self.S_u_hat_source, str) or self.S_u_hat_source not in S_U_HAT_SOURCES:
-            raise ConfigError(f"S_u_hat_source must be one of {S_U_HAT_SOURCES}, got {self.S_u_hat_source!r}")
+        limit = min(self.hole_depth_m, (self.box_size_xy_m - self.hole_width_m) / 2) / 2
+        if self.chamfer_m > 0 and self.chamfer_m >= limit:
+            raise ConfigError(
+                f"chamfer_m ({self.chamfer_m}) must be less than half the hole depth and half the wall width "
+                f"(min(hole_depth_m, (box_size_xy_m - hole_width_m) / 2) / 2 = {limit})"
+            )
         for name in ("box_x_range_m", "box_y_range_m", "box_yaw_range_rad"):
-            lo_hi = getattr(self, name)
-            if not _finite_reals(lo_hi, 2) or lo_hi[0] > lo_hi[1]:
-                raise ConfigError(f"{name} must be a finite (low, high) pair with low <= high, got {lo_hi!r}")
-        if not _finite_reals(self.S_u_half_extents_m, 3) or any(v <= 0 for v in self.S_u_half_extents_m):
-            raise ConfigError(f"S_u_half_extents_m must be three positive numbers, got {self.S_u_half_extents_m!r}")
-        if not _finite_real(self.init_qpos_noise_rad) or not 0 <= self.init_qpos_noise_rad <= 0.5:
-            raise ConfigError(f"init_qpos_noise_rad must be in [0, 0.5] radians, got {self.init_qpos_noise_rad!r}")
-        if self.init_qpos is not None and not (_finite_reals(self.init_qpos, 6) or _finite_reals(self.init_qpos, 7)):
-            raise ConfigError(f"init_qpos must be None or hold 6 or 7 finite joint angles (one per arm joint), "
-                              f"got {self.init_qpos!r}")
-        if not _finite_real(self.min_start_distance_m) or self.min_start_distance_m < 0:
-            raise ConfigError(f"min_start_distance_m must be >= 0, got {self.min_start_distance_m!r}")
-        if self.global_camera_fovy_deg >= 180:
-            raise ConfigError(f"global_camera_fovy_deg must be < 180, got {self.global_camera_fovy_deg!r}")
-        for name in ("hold_orientation", "lean_control", "use_wrist_camera", "lean_wrist_render", "estimate_observation"):
-            if not isinstance(getattr(self, name), bool):
-                raise ConfigError(f"{name} must be a bool, got {getattr(self, name)!r}")
-        for name in ("global_camera_pos_world", "global_camera_target_world"):
-            if not _finite_reals(getattr(self, name), 3):
-                raise ConfigError(f"{name} must be three finite numbers (x, y, z) in metres, got {getattr(self, name)!r}")
-        if tuple(map(float, self.global_camera_pos_world)) == tuple(map(float, self.global_camera_target_world)):
+            low, high = getattr(self, name)
+            if low > high:
+                raise ConfigError(f"{name} must be a finite (low, high) pair with low <= high, got {(low, high)!r}")
+        if self.global_camera_pos_world == self.global_camera_target_world:
             raise ConfigError(
                 f"global_camera_pos_world {self.global_camera_pos_world!r} must differ from global_camera_target_world "
                 f"{self.global_camera_target_world!r} (the camera would have no viewing direction)"
             )
-        if not _finite_reals(self.wrist_camera_pos_hand_m, 3):
-            raise ConfigError(
-                f"wrist_camera_pos_hand_m must be three finite numbers (x, y, z) in metres, got {self.wrist_camera_pos_hand_m!r}"
-            )
-        if not _finite_real(self.wrist_camera_tilt_deg) or not 0 <= self.wrist_camera_tilt_deg < 90:
-            raise ConfigError(f"wrist_camera_tilt_deg must be in [0, 90) degrees, got {self.wrist_camera_tilt_deg!r}")
-        if self.wrist_camera_tilt_deg > 0 and math.hypot(*map(float, self.wrist_camera_pos_hand_m[:2])) < 1e-6:
+        if self.wrist_camera_tilt_deg > 0 and math.hypot(*self.wrist_camera_pos_hand_m[:2]) < 1e-6:
             raise ConfigError(
                 f"wrist_camera_tilt_deg={self.wrist_camera_tilt_deg!r} needs wrist_camera_pos_hand_m off the peg axis "
                 f"(x or y nonzero) to say which way to tilt, got {self.wrist_camera_pos_hand_m!r}"
             )
-        if not _finite_real(self.wrist_camera_fovy_deg) or not 0 < self.wrist_camera_fovy_deg < 180:
-            raise ConfigError(f"wrist_camera_fovy_deg must be in (0, 180) degrees, got {self.wrist_camera_fovy_deg!r}")
 
     @property
     def clearance_m(self) -> float:
@@ -285,31 +240,21 @@ class PegInHoleConfig:
         return self.hole_width_m - 2 * self.peg_radius_m
 
     def replace(self, **changes: Any) -> PegInHoleConfig:
-        """A copy with ``changes`` applied; unknown field names raise :class:`ConfigError`."""
-        return dataclasses.replace(self, **check_field_names(changes))
-
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-ready field values (tuples become lists)."""
-        out = {}
-        for f in fields(self):
-            value = getattr(self, f.name)
-            out[f.name] = list(value) if isinstance(value, tuple) else value
-        return out
+        """A copy with ``changes`` applied; unknown field names raise :class:`ConfigError` naming them."""
+        return super().replace(**check_field_names(changes))
 
     @classmethod
     def from_dict(cls, values: Mapping[str, Any]) -> PegInHoleConfig:
-        """Build from a mapping of field names (as written by :meth:`to_dict`)."""
-        checked = check_field_names(dict(values))
-        tuple_fields = {f.name for f in fields(cls) if "tuple" in str(f.type)}
-        values_fixed: dict[str, Any] = {
-            k: tuple(v) if k in tuple_fields and isinstance(v, list) else v for k, v in checked.items()
-        }
-        return cls(**values_fixed)
+        """Build from a mapping of field names (as written by :meth:`to_dict`, tuples as lists); unknown keys raise
+        :class:`ConfigError` naming them."""
+        if isinstance(values, Mapping):
+            check_field_names(values)
+        return super().from_dict(values)
 
 
 def check_field_names(values: Mapping[str, Any]) -> dict[str, Any]:
     """Return ``values`` as a dict, raising :class:`ConfigError` naming any key that is not a config field."""
-    known = {f.name for f in fields(PegInHoleConfig)}
+    known = set(field_specs(PegInHoleConfig))
     unknown = sorted(set(values) - known)
     if unknown:
         raise ConfigError(f"unknown PegInHole setting(s) {unknown}; known settings are {sorted(known)}")

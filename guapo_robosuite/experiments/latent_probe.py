@@ -22,13 +22,13 @@ from __future__ import annotations
 
 import time
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from guapo_robosuite.errors import ConfigError
+from guapo_robosuite.config import Config, setting
 from guapo_robosuite.keys import JOINT_VEL_KEY, WRIST_IMAGE_KEY
 
 FloatArray = NDArray[np.float64]
@@ -40,44 +40,26 @@ REACH_TOLERANCE_M = 0.0015
 
 
 @dataclass(frozen=True)
-class ProbeConfig:
+class ProbeConfig(Config):
     """Sampling, split and regression settings of :func:`probe_latent`."""
 
-    box_poses: int = 12
-    """Number of box poses (env resets), each a group of the train/test split."""
-    frames_per_pose: int = 40
+    box_poses: int = setting(12, low=2)
+    """Number of box poses (env resets), each a group of the train/test split; at least 2 (one to fit, one to
+    test)."""
+    frames_per_pose: int = setting(40, low=1)
     """Tip targets, hence frames, per box pose."""
-    lateral_range_m: float = 0.015
+    lateral_range_m: float = setting(0.015, low=0.0, high=1.0, high_open=True)
     """Largest |δ_x|, |δ_y| of a target from the hole opening, world frame, metres (S_u's lateral half-extent)."""
-    height_max_m: float = 0.04
+    height_max_m: float = setting(0.04, low=0.0, high=1.0, high_open=True)
     """Largest height δ_z of a target above the opening, metres (S_u's vertical half-extent)."""
-    max_steps_per_target: int = 40
+    max_steps_per_target: int = setting(40, low=1)
     """Most 20 Hz steps spent driving the tip to one target; the frame is taken where the tip then is."""
-    test_fraction: float = 0.25
+    test_fraction: float = setting(0.25, low=0.0, low_open=True, high=1.0, high_open=True)
     """Fraction of box poses held out for the error report, in (0, 1); at least one pose each side."""
-    seed: int = 200
+    seed: int = setting(200, low=0)
     """Seed of the box poses and the targets (a training-side seed)."""
     env_kwargs: Mapping[str, Any] = field(default_factory=dict)
     """Extra PegInHole settings (e.g. ``PegInHoleConfig.TILTED_WRIST_CAMERA``)."""
-
-    def __post_init__(self) -> None:
-        for name in ("box_poses", "frames_per_pose", "max_steps_per_target"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-                raise ConfigError(f"{name} must be a positive integer, got {v!r}")
-        if self.box_poses < 2:
-            raise ConfigError(f"box_poses must be at least 2 (one to fit, one to test), got {self.box_poses!r}")
-        for name in ("lateral_range_m", "height_max_m"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0 <= v < 1:
-                raise ConfigError(f"{name} must be a finite number of metres in [0, 1), got {v!r}")
-        t = self.test_fraction
-        if isinstance(t, bool) or not isinstance(t, (int, float)) or not 0 < t < 1:
-            raise ConfigError(f"test_fraction must be in (0, 1), got {t!r}")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
-            raise ConfigError(f"seed must be a non-negative integer, got {self.seed!r}")
-        if not isinstance(self.env_kwargs, Mapping):
-            raise ConfigError(f"env_kwargs must be a mapping, got {type(self.env_kwargs).__name__}")
 
 
 def _drive_to(env: Any, attractor: Any, target_world: FloatArray, max_steps: int) -> dict[str, Any]:
@@ -220,7 +202,7 @@ def probe_latent(encoder: Any, config: ProbeConfig | None = None, encoder_path: 
             "wrist_camera_fovy_deg": env_cfg.wrist_camera_fovy_deg,
         },
         "encoder": {"path": encoder_path, "latent_dim": int(mu.shape[1])},
-        "settings": {k: (dict(v) if isinstance(v, Mapping) else v) for k, v in asdict(cfg).items()},
+        "settings": cfg.to_dict(),
         "test_poses": [int(p) for p in test_poses],
         "offset_range_mm": {"min": (off.min(axis=0) * 1000).round(2).tolist(), "max": (off.max(axis=0) * 1000).round(2).tolist()},
         "collect_seconds": round(collect_s, 2),

@@ -39,7 +39,7 @@ import hashlib
 import io
 import json
 import os
-from dataclasses import asdict, dataclass, fields
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -49,8 +49,8 @@ import torch
 from numpy.typing import NDArray
 from torch import nn
 
+from guapo_robosuite.config import Config, setting
 from guapo_robosuite.errors import ConfigError, DataFileError
-from guapo_robosuite.geometry.validation import check_int, check_real
 from guapo_robosuite.io.atomic import atomic_write_bytes
 from guapo_robosuite.models import PERCEPTION_WEIGHTS, packaged_path
 from guapo_robosuite.perception.camera import GlobalCameraView
@@ -68,92 +68,57 @@ _INPUT_MEAN, _INPUT_STD = 0.5, 0.25
 
 
 @dataclass(frozen=True)
-class PerceptionTrainingConfig:
+class PerceptionTrainingConfig(Config):
     """Settings of :func:`~guapo_robosuite.perception.training.learned.train_perception` (defaults: the shipped
     weights, :data:`DEFAULT_WEIGHTS`). The checkpoint stores them; :class:`LearnedDetector` rebuilds the network and
     its input window from them."""
 
-    n_train_images: int = 3000
+    n_train_images: int = setting(3000, low=1)
     """Domain-randomised training renders, images."""
-    n_val_images: int = 200
+    n_val_images: int = setting(200, low=0)
     """Held-out domain-randomised renders for the keypoint pixel error, images."""
-    n_val_trials: int = 60
+    n_val_trials: int = setting(60, low=0)
     """Held-out resets of the real PegInHole env for the full-pipeline validation (hole error, coverage), trials."""
-    input_downscale: int = 1
+    input_downscale: int = setting(1, low=1)
     """Integer factor by which the input window is downscaled before the network (1 = full resolution)."""
-    roi_margin_px: int = 12
+    roi_margin_px: int = setting(12, low=0)
     """Margin added around the projected placement area when computing the input window, image pixels."""
-    box_xy_widen_m: float = 0.03
+    box_xy_widen_m: float = setting(0.03, low=0.0)
     """Training box positions extend the task's placement ranges by this on each side, metres."""
-    box_yaw_widen_rad: float = 0.1
+    box_yaw_widen_rad: float = setting(0.1, low=0.0, high=0.3)
     """Training box yaws extend the task's yaw range by this on each side, radians."""
-    epochs: int = 12
+    epochs: int = setting(12, low=1)
     """Passes over the training images, epochs."""
-    batch_size: int = 16
+    batch_size: int = setting(16, low=1)
     """Images per optimisation step, images."""
-    lr: float = 2e-3
+    lr: float = setting(2e-3, low=0.0, low_open=True)
     """Initial Adam learning rate (cosine decay to ``lr * lr_final_fraction``), per step."""
-    lr_final_fraction: float = 0.05
+    lr_final_fraction: float = setting(0.05, low=0.0, high=1.0)
     """Final learning rate as a fraction of ``lr``, unitless."""
-    weight_decay: float = 1e-5
+    weight_decay: float = setting(1e-5, low=0.0)
     """Adam L2 weight decay, unitless."""
-    foreground_weight: float = 10.0
+    foreground_weight: float = setting(10.0, low=0.0)
     """``alpha`` of the weighted MSE ``(1 + alpha B) (B_hat - B)²``, unitless (0 = plain MSE; without it the
     network sits at the all-zero map for hundreds of steps, since the blobs cover ~1 % of the cells)."""
-    blob_sigma_cells: float = 1.0
+    blob_sigma_cells: float = setting(1.0, low=0.0, low_open=True)
     """Std of the target Gaussian blobs, belief-map cells (one cell = input_downscale * 4 image pixels)."""
-    channels: int = 48
+    channels: int = setting(48, low=4)
     """Feature channels of the network, channels."""
-    n_stages: int = 2
+    n_stages: int = setting(2, low=1)
     """Belief stages (DOPE-style refinement; each supervised), stages."""
     augment: bool = True
     """Photometric augmentation per batch (brightness, contrast, per-channel gain, pixel noise)."""
-    seed: int = 0
+    seed: int = setting(0, low=0)
     """Seeds data generation, initialisation and batching; validation uses disjoint seeds (the constants of
     :mod:`guapo_robosuite.perception.training.learned`)."""
-    torch_threads: int = 1
+    torch_threads: int = setting(1, low=1)
     """CPU threads for torch during training, threads. One is the default: on a shared 2-core machine two OpenMP
     threads that compete with other processes were measured 5-6x *slower* per step than one (spin-wait barriers)."""
-
-    def __post_init__(self) -> None:
-        check_int("n_train_images", self.n_train_images, 1)
-        check_int("n_val_images", self.n_val_images, 0)
-        check_int("n_val_trials", self.n_val_trials, 0)
-        check_int("input_downscale", self.input_downscale, 1)
-        check_int("roi_margin_px", self.roi_margin_px, 0)
-        check_real("box_xy_widen_m", self.box_xy_widen_m, low=0.0)
-        check_real("box_yaw_widen_rad", self.box_yaw_widen_rad, low=0.0, high=0.3)
-        check_int("epochs", self.epochs, 1)
-        check_int("batch_size", self.batch_size, 1)
-        check_real("lr", self.lr, low=0.0, low_open=True)
-        check_real("lr_final_fraction", self.lr_final_fraction, low=0.0, high=1.0)
-        check_real("weight_decay", self.weight_decay, low=0.0)
-        check_real("foreground_weight", self.foreground_weight, low=0.0)
-        check_real("blob_sigma_cells", self.blob_sigma_cells, low=0.0, low_open=True)
-        check_int("channels", self.channels, 4)
-        check_int("n_stages", self.n_stages, 1)
-        if not isinstance(self.augment, bool):
-            raise ConfigError(f"augment must be a bool, got {self.augment!r}")
-        check_int("seed", self.seed, 0)
-        check_int("torch_threads", self.torch_threads, 1)
 
     @property
     def stride_px(self) -> int:
         """Image pixels per belief cell, ``input_downscale * NET_STRIDE``."""
         return self.input_downscale * NET_STRIDE
-
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-ready field values."""
-        return asdict(self)
-
-    @classmethod
-    def from_dict(cls, values: dict[str, Any]) -> PerceptionTrainingConfig:
-        """Build from :meth:`to_dict` output; unknown keys raise ConfigError."""
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(values) - known)
-        if unknown:
-            raise ConfigError(f"unknown PerceptionTrainingConfig field(s) {unknown}")
-        return cls(**values)
 
 
 # ----------------------------------------------------------------------------------------------

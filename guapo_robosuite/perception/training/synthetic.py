@@ -40,6 +40,7 @@ from numpy.typing import NDArray
 from robosuite.models.objects import BallObject, BoxObject, CylinderObject, MujocoObject
 from robosuite.utils.mjcf_utils import CustomMaterial
 
+from guapo_robosuite.config import Config, setting
 from guapo_robosuite.environments.config import PegInHoleConfig
 from guapo_robosuite.environments.peg_in_hole import GLOBAL_CAMERA, TABLE_FULL_SIZE_M, PegInHole
 from guapo_robosuite.errors import ConfigError
@@ -65,47 +66,33 @@ HIDDEN_POS_WORLD = (0.0, 0.0, -5.0)
 
 
 @dataclass(frozen=True)
-class RandomizationConfig:
+class RandomizationConfig(Config):
     """Ranges of the per-image domain randomisation of :class:`PerceptionScene`."""
 
-    box_xy_widen_m: float = 0.03
+    box_xy_widen_m: float = setting(0.03, low=0.0)
     """The box centre is drawn from the task's x/y placement ranges widened by this on each side, metres."""
-    box_yaw_widen_rad: float = 0.1
+    box_yaw_widen_rad: float = setting(0.1, low=0.0)
     """The box yaw range is widened by this on each side, radians (keep the total well inside ±pi/4: the box is
     4-fold symmetric, so corner identities are only defined up to the yaw range)."""
-    camera_jitter_pos_m: float = 0.004
+    camera_jitter_pos_m: float = setting(0.004, low=0.0)
     """Std of the camera position jitter per axis, metres."""
-    camera_jitter_rot_deg: float = 0.5
+    camera_jitter_rot_deg: float = setting(0.5, low=0.0)
     """Maximum angle of the camera orientation jitter (uniform axis, uniform angle), degrees."""
-    distractor_on_table_prob: float = 0.6
+    distractor_on_table_prob: float = setting(0.6, low=0.0, high=1.0)
     """Probability that a given distractor is placed on the table (else hidden), per distractor and image."""
-    distractor_clearance_m: float = 0.05
+    distractor_clearance_m: float = setting(0.05, low=0.0)
     """Minimum gap between a distractor's bounding circle and the box's, metres."""
-    arm_wide_prob: float = 0.3
+    arm_wide_prob: float = setting(0.3, low=0.0, high=1.0)
     """Probability of an arm pose drawn from 70 % of the full joint range (else start pose ± arm_near_rad)."""
-    arm_near_rad: float = 0.4
+    arm_near_rad: float = setting(0.4, low=0.0)
     """Half-width of the uniform perturbation of each joint around the start pose, radians."""
-    plain_color_prob: float = 0.25
+    plain_color_prob: float = setting(0.25, low=0.0, high=1.0)
     """Probability that a surface gets no material (a flat random colour), per surface and image."""
-    keep_box_material_prob: float = 0.35
+    keep_box_material_prob: float = setting(0.35, low=0.0, high=1.0)
     """Probability that the box keeps its own wood material (the test-time look), per image."""
-    min_visible_keypoints: int = 6
+    min_visible_keypoints: int = setting(6, low=0, high=NUM_KEYPOINTS)
     """Occlusion configurations (arm and distractors) are redrawn until at least this many keypoints are
     visible (up to 10 tries)."""
-
-    def __post_init__(self) -> None:
-        for name in ("box_xy_widen_m", "box_yaw_widen_rad", "camera_jitter_pos_m", "camera_jitter_rot_deg",
-                     "distractor_clearance_m", "arm_near_rad"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
-                raise ConfigError(f"{name} must be a finite number >= 0, got {v!r}")
-        for name in ("distractor_on_table_prob", "arm_wide_prob", "plain_color_prob", "keep_box_material_prob"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0.0 <= v <= 1.0:
-                raise ConfigError(f"{name} must be a probability in [0, 1], got {v!r}")
-        v = self.min_visible_keypoints
-        if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v <= NUM_KEYPOINTS:
-            raise ConfigError(f"min_visible_keypoints must be an integer in [0, {NUM_KEYPOINTS}], got {v!r}")
 
 
 @dataclass(frozen=True)
