@@ -78,7 +78,7 @@ from guapo_robosuite.guapo.hybrid_env import (
 from guapo_robosuite.io.atomic import atomic_write_bytes, remove_stale_temp_files
 from guapo_robosuite.io.provenance import file_sha256, versions
 from guapo_robosuite.io.resume import check_identity, decide_start
-from guapo_robosuite.perception.detectors import EstimatorConfig
+from guapo_robosuite.perception.estimate import EstimatorConfig
 from guapo_robosuite.sac.checkpoint import (
     CHECKPOINTS_DIR,
     LATEST,

@@ -34,7 +34,8 @@ from guapo_robosuite.experiments.study import PRESETS as STUDY_PRESETS
 from guapo_robosuite.experiments.study import StudyPreset, get_preset
 from guapo_robosuite.geometry.regions import BoxRegion
 from guapo_robosuite.guapo.hybrid_env import MODES, HybridController, HybridEnvConfig
-from guapo_robosuite.perception.detectors import EstimatorConfig, SimulatedDetectorConfig
+from guapo_robosuite.perception.detectors import SimulatedDetectorConfig
+from guapo_robosuite.perception.estimate import EstimatorConfig
 from guapo_robosuite.perception.learned import PerceptionTrainingConfig
 from guapo_robosuite.perception.pnp import SUPPORTED_FLAGS
 from guapo_robosuite.training import TrainConfig

@@ -11,7 +11,7 @@ import pytest
 from guapo_robosuite.controllers.attractor import AttractorConfig
 from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.guapo.hybrid_env import HybridEnvConfig
-from guapo_robosuite.perception.detectors import EstimatorConfig
+from guapo_robosuite.perception.estimate import EstimatorConfig
 from guapo_robosuite.training import SACConfig, TrainConfig, _check_resumable
 
 FLAT = json.loads((Path(__file__).parent / "data" / "train_config_flat_v1.json").read_text())

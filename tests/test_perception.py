@@ -51,6 +51,12 @@ def _exact_gaussians(T_world_box: np.ndarray, var_px2: float) -> tuple[np.ndarra
     return means, covs, np.ones(9, dtype=bool)
 
 
+#: The estimator settings these cases were written for: the outlier rejection may go down to PnP's own minimum of
+#: 4 keypoints (the failure cases keep 3 or a collinear 9), and no near-depth cut, so that only ``min_depth_m=5.0``
+#: (behind the box) rejects the samples by depth.
+TEST_ESTIMATOR = EstimatorConfig(min_keypoints=4, min_depth_m=0.0)
+
+
 def _estimate(means: np.ndarray, covs: np.ndarray, valid: np.ndarray, seed: int = 0, **kw: object) -> PoseEstimate:
     view = SCENE.view()
     return estimate_from_gaussians(
@@ -63,7 +69,7 @@ def _estimate(means: np.ndarray, covs: np.ndarray, valid: np.ndarray, seed: int 
         SCENE.S_u_template(),
         prior_region=SCENE.prior_region(),
         rng=np.random.default_rng(seed),
-        **kw,  # type: ignore[arg-type]
+        config=TEST_ESTIMATOR.replace(**kw),
     )
 
 

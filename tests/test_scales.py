@@ -9,7 +9,8 @@ from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.geometry.regions import BoxRegion
 from guapo_robosuite.guapo.hybrid_env import HybridController, HybridEnvConfig, Localization
 from guapo_robosuite.perception.cuboid import Cuboid
-from guapo_robosuite.perception.detectors import EstimatorConfig, KeypointPoseEstimator, SimulatedDetector
+from guapo_robosuite.perception.detectors import KeypointPoseEstimator, SimulatedDetector
+from guapo_robosuite.perception.estimate import EstimatorConfig
 from guapo_robosuite.training import TrainConfig
 
 

@@ -16,8 +16,8 @@ from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.geometry.regions import BoxRegion
 from guapo_robosuite.perception.camera import GlobalCameraView
 from guapo_robosuite.perception.cuboid import Cuboid
-from guapo_robosuite.perception.detectors import Detector, EstimatorConfig, KeypointPoseEstimator, SimulatedDetector
-from guapo_robosuite.perception.estimate import PoseEstimate
+from guapo_robosuite.perception.detectors import Detector, KeypointPoseEstimator, SimulatedDetector
+from guapo_robosuite.perception.estimate import EstimatorConfig, PoseEstimate
 
 if TYPE_CHECKING:
     from guapo_robosuite.environments.peg_in_hole import PegInHole

@@ -14,8 +14,8 @@ from tqdm import tqdm
 from guapo_robosuite.environments.peg_in_hole import PegInHole
 from guapo_robosuite.environments.perception import EnvPerception
 from guapo_robosuite.errors import ConfigError
-from guapo_robosuite.perception.detectors import EstimatorConfig
 from guapo_robosuite.perception.drawing import draw_estimate, write_png
+from guapo_robosuite.perception.estimate import EstimatorConfig
 from guapo_robosuite.perception.metrics import summarize_trials, trial_record
 from guapo_robosuite.seeding import episode_seed
 

@@ -22,14 +22,18 @@ from guapo_robosuite.perception.cuboid import CENTROID_INDEX, NUM_KEYPOINTS, Cub
 from guapo_robosuite.perception.detectors import (
     CalibrationScene,
     Detector,
-    EstimatorConfig,
     KeypointGaussians,
     KeypointPoseEstimator,
     SimulatedDetector,
     SimulatedDetectorConfig,
     calibrate,
 )
-from guapo_robosuite.perception.estimate import PoseEstimate, estimate_from_gaussians, membership_probability
+from guapo_robosuite.perception.estimate import (
+    EstimatorConfig,
+    PoseEstimate,
+    estimate_from_gaussians,
+    membership_probability,
+)
 from guapo_robosuite.perception.keypoints import (
     Peak,
     belief_to_image_gaussian,

@@ -35,7 +35,6 @@ import math
 from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
 
-import cv2
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -51,9 +50,8 @@ from guapo_robosuite.perception.camera import (
     transform_points,
 )
 from guapo_robosuite.perception.cuboid import NUM_KEYPOINTS, Cuboid
-from guapo_robosuite.perception.estimate import PoseEstimate, estimate_from_gaussians
+from guapo_robosuite.perception.estimate import EstimatorConfig, PoseEstimate, estimate_from_gaussians
 from guapo_robosuite.perception.keypoints import belief_to_image_gaussian, find_peaks, fit_gaussian
-from guapo_robosuite.perception.pnp import SUPPORTED_FLAGS
 
 FloatArray = NDArray[np.float64]
 
@@ -66,43 +64,6 @@ class Detector(Protocol):
         """Belief maps, shape (9, h, w) float32 (order of ``cuboid.py``), and the integer stride of the maps
         relative to the image (map cell ``(r, c)`` is centred on image pixel ``(c, r) * stride + (stride-1)/2``)."""
         ...
-
-
-@dataclass(frozen=True)
-class EstimatorConfig(Config):
-    """Settings of :class:`KeypointPoseEstimator` and of :func:`~guapo_robosuite.perception.estimate.estimate_from_gaussians`."""
-
-    peak_smoothing_sigma_px: float = setting(1.0, low=0.0)
-    """Std of the Gaussian smoothing before peak finding, belief-map pixels (DOPE uses 3 on 1/8 maps)."""
-    peak_threshold: float = setting(0.1, low=0.0)
-    """Minimum smoothed belief for a peak, belief units (DOPE's ``thresh_map`` is 0.01, ``thresh_points`` 0.1)."""
-    fit_window_px: int = setting(5, low=1)
-    """Half-size of the Gaussian-fit window, belief-map pixels (5 -> an 11x11 window, as DOPE's refinement)."""
-    min_variance_px2: float = setting(1.0 / 12.0, low=0.0, low_open=True)
-    """Floor on each principal variance of a fitted Gaussian, belief-map pixels²."""
-    n_samples: int = setting(100, low=2)
-    """Keypoint sets drawn per image (the paper uses 100)."""
-    min_valid_samples: int = setting(50, low=2, high="n_samples")
-    """Fewer successful PnP samples than this -> failure result."""
-    min_keypoints: int = setting(5, low=4, high=NUM_KEYPOINTS)
-    """Fewer detected keypoints than this -> failure result (PnP itself needs >= 4)."""
-    pnp_flag: int = setting(cv2.SOLVEPNP_ITERATIVE, choices=sorted(SUPPORTED_FLAGS))
-    """OpenCV PnP flag; ITERATIVE (EPnP/nominal-seeded LM), EPNP or SQPNP, see ``pnp.py``."""
-    seed_samples_with_nominal: bool = True
-    """Seed each sample's ITERATIVE PnP with the pose solved on the keypoint means (keeps samples on the same local
-    solution, avoids per-sample EPnP flips); otherwise each sample is seeded by its own EPnP."""
-    min_depth_m: float = setting(0.05, low=0.0)
-    """A pose sample whose box origin has camera z <= this (metres) is rejected as degenerate/behind the camera."""
-    max_depth_m: float = setting(10.0, low="min_depth_m", low_open=True)
-    """A pose sample whose box origin has camera z >= this (metres) is rejected as degenerate."""
-    outlier_threshold_px: float | None = setting(10.0, low=0.0, low_open=True)
-    """Keypoints whose reprojection residual under the nominal pose exceeds this (image pixels) are dropped as
-    false positives; None disables the check."""
-    covariance_scale: float = setting(1.0, low=0.0, low_open=True)
-    """Factor on every fitted keypoint covariance before sampling, dimensionless. 1.0 is the paper's method
-    (the spread of the belief blob around its peak). A blob can be much wider than the keypoint's actual error
-    (the learned detector's 4 px blobs against 0.6 px errors), which makes Ŝ_u needlessly large; a smaller
-    factor, chosen on training renders so that Ŝ_u still covers S_u (the ε of eq. 1), tightens it."""
 
 
 @dataclass(frozen=True)
@@ -185,25 +146,9 @@ class KeypointPoseEstimator:
             return PoseEstimate.failure(f"bad belief maps: {exc}", prior_region)
         if not np.any(g.valid):
             return PoseEstimate.failure("no keypoint detected (object out of view or not visible)", prior_region)
-        cfg = self.config
         return estimate_from_gaussians(
-            g.means_px,
-            g.covs_px,
-            g.valid,
-            self.cuboid,
-            view.intrinsics,
-            view.T_world_cam,
-            S_u_template,
-            prior_region=prior_region,
-            rng=rng,
-            n_samples=cfg.n_samples,
-            min_valid_samples=cfg.min_valid_samples,
-            min_keypoints=cfg.min_keypoints,
-            pnp_flag=cfg.pnp_flag,
-            seed_samples_with_nominal=cfg.seed_samples_with_nominal,
-            min_depth_m=cfg.min_depth_m,
-            max_depth_m=cfg.max_depth_m,
-            outlier_threshold_px=cfg.outlier_threshold_px,
+            g.means_px, g.covs_px, g.valid, self.cuboid, view.intrinsics, view.T_world_cam, S_u_template,
+            prior_region=prior_region, rng=rng, config=self.config,
         )
 
 
@@ -432,7 +377,6 @@ def calibrate(
 __all__ = [
     "CalibrationScene",
     "Detector",
-    "EstimatorConfig",
     "KeypointGaussians",
     "KeypointPoseEstimator",
     "SimulatedDetector",

@@ -40,11 +40,13 @@ Frames: ``sigma_hole_m`` is reported per *world* axis. The widening uses the std
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import cv2
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from guapo_robosuite.config import Config, setting
 from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.geometry.regions import BoxRegion
 from guapo_robosuite.perception.camera import CameraIntrinsics
@@ -62,6 +64,44 @@ def _shaped(name: str, value: ArrayLike, shape: tuple[int, ...], allow_nan: bool
     if not allow_nan and not np.all(np.isfinite(arr)):
         raise ConfigError(f"{name} must be finite")
     return arr
+
+
+@dataclass(frozen=True)
+class EstimatorConfig(Config):
+    """Settings of :func:`estimate_from_gaussians` (steps 4-7) and of the peak finding and Gaussian fits before it
+    (steps 1-3, :class:`~guapo_robosuite.perception.detectors.KeypointPoseEstimator`)."""
+
+    peak_smoothing_sigma_px: float = setting(1.0, low=0.0)
+    """Std of the Gaussian smoothing before peak finding, belief-map pixels (DOPE uses 3 on 1/8 maps)."""
+    peak_threshold: float = setting(0.1, low=0.0)
+    """Minimum smoothed belief for a peak, belief units (DOPE's ``thresh_map`` is 0.01, ``thresh_points`` 0.1)."""
+    fit_window_px: int = setting(5, low=1)
+    """Half-size of the Gaussian-fit window, belief-map pixels (5 -> an 11x11 window, as DOPE's refinement)."""
+    min_variance_px2: float = setting(1.0 / 12.0, low=0.0, low_open=True)
+    """Floor on each principal variance of a fitted Gaussian, belief-map pixels²."""
+    n_samples: int = setting(100, low=2)
+    """Keypoint sets drawn per image (the paper uses 100)."""
+    min_valid_samples: int = setting(50, low=2, high="n_samples")
+    """Fewer successful PnP samples than this -> failure result."""
+    min_keypoints: int = setting(5, low=4, high=NUM_KEYPOINTS)
+    """Fewer detected keypoints than this -> failure result (PnP itself needs >= 4)."""
+    pnp_flag: int = setting(cv2.SOLVEPNP_ITERATIVE, choices=sorted(SUPPORTED_FLAGS))
+    """OpenCV PnP flag; ITERATIVE (EPnP/nominal-seeded LM), EPNP or SQPNP, see ``pnp.py``."""
+    seed_samples_with_nominal: bool = True
+    """Seed each sample's ITERATIVE PnP with the pose solved on the keypoint means (keeps samples on the same local
+    solution, avoids per-sample EPnP flips); otherwise each sample is seeded by its own EPnP."""
+    min_depth_m: float = setting(0.05, low=0.0)
+    """A pose sample whose box origin has camera z <= this (metres) is rejected as degenerate/behind the camera."""
+    max_depth_m: float = setting(10.0, low="min_depth_m", low_open=True)
+    """A pose sample whose box origin has camera z >= this (metres) is rejected as degenerate."""
+    outlier_threshold_px: float | None = setting(10.0, low=0.0, low_open=True)
+    """Keypoints whose reprojection residual under the nominal pose exceeds this (image pixels) are dropped as
+    false positives; None disables the check."""
+    covariance_scale: float = setting(1.0, low=0.0, low_open=True)
+    """Factor on every fitted keypoint covariance before sampling, dimensionless. 1.0 is the paper's method
+    (the spread of the belief blob around its peak). A blob can be much wider than the keypoint's actual error
+    (the learned detector's 4 px blobs against 0.6 px errors), which makes Ŝ_u needlessly large; a smaller
+    factor, chosen on training renders so that Ŝ_u still covers S_u (the ε of eq. 1), tightens it."""
 
 
 @dataclass(frozen=True)
@@ -183,6 +223,69 @@ def _residuals_px(
     return np.asarray(res)
 
 
+def _usable_keypoints(means: FloatArray, covs: FloatArray, mask: NDArray[np.bool_]) -> NDArray[np.bool_]:
+    """The detected keypoints with a finite mean and a finite, positive-definite (symmetrised) covariance, (9,)."""
+    usable = mask & np.all(np.isfinite(means), axis=1) & np.all(np.isfinite(covs), axis=(1, 2))
+    for k in np.flatnonzero(usable):
+        if np.linalg.eigvalsh(0.5 * (covs[k] + covs[k].T))[0] <= 0.0:
+            usable[k] = False
+    return usable
+
+
+def _nominal_pose(
+    points_box: FloatArray, means: FloatArray, usable: NDArray[np.bool_], intrinsics: CameraIntrinsics,
+    cfg: EstimatorConfig,
+) -> tuple[FloatArray | None, str]:
+    """PnP on the keypoint means, dropping the keypoint of largest reprojection residual and solving again while
+    that residual exceeds ``cfg.outlier_threshold_px``; ``(T_cam_box, "")``, or ``(None, why)``. Drops from
+    ``usable`` in place."""
+    def solve() -> Any:
+        return solve_pnp(points_box[usable], means[usable], intrinsics, cfg.pnp_flag,
+                         min_depth_m=cfg.min_depth_m, max_depth_m=cfg.max_depth_m)
+
+    nominal = solve()
+    if not nominal.ok:
+        return None, f"PnP on the keypoint means failed: {nominal.reason}"
+    while cfg.outlier_threshold_px is not None and nominal.T_cam_box is not None:
+        residual_px = _residuals_px(nominal.T_cam_box, points_box, means, usable, intrinsics)  # (9,)
+        worst = int(np.nanargmax(residual_px))
+        if not residual_px[worst] > cfg.outlier_threshold_px:
+            break
+        if int(usable.sum()) <= cfg.min_keypoints:
+            return None, (f"inconsistent keypoints: reprojection residual {residual_px[worst]:.1f} px > "
+                          f"outlier_threshold_px={cfg.outlier_threshold_px} with only {int(usable.sum())} keypoints left")
+        usable[worst] = False
+        nominal = solve()
+        if not nominal.ok:
+            return None, f"PnP on the keypoint means failed after dropping outliers: {nominal.reason}"
+    return nominal.T_cam_box, ""
+
+
+def _pose_samples(
+    points_box: FloatArray, means: FloatArray, covs: FloatArray, usable: NDArray[np.bool_],
+    intrinsics: CameraIntrinsics, T_world_cam: FloatArray, guess: FloatArray | None, rng: np.random.Generator,
+    cfg: EstimatorConfig,
+) -> tuple[list[FloatArray], dict[str, int]]:
+    """Steps 4-5: ``cfg.n_samples`` keypoint sets from the Gaussians, PnP on each; the finite world poses
+    ``T_world_box_i`` and the count of each failure reason."""
+    sym_covs = 0.5 * (covs + np.swapaxes(covs, 1, 2))
+    samples_px = sample_keypoint_sets(
+        np.nan_to_num(means), np.where(usable[:, None, None], sym_covs, np.eye(2)), usable, cfg.n_samples, rng
+    )  # (n, 9, 2)
+    poses: list[FloatArray] = []
+    reasons: dict[str, int] = {}
+    for i in range(cfg.n_samples):
+        res = solve_pnp(points_box[usable], samples_px[i, usable], intrinsics, cfg.pnp_flag, guess,
+                        cfg.min_depth_m, cfg.max_depth_m)
+        T_world_box = None if res.T_cam_box is None else T_world_cam @ res.T_cam_box
+        if T_world_box is None or not np.all(np.isfinite(T_world_box)):
+            reason = res.reason if res.T_cam_box is None else "non-finite world pose"
+            reasons[reason] = reasons.get(reason, 0) + 1
+            continue
+        poses.append(T_world_box)
+    return poses, reasons
+
+
 def estimate_from_gaussians(
     means_px: ArrayLike,
     covs_px: ArrayLike,
@@ -194,16 +297,15 @@ def estimate_from_gaussians(
     *,
     prior_region: BoxRegion,
     rng: np.random.Generator,
-    n_samples: int = 100,
-    min_valid_samples: int = 50,
-    min_keypoints: int = 4,
-    pnp_flag: int = cv2.SOLVEPNP_ITERATIVE,
-    seed_samples_with_nominal: bool = True,
-    min_depth_m: float = 0.0,
-    max_depth_m: float = 10.0,
-    outlier_threshold_px: float | None = 10.0,
+    config: EstimatorConfig,
 ) -> PoseEstimate:
     """Steps 4-7 of the module docstring: keypoint Gaussians -> pose samples -> hole estimate -> Ŝ_u.
+
+    Keypoints with a non-finite mean or a covariance that is not positive definite are not used. After PnP on the
+    means, the keypoint with the largest reprojection residual (image pixels) is dropped and PnP re-run while that
+    residual exceeds ``config.outlier_threshold_px`` (false peaks that won their map, e.g. where the true keypoint
+    was missed); if it still does with ``config.min_keypoints`` left, the result is a failure. With
+    ``config.seed_samples_with_nominal`` (and ITERATIVE PnP) each sample's refinement starts from that pose.
 
     Args:
         means_px: keypoint means, image pixels ``(x, y)``, (9, 2) (NaN allowed where not valid).
@@ -215,35 +317,14 @@ def estimate_from_gaussians(
         S_u_template: S_u's shape (half extents, yaw); its centre is replaced by ``mu_hole``.
         prior_region: the wide region returned on failure.
         rng: seeded generator for the keypoint samples.
-        n_samples: number of keypoint sets drawn (the paper uses 100).
-        min_valid_samples: fewer successful PnP samples than this -> failure.
-        min_keypoints: fewer valid keypoints than this -> failure.
-        pnp_flag: PnP solver, see ``pnp.py``.
-        seed_samples_with_nominal: solve PnP once on the means and start each sample's ITERATIVE refinement
-            from that pose (keeps samples on the same local solution, avoids per-sample EPnP flips); otherwise
-            each sample is seeded by its own EPnP.
-        min_depth_m: pose samples must have camera z > this, metres.
-        max_depth_m: and camera z < this, metres (rejects degenerate solutions at huge depth).
-        outlier_threshold_px: after the nominal PnP on the means, the keypoint with the largest reprojection
-            residual (image pixels) is dropped and PnP re-run while that residual exceeds this (false peaks that
-            won their map, e.g. where the true keypoint was missed); if it still exceeds it with
-            ``min_keypoints`` left, the result is a failure. None disables the check.
+        config: the sample count, the failure thresholds, the PnP solver and the depth window
+            (:class:`EstimatorConfig`; its peak and fit fields are not used here).
 
     Returns:
         A :class:`PoseEstimate`; failures are results (``failed=True``), never exceptions, for bad data.
     """
-    if n_samples < 2:
-        raise ConfigError(f"n_samples must be >= 2, got {n_samples}")
-    if not 2 <= min_valid_samples <= n_samples:
-        raise ConfigError(f"min_valid_samples must be in [2, n_samples={n_samples}], got {min_valid_samples}")
-    if not 0.0 <= min_depth_m < max_depth_m:
-        raise ConfigError(
-            f"need 0 <= min_depth_m < max_depth_m, got min_depth_m={min_depth_m}, max_depth_m={max_depth_m}"
-        )
-    if outlier_threshold_px is not None and not outlier_threshold_px > 0.0:
-        raise ConfigError(f"outlier_threshold_px must be > 0 or None, got {outlier_threshold_px}")
-    if pnp_flag not in SUPPORTED_FLAGS:
-        raise ConfigError(f"pnp_flag must be one of {sorted(SUPPORTED_FLAGS)}, got {pnp_flag}")
+    if not isinstance(config, EstimatorConfig):
+        raise ConfigError(f"config must be an EstimatorConfig, got {type(config).__name__}")
     means = np.asarray(means_px, dtype=np.float64)
     covs = np.asarray(covs_px, dtype=np.float64)
     mask = np.asarray(valid, dtype=bool)
@@ -258,69 +339,20 @@ def estimate_from_gaussians(
     def fail(reason: str) -> PoseEstimate:
         return PoseEstimate.failure(reason, prior_region, kp_out, cov_out)
 
-    # A keypoint is usable only with a finite mean and a finite positive-definite covariance.
-    usable = mask & np.all(np.isfinite(means), axis=1) & np.all(np.isfinite(covs), axis=(1, 2))
-    for k in np.flatnonzero(usable):
-        c = 0.5 * (covs[k] + covs[k].T)
-        if np.linalg.eigvalsh(c)[0] <= 0.0:
-            usable[k] = False
+    usable = _usable_keypoints(means, covs, mask)
     n_kp = int(usable.sum())
-    if n_kp < min_keypoints:
-        return fail(f"too few keypoints detected: {n_kp} < min_keypoints={min_keypoints}")
-
+    if n_kp < config.min_keypoints:
+        return fail(f"too few keypoints detected: {n_kp} < min_keypoints={config.min_keypoints}")
     points_box = cuboid.keypoints_box()  # (9, 3)
-    # Nominal pose from the keypoint means; used to reject outlier keypoints and to seed the samples.
-    nominal = solve_pnp(
-        points_box[usable], means[usable], intrinsics, pnp_flag, min_depth_m=min_depth_m, max_depth_m=max_depth_m
-    )
-    if not nominal.ok:
-        return fail(f"PnP on the keypoint means failed: {nominal.reason}")
-    if outlier_threshold_px is not None:
-        while nominal.T_cam_box is not None:
-            residual_px = _residuals_px(nominal.T_cam_box, points_box, means, usable, intrinsics)  # (9,)
-            worst = int(np.nanargmax(residual_px))
-            if not residual_px[worst] > outlier_threshold_px:
-                break
-            if int(usable.sum()) <= min_keypoints:
-                return fail(
-                    f"inconsistent keypoints: reprojection residual {residual_px[worst]:.1f} px > "
-                    f"outlier_threshold_px={outlier_threshold_px} with only {int(usable.sum())} keypoints left"
-                )
-            usable[worst] = False
-            nominal = solve_pnp(
-                points_box[usable],
-                means[usable],
-                intrinsics,
-                pnp_flag,
-                min_depth_m=min_depth_m,
-                max_depth_m=max_depth_m,
-            )
-            if not nominal.ok:
-                return fail(f"PnP on the keypoint means failed after dropping outliers: {nominal.reason}")
-    guess = nominal.T_cam_box if (seed_samples_with_nominal and pnp_flag == cv2.SOLVEPNP_ITERATIVE) else None
-
-    sym_covs = 0.5 * (covs + np.swapaxes(covs, 1, 2))
-    samples_px = sample_keypoint_sets(
-        np.nan_to_num(means), np.where(usable[:, None, None], sym_covs, np.eye(2)), usable, n_samples, rng
-    )  # (n, 9, 2)
-    poses: list[FloatArray] = []
-    reasons: dict[str, int] = {}
-    for i in range(n_samples):
-        res = solve_pnp(
-            points_box[usable], samples_px[i, usable], intrinsics, pnp_flag, guess, min_depth_m, max_depth_m
-        )
-        if res.T_cam_box is None:
-            reasons[res.reason] = reasons.get(res.reason, 0) + 1
-            continue
-        T_world_box = T_wc @ res.T_cam_box
-        if not np.all(np.isfinite(T_world_box)):
-            reasons["non-finite world pose"] = reasons.get("non-finite world pose", 0) + 1
-            continue
-        poses.append(T_world_box)
-    if len(poses) < min_valid_samples:
+    T_cam_box, why = _nominal_pose(points_box, means, usable, intrinsics, config)
+    if T_cam_box is None:
+        return fail(why)
+    guess = T_cam_box if (config.seed_samples_with_nominal and config.pnp_flag == cv2.SOLVEPNP_ITERATIVE) else None
+    poses, reasons = _pose_samples(points_box, means, covs, usable, intrinsics, T_wc, guess, rng, config)
+    if len(poses) < config.min_valid_samples:
         top = max(reasons, key=lambda r: reasons[r]) if reasons else "none"
         return fail(
-            f"too few PnP samples succeeded: {len(poses)} < min_valid_samples={min_valid_samples} "
+            f"too few PnP samples succeeded: {len(poses)} < min_valid_samples={config.min_valid_samples} "
             f"(most common failure: {top})"
         )
     pose_samples = np.stack(poses)  # (n, 4, 4)

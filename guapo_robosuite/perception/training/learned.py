@@ -52,8 +52,8 @@ from guapo_robosuite.geometry.validation import check_int
 from guapo_robosuite.io.atomic import atomic_write_bytes, atomic_write_json, remove_stale_temp_files
 from guapo_robosuite.perception.camera import CameraIntrinsics, invert_transform, look_at_T_world_cam, transform_points
 from guapo_robosuite.perception.cuboid import NUM_KEYPOINTS, Cuboid
-from guapo_robosuite.perception.detectors import EstimatorConfig, KeypointPoseEstimator
-from guapo_robosuite.perception.estimate import PoseEstimate
+from guapo_robosuite.perception.detectors import KeypointPoseEstimator
+from guapo_robosuite.perception.estimate import EstimatorConfig, PoseEstimate
 
 # the network, its input transform and its checkpoint bytes are the inference module's own: training feeds the
 # network exactly as LearnedDetector does, and writes the file load_checkpoint reads
