@@ -19,8 +19,10 @@ import torch
 from guapo_robosuite.environments.config import PegInHoleConfig
 from guapo_robosuite.errors import ConfigError, DataFileError
 from guapo_robosuite.perception.learned import PerceptionTrainingConfig, load_checkpoint
-from guapo_robosuite.perception.training import learned
-from guapo_robosuite.perception.training.learned import TRAIN_STATE_FILE, partial_state_dir, train_perception
+from guapo_robosuite.perception.training import dataset, learned
+from guapo_robosuite.perception.training import partial as partial_files
+from guapo_robosuite.perception.training.learned import train_perception
+from guapo_robosuite.perception.training.partial import TRAIN_STATE_FILE, partial_state_dir
 
 REPO = Path(__file__).resolve().parents[1]
 #: A tiny in-process run: 4 renders in 2 chunks of 2, 2 held-out renders, 2 epochs of 2 steps, no env trials.
@@ -36,15 +38,15 @@ class _Stop(Exception):
 def interrupted(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """The output path of a TINY run stopped after epoch 1: ``<out>.partial`` holds renders and a training state."""
     out = tmp_path_factory.mktemp("interrupted") / "w.pt"
-    real_save = learned._save_train_state
+    real_save = learned.save_train_state
 
     def save_then_stop(*args: object, **kwargs: object) -> None:
         real_save(*args, **kwargs)  # type: ignore[arg-type]
         raise _Stop
 
     with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(learned, "_save_train_state", save_then_stop)
-        mp.setattr(learned, "RENDER_CHUNK_IMAGES", 2)
+        mp.setattr(learned, "save_train_state", save_then_stop)
+        mp.setattr(dataset, "RENDER_CHUNK_IMAGES", 2)
         with pytest.raises(_Stop):
             train_perception(TINY, out, progress=False)
     partial = partial_state_dir(out)
@@ -157,10 +159,10 @@ def test_resumed_rendering_continues_the_random_stream(interrupted: Path, tmp_pa
     roi = learned.placement_roi_px(task, TINY.box_xy_widen_m, TINY.box_yaw_widen_rad, TINY.roi_margin_px,
                                    align_px=4 * TINY.stride_px)
     randomization = RandomizationConfig(box_xy_widen_m=TINY.box_xy_widen_m, box_yaw_widen_rad=TINY.box_yaw_widen_rad)
-    _, digest = learned._identity(TINY, task)
+    _, digest = partial_files.run_identity(TINY, task)
     with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(learned, "RENDER_CHUNK_IMAGES", 2)
-        data, reused, _ = learned._render_set("train", 4, [TINY.seed, 0], partial, digest, roi, randomization, task,
+        mp.setattr(dataset, "RENDER_CHUNK_IMAGES", 2)
+        data, reused, _ = dataset.render_set("train", 4, [TINY.seed, 0], partial, digest, roi, randomization, task,
                                               False)
     assert reused == 1
     again = dict(np.load(partial / "renders_train_00001.npz", allow_pickle=False))
@@ -181,9 +183,9 @@ def test_resume_with_another_config_is_refused_naming_the_fields(interrupted: Pa
         train_perception(TINY, out, progress=False, resume=True,
                          task_config=PegInHoleConfig(box_height_m=PegInHoleConfig().box_height_m + 0.01))
     # the training state's own check (for a folder whose config.json was lost)
-    ident, digest = learned._identity(PerceptionTrainingConfig(**dict(TINY.to_dict(), seed=8)), PegInHoleConfig())
+    ident, digest = partial_files.run_identity(PerceptionTrainingConfig(**dict(TINY.to_dict(), seed=8)), PegInHoleConfig())
     with pytest.raises(ConfigError, match=r"seed: saved 7 vs now 8"):
-        learned._load_train_state(partial_state_dir(out) / TRAIN_STATE_FILE, ident, digest, TINY.epochs)
+        partial_files.load_train_state(partial_state_dir(out) / TRAIN_STATE_FILE, ident, digest, TINY.epochs)
     # the CLI says the same in one line, exit status 2
     cli_out = tmp_path / "cli" / "w.pt"
     cli_out.parent.mkdir()
@@ -232,7 +234,7 @@ def test_without_resume_the_partial_state_is_discarded(interrupted: Path, tmp_pa
         raise _Stop
 
     with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(learned, "_render_set", stop)
+        mp.setattr(learned, "render_set", stop)
         with pytest.raises(_Stop):
             train_perception(TINY, out, progress=False)
     assert [p.name for p in partial_state_dir(out).iterdir()] == ["config.json"]

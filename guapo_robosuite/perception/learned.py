@@ -52,12 +52,15 @@ from torch import nn
 from guapo_robosuite.config import Config, setting
 from guapo_robosuite.errors import ConfigError, DataFileError
 from guapo_robosuite.io.atomic import atomic_write_bytes
+from guapo_robosuite.io.header import FileFormat, check_header
 from guapo_robosuite.models import PERCEPTION_WEIGHTS, packaged_path
 from guapo_robosuite.perception.camera import GlobalCameraView
 from guapo_robosuite.perception.cuboid import NUM_KEYPOINTS
 
-FORMAT_NAME = "guapo_perception_dope"
-FORMAT_VERSION = 1
+#: The checkpoint's header (:mod:`guapo_robosuite.io.header`).
+CHECKPOINT_FORMAT = FileFormat("guapo_perception_dope", 1)
+FORMAT_NAME = CHECKPOINT_FORMAT.name
+FORMAT_VERSION = CHECKPOINT_FORMAT.version
 #: Output stride of :class:`BeliefNet` relative to its input, pixels.
 NET_STRIDE = 4
 #: The shipped weights, package data of :mod:`guapo_robosuite.models` (found with ``importlib.resources``, so a wheel
@@ -196,7 +199,7 @@ def _checkpoint_bytes(net: BeliefNet, meta: dict[str, Any]) -> bytes:
     meta = dict(meta, content_sha256=_state_hash(state))
     buffer = io.BytesIO()
     torch.save(
-        {"format": FORMAT_NAME, "format_version": FORMAT_VERSION, "state_dict": state, "meta_json": json.dumps(meta)},
+        {**CHECKPOINT_FORMAT.header(), "state_dict": state, "meta_json": json.dumps(meta)},
         buffer,
     )
     return buffer.getvalue()
@@ -223,13 +226,8 @@ def load_checkpoint(path: str | os.PathLike[str]) -> tuple[dict[str, torch.Tenso
         obj = torch.load(p, map_location="cpu", weights_only=True)
     except Exception as exc:  # torch raises many types for corrupt/truncated/unsafe files
         raise DataFileError(f"perception weights file {str(p)!r} is corrupt or not a torch file: {exc}") from exc
-    if not isinstance(obj, dict) or obj.get("format") != FORMAT_NAME:
-        raise DataFileError(f"perception weights file {str(p)!r} is not a {FORMAT_NAME} checkpoint")
-    if obj.get("format_version") != FORMAT_VERSION:
-        raise DataFileError(
-            f"perception weights file {str(p)!r} has format_version {obj.get('format_version')!r}; this package "
-            f"reads version {FORMAT_VERSION}: retrain with `guapo train-perception --out {p}`"
-        )
+    check_header(obj, CHECKPOINT_FORMAT, p, what="perception weights file",
+                 hint=f"; retrain with `guapo train-perception --out {p}`")
     state, meta_json = obj.get("state_dict"), obj.get("meta_json")
     if not isinstance(state, dict) or not all(isinstance(v, torch.Tensor) for v in state.values()):
         raise DataFileError(f"perception weights file {str(p)!r} has no valid state_dict")
@@ -303,6 +301,7 @@ class LearnedDetector:
 
 __all__ = [
     "DEFAULT_WEIGHTS",
+    "CHECKPOINT_FORMAT",
     "FORMAT_NAME",
     "FORMAT_VERSION",
     "NET_STRIDE",

@@ -2,8 +2,13 @@
 
 * :mod:`~guapo_robosuite.perception.training.synthetic`: :class:`PerceptionScene`, the PegInHole env with its
   table, box, lights, camera and distractors randomised, and the renders with their true keypoints.
-* :mod:`~guapo_robosuite.perception.training.learned`: ``train_perception`` (renders, targets, the loss, crash-safe
-  resume) and the validation of a trained network on the real env.
+* :mod:`~guapo_robosuite.perception.training.learned`: ``train_perception`` (the input window, targets, the loss,
+  the epoch loop and the checkpoint with its sidecar);
+* :mod:`~guapo_robosuite.perception.training.dataset`: the renders of a run, in chunk files it resumes from;
+* :mod:`~guapo_robosuite.perception.training.partial`: the partial state of an unfinished run (its identity, the
+  training state after each epoch) and the checks that a resumed run is the same run;
+* :mod:`~guapo_robosuite.perception.training.validation`: the figures of a trained network on held-out renders and
+  on the real env.
 
 This is the one part of perception that builds the env (it sits above :mod:`guapo_robosuite.environments` in the
 layer order of docs/design.md); the inference modules of :mod:`guapo_robosuite.perception` never import it.
