@@ -19,7 +19,7 @@ import torch
 from guapo_robosuite.environments.config import PegInHoleConfig
 from guapo_robosuite.errors import ConfigError, DataFileError
 from guapo_robosuite.perception.learned import PerceptionTrainingConfig, load_checkpoint
-from guapo_robosuite.perception.training import dataset, learned
+from guapo_robosuite.perception.training import dataset, learned, targets
 from guapo_robosuite.perception.training import partial as partial_files
 from guapo_robosuite.perception.training.learned import train_perception
 from guapo_robosuite.perception.training.partial import TRAIN_STATE_FILE, partial_state_dir
@@ -156,7 +156,7 @@ def test_resumed_rendering_continues_the_random_stream(interrupted: Path, tmp_pa
     original = dict(np.load(partial / "renders_train_00001.npz", allow_pickle=False))
     (partial / "renders_train_00001.npz").unlink()
     task = PegInHoleConfig().replace(use_wrist_camera=False)
-    roi = learned.placement_roi_px(task, TINY.box_xy_widen_m, TINY.box_yaw_widen_rad, TINY.roi_margin_px,
+    roi = targets.placement_roi_px(task, TINY.box_xy_widen_m, TINY.box_yaw_widen_rad, TINY.roi_margin_px,
                                    align_px=4 * TINY.stride_px)
     randomization = RandomizationConfig(box_xy_widen_m=TINY.box_xy_widen_m, box_yaw_widen_rad=TINY.box_yaw_widen_rad)
     _, digest = partial_files.run_identity(TINY, task)

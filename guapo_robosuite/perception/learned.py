@@ -12,7 +12,7 @@ Input window (ROI):
     The global camera is fixed and the task states where the box can be (the placement ranges, i.e. the prior
     region). The network therefore looks only at a fixed window of the 320x240 frame that contains every keypoint
     the (widened) placement ranges can produce, plus a margin: ``roi_px = (x0, y0, w, h)`` in full-image pixels,
-    computed once at training (:func:`~guapo_robosuite.perception.training.learned.placement_roi_px`) and stored in
+    computed once at training (:func:`~guapo_robosuite.perception.training.targets.placement_roi_px`) and stored in
     the checkpoint. The window is fed at full resolution (``input_downscale = 1``) or downscaled by an integer
     factor ``d`` (``cv2.INTER_AREA``: input pixel ``i`` averages image pixels ``x0 + i d ... x0 + i d + d - 1``).
 
