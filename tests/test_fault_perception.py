@@ -149,7 +149,8 @@ def test_resume_in_process_matches_an_uninterrupted_run(interrupted: Path, tmp_p
 def test_resumed_rendering_continues_the_random_stream(interrupted: Path, tmp_path: Path) -> None:
     """A chunk rendered after a restart (new scene, saved generator state) equals the uninterrupted chunk, and the
     chunks together equal ``generate_dataset`` with the same seed (the data of earlier checkpoints)."""
-    from guapo_robosuite.perception.training.synthetic import RandomizationConfig, generate_dataset
+    from guapo_robosuite.perception.training.dataset import generate_dataset
+    from guapo_robosuite.perception.training.synthetic import RandomizationConfig
 
     out = _copy_run(interrupted, tmp_path / "rerender")
     partial = partial_state_dir(out)

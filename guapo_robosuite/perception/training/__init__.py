@@ -2,10 +2,11 @@
 
 * :mod:`~guapo_robosuite.perception.training.synthetic`: :class:`PerceptionScene`, the PegInHole env with its
   table, box, lights, camera and distractors randomised, and the renders with their true keypoints.
-* :mod:`~guapo_robosuite.perception.training.learned`: ``train_perception`` (the input window, targets, the loss,
-  the epoch loop and the checkpoint with its sidecar);
+* :mod:`~guapo_robosuite.perception.training.learned`: ``train_perception`` (the loss,
+  the epoch loop, the checkpoint and its sidecar);
 * :mod:`~guapo_robosuite.perception.training.targets`: the input window and the target belief maps;
-* :mod:`~guapo_robosuite.perception.training.dataset`: the renders of a run, in chunk files it resumes from;
+* :mod:`~guapo_robosuite.perception.training.dataset`: batches of renders (``generate_dataset``) and a run's renders
+  in chunk files it resumes from;
 * :mod:`~guapo_robosuite.perception.training.partial`: the partial state of an unfinished run (its identity, the
   training state after each epoch) and the checks that a resumed run is the same run;
 * :mod:`~guapo_robosuite.perception.training.validation`: the figures of a trained network on held-out renders and

@@ -1,6 +1,6 @@
 """The renders of a :func:`~guapo_robosuite.perception.training.learned.train_perception` run, in chunk files.
 
-A run's renders are :func:`~guapo_robosuite.perception.training.synthetic.generate_dataset`'s (the same random
+A run's renders are :func:`generate_dataset`'s (the same random
 stream: one scene seeded by the generator's first draw, then one ``scene.sample(rng)`` per image), cropped to the
 input window and written as they come in chunks of at most :data:`RENDER_CHUNK_IMAGES` images,
 ``<out>.partial/renders_{train,val}_NNNNN.npz`` (``np.savez``, read with ``allow_pickle=False``): ``images`` uint8
@@ -14,18 +14,107 @@ from __future__ import annotations
 import io
 import json
 import time
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from guapo_robosuite.environments.config import PegInHoleConfig
-from guapo_robosuite.errors import DataFileError
+from guapo_robosuite.errors import ConfigError, DataFileError
 from guapo_robosuite.io.atomic import atomic_write_bytes
 from guapo_robosuite.perception.cuboid import NUM_KEYPOINTS
 
+if TYPE_CHECKING:
+    from guapo_robosuite.perception.training.synthetic import RandomizationConfig
+
 FloatArray = NDArray[np.float64]
+
+@dataclass(frozen=True)
+class SyntheticDataset:
+    """A batch of randomised renders (see :func:`generate_dataset`).
+
+    Attributes:
+        images: uint8 (N, h, w, 3): full frames, or the ``roi_px`` crop of each frame.
+        keypoints_px: (N, 9, 2) keypoints in *full-image* pixels (subtract ``roi_px[:2]`` for crop pixels).
+        visible: (N, 9) bool.
+        roi_px: ``(x0, y0, w, h)`` of the crop in full-image pixels, or None for full frames.
+        image_size_px: ``(W, H)`` of the full frames.
+    """
+
+    images: NDArray[np.uint8]
+    keypoints_px: FloatArray
+    visible: NDArray[np.bool_]
+    roi_px: tuple[int, int, int, int] | None
+    image_size_px: tuple[int, int]
+
+    def __len__(self) -> int:
+        return int(self.images.shape[0])
+
+
+
+def generate_dataset(
+    n_images: int,
+    seed: int | np.random.Generator,
+    roi_px: tuple[int, int, int, int] | None = None,
+    randomization: RandomizationConfig | None = None,
+    task_config: PegInHoleConfig | None = None,
+    progress: bool = False,
+    desc: str = "rendering",
+) -> SyntheticDataset:
+    """Render ``n_images`` randomised workspace frames with ground-truth keypoints.
+
+    Args:
+        n_images: number of images, >= 1.
+        seed: seeds everything random (an int, or a generator to draw from).
+        roi_px: ``(x0, y0, w, h)`` crop in full-image pixels to keep (saves memory), or None for full frames.
+        randomization: randomisation ranges; defaults to :class:`RandomizationConfig`.
+        task_config: the PegInHole task settings (camera, box size, placement ranges); default
+            :class:`PegInHoleConfig` with the wrist camera off.
+        progress: show a tqdm progress bar.
+        desc: the progress bar's label.
+
+    Returns:
+        A :class:`SyntheticDataset`; keypoints in full-image pixels.
+    """
+    if isinstance(n_images, bool) or not isinstance(n_images, int) or n_images < 1:
+        raise ConfigError(f"n_images must be an integer >= 1, got {n_images!r}")
+    rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+    cfg = (task_config if task_config is not None else PegInHoleConfig()).replace(use_wrist_camera=False)
+    W, H = cfg.global_camera_width_px, cfg.global_camera_height_px
+    if roi_px is not None:
+        x0, y0, w, h = roi_px
+        if not (0 <= x0 and 0 <= y0 and w >= 1 and h >= 1 and x0 + w <= W and y0 + h <= H):
+            raise ConfigError(f"roi_px {roi_px} must lie inside the {W}x{H} image")
+        shape = (n_images, h, w, 3)
+    else:
+        shape = (n_images, H, W, 3)
+    images = np.zeros(shape, dtype=np.uint8)
+    keypoints = np.zeros((n_images, NUM_KEYPOINTS, 2))
+    visible = np.zeros((n_images, NUM_KEYPOINTS), dtype=bool)
+    from guapo_robosuite.perception.training.synthetic import PerceptionScene
+
+    scene = PerceptionScene(robots="Panda", task_config=cfg, seed=int(rng.integers(2**31)),
+                            randomization=randomization)
+    try:
+        scene.reset()
+        iterator: Any = range(n_images)
+        if progress:
+            from tqdm import tqdm
+
+            iterator = tqdm(iterator, desc=desc, unit="img", dynamic_ncols=True)
+        for i in iterator:
+            s = scene.sample(rng)
+            img = s.image if roi_px is None else s.image[roi_px[1]:roi_px[1] + roi_px[3], roi_px[0]:roi_px[0] + roi_px[2]]
+            images[i] = img
+            keypoints[i] = s.keypoints_px
+            visible[i] = s.visible
+    finally:
+        scene.close_renderers()
+        scene.close()
+    return SyntheticDataset(images, keypoints, visible, roi_px, (W, H))
+
 
 #: Renders per chunk file ``<out>.partial/renders_{train,val}_NNNNN.npz``: a kill while rendering loses at most this
 #: many images (at the default 128x112-pixel window a chunk is ~10.8 MB and ~25 s of rendering on one core; the
@@ -76,7 +165,7 @@ def render_set(kind: str, n: int, seed_seq: list[int], partial: Path, digest: st
                 randomization: Any, task: PegInHoleConfig, progress: bool) -> tuple[Any, int, float]:
     """``generate_dataset(n, default_rng(seed_seq), roi, ...)``, rendered in chunks saved under ``partial``.
 
-    The same random stream as :func:`~guapo_robosuite.perception.training.synthetic.generate_dataset` (one scene
+    The same random stream as :func:`generate_dataset` (one scene
     seeded by the generator's first draw, then one ``scene.sample(rng)`` per image), so the data do not depend on
     chunking or interruptions. Chunks already on disk are loaded; rendering goes on from the generator state saved
     with the last one, in a new scene with the saved scene seed (``PerceptionScene.randomize`` redraws the whole
@@ -87,7 +176,7 @@ def render_set(kind: str, n: int, seed_seq: list[int], partial: Path, digest: st
     """
     from tqdm import tqdm
 
-    from guapo_robosuite.perception.training.synthetic import PerceptionScene, SyntheticDataset
+    from guapo_robosuite.perception.training.synthetic import PerceptionScene
 
     x0, y0, w, h = roi
     images = np.zeros((n, h, w, 3), dtype=np.uint8)
@@ -140,4 +229,6 @@ def render_set(kind: str, n: int, seed_seq: list[int], partial: Path, digest: st
     return SyntheticDataset(images, keypoints, visible, roi, image_size), reused, render_s
 
 
-__all__ = ["RENDER_CHUNK_IMAGES", "chunk_path", "load_chunk", "render_set", "save_chunk"]
+__all__ = [
+    "RENDER_CHUNK_IMAGES", "SyntheticDataset", "chunk_path", "generate_dataset", "load_chunk", "render_set", "save_chunk",
+]

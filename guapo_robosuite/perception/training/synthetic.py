@@ -41,7 +41,6 @@ from robosuite.models.objects import BallObject, BoxObject, CylinderObject, Mujo
 from robosuite.utils.mjcf_utils import CustomMaterial
 
 from guapo_robosuite.config import Config, setting
-from guapo_robosuite.environments.config import PegInHoleConfig
 from guapo_robosuite.environments.peg_in_hole import GLOBAL_CAMERA, TABLE_FULL_SIZE_M, PegInHole
 from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.perception.camera import transform_points
@@ -112,28 +111,6 @@ class SyntheticSample:
     visible: NDArray[np.bool_]
     T_world_cam: FloatArray
     T_world_box: FloatArray
-
-
-@dataclass(frozen=True)
-class SyntheticDataset:
-    """A batch of randomised renders (see :func:`generate_dataset`).
-
-    Attributes:
-        images: uint8 (N, h, w, 3): full frames, or the ``roi_px`` crop of each frame.
-        keypoints_px: (N, 9, 2) keypoints in *full-image* pixels (subtract ``roi_px[:2]`` for crop pixels).
-        visible: (N, 9) bool.
-        roi_px: ``(x0, y0, w, h)`` of the crop in full-image pixels, or None for full frames.
-        image_size_px: ``(W, H)`` of the full frames.
-    """
-
-    images: NDArray[np.uint8]
-    keypoints_px: FloatArray
-    visible: NDArray[np.bool_]
-    roi_px: tuple[int, int, int, int] | None
-    image_size_px: tuple[int, int]
-
-    def __len__(self) -> int:
-        return int(self.images.shape[0])
 
 
 def _make_distractors() -> list[MujocoObject]:
@@ -384,71 +361,9 @@ class PerceptionScene(PegInHole):
         return SyntheticSample(self.render_global(), px, visible, T_world_cam, self.T_world_box)
 
 
-def generate_dataset(
-    n_images: int,
-    seed: int | np.random.Generator,
-    roi_px: tuple[int, int, int, int] | None = None,
-    randomization: RandomizationConfig | None = None,
-    task_config: PegInHoleConfig | None = None,
-    progress: bool = False,
-    desc: str = "rendering",
-) -> SyntheticDataset:
-    """Render ``n_images`` randomised workspace frames with ground-truth keypoints.
-
-    Args:
-        n_images: number of images, >= 1.
-        seed: seeds everything random (an int, or a generator to draw from).
-        roi_px: ``(x0, y0, w, h)`` crop in full-image pixels to keep (saves memory), or None for full frames.
-        randomization: randomisation ranges; defaults to :class:`RandomizationConfig`.
-        task_config: the PegInHole task settings (camera, box size, placement ranges); default
-            :class:`PegInHoleConfig` with the wrist camera off.
-        progress: show a tqdm progress bar.
-        desc: the progress bar's label.
-
-    Returns:
-        A :class:`SyntheticDataset`; keypoints in full-image pixels.
-    """
-    if isinstance(n_images, bool) or not isinstance(n_images, int) or n_images < 1:
-        raise ConfigError(f"n_images must be an integer >= 1, got {n_images!r}")
-    rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
-    cfg = (task_config if task_config is not None else PegInHoleConfig()).replace(use_wrist_camera=False)
-    W, H = cfg.global_camera_width_px, cfg.global_camera_height_px
-    if roi_px is not None:
-        x0, y0, w, h = roi_px
-        if not (0 <= x0 and 0 <= y0 and w >= 1 and h >= 1 and x0 + w <= W and y0 + h <= H):
-            raise ConfigError(f"roi_px {roi_px} must lie inside the {W}x{H} image")
-        shape = (n_images, h, w, 3)
-    else:
-        shape = (n_images, H, W, 3)
-    images = np.zeros(shape, dtype=np.uint8)
-    keypoints = np.zeros((n_images, NUM_KEYPOINTS, 2))
-    visible = np.zeros((n_images, NUM_KEYPOINTS), dtype=bool)
-    scene = PerceptionScene(robots="Panda", task_config=cfg, seed=int(rng.integers(2**31)),
-                            randomization=randomization)
-    try:
-        scene.reset()
-        iterator: Any = range(n_images)
-        if progress:
-            from tqdm import tqdm
-
-            iterator = tqdm(iterator, desc=desc, unit="img", dynamic_ncols=True)
-        for i in iterator:
-            s = scene.sample(rng)
-            img = s.image if roi_px is None else s.image[roi_px[1]:roi_px[1] + roi_px[3], roi_px[0]:roi_px[0] + roi_px[2]]
-            images[i] = img
-            keypoints[i] = s.keypoints_px
-            visible[i] = s.visible
-    finally:
-        scene.close_renderers()
-        scene.close()
-    return SyntheticDataset(images, keypoints, visible, roi_px, (W, H))
-
-
 __all__ = [
     "DISTRACTOR_SPECS",
     "PerceptionScene",
     "RandomizationConfig",
-    "SyntheticDataset",
     "SyntheticSample",
-    "generate_dataset",
 ]
