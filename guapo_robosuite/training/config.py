@@ -26,7 +26,7 @@ from guapo_robosuite.controllers.attractor import AttractorConfig
 from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.guapo.switch import HybridEnvConfig, Mode
 from guapo_robosuite.io.resume import check_identity
-from guapo_robosuite.perception.detectors import EstimatorConfig
+from guapo_robosuite.perception.estimate import EstimatorConfig
 
 #: The largest training seed: SB3's ``set_random_seed`` seeds numpy's legacy generator, which takes 32 bits.
 MAX_SEED = 2**32 - 1

@@ -40,7 +40,7 @@ from numpy.typing import NDArray
 from robosuite.models.objects import BallObject, BoxObject, CylinderObject, MujocoObject
 from robosuite.utils.mjcf_utils import CustomMaterial
 
-from guapo_robosuite.environments.config import PegInHoleConfig
+from guapo_robosuite.config import Config, setting
 from guapo_robosuite.environments.peg_in_hole import GLOBAL_CAMERA, TABLE_FULL_SIZE_M, PegInHole
 from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.perception.camera import transform_points
@@ -65,47 +65,33 @@ HIDDEN_POS_WORLD = (0.0, 0.0, -5.0)
 
 
 @dataclass(frozen=True)
-class RandomizationConfig:
+class RandomizationConfig(Config):
     """Ranges of the per-image domain randomisation of :class:`PerceptionScene`."""
 
-    box_xy_widen_m: float = 0.03
+    box_xy_widen_m: float = setting(0.03, low=0.0)
     """The box centre is drawn from the task's x/y placement ranges widened by this on each side, metres."""
-    box_yaw_widen_rad: float = 0.1
+    box_yaw_widen_rad: float = setting(0.1, low=0.0)
     """The box yaw range is widened by this on each side, radians (keep the total well inside ±pi/4: the box is
     4-fold symmetric, so corner identities are only defined up to the yaw range)."""
-    camera_jitter_pos_m: float = 0.004
+    camera_jitter_pos_m: float = setting(0.004, low=0.0)
     """Std of the camera position jitter per axis, metres."""
-    camera_jitter_rot_deg: float = 0.5
+    camera_jitter_rot_deg: float = setting(0.5, low=0.0)
     """Maximum angle of the camera orientation jitter (uniform axis, uniform angle), degrees."""
-    distractor_on_table_prob: float = 0.6
+    distractor_on_table_prob: float = setting(0.6, low=0.0, high=1.0)
     """Probability that a given distractor is placed on the table (else hidden), per distractor and image."""
-    distractor_clearance_m: float = 0.05
+    distractor_clearance_m: float = setting(0.05, low=0.0)
     """Minimum gap between a distractor's bounding circle and the box's, metres."""
-    arm_wide_prob: float = 0.3
+    arm_wide_prob: float = setting(0.3, low=0.0, high=1.0)
     """Probability of an arm pose drawn from 70 % of the full joint range (else start pose ± arm_near_rad)."""
-    arm_near_rad: float = 0.4
+    arm_near_rad: float = setting(0.4, low=0.0)
     """Half-width of the uniform perturbation of each joint around the start pose, radians."""
-    plain_color_prob: float = 0.25
+    plain_color_prob: float = setting(0.25, low=0.0, high=1.0)
     """Probability that a surface gets no material (a flat random colour), per surface and image."""
-    keep_box_material_prob: float = 0.35
+    keep_box_material_prob: float = setting(0.35, low=0.0, high=1.0)
     """Probability that the box keeps its own wood material (the test-time look), per image."""
-    min_visible_keypoints: int = 6
+    min_visible_keypoints: int = setting(6, low=0, high=NUM_KEYPOINTS)
     """Occlusion configurations (arm and distractors) are redrawn until at least this many keypoints are
     visible (up to 10 tries)."""
-
-    def __post_init__(self) -> None:
-        for name in ("box_xy_widen_m", "box_yaw_widen_rad", "camera_jitter_pos_m", "camera_jitter_rot_deg",
-                     "distractor_clearance_m", "arm_near_rad"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
-                raise ConfigError(f"{name} must be a finite number >= 0, got {v!r}")
-        for name in ("distractor_on_table_prob", "arm_wide_prob", "plain_color_prob", "keep_box_material_prob"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0.0 <= v <= 1.0:
-                raise ConfigError(f"{name} must be a probability in [0, 1], got {v!r}")
-        v = self.min_visible_keypoints
-        if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v <= NUM_KEYPOINTS:
-            raise ConfigError(f"min_visible_keypoints must be an integer in [0, {NUM_KEYPOINTS}], got {v!r}")
 
 
 @dataclass(frozen=True)
@@ -125,28 +111,6 @@ class SyntheticSample:
     visible: NDArray[np.bool_]
     T_world_cam: FloatArray
     T_world_box: FloatArray
-
-
-@dataclass(frozen=True)
-class SyntheticDataset:
-    """A batch of randomised renders (see :func:`generate_dataset`).
-
-    Attributes:
-        images: uint8 (N, h, w, 3): full frames, or the ``roi_px`` crop of each frame.
-        keypoints_px: (N, 9, 2) keypoints in *full-image* pixels (subtract ``roi_px[:2]`` for crop pixels).
-        visible: (N, 9) bool.
-        roi_px: ``(x0, y0, w, h)`` of the crop in full-image pixels, or None for full frames.
-        image_size_px: ``(W, H)`` of the full frames.
-    """
-
-    images: NDArray[np.uint8]
-    keypoints_px: FloatArray
-    visible: NDArray[np.bool_]
-    roi_px: tuple[int, int, int, int] | None
-    image_size_px: tuple[int, int]
-
-    def __len__(self) -> int:
-        return int(self.images.shape[0])
 
 
 def _make_distractors() -> list[MujocoObject]:
@@ -397,71 +361,9 @@ class PerceptionScene(PegInHole):
         return SyntheticSample(self.render_global(), px, visible, T_world_cam, self.T_world_box)
 
 
-def generate_dataset(
-    n_images: int,
-    seed: int | np.random.Generator,
-    roi_px: tuple[int, int, int, int] | None = None,
-    randomization: RandomizationConfig | None = None,
-    task_config: PegInHoleConfig | None = None,
-    progress: bool = False,
-    desc: str = "rendering",
-) -> SyntheticDataset:
-    """Render ``n_images`` randomised workspace frames with ground-truth keypoints.
-
-    Args:
-        n_images: number of images, >= 1.
-        seed: seeds everything random (an int, or a generator to draw from).
-        roi_px: ``(x0, y0, w, h)`` crop in full-image pixels to keep (saves memory), or None for full frames.
-        randomization: randomisation ranges; defaults to :class:`RandomizationConfig`.
-        task_config: the PegInHole task settings (camera, box size, placement ranges); default
-            :class:`PegInHoleConfig` with the wrist camera off.
-        progress: show a tqdm progress bar.
-        desc: the progress bar's label.
-
-    Returns:
-        A :class:`SyntheticDataset`; keypoints in full-image pixels.
-    """
-    if isinstance(n_images, bool) or not isinstance(n_images, int) or n_images < 1:
-        raise ConfigError(f"n_images must be an integer >= 1, got {n_images!r}")
-    rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
-    cfg = (task_config if task_config is not None else PegInHoleConfig()).replace(use_wrist_camera=False)
-    W, H = cfg.global_camera_width_px, cfg.global_camera_height_px
-    if roi_px is not None:
-        x0, y0, w, h = roi_px
-        if not (0 <= x0 and 0 <= y0 and w >= 1 and h >= 1 and x0 + w <= W and y0 + h <= H):
-            raise ConfigError(f"roi_px {roi_px} must lie inside the {W}x{H} image")
-        shape = (n_images, h, w, 3)
-    else:
-        shape = (n_images, H, W, 3)
-    images = np.zeros(shape, dtype=np.uint8)
-    keypoints = np.zeros((n_images, NUM_KEYPOINTS, 2))
-    visible = np.zeros((n_images, NUM_KEYPOINTS), dtype=bool)
-    scene = PerceptionScene(robots="Panda", task_config=cfg, seed=int(rng.integers(2**31)),
-                            randomization=randomization)
-    try:
-        scene.reset()
-        iterator: Any = range(n_images)
-        if progress:
-            from tqdm import tqdm
-
-            iterator = tqdm(iterator, desc=desc, unit="img", dynamic_ncols=True)
-        for i in iterator:
-            s = scene.sample(rng)
-            img = s.image if roi_px is None else s.image[roi_px[1]:roi_px[1] + roi_px[3], roi_px[0]:roi_px[0] + roi_px[2]]
-            images[i] = img
-            keypoints[i] = s.keypoints_px
-            visible[i] = s.visible
-    finally:
-        scene.close_renderers()
-        scene.close()
-    return SyntheticDataset(images, keypoints, visible, roi_px, (W, H))
-
-
 __all__ = [
     "DISTRACTOR_SPECS",
     "PerceptionScene",
     "RandomizationConfig",
-    "SyntheticDataset",
     "SyntheticSample",
-    "generate_dataset",
 ]
