@@ -87,7 +87,7 @@ def test_remove_stale_temp_files_removes_only_temp_files_of_the_named_targets(tm
 
 def test_reproduce_rerun_removes_stale_temp_files_outside_scratch(tmp_path: Path,
                                                                    monkeypatch: pytest.MonkeyPatch) -> None:
-    from guapo_robosuite.experiments import study
+    from guapo_robosuite.experiments.study import driver as study
 
     out = tmp_path / "study"
     monkeypatch.setattr(study, "plan_jobs", lambda *args: [])  # no job: only the driver's own files are written
