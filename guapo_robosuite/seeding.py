@@ -3,7 +3,7 @@
 Episode (or trial) i of a run with base seed s is seeded with the first word of ``SeedSequence([s, i])``; NumPy's
 SeedSequence hashes its whole entropy, so the seeds of neighbouring i (and of neighbouring s) are unrelated, and a
 run that restarts at episode i draws the same seed it would have drawn without the restart. The demo collection
-and the evaluation both use this stream (with disjoint base seeds, see ``experiments/study.py``); training tags its
+and the evaluation both use this stream (with disjoint base seeds, see ``experiments/study/plan.py``); training tags its
 stream apart (``training_episode_seed``).
 """
 

@@ -63,7 +63,7 @@ def vae_file(tmp_path_factory: pytest.TempPathFactory) -> str:
     return str(path)
 
 
-#: The tiny study of :func:`tiny_study`: one seed (the ``tiny`` preset of experiments/study.py).
+#: The tiny study of :func:`tiny_study`: one seed (the ``tiny`` preset of experiments/study/preset.py).
 TINY_STUDY_SEEDS = 1
 
 

@@ -1,4 +1,4 @@
-"""``guapo reproduce`` (experiments/study.py) on the tiny preset: every file, seven rows with CIs, resume,
+"""``guapo reproduce`` (experiments/study/) on the tiny preset: every file, seven rows with CIs, resume,
 failure isolation, valid figure and videos; presets, seeds and statistics.
 
 The study itself runs once per pytest session (conftest's ``tiny_study`` fixture, one seed, shared with

@@ -1,0 +1,103 @@
+"""The study's jobs (:class:`JobSpec`) and their order (:func:`plan_jobs`), seeds and folder names.
+
+**Seeds.** Seed index k trains with seed ``k`` (training episodes draw their seeds from
+``training_episode_seed(k, ·)``, a SeedSequence tagged apart from the evaluation's) and evaluates with
+``EVAL_SEED_BASE + k`` (trial i: ``episode_seed(EVAL_SEED_BASE + k, i)``, the same box poses and perception
+noise for every method of seed k); the out-of-range evaluation uses ``GENERALISATION_SEED_BASE + k`` and the
+demo collection ``VAE_COLLECTION_SEED``. Training and evaluation seeds are therefore disjoint.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from guapo_robosuite.experiments.evaluation import ALL_METHODS, LEARNED_METHODS
+from guapo_robosuite.experiments.study.preset import StudyPreset
+
+#: Evaluation seed of seed index k: EVAL_SEED_BASE + k (training uses k itself).
+EVAL_SEED_BASE = 10_000
+#: Seed of the out-of-range evaluation of seed index k: GENERALISATION_SEED_BASE + k.
+GENERALISATION_SEED_BASE = 20_000
+#: Seed of the scripted demo collection for the β-VAE (shared by all seeds).
+VAE_COLLECTION_SEED = 30_000
+SCRIPTED_METHODS: tuple[str, ...] = tuple(m for m in ALL_METHODS if m not in LEARNED_METHODS)
+#: The study folder's subfolders and files (docs/file_formats.md).
+JOBS_DIR, RUNS_DIR, SCRATCH_DIR, VIDEOS_DIR = "jobs", "runs", "scratch", "videos"
+STUDY_FILE, MANIFEST_FILE = "study.json", "manifest.json"
+JOB_KINDS = ("vae", "learned", "scripted", "generalisation", "video")
+
+
+@dataclass(frozen=True)
+class JobSpec:
+    """One job of the study (picklable: it crosses process and machine boundaries)."""
+
+    job_id: str
+    kind: str
+    preset: StudyPreset
+    detector: str
+    method: str | None = None
+    seed_index: int = 0
+    train_seed: int | None = None
+    eval_seed: int | None = None
+    deps: tuple[str, ...] = ()
+    inputs: Mapping[str, bytes] = field(default_factory=dict)
+    """Files the job needs, path relative to its work folder → bytes (filled by the driver at submission)."""
+    scratch_dir: str | None = None
+    """Persistent work folder (local engine: resumable); None: a temporary folder."""
+
+    def key(self) -> dict[str, Any]:
+        """What identifies the job's result (resume compares it): everything but inputs and scratch_dir."""
+        return {
+            "job_id": self.job_id, "kind": self.kind, "method": self.method, "seed_index": self.seed_index,
+            "train_seed": self.train_seed, "eval_seed": self.eval_seed, "detector": self.detector,
+            "preset": self.preset.to_dict(),
+        }
+
+
+def learned_job_id(method: str, k: int) -> str:
+    """The job id of learned row ``method``'s training and evaluation for seed index ``k``."""
+    return f"{method}-seed{k}"
+
+
+def plan_jobs(preset: StudyPreset, seeds: int, detector: str, variants: Sequence[str] = ()) -> list[JobSpec]:
+    """Every job of the study, in scheduling priority order (the β-VAE, the method's rows, then the rest).
+
+    The method's rows come first: GUAPO's training for every seed, then the ``variants``'
+    (:data:`~guapo_robosuite.experiments.rows.VARIANTS`, job ids named after the variant), then their generalisation
+    trials and the video; the end-to-end baselines' training and generalisation follow. GUAPO acts with RL only
+    inside Ŝ_u, so its jobs take minutes where SAC and Residual take hours at the paper's budget; in this order an
+    interrupted study (``--report-only``) already reports the method, and its generalisation, on every seed.
+    """
+    jobs = [JobSpec("vae", "vae", preset, detector)]
+    method_rows = ("guapo", *variants)
+    baselines = tuple(m for m in LEARNED_METHODS if m != "guapo")
+
+    def training(rows: Sequence[str]) -> list[JobSpec]:
+        return [JobSpec(learned_job_id(m, k), "learned", preset, detector, m, k, k, EVAL_SEED_BASE + k, ("vae",))
+                for k in range(seeds) for m in rows]
+
+    def generalisation(rows: Sequence[str]) -> list[JobSpec]:
+        return [JobSpec(f"generalisation-{m}-seed{k}", "generalisation", preset, detector, m, k, k,
+                        GENERALISATION_SEED_BASE + k, (learned_job_id(m, k),)) for k in range(seeds) for m in rows]
+
+    jobs += training(("guapo",)) + training(variants) + generalisation(method_rows)
+    jobs.append(JobSpec("video-guapo-seed0", "video", preset, detector, "guapo", 0, 0, EVAL_SEED_BASE,
+                        (learned_job_id("guapo", 0),)))
+    jobs += training(baselines) + generalisation(baselines)
+    for k in range(seeds):
+        for m in SCRIPTED_METHODS:
+            jobs.append(JobSpec(f"{m}-seed{k}", "scripted", preset, detector, m, k, None, EVAL_SEED_BASE + k))
+    return jobs
+
+
+def run_dir(method: str, k: int) -> str:
+    """The study-folder-relative run folder of learned row ``method``, seed index ``k``."""
+    return f"{RUNS_DIR}/{learned_job_id(method, k)}/run"
+
+
+__all__ = [
+    "EVAL_SEED_BASE", "GENERALISATION_SEED_BASE", "JOB_KINDS", "SCRIPTED_METHODS", "VAE_COLLECTION_SEED", "JobSpec",
+    "learned_job_id", "plan_jobs", "run_dir",
+]

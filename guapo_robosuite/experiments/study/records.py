@@ -1,0 +1,142 @@
+"""The study folder's job records and identity: what a rerun skips, what it refuses, what a job is given.
+
+**Resume.** Rerunning with the same folder skips every job whose record says ``ok`` (and whose artifacts are
+there; :func:`load_record`); failed jobs run again. A finished learned job trained with another ``TrainConfig``
+than this code would use, or a folder of another preset or detector (``study.json``), is refused naming the
+difference. The ``.<name>.<random>.tmp`` files of writes a killed driver interrupted are deleted first (outside
+``scratch/``, which each job cleans on its own resume).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from guapo_robosuite.errors import ConfigError
+from guapo_robosuite.experiments.study.jobs import RECORDED_VAE_PATH, learned_train_config
+from guapo_robosuite.experiments.study.plan import JOBS_DIR, RUNS_DIR, SCRATCH_DIR, STUDY_FILE, JobSpec, run_dir
+from guapo_robosuite.experiments.study.preset import StudyPreset
+from guapo_robosuite.io.atomic import atomic_write_bytes, atomic_write_json, remove_stale_temp_files
+from guapo_robosuite.io.resume import check_identity
+
+
+def load_record(out: Path, spec: JobSpec) -> dict[str, Any] | None:
+    """The job's finished record if it is valid (status ok, same spec, artifacts present), else None."""
+    path = out / JOBS_DIR / f"{spec.job_id}.json"
+    try:
+        record: dict[str, Any] = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    if not isinstance(record, dict) or record.get("status") != "ok" or record.get("spec") != spec.key():
+        return None
+    if not all((out / rel).is_file() for rel in record.get("artifacts", [])):
+        return None
+    return record
+
+
+def _dotted(values: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """A nested config dict, JSON-normalised, as one level of dotted names (``{"sac.gamma": 0.99, ...}``)."""
+    out: dict[str, Any] = {}
+    for k, v in json.loads(json.dumps(values)).items():
+        out.update(_dotted(v, f"{prefix}{k}.") if isinstance(v, dict) else {f"{prefix}{k}": v})
+    return out
+
+
+def check_train_config(spec: JobSpec, record: Mapping[str, Any]) -> None:
+    """Refuse a finished learned job trained with another :class:`TrainConfig` than this code would use.
+
+    The job spec holds the preset, not the code's defaults, so a changed default (say ``rl_action_scale``)
+    would otherwise mix old and new trainings in one table without a word.
+    """
+    saved = (record.get("result") or {}).get("train_config")
+    if spec.kind != "learned" or not isinstance(saved, dict):
+        return
+    from guapo_robosuite.training import TrainConfig
+
+    mine = _dotted(learned_train_config(spec, RECORDED_VAE_PATH).to_dict())
+    try:  # a record in the flat layout of older versions is compared field by field (TrainConfig.LEGACY_KEYS)
+        saved = _dotted(TrainConfig.from_dict(saved).to_dict())
+    except ConfigError as exc:
+        raise ConfigError(f"finished job {spec.job_id!r} has an unreadable train_config ({exc}); "
+                          "use another --out, or delete its jobs/ record to retrain it") from None
+    differing = sorted(k for k in set(mine) | set(saved) if mine.get(k) != saved.get(k))
+    if differing:
+        shown = ", ".join(f"{k}={saved.get(k)!r} (this code: {mine.get(k)!r})" for k in differing)
+        raise ConfigError(
+            f"finished job {spec.job_id!r} was trained with another TrainConfig: {shown}; "
+            "use another --out, or delete its jobs/ record to retrain it"
+        )
+
+
+def finished_records(out: Path, specs: Sequence[JobSpec]) -> dict[str, dict[str, Any]]:
+    """Job id → finished record, for the jobs of ``specs`` that :func:`load_record` accepts.
+
+    Raises :class:`ConfigError` if a finished learned job was trained with another config (:func:`check_train_config`).
+    """
+    records = {}
+    for s in specs:
+        if (rec := load_record(out, s)) is not None:
+            check_train_config(s, rec)
+            records[s.job_id] = rec
+    return records
+
+
+def inputs_for(out: Path, spec: JobSpec) -> dict[str, bytes]:
+    if spec.kind == "learned":
+        return {"vae.pt": (out / RUNS_DIR / "vae" / "vae.pt").read_bytes()}
+    if spec.kind in ("generalisation", "video"):
+        assert spec.method is not None
+        root = out / run_dir(spec.method, spec.seed_index)
+        return {f.relative_to(out).as_posix(): f.read_bytes() for f in sorted(root.rglob("*")) if f.is_file()}
+    return {}
+
+
+def store_record(out: Path, record: dict[str, Any], engine_name: str) -> dict[str, Any]:
+    """Write the job's artifacts, then its record (so a record implies its artifacts); returns the record."""
+    arts: Mapping[str, bytes] = record.get("artifacts") or {}
+    for rel in arts:
+        if Path(rel).is_absolute() or ".." in Path(rel).parts:
+            raise ConfigError(f"job {record.get('job_id')!r} returned an artifact outside the output folder: {rel!r}")
+    if record.get("status") == "ok":
+        for rel, data in arts.items():
+            atomic_write_bytes(out / rel, data)
+    stored = {**record, "artifacts": sorted(arts), "artifact_bytes": {k: len(v) for k, v in arts.items()},
+              "engine": engine_name}
+    atomic_write_json(out / JOBS_DIR / f"{record['job_id']}.json", stored)
+    return stored
+
+
+def check_study_file(out: Path, preset: StudyPreset, detector: str) -> None:
+    """The study's identity (preset and detector) must equal the one in ``study.json`` (:func:`check_identity`).
+
+    An unreadable ``study.json`` (a driver killed before the atomic writes existed) is written afresh.
+    """
+    path = out / STUDY_FILE
+    mine = {"preset": preset.to_dict(), "detector": detector}
+    if path.is_file():
+        try:
+            saved = json.loads(path.read_text())
+        except ValueError:
+            saved = None
+        if isinstance(saved, dict):
+            check_identity({k: saved.get(k) for k in mine}, json.loads(json.dumps(mine)), out,
+                           what="preset or detector", remedy="use another --out")
+    atomic_write_json(path, mine)
+
+
+def remove_stale_driver_temp_files(out: Path) -> list[Path]:
+    """Delete the ``.<name>.<random>.tmp`` files that a killed driver's atomic writes left anywhere in ``out``
+    (reports, job records, artifacts), but not in ``scratch/``: each job cleans its own work folder on resume."""
+    removed: list[Path] = []
+    for folder, subdirs, _ in os.walk(out):
+        if Path(folder) == out and SCRATCH_DIR in subdirs:
+            subdirs.remove(SCRATCH_DIR)
+        removed += remove_stale_temp_files(folder)
+    return removed
+
+
+__all__ = ["check_study_file", "check_train_config", "finished_records", "inputs_for", "load_record",
+           "remove_stale_driver_temp_files", "store_record"]

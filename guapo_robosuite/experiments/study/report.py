@@ -1,0 +1,58 @@
+"""The study's reports from its finished job records: Table I, Fig. 4, the diagnostics and the generalisation.
+
+Each cell is over the seeds whose job finished (:mod:`guapo_robosuite.experiments.reporting` writes the files:
+mean and Student-t 95 % CI over seeds).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from guapo_robosuite.experiments.evaluation import ALL_METHODS
+from guapo_robosuite.experiments.rows import VARIANTS, learned_rows
+from guapo_robosuite.experiments.study.plan import EVAL_SEED_BASE, GENERALISATION_SEED_BASE, learned_job_id
+from guapo_robosuite.experiments.study.preset import TRAIN_BOX_X_RANGE_M, TRAIN_BOX_Y_RANGE_M, StudyPreset
+
+
+def build_reports(out: Path, preset: StudyPreset, seeds: int, detector: str,
+                   records: Mapping[str, dict[str, Any]], variants: Sequence[str] = ()) -> dict[str, Any]:
+    """Write table.*, diagnostics.*, curves.png and generalisation.* into ``out`` from ``records`` (job id → finished
+    record); a job without a record leaves its cells empty. Returns ``{"rows": Table I's rows}``."""
+    from guapo_robosuite.experiments import reporting
+
+    def result_of(job_id: str, key: str = "evaluation") -> dict[str, Any] | None:
+        rec = records.get(job_id)
+        if rec is None or rec.get("status") != "ok":
+            return None
+        res: dict[str, Any] | None = rec["result"].get(key)
+        return res
+
+    ks = list(range(seeds))
+    per_method = {m: [result_of(f"{m}-seed{k}") for k in ks] for m in (*ALL_METHODS, *variants)}
+    info = {"preset": preset.name, "seeds": ks, "evaluation_seeds": [EVAL_SEED_BASE + k for k in ks],
+            "detector": detector, "variants": {v: {"method": VARIANTS[v].method,
+                                                   "train_changes": dict(VARIANTS[v].train_changes)}
+                                               for v in variants}, "eval_trials": preset.eval_trials, "horizon": preset.horizon}
+    rows = reporting.table_rows(per_method)
+    reporting.write_table(out, rows, info)
+    progress = {m: [r["result"]["progress"] if (r := records.get(learned_job_id(m, k))) and r["status"] == "ok" else None
+                    for k in ks] for m in learned_rows(variants)}  # per seed, None: not finished
+    reporting.write_diagnostics(out, per_method, progress, info)
+    curves = {m: [rows for rows in runs if rows is not None] for m, runs in progress.items()}
+    reporting.write_curves(out, curves, f"Training curves (Fig. 4), preset {preset.name}: mean over {seeds} seed(s)"
+                           + (", band: 95% CI" if seeds > 1 else ""), horizon=preset.horizon)
+    gen = {m: {"fixed": per_method[m], "moved": [result_of(learned_job_id(m, k), "moved") for k in ks],
+               "outside": [result_of(f"generalisation-{m}-seed{k}") for k in ks]} for m in learned_rows(variants)}
+    reporting.write_generalisation(out, gen, {
+        **info, "generalisation_trials": preset.generalisation_trials,
+        "generalisation_seeds": [GENERALISATION_SEED_BASE + k for k in ks],
+        "train_box_x_range_m": list(TRAIN_BOX_X_RANGE_M), "train_box_y_range_m": list(TRAIN_BOX_Y_RANGE_M),
+        "outside_box_x_range_m": list(preset.generalisation_box_x_range_m),
+        "outside_box_y_range_m": list(preset.generalisation_box_y_range_m),
+    })
+    return {"rows": rows}
+
+
+__all__ = ["build_reports"]
