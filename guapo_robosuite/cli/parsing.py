@@ -636,6 +636,3 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"guapo {command}: error: {message}", file=sys.stderr)
         return 2
 
-
-if __name__ == "__main__":
-    sys.exit(main())
