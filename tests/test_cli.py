@@ -11,7 +11,9 @@ from pathlib import Path
 
 import pytest
 
-from guapo_robosuite.cli import DefaultsHelpFormatter, build_parser, main, name_flags
+from guapo_robosuite.cli import build_parser, main
+from guapo_robosuite.cli.flag_names import name_flags
+from guapo_robosuite.cli.parsing import DefaultsHelpFormatter
 
 REPO = Path(__file__).resolve().parents[1]
 #: What robosuite logs when it is imported on a machine like this one (no private macros, no robosuite_models, no mink).
@@ -164,7 +166,7 @@ def test_explore_runs_on_a_tiny_budget_and_reports_its_settings(tmp_path: Path) 
 
 #: The subcommands whose flags come from a config's declarations: (config class, the flagged field paths).
 def _config_commands() -> dict[str, tuple[type, tuple[str, ...]]]:
-    from guapo_robosuite.cli import TRAIN_FLAGS
+    from guapo_robosuite.cli.learn import TRAIN_FLAGS
     from guapo_robosuite.training import TrainConfig
 
     return {"train": (TrainConfig, TRAIN_FLAGS)}
@@ -173,7 +175,8 @@ def _config_commands() -> dict[str, tuple[type, tuple[str, ...]]]:
 def test_every_config_flag_defaults_to_its_config_field() -> None:
     """Each flag of a subcommand that builds a config defaults to the field's declared default (one place), and
     parsing no flag builds the config of the declared defaults."""
-    from guapo_robosuite.cli import build_parser, ensure_populated
+    from guapo_robosuite.cli import build_parser
+    from guapo_robosuite.cli.parsing import ensure_populated
     from guapo_robosuite.config import default_at, flag_of, from_args
 
     parsers = _leaf_parsers(build_parser())
@@ -185,7 +188,7 @@ def test_every_config_flag_defaults_to_its_config_field() -> None:
             action = by_flag[flag_of(path)]
             assert action.default == default_at(cls, path), (command, dotted)
     args = build_parser().parse_args(["train", "--method", "guapo", "--vae", "v.pt", "--out", "o"])
-    from guapo_robosuite.cli import TRAIN_FLAGS
+    from guapo_robosuite.cli.learn import TRAIN_FLAGS
     from guapo_robosuite.training import TrainConfig
 
     assert from_args(args, TrainConfig, TRAIN_FLAGS, method="guapo", vae_path="v.pt") == TrainConfig(vae_path="v.pt")

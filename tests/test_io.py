@@ -177,7 +177,7 @@ def test_identity_differences_and_the_one_message() -> None:
 
 def test_identity_message_keeps_the_cli_flag_rewrite() -> None:
     """``guapo`` rewrites field names to flags in a one-line error: the identity message keeps that working."""
-    from guapo_robosuite.cli import name_flags
+    from guapo_robosuite.cli.flag_names import name_flags
 
     with pytest.raises(ConfigError) as info:
         check_identity({"detector": "learned"}, {"detector": "simulated"}, "m.json")

@@ -1,12 +1,57 @@
-"""The ``guapo`` command line (see :mod:`.parsing`)."""
+"""The ``guapo`` command line: thin wrappers that parse, call a library function and exit.
 
-from guapo_robosuite.cli.parsing import (
-    TRAIN_FLAGS,
-    DefaultsHelpFormatter,
-    build_parser,
-    ensure_populated,
-    main,
-    name_flags,
-)
+Usage errors (bad flags, bad values, an output that exists without ``--force``) end with a one-line
+message and exit status 2; the library's own errors (:class:`guapo_robosuite.errors.GuapoError`)
+are reported the same way, without a traceback, and with the library's names for a value (``vae_path``,
+``checkpoint``, ``setting='moved'``) replaced by the flag the user typed (``--vae``, ``--checkpoint``,
+``--setting moved``): see :func:`~.flag_names.name_flags`.
 
-__all__ = ["TRAIN_FLAGS", "DefaultsHelpFormatter", "build_parser", "ensure_populated", "main", "name_flags"]
+Every option's ``--help`` line ends with its default (:class:`~.parsing.DefaultsHelpFormatter`).
+
+One module per command group: :mod:`.evaluate` (``evaluate``, ``evaluate-perception``, ``curves``,
+``probe-latent``), :mod:`.data` (``collect``), :mod:`.learn` (``train-vae``, ``train``, ``train-perception``),
+:mod:`.study` (``reproduce``) and :mod:`.dev` (``dev``); :mod:`.parsing` and :mod:`.flag_names` are what they share.
+
+The ``guapo`` console script starts in :mod:`guapo_robosuite_cli`, which imports the library with robosuite's
+import-time warnings silenced, then calls :func:`main`; ``python -m guapo_robosuite.cli`` runs :func:`main` too.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable, Sequence
+
+from guapo_robosuite.cli import data, dev, evaluate, learn, study
+from guapo_robosuite.cli.flag_names import config_field_names, name_flags, record_flag_names
+from guapo_robosuite.cli.parsing import Parser
+from guapo_robosuite.errors import GuapoError
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``guapo`` parser: every command, in the order ``guapo --help`` lists them."""
+    parser = argparse.ArgumentParser(prog="guapo", description="GUAPO on robosuite: evaluate, benchmark, reproduce.")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=Parser)
+    for add in (evaluate.add_evaluate, evaluate.add_evaluate_perception, data.add_collect, learn.add_train_vae,
+                learn.add_train, learn.add_train_perception, study.add_reproduce, evaluate.add_curves,
+                evaluate.add_probe_latent, dev.add_dev):
+        add(sub)
+    record_flag_names(parser)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    func: Callable[[argparse.Namespace], int] = args.func
+    try:
+        return func(args)
+    except GuapoError as exc:
+        command = " ".join(c for c in (args.command, getattr(args, "bench_command", None)) if c)
+        flags = getattr(args, "flag_names", {})
+        message = name_flags(config_field_names(str(exc), flags), flags)
+        print(f"guapo {command}: error: {message}", file=sys.stderr)
+        return 2
+
+
+__all__ = ["build_parser", "main"]

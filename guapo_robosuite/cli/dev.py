@@ -1,0 +1,86 @@
+"""``guapo dev``: developer tools, the speed benchmarks (``bench env``, ``bench train``) and π_RL's exploration
+counts (``explore``)."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+from guapo_robosuite.cli.parsing import (
+    TRAIN_CONFIG,
+    Parser,
+    add_json_output,
+    default_from,
+    non_negative_int,
+    positive_int,
+    run_with_json,
+)
+
+
+def cmd_bench_env(args: argparse.Namespace) -> int:
+    from guapo_robosuite.benchmarks.env_benchmark import bench_env, format_env_bench
+
+    return run_with_json(
+        args,
+        lambda: bench_env(steps=args.steps, seed=args.seed, include_stock_path=not args.skip_stock_path),
+        format_env_bench,
+    )
+
+
+def cmd_bench_train(args: argparse.Namespace) -> int:
+    from guapo_robosuite.benchmarks.train_benchmark import bench_train, format_train_bench
+
+    return run_with_json(
+        args, lambda: bench_train(args.steps, seed=args.seed, include_naive=not args.skip_naive), format_train_bench
+    )
+
+
+def cmd_explore(args: argparse.Namespace) -> int:
+    from guapo_robosuite.benchmarks.exploration import ExplorationConfig, explore, format_exploration
+
+    config = ExplorationConfig(
+        episodes=args.episodes,
+        horizon=args.horizon,
+        seed=args.seed,
+        rl_action_scale=args.rl_action_scale,
+        funnel_slope=args.funnel_slope,
+        S_u_half_extents_m=None if args.S_u_half_extents is None else tuple(args.S_u_half_extents),
+    )
+    return run_with_json(args, lambda: explore(config), format_exploration)
+
+
+def add_dev(sub: Any) -> None:
+    """Add ``guapo dev`` and its tools to the subcommands ``sub``."""
+    dev = sub.add_parser("dev", help="developer tools: speed benchmarks and exploration counts")
+    dev_sub = dev.add_subparsers(dest="dev_command", required=True, metavar="TOOL", parser_class=Parser)
+    ex = dev_sub.add_parser("explore", help="how often pi_RL's random exploration inside S_u inserts (no learning)")
+    ex.add_argument("--episodes", type=positive_int, default=24, help="episodes, each with a new box pose")
+    ex.add_argument("--horizon", type=positive_int, default=1000, help="steps per episode")
+    ex.add_argument("--seed", type=non_negative_int, default=100, help="a training-side seed")
+    default_from(ex.add_argument("--rl-action-scale", type=float, default=None, help="pi_RL's action range (TrainConfig's)"),
+                  *TRAIN_CONFIG, "switch.rl_action_scale")
+    default_from(ex.add_argument("--funnel-slope", type=float, default=None, help="pi_MB's cone slope (TrainConfig's)"),
+                  *TRAIN_CONFIG, "attractor.funnel_slope")
+    default_from(ex.add_argument("--S-u-half-extents", type=float, nargs=3, default=None, metavar=("X", "Y", "Z"),
+                                  help="S_u's half-size, metres (PegInHoleConfig's)"),
+                  "guapo_robosuite.environments.config", "PegInHoleConfig", "S_u_half_extents_m")
+    add_json_output(ex)
+    ex.set_defaults(func=cmd_explore)
+
+    bench = dev_sub.add_parser("bench", help="speed benchmarks, with ratios against a baseline measured in the same run")
+    bench_sub = bench.add_subparsers(dest="bench_command", required=True, metavar="BENCH", parser_class=Parser)
+    be = bench_sub.add_parser("env", help="PegInHole steps/s with the wrist camera vs stock robosuite Lift")
+    be.add_argument("--steps", type=positive_int, default=300, help="timed steps per env")
+    be.add_argument("--seed", type=non_negative_int, default=0, help="env seed")
+    add_json_output(be)
+    be.add_argument("--skip-stock-path", action="store_true", help="skip PegInHole on robosuite's own control/render")
+    be.set_defaults(func=cmd_bench_env)
+    bt = bench_sub.add_parser("train", help="GUAPO training steps/s and time split vs the naive SB3 pipeline")
+    bt.add_argument("--steps", type=positive_int, default=2000, help="GUAPO training steps")
+    bt.add_argument("--seed", type=non_negative_int, default=0, help="training seed")
+    add_json_output(bt)
+    bt.add_argument("--skip-naive", action="store_true", help="skip the naive pipeline")
+    bt.set_defaults(func=cmd_bench_train)
+
+
+__all__ = ["add_dev"]

@@ -1,0 +1,151 @@
+"""``guapo evaluate``, ``evaluate-perception``, ``curves`` and ``probe-latent``: Table I's metrics of a method
+(§V-A), a detector's calibration (§IV-A), Fig. 4 from training runs, and the latent probe."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+from guapo_robosuite.cli.parsing import add_json_output, int_at_least, non_negative_int, positive_int, run_with_json
+
+
+def cmd_evaluate(args: argparse.Namespace) -> int:
+    from guapo_robosuite.experiments.evaluation import evaluate, format_table
+
+    return run_with_json(
+        args,
+        lambda: evaluate(
+            args.method,
+            trials=args.trials,
+            seed=args.seed,
+            progress=not args.no_progress,
+            detector=args.detector,
+            checkpoint=args.checkpoint,
+            setting=args.setting,
+            env_kwargs={"horizon": args.horizon, "robots": args.robot},
+        ),
+        lambda result: format_table([result]) + (f"\ndetector: {result['detector']}" if result.get("detector") else ""),
+    )
+
+
+def cmd_evaluate_perception(args: argparse.Namespace) -> int:
+    from guapo_robosuite.experiments.perception_evaluation import evaluate_perception
+    from guapo_robosuite.io.atomic import atomic_write_json, check_output_path
+
+    for path in (args.json, args.figure):
+        if path:
+            check_output_path(path, args.force)
+    result = evaluate_perception(
+        args.detector,
+        trials=args.trials,
+        seed=args.seed,
+        figure=args.figure,
+        progress=not args.no_progress,
+        covariance_scale=args.covariance_scale,
+    )
+    err = result["hole_error_cm"]
+    print(
+        f"{args.detector}: hole error mean {err['mean']:.2f} cm, median {err['median']:.2f} cm, p90 {err['p90']:.2f} cm; "
+        f"coverage of S_u by S_u_hat {result['coverage_S_u_hat']:.3f}; volume ratio {result['volume_ratio_S_u_hat']:.1f}; "
+        f"failures {result['failures']}/{result['trials']}"
+    )
+    if args.json:
+        atomic_write_json(args.json, result)
+        print(f"wrote {args.json}")
+    if args.figure:
+        print(f"wrote {args.figure}")
+    return 0
+
+
+def cmd_curves(args: argparse.Namespace) -> int:
+    from guapo_robosuite.experiments.reporting import plot_runs
+    from guapo_robosuite.io.atomic import check_output_path
+
+    check_output_path(args.out, args.force)
+    series = plot_runs(args.runs, args.out, title=args.title or "")
+    print(f"wrote {args.out}: " + ", ".join(f"{m} ({len(s['success']['mean'])} iterations)" for m, s in series.items()))
+    return 0
+
+
+def cmd_probe_latent(args: argparse.Namespace) -> int:
+    from guapo_robosuite.environments.config import PegInHoleConfig
+    from guapo_robosuite.experiments.latent_probe import ProbeConfig, format_probe, probe_latent
+
+    config = ProbeConfig(
+        box_poses=args.box_poses,
+        frames_per_pose=args.frames_per_pose,
+        seed=args.seed,
+        env_kwargs=dict(PegInHoleConfig.TILTED_WRIST_CAMERA) if args.camera == "tilted" else {},
+    )
+    from guapo_robosuite.models import default_vae_path
+
+    return run_with_json(args, lambda: probe_latent(args.vae or str(default_vae_path()), config), format_probe)
+
+
+def add_evaluate(sub: Any) -> None:
+    """Add ``guapo evaluate`` to the subcommands ``sub``."""
+    from guapo_robosuite.environments.perception import DETECTORS
+    from guapo_robosuite.environments.robots import SUPPORTED_ROBOTS
+    from guapo_robosuite.experiments.evaluation import ALL_METHODS, DEFAULT_SCRIPTED_DETECTOR, LEARNED_METHODS, SETTINGS
+
+    ev = sub.add_parser("evaluate", help="evaluate a method on PegInHole and print Table I's metrics")
+    ev.add_argument("--method", required=True, choices=ALL_METHODS, help="the method to evaluate")
+    ev.add_argument("--trials", type=positive_int, default=30, help="number of trials")
+    ev.add_argument("--seed", type=non_negative_int, default=0, help="evaluation seed")
+    ev.add_argument("--horizon", type=positive_int, default=1000, help="steps per trial (the paper's 1000)")
+    add_json_output(ev)
+    ev.add_argument("--detector", choices=DETECTORS, default=None,
+                    help="perception of the methods that perceive (default: a learned method's own, the one its "
+                         f"checkpoint was trained with; {DEFAULT_SCRIPTED_DETECTOR} for the scripted methods)")
+    ev.add_argument("--checkpoint", help=f"training output folder of a learned method ({', '.join(LEARNED_METHODS)}; "
+                                         "default: none, required for them)")
+    ev.add_argument("--setting", choices=SETTINGS, default="fixed", help="learned methods: training box pose or moved box")
+    ev.add_argument("--robot", choices=SUPPORTED_ROBOTS, default="Panda",
+                    help="the robosuite arm holding the peg (the learned methods: 7-joint arms, as trained)")
+    ev.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    ev.set_defaults(func=cmd_evaluate)
+
+
+def add_evaluate_perception(sub: Any) -> None:
+    """Add ``guapo evaluate-perception`` to ``sub``."""
+    from guapo_robosuite.environments.perception import DETECTORS
+
+    ep = sub.add_parser("evaluate-perception", help="calibrate a detector: hole error, coverage of S_u, volume ratio")
+    ep.add_argument("--detector", choices=DETECTORS, default="simulated", help="the detector to calibrate")
+    ep.add_argument("--trials", type=positive_int, default=200, help="number of box poses")
+    ep.add_argument("--seed", type=non_negative_int, default=0, help="evaluation seed")
+    ep.add_argument("--json", help="write the results as JSON to this path (default: none, print only)")
+    ep.add_argument("--figure", help="write a Fig. 2a-like PNG of the first trial to this path (default: none)")
+    ep.add_argument("--covariance-scale", type=float, default=1.0, help="factor on the fitted keypoint covariances")
+    ep.add_argument("--force", action="store_true", help="overwrite existing output files")
+    ep.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    ep.set_defaults(func=cmd_evaluate_perception)
+
+
+def add_curves(sub: Any) -> None:
+    """Add ``guapo curves`` to ``sub``."""
+    cu = sub.add_parser("curves", help="Fig. 4 (training success and steps per iteration) from `guapo train` folders")
+    cu.add_argument("runs", nargs="+", help="run folders; runs of the same method are seeds of one band")
+    cu.add_argument("--out", required=True, help="PNG path")
+    cu.add_argument("--title", default=None, help="figure title (default: none)")
+    cu.add_argument("--force", action="store_true", help="overwrite an existing --out")
+    cu.set_defaults(func=cmd_curves)
+
+
+def add_probe_latent(sub: Any) -> None:
+    """Add ``guapo probe-latent`` to ``sub``."""
+    pl = sub.add_parser(
+        "probe-latent", help="how well a ridge probe on the frozen beta-VAE latent locates the hole from the tip (mm)"
+    )
+    pl.add_argument("--vae", help="frozen beta-VAE checkpoint from `guapo train-vae` (default: the encoder shipped "
+                                  "with the package, guapo_robosuite/models/vae.pt)")
+    pl.add_argument("--camera", choices=("stock", "tilted"), default="stock",
+                    help="wrist camera mount: robosuite's stock one or PegInHoleConfig.TILTED_WRIST_CAMERA")
+    pl.add_argument("--box-poses", type=int_at_least(2, "an integer >= 2"), default=12, help="box poses")
+    pl.add_argument("--frames-per-pose", type=positive_int, default=40, help="tip targets per box pose")
+    pl.add_argument("--seed", type=non_negative_int, default=200, help="a training-side seed")
+    add_json_output(pl)
+    pl.set_defaults(func=cmd_probe_latent)
+
+
+__all__ = ["add_curves", "add_evaluate", "add_evaluate_perception", "add_probe_latent"]

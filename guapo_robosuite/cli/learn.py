@@ -1,0 +1,171 @@
+"""``guapo train-vae``, ``train`` and ``train-perception``: the β-VAE (§IV-C), Algorithm 1's training of GUAPO
+and the learned baselines (§IV-D, §V-A), and the learned detector (§IV-A)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable
+from typing import Any
+
+from guapo_robosuite.cli.parsing import (
+    PERCEPTION_CONFIG,
+    ConfigParser,
+    Parser,
+    default_from,
+    describe_default,
+    non_negative_int,
+    positive_int,
+    show_value,
+)
+
+#: The TrainConfig fields `guapo train` has a flag for (dotted paths; the flag is the leaf name, see
+#: guapo_robosuite.config.flag_of); every other field keeps its declared default.
+TRAIN_FLAGS: tuple[str, ...] = (
+    "detector", "iterations", "episodes_per_iteration", "horizon", "seed", "box_placement",
+    "estimator.covariance_scale", "switch.rl_action_scale", "attractor.funnel_slope", "sac.exploration_noise",
+    "sac.ent_coef_hold_until_success",
+)
+
+
+def _add_train_config_flags(parser: argparse.ArgumentParser) -> dict[str, str]:
+    from guapo_robosuite.config import add_arguments
+    from guapo_robosuite.training import TrainConfig
+
+    # --attractor-funnel-slope: the flag's name before the flags came from the declarations (docs, old scripts)
+    return add_arguments(parser, TrainConfig, TRAIN_FLAGS, aliases={"attractor.funnel_slope": ("--attractor-funnel-slope",)})
+
+
+def _vae_preset_default(field: str) -> Callable[[], str]:
+    """The value of ``VAETrainingConfig`` field ``field`` in each ``train-vae --preset``."""
+
+    def describe() -> str:
+        from guapo_robosuite.vae.beta_vae import VAETrainingConfig
+
+        return "the --preset's: " + ", ".join(
+            f"{name} {show_value(getattr(VAETrainingConfig.preset(name), field))}" for name in ("cpu", "paper"))
+
+    return describe
+
+
+def cmd_train_vae(args: argparse.Namespace) -> int:
+    from guapo_robosuite.vae.beta_vae import VAETrainingConfig, partial_path, train_vae
+
+    overrides = {k: v for k, v in (("epochs", args.epochs), ("beta", args.beta), ("latent_dim", args.latent)) if v is not None}
+    config = VAETrainingConfig.preset(args.preset, **overrides)
+    try:
+        result = train_vae(args.dataset, args.out, config, force=args.force, resume=args.resume)
+    except KeyboardInterrupt:
+        partial = partial_path(args.out)
+        held = "holds the finished epochs" if partial.exists() else "was not written (no epoch had finished)"
+        print(f"guapo train-vae: interrupted; {partial} {held} (rerun with --resume to continue)", file=sys.stderr)
+        return 130
+    final = result.get("final", result)
+    resumed = result.get("resumed_at_epochs") or []
+    note = f" (resumed after epoch {', '.join(map(str, resumed))})" if resumed else ""
+    print(f"wrote {args.out}{note}: " + ", ".join(f"{k} {v:.4g}" for k, v in final.items() if isinstance(v, float)))
+    return 0
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    from guapo_robosuite.config import from_args
+    from guapo_robosuite.training import TrainConfig, train
+
+    config = from_args(args, TrainConfig, TRAIN_FLAGS, method=args.method, vae_path=args.vae or "")
+    result = train(config, args.out, resume=args.resume)
+    speed = result["steps_per_s"]
+    print(
+        f"{args.out}: {result['iterations']} iterations, {result['env_steps']} env steps"
+        + (f", {speed:.1f} steps/s" if speed else "")
+        + f"; last iteration: {result['final']}"
+    )
+    return 0
+
+
+def cmd_train_perception(args: argparse.Namespace) -> int:
+    """An existing ``--out`` needs ``--force``; an unfinished run's ``<out>.partial`` needs ``--resume`` (continue
+    it) or ``--force`` (discard it). Ctrl-C exits with status 130; the partial state stays for ``--resume``."""
+    from guapo_robosuite.errors import OutputExistsError
+    from guapo_robosuite.io.atomic import check_output_path
+    from guapo_robosuite.perception.learned import PerceptionTrainingConfig
+    from guapo_robosuite.perception.training.learned import partial_state_dir, train_perception
+
+    check_output_path(args.out, args.force)
+    partial = partial_state_dir(args.out)
+    if partial.exists() and not (args.resume or args.force):
+        raise OutputExistsError(f"the unfinished run {str(partial)!r} exists; pass --resume to continue it "
+                                f"or --force to discard it")
+    flags = (("n_train_images", args.images), ("epochs", args.epochs), ("n_val_images", args.val_images),
+             ("n_val_trials", args.val_trials))
+    config = PerceptionTrainingConfig(seed=args.seed, **{k: v for k, v in flags if v is not None})
+    command = " ".join(["guapo", *sys.argv[1:]]) if sys.argv[1:2] == ["train-perception"] else None
+    try:
+        result = train_perception(config, args.out, command=command, resume=args.resume)
+    except KeyboardInterrupt:
+        print(f"guapo train-perception: interrupted; {partial} keeps the finished render chunks and epochs "
+              f"(rerun the same command with --resume to continue)", file=sys.stderr)
+        return 130
+    pipe = result.get("pipeline", {})
+    err = pipe.get("hole_error_cm", {})
+    print(f"wrote {args.out}: validation hole error mean {err.get('mean', float('nan')):.2f} cm, "
+          f"coverage {pipe.get('coverage', float('nan')):.2f}, failures {pipe.get('failures')}")
+    return 0
+
+
+def add_train_vae(sub: Any) -> None:
+    """Add ``guapo train-vae`` to the subcommands ``sub``."""
+    tv = sub.add_parser("train-vae", help="train the beta-VAE of the wrist image and joint velocities")
+    tv.add_argument("--dataset", required=True, help="HDF5 file from `guapo collect`")
+    tv.add_argument("--out", required=True, help="checkpoint path (.pt); a <stem>_recon.png grid is written beside it")
+    tv.add_argument("--preset", choices=("cpu", "paper"), default="cpu", help="cpu: minutes on 2 cores; paper: 12 epochs")
+    for flag, field, kind, what in (("--epochs", "epochs", positive_int, "passes over the dataset"),
+                                    ("--beta", "beta", float, "weight of the KL term"),
+                                    ("--latent", "latent_dim", positive_int, "latent size (paper: 64)")):
+        describe_default(tv.add_argument(flag, type=kind, default=None, help=what), _vae_preset_default(field))
+    tv.add_argument(
+        "--force", action="store_true",
+        help="overwrite an existing checkpoint; without --resume also discard an interrupted run's <out>.partial.pt",
+    )
+    tv.add_argument(
+        "--resume", action="store_true",
+        help="continue an interrupted run from <out>.partial.pt (same dataset and settings; a fresh run if it is absent)",
+    )
+    tv.set_defaults(func=cmd_train_vae)
+
+
+def add_train(sub: Any) -> None:
+    """Add ``guapo train`` to ``sub`` (its config flags are added when it is first parsed)."""
+    from guapo_robosuite.experiments.evaluation import LEARNED_METHODS
+
+    sub._parser_class = ConfigParser  # (argparse's add_parser takes no parser class of its own)
+    tr = sub.add_parser("train", help="train GUAPO or a learned baseline (SAC, Residual)")
+    sub._parser_class = Parser
+    tr.add_argument("--method", required=True, choices=LEARNED_METHODS)
+    tr.add_argument("--vae", help="frozen beta-VAE checkpoint from `guapo train-vae` (default: the encoder shipped "
+                                  "with the package, guapo_robosuite/models/vae.pt)")
+    # The run's settings: flags, defaults, choices and help from TrainConfig's field declarations
+    # (guapo_robosuite.config.add_arguments), added when `train` is parsed or its help shown (importing the trainer
+    # takes seconds, which the other commands should not pay).
+    tr.populate = _add_train_config_flags  # type: ignore[attr-defined]
+    tr.add_argument("--out", required=True, help="run folder (checkpoints, progress.csv, TensorBoard logs)")
+    tr.add_argument("--resume", action="store_true", help="continue (or extend) the run in --out")
+    tr.set_defaults(func=cmd_train)
+
+
+def add_train_perception(sub: Any) -> None:
+    """Add ``guapo train-perception`` to ``sub``."""
+    tp = sub.add_parser("train-perception", help="train the DOPE-like keypoint CNN on domain-randomised renders")
+    tp.add_argument("--out", required=True, help="weights path (.pt); a .json of the run's figures is written beside it")
+    tp.add_argument("--seed", type=non_negative_int, default=0, help="training seed")
+    for flag, field, kind, what in (("--images", "n_train_images", positive_int, "training renders"),
+                                    ("--epochs", "epochs", positive_int, "training epochs"),
+                                    ("--val-images", "n_val_images", non_negative_int, "held-out renders"),
+                                    ("--val-trials", "n_val_trials", non_negative_int, "held-out env resets")):
+        default_from(tp.add_argument(flag, type=kind, default=None, help=what), *PERCEPTION_CONFIG, field)
+    tp.add_argument("--force", action="store_true", help="overwrite existing weights (and discard an unfinished run)")
+    tp.add_argument("--resume", action="store_true",
+                    help="continue the unfinished run in <out>.partial (same settings; starts afresh if none)")
+    tp.set_defaults(func=cmd_train_perception)
+
+
+__all__ = ["TRAIN_FLAGS", "add_train", "add_train_perception", "add_train_vae"]

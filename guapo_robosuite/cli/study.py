@@ -1,0 +1,60 @@
+"""``guapo reproduce``: the whole study (§V; :mod:`guapo_robosuite.experiments.study`)."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+from guapo_robosuite.cli.parsing import positive_int
+
+
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    from guapo_robosuite.experiments.study import get_preset, reproduce, summary_lines
+
+    preset = get_preset(args.preset)
+    if args.vae_source is not None:
+        preset = preset.replace(vae_source=args.vae_source)
+    result = reproduce(
+        preset,
+        args.seeds,
+        args.out,
+        detector=args.detector,
+        ray_address=args.ray_address,
+        workers=args.workers,
+        progress=not args.no_progress,
+        report_only=args.report_only,
+        variants=tuple(args.variant or ()),
+    )
+    print("\n".join(summary_lines(result)))
+    return 1 if result["failed"] else 0
+
+
+def add_reproduce(sub: Any) -> None:
+    """Add ``guapo reproduce`` to the subcommands ``sub``."""
+    from guapo_robosuite.environments.perception import DETECTORS
+    from guapo_robosuite.experiments.rows import VARIANTS
+    from guapo_robosuite.experiments.study import PRESETS
+
+    rp = sub.add_parser("reproduce", help="the whole study: Table I, Fig. 4, generalisation, videos, manifest")
+    rp.add_argument("--preset", choices=sorted(PRESETS), required=True, help="quick: <= 10 min on 2 cores; paper: the paper's budget")
+    rp.add_argument("--vae-source", choices=("train", "shipped"), default=None,
+                    help="the β-VAE: train it as the preset says, or use the encoder shipped with the package (for "
+                         "a second study, e.g. --detector learned, that should not train the same encoder again; "
+                         "default: the preset's)")
+    rp.add_argument("--seeds", type=positive_int, default=1, help="training seeds per learned method")
+    rp.add_argument("--out", required=True, help="study folder (a rerun with the same folder resumes)")
+    rp.add_argument("--detector", choices=DETECTORS, default="simulated",
+                    help="perception of every method that perceives, in training and evaluation alike")
+    rp.add_argument("--ray-address", default=None,
+                    help="run the jobs on a Ray cluster (ADDR or auto; default: none, local processes)")
+    rp.add_argument("--workers", type=positive_int, default=2, help="local worker processes")
+    rp.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    rp.add_argument("--report-only", action="store_true",
+                    help="run nothing: rebuild the tables and curves from the jobs finished so far")
+    rp.add_argument("--variant", action="append", choices=sorted(VARIANTS), metavar="NAME",
+                    help="add a learned row trained with a named config change, once per row "
+                         f"({', '.join(sorted(VARIANTS))}: GUAPO with the paper's SAC exploration); default: none")
+    rp.set_defaults(func=cmd_reproduce)
+
+
+__all__ = ["add_reproduce"]
