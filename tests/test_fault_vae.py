@@ -18,7 +18,7 @@ import torch
 
 import guapo_robosuite.vae.beta_vae as vae_module
 from guapo_robosuite.cli import main
-from guapo_robosuite.demos.hdf5_format import DemoWriter
+from guapo_robosuite.demos.hdf5_writer import DemoWriter
 from guapo_robosuite.errors import ConfigError, DataFileError, OutputExistsError
 from guapo_robosuite.vae.beta_vae import (
     PARTIAL_FORMAT,

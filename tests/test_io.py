@@ -97,7 +97,7 @@ def test_legacy_sac_meta_and_demo_attrs_pass(tmp_path: Path) -> None:
     """A ``meta.json`` and a demo file's attributes as the code before this layer wrote them."""
     import h5py
 
-    from guapo_robosuite.demos.hdf5_format import DEMOS, HEADER_ATTRS
+    from guapo_robosuite.demos.hdf5_layout import DEMOS, HEADER_ATTRS
     from guapo_robosuite.sac.checkpoint import read_meta
 
     ckpt = tmp_path / "iter_000001"

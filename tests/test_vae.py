@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 import torch
 
-from guapo_robosuite.demos.hdf5_format import IMAGE_KEY, Demo, DemoWriter
+from guapo_robosuite.demos.hdf5_layout import IMAGE_KEY, Demo
+from guapo_robosuite.demos.hdf5_writer import DemoWriter
 from guapo_robosuite.errors import ConfigError, DataFileError, OutputExistsError
 from guapo_robosuite.io.provenance import file_sha256
 from guapo_robosuite.vae.beta_vae import (

@@ -47,13 +47,8 @@ from numpy.typing import NDArray
 
 from guapo_robosuite.controllers.attractor import Attractor, AttractorConfig
 from guapo_robosuite.controllers.scripted import MBPolicy
-from guapo_robosuite.demos.hdf5_format import (
-    OBS_KEYS,
-    ROBOSUITE_ENV_TYPE,
-    Demo,
-    DemoWriter,
-    json_roundtrip,
-)
+from guapo_robosuite.demos.hdf5_layout import OBS_KEYS, ROBOSUITE_ENV_TYPE, Demo, json_roundtrip
+from guapo_robosuite.demos.hdf5_writer import DemoWriter
 from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.keys import PEG_TIP_KEY
 from guapo_robosuite.seeding import episode_seed
@@ -389,7 +384,7 @@ def collect(
     Args:
         episodes: the number of demos the file should hold at the end (with ``resume``, the demos
             already in the file count: rerunning an interrupted command completes it).
-        out: the ``.hdf5`` file (layout: :mod:`guapo_robosuite.demos.hdf5_format`).
+        out: the ``.hdf5`` file (layout: :mod:`guapo_robosuite.demos.hdf5_layout`).
         seed: base seed; episode k uses ``episode_seed(seed, k)``. None: 0 for a new file, the
             stored seed on resume (a different seed on resume raises :class:`ConfigError`).
         resume: append to an existing ``out``; without it an existing ``out`` raises

@@ -331,7 +331,7 @@ def load_frames(dataset_path: str | os.PathLike[str], config: VAETrainingConfig)
     The held-out split is the file's ``mask/valid`` demos; when that is empty, a seeded random
     ``val_fraction`` of the frames. With ``max_frames`` a seeded uniform subset is kept.
     """
-    from guapo_robosuite.demos.hdf5_format import IMAGE_KEY, JOINT_VEL_KEY, DemoFile
+    from guapo_robosuite.demos import IMAGE_KEY, JOINT_VEL_KEY, DemoFile
 
     path = Path(dataset_path)
     rng = np.random.default_rng(config.seed)

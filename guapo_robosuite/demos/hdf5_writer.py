@@ -1,0 +1,256 @@
+"""Writing demo files crash-safely (:class:`DemoWriter`): one complete demo at a time, signals deferred during a
+write, an interrupted demo dropped on resume (the layout and its crash-safety rules: :mod:`.hdf5_layout`).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import threading
+from collections.abc import Iterator, Mapping
+from pathlib import Path
+from types import FrameType
+from typing import Any
+
+import h5py
+import numpy as np
+from numpy.typing import NDArray
+
+from guapo_robosuite.demos.hdf5_layout import (
+    DEMO_DATASETS,
+    DEMO_NAME_RE,
+    DEMOS,
+    GZIP_LEVEL,
+    HEADER_ATTRS,
+    IMAGE_CHUNK_FRAMES,
+    ROBOSUITE_ENV_TYPE,
+    VECTOR_CHUNK_ROWS,
+    Demo,
+    demo_index,
+    demo_name,
+    is_valid_index,
+    json_roundtrip,
+    open_h5,
+    to_json,
+)
+from guapo_robosuite.demos.hdf5_reader import DemoFile
+from guapo_robosuite.errors import ConfigError, OutputExistsError
+from guapo_robosuite.io.atomic import create_temp_file
+
+
+@contextlib.contextmanager
+def _deferred_signals() -> Iterator[None]:
+    """Hold SIGINT/SIGTERM until the block ends, then act on them (main thread only)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    pending: list[int] = []
+
+    def hold(signum: int, frame: FrameType | None) -> None:
+        pending.append(signum)
+
+    old: dict[int, Any] = {int(s): signal.signal(s, hold) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for signum, handler in old.items():
+            signal.signal(signum, handler)
+        if pending:
+            handler = old[pending[0]]
+            if callable(handler):
+                handler(pending[0], None)
+            elif handler == signal.SIG_DFL:
+                if pending[0] == signal.SIGINT:
+                    raise KeyboardInterrupt
+                signal.raise_signal(pending[0])
+
+
+def _create_dataset(group: h5py.Group, name: str, arr: NDArray[Any]) -> None:
+    arr = np.ascontiguousarray(arr)
+    if arr.ndim >= 3:
+        chunks: tuple[int, ...] = (min(arr.shape[0], IMAGE_CHUNK_FRAMES), *arr.shape[1:])
+    else:
+        chunks = (min(arr.shape[0], VECTOR_CHUNK_ROWS), *arr.shape[1:])
+    group.create_dataset(
+        name,
+        data=arr,
+        chunks=chunks,
+        compression="gzip",
+        compression_opts=GZIP_LEVEL,
+        shuffle=arr.dtype.itemsize > 1,
+    )
+
+
+def _write_masks(f: h5py.File) -> None:
+    names = sorted((k for k in f["data"] if DEMO_NAME_RE.match(k)), key=demo_index)
+    valid = [n for n in names if is_valid_index(demo_index(n))]
+    train = [n for n in names if not is_valid_index(demo_index(n))]
+    mask = f.require_group("mask")
+    width = max([len(n) for n in names] + [1])
+    for split, members in (("train", train), ("valid", valid)):
+        if split in mask:
+            del mask[split]
+        mask.create_dataset(split, data=np.array(members, dtype=f"S{width}"), dtype=f"S{width}")
+
+
+def _write_total(f: h5py.File) -> int:
+    data = f["data"]
+    total = sum(int(data[k].attrs["num_samples"]) for k in data if DEMO_NAME_RE.match(k))
+    data.attrs["total"] = total
+    return total
+
+
+class DemoWriter:
+    """Appends demos to a robomimic-layout file, one complete demo at a time (see module docstring).
+
+    Args:
+        path: the ``.hdf5`` file.
+        env_args: ``{"env_name", "type", "env_version", "env_kwargs"}``, stored as ``data.attrs["env_args"]``.
+        resume: append to an existing file; its ``env_args`` must equal ``env_args``. A missing file
+            is created. Without ``resume`` an existing file raises :class:`OutputExistsError`.
+        collection: JSON-able description of the collection, stored as ``data.attrs["collection"]``
+            for a new file (on resume, the stored one is kept; read it with :attr:`collection`).
+    """
+
+    def __init__(
+        self,
+        path: str | os.PathLike[str],
+        env_args: Mapping[str, Any],
+        resume: bool = False,
+        collection: Mapping[str, Any] | None = None,
+    ) -> None:
+        self.path = Path(path)
+        self.env_args = json_roundtrip(dict(env_args))
+        _check_env_args(self.path, self.env_args)
+        self.dropped_incomplete: list[str] = []
+        if self.path.exists():
+            if not resume:
+                raise OutputExistsError(
+                    f"output {str(self.path)!r} exists; pass --resume to append to it, or choose another path"
+                )
+            self._open_for_resume()
+        else:
+            self._create(collection or {})
+        info = DemoFile.inspect(self.path)
+        self._next_index = 0 if not info.demo_names else demo_index(info.demo_names[-1]) + 1
+        self._num_demos = len(info.demo_names)
+        self._total = info.total
+        self.collection: dict[str, Any] = info.collection
+
+    # -- setup ---------------------------------------------------------------------------------
+    def _create(self, collection: Mapping[str, Any]) -> None:
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = create_temp_file(self.path)  # mode 0o666 less the umask, as any new file (not mkstemp's 0o600)
+        os.close(fd)
+        try:
+            with h5py.File(tmp, "w") as f:
+                data = f.create_group("data")
+                data.attrs["total"] = 0
+                data.attrs["env_args"] = to_json(self.env_args)
+                for key, value in DEMOS.header(HEADER_ATTRS).items():
+                    data.attrs[key] = value
+                data.attrs["collection"] = to_json(dict(collection))
+                _write_masks(f)
+            os.replace(tmp, self.path)
+        except BaseException:
+            tmp.unlink(missing_ok=True)
+            raise
+
+    def _open_for_resume(self) -> None:
+        info = DemoFile.inspect(self.path, allow_incomplete=True)
+        if info.env_args != self.env_args:
+            raise ConfigError(
+                f"cannot resume {str(self.path)!r}: its env_args differ from this run's "
+                f"({_dict_diff(info.env_args, self.env_args)}); collect into a new file instead"
+            )
+        if info.incomplete:
+            with _deferred_signals(), open_h5(self.path, "a") as f:
+                for name in info.incomplete:
+                    del f["data"][name]
+                _write_total(f)
+                _write_masks(f)
+            self.dropped_incomplete = list(info.incomplete)
+
+    # -- state ---------------------------------------------------------------------------------
+    @property
+    def num_demos(self) -> int:
+        """Complete demos in the file."""
+        return self._num_demos
+
+    @property
+    def next_index(self) -> int:
+        """k of the next ``demo_<k>``."""
+        return self._next_index
+
+    @property
+    def total(self) -> int:
+        """Σ num_samples."""
+        return self._total
+
+    # -- writing -------------------------------------------------------------------------------
+    def append(self, demo: Demo) -> str:
+        """Write ``demo`` as the next ``demo_<k>``, update ``total`` and the masks, close the file.
+
+        Returns the demo's name. Signals are deferred until the file is closed.
+        """
+        demo.check()
+        name = demo_name(self._next_index)
+        with _deferred_signals():
+            with open_h5(self.path, "a") as f:
+                g = f["data"].create_group(name)
+                for key in DEMO_DATASETS:
+                    _create_dataset(g, key, getattr(demo, key))
+                for group_name, values in (("obs", demo.obs), ("next_obs", demo.next_obs)):
+                    sub = g.create_group(group_name)
+                    for key, arr in values.items():
+                        _create_dataset(sub, key, arr)
+                g.attrs["model_file"] = demo.model_file
+                for key, value in demo.attrs.items():
+                    g.attrs[key] = _attr_value(key, value)
+                g.attrs["num_samples"] = demo.num_samples  # last: marks the demo complete
+                self._total = _write_total(f)
+                _write_masks(f)
+                f.flush()
+        self._next_index += 1
+        self._num_demos += 1
+        return name
+
+
+def _attr_value(key: str, value: Any) -> Any:
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, float, str, np.integer, np.floating)):
+        return value
+    if isinstance(value, (list, tuple, np.ndarray)):
+        arr = np.asarray(value)
+        if arr.dtype.kind in "biuf":
+            return arr
+    if isinstance(value, Mapping):
+        return to_json(value)
+    raise ConfigError(f"demo attribute {key!r} must be a number, string, numeric array or mapping, got {value!r}")
+
+
+def _dict_diff(a: Mapping[str, Any], b: Mapping[str, Any], prefix: str = "") -> str:
+    diffs = []
+    for key in sorted(set(a) | set(b)):
+        va, vb = a.get(key, "<missing>"), b.get(key, "<missing>")
+        if isinstance(va, Mapping) and isinstance(vb, Mapping):
+            sub = _dict_diff(va, vb, f"{prefix}{key}.")
+            if sub:
+                diffs.append(sub)
+        elif va != vb:
+            diffs.append(f"{prefix}{key}: file {va!r} vs run {vb!r}")
+    return "; ".join(diffs)
+
+
+def _check_env_args(path: Path, env_args: Mapping[str, Any]) -> None:
+    if not isinstance(env_args.get("env_name"), str):
+        raise ConfigError("env_args['env_name'] must be a string")
+    if env_args.get("type") != ROBOSUITE_ENV_TYPE:
+        raise ConfigError(f"env_args['type'] must be {ROBOSUITE_ENV_TYPE} (robosuite)")
+    if not isinstance(env_args.get("env_kwargs"), Mapping):
+        raise ConfigError("env_args['env_kwargs'] must be a mapping")
+
+
+__all__ = ["DemoWriter"]
