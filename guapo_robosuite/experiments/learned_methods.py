@@ -157,25 +157,12 @@ def load_learned_method(
     if detector is None:
         detector = config.detector  # the run's own perception (meta.json's TrainConfig)
     if encoder is None:
-        from guapo_robosuite.vae.beta_vae import FrozenEncoder
-
-        vae = ckpt.parent.parent / str(meta.get("vae_file", "vae.pt"))
-        if not vae.is_file():
-            raise DataFileError(f"{str(vae)!r}: the run's β-VAE copy is missing")
-        if file_sha256(vae) != meta.get("vae_sha256"):
-            raise DataFileError(f"{str(vae)!r}: SHA-256 differs from the one recorded in {str(ckpt / 'meta.json')!r}")
-        encoder = FrozenEncoder.load(vae)
+        encoder = _run_encoder(ckpt, meta)
     obs_dim = observation_dim(name, int(encoder.latent_dim))
     if meta.get("observation_dim") != obs_dim:
         raise DataFileError(f"{str(ckpt / 'meta.json')!r}: observation_dim {meta.get('observation_dim')} != {obs_dim}")
     actor = load_actor(config, ckpt, obs_dim)
-    state_path = ckpt / STATE
-    try:
-        state: dict[str, Any] = json.loads(state_path.read_text())
-        trained_loc = Localization.from_dict(state["localization"])
-        box_pose = state.get("box_pose")
-    except (OSError, ValueError, KeyError, ConfigError) as exc:
-        raise DataFileError(f"{str(state_path)!r}: malformed trainer state: {exc}") from exc
+    trained_loc, box_pose = _trained_state(ckpt)
     if setting == "fixed" and box_pose is None:
         raise ConfigError(f"{str(ckpt)!r} was trained with box_placement='random': only setting='moved' applies")
     policy = HybridPolicy(actor, encoder, env, config.switch, attractor=attractor_for(config))
@@ -200,3 +187,29 @@ def load_learned_method(
 
     method.setup = setup
     return method
+
+
+def _run_encoder(ckpt: Path, meta: Mapping[str, Any]) -> LatentEncoder:
+    """The run's own β-VAE (its copy beside the checkpoints, ``meta["vae_file"]``), if its SHA-256 is the one
+    meta.json recorded; otherwise :class:`DataFileError` naming the file."""
+    from guapo_robosuite.vae.beta_vae import FrozenEncoder
+
+    vae = ckpt.parent.parent / str(meta.get("vae_file", "vae.pt"))
+    if not vae.is_file():
+        raise DataFileError(f"{str(vae)!r}: the run's β-VAE copy is missing")
+    if file_sha256(vae) != meta.get("vae_sha256"):
+        raise DataFileError(f"{str(vae)!r}: SHA-256 differs from the one recorded in {str(ckpt / 'meta.json')!r}")
+    return FrozenEncoder.load(vae)
+
+
+def _trained_state(ckpt: Path) -> tuple[Localization, list[float] | None]:
+    """(the localisation the run ended with, its training box pose ``[x, y, z, yaw]`` in the world frame, metres
+    and radians, or None for a run trained on a new pose every episode) from the checkpoint's trainer state."""
+    state_path = ckpt / STATE
+    try:
+        state: dict[str, Any] = json.loads(state_path.read_text())
+        trained_loc = Localization.from_dict(state["localization"])
+        box_pose: list[float] | None = state.get("box_pose")
+    except (OSError, ValueError, KeyError, ConfigError) as exc:
+        raise DataFileError(f"{str(state_path)!r}: malformed trainer state: {exc}") from exc
+    return trained_loc, box_pose
