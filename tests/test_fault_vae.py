@@ -18,7 +18,7 @@ import torch
 
 import guapo_robosuite.vae.training as vae_module
 from guapo_robosuite.cli import main
-from guapo_robosuite.demos.hdf5_format import DemoWriter
+from guapo_robosuite.demos.hdf5_writer import DemoWriter
 from guapo_robosuite.errors import ConfigError, DataFileError, OutputExistsError
 from guapo_robosuite.vae import VAETrainingConfig, load_checkpoint, partial_path, recon_png_path, train_vae
 from guapo_robosuite.vae.checkpoint import PARTIAL_FORMAT, read_partial

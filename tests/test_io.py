@@ -97,7 +97,7 @@ def test_legacy_sac_meta_and_demo_attrs_pass(tmp_path: Path) -> None:
     """A ``meta.json`` and a demo file's attributes as the code before this layer wrote them."""
     import h5py
 
-    from guapo_robosuite.demos.hdf5_format import DEMOS, HEADER_ATTRS
+    from guapo_robosuite.demos.hdf5_layout import DEMOS, HEADER_ATTRS
     from guapo_robosuite.sac.checkpoint import read_meta
 
     ckpt = tmp_path / "iter_000001"
@@ -177,7 +177,7 @@ def test_identity_differences_and_the_one_message() -> None:
 
 def test_identity_message_keeps_the_cli_flag_rewrite() -> None:
     """``guapo`` rewrites field names to flags in a one-line error: the identity message keeps that working."""
-    from guapo_robosuite.cli import name_flags
+    from guapo_robosuite.cli.flag_names import name_flags
 
     with pytest.raises(ConfigError) as info:
         check_identity({"detector": "learned"}, {"detector": "simulated"}, "m.json")
