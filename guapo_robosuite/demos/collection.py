@@ -96,21 +96,7 @@ class CollectionConfig:
 
     def __post_init__(self) -> None:
         for f in fields(self):
-            value = getattr(self, f.name)
-            if f.name in ("horizon", "via_steps"):
-                if isinstance(value, bool) or not isinstance(value, int) or value < (1 if f.name == "horizon" else 0):
-                    raise ConfigError(f"{f.name} must be a {'positive' if f.name == 'horizon' else 'non-negative'} integer, got {value!r}")
-            elif f.name in ("miss_phase_steps", "explore_steps_range"):
-                if len(value) != 2 or any(isinstance(v, bool) or not isinstance(v, int) or v < 0 for v in value) or value[0] > value[1]:
-                    raise ConfigError(f"{f.name} must be a (low, high) pair of non-negative ints, got {value!r}")
-            elif f.name == "via_box_m":
-                if len(value) != 3 or any(len(r) != 2 or not all(math.isfinite(v) for v in r) or r[0] > r[1] for r in value):
-                    raise ConfigError(f"via_box_m must be three finite (low, high) pairs, got {value!r}")
-            elif isinstance(value, tuple):
-                if len(value) != 2 or not all(math.isfinite(v) and v >= 0 for v in value) or value[0] > value[1]:
-                    raise ConfigError(f"{f.name} must be a (low, high) pair with 0 <= low <= high, got {value!r}")
-            elif isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
-                raise ConfigError(f"{f.name} must be a non-negative finite number, got {value!r}")
+            _check_collection_field(f.name, getattr(self, f.name))
         for name in ("p_no_recovery", "via_point_prob"):
             if getattr(self, name) > 1:
                 raise ConfigError(f"{name} must be a probability in [0, 1], got {getattr(self, name)!r}")
@@ -125,6 +111,29 @@ class CollectionConfig:
         """JSON-ready values."""
         out: dict[str, Any] = json_roundtrip(asdict(self))
         return out
+
+
+def _is_int(v: Any) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def _check_collection_field(name: str, value: Any) -> None:
+    """The type and range of one :class:`CollectionConfig` field (its kind by name: step counts, pairs of step
+    counts, the via box, (low, high) pairs, or a non-negative number); :class:`ConfigError` naming it otherwise."""
+    if name in ("horizon", "via_steps"):
+        if not _is_int(value) or value < (1 if name == "horizon" else 0):
+            raise ConfigError(f"{name} must be a {'positive' if name == 'horizon' else 'non-negative'} integer, got {value!r}")
+    elif name in ("miss_phase_steps", "explore_steps_range"):
+        if len(value) != 2 or any(not _is_int(v) or v < 0 for v in value) or value[0] > value[1]:
+            raise ConfigError(f"{name} must be a (low, high) pair of non-negative ints, got {value!r}")
+    elif name == "via_box_m":
+        if len(value) != 3 or any(len(r) != 2 or not all(math.isfinite(v) for v in r) or r[0] > r[1] for r in value):
+            raise ConfigError(f"via_box_m must be three finite (low, high) pairs, got {value!r}")
+    elif isinstance(value, tuple):
+        if len(value) != 2 or not all(math.isfinite(v) and v >= 0 for v in value) or value[0] > value[1]:
+            raise ConfigError(f"{name} must be a (low, high) pair with 0 <= low <= high, got {value!r}")
+    elif isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
+        raise ConfigError(f"{name} must be a non-negative finite number, got {value!r}")
 
 
 @dataclass(frozen=True)
