@@ -358,6 +358,9 @@ def test_the_moving_box_variant_trains_on_a_new_pose_every_episode_and_is_measur
     assert record["train_config"]["box_placement"] == "random" and default["train_config"]["box_placement"] == "fixed"
     assert record["evaluation"]["setting"] == "moved" and default["evaluation"]["setting"] == "fixed"
     assert "GUAPO (box moves every episode)" in (out / "table.md").read_text()
+    gen = {(r["method"], r["setting"]): r["n_seeds"] for r in load(out / "generalisation.json")["rows"]}
+    assert gen[("guapo-moving-box", "fixed")] == 0 and gen[("guapo-moving-box", "moved")] == SEEDS
+    assert gen[("guapo", "fixed")] == SEEDS
 
 
 def test_reproduce_cli_takes_variants_by_name() -> None:

@@ -43,7 +43,9 @@ def build_reports(out: Path, preset: StudyPreset, seeds: int, detector: str,
     curves = {m: [rows for rows in runs if rows is not None] for m, runs in progress.items()}
     reporting.write_curves(out, curves, f"Training curves (Fig. 4), preset {preset.name}: mean over {seeds} seed(s)"
                            + (", band: 95% CI" if seeds > 1 else ""), horizon=preset.horizon)
-    gen = {m: {"fixed": per_method[m], "moved": [result_of(learned_job_id(m, k), "moved") for k in ks],
+    # a row trained on a moving box has no training pose: its Table I trials were on new poses (``setting``)
+    gen = {m: {"fixed": [r if r is None or r.get("setting", "fixed") == "fixed" else None for r in per_method[m]],
+               "moved": [result_of(learned_job_id(m, k), "moved") for k in ks],
                "outside": [result_of(f"generalisation-{m}-seed{k}") for k in ks]} for m in learned_rows(variants)}
     reporting.write_generalisation(out, gen, {
         **info, "generalisation_trials": preset.generalisation_trials,
