@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from guapo_robosuite.errors import DataFileError
-from guapo_robosuite.models import VAE, default_vae_path, has_model, model_path, packaged_path
+from guapo_robosuite.models import SHIPPED_VAES, VAE, default_vae_path, has_model, model_path, packaged_path
 
 REPO = Path(__file__).resolve().parents[1]
 MODELS = REPO / "guapo_robosuite" / "models"
@@ -40,7 +40,7 @@ def _build_wheel(tmp_path: Path) -> Path:
 def test_the_wheel_holds_the_model_files_and_an_install_from_it_loads_them(tmp_path: Path) -> None:
     wheel = _build_wheel(tmp_path)
     shipped = sorted(p.name for p in MODELS.iterdir() if p.suffix in (".pt", ".json"))
-    assert {"perception_dope.pt", "perception_dope.json", "vae.pt", "vae.json"} <= set(shipped)
+    assert {"perception_dope.pt", "perception_dope.json", "vae.pt", "vae.json", "vae_quick.pt", "vae_quick.json"} <= set(shipped)
     with zipfile.ZipFile(wheel) as zf:
         names = set(zf.namelist())
         (entry_points,) = (n for n in names if n.endswith(".dist-info/entry_points.txt"))
@@ -93,10 +93,15 @@ def test_the_shipped_vae_is_the_default_encoder_and_without_it_the_error_says_ho
     from guapo_robosuite.vae.frozen import FrozenEncoder
 
     assert has_model(VAE) and default_vae_path() == MODELS / VAE
-    FrozenEncoder.load(default_vae_path())
-    sidecar = json.loads((MODELS / "vae.json").read_text())
-    assert sidecar["sha256"] == hashlib.sha256(default_vae_path().read_bytes()).hexdigest()
-    assert sidecar["commands"] and sidecar["latent_probe"]["lateral_rmse_mm"] > 0
+    for name in SHIPPED_VAES:  # each shipped encoder loads and its sidecar names it, its digest, commands, figures
+        FrozenEncoder.load(default_vae_path(name))
+        sidecar = json.loads((MODELS / name.replace(".pt", ".json")).read_text())
+        assert sidecar["file"] == name
+        assert sidecar["sha256"] == hashlib.sha256(default_vae_path(name).read_bytes()).hexdigest()
+        assert sidecar["commands"] and 0 < sidecar["latent_probe"]["lateral_rmse_mm"] < 6  # under the 6 mm hole play
+    assert json.loads((MODELS / "vae.json").read_text())["data"]["demos"] == 800  # the paper's budget (§IV-D)
+    with pytest.raises(ValueError, match="vae_quick.pt"):
+        default_vae_path("other.pt")
     monkeypatch.setattr(models, "has_model", lambda name: False)  # an installation without the file
     with pytest.raises(DataFileError) as info:
         default_vae_path()

@@ -379,12 +379,18 @@ def test_a_shipped_encoder_preset_copies_the_packages_vae_without_collecting() -
     from guapo_robosuite.experiments.study import JobSpec, run_job
     from guapo_robosuite.models import default_vae_path
 
-    spec = JobSpec("vae", "vae", PRESETS["tiny"].replace(vae_source="shipped"), "simulated")
-    record = run_job(spec)
-    assert record["status"] == "ok", record.get("traceback")
-    data = default_vae_path().read_bytes()
-    assert record["artifacts"] == {"runs/vae/vae.pt": data}
-    assert record["result"] == {"vae": {"source": "shipped", "sha256": hashlib.sha256(data).hexdigest()}}
+    for name in ("vae.pt", "vae_quick.pt"):  # the paper-budget encoder (the default) and the quick preset's
+        spec = JobSpec("vae", "vae", PRESETS["tiny"].replace(vae_source="shipped", shipped_vae=name), "simulated")
+        record = run_job(spec)
+        assert record["status"] == "ok", record.get("traceback")
+        data = default_vae_path(name).read_bytes()
+        assert record["artifacts"] == {"runs/vae/vae.pt": data}
+        assert record["result"] == {"vae": {"source": "shipped", "file": name,
+                                            "sha256": hashlib.sha256(data).hexdigest()}}
+    assert default_vae_path("vae.pt").read_bytes() != default_vae_path("vae_quick.pt").read_bytes()
+    assert PRESETS["tiny"].shipped_vae == "vae.pt" and PRESETS["quick"].shipped_vae == "vae_quick.pt"
+    with pytest.raises(ConfigError, match="shipped_vae"):
+        PRESETS["tiny"].replace(shipped_vae="other.pt")
 
 
 def test_reproduce_cli_can_take_the_shipped_encoder_in_place_of_the_presets() -> None:

@@ -7,8 +7,10 @@ source checkout::
     perception_dope.pt     the learned keypoint detector (``guapo train-perception --out ...``), the default weights
                            of :class:`~guapo_robosuite.perception.learned.LearnedDetector`
     perception_dope.json   its sidecar: command, seed, config, validation figures
-    vae.pt                 the default frozen β-VAE for ``guapo train --vae`` (sidecar vae.json), see
-                           :func:`default_vae_path`
+    vae.pt                 the default frozen β-VAE for ``guapo train --vae``, trained at the paper's budget
+                           (§IV-D; sidecar vae.json), see :func:`default_vae_path`
+    vae_quick.pt           the quick study preset's small-budget β-VAE (sidecar vae_quick.json), see
+                           :data:`SHIPPED_VAES`
 
 Nothing here imports robosuite, torch or MuJoCo.
 """
@@ -25,8 +27,12 @@ from guapo_robosuite.errors import DataFileError
 #: The learned keypoint detector's weights and their ``.json`` sidecar (same stem).
 PERCEPTION_WEIGHTS = "perception_dope.pt"
 PERCEPTION_SIDECAR = "perception_dope.json"
-#: The default β-VAE of ``guapo train --vae``, once the package ships one.
+#: The default β-VAE of ``guapo train --vae``: 800 demos, 147,121 frames, 12 epochs (the paper's budget, §IV-D).
 VAE = "vae.pt"
+#: The quick study preset's β-VAE: 100 demos, 5 epochs (``StudyPreset.shipped_vae``).
+VAE_QUICK = "vae_quick.pt"
+#: The β-VAE files the package ships, each with a ``.json`` sidecar of the same stem (commands, data, figures).
+SHIPPED_VAES = (VAE, VAE_QUICK)
 
 _extracted = contextlib.ExitStack()  # files extracted from a zipped install live until the interpreter exits
 atexit.register(_extracted.close)
@@ -60,21 +66,24 @@ def model_path(name: str) -> Path:
     return packaged_path(name)
 
 
-def default_vae_path() -> Path:
-    """The β-VAE checkpoint shipped with the package (``guapo_robosuite/models/vae.pt``), the default of
-    ``guapo train --vae``.
+def default_vae_path(name: str = VAE) -> Path:
+    """The β-VAE checkpoint ``name`` shipped with the package (default ``guapo_robosuite/models/vae.pt``, the
+    default of ``guapo train --vae``; one of :data:`SHIPPED_VAES`).
 
     Raises:
-        DataFileError: the package ships no β-VAE; the message says to pass ``--vae`` and how to make one.
+        ValueError: ``name`` is not one of :data:`SHIPPED_VAES`.
+        DataFileError: the package ships no such β-VAE; the message says to pass ``--vae`` and how to make one.
     """
-    if not has_model(VAE):
+    if name not in SHIPPED_VAES:
+        raise ValueError(f"the package ships the β-VAEs {list(SHIPPED_VAES)}, not {name!r}")
+    if not has_model(name):
         raise DataFileError(
-            f"this installation ships no default β-VAE ({str(packaged_path(VAE))!r} is absent): pass --vae PATH with "
+            f"this installation ships no β-VAE {name!r} ({str(packaged_path(name))!r} is absent): pass --vae PATH with "
             f"a checkpoint made by `guapo collect --episodes N --out demos.hdf5` then "
             f"`guapo train-vae --dataset demos.hdf5 --out vae.pt`"
         )
-    return packaged_path(VAE)
+    return packaged_path(name)
 
 
-__all__ = ["PERCEPTION_SIDECAR", "PERCEPTION_WEIGHTS", "VAE", "default_vae_path", "has_model", "model_path",
+__all__ = ["PERCEPTION_SIDECAR", "PERCEPTION_WEIGHTS", "SHIPPED_VAES", "VAE", "VAE_QUICK", "default_vae_path", "has_model", "model_path",
            "packaged_path"]

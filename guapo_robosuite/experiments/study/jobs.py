@@ -48,7 +48,7 @@ def _job_vae(spec: JobSpec, work: Path) -> tuple[dict[str, Any], Artifacts]:
 
     p = spec.preset
     if p.vae_source == "shipped":
-        return _shipped_vae()
+        return _shipped_vae(p.shipped_vae)
     demos = work / "demos.hdf5"
     collection = collect(p.vae_demo_episodes, demos, seed=VAE_COLLECTION_SEED, resume=demos.exists(),
                          progress=False, env_kwargs={"horizon": p.vae_demo_horizon})
@@ -67,14 +67,14 @@ def _job_vae(spec: JobSpec, work: Path) -> tuple[dict[str, Any], Artifacts]:
     return {"collection": collection, "vae": keep}, arts
 
 
-def _shipped_vae() -> tuple[dict[str, Any], Artifacts]:
-    """The ``vae`` job of a preset with ``vae_source="shipped"``: the package's encoder, with its file's digest."""
+def _shipped_vae(name: str) -> tuple[dict[str, Any], Artifacts]:
+    """The ``vae`` job of a preset with ``vae_source="shipped"``: the package's encoder ``name``, with its digest."""
     import hashlib
 
     from guapo_robosuite.models import default_vae_path
 
-    data = default_vae_path().read_bytes()
-    return {"vae": {"source": "shipped", "sha256": hashlib.sha256(data).hexdigest()}}, {f"{RUNS_DIR}/vae/vae.pt": data}
+    data = default_vae_path(name).read_bytes()
+    return {"vae": {"source": "shipped", "file": name, "sha256": hashlib.sha256(data).hexdigest()}}, {f"{RUNS_DIR}/vae/vae.pt": data}
 
 
 def _sanitize_eval(result: dict[str, Any], checkpoint: str) -> dict[str, Any]:

@@ -11,6 +11,7 @@ from dataclasses import MISSING, dataclass
 
 from guapo_robosuite.config import Config, setting
 from guapo_robosuite.errors import ConfigError
+from guapo_robosuite.models import SHIPPED_VAES, VAE, VAE_QUICK
 
 #: The PegInHole box placement ranges used for training (the env defaults), metres.
 TRAIN_BOX_X_RANGE_M = (-0.05, 0.10)
@@ -49,8 +50,12 @@ class StudyPreset(Config):
     """Steps per demo."""
     vae_source: str = setting("train", choices=("train", "shipped"))
     """Where the ``vae`` job's β-VAE comes from: ``train`` (collect ``vae_demo_episodes`` scripted demos and train it
-    with the ``vae_*`` fields below) or ``shipped`` (the package's encoder, trained at the paper's budget:
+    with the ``vae_*`` fields below) or ``shipped`` (the package's encoder ``shipped_vae``:
     :func:`guapo_robosuite.models.default_vae_path`; the ``vae_*`` fields are then unused)."""
+    shipped_vae: str = setting(VAE, choices=SHIPPED_VAES)
+    """Which shipped β-VAE file ``vae_source="shipped"`` uses: ``vae.pt`` (the paper's budget, the default of
+    ``guapo train``) or ``vae_quick.pt`` (100 demos, 5 epochs: the quick preset's, with which 6-iteration runs learn
+    more reliably; docs/results/quick_encoder_screen.md)."""
     vae_preset: str = setting("cpu", choices=("cpu", "paper"))
     """``VAETrainingConfig.preset`` name (``cpu`` or ``paper``) the overrides below apply to."""
     vae_epochs: int = setting(10, low=1)
@@ -101,7 +106,7 @@ PRESETS: dict[str, StudyPreset] = {
     # to localise the hole and learn the insertion at the training pose; SAC and Residual get the same budget.
     "quick": StudyPreset(
         name="quick", iterations=6, episodes_per_iteration=2, horizon=1000, learning_starts=1000,
-        eval_trials=10, generalisation_trials=5, vae_source="shipped", video_episodes=1, video_stride=4,
+        eval_trials=10, generalisation_trials=5, vae_source="shipped", shipped_vae=VAE_QUICK, video_episodes=1, video_stride=4,
         batch_size=64, net_arch=(64, 64),
     ),
     # Tests only: seconds per job.
