@@ -1,4 +1,4 @@
-"""The config base (guapo_robosuite/config.py) and the flat TrainConfig layout of files written before the configs
+"""The config base (guapo_robosuite/config/) and the flat TrainConfig layout of files written before the configs
 were composed (tests/data/train_config_flat_v1.json: TrainConfig().to_dict() and a changed one, as written then)."""
 
 from __future__ import annotations
