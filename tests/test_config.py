@@ -4,6 +4,7 @@ were composed (tests/data/train_config_flat_v1.json: TrainConfig().to_dict() and
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import pytest
@@ -51,3 +52,21 @@ def test_errors_name_the_config_the_field_the_range_and_the_value() -> None:
     with pytest.raises(ConfigError, match="given twice"):
         TrainConfig.from_dict({"gamma": 0.9, "sac": {"gamma": 0.8}})
     assert TrainConfig().replace(sac={"gamma": 0.5}).sac == SACConfig(gamma=0.5)
+
+
+def test_a_tuple_of_pairs_is_declared_checked_and_stored_as_nested_lists() -> None:
+    """CollectionConfig.via_box_m (a (low, high) pair per axis): the base checks the shape and each number, the
+    config's check() the order of each pair; the dict form holds nested lists, read back as nested tuples."""
+    from guapo_robosuite.demos.scripted_policy import CollectionConfig
+
+    with pytest.raises(ConfigError, match=r"CollectionConfig.via_box_m must be a tuple of 3 tuples of 2 finite numbers"):
+        CollectionConfig(via_box_m=((0.0, 1.0), (0.0, 1.0)))
+    with pytest.raises(ConfigError, match=r"CollectionConfig.via_box_m must be .*, got \(\(0.0, 1.0\), \(0.0, nan\)"):
+        CollectionConfig(via_box_m=((0.0, 1.0), (0.0, math.nan), (0.0, 1.0)))
+    with pytest.raises(ConfigError, match=r"CollectionConfig.via_box_m\[z\] must be a \(low, high\) pair with low <= high"):
+        CollectionConfig(via_box_m=((0, 1), (0, 1), (1, 0)))
+    with pytest.raises(ConfigError, match=r"CollectionConfig.gain_per_step_range must be .*, each in \(0.0, 1.0\]"):
+        CollectionConfig(gain_per_step_range=(0.0, 0.5))
+    assert CollectionConfig().to_dict()["via_box_m"] == [[-0.1, 0.1], [-0.1, 0.1], [0.05, 0.15]]
+    assert CollectionConfig.from_dict(json.loads(json.dumps(CollectionConfig().to_dict()))) == CollectionConfig()
+    assert CollectionConfig(via_box_m=((0, 1), (0, 1), (0, 1))).via_box_m == ((0.0, 1.0),) * 3

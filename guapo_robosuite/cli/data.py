@@ -6,15 +6,30 @@ import argparse
 import sys
 from typing import Any
 
-from guapo_robosuite.cli.parsing import default_from, non_negative_int, positive_int
+from guapo_robosuite.cli.parsing import ConfigParser, Parser, non_negative_int, positive_int
+
+#: The CollectionConfig fields `guapo collect` has a flag for (the flag is the field's name, see
+#: guapo_robosuite.config.flag_of); every other field keeps its declared default.
+COLLECT_FLAGS: tuple[str, ...] = ("horizon",)
+
+
+def _add_collection_config_flags(parser: argparse.ArgumentParser) -> dict[str, str]:
+    from guapo_robosuite.config import add_arguments
+    from guapo_robosuite.demos.scripted_policy import CollectionConfig
+
+    return add_arguments(parser, CollectionConfig, COLLECT_FLAGS)
 
 
 def cmd_collect(args: argparse.Namespace) -> int:
+    from guapo_robosuite.config import from_args
     from guapo_robosuite.demos.collection import CollectionInterrupted, collect
+    from guapo_robosuite.demos.scripted_policy import CollectionConfig
 
-    env_kwargs = {"horizon": args.horizon} if args.horizon is not None else None
+    config = from_args(args, CollectionConfig, COLLECT_FLAGS)  # (refuses a bad value, naming the flag)
+    # The flags set the env's horizon; the policy mixture is the default one, or with --resume the file's.
     try:
-        summary = collect(args.episodes, args.out, seed=args.seed, resume=args.resume, env_kwargs=env_kwargs)
+        summary = collect(args.episodes, args.out, seed=args.seed, resume=args.resume,
+                          env_kwargs={"horizon": config.horizon})
     except CollectionInterrupted as exc:
         print(f"guapo collect: interrupted; {args.out} holds {exc.summary.get('total_demos')} finished demos "
               f"(rerun with --resume to continue)", file=sys.stderr)
@@ -27,16 +42,19 @@ def cmd_collect(args: argparse.Namespace) -> int:
 
 
 def add_collect(sub: Any) -> None:
-    """Add ``guapo collect`` to the subcommands ``sub``."""
+    """Add ``guapo collect`` to the subcommands ``sub`` (its config flags are added when it is first parsed)."""
+    sub._parser_class = ConfigParser  # (argparse's add_parser takes no parser class of its own)
     co = sub.add_parser("collect", help="collect scripted demos (wrist images, proprioception, states) as robomimic HDF5")
+    sub._parser_class = Parser
     co.add_argument("--episodes", type=positive_int, required=True, help="number of demos the file should hold")
     co.add_argument("--out", required=True, help="the .hdf5 file to write")
     co.add_argument("--resume", action="store_true", help="append to an existing file (after an interruption)")
     co.add_argument("--seed", type=non_negative_int, default=None,
                     help="collection seed (default: 0, or with --resume the file's)")
-    default_from(co.add_argument("--horizon", type=positive_int, default=None, help="steps per demo"),
-                  "guapo_robosuite.demos.collection", "CollectionConfig", "horizon")
+    # --horizon ...: flags, defaults and help from CollectionConfig's declarations, added when `collect` is parsed
+    # or its help shown (guapo_robosuite.config.add_arguments)
+    co.populate = _add_collection_config_flags  # type: ignore[attr-defined]
     co.set_defaults(func=cmd_collect)
 
 
-__all__ = ["add_collect"]
+__all__ = ["COLLECT_FLAGS", "add_collect"]

@@ -4,7 +4,9 @@
   :class:`Demo`), :mod:`~guapo_robosuite.demos.hdf5_writer` writes it crash-safely (:class:`DemoWriter`),
   :mod:`~guapo_robosuite.demos.hdf5_reader` reads it (:class:`DemoFile`, :func:`restore_state`) after
   :mod:`~guapo_robosuite.demos.hdf5_inspect` has checked its layout.
-* :mod:`guapo_robosuite.demos.collection` holds the scripted collection policy and :func:`collect`.
+* the scripted demos: :mod:`~guapo_robosuite.demos.scripted_policy` is the policy (:class:`CollectionConfig`, its
+  settings; :class:`EpisodePlan`, one episode's draws; :class:`CollectionPolicy`), :mod:`guapo_robosuite.demos.collection`
+  runs it and writes the file (:func:`collect`).
 
 """
 
