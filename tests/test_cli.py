@@ -164,34 +164,112 @@ def test_explore_runs_on_a_tiny_budget_and_reports_its_settings(tmp_path: Path) 
     assert "S_u_half_extents_m" not in bad.stderr
 
 
-#: The subcommands whose flags come from a config's declarations: (config class, the flagged field paths).
-def _config_commands() -> dict[str, tuple[type, tuple[str, ...]]]:
-    from guapo_robosuite.cli.learn import TRAIN_FLAGS
-    from guapo_robosuite.training import TrainConfig
+#: The commands none of whose flags stands for a config field, and why.
+NO_CONFIG_COMMANDS: dict[str, str] = {
+    "evaluate": "its flags are evaluate()'s arguments (method, trials, seed, horizon, detector, ...); no config holds them",
+    "evaluate-perception": "its flags are evaluate_perception()'s arguments",
+    "curves": "its flags are plot_runs()'s arguments",
+    "reproduce": "its flags are reproduce()'s arguments; --vae-source overrides the chosen preset's field (default "
+                 "None: the preset's own, as --preset picks one of several StudyPresets)",
+    "train-vae": "--epochs/--beta/--latent override a VAETrainingConfig preset (default None: the --preset's value, "
+                 "which --help shows); the preset, not one default, holds them",
+    "dev bench env": "its flags are bench_env()'s arguments",
+    "dev bench train": "its flags are bench_train()'s arguments",
+}
 
-    return {"train": (TrainConfig, TRAIN_FLAGS)}
+#: The options of the commands with config flags that stand for no config field, and why.
+NOT_CONFIG_FLAGS: dict[str, dict[str, str]] = {
+    "collect": {
+        "--episodes": "collect()'s target number of demos (required)",
+        "--out": "the output file (required)",
+        "--resume": "collect()'s resume argument, off unless given",
+        "--seed": "collect()'s seed argument: None is 0 for a new file, the file's own on --resume",
+    },
+    "train": {
+        "--method": "sets TrainConfig.method, but required: no default to compare",
+        "--vae": "sets TrainConfig.vae_path; None stands for its '' (the encoder shipped with the package)",
+        "--out": "the run folder (required)",
+        "--resume": "train()'s resume argument, off unless given",
+    },
+    "train-perception": {
+        "--out": "the weights file (required)",
+        "--force": "overwrite, off unless given",
+        "--resume": "train_perception()'s resume argument, off unless given",
+    },
+    "probe-latent": {
+        "--vae": "probe_latent()'s checkpoint argument (None: the shipped encoder)",
+        "--camera": "picks ProbeConfig.env_kwargs: stock is {} (its default), tilted PegInHoleConfig.TILTED_WRIST_CAMERA",
+        "--json": "the output file (None: print only)",
+        "--force": "overwrite --json, off unless given",
+    },
+    "dev explore": {
+        "--json": "the output file (None: print only)",
+        "--force": "overwrite --json, off unless given",
+    },
+}
+
+#: The least each config command needs to parse, and the fields it sets itself (from_args' ``fixed``).
+MINIMAL_ARGS: dict[str, tuple[list[str], dict[str, object]]] = {
+    "collect": (["--episodes", "1", "--out", "o.hdf5"], {}),
+    "train": (["--method", "guapo", "--out", "o"], {"method": "guapo"}),
+    "train-perception": (["--out", "w.pt"], {}),
+    "probe-latent": ([], {}),
+    "dev explore": ([], {}),
+}
+
+
+def _config_parsers() -> dict[str, argparse.ArgumentParser]:
+    """Every runnable subcommand's parser, its config flags added."""
+    from guapo_robosuite.cli.parsing import ensure_populated
+
+    return {command: ensure_populated(parser) for command, parser in _leaf_parsers(build_parser()).items()}
 
 
 def test_every_config_flag_defaults_to_its_config_field() -> None:
-    """Each flag of a subcommand that builds a config defaults to the field's declared default (one place), and
-    parsing no flag builds the config of the declared defaults."""
-    from guapo_robosuite.cli import build_parser
-    from guapo_robosuite.cli.parsing import ensure_populated
-    from guapo_robosuite.config import default_at, flag_of, from_args
+    """Every subcommand (nested ones too) is walked. A flag added from a config's declaration defaults to the
+    field's declared default; a flag that leaves the default to a config (``default_from``) defaults to None and
+    names a field that exists; every other flag of such a command is listed in NOT_CONFIG_FLAGS with a reason,
+    and a command without config flags in NO_CONFIG_COMMANDS. Parsing no config flag builds the declared defaults."""
+    import importlib
 
-    parsers = _leaf_parsers(build_parser())
-    for command, (cls, paths) in _config_commands().items():
-        parser = ensure_populated(parsers[command])
-        by_flag = {o: a for a in parser._actions for o in a.option_strings}
-        for dotted in paths:
-            path = dotted.split(".")
-            action = by_flag[flag_of(path)]
-            assert action.default == default_at(cls, path), (command, dotted)
-    args = build_parser().parse_args(["train", "--method", "guapo", "--vae", "v.pt", "--out", "o"])
+    from guapo_robosuite.cli.parsing import CONFIG_DEFAULT
+    from guapo_robosuite.config import CONFIG_FIELD, default_at, from_args
+
+    parsers = _config_parsers()
+    assert set(parsers) == set(NO_CONFIG_COMMANDS) | set(NOT_CONFIG_FLAGS), "list each command in one of the tables"
+    assert "dev explore" in NOT_CONFIG_FLAGS and "dev bench train" in NO_CONFIG_COMMANDS  # (nested subcommands)
+    for command, parser in parsers.items():
+        options = [a for a in parser._actions if a.option_strings and a.dest != "help"]
+        from_config = [a for a in options if hasattr(a, CONFIG_FIELD) or hasattr(a, CONFIG_DEFAULT)]
+        if command in NO_CONFIG_COMMANDS:
+            assert not from_config, f"guapo {command} has config flags now: move it to NOT_CONFIG_FLAGS"
+            continue
+        assert from_config, command
+        listed = NOT_CONFIG_FLAGS[command]
+        assert set(listed) <= {a.option_strings[0] for a in options}, f"guapo {command}: stale NOT_CONFIG_FLAGS"
+        fields: dict[type, list[str]] = {}
+        for action in options:
+            flag = action.option_strings[0]
+            if hasattr(action, CONFIG_FIELD):
+                cls, path = getattr(action, CONFIG_FIELD)
+                assert action.default == default_at(cls, path), (command, flag, action.default, default_at(cls, path))
+                assert flag not in listed, (command, flag)
+                fields.setdefault(cls, []).append(".".join(path))
+            elif hasattr(action, CONFIG_DEFAULT):
+                module, name, dotted = getattr(action, CONFIG_DEFAULT)
+                default_at(getattr(importlib.import_module(module), name), dotted.split("."))  # the field exists
+                assert action.default is None, (command, flag, action.default)  # the config applies its own
+                assert flag not in listed, (command, flag)
+            else:
+                assert flag in listed, (f"guapo {command} {flag} stands for no config field: declare it in the "
+                                        f"config (add_arguments), or list it in NOT_CONFIG_FLAGS with a reason")
+        argv, fixed = MINIMAL_ARGS[command]
+        args = parser.parse_args(argv)
+        for cls, paths in fields.items():
+            assert from_args(args, cls, paths, **fixed) == cls(**fixed), (command, cls.__name__)
     from guapo_robosuite.cli.learn import TRAIN_FLAGS
     from guapo_robosuite.training import TrainConfig
 
-    assert from_args(args, TrainConfig, TRAIN_FLAGS, method="guapo", vae_path="v.pt") == TrainConfig(vae_path="v.pt")
     old = build_parser().parse_args(["train", "--method", "guapo", "--out", "o", "--attractor-funnel-slope", "0.7"])
     assert from_args(old, TrainConfig, TRAIN_FLAGS, method="guapo").attractor.funnel_slope == 0.7  # the old name
 

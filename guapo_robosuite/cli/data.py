@@ -6,7 +6,7 @@ import argparse
 import sys
 from typing import Any
 
-from guapo_robosuite.cli.parsing import ConfigParser, Parser, non_negative_int, positive_int
+from guapo_robosuite.cli.parsing import add_config_parser, non_negative_int, positive_int
 
 #: The CollectionConfig fields `guapo collect` has a flag for (the flag is the field's name, see
 #: guapo_robosuite.config.flag_of); every other field keeps its declared default.
@@ -43,17 +43,15 @@ def cmd_collect(args: argparse.Namespace) -> int:
 
 def add_collect(sub: Any) -> None:
     """Add ``guapo collect`` to the subcommands ``sub`` (its config flags are added when it is first parsed)."""
-    sub._parser_class = ConfigParser  # (argparse's add_parser takes no parser class of its own)
-    co = sub.add_parser("collect", help="collect scripted demos (wrist images, proprioception, states) as robomimic HDF5")
-    sub._parser_class = Parser
+    # --horizon ...: flags, defaults and help from CollectionConfig's declarations, added when `collect` is parsed
+    # or its help shown (guapo_robosuite.config.add_arguments)
+    co = add_config_parser(sub, "collect", _add_collection_config_flags,
+                           help="collect scripted demos (wrist images, proprioception, states) as robomimic HDF5")
     co.add_argument("--episodes", type=positive_int, required=True, help="number of demos the file should hold")
     co.add_argument("--out", required=True, help="the .hdf5 file to write")
     co.add_argument("--resume", action="store_true", help="append to an existing file (after an interruption)")
     co.add_argument("--seed", type=non_negative_int, default=None,
                     help="collection seed (default: 0, or with --resume the file's)")
-    # --horizon ...: flags, defaults and help from CollectionConfig's declarations, added when `collect` is parsed
-    # or its help shown (guapo_robosuite.config.add_arguments)
-    co.populate = _add_collection_config_flags  # type: ignore[attr-defined]
     co.set_defaults(func=cmd_collect)
 
 

@@ -9,12 +9,24 @@ from typing import Any
 from guapo_robosuite.cli.parsing import (
     TRAIN_CONFIG,
     Parser,
+    add_config_parser,
     add_json_output,
     default_from,
     non_negative_int,
     positive_int,
     run_with_json,
 )
+
+#: The ExplorationConfig fields `guapo dev explore` has a flag of the field's name for (--rl-action-scale,
+#: --funnel-slope and --S-u-half-extents default to None: TrainConfig's and PegInHoleConfig's values).
+EXPLORE_FLAGS: tuple[str, ...] = ("episodes", "horizon", "seed")
+
+
+def _add_exploration_config_flags(parser: argparse.ArgumentParser) -> dict[str, str]:
+    from guapo_robosuite.benchmarks.exploration import ExplorationConfig
+    from guapo_robosuite.config import add_arguments
+
+    return add_arguments(parser, ExplorationConfig, EXPLORE_FLAGS)
 
 
 def cmd_bench_env(args: argparse.Namespace) -> int:
@@ -37,11 +49,10 @@ def cmd_bench_train(args: argparse.Namespace) -> int:
 
 def cmd_explore(args: argparse.Namespace) -> int:
     from guapo_robosuite.benchmarks.exploration import ExplorationConfig, explore, format_exploration
+    from guapo_robosuite.config import from_args
 
-    config = ExplorationConfig(
-        episodes=args.episodes,
-        horizon=args.horizon,
-        seed=args.seed,
+    config = from_args(
+        args, ExplorationConfig, EXPLORE_FLAGS,
         rl_action_scale=args.rl_action_scale,
         funnel_slope=args.funnel_slope,
         S_u_half_extents_m=None if args.S_u_half_extents is None else tuple(args.S_u_half_extents),
@@ -53,10 +64,9 @@ def add_dev(sub: Any) -> None:
     """Add ``guapo dev`` and its tools to the subcommands ``sub``."""
     dev = sub.add_parser("dev", help="developer tools: speed benchmarks and exploration counts")
     dev_sub = dev.add_subparsers(dest="dev_command", required=True, metavar="TOOL", parser_class=Parser)
-    ex = dev_sub.add_parser("explore", help="how often pi_RL's random exploration inside S_u inserts (no learning)")
-    ex.add_argument("--episodes", type=positive_int, default=24, help="episodes, each with a new box pose")
-    ex.add_argument("--horizon", type=positive_int, default=1000, help="steps per episode")
-    ex.add_argument("--seed", type=non_negative_int, default=100, help="a training-side seed")
+    # --episodes, --horizon, --seed: from ExplorationConfig's declarations (guapo_robosuite.config.add_arguments)
+    ex = add_config_parser(dev_sub, "explore", _add_exploration_config_flags,
+                           help="how often pi_RL's random exploration inside S_u inserts (no learning)")
     default_from(ex.add_argument("--rl-action-scale", type=float, default=None, help="pi_RL's action range (TrainConfig's)"),
                   *TRAIN_CONFIG, "switch.rl_action_scale")
     default_from(ex.add_argument("--funnel-slope", type=float, default=None, help="pi_MB's cone slope (TrainConfig's)"),

@@ -6,7 +6,23 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from guapo_robosuite.cli.parsing import add_json_output, int_at_least, non_negative_int, positive_int, run_with_json
+from guapo_robosuite.cli.parsing import (
+    add_config_parser,
+    add_json_output,
+    non_negative_int,
+    positive_int,
+    run_with_json,
+)
+
+#: The ProbeConfig fields `guapo probe-latent` has a flag for (the flag is the field's name).
+PROBE_FLAGS: tuple[str, ...] = ("box_poses", "frames_per_pose", "seed")
+
+
+def _add_probe_config_flags(parser: argparse.ArgumentParser) -> dict[str, str]:
+    from guapo_robosuite.config import add_arguments
+    from guapo_robosuite.experiments.latent_probe import ProbeConfig
+
+    return add_arguments(parser, ProbeConfig, PROBE_FLAGS)
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
@@ -68,15 +84,12 @@ def cmd_curves(args: argparse.Namespace) -> int:
 
 
 def cmd_probe_latent(args: argparse.Namespace) -> int:
+    from guapo_robosuite.config import from_args
     from guapo_robosuite.environments.config import PegInHoleConfig
     from guapo_robosuite.experiments.latent_probe import ProbeConfig, format_probe, probe_latent
 
-    config = ProbeConfig(
-        box_poses=args.box_poses,
-        frames_per_pose=args.frames_per_pose,
-        seed=args.seed,
-        env_kwargs=dict(PegInHoleConfig.TILTED_WRIST_CAMERA) if args.camera == "tilted" else {},
-    )
+    camera = dict(PegInHoleConfig.TILTED_WRIST_CAMERA) if args.camera == "tilted" else {}
+    config = from_args(args, ProbeConfig, PROBE_FLAGS, env_kwargs=camera)
     from guapo_robosuite.models import default_vae_path
 
     return run_with_json(args, lambda: probe_latent(args.vae or str(default_vae_path()), config), format_probe)
@@ -134,18 +147,17 @@ def add_curves(sub: Any) -> None:
 
 def add_probe_latent(sub: Any) -> None:
     """Add ``guapo probe-latent`` to ``sub``."""
-    pl = sub.add_parser(
-        "probe-latent", help="how well a ridge probe on the frozen beta-VAE latent locates the hole from the tip (mm)"
+    # --box-poses, --frames-per-pose, --seed: from ProbeConfig's declarations (guapo_robosuite.config.add_arguments)
+    pl = add_config_parser(
+        sub, "probe-latent", _add_probe_config_flags,
+        help="how well a ridge probe on the frozen beta-VAE latent locates the hole from the tip (mm)",
     )
     pl.add_argument("--vae", help="frozen beta-VAE checkpoint from `guapo train-vae` (default: the encoder shipped "
                                   "with the package, guapo_robosuite/models/vae.pt)")
     pl.add_argument("--camera", choices=("stock", "tilted"), default="stock",
                     help="wrist camera mount: robosuite's stock one or PegInHoleConfig.TILTED_WRIST_CAMERA")
-    pl.add_argument("--box-poses", type=int_at_least(2, "an integer >= 2"), default=12, help="box poses")
-    pl.add_argument("--frames-per-pose", type=positive_int, default=40, help="tip targets per box pose")
-    pl.add_argument("--seed", type=non_negative_int, default=200, help="a training-side seed")
     add_json_output(pl)
     pl.set_defaults(func=cmd_probe_latent)
 
 
-__all__ = ["add_curves", "add_evaluate", "add_evaluate_perception", "add_probe_latent"]
+__all__ = ["PROBE_FLAGS", "add_curves", "add_evaluate", "add_evaluate_perception", "add_probe_latent"]

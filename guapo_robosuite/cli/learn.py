@@ -10,8 +10,7 @@ from typing import Any
 
 from guapo_robosuite.cli.parsing import (
     PERCEPTION_CONFIG,
-    ConfigParser,
-    Parser,
+    add_config_parser,
     default_from,
     describe_default,
     non_negative_int,
@@ -26,6 +25,18 @@ TRAIN_FLAGS: tuple[str, ...] = (
     "estimator.covariance_scale", "switch.rl_action_scale", "attractor.funnel_slope", "sac.exploration_noise",
     "sac.ent_coef_hold_until_success",
 )
+
+
+#: The PerceptionTrainingConfig fields `guapo train-perception` has a flag of the field's name for (its other
+#: config flags, --images, --val-images and --val-trials, are older names of fields: default None, the config's).
+PERCEPTION_FLAGS: tuple[str, ...] = ("seed", "epochs")
+
+
+def _add_perception_config_flags(parser: argparse.ArgumentParser) -> dict[str, str]:
+    from guapo_robosuite.config import add_arguments
+    from guapo_robosuite.perception.learned import PerceptionTrainingConfig
+
+    return add_arguments(parser, PerceptionTrainingConfig, PERCEPTION_FLAGS)
 
 
 def _add_train_config_flags(parser: argparse.ArgumentParser) -> dict[str, str]:
@@ -85,6 +96,7 @@ def cmd_train(args: argparse.Namespace) -> int:
 def cmd_train_perception(args: argparse.Namespace) -> int:
     """An existing ``--out`` needs ``--force``; an unfinished run's ``<out>.partial`` needs ``--resume`` (continue
     it) or ``--force`` (discard it). Ctrl-C exits with status 130; the partial state stays for ``--resume``."""
+    from guapo_robosuite.config import from_args
     from guapo_robosuite.errors import OutputExistsError
     from guapo_robosuite.io.atomic import check_output_path
     from guapo_robosuite.perception.learned import PerceptionTrainingConfig
@@ -96,9 +108,8 @@ def cmd_train_perception(args: argparse.Namespace) -> int:
     if partial.exists() and not (args.resume or args.force):
         raise OutputExistsError(f"the unfinished run {str(partial)!r} exists; pass --resume to continue it "
                                 f"or --force to discard it")
-    flags = (("n_train_images", args.images), ("epochs", args.epochs), ("n_val_images", args.val_images),
-             ("n_val_trials", args.val_trials))
-    config = PerceptionTrainingConfig(seed=args.seed, **{k: v for k, v in flags if v is not None})
+    renamed = (("n_train_images", args.images), ("n_val_images", args.val_images), ("n_val_trials", args.val_trials))
+    config = from_args(args, PerceptionTrainingConfig, PERCEPTION_FLAGS, **{k: v for k, v in renamed if v is not None})
     command = " ".join(["guapo", *sys.argv[1:]]) if sys.argv[1:2] == ["train-perception"] else None
     try:
         result = train_perception(config, args.out, command=command, resume=args.resume)
@@ -138,16 +149,13 @@ def add_train(sub: Any) -> None:
     """Add ``guapo train`` to ``sub`` (its config flags are added when it is first parsed)."""
     from guapo_robosuite.experiments.evaluation import LEARNED_METHODS
 
-    sub._parser_class = ConfigParser  # (argparse's add_parser takes no parser class of its own)
-    tr = sub.add_parser("train", help="train GUAPO or a learned baseline (SAC, Residual)")
-    sub._parser_class = Parser
-    tr.add_argument("--method", required=True, choices=LEARNED_METHODS)
-    tr.add_argument("--vae", help="frozen beta-VAE checkpoint from `guapo train-vae` (default: the encoder shipped "
-                                  "with the package, guapo_robosuite/models/vae.pt)")
     # The run's settings: flags, defaults, choices and help from TrainConfig's field declarations
     # (guapo_robosuite.config.add_arguments), added when `train` is parsed or its help shown (importing the trainer
     # takes seconds, which the other commands should not pay).
-    tr.populate = _add_train_config_flags  # type: ignore[attr-defined]
+    tr = add_config_parser(sub, "train", _add_train_config_flags, help="train GUAPO or a learned baseline (SAC, Residual)")
+    tr.add_argument("--method", required=True, choices=LEARNED_METHODS)
+    tr.add_argument("--vae", help="frozen beta-VAE checkpoint from `guapo train-vae` (default: the encoder shipped "
+                                  "with the package, guapo_robosuite/models/vae.pt)")
     tr.add_argument("--out", required=True, help="run folder (checkpoints, progress.csv, TensorBoard logs)")
     tr.add_argument("--resume", action="store_true", help="continue (or extend) the run in --out")
     tr.set_defaults(func=cmd_train)
@@ -155,11 +163,11 @@ def add_train(sub: Any) -> None:
 
 def add_train_perception(sub: Any) -> None:
     """Add ``guapo train-perception`` to ``sub``."""
-    tp = sub.add_parser("train-perception", help="train the DOPE-like keypoint CNN on domain-randomised renders")
+    # --seed, --epochs: from PerceptionTrainingConfig's declarations, added when the command is parsed or its help shown
+    tp = add_config_parser(sub, "train-perception", _add_perception_config_flags,
+                           help="train the DOPE-like keypoint CNN on domain-randomised renders")
     tp.add_argument("--out", required=True, help="weights path (.pt); a .json of the run's figures is written beside it")
-    tp.add_argument("--seed", type=non_negative_int, default=0, help="training seed")
     for flag, field, kind, what in (("--images", "n_train_images", positive_int, "training renders"),
-                                    ("--epochs", "epochs", positive_int, "training epochs"),
                                     ("--val-images", "n_val_images", non_negative_int, "held-out renders"),
                                     ("--val-trials", "n_val_trials", non_negative_int, "held-out env resets")):
         default_from(tp.add_argument(flag, type=kind, default=None, help=what), *PERCEPTION_CONFIG, field)
@@ -169,4 +177,4 @@ def add_train_perception(sub: Any) -> None:
     tp.set_defaults(func=cmd_train_perception)
 
 
-__all__ = ["TRAIN_FLAGS", "add_train", "add_train_perception", "add_train_vae"]
+__all__ = ["PERCEPTION_FLAGS", "TRAIN_FLAGS", "add_train", "add_train_perception", "add_train_vae"]

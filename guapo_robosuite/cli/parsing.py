@@ -50,9 +50,15 @@ def describe_default(action: argparse.Action, describe: Callable[[], str]) -> ar
     return action
 
 
+#: The attribute of an option whose default a config holds (:func:`default_from`): ``(module, class, field path)``.
+CONFIG_DEFAULT = "config_default"
+
+
 def default_from(action: argparse.Action, module: str, cls: str, field: str) -> argparse.Action:
     """Show the default of ``module.cls.field`` (a dataclass field) as ``action``'s default in ``--help``; the
-    option itself keeps ``None`` (the config applies its own default), so the value is written in one place only."""
+    option itself keeps ``None`` (the config applies its own default), so the value is written in one place only.
+    The option records the field (:data:`CONFIG_DEFAULT`) for the test that compares flags with their fields."""
+    setattr(action, CONFIG_DEFAULT, (module, cls, field))
 
     def describe() -> str:
         klass = getattr(importlib.import_module(module), cls)
@@ -137,6 +143,20 @@ class ConfigParser(Parser):
         return super().format_usage()
 
 
+def add_config_parser(sub: Any, name: str, populate: Callable[[argparse.ArgumentParser], dict[str, str]],
+                      **kwargs: Any) -> argparse.ArgumentParser:
+    """``sub.add_parser(name, **kwargs)`` as a :class:`ConfigParser` whose ``populate(parser)`` adds its config flags
+    (:func:`guapo_robosuite.config.add_arguments`; it returns their names) when it is first parsed or its help shown."""
+    previous = sub._parser_class
+    sub._parser_class = ConfigParser  # (argparse's add_parser takes no parser class of its own)
+    try:
+        parser = sub.add_parser(name, **kwargs)
+    finally:
+        sub._parser_class = previous
+    parser.populate = populate
+    return parser  # type: ignore[no-any-return]
+
+
 def ensure_populated(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     """Add a :class:`ConfigParser`'s config flags (once) and its flag names for :func:`name_flags`."""
     populate = getattr(parser, "populate", None)
@@ -148,7 +168,7 @@ def ensure_populated(parser: argparse.ArgumentParser) -> argparse.ArgumentParser
 
 
 __all__ = [
-    "PERCEPTION_CONFIG", "TRAIN_CONFIG", "ConfigParser", "DefaultsHelpFormatter", "Parser", "add_json_output",
+    "CONFIG_DEFAULT", "PERCEPTION_CONFIG", "TRAIN_CONFIG", "ConfigParser", "add_config_parser", "DefaultsHelpFormatter", "Parser", "add_json_output",
     "default_from", "describe_default", "ensure_populated", "int_at_least", "non_negative_int", "positive_int",
     "run_with_json", "show_value",
 ]

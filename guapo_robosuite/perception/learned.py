@@ -112,8 +112,8 @@ class PerceptionTrainingConfig(Config):
     augment: bool = True
     """Photometric augmentation per batch (brightness, contrast, per-channel gain, pixel noise)."""
     seed: int = setting(0, low=0)
-    """Seeds data generation, initialisation and batching; validation uses disjoint seeds (the constants of
-    :mod:`guapo_robosuite.perception.training.learned`)."""
+    """Training seed (data generation, initialisation and batching). Validation uses disjoint seeds (the constants
+    of :mod:`guapo_robosuite.perception.training.learned`)."""
     torch_threads: int = setting(1, low=1)
     """CPU threads for torch during training, threads. One is the default: on a shared 2-core machine two OpenMP
     threads that compete with other processes were measured 5-6x *slower* per step than one (spin-wait barriers)."""
