@@ -288,8 +288,10 @@ def invalid_tuple(spec: FieldSpec, values: dict[str, Any], lists: bool) -> st.Se
             bad_scalar.map(lambda v: (v,) * n_ok[0]), bad_scalar)
     one_bad = st.tuples(good, bad_element, st.integers(0, 10)).map(
         lambda t: with_one(list(t[0]), t[1], t[2] % len(t[0])))
-    parts = [bad_length, one_bad, st.integers(), st.floats(), st.text(max_size=3), OTHER]
-    return st.one_of(*parts, good.map(list)) if lists else st.one_of(*parts)
+    parts = [bad_length, one_bad, st.integers(), st.floats(), st.text(max_size=3)]
+    if lists:
+        return st.one_of(*parts, OTHER, good.map(list))
+    return st.one_of(*parts, OTHER.filter(lambda v: not isinstance(v, list)))
 
 
 def invalid_value(spec: FieldSpec, values: dict[str, Any], lists: bool = True) -> st.SearchStrategy[Any]:
