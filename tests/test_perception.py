@@ -130,7 +130,7 @@ def test_calibration_scene_is_the_envs_default_geometry() -> None:
     """CalibrationScene keeps its own copy of the env's default geometry (perception does not import the env):
     camera, box, table, placement ranges and S_u agree with PegInHoleConfig's defaults."""
     from guapo_robosuite.environments.config import PegInHoleConfig
-    from guapo_robosuite.environments.peg_in_hole import TABLE_OFFSET_M
+    from guapo_robosuite.environments.scene import TABLE_OFFSET_M
 
     env = PegInHoleConfig()
     assert (SCENE.width, SCENE.height, SCENE.fovy_deg) == (

@@ -22,7 +22,7 @@ from robosuite.utils.camera_utils import get_real_depth_map
 from robosuite.wrappers import GymWrapper
 
 from guapo_robosuite.environments import GYM_ENV_ID, HOLE_POS_ESTIMATE_KEY, HOLE_POS_STD_KEY, PegInHoleConfig
-from guapo_robosuite.environments.peg_in_hole import WRIST_CAMERA
+from guapo_robosuite.environments.cameras import WRIST_CAMERA
 from guapo_robosuite.errors import ConfigError, EnvStateError
 from guapo_robosuite.geometry.regions import BoxRegion
 

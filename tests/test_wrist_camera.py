@@ -19,8 +19,8 @@ import torch
 from guapo_robosuite.cli import main
 from guapo_robosuite.controllers.attractor import Attractor
 from guapo_robosuite.environments import make_peg_in_hole
+from guapo_robosuite.environments.cameras import WRIST_CAMERA
 from guapo_robosuite.environments.config import PegInHoleConfig
-from guapo_robosuite.environments.peg_in_hole import WRIST_CAMERA
 from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.io.atomic import atomic_write_json
 

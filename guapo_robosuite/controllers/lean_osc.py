@@ -185,3 +185,16 @@ class LeanOSCPosition:
     def apply(self) -> None:
         """Write the clipped torques into ``data.ctrl``."""
         self.data.ctrl[self.actuator_ids] = self.compute_torques()
+
+    def control_step(self, action: FloatArray, n_substeps: int) -> None:
+        """One policy step of ``n_substeps`` physics substeps, as robosuite's controller runs them: ``mj_step1``, the
+        goal from ``action`` (:meth:`set_goal`), then at every substep the torques of its state (after ``mj_step1``)
+        and ``mj_step2``."""
+        model, data = self.model, self.data
+        mujoco.mj_step1(model, data)
+        self.set_goal(action)
+        for i in range(n_substeps):
+            if i > 0:
+                mujoco.mj_step1(model, data)
+            self.apply()
+            mujoco.mj_step2(model, data)

@@ -1,7 +1,10 @@
 """The PegInHole task: the robosuite env, its config and parts, perception run on it, and its gymnasium interface.
 
-* :mod:`~guapo_robosuite.environments.peg_in_hole`: the env (§IV); its config :mod:`~.config`, its models
-  (:mod:`~.objects`, :mod:`~.robots`), cameras and renderers (:mod:`~.cameras`, :mod:`~.rendering`).
+* :mod:`~guapo_robosuite.environments.peg_in_hole`: the env (§IV), which wires robosuite's hooks to its parts: its
+  config :mod:`~.config` and constructor arguments :mod:`~.arguments`; the scene :mod:`~.scene` and its models
+  (:mod:`~.objects`, :mod:`~.robots`); the reset's start pose and box placement :mod:`~.reset`; the task's sets and
+  reward :mod:`~.task` and the stability check :mod:`~.stability`; cameras and renderers (:mod:`~.cameras`,
+  :mod:`~.rendering`, :mod:`~.views`).
 * :mod:`~guapo_robosuite.environments.perception`: :class:`EnvPerception`, the perception pipeline run on the env's
   workspace camera (Algorithm 1's "Run perception", §III-A); :mod:`~.estimates`: the env's Ŝ_u, μ̂_hole and σ.
 * :mod:`~guapo_robosuite.environments.gym_env`: the gymnasium interface.

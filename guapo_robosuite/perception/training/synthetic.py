@@ -41,7 +41,8 @@ from robosuite.models.objects import BallObject, BoxObject, CylinderObject, Mujo
 from robosuite.utils.mjcf_utils import CustomMaterial
 
 from guapo_robosuite.config import Config, setting
-from guapo_robosuite.environments.peg_in_hole import GLOBAL_CAMERA, TABLE_FULL_SIZE_M, PegInHole
+from guapo_robosuite.environments.peg_in_hole import PegInHole
+from guapo_robosuite.environments.scene import GLOBAL_CAMERA, TABLE_FULL_SIZE_M
 from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.perception.camera import transform_points
 from guapo_robosuite.perception.cuboid import NUM_KEYPOINTS
