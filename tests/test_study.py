@@ -223,7 +223,7 @@ def test_mean_ci_is_student_t() -> None:
 
 def test_drawn_bands_stay_in_the_metrics_range() -> None:
     """Fig. 4's bands: a t-interval over 2 seeds overshoots [0, 1] and [0, horizon]; the drawn band is clipped."""
-    from guapo_robosuite.experiments.reporting import drawn_band
+    from guapo_robosuite.experiments.curves import drawn_band
     from guapo_robosuite.experiments.statistics import band
 
     rates = band([[1.0, 0.0, None], [0.5, 0.0, None]])  # (seeds, iterations)

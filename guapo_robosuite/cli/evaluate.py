@@ -58,7 +58,7 @@ def cmd_evaluate_perception(args: argparse.Namespace) -> int:
 
 
 def cmd_curves(args: argparse.Namespace) -> int:
-    from guapo_robosuite.experiments.reporting import plot_runs
+    from guapo_robosuite.experiments.curves import plot_runs
     from guapo_robosuite.io.atomic import check_output_path
 
     check_output_path(args.out, args.force)

@@ -1,6 +1,6 @@
-"""The study's report files: Table I (``table.md|csv|json``), Fig. 4 (``curves.png``), ``generalisation.*``
-and ``diagnostics.*`` (what lies behind Table I: perception error, Ŝ_u size, where the peg ended, training
-insertions).
+"""The study's report tables: Table I (``table.md|csv|json``), ``generalisation.*`` and ``diagnostics.*`` (what
+lies behind Table I: perception error, Ŝ_u size, where the peg ended, training insertions). Fig. 4's training curves
+are :mod:`~guapo_robosuite.experiments.curves`.
 
 Every cell is the mean over seeds with its Student-t 95 % confidence interval
 (:func:`guapo_robosuite.experiments.statistics.mean_ci`); one seed gives the degenerate interval
@@ -19,10 +19,9 @@ from typing import Any
 
 import numpy as np
 
-from guapo_robosuite.errors import ConfigError, DataFileError
 from guapo_robosuite.experiments.evaluation import ALL_METHODS, LEARNED_METHODS
 from guapo_robosuite.experiments.rows import VARIANTS
-from guapo_robosuite.experiments.statistics import band, mean_ci
+from guapo_robosuite.experiments.statistics import mean_ci
 from guapo_robosuite.io.atomic import atomic_write_bytes, atomic_write_json
 
 #: The four metrics of Table I, as the evaluation JSON names them, with their row labels.
@@ -69,8 +68,9 @@ CI_NOTE_ONE_SEED = ("With one seed there is no spread to estimate: every interva
                     "Run with --seeds 2 or more for Student-t 95% intervals.")
 
 
-def _row_order(per_row: Mapping[str, Any], base: Sequence[str] = ALL_METHODS) -> list[str]:
-    """``base`` (every row, given or not), then the other keys of ``per_row`` in their order."""
+def row_order(per_row: Mapping[str, Any], base: Sequence[str] = ALL_METHODS) -> list[str]:
+    """The rows of a report: ``base`` (every row, given or not; the paper's methods in Table I's order), then the
+    other keys of ``per_row`` (variants, :mod:`~guapo_robosuite.experiments.rows`) in their order."""
     return [*base, *(r for r in per_row if r not in base)]
 
 
@@ -126,7 +126,7 @@ def table_rows(per_method: Mapping[str, Sequence[Mapping[str, Any] | None]]) -> 
     :mod:`~guapo_robosuite.experiments.rows`) in ``per_method``'s order.
     """
     rows = []
-    for method in _row_order(per_method):
+    for method in row_order(per_method):
         results = list(per_method.get(method, []))
         row: dict[str, Any] = {"method": method, "n_seeds": sum(r is not None for r in results)}
         for metric, _ in METRICS:
@@ -187,139 +187,6 @@ def write_table(out: Any, rows: list[dict[str, Any]], info: Mapping[str, Any]) -
     atomic_write_bytes(folder / "table.md", ("\n".join(lines) + "\n").encode())
 
 
-def _num(v: Any) -> float | None:
-    if v is None or v == "":
-        return None
-    x = float(v)
-    return x if math.isfinite(x) else None
-
-
-def drawn_band(b: Mapping[str, Sequence[float | None]], key: str, horizon: int | None) -> tuple[list[float], list[float]]:
-    """The (lo, hi) of band ``b`` of metric ``key`` as drawn: clipped to the metric's range, NaN where missing.
-
-    A Student-t band over few seeds can leave the range a metric can take: a success rate lies in [0, 1], a step
-    count in [0, horizon] ([0, ∞) when ``horizon`` is None). The plot never shows the impossible part.
-    """
-    low, top = metric_range(key, horizon)
-
-    def clip(values: Sequence[float | None]) -> list[float]:
-        return [math.nan if v is None else min(max(v, low), top) for v in values]
-
-    return clip(b["lo"]), clip(b["hi"])
-
-
-def write_curves(
-    out: Any, curves: Mapping[str, Sequence[Sequence[Mapping[str, Any]]]], title: str = "", filename: str = "curves.png",
-    horizon: int | None = None,
-) -> dict[str, Any]:
-    """``out/filename``: training success rate and steps to completion per iteration (Fig. 4), bands across seeds.
-
-    ``curves[method]`` is one list of progress.csv rows per seed; ``horizon`` (steps per episode), when given,
-    bounds the drawn steps band from above. Returns the plotted series (mean, lo, hi per iteration, unclipped) for
-    the JSON report.
-    """
-    from pathlib import Path
-
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(10, 4), dpi=100)
-    FigureCanvasAgg(fig)
-    axes = fig.subplots(1, 2)
-    series: dict[str, Any] = {}
-    colors = {"guapo": "tab:blue", "sac": "tab:orange", "residual": "tab:green", "guapo-paper-sac": "tab:purple"}
-    for method in _row_order(curves, LEARNED_METHODS):
-        runs = curves.get(method, [])
-        if not runs:
-            continue
-        series[method] = {}
-        for ax, key in zip(axes, ("success", "steps_to_success")):
-            b = band([[_num(r.get(key)) for r in rows] for rows in runs])
-            series[method][key] = b
-            its = list(range(1, len(b["mean"]) + 1))
-            mean = [math.nan if v is None else v for v in b["mean"]]
-            lo, hi = drawn_band(b, key, horizon)
-            color = colors.get(method)
-            ax.plot(its, mean, marker="o", ms=3, color=color, label=f"{DISPLAY_NAMES[method]} ({len(runs)} seed(s))")
-            if len(runs) > 1:
-                ax.fill_between(its, lo, hi, color=color, alpha=0.2, linewidth=0)
-    n_its = max((len(rows) for runs in curves.values() for rows in runs), default=1)
-    any_steps = any(v is not None for m in series.values() for v in m["steps_to_success"]["mean"])
-    if not any_steps:
-        axes[1].text(0.5, 0.5, "no successful training episode", ha="center", va="center",
-                     transform=axes[1].transAxes, color="0.4")
-        axes[1].set_ylim(0, horizon if horizon else 1)  # an empty panel keeps the steps scale, not matplotlib's ±0.05
-    axes[0].set_ylabel("training success rate")
-    axes[0].set_ylim(-0.05, 1.05)
-    axes[1].set_ylabel("steps to completion (successful episodes)")
-    from matplotlib.ticker import MaxNLocator
-
-    for ax in axes:
-        ax.set_xlim(0.5, n_its + 0.5)
-        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
-        ax.set_xlabel("training iteration")
-        ax.grid(alpha=0.3)
-    if series:
-        axes[0].legend(loc="upper left", fontsize=8)
-    fig.suptitle(title or "Training curves (Fig. 4): mean over seeds, band: 95% CI")
-    fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png")
-    atomic_write_bytes(Path(out) / filename, buf.getvalue())
-    return series
-
-
-def read_progress(path: Any) -> list[dict[str, Any]]:
-    """The rows of a ``guapo train`` progress.csv, with numbers, booleans and None (empty cells) parsed."""
-    from pathlib import Path
-
-    def num(v: str) -> Any:
-        if v == "":
-            return None
-        if v in ("True", "False"):
-            return v == "True"
-        try:
-            return int(v)
-        except ValueError:
-            return float(v)
-
-    try:
-        with open(Path(path), newline="") as f:
-            return [{k: num(v) for k, v in row.items()} for row in csv.DictReader(f)]
-    except (OSError, ValueError, csv.Error) as exc:
-        raise DataFileError(f"{str(path)!r}: not a readable progress.csv: {exc}") from exc
-
-
-def plot_runs(run_dirs: Sequence[Any], out_png: Any, title: str = "") -> dict[str, Any]:
-    """Fig. 4 from ``guapo train`` run folders: runs of the same method are seeds of one band.
-
-    The method of each run is read from its latest checkpoint's metadata. Returns the plotted series.
-    """
-    from pathlib import Path
-
-    from guapo_robosuite.sac.checkpoint import read_meta, resolve_checkpoint
-
-    if not run_dirs:
-        raise ConfigError("run_dirs must name at least one `guapo train` output folder")
-    curves: dict[str, list[list[dict[str, Any]]]] = {}
-    horizons: list[int] = []
-    for run in map(Path, run_dirs):
-        meta = read_meta(resolve_checkpoint(run))
-        method = str(meta.get("method"))
-        if method not in LEARNED_METHODS:
-            raise DataFileError(f"{str(run)!r}: checkpoint method {method!r} is not one of {LEARNED_METHODS}")
-        horizon = meta["config"].get("horizon")
-        if isinstance(horizon, int) and not isinstance(horizon, bool):
-            horizons.append(horizon)
-        curves.setdefault(method, []).append(read_progress(run / "progress.csv"))
-    out = Path(out_png)
-    if out.suffix.lower() != ".png":
-        raise ConfigError(f"out_png must end in .png, got {str(out_png)!r}")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    return write_curves(out.parent, curves, title or "Training curves (Fig. 4)", filename=out.name,
-                        horizon=max(horizons, default=None))
-
-
 #: The generalisation report's settings: (key, label).
 GENERALISATION_SETTINGS: tuple[tuple[str, str], ...] = (
     ("fixed", "training box pose"),
@@ -339,7 +206,7 @@ def write_generalisation(
     from pathlib import Path
 
     rows = []
-    for method in _row_order(data, LEARNED_METHODS):
+    for method in row_order(data, LEARNED_METHODS):
         for key, label in GENERALISATION_SETTINGS:
             results = list(data.get(method, {}).get(key, []))
             row: dict[str, Any] = {"method": method, "setting": key, "label": label,
@@ -427,7 +294,7 @@ def write_diagnostics(
     from pathlib import Path
 
     rows = []
-    for method in _row_order(evaluations):
+    for method in row_order(evaluations):
         results = list(evaluations.get(method, []))
         runs = list(progress.get(method, []))
         per_seed = [None if r is None else seed_diagnostics(r, runs[i] if i < len(runs) else None)

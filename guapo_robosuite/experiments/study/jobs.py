@@ -94,7 +94,7 @@ def _bundle(run: Path, prefix: str) -> Artifacts:
 
 
 def _read_progress(path: Path) -> list[dict[str, Any]]:
-    from guapo_robosuite.experiments.reporting import read_progress
+    from guapo_robosuite.experiments.curves import read_progress
 
     return read_progress(path)
 

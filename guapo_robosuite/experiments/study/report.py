@@ -1,7 +1,7 @@
 """The study's reports from its finished job records: Table I, Fig. 4, the diagnostics and the generalisation.
 
-Each cell is over the seeds whose job finished (:mod:`guapo_robosuite.experiments.reporting` writes the files:
-mean and Student-t 95 % CI over seeds).
+Each cell is over the seeds whose job finished (:mod:`guapo_robosuite.experiments.reporting` writes the tables and
+:mod:`guapo_robosuite.experiments.curves` the curves: mean and Student-t 95 % CI over seeds).
 """
 
 from __future__ import annotations
@@ -20,6 +20,7 @@ def build_reports(out: Path, preset: StudyPreset, seeds: int, detector: str,
                    records: Mapping[str, dict[str, Any]], variants: Sequence[str] = ()) -> dict[str, Any]:
     """Write table.*, diagnostics.*, curves.png and generalisation.* into ``out`` from ``records`` (job id → finished
     record); a job without a record leaves its cells empty. Returns ``{"rows": Table I's rows}``."""
+    from guapo_robosuite.experiments import curves as training_curves
     from guapo_robosuite.experiments import reporting
 
     def result_of(job_id: str, key: str = "evaluation") -> dict[str, Any] | None:
@@ -41,8 +42,9 @@ def build_reports(out: Path, preset: StudyPreset, seeds: int, detector: str,
                     for k in ks] for m in learned_rows(variants)}  # per seed, None: not finished
     reporting.write_diagnostics(out, per_method, progress, info)
     curves = {m: [rows for rows in runs if rows is not None] for m, runs in progress.items()}
-    reporting.write_curves(out, curves, f"Training curves (Fig. 4), preset {preset.name}: mean over {seeds} seed(s)"
-                           + (", band: 95% CI" if seeds > 1 else ""), horizon=preset.horizon)
+    title = f"Training curves (Fig. 4), preset {preset.name}: mean over {seeds} seed(s)"
+    title += ", band: 95% CI" if seeds > 1 else ""
+    training_curves.write_curves(out, curves, title, horizon=preset.horizon)
     # a row trained on a moving box has no training pose: its Table I trials were on new poses (``setting``)
     gen = {m: {"fixed": [r if r is None or r.get("setting", "fixed") == "fixed" else None for r in per_method[m]],
                "moved": [result_of(learned_job_id(m, k), "moved") for k in ks],
