@@ -158,17 +158,17 @@ def test_guapo_learns_to_insert_with_the_simulated_detector(vae_file: str, tmp_p
 
 def test_pink_exploration_noise_is_seeded_and_correlated_in_time() -> None:
     """exploration_noise="pink": ε per episode from its seed, unit variance per axis, strongly correlated step to step."""
-    from guapo_robosuite.training.episode import _exploration_noise
+    from guapo_robosuite.training.episode import exploration_noise
 
     cfg = TrainConfig(horizon=1000, sac=SACConfig(exploration_noise="pink"))
-    a, b, c = (_exploration_noise(cfg, s) for s in (1, 1, 2))
+    a, b, c = (exploration_noise(cfg, s) for s in (1, 1, 2))
     assert a is not None and b is not None and c is not None and a.shape == (1000, 3)
     np.testing.assert_array_equal(a, b)
     assert not np.array_equal(a, c)
     np.testing.assert_allclose(a.std(axis=0), 1.0, atol=0.35)
     lag1 = [np.corrcoef(a[:-1, j], a[1:, j])[0, 1] for j in range(3)]
     assert min(lag1) > 0.5, lag1  # white noise would give ~0
-    assert _exploration_noise(TrainConfig(sac=SACConfig(exploration_noise="white")), 1) is None  # white: SAC's own sampling
+    assert exploration_noise(TrainConfig(sac=SACConfig(exploration_noise="white")), 1) is None  # white: SAC's own sampling
 
 
 def test_without_a_vae_path_the_run_uses_the_encoder_shipped_with_the_package(tmp_path: Path) -> None:

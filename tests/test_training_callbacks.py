@@ -82,9 +82,9 @@ def _expected(first_iteration: int, last_iteration: int, start_steps: int, rec: 
 def test_callbacks_get_the_events_in_order_and_leave_the_run_bit_for_bit(vae_file: str, tmp_path: Path) -> None:
     full, split = tmp_path / "full", tmp_path / "split"
     train(_config(vae_file, 2), full, progress=False)  # no callbacks
-    first, timers = Recorder(), train_benchmark._Timers()
+    first, timers = Recorder(), train_benchmark.StepTimers()
     summary = train(_config(vae_file, 1), split, progress=False,
-                    callbacks=[first, train_benchmark._TimingCallback(timers)])
+                    callbacks=[first, train_benchmark.TimingCallback(timers)])
     assert first.events == _expected(1, 1, 0, first)
     assert first.events[-1] == ("training_end", summary["iterations"], summary["env_steps"])
     assert timers.updates > 0 and timers.steps == summary["env_steps"]  # the benchmark's timers ran

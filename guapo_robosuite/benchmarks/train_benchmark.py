@@ -56,8 +56,8 @@ BUCKETS: tuple[str, ...] = ("physics", "render", "encoder", "sac_update", "polic
 
 
 @dataclass
-class _Timers:
-    """Accumulated seconds per bucket, and counters."""
+class StepTimers:
+    """Accumulated seconds per bucket of :data:`BUCKETS`, and counters (filled by :class:`TimingCallback`)."""
 
     seconds: dict[str, float] = field(default_factory=lambda: dict.fromkeys(BUCKETS, 0.0))
     env_step_s: float = 0.0
@@ -119,7 +119,7 @@ class _TimedEncoder:
             self.add(time.perf_counter() - t)
 
 
-class _TimingCallback(TrainingCallback):
+class TimingCallback(TrainingCallback):
     """The benchmark's timers, put in through the trainer's hooks (:mod:`guapo_robosuite.training.callbacks`).
 
     ``on_env_made`` / ``on_model_built`` wrap methods of the env and model instances they are handed (the trainer's
@@ -127,7 +127,7 @@ class _TimingCallback(TrainingCallback):
     run is the run :func:`~guapo_robosuite.training.train` makes without callbacks.
     """
 
-    def __init__(self, timers: _Timers) -> None:
+    def __init__(self, timers: StepTimers) -> None:
         self.timers = timers
         self._episode_t0 = 0.0
         self._episode_steps0 = 0
@@ -203,7 +203,7 @@ def _bench_guapo(steps: int, seed: int, learning_starts: int, fast_update: bool,
     from guapo_robosuite.training import SACConfig, TrainConfig, train
 
     iterations, horizon = _schedule(steps)
-    timers = _Timers()
+    timers = StepTimers()
     with tempfile.TemporaryDirectory(prefix="guapo_bench_train_") as tmp:
         vae_path = write_random_vae(Path(tmp) / "vae_random.pt", seed)
         config = TrainConfig(
@@ -212,7 +212,7 @@ def _bench_guapo(steps: int, seed: int, learning_starts: int, fast_update: bool,
             sac=SACConfig(learning_starts=learning_starts, buffer_size=max(steps, 1) + horizon, fast_update=fast_update),
         )  # fmt: skip
         t = time.perf_counter()
-        summary = train(config, Path(tmp) / "run", progress=False, callbacks=[_TimingCallback(timers)])
+        summary = train(config, Path(tmp) / "run", progress=False, callbacks=[TimingCallback(timers)])
         wall = time.perf_counter() - t
     s = timers.seconds
     s["physics"] = max(0.0, timers.env_step_s - timers.render_in_step_s)

@@ -66,8 +66,8 @@ NET_STRIDE = 4
 #: The shipped weights, package data of :mod:`guapo_robosuite.models` (found with ``importlib.resources``, so a wheel
 #: install has them too); written by ``guapo train-perception --out guapo_robosuite/models/perception_dope.pt``.
 DEFAULT_WEIGHTS: Path = packaged_path(PERCEPTION_WEIGHTS)
-#: Input normalisation: ``x = (rgb / 255 - mean) / std``.
-_INPUT_MEAN, _INPUT_STD = 0.5, 0.25
+#: The network's input normalisation, x = (rgb / 255 − INPUT_MEAN) / INPUT_STD, the same in training and inference.
+INPUT_MEAN, INPUT_STD = 0.5, 0.25
 
 
 @dataclass(frozen=True)
@@ -165,8 +165,9 @@ class BeliefNet(nn.Module):
         return outputs
 
 
-def _prepare_window(image: NDArray[np.uint8], roi_px: tuple[int, int, int, int], downscale: int) -> NDArray[np.uint8]:
-    """Crop the window (h, w, 3) from a full frame and downscale it by ``downscale`` (INTER_AREA)."""
+def prepare_window(image: NDArray[np.uint8], roi_px: tuple[int, int, int, int], downscale: int) -> NDArray[np.uint8]:
+    """The network's input window: ``roi_px`` = (x0, y0, w, h) cropped from a full frame (H, W, 3) and downscaled by
+    ``downscale`` (INTER_AREA) to (h / downscale, w / downscale, 3), as in training and inference alike."""
     x0, y0, w, h = roi_px
     crop = image[y0:y0 + h, x0:x0 + w]
     if downscale == 1:
@@ -174,9 +175,9 @@ def _prepare_window(image: NDArray[np.uint8], roi_px: tuple[int, int, int, int],
     return np.asarray(cv2.resize(crop, (w // downscale, h // downscale), interpolation=cv2.INTER_AREA))
 
 
-def _to_input(batch_uint8: torch.Tensor) -> torch.Tensor:
-    """(B, 3, h, w) uint8 -> normalised float32."""
-    return (batch_uint8.float() / 255.0 - _INPUT_MEAN) / _INPUT_STD
+def to_input(batch_uint8: torch.Tensor) -> torch.Tensor:
+    """(B, 3, h, w) uint8 -> float32 x = (rgb / 255 − :data:`INPUT_MEAN`) / :data:`INPUT_STD`, the network's input."""
+    return (batch_uint8.float() / 255.0 - INPUT_MEAN) / INPUT_STD
 
 
 # ----------------------------------------------------------------------------------------------
@@ -193,8 +194,9 @@ def _state_hash(state: dict[str, torch.Tensor]) -> str:
     return h.hexdigest()
 
 
-def _checkpoint_bytes(net: BeliefNet, meta: dict[str, Any]) -> bytes:
-    """The serialised checkpoint ``{format, format_version, state_dict, meta_json}`` (``torch.save`` to memory)."""
+def checkpoint_bytes(net: BeliefNet, meta: dict[str, Any]) -> bytes:
+    """The serialised checkpoint ``{format, format_version, state_dict, meta_json}`` (``torch.save`` to memory), the
+    bytes :func:`save_checkpoint` writes; ``meta`` gains ``content_sha256``, the hash of the weights."""
     state = {k: v.detach().cpu().clone() for k, v in net.state_dict().items()}
     meta = dict(meta, content_sha256=_state_hash(state))
     buffer = io.BytesIO()
@@ -207,7 +209,7 @@ def _checkpoint_bytes(net: BeliefNet, meta: dict[str, Any]) -> bytes:
 
 def save_checkpoint(path: str | os.PathLike[str], net: BeliefNet, meta: dict[str, Any]) -> Path:
     """Write ``{format, format_version, state_dict, meta_json}`` atomically (``torch.save`` to memory first)."""
-    return atomic_write_bytes(path, _checkpoint_bytes(net, meta))
+    return atomic_write_bytes(path, checkpoint_bytes(net, meta))
 
 
 def load_checkpoint(path: str | os.PathLike[str]) -> tuple[dict[str, torch.Tensor], dict[str, Any]]:
@@ -288,8 +290,8 @@ class LearnedDetector:
             raise ConfigError(
                 f"LearnedDetector was trained on {self.image_size_px[0]}x{self.image_size_px[1]} images, got {W}x{H}"
             )
-        window = _prepare_window(view.image, self.roi_px, self.config.input_downscale)  # (h/d, w/d, 3)
-        x = _to_input(torch.from_numpy(window).permute(2, 0, 1)[None])
+        window = prepare_window(view.image, self.roi_px, self.config.input_downscale)  # (h/d, w/d, 3)
+        x = to_input(torch.from_numpy(window).permute(2, 0, 1)[None])
         with torch.no_grad():
             out = self.net(x)[-1][0].numpy()  # (9, h/S, w/S)
         S = self.stride_px
@@ -302,12 +304,17 @@ class LearnedDetector:
 __all__ = [
     "DEFAULT_WEIGHTS",
     "CHECKPOINT_FORMAT",
+    "INPUT_MEAN",
+    "INPUT_STD",
     "FORMAT_NAME",
     "FORMAT_VERSION",
     "NET_STRIDE",
     "BeliefNet",
     "LearnedDetector",
     "PerceptionTrainingConfig",
+    "checkpoint_bytes",
     "load_checkpoint",
+    "prepare_window",
     "save_checkpoint",
+    "to_input",
 ]

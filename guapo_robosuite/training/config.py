@@ -157,8 +157,10 @@ def _resume_identity(saved: Mapping[str, Any], path: Path) -> dict[str, Any]:
         raise ConfigError(f"cannot resume {str(path)!r}: its config does not load ({exc})") from None
 
 
-def _check_resumable(saved: Mapping[str, Any], config: TrainConfig, path: Path) -> None:
-    """Every field but ``iterations`` (a run may be extended) must match the checkpoint's config, compared field by
-    field after loading both through :class:`TrainConfig` (so the flat layout of older checkpoints resumes)."""
+def check_resumable(saved: Mapping[str, Any], config: TrainConfig, path: Path) -> None:
+    """Refuse to resume a run whose settings changed: every field but ``iterations`` (a run may be extended) must
+    match the checkpoint's config ``saved`` (read from ``path``), compared field by field after loading both through
+    :class:`TrainConfig` (so the flat layout of older checkpoints resumes); else a :class:`ConfigError` names the
+    fields and the remedy."""
     check_identity(_resume_identity(saved, path), _flat_fields(config.to_dict()), path, ignore=("iterations",),
                    remedy="resume with the same settings (only iterations may change), or train into another folder")

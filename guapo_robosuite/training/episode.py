@@ -30,8 +30,10 @@ def training_episode_seed(seed: int, episode: int) -> int:
     return int(np.random.SeedSequence([seed, TRAIN_SEED_TAG, episode]).generate_state(1)[0])
 
 
-def _exploration_noise(config: TrainConfig, seed: int) -> np.ndarray | None:
-    """ε (horizon, 3) of ``exploration_noise="pink"``: unit-variance 1/f noise per action axis, from the episode seed."""
+def exploration_noise(config: TrainConfig, seed: int) -> np.ndarray | None:
+    """ε (horizon, 3) of ``exploration_noise="pink"``: unit-variance 1/f noise per action axis (power spectral density
+    ∝ 1/f, ``colorednoise.powerlaw_psd_gaussian(1, ...)``; Eberhard et al., ICLR 2023), drawn from the episode seed;
+    None for ``"white"`` (SAC's own sampling)."""
     if config.sac.exploration_noise != "pink":
         return None
     import colorednoise
@@ -75,7 +77,7 @@ def run_episode(
     ``gradient_steps`` SAC updates once ``learning_starts`` env steps have been taken.
     """
     folder = DecisionTransitions(float(model.gamma))
-    eps = _exploration_noise(config, seed)
+    eps = exploration_noise(config, seed)
     hold = config.sac.ent_coef_hold_until_success and not _has_success(buffer)
     obs, info = genv.reset(seed=seed)
     rl_now = genv.controller.rl_active(genv.env.peg_tip_pos_world)  # α(s_0)

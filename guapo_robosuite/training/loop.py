@@ -58,7 +58,7 @@ from guapo_robosuite.sac.checkpoint import (
 from guapo_robosuite.sac.replay import ExecutedActionReplayBuffer
 from guapo_robosuite.training.build import build_sac, make_env
 from guapo_robosuite.training.callbacks import CallbackList, TrainingCallback
-from guapo_robosuite.training.config import TrainConfig, _check_resumable
+from guapo_robosuite.training.config import TrainConfig, check_resumable
 from guapo_robosuite.training.episode import run_episode, training_episode_seed
 from guapo_robosuite.training.progress import iteration_row, write_progress
 
@@ -103,7 +103,7 @@ def train(
     if plan.resume and (out / LATEST).exists():  # resumed before its first checkpoint: it starts at iteration 0
         ckpt = resolve_checkpoint(out)
         meta = read_meta(ckpt, config.method)
-        _check_resumable(meta["config"], config, ckpt / "meta.json")
+        check_resumable(meta["config"], config, ckpt / "meta.json")
     src: Path | None = None
     if ckpt is None:  # a fresh run: check the β-VAE before the output folder is created or written
         from guapo_robosuite.models import default_vae_path

@@ -50,13 +50,13 @@ from guapo_robosuite.io.atomic import atomic_write_bytes, atomic_write_json, rem
 # the network, its input transform and its checkpoint bytes are the inference module's own: training feeds the
 # network exactly as LearnedDetector does, and writes the file load_checkpoint reads
 from guapo_robosuite.perception.learned import (
-    _INPUT_MEAN,
-    _INPUT_STD,
+    INPUT_MEAN,
+    INPUT_STD,
     BeliefNet,
     LearnedDetector,
     PerceptionTrainingConfig,
-    _checkpoint_bytes,
-    _prepare_window,
+    checkpoint_bytes,
+    prepare_window,
     save_checkpoint,
 )
 from guapo_robosuite.perception.training.dataset import render_set
@@ -228,7 +228,7 @@ def train_perception(
             wall_time_s=round(wall, 1),
         )
         meta["validation"] = figures
-        weights = _checkpoint_bytes(net, meta)
+        weights = checkpoint_bytes(net, meta)
         record = {
             "command": command if command is not None else default_command(cfg, out_path),
             "python_call": _python_call(cfg, out_path, resume),
@@ -284,7 +284,7 @@ def _open_partial_state(out: Path, resume: bool, ident: dict[str, Any], digest: 
 
 def _to_tensor(images: NDArray[np.uint8], roi: tuple[int, int, int, int], downscale: int) -> torch.Tensor:
     """Window crops (N, h, w, 3) as the network's uint8 input (N, 3, h/d, w/d), downscaled as at inference."""
-    windows = [_prepare_window(im, (0, 0, roi[2], roi[3]), downscale) for im in images]
+    windows = [prepare_window(im, (0, 0, roi[2], roi[3]), downscale) for im in images]
     return torch.from_numpy(np.stack(windows)).permute(0, 3, 1, 2).contiguous()
 
 
@@ -336,7 +336,7 @@ def _train_epochs(
                 xb = x_train[idx].float() / 255.0
                 if cfg.augment:
                     xb = _augment(xb, gen)
-                xb = (xb - _INPUT_MEAN) / _INPUT_STD
+                xb = (xb - INPUT_MEAN) / INPUT_STD
                 yb = y_train[idx]
                 weight = 1.0 + cfg.foreground_weight * yb
                 outputs = net(xb)

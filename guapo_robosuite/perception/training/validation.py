@@ -16,7 +16,7 @@ from guapo_robosuite.geometry.validation import check_int
 from guapo_robosuite.perception.cuboid import NUM_KEYPOINTS, Cuboid
 from guapo_robosuite.perception.detectors import KeypointPoseEstimator
 from guapo_robosuite.perception.estimate import EstimatorConfig, PoseEstimate
-from guapo_robosuite.perception.learned import BeliefNet, LearnedDetector, _to_input
+from guapo_robosuite.perception.learned import BeliefNet, LearnedDetector, to_input
 
 FloatArray = NDArray[np.float64]
 
@@ -105,7 +105,7 @@ def keypoint_figures(
     net.eval()
     with torch.no_grad():
         for i0 in range(0, images.shape[0], 32):
-            out = net(_to_input(images[i0:i0 + 32]))[-1].numpy()  # (b, 9, h/S, w/S)
+            out = net(to_input(images[i0:i0 + 32]))[-1].numpy()  # (b, 9, h/S, w/S)
             for j in range(out.shape[0]):
                 full = np.zeros((NUM_KEYPOINTS, -(-H // S), -(-W // S)), dtype=np.float32)
                 full[:, roi_px[1] // S:roi_px[1] // S + out.shape[2], roi_px[0] // S:roi_px[0] // S + out.shape[3]] = out[j]
