@@ -11,6 +11,10 @@ small in-memory sources, so that a test that cannot fail would show.
 The layers without the simulator (errors, keys, config, seeding, geometry, io, models, controllers but ``lean_osc``, perception but
 its ``training`` sub-package) must not import robosuite or MuJoCo: checked on the sources, and in a fresh
 interpreter that imports them without the package's ``__init__`` (which imports robosuite to register PegInHole).
+
+Two rules of shape, read from the same sources: no module takes a private (``_name``) name of another module of the
+package, by import or as an attribute of an imported module; and no module is longer than
+:data:`MAX_MODULE_LINES` lines (one job per module), but those of :data:`LONG_MODULES_BEING_SPLIT`.
 """
 
 from __future__ import annotations
@@ -121,15 +125,21 @@ def imports_of(module: str, source: str, is_package: bool, known: Iterable[str])
         if isinstance(node, ast.Import):
             out += [Import(module, alias.name, node.lineno) for alias in node.names]
         elif isinstance(node, ast.ImportFrom):
-            base = node.module or ""
-            if node.level:
-                here = module.split(".") if is_package else module.split(".")[:-1]
-                here = here[:len(here) - node.level + 1]
-                base = ".".join([*here, base] if base else here)
+            base = from_base(module, is_package, node)
             for alias in node.names:
                 name = f"{base}.{alias.name}"
                 out.append(Import(module, name if name in modules else base, node.lineno))
     return [imp for imp in out if imp.target.split(".")[0] in PACKAGES]
+
+
+def from_base(module: str, is_package: bool, node: ast.ImportFrom) -> str:
+    """The absolute name of the module that ``node`` (``from X import ...`` in ``module``) imports from."""
+    base = node.module or ""
+    if node.level:
+        here = module.split(".") if is_package else module.split(".")[:-1]
+        here = here[:len(here) - node.level + 1]
+        base = ".".join([*here, base] if base else here)
+    return base
 
 
 def all_imports(sources: Mapping[str, tuple[str, bool]]) -> list[Import]:
@@ -195,6 +205,77 @@ def simulator_imports(sources: Mapping[str, tuple[str, bool]]) -> list[str]:
     return out
 
 
+def is_private(name: str) -> bool:
+    """``_name`` is private; a dunder (``__version__``, ``__future__``) is not."""
+    return name.startswith("_") and not (name.startswith("__") and name.endswith("__"))
+
+
+def _bound_modules(tree: ast.AST, module: str, is_package: bool, known: Mapping[str, object]) -> dict[str, str]:
+    """The local names that ``module``'s imports bind to modules of the package: ``{local name: module}``."""
+    bound = {}
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            for alias in node.names:
+                top = alias.name.split(".")[0]
+                if top in PACKAGES:  # ``import a.b.c as m`` binds ``m`` to a.b.c; ``import a.b.c`` binds ``a`` to a
+                    bound[alias.asname or top] = alias.name if alias.asname else top
+        elif isinstance(node, ast.ImportFrom):
+            base = from_base(module, is_package, node)
+            for alias in node.names:
+                if f"{base}.{alias.name}" in known:
+                    bound[alias.asname or alias.name] = f"{base}.{alias.name}"
+    return bound
+
+
+def private_imports(sources: Mapping[str, tuple[str, bool]]) -> list[str]:
+    """``module:line ...`` for every private name of a package module that another package module takes: imported
+    (``from guapo_robosuite.x import _name``, relative or not, anywhere in the file) or read as an attribute of an
+    imported module (``x._name``, ``guapo_robosuite.x._name``)."""
+    out = []
+    for module, (src, is_pkg) in sources.items():
+        tree = ast.parse(src)
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom):
+                base = from_base(module, is_pkg, node)
+                if base.split(".")[0] not in PACKAGES:
+                    continue
+                out += [f"{module}:{node.lineno} imports {alias.name} from {base}" for alias in node.names
+                        if is_private(alias.name) or any(map(is_private, base.split(".")))]
+            elif isinstance(node, ast.Import):
+                out += [f"{module}:{node.lineno} imports {alias.name}" for alias in node.names
+                        if alias.name.split(".")[0] in PACKAGES and any(map(is_private, alias.name.split(".")))]
+        bound = _bound_modules(tree, module, is_pkg, sources)
+        for node in ast.walk(tree):
+            if not (isinstance(node, ast.Attribute) and is_private(node.attr)):
+                continue
+            chain, value = [], node.value
+            while isinstance(value, ast.Attribute):
+                chain.insert(0, value.attr)
+                value = value.value
+            if isinstance(value, ast.Name) and value.id in bound:
+                owner = ".".join([bound[value.id], *chain])
+                if owner in sources and owner != module:
+                    out.append(f"{module}:{node.lineno} uses {node.attr} of {owner}")
+    return out
+
+
+#: The most lines a module of the package may have (one job per module; docs/design.md, "Architecture").
+MAX_MODULE_LINES = 400
+#: Modules still above :data:`MAX_MODULE_LINES`, each being split in its own branch: remove an entry once its split
+#: is merged (and the list with the last one).
+LONG_MODULES_BEING_SPLIT: frozenset[str] = frozenset({
+    "guapo_robosuite.config",  # the config base: its declarations and its CLI flags
+    "guapo_robosuite.demos.collection",  # scripted demo collection
+})
+
+
+def long_modules(sources: Mapping[str, tuple[str, bool]], allowed: Iterable[str] = ()) -> list[str]:
+    """``module: n lines`` for every module above :data:`MAX_MODULE_LINES`, but those in ``allowed``."""
+    allow = set(allowed)
+    return [f"{name}: {n} lines" for name, (src, _) in sources.items()
+            if (n := len(src.splitlines())) > MAX_MODULE_LINES and name not in allow]
+
+
 SOURCES = module_sources()
 
 
@@ -219,6 +300,19 @@ def test_the_design_doc_states_the_layer_order_of_this_test() -> None:
     named = re.findall(r"`([^`]+)`", chains[0])
     expected = [("guapo_robosuite (__init__)" if p == ROOT else p.removeprefix(ROOT + ".")) for p in LAYERS]
     assert named == expected, f"docs/design.md's chain {named} differs from LAYERS {expected}"
+
+
+def test_no_module_takes_a_private_name_of_another() -> None:
+    """A name with a leading underscore is its module's own: another module of the package neither imports it nor
+    reads it off the module (a name two modules need is public, with a docstring, in the module that owns it)."""
+    found = private_imports(SOURCES)
+    assert not found, "private names used across modules:\n" + "\n".join(found)
+
+
+def test_every_module_is_at_most_max_module_lines_long() -> None:
+    found = long_modules(SOURCES, LONG_MODULES_BEING_SPLIT)
+    assert not found, f"modules above {MAX_MODULE_LINES} lines (split them, one job each): {found}"
+    assert LONG_MODULES_BEING_SPLIT <= set(SOURCES), "LONG_MODULES_BEING_SPLIT names a module the package lacks"
 
 
 def test_the_simulator_free_layers_import_no_simulator_in_their_sources() -> None:
@@ -318,3 +412,32 @@ def test_the_checker_flags_a_simulator_import_in_a_simulator_free_module() -> No
     sources = _fake({"guapo_robosuite.perception.fake": "def f():\n    import mujoco\n",
                      "guapo_robosuite.perception.training.fake": "import robosuite\n"})
     assert simulator_imports(sources) == ["guapo_robosuite.perception.fake:2 imports mujoco"]
+
+
+@pytest.mark.parametrize("source", [
+    "from guapo_robosuite.perception.learned import _state_hash\n",
+    "from .learned import BeliefNet, _state_hash\n",
+    "def f():\n    from guapo_robosuite.perception.learned import _state_hash\n",
+    "from guapo_robosuite.perception import learned\nx = learned._state_hash\n",
+    "import guapo_robosuite.perception.learned as learned_module\nx = learned_module._state_hash({})\n",
+    "import guapo_robosuite.perception.learned\nx = guapo_robosuite.perception.learned._state_hash\n",
+    "from guapo_robosuite.perception._hidden import thing\n",
+])
+def test_the_checker_flags_a_private_name_taken_from_another_module(source: str) -> None:
+    found = private_imports(_fake({"guapo_robosuite.perception.fake": source}))
+    assert len(found) == 1 and found[0].startswith("guapo_robosuite.perception.fake:"), found
+
+
+def test_the_checker_passes_public_names_dunders_and_private_attributes_of_objects() -> None:
+    source = ("from __future__ import annotations\nimport numpy as _np\nfrom guapo_robosuite import __version__\n"
+              "from guapo_robosuite.vae.data import to_input as _to_input\nfrom guapo_robosuite.perception import learned\n"
+              "def f(env):\n    return env._lean_osc, learned.to_input, _np._NoValue\n")
+    assert private_imports(_fake({"guapo_robosuite.perception.fake": source})) == []
+
+
+def test_the_checker_flags_a_long_module_unless_allowed() -> None:
+    sources = _fake({"guapo_robosuite.perception.fake": "x = 1\n" * (MAX_MODULE_LINES + 1),
+                     "guapo_robosuite.perception.short": "x = 1\n" * MAX_MODULE_LINES})
+    assert "guapo_robosuite.perception.fake: 401 lines" in long_modules(sources)
+    assert not any(m.startswith("guapo_robosuite.perception.short") for m in long_modules(sources))
+    assert long_modules(sources, {*LONG_MODULES_BEING_SPLIT, "guapo_robosuite.perception.fake"}) == []
