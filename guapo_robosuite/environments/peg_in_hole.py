@@ -196,7 +196,8 @@ class PegInHole(CameraViews, ManipulationEnv):
 
     @property
     def prior_region(self) -> BoxRegion:
-        """The wide prior Ŝ_u used when perception fails (:func:`~guapo_robosuite.environments.task.prior_region`)."""
+        """The wide prior Ŝ_u used when perception fails: every hole position the placement ranges allow, widened by
+        S_u's half-extents (the fallback of §III-A; :func:`~guapo_robosuite.environments.task.prior_region`)."""
         return prior_region(self.config, self.table_top_z)
 
     # ------------------------------------------------------------------------------------------
