@@ -430,7 +430,8 @@ def test_the_checker_flags_a_private_name_taken_from_another_module(source: str)
 
 def test_the_checker_passes_public_names_dunders_and_private_attributes_of_objects() -> None:
     source = ("from __future__ import annotations\nimport numpy as _np\nfrom guapo_robosuite import __version__\n"
-              "from guapo_robosuite.vae.data import to_input as _to_input\nfrom guapo_robosuite.perception import learned\n"
+              "from guapo_robosuite.vae.data import to_input as _to_input\n"
+              "from guapo_robosuite.perception import learned\n"
               "def f(env):\n    return env._lean_osc, learned.to_input, _np._NoValue\n")
     assert private_imports(_fake({"guapo_robosuite.perception.fake": source})) == []
 

@@ -356,8 +356,8 @@ class PegInHole(CameraViews, ManipulationEnv):
         return reward, self.done, info
 
     def instability(self) -> str | None:
-        """Why the simulation can no longer be trusted, or None (:func:`~guapo_robosuite.environments.stability.instability`:
-        non-finite state, a new MuJoCo warning, or contact penetration). The episode is ended and
+        """Why the simulation can no longer be trusted, or None: non-finite state, a new MuJoCo warning, or contact
+        penetration (:func:`~guapo_robosuite.environments.stability.instability`). The episode is ended and
         ``info["sim_unstable"]`` says why."""
         floor_z = self.hole_pos_world[2] - self.config.hole_depth_m
         reason, self._warning_count = instability(

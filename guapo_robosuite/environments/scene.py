@@ -71,7 +71,9 @@ def mount_wrist_camera(robot_model: Any, config: PegInHoleConfig) -> None:
     """Move the robot's wrist camera :data:`WRIST_CAMERA` to ``wrist_camera_pos_hand_m``, tilted by
     ``wrist_camera_tilt_deg`` (:func:`~guapo_robosuite.environments.rendering.wrist_camera_quat_wxyz`), with
     ``wrist_camera_fovy_deg``."""
-    wrist_cam = find_elements(root=robot_model.worldbody, tags="camera", attribs={"name": WRIST_CAMERA}, return_first=True)
+    wrist_cam = find_elements(
+        root=robot_model.worldbody, tags="camera", attribs={"name": WRIST_CAMERA}, return_first=True
+    )
     if wrist_cam is None:
         raise ConfigError(f"the robot model has no camera {WRIST_CAMERA!r} to mount")
     wrist_pos = np.array(config.wrist_camera_pos_hand_m, dtype=np.float64)

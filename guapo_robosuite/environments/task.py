@@ -56,7 +56,7 @@ def prior_region(config: PegInHoleConfig, table_top_z: float) -> BoxRegion:
 
 def task_reward(config: PegInHoleConfig, success: bool, tip_world: FloatArray, S_u_hat: BoxRegion | None) -> float:
     """r(s) of ``config.reward_mode``: sparse (§IV-E, GUAPO) −1 per step, 0 on success; shaped (baselines)
-    −‖tip − μ̂_hole‖, 0 in Ŝ_u, 1 on success. The shaped reward needs Ŝ_u (:class:`EnvStateError` without)."""
+    −‖tip − μ̂_hole‖, 0 in Ŝ_u, 1 on success. The shaped reward needs Ŝ_u (else :class:`EnvStateError`)."""
     if config.reward_mode == "sparse":
         return 0.0 if success else -1.0
     if S_u_hat is None:
