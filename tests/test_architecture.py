@@ -14,7 +14,7 @@ interpreter that imports them without the package's ``__init__`` (which imports 
 
 Two rules of shape, read from the same sources: no module takes a private (``_name``) name of another module of the
 package, by import or as an attribute of an imported module; and no module is longer than
-:data:`MAX_MODULE_LINES` lines (one job per module), but those of :data:`LONG_MODULES_BEING_SPLIT`.
+:data:`MAX_MODULE_LINES` lines (one job per module), with no exception (:data:`LONG_MODULES_BEING_SPLIT` is empty).
 """
 
 from __future__ import annotations
@@ -261,12 +261,8 @@ def private_imports(sources: Mapping[str, tuple[str, bool]]) -> list[str]:
 
 #: The most lines a module of the package may have (one job per module; docs/design.md, "Architecture").
 MAX_MODULE_LINES = 400
-#: Modules still above :data:`MAX_MODULE_LINES`, each being split in its own branch: remove an entry once its split
-#: is merged (and the list with the last one).
-LONG_MODULES_BEING_SPLIT: frozenset[str] = frozenset({
-    "guapo_robosuite.config",  # the config base: its declarations and its CLI flags
-    "guapo_robosuite.demos.collection",  # scripted demo collection
-})
+#: Modules allowed above :data:`MAX_MODULE_LINES`: none (a long module is split, not listed).
+LONG_MODULES_BEING_SPLIT: frozenset[str] = frozenset()
 
 
 def long_modules(sources: Mapping[str, tuple[str, bool]], allowed: Iterable[str] = ()) -> list[str]:
