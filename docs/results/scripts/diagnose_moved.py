@@ -207,6 +207,8 @@ def plot_path(path: Path, series: dict[str, Any], title: str) -> None:
     hx, hy = s["S_u_half_mm"][:2]
     ax.add_patch(Rectangle((-hx, -hy), 2 * hx, 2 * hy, fill=False, ec="k", lw=1, ls="--", label="S_u"))
     ax.add_patch(Rectangle((-15, -15), 30, 30, fill=False, ec="0.5", lw=0.8, ls=":"))  # hole (30 mm square)
+    clear = 3.0  # (hole width − peg diameter) / 2, mm: the tip must be this close (x and y) to go in
+    ax.add_patch(Rectangle((-clear, -clear), 2 * clear, 2 * clear, fill=False, ec="m", lw=0.8))
     ax.plot(0, 0, "k+", ms=10)
     ax.plot(tip[~rl, 0], tip[~rl, 1], ".", color="tab:green", ms=2, label="π_MB acts")
     ax.plot(tip[rl, 0], tip[rl, 1], "-", color="tab:red", lw=0.5, alpha=0.7)
@@ -225,7 +227,7 @@ def plot_path(path: Path, series: dict[str, Any], title: str) -> None:
     ax.set_aspect("equal")
     ax.set_xlabel("tip x − opening x (mm, world)")
     ax.set_ylabel("tip y − opening y (mm, world)")
-    ax.set_title(f"{title}: top view (dotted: hole)", fontsize=9)
+    ax.set_title(f"{title}: top view (dotted: hole, magenta: ±3 mm)", fontsize=9)
     ax.legend(fontsize=6, loc="upper right")
     ts = np.array([x["t"] for x in steps])
     for i, (ax_name, col) in enumerate(zip("xyz", ("tab:red", "tab:green", "tab:blue"))):
@@ -234,7 +236,12 @@ def plot_path(path: Path, series: dict[str, Any], title: str) -> None:
             e = np.array([x["probe_mm"][i] for x in steps if "probe_mm" in x])
             bx.plot(ts[rl], e, ".", color=col, ms=1.2, alpha=0.6, label=f"probe d{ax_name}")
     bx.set_ylim(-80, 120)
-    bx.set_xlabel("step")
+    if len(steps) > 200:  # long (failed) episodes: the first 100 steps linear, the stall compressed
+        bx.set_xscale("symlog", linthresh=100)
+        bx.set_xlabel("step (linear to 100, log beyond)")
+    else:
+        bx.set_xlabel("step")
+    bx.set_xlim(0, len(steps))
     bx.set_ylabel("tip − opening (mm)")
     bx.set_title("true offset (lines) vs probe on π_RL's input (dots)", fontsize=9)
     bx.legend(fontsize=6, ncol=2)
@@ -249,7 +256,10 @@ def contact_sheet(path: Path, wrist: list, series: dict[str, Any], n: int = 8, s
     if not wrist:
         return
     by_t = {x["t"]: x for x in series["steps"]}
-    idx = np.unique(np.linspace(0, len(wrist) - 1, min(n, len(wrist))).round().astype(int))
+    # the first π_RL steps (where a working π_RL moves) and then a few spread over the rest of the stretch
+    early = [0, 1, 2, 4, 8, 16]
+    idx = np.unique(np.array([i for i in early if i < len(wrist)]
+                             + np.linspace(0, len(wrist) - 1, max(2, n - len(early))).round().astype(int).tolist()))
     tiles = []
     for i in idx:
         t, img = wrist[i]
@@ -264,6 +274,31 @@ def contact_sheet(path: Path, wrist: list, series: dict[str, Any], n: int = 8, s
     Image.fromarray(np.concatenate(tiles, axis=1)).save(path, optimize=True)
 
 
+def yaw_table(study: Path, jobs: list[str]) -> dict[str, Any]:
+    """Recorded moved-box outcomes of fixed-pose runs against |Δyaw| (new yaw − training yaw, folded to the box's
+    90° symmetry) and the lateral box displacement from the training pose: read from the job records, nothing run."""
+    import math
+
+    out: dict[str, Any] = {}
+    for job in jobs:
+        ck = sorted((study / "runs" / job / "run" / "checkpoints").iterdir())[-1]
+        bp = json.loads((ck / "state.json").read_text()).get("box_pose")
+        if bp is None:
+            continue
+        eps = json.loads((study / "jobs" / f"{job}.json").read_text())["result"]["moved"]["episodes"]
+        rows = []
+        for e in eps:
+            d = (e["box_yaw_rad"] - bp[3] + math.pi / 4) % (math.pi / 2) - math.pi / 4
+            rows.append((abs(d), math.hypot(e["box_pos_world"][0] - bp[0], e["box_pos_world"][1] - bp[1]), bool(e["success"])))
+        yb = {f"[{lo},{hi})": [sum(r[2] for r in rows if lo <= r[0] < hi), sum(lo <= r[0] < hi for r in rows)]
+              for lo, hi in ((0.0, 0.1), (0.1, 0.2), (0.2, 0.3), (0.3, 0.8))}
+        xb = {f"[{lo},{hi})": [sum(r[2] for r in rows if lo <= r[1] < hi), sum(lo <= r[1] < hi for r in rows)]
+              for lo, hi in ((0.0, 0.04), (0.04, 0.08), (0.08, 1.0))}
+        out[job] = {"train_box_pose": bp, "success_rate": sum(r[2] for r in rows) / len(rows),
+                    "successes_by_abs_dyaw_rad": yb, "successes_by_box_shift_m": xb}
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--study", default="/work/studies/paper5")
@@ -276,8 +311,10 @@ def main() -> None:
     ap.add_argument("--probe-frames", type=int, default=25)
     ap.add_argument("--probe-max-steps", type=int, default=25)
     ap.add_argument("--video-trial", type=int, default=None, help="a trial of the first run to write a GIF of")
-    ap.add_argument("--video-stride", type=int, default=20)
+    ap.add_argument("--video-stride", type=int, default=40)
     ap.add_argument("--horizon", type=int, default=1000)
+    ap.add_argument("--yaw-jobs", nargs="*", default=[f"guapo-seed{i}" for i in range(5)],
+                    help="fixed-pose jobs whose recorded moved-box outcomes are tabulated against the yaw change")
     args = ap.parse_args()
 
     import torch
@@ -292,6 +329,7 @@ def main() -> None:
     study = Path(args.study)
     ref = json.loads((study / "jobs" / f"{args.runs[0]}.json").read_text())["result"]["moved"]["episodes"]
     ref = {e["trial"]: e for e in ref}
+    (out / "yaw_table.json").write_text(json.dumps(yaw_table(study, args.yaw_jobs), indent=1))
     env = make_peg_in_hole(use_wrist_camera=True, horizon=args.horizon)
     probe = None
     overview: dict[str, Any] = {}
