@@ -1,13 +1,24 @@
-"""Shared fixtures. Env construction costs about a second, so one env serves a module where it can."""
+"""Shared fixtures. Env construction costs about a second, so one env serves a module where it can.
+
+The suite runs on two pytest-xdist workers (``addopts`` in pyproject.toml: ``--numprocesses auto``, which
+:func:`pytest_xdist_auto_num_workers` turns into 2, or 0 for a command line that names single tests).
+Every test works in its own ``tmp_path``; what is expensive to build and only read (the session's tiny study)
+is built once per run for all workers (:func:`shared_once`). ``-n 0`` or ``-p no:xdist`` runs it in one process.
+"""
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 
 os.environ.setdefault("MUJOCO_GL", "egl")
+# One OpenMP / MKL thread per process (torch's default is one per core): two workers, plus the subprocesses and pool
+# workers the tests start (they inherit this), would otherwise each run two threads on a two-core machine.
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("MKL_NUM_THREADS", "1")
 
-from collections.abc import Iterator  # noqa: E402
+from collections.abc import Callable, Iterator  # noqa: E402
 from pathlib import Path  # noqa: E402
 from typing import Any  # noqa: E402
 
@@ -16,6 +27,55 @@ import pytest  # noqa: E402
 
 import guapo_robosuite  # noqa: E402,F401  (registers PegInHole with robosuite and gymnasium)
 from guapo_robosuite.environments import PegInHole, make_peg_in_hole  # noqa: E402
+
+
+def pytest_addoption(parser: pytest.Parser, pluginmanager: pytest.PytestPluginManager) -> None:
+    """Without pytest-xdist (``-p no:xdist``), accept and ignore the ``--numprocesses`` / ``--dist`` of pyproject's
+    ``addopts``."""
+    if not pluginmanager.has_plugin("xdist"):
+        parser.addoption("--numprocesses", dest="numprocesses", default=None, help="(pytest-xdist not loaded)")
+        parser.addoption("--dist", dest="dist", default="no", help="(pytest-xdist not loaded)")
+
+
+@pytest.hookimpl(optionalhook=True)
+def pytest_xdist_auto_num_workers(config: pytest.Config) -> int | None:
+    """``--numprocesses auto`` (pyproject's ``addopts``): 2 workers, the suite being sized for two cores; none when
+    the command line names only single tests (``pytest tests/test_env.py::test_x`` runs in this process, without
+    the workers' start-up). ``PYTEST_XDIST_AUTO_NUM_WORKERS`` overrides it."""
+    if os.environ.get("PYTEST_XDIST_AUTO_NUM_WORKERS"):
+        return None  # xdist's own hook reads it
+    if config.args and all("::" in arg for arg in config.args):
+        return 0
+    return 2
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """The tests of the session's tiny study first (the longest build, :func:`tiny_study`), the others in their
+    order after them: under pytest-xdist the study starts at once and its tests spread over both workers."""
+    items.sort(key=lambda item: "tiny_study" not in getattr(item, "fixturenames", ()))
+
+
+def shared_once(tmp_path_factory: pytest.TempPathFactory, name: str, build: Callable[[Path], Any]) -> tuple[Path, Any]:
+    """``(DIR, build(DIR))`` made once per pytest run; ``build``'s result must be JSON (it is handed over as JSON).
+
+    In one process, DIR is a new temporary folder. Under pytest-xdist, the first worker that asks builds it in the
+    run's temporary root, shared by all workers, under a file lock; the others wait for it and read its result.
+    Users only read DIR (a test that changes it works on a copy).
+    """
+    if "PYTEST_XDIST_WORKER" not in os.environ:
+        out = tmp_path_factory.mktemp(name)
+        return out, json.loads(json.dumps(build(out)))
+    from filelock import FileLock
+
+    out = tmp_path_factory.getbasetemp().parent / f"shared-{name}"
+    result = out.with_name(out.name + ".json")
+    with FileLock(str(out) + ".lock"):
+        if not result.is_file():
+            if out.exists():  # left by a worker whose build failed
+                shutil.rmtree(out)
+            out.mkdir()
+            result.write_text(json.dumps(build(out)))
+    return out, json.loads(result.read_text())
 
 
 def drive_tip_to(env: PegInHole, target_world: np.ndarray, steps: int, gain: float = 0.8) -> dict:
@@ -70,15 +130,16 @@ TINY_STUDY_SEEDS = 1
 
 @pytest.fixture(scope="session")
 def tiny_study(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, Any]]:
-    """``reproduce("tiny", 1, DIR, workers=2)``, run once per pytest session: (DIR, the result dict).
+    """``reproduce("tiny", 1, DIR, workers=2)``, run once per pytest run (all xdist workers): (DIR, the result dict).
 
-    Shared by the end-to-end, CLI, file-permission and fault tests (about 80 s on two idle cores, so once, not once
-    per module). Tests only read it; a test that changes a study works on :func:`tiny_study_copy`.
+    Shared by the end-to-end, CLI, Ray and fault tests (about 80 s on two idle cores, so once, not once per module
+    or worker; :func:`shared_once`). Tests only read it; a test that changes a study works on :func:`tiny_study_copy`.
     """
     from guapo_robosuite.experiments.study import reproduce
 
-    out = tmp_path_factory.mktemp("tiny-study") / "study"
-    return out, reproduce("tiny", TINY_STUDY_SEEDS, out, workers=2, progress=False)
+    root, result = shared_once(tmp_path_factory, "tiny-study",
+                               lambda d: reproduce("tiny", TINY_STUDY_SEEDS, d / "study", workers=2, progress=False))
+    return root / "study", result
 
 
 @pytest.fixture

@@ -2,8 +2,9 @@
 started and stopped by this module, give the same outputs as the local process pool.
 
 Needs the optional extra (``pip install 'guapo_robosuite[ray]'``), which ``make install`` installs, so ``make test``
-runs it; without the extra it is skipped. The local study is the session's (conftest's ``tiny_study`` fixture runs it once
-per pytest session), so in the whole suite this adds one tiny study on Ray plus Ray's start (about 8 s)."""
+runs it; without the extra it is skipped. The local study is the session's (conftest's ``tiny_study`` fixture: made once
+per pytest run, for all xdist workers), so in the whole suite this adds one tiny study on Ray plus Ray's start (about
+8 s). The module's tests run on one pytest-xdist worker (``xdist_group``), so that one Ray instance at a time runs."""
 
 from __future__ import annotations
 
@@ -14,7 +15,7 @@ from typing import Any
 
 import pytest
 
-pytestmark = pytest.mark.ray
+pytestmark = [pytest.mark.ray, pytest.mark.xdist_group("ray")]
 ray = pytest.importorskip("ray", reason="Ray is an optional extra: pip install 'guapo_robosuite[ray]'")
 
 from guapo_robosuite.experiments.engines import WORKER_ENV  # noqa: E402
