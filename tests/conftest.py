@@ -50,9 +50,9 @@ def pytest_xdist_auto_num_workers(config: pytest.Config) -> int | None:
 
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
-    """The tests of the session's tiny study first (the longest build, :func:`tiny_study`), the others in their
+    """The tests of the session's tiny study first (the longest build, :func:`tiny_study_run`), the others in their
     order after them: under pytest-xdist the study starts at once and its tests spread over both workers."""
-    items.sort(key=lambda item: "tiny_study" not in getattr(item, "fixturenames", ()))
+    items.sort(key=lambda item: "tiny_study_run" not in getattr(item, "fixturenames", ()))
 
 
 def shared_once(tmp_path_factory: pytest.TempPathFactory, name: str, build: Callable[[Path], Any]) -> tuple[Path, Any]:
@@ -128,18 +128,54 @@ def vae_file(tmp_path_factory: pytest.TempPathFactory) -> str:
 TINY_STUDY_SEEDS = 1
 
 
+#: The command line of the session's tiny study.
+TINY_STUDY_ARGS = ("reproduce", "--preset", "tiny", "--seeds", str(TINY_STUDY_SEEDS), "--no-progress")
+
+
+def _run_tiny_study(root: Path) -> dict[str, Any]:
+    """``guapo reproduce --preset tiny --seeds 1 --out ROOT/study --no-progress`` through the console script's
+    ``main`` in this process, with the API's return value kept: its exit status, stdout and ``reproduce``'s dict."""
+    import contextlib
+    import io
+
+    import guapo_robosuite.experiments.study as study
+    import guapo_robosuite_cli
+
+    returned: list[dict[str, Any]] = []
+    real = study.reproduce
+
+    def spy(*args: Any, **kwargs: Any) -> dict[str, Any]:
+        returned.append(real(*args, **kwargs))
+        return returned[-1]
+
+    stdout = io.StringIO()
+    with pytest.MonkeyPatch.context() as mp, contextlib.redirect_stdout(stdout):
+        mp.setattr(study, "reproduce", spy)  # cmd_reproduce imports it from the package when it runs
+        status = guapo_robosuite_cli.main([*TINY_STUDY_ARGS, "--out", str(root / "study")])
+    assert len(returned) == 1, "guapo reproduce did not call experiments.study.reproduce once"
+    return {"exit_status": status, "stdout": stdout.getvalue(), "result": returned[0]}
+
+
 @pytest.fixture(scope="session")
-def tiny_study(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, Any]]:
-    """``reproduce("tiny", 1, DIR, workers=2)``, run once per pytest run (all xdist workers): (DIR, the result dict).
+def tiny_study_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, Any]]:
+    """The session's tiny study, ``guapo reproduce --preset tiny --seeds 1`` (workers=2, the CLI's default), run
+    once per pytest run for all xdist workers (:func:`shared_once`; about 80 s on two idle cores): (DIR, {exit_status,
+    stdout, result}), ``result`` being what ``experiments.study.reproduce`` returned to the CLI.
 
-    Shared by the end-to-end, CLI, Ray and fault tests (about 80 s on two idle cores, so once, not once per module
-    or worker; :func:`shared_once`). Tests only read it; a test that changes a study works on :func:`tiny_study_copy`.
+    One run serves the CLI's end-to-end check (test_cli.py) and the API's (:func:`tiny_study`). Tests only read DIR;
+    a test that changes a study works on :func:`tiny_study_copy`.
     """
-    from guapo_robosuite.experiments.study import reproduce
+    root, record = shared_once(tmp_path_factory, "tiny-study", _run_tiny_study)
+    return root / "study", record
 
-    root, result = shared_once(tmp_path_factory, "tiny-study",
-                               lambda d: reproduce("tiny", TINY_STUDY_SEEDS, d / "study", workers=2, progress=False))
-    return root / "study", result
+
+@pytest.fixture(scope="session")
+def tiny_study(tiny_study_run: tuple[Path, dict[str, Any]]) -> tuple[Path, dict[str, Any]]:
+    """``reproduce("tiny", 1, DIR, workers=2)`` of the session (:func:`tiny_study_run`): (DIR, its result dict).
+
+    Shared by the end-to-end, CLI, Ray and fault tests."""
+    out, record = tiny_study_run
+    return out, record["result"]
 
 
 @pytest.fixture

@@ -8,6 +8,7 @@ import json
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -126,14 +127,16 @@ def test_bench_train_runs_on_a_tiny_budget(tmp_path: Path) -> None:
     assert result["guapo"]["steps_per_s"] > 0
 
 
-def test_reproduce_runs_the_tiny_preset(tmp_path: Path) -> None:
-    """The CLI's one end-to-end study (the session's ``tiny_study`` fixture runs the API's): exit 0, seven rows."""
-    out = tmp_path / "study"
-    proc = guapo("reproduce", "--preset", "tiny", "--seeds", "1", "--out", str(out), "--no-progress")
-    assert proc.returncode == 0, proc.stderr
+def test_reproduce_runs_the_tiny_preset(tiny_study_run: tuple[Path, dict[str, Any]], tmp_path: Path) -> None:
+    """The CLI's end-to-end study: the session's tiny study is ``guapo reproduce --preset tiny --seeds 1`` (conftest's
+    ``tiny_study_run``: the console script's main, in the test process, the API's dict kept for test_study.py):
+    exit 0, the summary naming the folder, seven rows."""
+    out, run = tiny_study_run
+    assert run["exit_status"] == 0, run["stdout"]
+    assert run["stdout"].startswith(f"{out}: table.*") and "failed jobs" not in run["stdout"]
     rows = json.loads((out / "table.json").read_text())["rows"]
     assert [r["method"] for r in rows] == ["mb-perfect", "mb-dope", "mb-rand-perfect", "mb-rand-dope", "sac", "residual", "guapo"]
-    bad = guapo("reproduce", "--preset", "huge", "--out", str(out))
+    bad = guapo("reproduce", "--preset", "huge", "--out", str(tmp_path / "study"))
     assert bad.returncode == 2 and "invalid choice" in bad.stderr
 
 

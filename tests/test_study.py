@@ -1,9 +1,10 @@
 """``guapo reproduce`` (experiments/study/) on the tiny preset: every file, seven rows with CIs, resume,
 failure isolation, valid figure and videos; presets, seeds and statistics.
 
-The study itself runs once per pytest session (conftest's ``tiny_study`` fixture, one seed, shared with
-test_study_ray.py, test_cli.py, test_file_formats_permissions.py and test_fault_train.py), about 80 s on two idle
-cores; every test that changes a study works on a copy of its folder (``tiny_study_copy``). Intervals over several seeds
+The study itself runs once per pytest run, for all xdist workers (conftest's ``tiny_study_run``: ``guapo reproduce
+--preset tiny --seeds 1``, whose ``reproduce`` dict is the ``tiny_study`` fixture; one seed, shared with
+test_study_ray.py, test_cli.py and test_fault_train.py), about 80 s on two idle cores; every test that changes a study
+works on a copy of its folder (``tiny_study_copy``). Intervals over several seeds
 are checked on the report functions directly (:func:`test_table_of_three_seeds_has_student_t_intervals`).
 """
 
