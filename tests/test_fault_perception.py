@@ -30,6 +30,10 @@ TINY = PerceptionTrainingConfig(n_train_images=4, n_val_images=2, n_val_trials=0
                                 channels=8, n_stages=1, seed=7)
 
 
+#: The tests that read the module's :func:`interrupted` run, on one pytest-xdist worker so that it is made once.
+ON_THE_INTERRUPTED_RUNS_WORKER = pytest.mark.xdist_group("fault_perception_interrupted")
+
+
 class _Stop(Exception):
     """Stands for an interruption right after the first epoch's training state is written."""
 
@@ -134,6 +138,7 @@ def test_sigkill_then_resume_matches_an_uninterrupted_run(tmp_path: Path) -> Non
     _assert_same_weights(out, ref)
 
 
+@ON_THE_INTERRUPTED_RUNS_WORKER
 def test_resume_in_process_matches_an_uninterrupted_run(interrupted: Path, tmp_path: Path) -> None:
     out = _copy_run(interrupted, tmp_path / "resumed")
     figures = train_perception(TINY, out, progress=False, resume=True)
@@ -146,6 +151,7 @@ def test_resume_in_process_matches_an_uninterrupted_run(interrupted: Path, tmp_p
     _assert_same_weights(out, ref)
 
 
+@ON_THE_INTERRUPTED_RUNS_WORKER
 def test_resumed_rendering_continues_the_random_stream(interrupted: Path, tmp_path: Path) -> None:
     """A chunk rendered after a restart (new scene, saved generator state) equals the uninterrupted chunk, and the
     chunks together equal ``generate_dataset`` with the same seed (the data of earlier checkpoints)."""
@@ -175,6 +181,7 @@ def test_resumed_rendering_continues_the_random_stream(interrupted: Path, tmp_pa
     np.testing.assert_array_equal(data.visible, direct.visible)
 
 
+@ON_THE_INTERRUPTED_RUNS_WORKER
 def test_resume_with_another_config_is_refused_naming_the_fields(interrupted: Path, tmp_path: Path) -> None:
     out = _copy_run(interrupted, tmp_path / "other")
     with pytest.raises(ConfigError, match=r"epochs: saved 2 vs now 3.*lr: saved 0\.002 vs now 0\.001"):
@@ -199,6 +206,7 @@ def test_resume_with_another_config_is_refused_naming_the_fields(interrupted: Pa
     assert partial_state_dir(out).is_dir()  # nothing was discarded
 
 
+@ON_THE_INTERRUPTED_RUNS_WORKER
 @pytest.mark.parametrize(
     "victim, damage",
     [
@@ -219,6 +227,7 @@ def test_corrupt_partial_state_names_the_file(interrupted: Path, tmp_path: Path,
     assert not out.exists()
 
 
+@ON_THE_INTERRUPTED_RUNS_WORKER
 def test_tampered_training_state_fails_its_config_hash(interrupted: Path, tmp_path: Path) -> None:
     out = _copy_run(interrupted, tmp_path / "tampered")
     path = partial_state_dir(out) / TRAIN_STATE_FILE
@@ -229,6 +238,7 @@ def test_tampered_training_state_fails_its_config_hash(interrupted: Path, tmp_pa
         train_perception(TINY, out, progress=False, resume=True)
 
 
+@ON_THE_INTERRUPTED_RUNS_WORKER
 def test_without_resume_the_partial_state_is_discarded(interrupted: Path, tmp_path: Path) -> None:
     out = _copy_run(interrupted, tmp_path / "fresh")
     def stop(*args: object, **kwargs: object) -> None:

@@ -34,11 +34,28 @@ def rows(out: Path) -> list[dict[str, str]]:
         return [{k: v for k, v in r.items() if k not in WALL} for r in csv.DictReader(f)]
 
 
-@pytest.mark.parametrize("method", ["guapo", "sac", "residual"])
-def test_each_method_trains(method: str, vae_file: str, tmp_path: Path) -> None:
-    out = tmp_path / method
-    horizon = 120 if method == "guapo" else 40  # GUAPO's π_MB needs ~40 steps to bring the tip into Ŝ_u
-    result = train(small(vae_file, method=method, horizon=horizon), out, progress=False)
+#: GUAPO's horizon in the tests below: π_MB needs ~40 steps to bring the tip into Ŝ_u, and no insertion happens.
+GUAPO_HORIZON = 120
+#: The tests that read :func:`guapo_run`, on one pytest-xdist worker so that it is trained once.
+ON_THE_GUAPO_RUNS_WORKER = pytest.mark.xdist_group("training_guapo_run")
+
+
+@pytest.fixture(scope="module")
+def guapo_run(vae_file: str, tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict]:
+    """``small(method="guapo", horizon=120)`` (α held until the first success, the default), trained once for the
+    module: (its folder, train's result). test_each_method_trains[guapo] and the α test with the hold read it."""
+    out = tmp_path_factory.mktemp("guapo-run") / "guapo"
+    return out, train(small(vae_file, method="guapo", horizon=GUAPO_HORIZON), out, progress=False)
+
+
+@pytest.mark.parametrize("method", [pytest.param("guapo", marks=ON_THE_GUAPO_RUNS_WORKER), "sac", "residual"])
+def test_each_method_trains(method: str, vae_file: str, tmp_path: Path, request: pytest.FixtureRequest) -> None:
+    horizon = GUAPO_HORIZON if method == "guapo" else 40
+    if method == "guapo":
+        out, result = request.getfixturevalue("guapo_run")
+    else:
+        out = tmp_path / method
+        result = train(small(vae_file, method=method, horizon=horizon), out, progress=False)
     assert result["iterations"] == 2 and 2 <= result["env_steps"] <= 2 * 2 * horizon
     with open(out / "progress.csv") as f:
         table = list(csv.DictReader(f))
@@ -63,12 +80,18 @@ def test_each_method_trains(method: str, vae_file: str, tmp_path: Path) -> None:
         assert float(table[0]["rl_fraction"]) == 1.0
 
 
-@pytest.mark.parametrize("hold", [True, False])
-def test_alpha_stays_at_its_initial_value_until_the_first_success(hold: bool, vae_file: str, tmp_path: Path) -> None:
+@pytest.mark.parametrize("hold", [pytest.param(True, marks=ON_THE_GUAPO_RUNS_WORKER), False])
+def test_alpha_stays_at_its_initial_value_until_the_first_success(hold: bool, vae_file: str, tmp_path: Path,
+                                                                   request: pytest.FixtureRequest) -> None:
     """ent_coef_hold_until_success: no insertion in 120-step episodes, so α stays 0.1; SB3's default tuning moves it."""
-    cfg = small(vae_file, ent_coef_hold_until_success=hold, horizon=120)
-    train(cfg, tmp_path / "run", progress=False)
-    optim = torch.load(resolve_checkpoint(tmp_path / "run") / "optim.pt", weights_only=True)
+    cfg = small(vae_file, ent_coef_hold_until_success=hold, horizon=GUAPO_HORIZON)
+    if hold:  # the default: the run of test_each_method_trains[guapo]
+        assert cfg == small(vae_file, method="guapo", horizon=GUAPO_HORIZON)
+        run = request.getfixturevalue("guapo_run")[0]
+    else:
+        run = tmp_path / "run"
+        train(cfg, run, progress=False)
+    optim = torch.load(resolve_checkpoint(run) / "optim.pt", weights_only=True)
     alpha = float(torch.exp(optim["log_ent_coef"]).item())
     assert (alpha == pytest.approx(0.1, rel=1e-6)) == hold, alpha
 
