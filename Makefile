@@ -33,6 +33,8 @@ lint: install
 	$(BIN)/ruff check guapo_robosuite guapo_robosuite_cli tests
 	$(BIN)/mypy guapo_robosuite guapo_robosuite_cli
 
+# pytest runs the tests not marked slow on 2 pytest-xdist workers (addopts in pyproject.toml; the session's tiny
+# study is made once for both, tests/conftest.py). `pytest -n 0` runs them in one process, `pytest -m slow` the slow ones.
 test: lint
 	$(BIN)/pytest
 
