@@ -25,7 +25,12 @@ from typing import Any  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-import guapo_robosuite  # noqa: E402,F401  (registers PegInHole with robosuite and gymnasium)
+from guapo_robosuite_cli import import_quietly  # noqa: E402
+
+# robosuite and guapo_robosuite (which registers PegInHole with robosuite and gymnasium), without robosuite's
+# import-time warnings: pytest-xdist's controller would print them after the summary
+import_quietly()
+
 from guapo_robosuite.environments import PegInHole, make_peg_in_hole  # noqa: E402
 
 
