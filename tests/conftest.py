@@ -1,21 +1,86 @@
-"""Shared fixtures. Env construction costs about a second, so one env serves a module where it can."""
+"""Shared fixtures. Env construction costs about a second, so one env serves a module where it can.
+
+The suite runs on two pytest-xdist workers (``addopts`` in pyproject.toml: ``--numprocesses auto``, which
+:func:`pytest_xdist_auto_num_workers` turns into 2, or 0 for a command line that names single tests).
+Every test works in its own ``tmp_path``; what is expensive to build and only read (the session's tiny study)
+is built once per run for all workers (:func:`shared_once`). ``-n 0`` or ``-p no:xdist`` runs it in one process.
+"""
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 
 os.environ.setdefault("MUJOCO_GL", "egl")
+# One OpenMP / MKL thread per process (torch's default is one per core): two workers, plus the subprocesses and pool
+# workers the tests start (they inherit this), would otherwise each run two threads on a two-core machine.
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("MKL_NUM_THREADS", "1")
 
-from collections.abc import Iterator  # noqa: E402
+from collections.abc import Callable, Iterator  # noqa: E402
 from pathlib import Path  # noqa: E402
 from typing import Any  # noqa: E402
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-import guapo_robosuite  # noqa: E402,F401  (registers PegInHole with robosuite and gymnasium)
+from guapo_robosuite_cli import import_quietly  # noqa: E402
+
+# robosuite and guapo_robosuite (which registers PegInHole with robosuite and gymnasium), without robosuite's
+# import-time warnings: pytest-xdist's controller would print them after the summary
+import_quietly()
+
 from guapo_robosuite.environments import PegInHole, make_peg_in_hole  # noqa: E402
+
+
+def pytest_addoption(parser: pytest.Parser, pluginmanager: pytest.PytestPluginManager) -> None:
+    """Without pytest-xdist (``-p no:xdist``), accept and ignore the ``--numprocesses`` / ``--dist`` of pyproject's
+    ``addopts``."""
+    if not pluginmanager.has_plugin("xdist"):
+        parser.addoption("--numprocesses", dest="numprocesses", default=None, help="(pytest-xdist not loaded)")
+        parser.addoption("--dist", dest="dist", default="no", help="(pytest-xdist not loaded)")
+
+
+@pytest.hookimpl(optionalhook=True)
+def pytest_xdist_auto_num_workers(config: pytest.Config) -> int | None:
+    """``--numprocesses auto`` (pyproject's ``addopts``): 2 workers, the suite being sized for two cores; none when
+    the command line names only single tests (``pytest tests/test_env.py::test_x`` runs in this process, without
+    the workers' start-up). ``PYTEST_XDIST_AUTO_NUM_WORKERS`` overrides it."""
+    if os.environ.get("PYTEST_XDIST_AUTO_NUM_WORKERS"):
+        return None  # xdist's own hook reads it
+    if config.args and all("::" in arg for arg in config.args):
+        return 0
+    return 2
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """The tests of the session's tiny study first (the longest build, :func:`tiny_study_run`), the others in their
+    order after them: under pytest-xdist the study starts at once and its tests spread over both workers."""
+    items.sort(key=lambda item: "tiny_study_run" not in getattr(item, "fixturenames", ()))
+
+
+def shared_once(tmp_path_factory: pytest.TempPathFactory, name: str, build: Callable[[Path], Any]) -> tuple[Path, Any]:
+    """``(DIR, build(DIR))`` made once per pytest run; ``build``'s result must be JSON (it is handed over as JSON).
+
+    In one process, DIR is a new temporary folder. Under pytest-xdist, the first worker that asks builds it in the
+    run's temporary root, shared by all workers, under a file lock; the others wait for it and read its result.
+    Users only read DIR (a test that changes it works on a copy).
+    """
+    if "PYTEST_XDIST_WORKER" not in os.environ:
+        out = tmp_path_factory.mktemp(name)
+        return out, json.loads(json.dumps(build(out)))
+    from filelock import FileLock
+
+    out = tmp_path_factory.getbasetemp().parent / f"shared-{name}"
+    result = out.with_name(out.name + ".json")
+    with FileLock(str(out) + ".lock"):
+        if not result.is_file():
+            if out.exists():  # left by a worker whose build failed
+                shutil.rmtree(out)
+            out.mkdir()
+            result.write_text(json.dumps(build(out)))
+    return out, json.loads(result.read_text())
 
 
 def drive_tip_to(env: PegInHole, target_world: np.ndarray, steps: int, gain: float = 0.8) -> dict:
@@ -68,17 +133,54 @@ def vae_file(tmp_path_factory: pytest.TempPathFactory) -> str:
 TINY_STUDY_SEEDS = 1
 
 
+#: The command line of the session's tiny study.
+TINY_STUDY_ARGS = ("reproduce", "--preset", "tiny", "--seeds", str(TINY_STUDY_SEEDS), "--no-progress")
+
+
+def _run_tiny_study(root: Path) -> dict[str, Any]:
+    """``guapo reproduce --preset tiny --seeds 1 --out ROOT/study --no-progress`` through the console script's
+    ``main`` in this process, with the API's return value kept: its exit status, stdout and ``reproduce``'s dict."""
+    import contextlib
+    import io
+
+    import guapo_robosuite.experiments.study as study
+    import guapo_robosuite_cli
+
+    returned: list[dict[str, Any]] = []
+    real = study.reproduce
+
+    def spy(*args: Any, **kwargs: Any) -> dict[str, Any]:
+        returned.append(real(*args, **kwargs))
+        return returned[-1]
+
+    stdout = io.StringIO()
+    with pytest.MonkeyPatch.context() as mp, contextlib.redirect_stdout(stdout):
+        mp.setattr(study, "reproduce", spy)  # cmd_reproduce imports it from the package when it runs
+        status = guapo_robosuite_cli.main([*TINY_STUDY_ARGS, "--out", str(root / "study")])
+    assert len(returned) == 1, "guapo reproduce did not call experiments.study.reproduce once"
+    return {"exit_status": status, "stdout": stdout.getvalue(), "result": returned[0]}
+
+
 @pytest.fixture(scope="session")
-def tiny_study(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, Any]]:
-    """``reproduce("tiny", 1, DIR, workers=2)``, run once per pytest session: (DIR, the result dict).
+def tiny_study_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, Any]]:
+    """The session's tiny study, ``guapo reproduce --preset tiny --seeds 1`` (workers=2, the CLI's default), run
+    once per pytest run for all xdist workers (:func:`shared_once`; about 80 s on two idle cores): (DIR, {exit_status,
+    stdout, result}), ``result`` being what ``experiments.study.reproduce`` returned to the CLI.
 
-    Shared by the end-to-end, CLI, file-permission and fault tests (about 80 s on two idle cores, so once, not once
-    per module). Tests only read it; a test that changes a study works on :func:`tiny_study_copy`.
+    One run serves the CLI's end-to-end check (test_cli.py) and the API's (:func:`tiny_study`). Tests only read DIR;
+    a test that changes a study works on :func:`tiny_study_copy`.
     """
-    from guapo_robosuite.experiments.study import reproduce
+    root, record = shared_once(tmp_path_factory, "tiny-study", _run_tiny_study)
+    return root / "study", record
 
-    out = tmp_path_factory.mktemp("tiny-study") / "study"
-    return out, reproduce("tiny", TINY_STUDY_SEEDS, out, workers=2, progress=False)
+
+@pytest.fixture(scope="session")
+def tiny_study(tiny_study_run: tuple[Path, dict[str, Any]]) -> tuple[Path, dict[str, Any]]:
+    """``reproduce("tiny", 1, DIR, workers=2)`` of the session (:func:`tiny_study_run`): (DIR, its result dict).
+
+    Shared by the end-to-end, CLI, Ray and fault tests."""
+    out, record = tiny_study_run
+    return out, record["result"]
 
 
 @pytest.fixture
