@@ -10,17 +10,33 @@ export PYOPENGL_PLATFORM ?= egl
 
 install: $(VENV)/.installed
 
+# The venv is made by the standard library's venv (so it has pip) and filled by uv, installed into it from the
+# package index: uv resolves the same pins as pip and installs them several times faster (a fresh install here:
+# about 35 s against 3 min). uv does not read pip's configuration, so pip's find-links (where a machine keeps local
+# wheels, such as the CPU torch wheel) are passed on; `make install INSTALLER=pip` uses pip throughout instead.
 # torch is pinned to the CPU wheel this kind of machine keeps on disk; an unpinned torch would pull a
 # multi-GB CUDA build. robosuite depends on opencv-python (GUI build); it and opencv-python-headless
 # share the cv2 package folder, so the GUI wheel is removed and the headless one reinstalled over it.
-# The ray extra (about 30 s and 0.4 GB more) is installed so that tests/test_study_ray.py runs in `make test`.
+# The ray extra (about 0.4 GB) is installed so that tests/test_study_ray.py runs in `make test`.
+INSTALLER ?= uv
+ifeq ($(INSTALLER),uv)
+FIND_LINKS = $(foreach d,$(sort $(shell $(PYTHON) -m pip config list 2>/dev/null | sed -n "s/.*find-links='\(.*\)'/\1/p")),--find-links $(d))
+PIP_INSTALL = $(BIN)/uv pip install -q --python $(BIN)/python $(FIND_LINKS)
+PIP_UNINSTALL = $(BIN)/uv pip uninstall -q --python $(BIN)/python
+REINSTALL = --reinstall
+else
+PIP_INSTALL = $(BIN)/pip install -q
+PIP_UNINSTALL = $(BIN)/pip uninstall -y -q
+REINSTALL = --force-reinstall
+endif
+
 $(VENV)/.installed: setup.cfg pyproject.toml
 	$(PYTHON) -m venv $(VENV)
-	$(BIN)/pip install -q --upgrade pip
-	$(BIN)/pip install -q torch==2.13.0
-	$(BIN)/pip install -q -e ".[dev,ray]"
-	$(BIN)/pip uninstall -y -q opencv-python || true
-	$(BIN)/pip install -q --force-reinstall --no-deps "opencv-python-headless==$$($(BIN)/python -c 'import importlib.metadata as m; print(m.version("opencv-python-headless"))')"
+	$(if $(filter uv,$(INSTALLER)),$(BIN)/pip install -q uv,$(BIN)/pip install -q --upgrade pip)
+	$(PIP_INSTALL) torch==2.13.0
+	$(PIP_INSTALL) -e ".[dev,ray]"
+	$(PIP_UNINSTALL) opencv-python || true
+	$(PIP_INSTALL) $(REINSTALL) --no-deps "opencv-python-headless==$$($(BIN)/python -c 'import importlib.metadata as m; print(m.version("opencv-python-headless"))')"
 	$(BIN)/python -c "import cv2, numpy as np; ok, _ = cv2.imencode('.png', np.zeros((4, 4, 3), np.uint8)); assert ok; print('cv2', cv2.__version__, 'headless OK')"
 	touch $@
 

@@ -7,11 +7,13 @@ import configparser
 import json
 import subprocess
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import pytest
 
+import guapo_robosuite_cli
 from guapo_robosuite.cli import build_parser, main
 from guapo_robosuite.cli.flag_names import name_flags
 from guapo_robosuite.cli.parsing import DefaultsHelpFormatter
@@ -21,13 +23,29 @@ REPO = Path(__file__).resolve().parents[1]
 ROBOSUITE_IMPORT_WARNINGS = ("[robosuite WARNING]", "private macro file", "robosuite_models", "mink")
 
 
-def guapo(*args: str, env: dict[str, str] | None = None) -> subprocess.CompletedProcess[str]:
-    """``guapo ARGS`` as the console script runs it (its launcher module, so no reinstall is needed)."""
-    return subprocess.run([sys.executable, "-m", "guapo_robosuite_cli", *args], capture_output=True, text=True,
-                          timeout=600, env=env)
+Guapo = Callable[..., subprocess.CompletedProcess]
 
 
-def test_evaluate_writes_the_documented_json(tmp_path: Path) -> None:
+@pytest.fixture
+def guapo(capsys: pytest.CaptureFixture[str]) -> Guapo:
+    """``guapo ARGS``, run by the console script's ``main`` (``guapo_robosuite_cli:main``) in this process: its exit
+    status (argparse's usage errors included) and what it printed, as a CompletedProcess. The launcher itself, as a
+    new process, is tested by :func:`test_the_console_script_prints_no_robosuite_warnings`; a new interpreter per
+    command would add its imports (about 5 s) to every call."""
+
+    def run(*args: str) -> subprocess.CompletedProcess[str]:
+        capsys.readouterr()
+        try:
+            status = guapo_robosuite_cli.main(list(args))
+        except SystemExit as exc:  # argparse: usage errors (2) and --help (0)
+            status = exc.code if isinstance(exc.code, int) else 1
+        captured = capsys.readouterr()
+        return subprocess.CompletedProcess(["guapo", *args], status, captured.out, captured.err)
+
+    return run
+
+
+def test_evaluate_writes_the_documented_json(guapo: Guapo, tmp_path: Path) -> None:
     out = tmp_path / "eval.json"
     proc = guapo("evaluate", "--method", "mb-perfect", "--trials", "2", "--seed", "0", "--json", str(out), "--no-progress")
     assert proc.returncode == 0, proc.stderr
@@ -52,14 +70,14 @@ def test_evaluate_writes_the_documented_json(tmp_path: Path) -> None:
         (["frobnicate"], "invalid choice"),
     ],
 )
-def test_usage_errors_exit_2_without_traceback(args: list[str], fragment: str) -> None:
+def test_usage_errors_exit_2_without_traceback(guapo: Guapo, args: list[str], fragment: str) -> None:
     proc = guapo(*args)
     assert proc.returncode == 2
     assert fragment in proc.stderr
     assert "Traceback" not in proc.stderr
 
 
-def test_bench_env_runs_on_a_tiny_budget(tmp_path: Path) -> None:
+def test_bench_env_runs_on_a_tiny_budget(guapo: Guapo, tmp_path: Path) -> None:
     out = tmp_path / "bench.json"
     proc = guapo("dev", "bench", "env", "--steps", "5", "--skip-stock-path", "--json", str(out))
     assert proc.returncode == 0, proc.stderr
@@ -70,7 +88,7 @@ def test_bench_env_runs_on_a_tiny_budget(tmp_path: Path) -> None:
     )
 
 
-def test_collect_train_vae_train_and_evaluate_a_learned_method(tmp_path: Path) -> None:
+def test_collect_train_vae_train_and_evaluate_a_learned_method(guapo: Guapo, tmp_path: Path) -> None:
     demos, vae, run, ev = tmp_path / "d.hdf5", tmp_path / "vae.pt", tmp_path / "run", tmp_path / "ev.json"
     proc = guapo("collect", "--episodes", "2", "--out", str(demos), "--horizon", "30")
     assert proc.returncode == 0, proc.stderr
@@ -108,7 +126,7 @@ def test_collect_train_vae_train_and_evaluate_a_learned_method(tmp_path: Path) -
     assert not_a_run.returncode == 2 and "Traceback" not in not_a_run.stderr
 
 
-def test_train_perception_on_a_tiny_budget(tmp_path: Path) -> None:
+def test_train_perception_on_a_tiny_budget(guapo: Guapo, tmp_path: Path) -> None:
     out = tmp_path / "w.pt"
     proc = guapo("train-perception", "--out", str(out), "--images", "4", "--epochs", "1", "--val-images", "2",
                  "--val-trials", "1")
@@ -119,7 +137,7 @@ def test_train_perception_on_a_tiny_budget(tmp_path: Path) -> None:
     assert again.returncode == 2 and "exists" in again.stderr
 
 
-def test_bench_train_runs_on_a_tiny_budget(tmp_path: Path) -> None:
+def test_bench_train_runs_on_a_tiny_budget(guapo: Guapo, tmp_path: Path) -> None:
     out = tmp_path / "bench_train.json"
     proc = guapo("dev", "bench", "train", "--steps", "20", "--skip-naive", "--json", str(out))
     assert proc.returncode == 0, proc.stderr
@@ -127,7 +145,7 @@ def test_bench_train_runs_on_a_tiny_budget(tmp_path: Path) -> None:
     assert result["guapo"]["steps_per_s"] > 0
 
 
-def test_reproduce_runs_the_tiny_preset(tiny_study_run: tuple[Path, dict[str, Any]], tmp_path: Path) -> None:
+def test_reproduce_runs_the_tiny_preset(guapo: Guapo, tiny_study_run: tuple[Path, dict[str, Any]], tmp_path: Path) -> None:
     """The CLI's end-to-end study: the session's tiny study is ``guapo reproduce --preset tiny --seeds 1`` (conftest's
     ``tiny_study_run``: the console script's main, in the test process, the API's dict kept for test_study.py):
     exit 0, the summary naming the folder, seven rows."""
@@ -140,7 +158,7 @@ def test_reproduce_runs_the_tiny_preset(tiny_study_run: tuple[Path, dict[str, An
     assert bad.returncode == 2 and "invalid choice" in bad.stderr
 
 
-def test_reproduce_on_a_finished_study_resumes_every_job_and_changes_no_result(tiny_study_copy: Path) -> None:
+def test_reproduce_on_a_finished_study_resumes_every_job_and_changes_no_result(guapo: Guapo, tiny_study_copy: Path) -> None:
     out = tiny_study_copy
     records = {p.name: p.read_bytes() for p in (out / "jobs").iterdir()}
     table = (out / "table.json").read_bytes()
@@ -151,7 +169,7 @@ def test_reproduce_on_a_finished_study_resumes_every_job_and_changes_no_result(t
     assert {p.name: p.read_bytes() for p in (out / "jobs").iterdir()} == records and (out / "table.json").read_bytes() == table
 
 
-def test_explore_runs_on_a_tiny_budget_and_reports_its_settings(tmp_path: Path) -> None:
+def test_explore_runs_on_a_tiny_budget_and_reports_its_settings(guapo: Guapo, tmp_path: Path) -> None:
     out = tmp_path / "explore.json"
     proc = guapo("dev", "explore", "--episodes", "2", "--horizon", "40", "--seed", "3", "--rl-action-scale", "0.4", "--json", str(out))
     assert proc.returncode == 0, proc.stderr

@@ -130,7 +130,7 @@ def train(
     old_threads = torch.get_num_threads()
     old_det = torch.are_deterministic_algorithms_enabled()
     torch.set_num_threads(config.torch_threads)
-    torch.use_deterministic_algorithms(True)
+    set_deterministic_kernels(True)
     genv = make_env(config, encoder)
     try:
         hooks.on_env_made(genv)
@@ -138,7 +138,21 @@ def train(
     finally:
         genv.close()
         torch.set_num_threads(old_threads)
-        torch.use_deterministic_algorithms(old_det)
+        set_deterministic_kernels(old_det)
+
+
+def set_deterministic_kernels(mode: bool) -> None:
+    """Turn torch's deterministic kernels on or off: the flag that ``torch.use_deterministic_algorithms`` sets.
+
+    The public call also sets TorchInductor's ``deterministic`` option, and so imports ``torch._inductor`` and
+    ``torch._dynamo`` (about 2 s of every training process's start here). Nothing here compiles a model, so only
+    the kernels' flag is set, through the setter the public call ends in; a torch without it gets the public call.
+    """
+    setter = getattr(torch._C, "_set_deterministic_algorithms", None)
+    if setter is None:
+        torch.use_deterministic_algorithms(mode)
+    else:
+        setter(mode, warn_only=False)
 
 
 def _run(
