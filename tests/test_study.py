@@ -304,14 +304,32 @@ def test_a_finished_job_trained_with_another_train_config_is_refused(tiny_study_
     assert {p: p.stat().st_mtime_ns for p in (out / "jobs").iterdir()} == before  # nothing was rerun or lost
 
 
-def test_a_variant_row_is_added_to_a_finished_study_and_trained_with_its_changes(tiny_study_copy: Path) -> None:
-    """``variants=("guapo-paper-sac",)`` on a finished folder: only the variant's jobs run; its row follows
-    GUAPO's in every report, with GUAPO's paper numbers, trained with the paper's SAC exploration."""
-    out = tiny_study_copy
+#: The variant rows :func:`study_with_variants` adds, in this order.
+VARIANTS = ("guapo-paper-sac", "guapo-moving-box")
+
+
+@pytest.fixture(scope="module")
+def study_with_variants(tiny_study: TinyStudy, tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, Any],
+                                                                                                    dict[str, bytes]]:
+    """A copy of the session's finished tiny study, both variant rows then added by one ``reproduce(...,
+    variants=VARIANTS)`` call: (DIR, its result, the job records as they were before)."""
+    import shutil
+
+    out = tmp_path_factory.mktemp("variants") / "study"
+    shutil.copytree(tiny_study[0], out)
     before = {p.name: p.read_bytes() for p in (out / "jobs").iterdir()}
-    result = reproduce("tiny", SEEDS, out, workers=2, progress=False, variants=("guapo-paper-sac",))
+    result = reproduce("tiny", SEEDS, out, workers=2, progress=False, variants=VARIANTS)
+    return out, result, before
+
+
+def test_a_variant_row_is_added_to_a_finished_study_and_trained_with_its_changes(
+        study_with_variants: tuple[Path, dict[str, Any], dict[str, bytes]]) -> None:
+    """``variants=("guapo-paper-sac", ...)`` on a finished folder: only the variants' jobs run; their rows follow
+    GUAPO's in every report, in the order given, with GUAPO's paper numbers; ``guapo-paper-sac`` is trained with
+    the paper's SAC exploration."""
+    out, result, before = study_with_variants
     assert {j for j, s in result["jobs"].items() if s != "resumed"} == {
-        "guapo-paper-sac-seed0", "generalisation-guapo-paper-sac-seed0"}
+        job for v in VARIANTS for job in (f"{v}-seed0", f"generalisation-{v}-seed0")}
     assert result["failed"] == [] and all((out / "jobs" / n).read_bytes() == b for n, b in before.items())
     config = load(out / "jobs" / "guapo-paper-sac-seed0.json")["result"]["train_config"]
     default = load(out / "jobs" / "guapo-seed0.json")["result"]["train_config"]
@@ -322,14 +340,15 @@ def test_a_variant_row_is_added_to_a_finished_study_and_trained_with_its_changes
     assert {k for k in config["sac"] if config["sac"][k] != default["sac"][k]} == {
         "exploration_noise", "ent_coef_hold_until_success"}
     table = load(out / "table.json")
-    assert [r["method"] for r in table["rows"]] == [*ALL_METHODS, "guapo-paper-sac"]
-    assert table["rows"][-1]["paper"] == table["rows"][-2]["paper"] and table["rows"][-1]["n_seeds"] == SEEDS
+    assert [r["method"] for r in table["rows"]] == [*ALL_METHODS, *VARIANTS]
+    guapo_row = table["rows"][len(ALL_METHODS) - 1]
+    assert all(r["paper"] == guapo_row["paper"] and r["n_seeds"] == SEEDS for r in table["rows"][len(ALL_METHODS):])
     assert "GUAPO (paper's SAC noise)" in (out / "table.md").read_text()
     gen = [r["method"] for r in load(out / "generalisation.json")["rows"]]
-    assert gen[-3:] == ["guapo-paper-sac"] * 3
-    assert [r["method"] for r in load(out / "diagnostics.json")["rows"]][-1] == "guapo-paper-sac"
+    assert gen[-6:] == [VARIANTS[0]] * 3 + [VARIANTS[1]] * 3
+    assert [r["method"] for r in load(out / "diagnostics.json")["rows"]][-2:] == list(VARIANTS)
     manifest = load(out / "manifest.json")
-    assert manifest["variants"] == ["guapo-paper-sac"]
+    assert manifest["variants"] == list(VARIANTS)
     assert manifest["jobs"]["guapo-paper-sac-seed0"]["git_commit"] == manifest["driver_runs"][-1]["git_commit"]
 
 
@@ -348,11 +367,10 @@ def test_variants_are_checked_and_planned_after_guapo_and_before_the_baselines()
 
 
 def test_the_moving_box_variant_trains_on_a_new_pose_every_episode_and_is_measured_on_new_poses(
-        tiny_study_copy: Path) -> None:
+        study_with_variants: tuple[Path, dict[str, Any], dict[str, bytes]]) -> None:
     """``guapo-moving-box`` (issue: GUAPO on box poses it never trained on): ``box_placement="random"`` in its
     training config, and, having no training pose, its Table I cell measured on moved boxes with perception."""
-    out = tiny_study_copy
-    result = reproduce("tiny", SEEDS, out, workers=2, progress=False, variants=("guapo-moving-box",))
+    out, result, _ = study_with_variants
     assert result["failed"] == []
     record = load(out / "jobs" / "guapo-moving-box-seed0.json")["result"]
     default = load(out / "jobs" / "guapo-seed0.json")["result"]
