@@ -14,6 +14,9 @@ install: $(VENV)/.installed
 # package index: uv resolves the same pins as pip and installs them several times faster (a fresh install here:
 # about 35 s against 3 min). uv does not read pip's configuration, so pip's find-links (where a machine keeps local
 # wheels, such as the CPU torch wheel) are passed on; `make install INSTALLER=pip` uses pip throughout instead.
+# Both write the installed modules' bytecode (pip by default, uv with --compile-bytecode), and compileall writes the
+# package's and the tests': where PYTHONDONTWRITEBYTECODE is set, as on these machines, no process would cache it,
+# and each of the suite's processes would compile torch, robosuite and SB3 from source again (about 5 s each).
 # torch is pinned to the CPU wheel this kind of machine keeps on disk; an unpinned torch would pull a
 # multi-GB CUDA build. robosuite depends on opencv-python (GUI build); it and opencv-python-headless
 # share the cv2 package folder, so the GUI wheel is removed and the headless one reinstalled over it.
@@ -21,7 +24,7 @@ install: $(VENV)/.installed
 INSTALLER ?= uv
 ifeq ($(INSTALLER),uv)
 FIND_LINKS = $(foreach d,$(sort $(shell $(PYTHON) -m pip config list 2>/dev/null | sed -n "s/.*find-links='\(.*\)'/\1/p")),--find-links $(d))
-PIP_INSTALL = $(BIN)/uv pip install -q --python $(BIN)/python $(FIND_LINKS)
+PIP_INSTALL = $(BIN)/uv pip install -q --compile-bytecode --python $(BIN)/python $(FIND_LINKS)
 PIP_UNINSTALL = $(BIN)/uv pip uninstall -q --python $(BIN)/python
 REINSTALL = --reinstall
 else
@@ -37,6 +40,7 @@ $(VENV)/.installed: setup.cfg pyproject.toml
 	$(PIP_INSTALL) -e ".[dev,ray]"
 	$(PIP_UNINSTALL) opencv-python || true
 	$(PIP_INSTALL) $(REINSTALL) --no-deps "opencv-python-headless==$$($(BIN)/python -c 'import importlib.metadata as m; print(m.version("opencv-python-headless"))')"
+	$(BIN)/python -m compileall -q guapo_robosuite guapo_robosuite_cli tests
 	$(BIN)/python -c "import cv2, numpy as np; ok, _ = cv2.imencode('.png', np.zeros((4, 4, 3), np.uint8)); assert ok; print('cv2', cv2.__version__, 'headless OK')"
 	touch $@
 
