@@ -288,6 +288,8 @@ def test_robosuite_camera_arguments_keep_their_meaning() -> None:
         obs = env.reset()
         assert [k for k in obs if k.endswith(("_image", "_depth"))] == [f"{WRIST_CAMERA}_image"]
         assert list(env._renderers._renderers) == [(WRIST_CAMERA, 64, 64, True)]  # no other camera is rendered
+        context = env.sim._render_context_offscreen
+        assert not context.made  # robosuite's own render context: made only when something renders through it
     finally:
         env.close_renderers()
         env.close()
@@ -308,6 +310,23 @@ def test_robosuite_camera_arguments_keep_their_meaning() -> None:
 # ------------------------------------------------------------------------------------------------
 # 8. the estimate observation
 # ------------------------------------------------------------------------------------------------
+def test_robosuites_sim_render_draws_the_scene_between_the_envs_own_frames() -> None:
+    """``env.sim.render`` (robosuite's off-screen context, made on first use) draws the scene, also after the env's
+    wrist renderer, with its own GL context, has drawn a frame; robosuite's geom groups (visual meshes, no collision
+    meshes) hold, and the env's frames are unchanged by it."""
+    env = robosuite.make("PegInHole", robots="Panda", horizon=4, seed=0)
+    try:
+        wrist = env.reset()[f"{WRIST_CAMERA}_image"]
+        first = env.sim.render(64, 48, camera_name="frontview")
+        assert env.sim._render_context_offscreen.made and first.shape == (48, 64, 3) and first.std() > 10
+        assert env.sim._render_context_offscreen.vopt.geomgroup[0] == 0  # robosuite's render_collision_mesh=False
+        assert np.array_equal(env.render_wrist(), wrist)  # the wrist frame is drawn in its own context as before
+        assert np.array_equal(env.sim.render(64, 48, camera_name="frontview"), first)
+    finally:
+        env.close_renderers()
+        env.close()
+
+
 def test_estimate_observation_is_opt_in_and_holds_the_envs_estimate() -> None:
     env = robosuite.make("PegInHole", robots="Panda", horizon=3, use_wrist_camera=False, seed=0,
                          estimate_observation=True, S_u_hat_source="simulated_perception")

@@ -38,6 +38,7 @@ from guapo_robosuite.environments import estimates
 from guapo_robosuite.environments.arguments import check_flags, settle_arguments
 from guapo_robosuite.environments.cameras import CameraObs, camera_observables, check_camera_names
 from guapo_robosuite.environments.config import PegInHoleConfig
+from guapo_robosuite.environments.rendering import DeferredRenderContext
 from guapo_robosuite.environments.reset import (
     pin_orientation_goal,
     place_box_away_from_start,
@@ -214,6 +215,8 @@ class PegInHole(CameraViews, ManipulationEnv):
         self.sim.forward()
 
     def _reset_internal(self) -> None:
+        if self.has_offscreen_renderer and self.sim._render_context_offscreen is None:
+            self.sim._render_context_offscreen = DeferredRenderContext(self.sim, self.render_gpu_device_id)
         super()._reset_internal()
         c = self.config
         self.sim.forward()

@@ -11,6 +11,8 @@ other cameras a user names (``camera_names``). Every frame is top row first (Ope
 
 from __future__ import annotations
 
+from typing import Any
+
 import mujoco
 import numpy as np
 from numpy.typing import NDArray
@@ -105,6 +107,55 @@ class RendererCache:
             renderer.close()
         self._renderers.clear()
         self._model = None
+
+
+class DeferredRenderContext:
+    """robosuite's off-screen render context (``sim._render_context_offscreen``), made when first used, and current
+    whenever it renders.
+
+    robosuite makes one at every reset of an env with ``has_offscreen_renderer``: an EGL context and an MjrContext
+    that holds every mesh and texture of the model, about 0.6 s on llvmpipe. PegInHole renders its own camera frames
+    (:class:`CameraRenderer`, each with its GL context), so it puts this in the context's place: robosuite's context
+    is made only when something uses it, ``env.sim.render(...)`` for instance, and :meth:`render` and
+    :meth:`read_pixels` make its GL context current first (robosuite's own do not, and would draw into whichever of
+    PegInHole's contexts rendered last). The geom groups robosuite sets at each reset (``vopt``) are kept and handed
+    to the context when it is made; every other attribute is the context's.
+    """
+
+    offscreen = True  # what MjSim.add_render_context asserts of a context
+
+    def __init__(self, sim: Any, device_id: int) -> None:
+        self._sim = sim
+        self._device_id = device_id
+        self._context: Any = None
+        self.vopt = mujoco.MjvOption()
+
+    @property
+    def made(self) -> bool:
+        """Whether robosuite's context has been made."""
+        return self._context is not None
+
+    def _current(self) -> Any:
+        """robosuite's context, made on the first call, with its GL context current."""
+        if self._context is None:
+            from robosuite.utils.binding_utils import MjRenderContextOffscreen
+
+            self._context = MjRenderContextOffscreen(self._sim, device_id=self._device_id)
+            self._context.vopt = self.vopt
+            self._sim._render_context_offscreen = self  # the context registered itself in this object's place
+        self._context.gl_ctx.make_current()
+        return self._context
+
+    def render(self, *args: Any, **kwargs: Any) -> Any:
+        return self._current().render(*args, **kwargs)
+
+    def read_pixels(self, *args: Any, **kwargs: Any) -> Any:
+        return self._current().read_pixels(*args, **kwargs)
+
+    def __getattr__(self, name: str) -> Any:  # reached only for names this object does not hold
+        if name.startswith("__") or "_sim" not in self.__dict__:
+            raise AttributeError(name)
+        return getattr(self._current(), name)
 
 
 def look_at_quat_wxyz(eye_world: NDArray[np.float64], target_world: NDArray[np.float64]) -> NDArray[np.float64]:
