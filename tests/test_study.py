@@ -13,6 +13,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import shutil
 from pathlib import Path
 from typing import Any
 
@@ -25,6 +26,7 @@ from guapo_robosuite.experiments.evaluation import ALL_METHODS, LEARNED_METHODS,
 from guapo_robosuite.experiments.reporting import table_rows, write_table
 from guapo_robosuite.experiments.statistics import mean_ci
 from guapo_robosuite.experiments.study import PRESETS, StudyPreset, get_preset, plan_jobs, reproduce
+from guapo_robosuite.experiments.study.records import finished_records
 from guapo_robosuite.experiments.videos import PANEL_PX, frame_count
 from guapo_robosuite.training import training_episode_seed
 from tests.conftest import TINY_STUDY_SEEDS
@@ -287,6 +289,19 @@ def test_report_only_rebuilds_the_reports_from_the_finished_jobs_and_runs_nothin
     assert "not finished yet" in proc.stdout and "guapo-seed0" in proc.stdout
     with pytest.raises(ConfigError, match="holds no study"):
         reproduce("tiny", SEEDS, tmp_path / "empty", progress=False, report_only=True)
+
+
+def test_report_only_needs_the_job_records_but_not_the_trained_files(tiny_study_copy: Path) -> None:
+    """A committed study keeps jobs/ but not runs/: --report-only rebuilds the same table from the records alone,
+    while a resume (which must give later jobs their inputs) still reruns a job whose files are gone."""
+    out = tiny_study_copy
+    table = load(out / "table.json")["rows"]
+    shutil.rmtree(out / "runs")
+    result = reproduce("tiny", SEEDS, out, progress=False, report_only=True)
+    assert result["pending"] == [] and load(out / "table.json")["rows"] == table
+    specs = plan_jobs(get_preset("tiny"), SEEDS, "simulated")
+    assert len(finished_records(out, specs, need_artifacts=False)) == len(specs)
+    assert "guapo-seed0" not in finished_records(out, specs)  # its policy files are gone: a resume trains it again
 
 
 def test_a_finished_job_trained_with_another_train_config_is_refused(tiny_study_copy: Path) -> None:

@@ -50,7 +50,8 @@ def add_reproduce(sub: Any) -> None:
     rp.add_argument("--workers", type=positive_int, default=2, help="local worker processes")
     rp.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     rp.add_argument("--report-only", action="store_true",
-                    help="run nothing: rebuild the tables and curves from the jobs finished so far")
+                    help="run nothing: rebuild the tables and curves from the job records finished so far "
+                         "(the trained files under runs/ are not needed)")
     rp.add_argument("--variant", action="append", choices=sorted(VARIANTS), metavar="NAME",
                     help="add a learned row trained with a named config change, once per row "
                          f"({', '.join(sorted(VARIANTS))}: GUAPO with the paper's SAC exploration); default: none")

@@ -85,7 +85,8 @@ def reproduce(
         progress: show a progress bar across jobs and a line per finished job.
         report_only: run nothing: rebuild the tables, curves and generalisation report from the jobs finished so
             far (safe while another ``reproduce`` works on the folder; it writes neither the manifest nor job
-            files). The folder must hold a study of this preset and detector.
+            files). It reads the job records only, so a folder without its ``runs/`` (a committed study's
+            ``jobs/``) is re-reported too. The folder must hold a study of this preset and detector.
         variants: extra learned rows (:data:`~guapo_robosuite.experiments.rows.VARIANTS`), each trained and
             evaluated for every seed. They may be added to a folder whose other jobs are finished: only the new
             rows' jobs run.
@@ -251,8 +252,9 @@ def _engine_info(engine: LocalEngine | RayEngine, ray_address: str | None) -> di
 def _report_only(root: Path, p: StudyPreset, seeds: int, detector: str, specs: list[JobSpec],
                  t0: float, variants: Sequence[str] = ()) -> dict[str, Any]:
     """:func:`reproduce` with ``report_only``: the reports from the finished jobs; the others are ``pending``
-    (a job that failed is pending too: only finished records are read; manifest.json holds the failure)."""
-    records = finished_records(root, specs)
+    (a job that failed is pending too: only finished records are read; manifest.json holds the failure). The
+    reports need the job records only, not the trained files under ``runs/``."""
+    records = finished_records(root, specs, need_artifacts=False)
     status = {s.job_id: "ok" if s.job_id in records else "pending" for s in specs}
     report = build_reports(root, p, seeds, detector, records, variants)
     return {"out": str(root), "rows": report["rows"], "jobs": status, "failed": [], "skipped": [],

@@ -23,8 +23,10 @@ from guapo_robosuite.io.atomic import atomic_write_bytes, atomic_write_json, rem
 from guapo_robosuite.io.resume import check_identity
 
 
-def load_record(out: Path, spec: JobSpec) -> dict[str, Any] | None:
-    """The job's finished record if it is valid (status ok, same spec, artifacts present), else None."""
+def load_record(out: Path, spec: JobSpec, need_artifacts: bool = True) -> dict[str, Any] | None:
+    """The job's finished record if it is valid (status ok, same spec, and, with ``need_artifacts``, its artifacts
+    present), else None. The reports read only records, so ``--report-only`` passes ``need_artifacts=False``: a
+    study folder without its ``runs/`` (the ones committed under ``docs/results/``) can be re-reported."""
     path = out / JOBS_DIR / f"{spec.job_id}.json"
     try:
         record: dict[str, Any] = json.loads(path.read_text())
@@ -32,7 +34,7 @@ def load_record(out: Path, spec: JobSpec) -> dict[str, Any] | None:
         return None
     if not isinstance(record, dict) or record.get("status") != "ok" or record.get("spec") != spec.key():
         return None
-    if not all((out / rel).is_file() for rel in record.get("artifacts", [])):
+    if need_artifacts and not all((out / rel).is_file() for rel in record.get("artifacts", [])):
         return None
     return record
 
@@ -71,14 +73,14 @@ def check_train_config(spec: JobSpec, record: Mapping[str, Any]) -> None:
         )
 
 
-def finished_records(out: Path, specs: Sequence[JobSpec]) -> dict[str, dict[str, Any]]:
+def finished_records(out: Path, specs: Sequence[JobSpec], need_artifacts: bool = True) -> dict[str, dict[str, Any]]:
     """Job id → finished record, for the jobs of ``specs`` that :func:`load_record` accepts.
 
     Raises :class:`ConfigError` if a finished learned job was trained with another config (:func:`check_train_config`).
     """
     records = {}
     for s in specs:
-        if (rec := load_record(out, s)) is not None:
+        if (rec := load_record(out, s, need_artifacts)) is not None:
             check_train_config(s, rec)
             records[s.job_id] = rec
     return records
