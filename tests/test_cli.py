@@ -94,9 +94,16 @@ def test_collect_train_vae_train_and_evaluate_a_learned_method(guapo: Guapo, tmp
     assert proc.returncode == 0, proc.stderr
     again = guapo("collect", "--episodes", "2", "--out", str(demos))
     assert again.returncode == 2 and "resume" in again.stderr and "Traceback" not in again.stderr
-    proc = guapo("train-vae", "--dataset", str(demos), "--out", str(vae), "--epochs", "1")
+    proc = guapo("train-vae", "--dataset", str(demos), "--out", str(vae), "--epochs", "1", "--batch-size", "8",
+                 "--max-frames", "50", "--seed", "3")
     assert proc.returncode == 0, proc.stderr
     assert vae.is_file() and (tmp_path / "vae_recon.png").is_file()
+    from guapo_robosuite.vae.checkpoint import load_checkpoint
+
+    trained_with = load_checkpoint(vae)[1]["config"]  # each flag overrides its field of the cpu preset
+    assert {k: trained_with[k] for k in ("epochs", "batch_size", "max_frames", "seed")} == {
+        "epochs": 1, "batch_size": 8, "max_frames": 50, "seed": 3}
+    assert trained_with["latent_dim"] == 64  # a flag not given keeps the preset's value
     proc = guapo(
         "train", "--method", "guapo", "--vae", str(vae), "--detector", "simulated", "--iterations", "1",
         "--episodes-per-iteration", "1", "--horizon", "20", "--out", str(run),
@@ -192,7 +199,8 @@ NO_CONFIG_COMMANDS: dict[str, str] = {
     "curves": "its flags are plot_runs()'s arguments",
     "reproduce": "its flags are reproduce()'s arguments; --vae-source overrides the chosen preset's field (default "
                  "None: the preset's own, as --preset picks one of several StudyPresets)",
-    "train-vae": "--epochs/--beta/--latent override a VAETrainingConfig preset (default None: the --preset's value, "
+    "train-vae": "--epochs/--beta/--latent/--batch-size/--max-frames/--seed override a VAETrainingConfig preset "
+                 "(default None: the --preset's value, "
                  "which --help shows); the preset, not one default, holds them",
     "dev bench env": "its flags are bench_env()'s arguments",
     "dev bench train": "its flags are bench_train()'s arguments",

@@ -47,6 +47,19 @@ def _add_train_config_flags(parser: argparse.ArgumentParser) -> dict[str, str]:
     return add_arguments(parser, TrainConfig, TRAIN_FLAGS, aliases={"attractor.funnel_slope": ("--attractor-funnel-slope",)})
 
 
+#: The flags of `guapo train-vae` that override a field of its --preset's VAETrainingConfig: (flag, field, type,
+#: help). Each defaults to None, the preset's value, which --help shows.
+VAE_FLAGS: tuple[tuple[str, str, Callable[[str], Any], str], ...] = (
+    ("--epochs", "epochs", positive_int, "passes over the training frames"),
+    ("--beta", "beta", float, "weight of the KL term"),
+    ("--latent", "latent_dim", positive_int, "latent size (paper: 64)"),
+    ("--batch-size", "batch_size", positive_int, "frames per gradient step"),
+    ("--max-frames", "max_frames", positive_int, "most frames loaded from the dataset, a seeded uniform subset "
+                                                 "(the paper trains on 160,000)"),
+    ("--seed", "seed", non_negative_int, "seed of initialisation, frame subset, split and shuffling"),
+)
+
+
 def _vae_preset_default(field: str) -> Callable[[], str]:
     """The value of ``VAETrainingConfig`` field ``field`` in each ``train-vae --preset``."""
 
@@ -62,7 +75,7 @@ def _vae_preset_default(field: str) -> Callable[[], str]:
 def cmd_train_vae(args: argparse.Namespace) -> int:
     from guapo_robosuite.vae import VAETrainingConfig, partial_path, train_vae
 
-    overrides = {k: v for k, v in (("epochs", args.epochs), ("beta", args.beta), ("latent_dim", args.latent)) if v is not None}
+    overrides = {field: value for flag, field, _, _ in VAE_FLAGS if (value := getattr(args, flag[2:].replace("-", "_"))) is not None}
     config = VAETrainingConfig.preset(args.preset, **overrides)
     try:
         result = train_vae(args.dataset, args.out, config, force=args.force, resume=args.resume)
@@ -130,9 +143,7 @@ def add_train_vae(sub: Any) -> None:
     tv.add_argument("--dataset", required=True, help="HDF5 file from `guapo collect`")
     tv.add_argument("--out", required=True, help="checkpoint path (.pt); a <stem>_recon.png grid is written beside it")
     tv.add_argument("--preset", choices=("cpu", "paper"), default="cpu", help="cpu: minutes on 2 cores; paper: 12 epochs")
-    for flag, field, kind, what in (("--epochs", "epochs", positive_int, "passes over the dataset"),
-                                    ("--beta", "beta", float, "weight of the KL term"),
-                                    ("--latent", "latent_dim", positive_int, "latent size (paper: 64)")):
+    for flag, field, kind, what in VAE_FLAGS:
         describe_default(tv.add_argument(flag, type=kind, default=None, help=what), _vae_preset_default(field))
     tv.add_argument(
         "--force", action="store_true",
