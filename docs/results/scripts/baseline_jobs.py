@@ -1,0 +1,123 @@
+"""Run chosen jobs of a committed study (its SAC and Residual rows, say), then rebuild its reports in place.
+
+Why: a committed study folder (``docs/results/<study>/``) keeps its job records (``jobs/``) but not the trained
+files (``runs/``), and the study driver reruns a job whose files are gone. This script runs the chosen jobs with
+the library's own ``run_job`` and stores them with its own ``_store``, on a local pool of 2 processes, into a work
+folder that holds only the study's ``vae`` job; a job starts once the jobs it needs have finished there. The one
+input the learned jobs need, ``runs/vae/vae.pt``, is a β-VAE the package ships: for the 5-seed paper study
+``guapo_robosuite/models/vae.pt``, its ``vae`` job output byte for byte (the sidecar ``vae.json`` says so, and the
+size matches the record's ``artifact_bytes``); for the learned-detector study (``--vae-source shipped``)
+``guapo_robosuite/models/vae_quick.pt``, the file its ``vae`` job recorded (same sha256). Then ``report`` copies the
+new records into the committed ``jobs/``, rebuilds the tables, curves, diagnostics and generalisation report from
+all the records with the study's ``_build_reports``, and adds this run to ``manifest.json``'s ``driver_runs``.
+
+Run it with the interpreter of a worktree at the study's commit (the records must match that code's job specs)::
+
+    cd /work/wt-paper5b    # git worktree at 9bb450e, the commit of the paper study's method rows
+    MUJOCO_GL=egl PYOPENGL_PLATFORM=egl OMP_NUM_THREADS=1 .venv/bin/python /path/to/baseline_jobs.py run \\
+        /work/studies/paper5 /path/to/docs/results/paper_study_5seeds guapo-paper-sac,guapo-moving-box \\
+        /path/to/guapo_robosuite/models/vae.pt sac-seed0,residual-seed0,generalisation-sac-seed0,...
+    .venv/bin/python /path/to/baseline_jobs.py report /work/studies/paper5 \\
+        /path/to/docs/results/paper_study_5seeds guapo-paper-sac,guapo-moving-box
+
+The preset, detector and seed count come from the committed folder's ``study.json`` and ``manifest.json``;
+``VARIANTS`` are the study's ``--variant`` rows (comma-separated).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime
+import json
+import shutil
+import sys
+from pathlib import Path
+
+from guapo_robosuite.experiments import study as S
+from guapo_robosuite.experiments.engines import make_engine
+
+
+def study_of(committed: Path) -> tuple[S.StudyPreset, str, int]:
+    """The committed study's preset and detector (its ``study.json``) and seed count (its ``manifest.json``)."""
+    saved = json.loads((committed / "study.json").read_text())
+    fields = {k: tuple(v) if isinstance(v, list) else v for k, v in saved["preset"].items() if k != "name"}
+    p = dataclasses.replace(S.get_preset(saved["preset"]["name"]), **fields)
+    if p.to_dict() != saved["preset"]:
+        raise SystemExit(f"this code's preset differs from {committed}/study.json: run it at the study's commit")
+    seeds = len(json.loads((committed / "manifest.json").read_text())["seeds"]["indices"])
+    return p, saved["detector"], seeds
+
+
+def run(out: Path, committed: Path, vae: Path, order: list[str], variants: tuple[str, ...]) -> None:
+    p, detector, seeds = study_of(committed)
+    specs = {s.job_id: s for s in S.plan_jobs(p, seeds, detector, variants)}
+    (out / "jobs").mkdir(parents=True, exist_ok=True)
+    (out / "runs" / "vae").mkdir(parents=True, exist_ok=True)
+    shutil.copy(committed / "jobs" / "vae.json", out / "jobs" / "vae.json")
+    shutil.copy(vae, out / "runs" / "vae" / "vae.pt")
+    S._check_study_file(out, p, detector)
+    todo = [specs[j] for j in order if S._load_record(out, specs[j]) is None]
+    print("todo", [s.job_id for s in todo], flush=True)
+    engine = make_engine(S.run_job, None, 2)
+
+    def finished(job_id: str) -> bool:  # its record says ok (the vae record lacks its vae_recon.png here)
+        path = out / "jobs" / f"{job_id}.json"
+        return path.is_file() and json.loads(path.read_text()).get("status") == "ok"
+
+    def ready() -> list[S.JobSpec]:  # a job starts once the jobs it needs are finished here
+        return [s for s in todo if all(finished(d) for d in s.deps)]
+
+    while todo or engine.pending():
+        while (can := ready()) and engine.pending() < engine.capacity:
+            spec = can[0]
+            todo.remove(spec)
+            engine.submit(dataclasses.replace(spec, inputs=S._inputs_for(out, spec),
+                                              scratch_dir=str(out / "scratch" / spec.job_id)))
+            print("submitted", spec.job_id, flush=True)
+        if not engine.pending():
+            raise SystemExit(f"nothing can start: {[s.job_id for s in todo]} need jobs that are not finished")
+        for spec, record in engine.wait():
+            stored = S._store(out, record, engine.name)
+            print(stored["status"], spec.job_id, stored.get("wall_time_s"), stored.get("error", ""), flush=True)
+    engine.close()
+
+
+def report(out: Path, committed: Path, variants: tuple[str, ...]) -> None:
+    p, detector, seeds = study_of(committed)
+    specs = S.plan_jobs(p, seeds, detector, variants)
+    new = []
+    for spec in specs:
+        src = out / "jobs" / f"{spec.job_id}.json"
+        if spec.job_id != "vae" and src.is_file() and json.loads(src.read_text()).get("status") == "ok":
+            shutil.copy(src, committed / "jobs" / src.name)
+            new.append(spec.job_id)
+    records = {}
+    for spec in specs:  # the records only: the committed folder has no runs/
+        path = committed / "jobs" / f"{spec.job_id}.json"
+        rec = json.loads(path.read_text()) if path.is_file() else None
+        if rec and rec.get("status") == "ok" and rec.get("spec") == spec.key():
+            records[spec.job_id] = rec
+    S._build_reports(committed, p, seeds, detector, records, variants)
+    status = {s.job_id: ("ok" if s.job_id in new else "resumed") if s.job_id in records else "pending" for s in specs}
+    started = min((records[j]["started_at"] for j in new), default=S._now())
+    ends = [datetime.datetime.fromisoformat(records[j]["finished_at"]) for j in new]
+    wall = (max(ends) - datetime.datetime.fromisoformat(started)).total_seconds() if ends else 0.0
+    S._manifest(committed, p, seeds, detector, {"name": "local (docs/results/scripts/baseline_jobs.py)", "capacity": 2},
+                specs, records, status, {j for j, s in status.items() if s == "resumed"}, started, S._git_commit(),
+                wall, S._prior_driver_runs(committed), finished=True, variants=variants)
+    print(f"{len(new)} new records ({', '.join(new)}); pending: "
+          f"{', '.join(j for j, s in status.items() if s == 'pending') or 'none'}; at {datetime.datetime.now()}")
+
+
+def main() -> None:
+    mode, out, committed, variants = sys.argv[1], Path(sys.argv[2]), Path(sys.argv[3]), tuple(sys.argv[4].split(","))
+    if mode == "run":
+        run(out, committed, Path(sys.argv[5]), sys.argv[6].split(","), variants)
+    elif mode == "report":
+        report(out, committed, variants)
+    else:
+        raise SystemExit(f"mode must be run or report, got {mode!r}")
+
+
+if __name__ == "__main__":
+    main()
