@@ -36,6 +36,9 @@ from pathlib import Path
 from guapo_robosuite.experiments import study as S
 from guapo_robosuite.experiments.engines import make_engine
 
+#: The engine name this script's runs have in the manifest's driver_runs.
+ENGINE = "local (docs/results/scripts/baseline_jobs.py)"
+
 
 def study_of(committed: Path) -> tuple[S.StudyPreset, str, int]:
     """The committed study's preset and detector (its ``study.json``) and seed count (its ``manifest.json``)."""
@@ -102,9 +105,11 @@ def report(out: Path, committed: Path, variants: tuple[str, ...]) -> None:
     started = min((records[j]["started_at"] for j in new), default=S._now())
     ends = [datetime.datetime.fromisoformat(records[j]["finished_at"]) for j in new]
     wall = (max(ends) - datetime.datetime.fromisoformat(started)).total_seconds() if ends else 0.0
-    S._manifest(committed, p, seeds, detector, {"name": "local (docs/results/scripts/baseline_jobs.py)", "capacity": 2},
+    S._manifest(committed, p, seeds, detector, {"name": ENGINE, "capacity": 2},
                 specs, records, status, {j for j, s in status.items() if s == "resumed"}, started, S._git_commit(),
-                wall, S._prior_driver_runs(committed), finished=True, variants=variants)
+                wall, [r for r in S._prior_driver_runs(committed)  # a report rerun replaces its run's entry
+                       if not (r.get("engine") == ENGINE and r.get("started_at") == started)],
+                finished=True, variants=variants)
     print(f"{len(new)} new records ({', '.join(new)}); pending: "
           f"{', '.join(j for j, s in status.items() if s == 'pending') or 'none'}; at {datetime.datetime.now()}")
 
