@@ -20,7 +20,7 @@ Run it with the interpreter of a worktree at the study's commit (the records mus
     .venv/bin/python /path/to/baseline_jobs.py report /work/studies/paper5 \\
         /path/to/docs/results/paper_study_5seeds guapo-paper-sac,guapo-moving-box
 
-The preset, detector and seed count come from the committed folder's ``study.json`` and ``manifest.json``;
+``WORKERS=1`` runs one job at a time (default 2). The preset, detector and seed count come from the committed folder's ``study.json`` and ``manifest.json``;
 ``VARIANTS`` are the study's ``--variant`` rows (comma-separated).
 """
 
@@ -29,6 +29,7 @@ from __future__ import annotations
 import dataclasses
 import datetime
 import json
+import os
 import shutil
 import sys
 from pathlib import Path
@@ -61,7 +62,7 @@ def run(out: Path, committed: Path, vae: Path, order: list[str], variants: tuple
     S._check_study_file(out, p, detector)
     todo = [specs[j] for j in order if S._load_record(out, specs[j]) is None]
     print("todo", [s.job_id for s in todo], flush=True)
-    engine = make_engine(S.run_job, None, 2)
+    engine = make_engine(S.run_job, None, int(os.environ.get("WORKERS", "2")))  # local processes
 
     def finished(job_id: str) -> bool:  # its record says ok (the vae record lacks its vae_recon.png here)
         path = out / "jobs" / f"{job_id}.json"
