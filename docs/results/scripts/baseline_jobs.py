@@ -41,6 +41,12 @@ from guapo_robosuite.experiments.engines import make_engine
 ENGINE = "local (docs/results/scripts/baseline_jobs.py)"
 
 
+def _commit() -> str | None:
+    """The code's git commit (the study module's helper; later versions moved it to ``io.provenance``)."""
+    own = getattr(S, "_git_commit", None) or getattr(S, "git_commit", None)
+    return own() if own is not None else None
+
+
 def study_of(committed: Path) -> tuple[S.StudyPreset, str, int]:
     """The committed study's preset and detector (its ``study.json``) and seed count (its ``manifest.json``)."""
     saved = json.loads((committed / "study.json").read_text())
@@ -107,7 +113,7 @@ def report(out: Path, committed: Path, variants: tuple[str, ...]) -> None:
     ends = [datetime.datetime.fromisoformat(records[j]["finished_at"]) for j in new]
     wall = (max(ends) - datetime.datetime.fromisoformat(started)).total_seconds() if ends else 0.0
     S._manifest(committed, p, seeds, detector, {"name": ENGINE, "capacity": 2},
-                specs, records, status, {j for j, s in status.items() if s == "resumed"}, started, S._git_commit(),
+                specs, records, status, {j for j, s in status.items() if s == "resumed"}, started, _commit(),
                 wall, [r for r in S._prior_driver_runs(committed)  # a report rerun replaces its run's entry
                        if not (r.get("engine") == ENGINE and r.get("started_at") == started)],
                 finished=True, variants=variants)
