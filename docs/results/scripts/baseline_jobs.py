@@ -9,7 +9,8 @@ input the learned jobs need, ``runs/vae/vae.pt``, is a β-VAE the package ships:
 size matches the record's ``artifact_bytes``); for the learned-detector study (``--vae-source shipped``)
 ``guapo_robosuite/models/vae_quick.pt``, the file its ``vae`` job recorded (same sha256). Then ``report`` copies the
 new records into the committed ``jobs/``, rebuilds the tables, curves, diagnostics and generalisation report from
-all the records with the study's ``_build_reports``, and adds this run to ``manifest.json``'s ``driver_runs``.
+all the records with the study's own report code, and enters the new jobs, and this run in ``driver_runs``, in
+``manifest.json``.
 
 Run it with the interpreter of a worktree at the study's commit (the records must match that code's job specs)::
 
@@ -39,12 +40,6 @@ from guapo_robosuite.experiments.engines import make_engine
 
 #: The engine name this script's runs have in the manifest's driver_runs.
 ENGINE = "local (docs/results/scripts/baseline_jobs.py)"
-
-
-def _commit() -> str | None:
-    """The code's git commit (the study module's helper; later versions moved it to ``io.provenance``)."""
-    own = getattr(S, "_git_commit", None) or getattr(S, "git_commit", None)
-    return own() if own is not None else None
 
 
 def study_of(committed: Path) -> tuple[S.StudyPreset, str, int]:
@@ -107,18 +102,39 @@ def report(out: Path, committed: Path, variants: tuple[str, ...]) -> None:
         rec = json.loads(path.read_text()) if path.is_file() else None
         if rec and rec.get("status") == "ok" and rec.get("spec") == spec.key():
             records[spec.job_id] = rec
-    S._build_reports(committed, p, seeds, detector, records, variants)
-    status = {s.job_id: ("ok" if s.job_id in new else "resumed") if s.job_id in records else "pending" for s in specs}
-    started = min((records[j]["started_at"] for j in new), default=S._now())
-    ends = [datetime.datetime.fromisoformat(records[j]["finished_at"]) for j in new]
-    wall = (max(ends) - datetime.datetime.fromisoformat(started)).total_seconds() if ends else 0.0
-    S._manifest(committed, p, seeds, detector, {"name": ENGINE, "capacity": 2},
-                specs, records, status, {j for j, s in status.items() if s == "resumed"}, started, _commit(),
-                wall, [r for r in S._prior_driver_runs(committed)  # a report rerun replaces its run's entry
-                       if not (r.get("engine") == ENGINE and r.get("started_at") == started)],
-                finished=True, variants=variants)
+    build = getattr(S, "_build_reports", None)  # the one-module study; later versions: study.report.build_reports
+    if build is None:
+        from guapo_robosuite.experiments.study.report import build_reports as build
+    build(committed, p, seeds, detector, records, variants)
+    _add_to_manifest(committed, specs, records, new)
     print(f"{len(new)} new records ({', '.join(new)}); pending: "
-          f"{', '.join(j for j, s in status.items() if s == 'pending') or 'none'}; at {datetime.datetime.now()}")
+          f"{', '.join(s.job_id for s in specs if s.job_id not in records) or 'none'}")
+
+
+def _add_to_manifest(committed: Path, specs: list, records: dict, new: list[str]) -> None:
+    """Enter the new jobs in the committed ``manifest.json`` (its other entries stay) and this run in its
+    ``driver_runs``: from the first new job's start to the last one's end (a report rerun replaces that entry)."""
+    path = committed / "manifest.json"
+    manifest = json.loads(path.read_text())
+    by_id = {s.job_id: s for s in specs}
+    for job in new:
+        rec, spec = records[job], by_id[job]
+        manifest["jobs"][job] = {"kind": spec.kind, "method": spec.method, "status": "ok", "resumed": False,
+                                 "deps": list(spec.deps), "engine": ENGINE,
+                                 **{k: rec.get(k) for k in ("wall_time_s", "host", "git_commit", "started_at",
+                                                            "finished_at")}}
+    manifest["job_wall_time_s_total"] = round(sum(float(r.get("wall_time_s") or 0.0) for r in records.values()), 3)
+    if new:
+        started = min(records[j]["started_at"] for j in new)
+        finished = max(records[j]["finished_at"] for j in new)
+        wall = (datetime.datetime.fromisoformat(finished) - datetime.datetime.fromisoformat(started)).total_seconds()
+        runs = [r for r in manifest.get("driver_runs", []) if not (r.get("engine") == ENGINE and r.get("started_at") == started)]
+        manifest["driver_runs"] = [*runs, {"started_at": started, "finished_at": finished, "wall_time_s": wall,
+                                           "git_commit": records[new[0]].get("git_commit"), "engine": ENGINE,
+                                           "jobs_run": len(new), "argv": sys.argv}]
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(json.dumps(manifest, indent=2) + "\n")
+    os.replace(tmp, path)  # never a half-written manifest
 
 
 def main() -> None:
