@@ -75,7 +75,7 @@ def _vae_preset_default(field: str) -> Callable[[], str]:
 def cmd_train_vae(args: argparse.Namespace) -> int:
     from guapo_robosuite.vae import VAETrainingConfig, partial_path, train_vae
 
-    overrides = {field: value for flag, field, _, _ in VAE_FLAGS if (value := getattr(args, flag[2:].replace("-", "_"))) is not None}
+    overrides = {field: value for _, field, _, _ in VAE_FLAGS if (value := getattr(args, field)) is not None}
     config = VAETrainingConfig.preset(args.preset, **overrides)
     try:
         result = train_vae(args.dataset, args.out, config, force=args.force, resume=args.resume)
@@ -144,7 +144,7 @@ def add_train_vae(sub: Any) -> None:
     tv.add_argument("--out", required=True, help="checkpoint path (.pt); a <stem>_recon.png grid is written beside it")
     tv.add_argument("--preset", choices=("cpu", "paper"), default="cpu", help="cpu: minutes on 2 cores; paper: 12 epochs")
     for flag, field, kind, what in VAE_FLAGS:
-        describe_default(tv.add_argument(flag, type=kind, default=None, help=what), _vae_preset_default(field))
+        describe_default(tv.add_argument(flag, dest=field, type=kind, default=None, help=what), _vae_preset_default(field))
     tv.add_argument(
         "--force", action="store_true",
         help="overwrite an existing checkpoint; without --resume also discard an interrupted run's <out>.partial.pt",
