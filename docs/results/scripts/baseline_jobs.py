@@ -21,6 +21,11 @@ Run it with the interpreter of a worktree at the study's commit (the records mus
     .venv/bin/python /path/to/baseline_jobs.py report /work/studies/paper5 \\
         /path/to/docs/results/paper_study_5seeds guapo-paper-sac,guapo-moving-box
 
+``rows`` prints, for each method named, the per-seed markdown table that the study's page gives (training
+insertions, first insertion, the fixed-box trials, the generalisation trials) from the committed records::
+
+    python3 /path/to/baseline_jobs.py rows /path/to/docs/results/paper_study_5seeds sac,residual
+
 ``WORKERS=1`` runs one job at a time (default 2). The preset, detector and seed count come from the committed folder's ``study.json`` and ``manifest.json``;
 ``VARIANTS`` are the study's ``--variant`` rows (comma-separated).
 """
@@ -137,14 +142,56 @@ def _add_to_manifest(committed: Path, specs: list, records: dict, new: list[str]
     os.replace(tmp, path)  # never a half-written manifest
 
 
+ROW_HEAD = ("| Training seed | Training insertions (of {n} episodes) | First insertion | Fixed box, {t} trials "
+            "| Steps to success | entered S_u | entered Ŝ_u | Outside the range ({g} trials) |\n|---|---|---|---|---|---|---|---|")
+
+
+def seed_row(committed: Path, method: str, seed: int) -> str:
+    """One seed's row: insertions and first insertion from the training record's per-iteration progress (an
+    iteration's success is the fraction of its episodes that inserted), the fixed-box evaluation, and the success
+    rate of its generalisation job; "not run yet" where a record is missing."""
+    def load(job_id: str) -> dict | None:
+        path = committed / "jobs" / f"{job_id}.json"
+        rec = json.loads(path.read_text()) if path.is_file() else None
+        return rec if rec and rec.get("status") == "ok" else None
+
+    rec = load(f"{method}-seed{seed}")
+    if rec is None:
+        return f"| {seed} | not run yet |  |  |  |  |  |  |"
+    per_iter = rec["spec"]["preset"]["episodes_per_iteration"]
+    progress = rec["result"]["progress"]
+    inserted = round(sum(it["success"] * per_iter for it in progress))
+    first = next((it["iteration"] for it in progress if it["success"] > 0), "none")
+    ev, gen = rec["result"]["evaluation"], load(f"generalisation-{method}-seed{seed}")
+    steps = "n/a" if ev["avg_steps_to_success"] is None else f"{ev['avg_steps_to_success']:.1f}"
+    outside = "not run yet" if gen is None else f"{100 * gen['result']['evaluation']['success_rate']:.1f} %"
+    return (f"| {seed} | {inserted} | {first} | {100 * ev['success_rate']:.1f} % | {steps} "
+            f"| {100 * ev['entered_S_u']:.1f} % | {100 * ev['entered_S_u_hat']:.1f} % | {outside} |")
+
+
+def rows(committed: Path, methods: list[str]) -> None:
+    manifest = json.loads((committed / "manifest.json").read_text())
+    preset = json.loads((committed / "study.json").read_text())["preset"]
+    head = ROW_HEAD.format(n=preset["iterations"] * preset["episodes_per_iteration"], t=preset["eval_trials"],
+                           g=preset["generalisation_trials"])
+    for method in methods:
+        print(f"{method}:\n\n{head}")
+        for seed in range(len(manifest["seeds"]["indices"])):
+            print(seed_row(committed, method, seed))
+        print()
+
+
 def main() -> None:
+    if sys.argv[1] == "rows":
+        rows(Path(sys.argv[2]), sys.argv[3].split(","))
+        return
     mode, out, committed, variants = sys.argv[1], Path(sys.argv[2]), Path(sys.argv[3]), tuple(sys.argv[4].split(","))
     if mode == "run":
         run(out, committed, Path(sys.argv[5]), sys.argv[6].split(","), variants)
     elif mode == "report":
         report(out, committed, variants)
     else:
-        raise SystemExit(f"mode must be run or report, got {mode!r}")
+        raise SystemExit(f"mode must be run, report or rows, got {mode!r}")
 
 
 if __name__ == "__main__":
