@@ -26,7 +26,7 @@ that instead of the proposal, as SB3's maintainers advise (DLR-RM/stable-baselin
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from stable_baselines3.common.buffers import ReplayBuffer
@@ -94,7 +94,9 @@ class ExecutedActionReplayBuffer(ReplayBuffer):
             self._normalize_reward(self.rewards[batch_inds, env_indices].reshape(-1, 1), env),
             self.discounts[batch_inds, env_indices].reshape(-1, 1),
         )
-        return ReplayBufferSamples(*tuple(map(self.to_torch, data)))
+        # a ReplayBuffer's observations are arrays, so _normalize_obs returns an array here (its declared return
+        # type also allows a dict, for DictReplayBuffer)
+        return ReplayBufferSamples(*(self.to_torch(cast(np.ndarray, x)) for x in data))
 
     def state_arrays(self) -> dict[str, np.ndarray]:
         """The filled part of the buffer as plain arrays (for ``np.savez``), plus ``pos`` and ``full``."""
