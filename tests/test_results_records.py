@@ -1,4 +1,4 @@
-"""The study pages give what the committed job records say: each per-seed row of the paper study's SAC and
+"""The paper study's page gives what the committed job records say: each per-seed row of the paper study's SAC and
 Residual tables is the row that ``docs/results/scripts/baseline_jobs.py rows`` builds from ``jobs/*.json``."""
 
 from __future__ import annotations

@@ -58,6 +58,13 @@ def study_of(committed: Path) -> tuple[S.StudyPreset, str, int]:
     return p, saved["detector"], seeds
 
 
+def ok_record(folder: Path, job_id: str) -> dict | None:
+    """The record ``folder/jobs/<job_id>.json`` if the job finished (its status is ok), else None."""
+    path = folder / "jobs" / f"{job_id}.json"
+    rec = json.loads(path.read_text()) if path.is_file() else None
+    return rec if rec and rec.get("status") == "ok" else None
+
+
 def run(out: Path, committed: Path, vae: Path, order: list[str], variants: tuple[str, ...]) -> None:
     p, detector, seeds = study_of(committed)
     specs = {s.job_id: s for s in S.plan_jobs(p, seeds, detector, variants)}
@@ -71,8 +78,7 @@ def run(out: Path, committed: Path, vae: Path, order: list[str], variants: tuple
     engine = make_engine(S.run_job, None, int(os.environ.get("WORKERS", "2")))  # local processes
 
     def finished(job_id: str) -> bool:  # its record says ok (the vae record lacks its vae_recon.png here)
-        path = out / "jobs" / f"{job_id}.json"
-        return path.is_file() and json.loads(path.read_text()).get("status") == "ok"
+        return ok_record(out, job_id) is not None
 
     def ready() -> list[S.JobSpec]:  # a job starts once the jobs it needs are finished here
         return [s for s in todo if all(finished(d) for d in s.deps)]
@@ -97,15 +103,13 @@ def report(out: Path, committed: Path, variants: tuple[str, ...]) -> None:
     specs = S.plan_jobs(p, seeds, detector, variants)
     new = []
     for spec in specs:
-        src = out / "jobs" / f"{spec.job_id}.json"
-        if spec.job_id != "vae" and src.is_file() and json.loads(src.read_text()).get("status") == "ok":
-            shutil.copy(src, committed / "jobs" / src.name)
+        if spec.job_id != "vae" and ok_record(out, spec.job_id) is not None:
+            shutil.copy(out / "jobs" / f"{spec.job_id}.json", committed / "jobs" / f"{spec.job_id}.json")
             new.append(spec.job_id)
     records = {}
     for spec in specs:  # the records only: the committed folder has no runs/
-        path = committed / "jobs" / f"{spec.job_id}.json"
-        rec = json.loads(path.read_text()) if path.is_file() else None
-        if rec and rec.get("status") == "ok" and rec.get("spec") == spec.key():
+        rec = ok_record(committed, spec.job_id)
+        if rec is not None and rec.get("spec") == spec.key():
             records[spec.job_id] = rec
     build = getattr(S, "_build_reports", None)  # the one-module study; later versions: study.report.build_reports
     if build is None:
@@ -150,19 +154,14 @@ def seed_row(committed: Path, method: str, seed: int) -> str:
     """One seed's row: insertions and first insertion from the training record's per-iteration progress (an
     iteration's success is the fraction of its episodes that inserted), the fixed-box evaluation, and the success
     rate of its generalisation job; "not run yet" where a record is missing."""
-    def load(job_id: str) -> dict | None:
-        path = committed / "jobs" / f"{job_id}.json"
-        rec = json.loads(path.read_text()) if path.is_file() else None
-        return rec if rec and rec.get("status") == "ok" else None
-
-    rec = load(f"{method}-seed{seed}")
+    rec = ok_record(committed, f"{method}-seed{seed}")
     if rec is None:
         return f"| {seed} | not run yet |  |  |  |  |  |  |"
     per_iter = rec["spec"]["preset"]["episodes_per_iteration"]
     progress = rec["result"]["progress"]
     inserted = round(sum(it["success"] * per_iter for it in progress))
     first = next((it["iteration"] for it in progress if it["success"] > 0), "none")
-    ev, gen = rec["result"]["evaluation"], load(f"generalisation-{method}-seed{seed}")
+    ev, gen = rec["result"]["evaluation"], ok_record(committed, f"generalisation-{method}-seed{seed}")
     steps = "n/a" if ev["avg_steps_to_success"] is None else f"{ev['avg_steps_to_success']:.1f}"
     outside = "not run yet" if gen is None else f"{100 * gen['result']['evaluation']['success_rate']:.1f} %"
     return (f"| {seed} | {inserted} | {first} | {100 * ev['success_rate']:.1f} % | {steps} "
