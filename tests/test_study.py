@@ -341,14 +341,15 @@ def test_a_variant_row_is_added_to_a_finished_study_and_trained_with_its_changes
     assert manifest["jobs"]["guapo-paper-sac-seed0"]["git_commit"] == manifest["driver_runs"][-1]["git_commit"]
 
 
-def test_variants_are_checked_and_planned_after_the_papers_methods() -> None:
+def test_variants_are_checked_and_planned_after_guapo_and_before_the_baselines() -> None:
     for bad, match in ((["nope"], "unknown variant"), ("guapo-paper-sac", "list of names"),
                        (["guapo-paper-sac", "guapo-paper-sac"], "must not repeat")):
         with pytest.raises(ConfigError, match=match):
             reproduce("tiny", 1, "/nonexistent/never-made", progress=False, variants=bad)  # type: ignore[arg-type]
     jobs = [j.job_id for j in plan_jobs(PRESETS["tiny"], 2, "simulated", ("guapo-paper-sac",)) if j.kind == "learned"]
-    assert jobs == [f"{m}-seed{k}" for k in range(2) for m in LEARNED_METHODS] + [
-        f"guapo-paper-sac-seed{k}" for k in range(2)]
+    baselines = [m for m in LEARNED_METHODS if m != "guapo"]
+    assert jobs == ["guapo-seed0", "guapo-seed1", "guapo-paper-sac-seed0", "guapo-paper-sac-seed1"] + [
+        f"{m}-seed{k}" for k in range(2) for m in baselines]
 
 
 def test_reproduce_cli_takes_variants_by_name() -> None:

@@ -261,11 +261,15 @@ def learned_job_id(method: str, k: int) -> str:
 def plan_jobs(preset: StudyPreset, seeds: int, detector: str, variants: Sequence[str] = ()) -> list[JobSpec]:
     """Every job of the study, in scheduling priority order (the β-VAE, training, then the rest).
 
-    ``variants`` (:data:`~guapo_robosuite.experiments.rows.VARIANTS`) add learned rows: their training jobs come
-    after those of the paper's methods, and their job ids use the variant's name in place of the method's.
+    Training runs the method's rows first: GUAPO for every seed, then the ``variants``
+    (:data:`~guapo_robosuite.experiments.rows.VARIANTS`, job ids named after the variant), then the end-to-end
+    baselines. GUAPO acts with RL only inside Ŝ_u, so its jobs take minutes where SAC and Residual take hours
+    at the paper's budget; in this order an interrupted study (``--report-only``) already reports the method on
+    every seed.
     """
     jobs = [JobSpec("vae", "vae", preset, detector)]
-    for group in (LEARNED_METHODS, tuple(variants)):
+    baselines = tuple(m for m in LEARNED_METHODS if m != "guapo")
+    for group in (("guapo",), tuple(variants), baselines):
         for k in range(seeds):
             for m in group:
                 jobs.append(JobSpec(learned_job_id(m, k), "learned", preset, detector, m, k, k, EVAL_SEED_BASE + k,
