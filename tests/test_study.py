@@ -346,10 +346,27 @@ def test_variants_are_checked_and_planned_after_guapo_and_before_the_baselines()
                        (["guapo-paper-sac", "guapo-paper-sac"], "must not repeat")):
         with pytest.raises(ConfigError, match=match):
             reproduce("tiny", 1, "/nonexistent/never-made", progress=False, variants=bad)  # type: ignore[arg-type]
-    jobs = [j.job_id for j in plan_jobs(PRESETS["tiny"], 2, "simulated", ("guapo-paper-sac",)) if j.kind == "learned"]
+    jobs = [j.job_id for j in plan_jobs(PRESETS["tiny"], 2, "simulated", ("guapo-paper-sac",)) if j.kind != "scripted"]
     baselines = [m for m in LEARNED_METHODS if m != "guapo"]
-    assert jobs == ["guapo-seed0", "guapo-seed1", "guapo-paper-sac-seed0", "guapo-paper-sac-seed1"] + [
-        f"{m}-seed{k}" for k in range(2) for m in baselines]
+    method_rows = ["guapo", "guapo-paper-sac"]
+    assert jobs == ["vae", "guapo-seed0", "guapo-seed1", "guapo-paper-sac-seed0", "guapo-paper-sac-seed1"] + [
+        f"generalisation-{m}-seed{k}" for k in range(2) for m in method_rows] + ["video-guapo-seed0"] + [
+        f"{m}-seed{k}" for k in range(2) for m in baselines] + [
+        f"generalisation-{m}-seed{k}" for k in range(2) for m in baselines]
+
+
+def test_the_moving_box_variant_trains_on_a_new_pose_every_episode_and_is_measured_on_new_poses(
+        tiny_study_copy: Path) -> None:
+    """``guapo-moving-box`` (issue: GUAPO on box poses it never trained on): ``box_placement="random"`` in its
+    training config, and, having no training pose, its Table I cell measured on moved boxes with perception."""
+    out = tiny_study_copy
+    result = reproduce("tiny", SEEDS, out, workers=2, progress=False, variants=("guapo-moving-box",))
+    assert result["failed"] == []
+    record = load(out / "jobs" / "guapo-moving-box-seed0.json")["result"]
+    default = load(out / "jobs" / "guapo-seed0.json")["result"]
+    assert record["train_config"]["box_placement"] == "random" and default["train_config"]["box_placement"] == "fixed"
+    assert record["evaluation"]["setting"] == "moved" and default["evaluation"]["setting"] == "fixed"
+    assert "GUAPO (box moves every episode)" in (out / "table.md").read_text()
 
 
 def test_reproduce_cli_takes_variants_by_name() -> None:

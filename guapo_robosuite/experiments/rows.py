@@ -9,6 +9,13 @@ reverse): each variant is its own row, with its own training jobs, evaluated exa
     action noise drawn from the policy, and the temperature α auto-tuned from the first update. The ``guapo``
     row uses the package's defaults instead: temporally correlated (pink, 1/f) noise and α held at its initial
     value until the first success is in the buffer (``exploration_noise``, ``ent_coef_hold_until_success``).
+
+``guapo-moving-box``
+    GUAPO trained with the box at a new random pose every episode (``TrainConfig.box_placement="random"``), so that
+    perception runs, and π_RL acts on its Ŝ_u, in every episode until that pose's first success. Algorithm 1 keeps
+    the box at one pose (the ``guapo`` row), where after loop closure π_RL trains almost only inside the tight S_u
+    of that pose; moving the box is how π_RL learns to search across Ŝ_u's locations (§III-C's argument for local
+    observations). Such a run has no training pose, so its Table I cell is measured on new poses.
 """
 
 from __future__ import annotations
@@ -38,6 +45,7 @@ VARIANTS: dict[str, Variant] = {
         "guapo", "GUAPO (paper's SAC noise)",
         {"exploration_noise": "white", "ent_coef_hold_until_success": False},
     ),
+    "guapo-moving-box": Variant("guapo", "GUAPO (box moves every episode)", {"box_placement": "random"}),
 }
 
 

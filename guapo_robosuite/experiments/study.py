@@ -259,27 +259,30 @@ def learned_job_id(method: str, k: int) -> str:
 
 
 def plan_jobs(preset: StudyPreset, seeds: int, detector: str, variants: Sequence[str] = ()) -> list[JobSpec]:
-    """Every job of the study, in scheduling priority order (the β-VAE, training, then the rest).
+    """Every job of the study, in scheduling priority order (the β-VAE, the method's rows, then the rest).
 
-    Training runs the method's rows first: GUAPO for every seed, then the ``variants``
-    (:data:`~guapo_robosuite.experiments.rows.VARIANTS`, job ids named after the variant), then the end-to-end
-    baselines. GUAPO acts with RL only inside Ŝ_u, so its jobs take minutes where SAC and Residual take hours
-    at the paper's budget; in this order an interrupted study (``--report-only``) already reports the method on
-    every seed.
+    The method's rows come first: GUAPO's training for every seed, then the ``variants``'
+    (:data:`~guapo_robosuite.experiments.rows.VARIANTS`, job ids named after the variant), then their generalisation
+    trials and the video; the end-to-end baselines' training and generalisation follow. GUAPO acts with RL only
+    inside Ŝ_u, so its jobs take minutes where SAC and Residual take hours at the paper's budget; in this order an
+    interrupted study (``--report-only``) already reports the method, and its generalisation, on every seed.
     """
     jobs = [JobSpec("vae", "vae", preset, detector)]
+    method_rows = ("guapo", *variants)
     baselines = tuple(m for m in LEARNED_METHODS if m != "guapo")
-    for group in (("guapo",), tuple(variants), baselines):
-        for k in range(seeds):
-            for m in group:
-                jobs.append(JobSpec(learned_job_id(m, k), "learned", preset, detector, m, k, k, EVAL_SEED_BASE + k,
-                                    ("vae",)))
-    for k in range(seeds):
-        for m in learned_rows(variants):
-            jobs.append(JobSpec(f"generalisation-{m}-seed{k}", "generalisation", preset, detector, m, k, k,
-                                GENERALISATION_SEED_BASE + k, (learned_job_id(m, k),)))
+
+    def training(rows: Sequence[str]) -> list[JobSpec]:
+        return [JobSpec(learned_job_id(m, k), "learned", preset, detector, m, k, k, EVAL_SEED_BASE + k, ("vae",))
+                for k in range(seeds) for m in rows]
+
+    def generalisation(rows: Sequence[str]) -> list[JobSpec]:
+        return [JobSpec(f"generalisation-{m}-seed{k}", "generalisation", preset, detector, m, k, k,
+                        GENERALISATION_SEED_BASE + k, (learned_job_id(m, k),)) for k in range(seeds) for m in rows]
+
+    jobs += training(("guapo",)) + training(variants) + generalisation(method_rows)
     jobs.append(JobSpec("video-guapo-seed0", "video", preset, detector, "guapo", 0, 0, EVAL_SEED_BASE,
                         (learned_job_id("guapo", 0),)))
+    jobs += training(baselines) + generalisation(baselines)
     for k in range(seeds):
         for m in SCRIPTED_METHODS:
             jobs.append(JobSpec(f"{m}-seed{k}", "scripted", preset, detector, m, k, None, EVAL_SEED_BASE + k))
@@ -377,8 +380,11 @@ def _job_learned(spec: JobSpec, work: Path) -> tuple[dict[str, Any], Artifacts]:
     summary = train(config, run, resume=True, progress=False)
     rel = _run_dir(spec.method, spec.seed_index)
     method = base_method(spec.method)
+    # a run trained on a moving box has no training pose: its Table I cell is measured on new poses (perception in
+    # every trial), the harder setting, and the record says so (``evaluation.setting``)
+    table_setting = "fixed" if config.box_placement == "fixed" else "moved"
     fixed = evaluate(method, trials=p.eval_trials, seed=spec.eval_seed, env_kwargs=_eval_env_kwargs(p),
-                     progress=False, detector=spec.detector, checkpoint=str(run), setting="fixed")
+                     progress=False, detector=spec.detector, checkpoint=str(run), setting=table_setting)
     moved = evaluate(method, trials=p.generalisation_trials, seed=spec.eval_seed, env_kwargs=_eval_env_kwargs(p),
                      progress=False, detector=spec.detector, checkpoint=str(run), setting="moved")
     wall = ("wall_time_s", "total_wall_time_s")
