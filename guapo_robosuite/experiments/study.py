@@ -359,12 +359,12 @@ def learned_train_config(spec: JobSpec, vae_path: str) -> TrainConfig:
 
     p = spec.preset
     assert spec.method is not None and spec.train_seed is not None
-    changes = dict(VARIANTS[spec.method].train_changes) if spec.method in VARIANTS else {}
+    changes = {"box_placement": "fixed", **(VARIANTS[spec.method].train_changes if spec.method in VARIANTS else {})}
     return TrainConfig(
         method=base_method(spec.method),  # type: ignore[arg-type]
         vae_path=vae_path, detector=spec.detector,  # type: ignore[arg-type]
         iterations=p.iterations, episodes_per_iteration=p.episodes_per_iteration, horizon=p.horizon,
-        seed=spec.train_seed, box_placement="fixed", learning_starts=p.learning_starts, batch_size=p.batch_size,
+        seed=spec.train_seed, learning_starts=p.learning_starts, batch_size=p.batch_size,
         buffer_size=p.buffer_size, net_arch=p.net_arch, **changes,
     )
 
