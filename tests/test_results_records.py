@@ -1,5 +1,6 @@
-"""The paper study's page gives what the committed job records say: each per-seed row of the paper study's SAC and
-Residual tables is the row that ``docs/results/scripts/baseline_jobs.py rows`` builds from ``jobs/*.json``."""
+"""The study page gives what the committed job records say: each per-seed row of the SAC and Residual tables, for
+the paper study and the learned-detector study, is the row that ``docs/results/scripts/baseline_jobs.py rows``
+builds from ``jobs/*.json``; and that script enters a job in a study's manifest once."""
 
 from __future__ import annotations
 
@@ -11,7 +12,11 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 STUDY = REPO / "docs" / "results" / "paper_study_5seeds"
+LEARNED = REPO / "docs" / "results" / "learned_study_3seeds"
 PAGE = REPO / "docs" / "results" / "paper_study_5seeds.md"
+#: Each study's records, and the page heading after which its per-method tables come.
+STUDIES = {"paper": (STUDY, "# The 5-seed paper study"),
+           "learned": (LEARNED, "### SAC and Residual with the learned detector")}
 
 
 def _baseline_jobs():
@@ -21,14 +26,17 @@ def _baseline_jobs():
     return module
 
 
+@pytest.mark.parametrize("study", sorted(STUDIES))
 @pytest.mark.parametrize("method", ["sac", "residual"])
-def test_paper_study_rows_match_the_records(method: str) -> None:
+def test_study_rows_match_the_records(study: str, method: str) -> None:
     bj = _baseline_jobs()
-    seeds = len(json.loads((STUDY / "manifest.json").read_text())["seeds"]["indices"])
-    section = PAGE.read_text(encoding="utf-8").split(f"\n{method}:\n\n", 1)[1].split("\n\n", 1)[0]
+    folder, heading = STUDIES[study]
+    seeds = len(json.loads((folder / "manifest.json").read_text())["seeds"]["indices"])
+    after = PAGE.read_text(encoding="utf-8").split(heading, 1)[1]
+    section = after.split(f"\n{method}:\n\n", 1)[1].split("\n\n", 1)[0]
     for seed in range(seeds):
-        row = bj.seed_row(STUDY, method, seed)
-        assert row in section.splitlines(), f"{PAGE.name}, {method} seed {seed}: expected the row\n{row}"
+        row = bj.seed_row(folder, method, seed)
+        assert row in section.splitlines(), f"{PAGE.name}, {study} study, {method} seed {seed}: expected\n{row}"
 
 
 def test_seed_row_counts_insertions_from_progress(tmp_path: Path) -> None:
@@ -43,3 +51,40 @@ def test_seed_row_counts_insertions_from_progress(tmp_path: Path) -> None:
     (tmp_path / "jobs" / "sac-seed0.json").write_text(json.dumps(rec))
     assert bj.seed_row(tmp_path, "sac", 0) == "| 0 | 3 | 2 | 90.0 % | 41.2 | 100.0 % | 100.0 % | not run yet |"
     assert bj.seed_row(tmp_path, "sac", 1).startswith("| 1 | not run yet |")
+
+
+def test_manifest_enters_a_job_once_and_catches_up_on_stale_pending(tmp_path: Path) -> None:
+    """Two runs of the script in one work folder: the second report enters only its own job as a driver run; a job
+    the manifest still calls pending although its finished record is committed becomes ok, with its own engine."""
+    bj = _baseline_jobs()
+    specs = [type("Spec", (), {"job_id": j, "kind": "learned", "method": "sac", "deps": ("vae",)})() for j in "abc"]
+    rec = {j: {"wall_time_s": 60.0, "host": "h", "git_commit": "c", "engine": "local",
+               "started_at": f"2026-01-01T0{i}:00:00+00:00", "finished_at": f"2026-01-01T0{i}:01:00+00:00"}
+           for i, j in enumerate("abc")}
+    (tmp_path / "manifest.json").write_text(json.dumps({"jobs": {j: {"status": "pending"} for j in "abc"},
+                                                        "driver_runs": []}))
+    bj._add_to_manifest(tmp_path, specs, {"a": rec["a"]}, ["a"])
+    bj._add_to_manifest(tmp_path, specs, rec, ["b"])  # c: finished by another driver, still pending
+    manifest = json.loads((tmp_path / "manifest.json").read_text())
+    assert [(r["started_at"], r["jobs_run"]) for r in manifest["driver_runs"]] == [
+        (rec["a"]["started_at"], 1), (rec["b"]["started_at"], 1)]
+    assert {j: (e["status"], e["engine"]) for j, e in manifest["jobs"].items()} == {
+        "a": ("ok", bj.ENGINE), "b": ("ok", bj.ENGINE), "c": ("ok", "local")}
+    bj._add_to_manifest(tmp_path, specs, rec, [])  # a report rerun with nothing new
+    assert json.loads((tmp_path / "manifest.json").read_text())["driver_runs"] == manifest["driver_runs"]
+
+
+def test_a_record_is_new_once(tmp_path: Path) -> None:
+    """A work folder that holds an earlier run's committed record and a new one: only the new one is copied and
+    returned; a report rerun finds nothing new; a failed job is never copied."""
+    bj = _baseline_jobs()
+    out, committed = tmp_path / "out", tmp_path / "committed"
+    for folder in (out / "jobs", committed / "jobs"):
+        folder.mkdir(parents=True)
+    for job, status in (("old", "ok"), ("fresh", "ok"), ("broken", "failed")):
+        (out / "jobs" / f"{job}.json").write_text(json.dumps({"status": status, "job_id": job}))
+    (committed / "jobs" / "old.json").write_bytes((out / "jobs" / "old.json").read_bytes())
+    assert bj.copy_new_records(out, committed, ["old", "fresh", "broken", "missing"]) == ["fresh"]
+    assert json.loads((committed / "jobs" / "fresh.json").read_text())["job_id"] == "fresh"
+    assert not (committed / "jobs" / "broken.json").exists()
+    assert bj.copy_new_records(out, committed, ["old", "fresh", "broken"]) == []

@@ -26,6 +26,12 @@ insertions, first insertion, the fixed-box trials, the generalisation trials) fr
 
     python3 /path/to/baseline_jobs.py rows /path/to/docs/results/paper_study_5seeds sac,residual
 
+``curves`` redraws a committed study's ``curves.png`` from its records with the installed package's Fig. 4 code
+(run it with main's interpreter; the study's own code drew two GUAPO rows in the same blue)::
+
+    .venv/bin/python docs/results/scripts/baseline_jobs.py curves docs/results/paper_study_5seeds \
+        guapo-paper-sac,guapo-moving-box
+
 ``WORKERS=1`` runs one job at a time (default 2). The preset, detector and seed count come from the committed folder's ``study.json`` and ``manifest.json``;
 ``VARIANTS`` are the study's ``--variant`` rows (comma-separated).
 """
@@ -98,14 +104,23 @@ def run(out: Path, committed: Path, vae: Path, order: list[str], variants: tuple
     engine.close()
 
 
+def copy_new_records(out: Path, committed: Path, job_ids: list[str]) -> list[str]:
+    """Copy into ``committed/jobs`` each finished record of ``out`` that is not committed as it is, and return
+    their ids: a job that an earlier run in the same work folder finished, and a report already copied, is not
+    new."""
+    new = []
+    for job_id in job_ids:
+        src, dst = out / "jobs" / f"{job_id}.json", committed / "jobs" / f"{job_id}.json"
+        if ok_record(out, job_id) is not None and not (dst.is_file() and dst.read_bytes() == src.read_bytes()):
+            shutil.copy(src, dst)
+            new.append(job_id)
+    return new
+
+
 def report(out: Path, committed: Path, variants: tuple[str, ...]) -> None:
     p, detector, seeds = study_of(committed)
     specs = S.plan_jobs(p, seeds, detector, variants)
-    new = []
-    for spec in specs:
-        if spec.job_id != "vae" and ok_record(out, spec.job_id) is not None:
-            shutil.copy(out / "jobs" / f"{spec.job_id}.json", committed / "jobs" / f"{spec.job_id}.json")
-            new.append(spec.job_id)
+    new = copy_new_records(out, committed, [s.job_id for s in specs if s.job_id != "vae"])
     records = {}
     for spec in specs:  # the records only: the committed folder has no runs/
         rec = ok_record(committed, spec.job_id)
@@ -121,15 +136,20 @@ def report(out: Path, committed: Path, variants: tuple[str, ...]) -> None:
 
 
 def _add_to_manifest(committed: Path, specs: list, records: dict, new: list[str]) -> None:
-    """Enter the new jobs in the committed ``manifest.json`` (its other entries stay) and this run in its
-    ``driver_runs``: from the first new job's start to the last one's end (a report rerun replaces that entry)."""
+    """Enter the new jobs in the committed ``manifest.json`` (its other entries stay, except a ``pending`` one
+    whose finished record is committed, which becomes ``ok`` from that record) and this run in its
+    ``driver_runs``: from the first new job's start to the last one's end. A job is new once: a later run in the
+    same work folder enters only its own jobs, and a report rerun with nothing new leaves ``driver_runs`` as it is."""
     path = committed / "manifest.json"
     manifest = json.loads(path.read_text())
     by_id = {s.job_id: s for s in specs}
-    for job in new:
+    # the new jobs, and any job the manifest still calls pending although its finished record is committed (a
+    # study driver stopped before it wrote its final manifest): that record names its own engine
+    stale = [j for j in records if j not in new and manifest["jobs"].get(j, {}).get("status") == "pending"]
+    for job in [*new, *stale]:
         rec, spec = records[job], by_id[job]
         manifest["jobs"][job] = {"kind": spec.kind, "method": spec.method, "status": "ok", "resumed": False,
-                                 "deps": list(spec.deps), "engine": ENGINE,
+                                 "deps": list(spec.deps), "engine": ENGINE if job in new else rec.get("engine"),
                                  **{k: rec.get(k) for k in ("wall_time_s", "host", "git_commit", "started_at",
                                                             "finished_at")}}
     manifest["job_wall_time_s_total"] = round(sum(float(r.get("wall_time_s") or 0.0) for r in records.values()), 3)
@@ -180,9 +200,26 @@ def rows(committed: Path, methods: list[str]) -> None:
         print()
 
 
+def curves(committed: Path, variants: tuple[str, ...]) -> None:
+    """Redraw the committed study's ``curves.png`` from its records with this package's Fig. 4 code (its line
+    colours: each row its own), the title and series as the study's report draws them."""
+    from guapo_robosuite.experiments.curves import write_curves
+    from guapo_robosuite.experiments.rows import learned_rows
+
+    preset = json.loads((committed / "study.json").read_text())["preset"]
+    seeds = len(json.loads((committed / "manifest.json").read_text())["seeds"]["indices"])
+    runs = {m: [r["result"]["progress"] for k in range(seeds) if (r := ok_record(committed, f"{m}-seed{k}"))]
+            for m in learned_rows(variants)}
+    title = f"Training curves (Fig. 4), preset {preset['name']}: mean over {seeds} seed(s)"
+    write_curves(committed, runs, title + (", band: 95% CI" if seeds > 1 else ""), horizon=preset["horizon"])
+
+
 def main() -> None:
     if sys.argv[1] == "rows":
         rows(Path(sys.argv[2]), sys.argv[3].split(","))
+        return
+    if sys.argv[1] == "curves":
+        curves(Path(sys.argv[2]), tuple(sys.argv[3].split(",")))
         return
     mode, out, committed, variants = sys.argv[1], Path(sys.argv[2]), Path(sys.argv[3]), tuple(sys.argv[4].split(","))
     if mode == "run":
@@ -190,7 +227,7 @@ def main() -> None:
     elif mode == "report":
         report(out, committed, variants)
     else:
-        raise SystemExit(f"mode must be run, report or rows, got {mode!r}")
+        raise SystemExit(f"mode must be run, report, rows or curves, got {mode!r}")
 
 
 if __name__ == "__main__":
