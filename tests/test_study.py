@@ -241,6 +241,18 @@ def test_drawn_bands_stay_in_the_metrics_range() -> None:
     assert drawn_band(steps, "steps_to_success", horizon=None)[1] == [steps["hi"][0]]  # no horizon: no top
 
 
+def test_every_curve_has_its_own_colour() -> None:
+    """Fig. 4 draws each row in its own colour: the paper's methods, every named variant, and rows it has no fixed
+    colour for (a GUAPO variant once took GUAPO's blue from matplotlib's cycle)."""
+    from guapo_robosuite.experiments.curves import line_colors
+    from guapo_robosuite.experiments.evaluation import LEARNED_METHODS
+    from guapo_robosuite.experiments.rows import VARIANTS
+
+    rows = [*LEARNED_METHODS, *VARIANTS, "my-variant", "another"]
+    colors = line_colors(rows)
+    assert set(colors) == set(rows) and len(set(colors.values())) == len(rows), colors
+    assert line_colors(["guapo", "guapo-moving-box"]) == {"guapo": "tab:blue", "guapo-moving-box": "tab:red"}
+
 def test_seed_diagnostics_reduce_episodes_and_progress() -> None:
     """diagnostics.*: means, medians and shares over trials; training insertions from progress rows."""
     from guapo_robosuite.experiments.reporting import seed_diagnostics

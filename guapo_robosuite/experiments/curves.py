@@ -43,6 +43,22 @@ def drawn_band(b: Mapping[str, Sequence[float | None]], key: str, horizon: int |
     return clip(b["lo"]), clip(b["hi"])
 
 
+#: The line colour of each paper row and named variant; any other row takes the next unused tab10 colour.
+LINE_COLORS = {"guapo": "tab:blue", "sac": "tab:orange", "residual": "tab:green", "guapo-paper-sac": "tab:purple",
+               "guapo-moving-box": "tab:red"}
+_PALETTE = ("tab:brown", "tab:pink", "tab:olive", "tab:cyan", "tab:gray")
+
+
+def line_colors(methods: Sequence[str]) -> dict[str, str]:
+    """A colour per row, distinct while there are at most ``len(LINE_COLORS) + len(_PALETTE)`` rows: the fixed
+    one where :data:`LINE_COLORS` names it, else the next palette colour no row uses (cycling past the palette)."""
+    out = {m: LINE_COLORS[m] for m in methods if m in LINE_COLORS}
+    spare = [c for c in _PALETTE if c not in out.values()] or list(_PALETTE)
+    for i, m in enumerate(m for m in methods if m not in out):
+        out[m] = spare[i % len(spare)]
+    return out
+
+
 def write_curves(
     out: Any, curves: Mapping[str, Sequence[Sequence[Mapping[str, Any]]]], title: str = "", filename: str = "curves.png",
     horizon: int | None = None,
@@ -62,8 +78,9 @@ def write_curves(
     FigureCanvasAgg(fig)
     axes = fig.subplots(1, 2)
     series: dict[str, Any] = {}
-    colors = {"guapo": "tab:blue", "sac": "tab:orange", "residual": "tab:green", "guapo-paper-sac": "tab:purple"}
-    for method in row_order(curves, LEARNED_METHODS):
+    methods = row_order(curves, LEARNED_METHODS)
+    colors = line_colors(methods)
+    for method in methods:
         runs = curves.get(method, [])
         if not runs:
             continue
@@ -74,7 +91,7 @@ def write_curves(
             its = list(range(1, len(b["mean"]) + 1))
             mean = [math.nan if v is None else v for v in b["mean"]]
             lo, hi = drawn_band(b, key, horizon)
-            color = colors.get(method)
+            color = colors[method]
             ax.plot(its, mean, marker="o", ms=3, color=color, label=f"{DISPLAY_NAMES[method]} ({len(runs)} seed(s))")
             if len(runs) > 1:
                 ax.fill_between(its, lo, hi, color=color, alpha=0.2, linewidth=0)
