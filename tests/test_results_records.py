@@ -75,16 +75,25 @@ def test_manifest_enters_a_job_once_and_catches_up_on_stale_pending(tmp_path: Pa
 
 
 def test_a_record_is_new_once(tmp_path: Path) -> None:
-    """A work folder that holds an earlier run's committed record and a new one: only the new one is copied and
-    returned; a report rerun finds nothing new; a failed job is never copied."""
+    """A work folder that holds an earlier run's entered record and a new one: only the new one is copied and
+    returned; a rerun of a report that stopped before its manifest finds it new again, and once the manifest has
+    entered it, nothing is new; a failed job is never copied."""
     bj = _baseline_jobs()
     out, committed = tmp_path / "out", tmp_path / "committed"
     for folder in (out / "jobs", committed / "jobs"):
         folder.mkdir(parents=True)
-    for job, status in (("old", "ok"), ("fresh", "ok"), ("broken", "failed")):
-        (out / "jobs" / f"{job}.json").write_text(json.dumps({"status": status, "job_id": job}))
+    records = {}
+    for i, (job, status) in enumerate((("old", "ok"), ("fresh", "ok"), ("broken", "failed"))):
+        records[job] = {"status": status, "job_id": job, "started_at": f"2026-01-01T0{i}:00:00+00:00",
+                        "finished_at": f"2026-01-01T0{i}:01:00+00:00"}
+        (out / "jobs" / f"{job}.json").write_text(json.dumps(records[job]))
     (committed / "jobs" / "old.json").write_bytes((out / "jobs" / "old.json").read_bytes())
+    (committed / "manifest.json").write_text(json.dumps(
+        {"jobs": {"old": {"status": "ok", "started_at": records["old"]["started_at"]}}, "driver_runs": []}))
     assert bj.copy_new_records(out, committed, ["old", "fresh", "broken", "missing"]) == ["fresh"]
     assert json.loads((committed / "jobs" / "fresh.json").read_text())["job_id"] == "fresh"
     assert not (committed / "jobs" / "broken.json").exists()
+    assert bj.copy_new_records(out, committed, ["old", "fresh", "broken"]) == ["fresh"]  # not entered yet
+    spec = type("Spec", (), {"job_id": "fresh", "kind": "learned", "method": "sac", "deps": ("vae",)})()
+    bj._add_to_manifest(committed, [spec], {"fresh": records["fresh"]}, ["fresh"])
     assert bj.copy_new_records(out, committed, ["old", "fresh", "broken"]) == []

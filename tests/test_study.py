@@ -253,6 +253,7 @@ def test_every_curve_has_its_own_colour() -> None:
     assert set(colors) == set(rows) and len(set(colors.values())) == len(rows), colors
     assert line_colors(["guapo", "guapo-moving-box"]) == {"guapo": "tab:blue", "guapo-moving-box": "tab:red"}
 
+
 def test_seed_diagnostics_reduce_episodes_and_progress() -> None:
     """diagnostics.*: means, medians and shares over trials; training insertions from progress rows."""
     from guapo_robosuite.experiments.reporting import seed_diagnostics

@@ -43,20 +43,17 @@ def drawn_band(b: Mapping[str, Sequence[float | None]], key: str, horizon: int |
     return clip(b["lo"]), clip(b["hi"])
 
 
-#: The line colour of each paper row and named variant; any other row takes the next unused tab10 colour.
+#: The line colour of each paper row and named variant; any other row takes the next of the other tab10 colours.
 LINE_COLORS = {"guapo": "tab:blue", "sac": "tab:orange", "residual": "tab:green", "guapo-paper-sac": "tab:purple",
                "guapo-moving-box": "tab:red"}
 _PALETTE = ("tab:brown", "tab:pink", "tab:olive", "tab:cyan", "tab:gray")
 
 
 def line_colors(methods: Sequence[str]) -> dict[str, str]:
-    """A colour per row, distinct while there are at most ``len(LINE_COLORS) + len(_PALETTE)`` rows: the fixed
-    one where :data:`LINE_COLORS` names it, else the next palette colour no row uses (cycling past the palette)."""
-    out = {m: LINE_COLORS[m] for m in methods if m in LINE_COLORS}
-    spare = [c for c in _PALETTE if c not in out.values()] or list(_PALETTE)
-    for i, m in enumerate(m for m in methods if m not in out):
-        out[m] = spare[i % len(spare)]
-    return out
+    """A colour per row: the fixed one where :data:`LINE_COLORS` names it, else the next palette colour (none of
+    them fixed ones), so that the colours are distinct for up to ``len(_PALETTE)`` such rows."""
+    others = [m for m in methods if m not in LINE_COLORS]
+    return {m: LINE_COLORS[m] if m in LINE_COLORS else _PALETTE[others.index(m) % len(_PALETTE)] for m in methods}
 
 
 def write_curves(

@@ -27,7 +27,8 @@ insertions, first insertion, the fixed-box trials, the generalisation trials) fr
     python3 /path/to/baseline_jobs.py rows /path/to/docs/results/paper_study_5seeds sac,residual
 
 ``curves`` redraws a committed study's ``curves.png`` from its records with the installed package's Fig. 4 code
-(run it with main's interpreter; the study's own code drew two GUAPO rows in the same blue)::
+(run it with main's interpreter, after each ``report``, which draws them with the study's own code: that code
+drew two GUAPO rows in the same blue)::
 
     .venv/bin/python docs/results/scripts/baseline_jobs.py curves docs/results/paper_study_5seeds \
         guapo-paper-sac,guapo-moving-box
@@ -105,15 +106,18 @@ def run(out: Path, committed: Path, vae: Path, order: list[str], variants: tuple
 
 
 def copy_new_records(out: Path, committed: Path, job_ids: list[str]) -> list[str]:
-    """Copy into ``committed/jobs`` each finished record of ``out`` that is not committed as it is, and return
-    their ids: a job that an earlier run in the same work folder finished, and a report already copied, is not
-    new."""
+    """Copy into ``committed/jobs`` each finished record of ``out`` that ``committed/manifest.json`` does not hold
+    yet (no finished entry of that job with the record's ``started_at``), and return their ids. A job that an
+    earlier run in the same work folder finished, and whose report entered it, is not new; one whose report stopped
+    before it wrote the manifest still is."""
+    entered = json.loads((committed / "manifest.json").read_text()).get("jobs", {})
     new = []
     for job_id in job_ids:
-        src, dst = out / "jobs" / f"{job_id}.json", committed / "jobs" / f"{job_id}.json"
-        if ok_record(out, job_id) is not None and not (dst.is_file() and dst.read_bytes() == src.read_bytes()):
-            shutil.copy(src, dst)
-            new.append(job_id)
+        rec, entry = ok_record(out, job_id), entered.get(job_id, {})
+        if rec is None or (entry.get("status") in ("ok", "resumed") and entry.get("started_at") == rec.get("started_at")):
+            continue
+        shutil.copy(out / "jobs" / f"{job_id}.json", committed / "jobs" / f"{job_id}.json")
+        new.append(job_id)
     return new
 
 
@@ -205,13 +209,13 @@ def curves(committed: Path, variants: tuple[str, ...]) -> None:
     colours: each row its own), the title and series as the study's report draws them."""
     from guapo_robosuite.experiments.curves import write_curves
     from guapo_robosuite.experiments.rows import learned_rows
+    from guapo_robosuite.experiments.study.report import curves_title
 
     preset = json.loads((committed / "study.json").read_text())["preset"]
     seeds = len(json.loads((committed / "manifest.json").read_text())["seeds"]["indices"])
     runs = {m: [r["result"]["progress"] for k in range(seeds) if (r := ok_record(committed, f"{m}-seed{k}"))]
             for m in learned_rows(variants)}
-    title = f"Training curves (Fig. 4), preset {preset['name']}: mean over {seeds} seed(s)"
-    write_curves(committed, runs, title + (", band: 95% CI" if seeds > 1 else ""), horizon=preset["horizon"])
+    write_curves(committed, runs, curves_title(preset["name"], seeds), horizon=preset["horizon"])
 
 
 def main() -> None:

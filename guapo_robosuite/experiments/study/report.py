@@ -16,6 +16,12 @@ from guapo_robosuite.experiments.study.plan import EVAL_SEED_BASE, GENERALISATIO
 from guapo_robosuite.experiments.study.preset import TRAIN_BOX_X_RANGE_M, TRAIN_BOX_Y_RANGE_M, StudyPreset
 
 
+def curves_title(preset_name: str, seeds: int) -> str:
+    """The title of a study's curves.png (Fig. 4); the band is a 95 % CI only over 2 or more seeds."""
+    return f"Training curves (Fig. 4), preset {preset_name}: mean over {seeds} seed(s)" + (
+        ", band: 95% CI" if seeds > 1 else "")
+
+
 def build_reports(out: Path, preset: StudyPreset, seeds: int, detector: str,
                    records: Mapping[str, dict[str, Any]], variants: Sequence[str] = ()) -> dict[str, Any]:
     """Write table.*, diagnostics.*, curves.png and generalisation.* into ``out`` from ``records`` (job id → finished
@@ -42,9 +48,7 @@ def build_reports(out: Path, preset: StudyPreset, seeds: int, detector: str,
                     for k in ks] for m in learned_rows(variants)}  # per seed, None: not finished
     reporting.write_diagnostics(out, per_method, progress, info)
     curves = {m: [rows for rows in runs if rows is not None] for m, runs in progress.items()}
-    title = f"Training curves (Fig. 4), preset {preset.name}: mean over {seeds} seed(s)"
-    title += ", band: 95% CI" if seeds > 1 else ""
-    training_curves.write_curves(out, curves, title, horizon=preset.horizon)
+    training_curves.write_curves(out, curves, curves_title(preset.name, seeds), horizon=preset.horizon)
     # a row trained on a moving box has no training pose: its Table I trials were on new poses (``setting``)
     gen = {m: {"fixed": [r if r is None or r.get("setting", "fixed") == "fixed" else None for r in per_method[m]],
                "moved": [result_of(learned_job_id(m, k), "moved") for k in ks],
