@@ -8,8 +8,8 @@ all fail, naming the module, the line and the import. The graph of imports betwe
 (which the order implies; checked on its own so that a cycle is reported as one). The checker is itself tested on
 small in-memory sources, so that a test that cannot fail would show.
 
-The layers without the simulator (errors, keys, config, seeding, geometry, io, models, controllers but ``lean_osc``, perception but
-its ``training`` sub-package) must not import robosuite or MuJoCo: checked on the sources, and in a fresh
+The layers without the simulator (errors, keys, config, seeding, geometry, io, models, controllers but ``lean_osc``
+and ``lean_impedance``, perception but its ``training`` sub-package) must not import robosuite or MuJoCo: checked on the sources, and in a fresh
 interpreter that imports them without the package's ``__init__`` (which imports robosuite to register PegInHole).
 
 Two rules of shape, read from the same sources: no module takes a private (``_name``) name of another module of the
@@ -74,7 +74,8 @@ SIMULATOR_FREE: tuple[str, ...] = (
     "guapo_robosuite.perception",
 )
 #: ... except these, which build or drive the simulation.
-SIMULATOR_FREE_EXCEPT: tuple[str, ...] = ("guapo_robosuite.controllers.lean_osc", "guapo_robosuite.perception.training")
+SIMULATOR_FREE_EXCEPT: tuple[str, ...] = ("guapo_robosuite.controllers.lean_osc", "guapo_robosuite.controllers.lean_impedance",
+                                          "guapo_robosuite.perception.training")
 SIMULATOR_PACKAGES = ("robosuite", "mujoco")
 
 

@@ -100,7 +100,8 @@ class Config:
         for name, v in changes.items():
             current = getattr(self, name)
             if specs[name].kind == "config" and isinstance(v, Mapping) and isinstance(current, Config):
-                changes[name] = current.replace(**v)
+                # through the dict form, so that a mapping of JSON values (lists for tuples) is read as from_dict does
+                changes[name] = type(current).from_dict(_merged(current.to_dict(), type(current)._upgrade(v)))
         return dataclasses.replace(self, **changes)  # type: ignore[type-var]
 
 

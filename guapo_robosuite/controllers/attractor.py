@@ -86,6 +86,10 @@ class AttractorConfig(Config):
     lifting it; GUAPO trains with a shallower one (``TrainConfig.attractor``)."""
     xy_align_tol_m: float = setting(0.004, low=0.0, low_open=True)
     """Horizontal error below which the point descends onto the target, metres."""
+    xy_release_tol_m: float | None = setting(None, low=0.0, low_open=True)
+    """The scripted π_MB (:class:`~guapo_robosuite.controllers.scripted.MBPolicy`) only: a tip below the opening
+    keeps descending while its horizontal error is at most this, metres; None: ``xy_align_tol_m``. Inside the
+    hole the walls bound the error by the play per side, which may exceed a tight alignment tolerance."""
     rise_band_m: float = setting(0.06, low=0.0, low_open=True)
     """Height band below the safe height over which horizontal motion fades in; further below, the point rises
     vertically first, metres."""

@@ -5,6 +5,7 @@
 then through it to the insertion goal g = o − [0, 0, insertion_depth_m]:
 
     target(p) = g   if ‖p_xy − o_xy‖ ≤ xy_align_tol_m   (aligned above the hole: descend through it)
+              = g   if p_z < o_z and ‖p_xy − o_xy‖ ≤ xy_release_tol_m   (in the hole: keep descending)
               = o   otherwise                            (approach the opening from above)
     Δ = attractor.displacement_m(p, target(p)) + ε,     ε ~ N(0, noise_std_m² I₃)   (metres)
     a = clip(Δ / action_scale_m, −1, 1)
@@ -114,10 +115,13 @@ class MBPolicy:
         return goal
 
     def current_target(self, peg_tip_world: ArrayLike) -> FloatArray:
-        """g when the tip is horizontally aligned with the opening (within xy_align_tol_m), else o."""
+        """g when the tip is horizontally aligned with the opening (within xy_align_tol_m), or below the opening
+        within xy_release_tol_m (where that is set), else o."""
         tip = np.asarray(peg_tip_world, dtype=np.float64)
         e_xy = float(np.linalg.norm(tip[:2] - self._target[:2]))
-        if e_xy <= self._attractor.config.xy_align_tol_m:
+        cfg = self._attractor.config
+        release = cfg.xy_release_tol_m
+        if e_xy <= cfg.xy_align_tol_m or (release is not None and tip[2] < self._target[2] and e_xy <= release):
             return self.insertion_goal()
         return self._target.copy()
 

@@ -22,7 +22,8 @@ from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
 
 from guapo_robosuite.environments.cameras import CameraSetup, check_renderer_flags, resolve_cameras
 from guapo_robosuite.environments.config import PegInHoleConfig, check_field_names, reward_shaping_overrides
-from guapo_robosuite.environments.robots import ArmSpec, check_robots, resolve_init_qpos
+from guapo_robosuite.environments.robots import ArmSpec, check_robots, resolve_init_qpos, start_qpos_for_hand
+from guapo_robosuite.environments.tasks import task_config as task_config_named
 from guapo_robosuite.errors import ConfigError
 
 #: The keyword arguments PegInHole passes on to robosuite's ManipulationEnv (the rest it sets itself).
@@ -65,9 +66,16 @@ def check_flags(flags: Mapping[str, Any]) -> None:
 
 
 def task_config_of(task_config: PegInHoleConfig | Mapping[str, Any] | None, kwargs: dict[str, Any]) -> PegInHoleConfig:
-    """``task_config`` with the config fields among ``kwargs`` applied (taken out of ``kwargs``)."""
+    """``task_config`` (or the tier named by the keyword ``task``, :mod:`~guapo_robosuite.environments.tasks`) with
+    the config fields among ``kwargs`` applied (taken out of ``kwargs``)."""
     overrides = {k: kwargs.pop(k) for k in list(kwargs) if k in PegInHoleConfig.__dataclass_fields__}
-    if task_config is None:
+    task = kwargs.pop("task", None)
+    if task is not None and task_config is not None:
+        raise ConfigError(f"task={task!r} and task_config both give the task: pass one of them (a tier's fields can be "
+                          "changed by keyword, e.g. task='tight', contact_friction=0.5)")
+    if task is not None:
+        config = task_config_named(task)
+    elif task_config is None:
         config = PegInHoleConfig()
     elif isinstance(task_config, PegInHoleConfig):
         config = task_config
@@ -101,7 +109,10 @@ def settle_arguments(
     (the config fields and the camera arguments are taken out of it)."""
     config = task_config_of(task_config, kwargs)
     arm = check_robots(robots)
-    arm_init_qpos = resolve_init_qpos(arm, config.init_qpos)  # init_qpos, or the arm's own at its default
+    if config.start_hand_pos_world is not None:  # the hand's start position, solved by inverse kinematics
+        arm_init_qpos = np.array(start_qpos_for_hand(arm.name, tuple(config.start_hand_pos_world)))
+    else:
+        arm_init_qpos = resolve_init_qpos(arm, config.init_qpos)  # init_qpos, or the arm's own at its default
     check_robosuite_arguments(kwargs)
     cameras = resolve_cameras(kwargs, config, use_camera_obs)  # (takes robosuite's camera arguments)
     config = cameras.config

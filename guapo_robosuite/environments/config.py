@@ -16,14 +16,17 @@ from typing import Any, ClassVar, Literal
 import numpy as np
 
 from guapo_robosuite.config import Config, field_specs, setting
+from guapo_robosuite.controllers.impedance import ImpedanceConfig
 from guapo_robosuite.errors import ConfigError
 
 RewardMode = Literal["sparse", "shaped"]
 BoxPlacement = Literal["random", "fixed"]
 SUHatSource = Literal["manual", "true", "simulated_perception"]
+ArmController = Literal["osc", "impedance"]
 REWARD_MODES: tuple[str, ...] = typing.get_args(RewardMode)
 BOX_PLACEMENTS: tuple[str, ...] = typing.get_args(BoxPlacement)
 S_U_HAT_SOURCES: tuple[str, ...] = typing.get_args(SUHatSource)
+ARM_CONTROLLERS: tuple[str, ...] = typing.get_args(ArmController)
 
 #: Panda joints (rad) that put the hand vertical, pointing down, about 45 cm to the robot's left of
 #: the box area, so that the peg tip starts at least 30 cm from any hole position.
@@ -39,6 +42,11 @@ class PegInHoleConfig(Config):
     """Radius of the cylindrical peg, metres (2.4 cm diameter)."""
     peg_length_m: float = setting(0.10, low=0.0, low_open=True)
     """Length of the peg below the hand flange, metres."""
+    peg_contact_margin_m: float = setting(0.001, low=0.0)
+    """MuJoCo contact margin of the peg's collision geom, metres, >= 0: contacts are made (and pushed apart) from
+    this distance on. robosuite's cylinder object sets 1 mm, the default here; a margin near the clearance per side
+    (``clearance_m / 2``) makes a well-aligned peg touch the walls before it should, so the tight tasks set it far
+    below the play."""
     hole_width_m: float = setting(0.030, low=0.0, low_open=True, high="box_size_xy_m", high_open=True)
     """Side of the square hole, metres. Clearance = hole_width_m - 2 * peg_radius_m (6 mm by default)."""
     hole_depth_m: float = setting(0.06, low=0.0, low_open=True, high="box_height_m", high_open=True)
@@ -110,7 +118,27 @@ class PegInHoleConfig(Config):
     the peg without any restoring torque (up to 75 degrees seen with MB-Rand-Perfect); the paper's RMP
     controller holds the orientation, so this is the default."""
     lean_control: bool = True
-    """Run the OSC torques through the lean path (same maths as robosuite's controller, fewer Python calls)."""
+    """Run the arm controller's torques through the lean path (same maths as robosuite's controller, fewer Python
+    calls)."""
+    controller: ArmController = "osc"
+    """The arm's torque law: ``'osc'`` is robosuite's OSC_POSITION (operational-space control; its Cartesian stiffness
+    Λ_p kp couples the axes, so pressing down also pushes the tip sideways); ``'impedance'`` is the decoupled
+    Cartesian impedance law with a clipped reference error of
+    :mod:`~guapo_robosuite.controllers.impedance` (the paper's "impedance end-effector control", §IV-B), with the
+    gains of ``impedance``. Both take the same 3-D Δx action."""
+    impedance: ImpedanceConfig = ImpedanceConfig()
+    """Gains and limits of ``controller='impedance'`` (:class:`ImpedanceConfig`); unused with ``'osc'``."""
+    attractor_xy_align_tol_m: float = setting(0.004, low=0.0, low_open=True)
+    """The task's alignment tolerance for the model-based controller (π_MB of the scripted baselines and of SAC and
+    Residual): it descends onto the opening once the peg tip is within this horizontal distance of its target, metres.
+    It must be below the play that lets the peg in (clearance per side, plus the chamfer)."""
+    attractor_xy_release_tol_m: float | None = setting(None, low=0.0, low_open=True)
+    """The scripted π_MB's release tolerance on this task (``AttractorConfig.xy_release_tol_m``): below the opening
+    it keeps descending while within this horizontal distance of the axis, metres; None: the alignment tolerance."""
+    start_hand_pos_world: tuple[float, float, float] | None = None
+    """Where the hand (flange) starts, world frame, metres, hand vertical; the start joints are solved by inverse
+    kinematics on the arm's model. None: the arm's own start (``init_qpos``). The peg tip starts ``peg_length_m``
+    below it."""
 
     # ----- reward -------------------------------------------------------------------------------
     reward_mode: RewardMode = "sparse"
@@ -207,7 +235,10 @@ class PegInHoleConfig(Config):
     def check(self) -> None:
         """The rules between fields that are not a bound: the peg fits the hole, the chamfer fits the walls, each
         range is a (low, high) pair with low <= high, the workspace camera looks somewhere, a tilted wrist camera
-        is off the peg axis."""
+        is off the peg axis, one start pose."""
+        if self.init_qpos is not None and self.start_hand_pos_world is not None:
+            raise ConfigError(f"init_qpos {self.init_qpos!r} and start_hand_pos_world {self.start_hand_pos_world!r} "
+                              "both set the start pose: pass one of them")
         if self.hole_width_m <= 2 * self.peg_radius_m:
             raise ConfigError(
                 f"hole_width_m ({self.hole_width_m}) must be wider than the peg (2 * peg_radius_m = "

@@ -116,14 +116,28 @@ def contact_friction_triple(config: PegInHoleConfig) -> tuple[float, float, floa
     return (float(config.contact_friction), 0.005, 0.0001)
 
 
+class PegObject(CylinderObject):
+    """A light cylinder with no joint (welded to the hand by being appended to its body), whose collision geom has
+    the contact margin ``peg_contact_margin_m`` (robosuite's cylinder fixes it at 1 mm)."""
+
+    def __init__(self, config: PegInHoleConfig):
+        self._contact_margin_m = float(config.peg_contact_margin_m)
+        super().__init__(
+            name="peg",
+            size=[config.peg_radius_m, config.peg_length_m / 2],
+            rgba=[0.85, 0.15, 0.1, 1.0],
+            density=100.0,
+            friction=list(contact_friction_triple(config)),
+            joints=None,
+            obj_type="all",
+        )
+
+    def get_collision_attrib_template(self) -> dict[str, str]:  # type: ignore[override]
+        template: dict[str, str] = CylinderObject.get_collision_attrib_template()
+        template["margin"] = repr(self._contact_margin_m)
+        return template
+
+
 def make_peg(config: PegInHoleConfig) -> CylinderObject:
-    """The peg: a light cylinder with no joint, welded to the hand by being appended to its body."""
-    return CylinderObject(
-        name="peg",
-        size=[config.peg_radius_m, config.peg_length_m / 2],
-        rgba=[0.85, 0.15, 0.1, 1.0],
-        density=100.0,
-        friction=list(contact_friction_triple(config)),
-        joints=None,
-        obj_type="all",
-    )
+    """The peg (:class:`PegObject`)."""
+    return PegObject(config)

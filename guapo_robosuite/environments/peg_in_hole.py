@@ -36,6 +36,7 @@ from robosuite.utils.observables import Observable, sensor
 from guapo_robosuite.controllers.lean_osc import LeanOSCPosition
 from guapo_robosuite.environments import estimates
 from guapo_robosuite.environments.arguments import check_flags, settle_arguments
+from guapo_robosuite.environments.arm_control import install_arm_controller, lean_controller
 from guapo_robosuite.environments.cameras import CameraObs, camera_observables, check_camera_names
 from guapo_robosuite.environments.config import PegInHoleConfig
 from guapo_robosuite.environments.rendering import DeferredRenderContext
@@ -221,7 +222,7 @@ class PegInHole(CameraViews, ManipulationEnv):
         c = self.config
         self.sim.forward()
         robot = self.robots[0]
-        arm = robot.part_controllers["right"]
+        arm = install_arm_controller(robot, c)  # OSC_POSITION, or the impedance law (config.controller)
         nominal_ori_world = np.array(self.sim.data.site_xmat[self.sim.model.site_name2id(arm.ref_name)]).reshape(3, 3)
         if c.init_qpos_noise_rad > 0 and not self.deterministic_reset:
             noise = self._start_rng.uniform(-c.init_qpos_noise_rad, c.init_qpos_noise_rad, len(self.arm_init_qpos))
@@ -243,13 +244,9 @@ class PegInHole(CameraViews, ManipulationEnv):
             pin_orientation_goal(arm, held_ori_world)
         self._lean_osc = None
         if c.lean_control:
-            self._lean_osc = LeanOSCPosition(
-                self.sim.model._model,
-                self.sim.data._data,
-                arm,
-                np.asarray(robot._ref_actuators_indexes_dict["right"]),
-                held_ori_world=held_ori_world,
-            )
+            self._lean_osc = lean_controller(
+                c, self.sim.model._model, self.sim.data._data, arm,
+                np.asarray(robot._ref_actuators_indexes_dict["right"]), held_ori_world)
         estimates.fill_at_reset(self)  # Ŝ_u of the new episode (S_u_hat_source)
 
     def reseed(self, seed: int | None) -> None:

@@ -38,6 +38,7 @@ The UR5e has six joints, the other arms seven.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -264,24 +265,32 @@ def solve_hand_ik(
     return q
 
 
-def solve_init_qpos(name: str) -> FloatArray:
-    """The start joints of the arm ``name``: the hand at (START_HAND_POS_WORLD, START_HAND_ROT_WORLD),
-    solved by :func:`solve_hand_ik` on PegInHole's model of that arm from robosuite's start joints."""
+def solve_init_qpos(name: str, hand_pos_world: Sequence[float] = START_HAND_POS_WORLD) -> FloatArray:
+    """The start joints of the arm ``name``: the hand at (``hand_pos_world``, START_HAND_ROT_WORLD; by default
+    START_HAND_POS_WORLD), solved by :func:`solve_hand_ik` on PegInHole's model of that arm from robosuite's start
+    joints."""
 
     from guapo_robosuite.environments.make import make_peg_in_hole
 
     arm = check_robots(name)
-    env = make_peg_in_hole(robots=name, use_wrist_camera=False, init_qpos_noise_rad=0.0, min_start_distance_m=0.0)
+    env = make_peg_in_hole(robots=name, use_wrist_camera=False, init_qpos_noise_rad=0.0, min_start_distance_m=0.0,
+                           has_offscreen_renderer=False)
     try:
         env.reset()
         robot = env.robots[0]
         model, data = env.sim.model._model, env.sim.data._data
         return solve_hand_ik(
             model, data, robot.robot_model.eef_name["right"], robot._ref_joint_pos_indexes,
-            robot._ref_joint_vel_indexes, arm.robosuite_init_qpos, START_HAND_POS_WORLD, START_HAND_ROT_WORLD,
+            robot._ref_joint_vel_indexes, arm.robosuite_init_qpos, hand_pos_world, START_HAND_ROT_WORLD,
         )
     finally:
         env.close()
+
+
+@functools.lru_cache(maxsize=32)
+def start_qpos_for_hand(name: str, hand_pos_world: tuple[float, float, float]) -> tuple[float, ...]:
+    """:func:`solve_init_qpos` for ``PegInHoleConfig.start_hand_pos_world``, solved once per process and arm."""
+    return tuple(float(v) for v in solve_init_qpos(name, hand_pos_world))
 
 
 if __name__ == "__main__":

@@ -21,10 +21,12 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
+from guapo_robosuite.controllers.attractor import Attractor
 from guapo_robosuite.controllers.policy import Policy
 from guapo_robosuite.controllers.scripted import DOPE_NOISE_STD_M, MBPolicy
 from guapo_robosuite.environments.peg_in_hole import PegInHole
 from guapo_robosuite.environments.perception import DETECTORS, EnvPerception
+from guapo_robosuite.environments.tasks import task_attractor_config
 from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.perception.estimate import PoseEstimate
 from guapo_robosuite.perception.metrics import trial_record
@@ -55,7 +57,8 @@ def _scripted(name: str, noise_std_m: float, perceive: bool) -> Callable[[PegInH
     """MB-Perfect / MB-Rand-Perfect (true hole) and MB-DOPE / MB-Rand-DOPE (the estimate μ̂_hole), §V-A."""
 
     def build(env: PegInHole, detector: str) -> Method:
-        policy = MBPolicy(np.zeros(3), noise_std_m=noise_std_m)
+        attractor = Attractor(task_attractor_config(env.config))  # the task's alignment tolerance
+        policy = MBPolicy(np.zeros(3), attractor=attractor, noise_std_m=noise_std_m)
         method = Method(name, policy, lambda env, seed: None)
         if perceive:
             method.perception = EnvPerception(env, detector)

@@ -1,0 +1,53 @@
+"""The lean path of the Cartesian impedance law (:mod:`guapo_robosuite.controllers.impedance`): its torques from
+MuJoCo's model and data directly, with the goal handling of :class:`~guapo_robosuite.controllers.lean_osc.LeanOSCPosition`.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from guapo_robosuite.controllers.impedance import ImpedanceConfig, impedance_wrench
+from guapo_robosuite.controllers.lean_osc import LeanOSCPosition, orientation_error
+
+FloatArray = NDArray[np.float64]
+
+
+class LeanCartesianImpedance(LeanOSCPosition):
+    """The impedance law of the module docstring from MuJoCo's model and data.
+
+    It reads the goal handling (delta input, scaling, held orientation) from the same robosuite OSC_POSITION
+    controller config as :class:`LeanOSCPosition`, whose goal it shares; only the torque law differs.
+
+    Args:
+        model, data, controller, actuator_ids, held_ori_world: as for :class:`LeanOSCPosition`.
+        impedance: the gains and limits (:class:`ImpedanceConfig`).
+    """
+
+    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, controller: Any,
+                 actuator_ids: NDArray[np.int_], held_ori_world: FloatArray | None = None,
+                 impedance: ImpedanceConfig | None = None):
+        super().__init__(model, data, controller, actuator_ids, held_ori_world)
+        self.impedance = ImpedanceConfig() if impedance is None else impedance
+
+    def compute_torques(self) -> FloatArray:
+        """Joint torques for the current state (after ``mj_step1``), clipped to the actuator range, shape (n,)."""
+        model, data = self.model, self.data
+        mujoco.mj_jacSite(model, data, self._jac[:3], self._jac[3:], self.site_id)
+        jac = self._jac
+        qvel = data.qvel
+        twist = jac @ qvel
+        ref_ori = data.site_xmat[self.site_id].reshape(3, 3)
+        force, torque = impedance_wrench(
+            self.impedance, self.goal_pos_world - data.site_xpos[self.site_id], twist[:3],
+            orientation_error(self.goal_ori_world, ref_ori), twist[3:])
+        mujoco.mj_solveM(model, data, self._minv_jt_rows, jac)
+        lam_inv = jac @ self._minv_jt_rows.T  # (6, 6) J M⁻¹ Jᵀ
+        u = self._kn * (self.initial_joint - data.qpos[: self._n]) - self._kvn * qvel
+        mujoco.mj_mulM(model, data, self._mu, u)
+        f_null = self._spd_solve(lam_inv.copy(), jac @ u)  # Λ J u
+        tau = jac[:3].T @ force + jac[3:].T @ torque + data.qfrc_bias + self._mu - jac.T @ f_null
+        return np.clip(tau, self.ctrl_low, self.ctrl_high)  # type: ignore[no-any-return]
