@@ -60,6 +60,22 @@ def cmd_explore(args: argparse.Namespace) -> int:
     return run_with_json(args, lambda: explore(config), format_exploration)
 
 
+def cmd_calibrate(args: argparse.Namespace) -> int:
+    import json
+
+    from guapo_robosuite.errors import ConfigError
+    from guapo_robosuite.experiments.calibration import format_calibration, read_candidates, run_calibration
+
+    try:
+        spec = json.loads(open(args.candidates, encoding="utf-8").read())
+    except (OSError, ValueError) as exc:
+        raise ConfigError(f"cannot read the candidates {args.candidates!r}: {exc}") from None
+    results = run_calibration(read_candidates(spec), args.out, trials=args.trials, seeds=args.seeds,
+                              rows=tuple(args.rows), progress=not args.no_progress)
+    print(format_calibration(results), end="")
+    return 0
+
+
 def add_dev(sub: Any) -> None:
     """Add ``guapo dev`` and its tools to the subcommands ``sub``."""
     dev = sub.add_parser("dev", help="developer tools: speed benchmarks and exploration counts")
@@ -76,6 +92,17 @@ def add_dev(sub: Any) -> None:
                   "guapo_robosuite.environments.config", "PegInHoleConfig", "S_u_half_extents_m")
     add_json_output(ex)
     ex.set_defaults(func=cmd_explore)
+
+    from guapo_robosuite.experiments.calibration import SCRIPTED_ROWS
+
+    cal = dev_sub.add_parser("calibrate", help="the four scripted rows of Table I on candidate tasks, against the paper")
+    cal.add_argument("--candidates", required=True, help="JSON list of {name, task, fields[, noise_std_m]}")
+    cal.add_argument("--out", required=True, help="folder for calibration.json and calibration.md (resumable)")
+    cal.add_argument("--trials", type=positive_int, default=10, help="trials per seed and row")
+    cal.add_argument("--seeds", type=positive_int, default=1, help="training-side seeds (500, 501, ...)")
+    cal.add_argument("--rows", nargs="+", choices=list(SCRIPTED_ROWS), default=list(SCRIPTED_ROWS), help="rows to run")
+    cal.add_argument("--no-progress", action="store_true", help="no progress bar")
+    cal.set_defaults(func=cmd_calibrate)
 
     bench = dev_sub.add_parser("bench", help="speed benchmarks, with ratios against a baseline measured in the same run")
     bench_sub = bench.add_subparsers(dest="bench_command", required=True, metavar="BENCH", parser_class=Parser)

@@ -9,6 +9,7 @@ from typing import Any
 from guapo_robosuite.cli.parsing import (
     add_config_parser,
     add_json_output,
+    add_task_flag,
     non_negative_int,
     positive_int,
     run_with_json,
@@ -38,7 +39,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
             detector=args.detector,
             checkpoint=args.checkpoint,
             setting=args.setting,
-            env_kwargs={"horizon": args.horizon, "robots": args.robot},
+            env_kwargs={"horizon": args.horizon, "robots": args.robot,
+                        **({} if args.task is None else {"task": args.task})},
         ),
         lambda result: format_table([result]) + (f"\ndetector: {result['detector']}" if result.get("detector") else ""),
     )
@@ -115,6 +117,7 @@ def add_evaluate(sub: Any) -> None:
     ev.add_argument("--setting", choices=SETTINGS, default="fixed", help="learned methods: training box pose or moved box")
     ev.add_argument("--robot", choices=SUPPORTED_ROBOTS, default="Panda",
                     help="the robosuite arm holding the peg (the learned methods: 7-joint arms, as trained)")
+    add_task_flag(ev, "the default task (loose)")
     ev.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     ev.set_defaults(func=cmd_evaluate)
 

@@ -167,8 +167,16 @@ def ensure_populated(parser: argparse.ArgumentParser) -> argparse.ArgumentParser
     return parser
 
 
+def add_task_flag(parser: argparse.ArgumentParser, default_help: str = "the default task") -> None:
+    """``--task NAME``: a tier of :mod:`guapo_robosuite.environments.tasks` (default None: ``default_help``)."""
+    from guapo_robosuite.environments.tasks import TASK_NAMES
+
+    parser.add_argument("--task", choices=TASK_NAMES, default=None,
+                        help=f"the task tier (loose, paper, snug, tight; see the README); default: {default_help}")
+
+
 __all__ = [
-    "CONFIG_DEFAULT", "PERCEPTION_CONFIG", "TRAIN_CONFIG", "ConfigParser", "add_config_parser", "DefaultsHelpFormatter", "Parser", "add_json_output",
+    "add_task_flag", "CONFIG_DEFAULT", "PERCEPTION_CONFIG", "TRAIN_CONFIG", "ConfigParser", "add_config_parser", "DefaultsHelpFormatter", "Parser", "add_json_output",
     "default_from", "describe_default", "ensure_populated", "int_at_least", "non_negative_int", "positive_int",
     "run_with_json", "show_value",
 ]

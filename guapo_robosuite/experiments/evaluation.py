@@ -53,8 +53,9 @@ class Method:
     episode_stats: Callable[[], dict[str, Any]] | None = None
 
 
-def _scripted(name: str, noise_std_m: float, perceive: bool) -> Callable[[PegInHole, str], Method]:
-    """MB-Perfect / MB-Rand-Perfect (true hole) and MB-DOPE / MB-Rand-DOPE (the estimate μ̂_hole), §V-A."""
+def scripted_method(name: str, noise_std_m: float, perceive: bool) -> Callable[[PegInHole, str], Method]:
+    """MB-Perfect / MB-Rand-Perfect (true hole) and MB-DOPE / MB-Rand-DOPE (the estimate μ̂_hole), §V-A, as a factory
+    (env, detector name) → :class:`Method`; ``noise_std_m`` is the σ of the injected random actions, metres."""
 
     def build(env: PegInHole, detector: str) -> Method:
         attractor = Attractor(task_attractor_config(env.config))  # the task's alignment tolerance
@@ -82,10 +83,10 @@ def _scripted(name: str, noise_std_m: float, perceive: bool) -> Callable[[PegInH
 
 #: Method name (as ``guapo evaluate --method`` takes it) → factory(env, detector name).
 METHODS: dict[str, Callable[[PegInHole, str], Method]] = {
-    "mb-perfect": _scripted("mb-perfect", 0.0, perceive=False),
-    "mb-rand-perfect": _scripted("mb-rand-perfect", DOPE_NOISE_STD_M, perceive=False),
-    "mb-dope": _scripted("mb-dope", 0.0, perceive=True),
-    "mb-rand-dope": _scripted("mb-rand-dope", DOPE_NOISE_STD_M, perceive=True),
+    "mb-perfect": scripted_method("mb-perfect", 0.0, perceive=False),
+    "mb-rand-perfect": scripted_method("mb-rand-perfect", DOPE_NOISE_STD_M, perceive=False),
+    "mb-dope": scripted_method("mb-dope", 0.0, perceive=True),
+    "mb-rand-dope": scripted_method("mb-rand-dope", DOPE_NOISE_STD_M, perceive=True),
 }
 
 

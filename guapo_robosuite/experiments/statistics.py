@@ -77,3 +77,24 @@ def band(values_per_seed: Sequence[Sequence[float | None]], confidence: float = 
         hi.append(None if cell["ci95"] is None else cell["ci95"][1])
         n.append(cell["n"])
     return {"mean": mean, "lo": lo, "hi": hi, "n": n}
+
+
+def clopper_pearson(successes: int, trials: int, confidence: float = CONFIDENCE) -> tuple[float, float]:
+    """The exact (Clopper–Pearson) two-sided interval of a binomial success rate, k successes in n trials:
+
+        lo = B(α/2; k, n − k + 1),   hi = B(1 − α/2; k + 1, n − k),   α = 1 − confidence,
+
+    B the beta quantile, lo = 0 when k = 0 and hi = 1 when k = n (30 of 30 gives [0.884, 1]).
+    """
+    if isinstance(trials, bool) or not isinstance(trials, int) or trials < 1:
+        raise ConfigError(f"trials must be a positive integer, got {trials!r}")
+    if isinstance(successes, bool) or not isinstance(successes, int) or not 0 <= successes <= trials:
+        raise ConfigError(f"successes must be an integer in [0, trials={trials}], got {successes!r}")
+    if not 0.0 < confidence < 1.0:
+        raise ConfigError(f"confidence must be in (0, 1), got {confidence!r}")
+    from scipy import stats
+
+    alpha = 1.0 - confidence
+    lo = 0.0 if successes == 0 else float(stats.beta.ppf(alpha / 2, successes, trials - successes + 1))
+    hi = 1.0 if successes == trials else float(stats.beta.ppf(1 - alpha / 2, successes + 1, trials - successes))
+    return lo, hi
