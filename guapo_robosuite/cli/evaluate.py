@@ -91,7 +91,8 @@ def cmd_probe_latent(args: argparse.Namespace) -> int:
     from guapo_robosuite.experiments.latent_probe import ProbeConfig, format_probe, probe_latent
 
     camera = dict(PegInHoleConfig.TILTED_WRIST_CAMERA) if args.camera == "tilted" else {}
-    config = from_args(args, ProbeConfig, PROBE_FLAGS, env_kwargs=camera)
+    task = {} if args.task is None else {"task": args.task}
+    config = from_args(args, ProbeConfig, PROBE_FLAGS, env_kwargs={**camera, **task})
     from guapo_robosuite.models import default_vae_path
 
     return run_with_json(args, lambda: probe_latent(args.vae or str(default_vae_path()), config), format_probe)
@@ -159,6 +160,7 @@ def add_probe_latent(sub: Any) -> None:
                                   "with the package, guapo_robosuite/models/vae.pt)")
     pl.add_argument("--camera", choices=("stock", "tilted"), default="stock",
                     help="wrist camera mount: robosuite's stock one or PegInHoleConfig.TILTED_WRIST_CAMERA")
+    add_task_flag(pl, "the default task (loose)")
     add_json_output(pl)
     pl.set_defaults(func=cmd_probe_latent)
 

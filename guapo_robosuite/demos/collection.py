@@ -48,12 +48,14 @@ def env_args_of(env: Any, extra_kwargs: Mapping[str, Any]) -> dict[str, Any]:
 
     ``env_kwargs`` holds ``robots`` and every :class:`PegInHoleConfig` field, plus the non-config
     kwargs the caller passed (JSON-able ones only), so ``robosuite.make(env_name, **env_kwargs)``
-    rebuilds the same env.
+    rebuilds the same env. ``task`` names the tier those fields are (``task_name_of``; ``"custom"`` for none).
     """
     import robosuite
 
+    from guapo_robosuite.environments.tasks import task_name_of
+
     config_fields = set(env.config.to_dict())
-    extra = {k: v for k, v in extra_kwargs.items() if k not in config_fields and k != "robots"}
+    extra = {k: v for k, v in extra_kwargs.items() if k not in config_fields and k not in ("robots", "task")}
     try:
         extra = json_roundtrip(extra)
     except TypeError as exc:
@@ -62,6 +64,7 @@ def env_args_of(env: Any, extra_kwargs: Mapping[str, Any]) -> dict[str, Any]:
         "env_name": ENV_NAME,
         "type": ROBOSUITE_ENV_TYPE,
         "env_version": robosuite.__version__,
+        "task": task_name_of(env.config),
         "env_kwargs": {"robots": env.arm_spec.name, **env.config.to_dict(), **extra},
     }
 

@@ -35,7 +35,7 @@ from guapo_robosuite.demos.hdf5_layout import (
     to_json,
 )
 from guapo_robosuite.demos.hdf5_reader import DemoFile
-from guapo_robosuite.errors import ConfigError, OutputExistsError
+from guapo_robosuite.errors import ConfigError, GuapoError, OutputExistsError
 from guapo_robosuite.io.atomic import create_temp_file
 
 
@@ -159,7 +159,7 @@ class DemoWriter:
 
     def _open_for_resume(self) -> None:
         info = DemoFile.inspect(self.path, allow_incomplete=True)
-        if info.env_args != self.env_args:
+        if comparable_env_args(info.env_args) != comparable_env_args(self.env_args):
             raise ConfigError(
                 f"cannot resume {str(self.path)!r}: its env_args differ from this run's "
                 f"({_dict_diff(info.env_args, self.env_args)}); collect into a new file instead"
@@ -242,6 +242,22 @@ def _dict_diff(a: Mapping[str, Any], b: Mapping[str, Any], prefix: str = "") -> 
         elif va != vb:
             diffs.append(f"{prefix}{key}: file {va!r} vs run {vb!r}")
     return "; ".join(diffs)
+
+
+def comparable_env_args(env_args: Mapping[str, Any]) -> dict[str, Any]:
+    """``env_args`` as a resume compares them: the PegInHole config fields of ``env_kwargs`` read through
+    :meth:`PegInHoleConfig.from_dict` (a field added since the file was written takes its default, which is the
+    behaviour the file was collected with), and without the derived ``task`` name."""
+    from guapo_robosuite.environments.config import PegInHoleConfig
+
+    out = {k: v for k, v in env_args.items() if k != "task"}
+    kwargs = dict(out.get("env_kwargs") or {})
+    fields = {k: kwargs.pop(k) for k in list(kwargs) if k in PegInHoleConfig.__dataclass_fields__}
+    try:
+        out["env_kwargs"] = {**kwargs, **PegInHoleConfig.from_dict(fields).to_dict()}
+    except GuapoError:  # a file whose fields no longer load: compared as written, so the difference is named
+        pass
+    return out
 
 
 def _check_env_args(path: Path, env_args: Mapping[str, Any]) -> None:

@@ -26,8 +26,8 @@ from guapo_robosuite.environments.config import PegInHoleConfig
 from guapo_robosuite.errors import ConfigError
 
 #: Where the tighter tiers start the hand: farther from the box area than the default start, so that the peg tip
-#: starts about 70-80 cm from the hole as in the paper's set-up (§IV), world frame, metres.
-FAR_START_HAND_POS_WORLD: tuple[float, float, float] = (-0.15, 0.45, 1.30)
+#: starts 69-82 cm from the hole (76 cm on average), where the paper starts about 75 cm away (§IV), world frame, metres.
+FAR_START_HAND_POS_WORLD: tuple[float, float, float] = (-0.15, 0.50, 1.33)
 
 
 @dataclass(frozen=True)

@@ -26,7 +26,7 @@ from guapo_robosuite.controllers.policy import Policy
 from guapo_robosuite.controllers.scripted import DOPE_NOISE_STD_M, MBPolicy
 from guapo_robosuite.environments.peg_in_hole import PegInHole
 from guapo_robosuite.environments.perception import DETECTORS, EnvPerception
-from guapo_robosuite.environments.tasks import task_attractor_config
+from guapo_robosuite.environments.tasks import task_attractor_config, task_name_of
 from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.perception.estimate import PoseEstimate
 from guapo_robosuite.perception.metrics import trial_record
@@ -239,8 +239,12 @@ def evaluate(
     if env is None:
         from guapo_robosuite.environments.make import make_peg_in_hole
 
-        # env_kwargs may name the arm: {"robots": "Sawyer"}
-        env = make_peg_in_hole(**{"use_wrist_camera": method in LEARNED_METHODS, **(env_kwargs or {})})
+        kwargs = dict(env_kwargs or {})  # may name the arm ({"robots": "Sawyer"}) and the task ({"task": "tight"})
+        if method in LEARNED_METHODS and checkpoint is not None and "task" not in kwargs and "task_config" not in kwargs:
+            from guapo_robosuite.experiments.learned_methods import checkpoint_task
+
+            kwargs["task"] = checkpoint_task(checkpoint, method)  # a trained run is evaluated on its own task
+        env = make_peg_in_hole(**{"use_wrist_camera": method in LEARNED_METHODS, **kwargs})
     episodes = []
     try:
         runner = make_method(method, env, detector, checkpoint, setting)
@@ -255,6 +259,7 @@ def evaluate(
             env.close()
     used = runner.perception.detector_name if runner.perception is not None else None
     result = summarize(method, trials, seed, episodes, used)
+    result["task"] = task_name_of(env.config)
     if method in LEARNED_METHODS:
         result["checkpoint"] = str(checkpoint)
         result["setting"] = setting

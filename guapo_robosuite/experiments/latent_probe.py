@@ -176,6 +176,7 @@ def probe_latent(encoder: Any, config: ProbeConfig | None = None, encoder_path: 
     """Run the probe (module docstring) with ``encoder`` (a :class:`~guapo_robosuite.vae.frozen.FrozenEncoder`,
     or the path of a ``guapo train-vae`` checkpoint); a JSON-ready result."""
     from guapo_robosuite.environments.config import PegInHoleConfig
+    from guapo_robosuite.environments.tasks import DEFAULT_TASK, task_config, task_name_of
 
     cfg = config if config is not None else ProbeConfig()
     if isinstance(encoder, (str, bytes)) or hasattr(encoder, "__fspath__"):
@@ -192,10 +193,13 @@ def probe_latent(encoder: Any, config: ProbeConfig | None = None, encoder_path: 
     n_test = min(cfg.box_poses - 1, max(1, int(round(cfg.test_fraction * cfg.box_poses))))
     test_poses = np.sort(rng.choice(cfg.box_poses, size=n_test, replace=False))
     result = fit_and_score(features, frames["offset_m"], frames["pose"], test_poses)
-    env_cfg = PegInHoleConfig().replace(**{k: v for k, v in cfg.env_kwargs.items() if k in PegInHoleConfig.__dataclass_fields__})
+    env_fields = dict(cfg.env_kwargs)
+    env_cfg = task_config(env_fields.pop("task", DEFAULT_TASK),
+                          **{k: v for k, v in env_fields.items() if k in PegInHoleConfig.__dataclass_fields__})
     off = frames["offset_m"]
     return {
         "frame": "world (tip minus hole opening)",
+        "task": task_name_of(env_cfg),
         "camera": {
             "wrist_camera_pos_hand_m": list(env_cfg.wrist_camera_pos_hand_m),
             "wrist_camera_tilt_deg": env_cfg.wrist_camera_tilt_deg,

@@ -34,6 +34,7 @@ from stable_baselines3.sac.policies import SACPolicy
 from guapo_robosuite.controllers.attractor import Attractor
 from guapo_robosuite.environments.peg_in_hole import PegInHole
 from guapo_robosuite.environments.perception import DETECTORS, EnvPerception
+from guapo_robosuite.environments.tasks import task_name_of
 from guapo_robosuite.errors import ConfigError, DataFileError
 from guapo_robosuite.experiments.evaluation import SETTINGS, Method
 from guapo_robosuite.guapo.switch import (
@@ -123,6 +124,15 @@ def load_actor(config: TrainConfig, ckpt_dir: Path, obs_dim: int) -> SACPolicy:
     return policy
 
 
+def checkpoint_task(checkpoint_dir: str | Path, name: str) -> str:
+    """The task tier the run ``name`` in ``checkpoint_dir`` was trained on (``TrainConfig.task``, in meta.json)."""
+    ckpt = resolve_checkpoint(checkpoint_dir)
+    try:
+        return TrainConfig.from_dict(read_meta(ckpt, name)["config"]).task
+    except (ConfigError, TypeError) as exc:
+        raise DataFileError(f"{str(ckpt / 'meta.json')!r}: invalid config: {exc}") from exc
+
+
 def load_learned_method(
     name: str,
     checkpoint_dir: str | Path,
@@ -154,6 +164,9 @@ def load_learned_method(
         config = TrainConfig.from_dict(meta["config"])
     except (ConfigError, TypeError) as exc:
         raise DataFileError(f"{str(ckpt / 'meta.json')!r}: invalid config: {exc}") from exc
+    if task_name_of(env.config) != config.task:
+        raise ConfigError(f"{str(ckpt)!r} was trained on the task {config.task!r}, but the evaluation env is the task "
+                          f"{task_name_of(env.config)!r}: evaluate it on {config.task!r} (the default for a checkpoint)")
     if detector is None:
         detector = config.detector  # the run's own perception (meta.json's TrainConfig)
     if encoder is None:
@@ -165,7 +178,7 @@ def load_learned_method(
     trained_loc, box_pose = _trained_state(ckpt)
     if setting == "fixed" and box_pose is None:
         raise ConfigError(f"{str(ckpt)!r} was trained with box_placement='random': only setting='moved' applies")
-    policy = HybridPolicy(actor, encoder, env, config.switch, attractor=attractor_for(config))
+    policy = HybridPolicy(actor, encoder, env, config.switch, attractor=attractor_for(config, env.config))
     method = Method(f"{name}", policy, lambda env, seed: None, perception=EnvPerception(env, detector, config=config.estimator),
                     episode_stats=policy.episode_stats)
 

@@ -11,19 +11,23 @@ import torch
 from stable_baselines3 import SAC
 
 from guapo_robosuite.controllers.attractor import Attractor
+from guapo_robosuite.environments.config import PegInHoleConfig
 from guapo_robosuite.environments.perception import EnvPerception
+from guapo_robosuite.environments.tasks import task_attractor_config, task_config
 from guapo_robosuite.guapo.wrapper import GuapoEnv
 from guapo_robosuite.sac.replay import ExecutedActionReplayBuffer
 from guapo_robosuite.training.config import TrainConfig
 
 
 def make_env(config: TrainConfig, encoder: Any, box_placement: str | None = None) -> GuapoEnv:
-    """PegInHole (wrist camera, sparse reward for GUAPO / shaped for the baselines) wrapped in :class:`GuapoEnv`."""
+    """PegInHole on the tier ``config.task`` (wrist camera, sparse reward for GUAPO / shaped for the baselines)
+    wrapped in :class:`GuapoEnv`."""
 
     from guapo_robosuite.environments.make import make_peg_in_hole
 
     reward_mode = "sparse" if config.method == "guapo" else "shaped"
     env = make_peg_in_hole(
+        task_config(config.task),
         seed=config.seed,
         horizon=config.horizon,
         reward_mode=reward_mode,
@@ -31,14 +35,13 @@ def make_env(config: TrainConfig, encoder: Any, box_placement: str | None = None
         use_wrist_camera=True,
     )
     perception = EnvPerception(env, config.detector, seed=config.seed, config=config.estimator)
-    return GuapoEnv(env, encoder, perception, config.switch, attractor=attractor_for(config))
+    return GuapoEnv(env, encoder, perception, config.switch, attractor=attractor_for(config, env.config))
 
 
-def attractor_for(config: TrainConfig) -> Attractor | None:
-    """GUAPO's π_MB (``config.attractor``); None (the default attractor, as MB-DOPE's) for the baselines."""
-    if config.method != "guapo":
-        return None
-    return Attractor(config.attractor)
+def attractor_for(config: TrainConfig, env_config: PegInHoleConfig) -> Attractor:
+    """π_MB on the task ``env_config`` (its alignment tolerances, :func:`task_attractor_config`): GUAPO's gains
+    (``config.attractor``), or for the baselines the default ones, as MB-DOPE's."""
+    return Attractor(task_attractor_config(env_config, config.attractor if config.method == "guapo" else None))
 
 
 def build_sac(config: TrainConfig, env: GuapoEnv) -> SAC:

@@ -23,6 +23,7 @@ from typing import Any, ClassVar, Literal
 
 from guapo_robosuite.config import Config, setting
 from guapo_robosuite.controllers.attractor import AttractorConfig
+from guapo_robosuite.environments.tasks import DEFAULT_TASK, TASK_NAMES
 from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.guapo.switch import HybridEnvConfig, Mode
 from guapo_robosuite.io.resume import check_identity
@@ -103,6 +104,9 @@ class TrainConfig(Config):
     vae_path: str = ""
     """Path of the frozen β-VAE checkpoint (``guapo train-vae``), copied into the run folder; ``""``: the encoder
     shipped with the package (:func:`guapo_robosuite.models.default_vae_path`)."""
+    task: str = setting(DEFAULT_TASK, choices=TASK_NAMES)
+    """The task tier trained on (:mod:`guapo_robosuite.environments.tasks`: loose, paper, snug, tight); a checkpoint
+    records it and is evaluated on it. Checkpoints written before tiers existed ran on ``loose``."""
     detector: Literal["learned", "simulated"] = "learned"
     """Perception at reset: the trained keypoint CNN (DOPE stand-in) or the simulated detector."""
     iterations: int = setting(60, low=1)
