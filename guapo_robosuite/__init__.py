@@ -3,7 +3,9 @@
 Importing the package registers the ``PegInHole`` environment with robosuite, so that
 ``robosuite.make("PegInHole", robots="Panda")`` works, and its gymnasium interface with gymnasium, so that
 ``gymnasium.make("guapo_robosuite/PegInHole-v0")`` works. Where no GL backend was chosen, it picks headless EGL
-rendering. It leaves robosuite's process-wide settings alone (``robosuite.macros.IMAGE_CONVENTION`` included):
+rendering (PegInHole's cameras render with it even where robosuite or MuJoCo was imported first:
+:mod:`guapo_robosuite.environments.gl_backend`). It imports robosuite without its import-time warnings unless
+``GUAPO_VERBOSE=1`` (:mod:`guapo_robosuite.verbosity`). It leaves robosuite's process-wide settings alone (``robosuite.macros.IMAGE_CONVENTION`` included):
 PegInHole renders its own images, top row first, whatever that setting says, and other robosuite envs in the
 process keep theirs.
 
@@ -22,14 +24,17 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 if os.environ["MUJOCO_GL"] in ("egl", "osmesa"):
     os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
 
-import gymnasium as _gym  # noqa: E402
+from guapo_robosuite.verbosity import quiet_robosuite, set_verbose  # noqa: E402
 
-from guapo_robosuite.environments import GYM_ENV_ID, PegInHole, PegInHoleConfig  # noqa: E402
-from guapo_robosuite.environments.gym_env import GYM_ENTRY_POINT  # noqa: E402
+with quiet_robosuite():  # robosuite's import-time warnings (guapo_robosuite.verbosity), unless GUAPO_VERBOSE=1
+    import gymnasium as _gym
+
+    from guapo_robosuite.environments import GYM_ENV_ID, PegInHole, PegInHoleConfig
+    from guapo_robosuite.environments.gym_env import GYM_ENTRY_POINT
 
 if GYM_ENV_ID not in _gym.registry:  # gymnasium.make("guapo_robosuite/PegInHole-v0", **robosuite_make_kwargs)
     # no max_episode_steps: the env truncates at its own horizon, which the made env's spec reports (gym_env.py)
     _gym.register(id=GYM_ENV_ID, entry_point=GYM_ENTRY_POINT)
 
 __version__ = "0.1.0"
-__all__ = ["PegInHole", "PegInHoleConfig", "__version__"]
+__all__ = ["PegInHole", "PegInHoleConfig", "__version__", "set_verbose"]

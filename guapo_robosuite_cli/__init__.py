@@ -1,42 +1,35 @@
-"""The ``guapo`` console script's launcher: the command line of :mod:`guapo_robosuite.cli`, without robosuite's
-import-time warnings.
+"""The ``guapo`` console script's launcher: the command line of :mod:`guapo_robosuite.cli`.
 
-Importing robosuite (which ``import guapo_robosuite`` does first) logs warnings about set-up this package does not
-need: no private macro file, no ``robosuite_models``, no mink whole-body IK. They would be printed by every
-command, ``guapo --help`` included. This module lives outside ``guapo_robosuite`` because any module inside it runs
-the package's ``__init__`` (and so imports robosuite) before its own first line. Only the command line silences them,
-and only during the import: robosuite's logger works as usual afterwards, and library users (``import
-guapo_robosuite``) keep robosuite's behaviour.
+It imports nothing of robosuite or MuJoCo before ``guapo_robosuite``, whose ``__init__`` picks the headless GL
+backend (``MUJOCO_GL=egl`` where unset) and imports robosuite without its import-time warnings
+(:mod:`guapo_robosuite.verbosity`). ``guapo --verbose ...`` sets ``GUAPO_VERBOSE=1`` before that import, so that
+robosuite's messages, in this process and in the workers it starts, are printed as robosuite prints them. This module
+lives outside ``guapo_robosuite`` because any module inside it runs the package's ``__init__`` (and so imports
+robosuite) before its own first line.
 """
 
 from __future__ import annotations
 
-import logging
-import warnings
+import os
+import sys
 from collections.abc import Sequence
 
-#: The logger robosuite writes its messages to (``robosuite.utils.log_utils.ROBOSUITE_DEFAULT_LOGGER``).
-ROBOSUITE_LOGGER = "robosuite_logs"
+#: The flag (before the command) that keeps robosuite's messages; ``guapo_robosuite.cli`` declares it too.
+VERBOSE_FLAG = "--verbose"
 
 
-def import_quietly() -> None:
-    """Import robosuite and guapo_robosuite with robosuite's logger and Python warnings silenced."""
-    logger = logging.getLogger(ROBOSUITE_LOGGER)
-    was_disabled = logger.disabled
-    logger.disabled = True
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            import robosuite  # noqa: F401
-
-            import guapo_robosuite  # noqa: F401
-    finally:
-        logger.disabled = was_disabled
+def import_quietly(verbose: bool = False) -> None:
+    """Import guapo_robosuite (and robosuite through it); with ``verbose``, with robosuite's messages
+    (``GUAPO_VERBOSE=1``, inherited by worker processes)."""
+    if verbose:
+        os.environ["GUAPO_VERBOSE"] = "1"
+    import guapo_robosuite  # noqa: F401
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """The ``guapo`` command (see :func:`guapo_robosuite.cli.main`)."""
-    import_quietly()
+    args = list(sys.argv[1:] if argv is None else argv)
+    import_quietly(verbose=VERBOSE_FLAG in args)
     from guapo_robosuite.cli import main as cli_main
 
-    return cli_main(argv)
+    return cli_main(args)

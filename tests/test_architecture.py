@@ -38,6 +38,7 @@ ROOT = "guapo_robosuite"
 #: The layers, bottom to top. A module belongs to the layer of the longest name that is the module or a package
 #: above it, except that ``guapo_robosuite`` (the package ``__init__``, which registers PegInHole) holds only itself.
 LAYERS: tuple[str, ...] = (
+    "guapo_robosuite.verbosity",
     "guapo_robosuite.errors",
     "guapo_robosuite.keys",
     "guapo_robosuite.config",
@@ -63,6 +64,7 @@ LAYERS: tuple[str, ...] = (
 
 #: Modules (and packages, with all below them) that import neither robosuite nor MuJoCo, anywhere.
 SIMULATOR_FREE: tuple[str, ...] = (
+    "guapo_robosuite.verbosity",
     "guapo_robosuite.errors",
     "guapo_robosuite.geometry",
     "guapo_robosuite.keys",

@@ -213,17 +213,20 @@ NOT_CONFIG_FLAGS: dict[str, dict[str, str]] = {
         "--out": "the output file (required)",
         "--resume": "collect()'s resume argument, off unless given",
         "--seed": "collect()'s seed argument: None is 0 for a new file, the file's own on --resume",
+        "--no-progress": "hides the progress bar, off unless given",
     },
     "train": {
         "--method": "sets TrainConfig.method, but required: no default to compare",
         "--vae": "sets TrainConfig.vae_path; None stands for its '' (the encoder shipped with the package)",
         "--out": "the run folder (required)",
         "--resume": "train()'s resume argument, off unless given",
+        "--no-progress": "hides the progress bar, off unless given",
     },
     "train-perception": {
         "--out": "the weights file (required)",
         "--force": "overwrite, off unless given",
         "--resume": "train_perception()'s resume argument, off unless given",
+        "--no-progress": "hides the progress bar, off unless given",
     },
     "probe-latent": {
         "--vae": "probe_latent()'s checkpoint argument (None: the shipped encoder)",
@@ -324,9 +327,10 @@ def test_the_console_script_prints_no_robosuite_warnings() -> None:
 
 
 def test_the_launcher_silences_only_the_import() -> None:
-    """After the CLI's quiet import, robosuite's logger works again (library users keep robosuite's behaviour)."""
+    """After the quiet import, robosuite's logger works again: only the import is silenced."""
     code = ("import logging, guapo_robosuite_cli as c; c.import_quietly(); "
-            "logging.getLogger(c.ROBOSUITE_LOGGER).warning('after the import')")
+            "from guapo_robosuite.verbosity import ROBOSUITE_LOGGER; "
+            "logging.getLogger(ROBOSUITE_LOGGER).warning('after the import')")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert "after the import" in proc.stderr

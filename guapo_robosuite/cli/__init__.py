@@ -12,8 +12,9 @@ One module per command group: :mod:`.evaluate` (``evaluate``, ``evaluate-percept
 ``probe-latent``), :mod:`.data` (``collect``), :mod:`.learn` (``train-vae``, ``train``, ``train-perception``),
 :mod:`.study` (``reproduce``) and :mod:`.dev` (``dev``); :mod:`.parsing` and :mod:`.flag_names` are what they share.
 
-The ``guapo`` console script starts in :mod:`guapo_robosuite_cli`, which imports the library with robosuite's
-import-time warnings silenced, then calls :func:`main`; ``python -m guapo_robosuite.cli`` runs :func:`main` too.
+The ``guapo`` console script starts in :mod:`guapo_robosuite_cli`, which imports the library (robosuite's
+import-time warnings silenced unless ``--verbose``: :mod:`guapo_robosuite.verbosity`), then calls :func:`main`;
+``python -m guapo_robosuite.cli`` runs :func:`main` too.
 """
 
 from __future__ import annotations
@@ -26,11 +27,14 @@ from guapo_robosuite.cli import data, dev, evaluate, learn, study
 from guapo_robosuite.cli.flag_names import config_field_names, name_flags, record_flag_names
 from guapo_robosuite.cli.parsing import Parser
 from guapo_robosuite.errors import GuapoError
+from guapo_robosuite.verbosity import set_verbose
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The ``guapo`` parser: every command, in the order ``guapo --help`` lists them."""
     parser = argparse.ArgumentParser(prog="guapo", description="GUAPO on robosuite: evaluate, benchmark, reproduce.")
+    parser.add_argument("--verbose", action="store_true",
+                        help="print robosuite's messages (its import-time warnings included), here and in workers")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=Parser)
     for add in (evaluate.add_evaluate, evaluate.add_evaluate_perception, data.add_collect, learn.add_train_vae,
                 learn.add_train, learn.add_train_perception, study.add_reproduce, evaluate.add_curves,
@@ -43,6 +47,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    if args.verbose:
+        set_verbose(True)
     func: Callable[[argparse.Namespace], int] = args.func
     try:
         return func(args)

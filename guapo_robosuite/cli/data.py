@@ -6,7 +6,13 @@ import argparse
 import sys
 from typing import Any
 
-from guapo_robosuite.cli.parsing import add_config_parser, non_negative_int, positive_int
+from guapo_robosuite.cli.parsing import (
+    add_config_parser,
+    add_progress_flag,
+    non_negative_int,
+    positive_int,
+    show_progress,
+)
 
 #: The CollectionConfig fields `guapo collect` has a flag for (the flag is the field's name, see
 #: guapo_robosuite.config.flag_of); every other field keeps its declared default.
@@ -29,7 +35,7 @@ def cmd_collect(args: argparse.Namespace) -> int:
     # The flags set the env's horizon; the policy mixture is the default one, or with --resume the file's.
     try:
         summary = collect(args.episodes, args.out, seed=args.seed, resume=args.resume,
-                          env_kwargs={"horizon": config.horizon})
+                          env_kwargs={"horizon": config.horizon}, progress=show_progress(args))
     except CollectionInterrupted as exc:
         print(f"guapo collect: interrupted; {args.out} holds {exc.summary.get('total_demos')} finished demos "
               f"(rerun with --resume to continue)", file=sys.stderr)
@@ -52,6 +58,7 @@ def add_collect(sub: Any) -> None:
     co.add_argument("--resume", action="store_true", help="append to an existing file (after an interruption)")
     co.add_argument("--seed", type=non_negative_int, default=None,
                     help="collection seed (default: 0, or with --resume the file's)")
+    add_progress_flag(co)
     co.set_defaults(func=cmd_collect)
 
 

@@ -9,9 +9,11 @@ from typing import Any
 from guapo_robosuite.cli.parsing import (
     add_config_parser,
     add_json_output,
+    add_progress_flag,
     non_negative_int,
     positive_int,
     run_with_json,
+    show_progress,
 )
 
 #: The ProbeConfig fields `guapo probe-latent` has a flag for (the flag is the field's name).
@@ -34,7 +36,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
             args.method,
             trials=args.trials,
             seed=args.seed,
-            progress=not args.no_progress,
+            progress=show_progress(args),
             detector=args.detector,
             checkpoint=args.checkpoint,
             setting=args.setting,
@@ -56,7 +58,7 @@ def cmd_evaluate_perception(args: argparse.Namespace) -> int:
         trials=args.trials,
         seed=args.seed,
         figure=args.figure,
-        progress=not args.no_progress,
+        progress=show_progress(args),
         covariance_scale=args.covariance_scale,
     )
     err = result["hole_error_cm"]
@@ -115,7 +117,7 @@ def add_evaluate(sub: Any) -> None:
     ev.add_argument("--setting", choices=SETTINGS, default="fixed", help="learned methods: training box pose or moved box")
     ev.add_argument("--robot", choices=SUPPORTED_ROBOTS, default="Panda",
                     help="the robosuite arm holding the peg (the learned methods: 7-joint arms, as trained)")
-    ev.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    add_progress_flag(ev)
     ev.set_defaults(func=cmd_evaluate)
 
 
@@ -131,7 +133,7 @@ def add_evaluate_perception(sub: Any) -> None:
     ep.add_argument("--figure", help="write a Fig. 2a-like PNG of the first trial to this path (default: none)")
     ep.add_argument("--covariance-scale", type=float, default=1.0, help="factor on the fitted keypoint covariances")
     ep.add_argument("--force", action="store_true", help="overwrite existing output files")
-    ep.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    add_progress_flag(ep)
     ep.set_defaults(func=cmd_evaluate_perception)
 
 

@@ -11,10 +11,12 @@ from typing import Any
 from guapo_robosuite.cli.parsing import (
     PERCEPTION_CONFIG,
     add_config_parser,
+    add_progress_flag,
     default_from,
     describe_default,
     non_negative_int,
     positive_int,
+    show_progress,
     show_value,
 )
 
@@ -78,7 +80,8 @@ def cmd_train_vae(args: argparse.Namespace) -> int:
     overrides = {field: value for _, field, _, _ in VAE_FLAGS if (value := getattr(args, field)) is not None}
     config = VAETrainingConfig.preset(args.preset, **overrides)
     try:
-        result = train_vae(args.dataset, args.out, config, force=args.force, resume=args.resume)
+        result = train_vae(args.dataset, args.out, config, force=args.force, resume=args.resume,
+                           progress=show_progress(args))
     except KeyboardInterrupt:
         partial = partial_path(args.out)
         held = "holds the finished epochs" if partial.exists() else "was not written (no epoch had finished)"
@@ -96,7 +99,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     from guapo_robosuite.training import TrainConfig, train
 
     config = from_args(args, TrainConfig, TRAIN_FLAGS, method=args.method, vae_path=args.vae or "")
-    result = train(config, args.out, resume=args.resume)
+    result = train(config, args.out, resume=args.resume, progress=show_progress(args))
     speed = result["steps_per_s"]
     print(
         f"{args.out}: {result['iterations']} iterations, {result['env_steps']} env steps"
@@ -125,7 +128,8 @@ def cmd_train_perception(args: argparse.Namespace) -> int:
     config = from_args(args, PerceptionTrainingConfig, PERCEPTION_FLAGS, **{k: v for k, v in renamed if v is not None})
     command = " ".join(["guapo", *sys.argv[1:]]) if sys.argv[1:2] == ["train-perception"] else None
     try:
-        result = train_perception(config, args.out, command=command, resume=args.resume)
+        result = train_perception(config, args.out, command=command, resume=args.resume,
+                                  progress=show_progress(args))
     except KeyboardInterrupt:
         print(f"guapo train-perception: interrupted; {partial} keeps the finished render chunks and epochs "
               f"(rerun the same command with --resume to continue)", file=sys.stderr)
@@ -153,6 +157,7 @@ def add_train_vae(sub: Any) -> None:
         "--resume", action="store_true",
         help="continue an interrupted run from <out>.partial.pt (same dataset and settings; a fresh run if it is absent)",
     )
+    add_progress_flag(tv)
     tv.set_defaults(func=cmd_train_vae)
 
 
@@ -169,6 +174,7 @@ def add_train(sub: Any) -> None:
                                   "with the package, guapo_robosuite/models/vae.pt)")
     tr.add_argument("--out", required=True, help="run folder (checkpoints, progress.csv, TensorBoard logs)")
     tr.add_argument("--resume", action="store_true", help="continue (or extend) the run in --out")
+    add_progress_flag(tr)
     tr.set_defaults(func=cmd_train)
 
 
@@ -185,6 +191,7 @@ def add_train_perception(sub: Any) -> None:
     tp.add_argument("--force", action="store_true", help="overwrite existing weights (and discard an unfinished run)")
     tp.add_argument("--resume", action="store_true",
                     help="continue the unfinished run in <out>.partial (same settings; starts afresh if none)")
+    add_progress_flag(tp)
     tp.set_defaults(func=cmd_train_perception)
 
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import importlib
+import sys
 from collections.abc import Callable
 from typing import Any
 
@@ -172,3 +173,15 @@ __all__ = [
     "default_from", "describe_default", "ensure_populated", "int_at_least", "non_negative_int", "positive_int",
     "run_with_json", "show_value",
 ]
+
+
+def add_progress_flag(parser: argparse.ArgumentParser) -> None:
+    """``--no-progress``: every long command's switch for its progress bar (see :func:`show_progress`)."""
+    parser.add_argument("--no-progress", action="store_true",
+                        help="hide the progress bar (shown only when stderr is a terminal)")
+
+
+def show_progress(args: argparse.Namespace) -> bool:
+    """Whether to draw the progress bar: not ``--no-progress``, and stderr a terminal (a log file or a pipe gets the
+    result only)."""
+    return not args.no_progress and sys.stderr.isatty()

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from guapo_robosuite.cli.parsing import positive_int
+from guapo_robosuite.cli.parsing import add_progress_flag, positive_int, show_progress
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
@@ -21,7 +21,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         detector=args.detector,
         ray_address=args.ray_address,
         workers=args.workers,
-        progress=not args.no_progress,
+        progress=show_progress(args),
         report_only=args.report_only,
         variants=tuple(args.variant or ()),
     )
@@ -48,7 +48,7 @@ def add_reproduce(sub: Any) -> None:
     rp.add_argument("--ray-address", default=None,
                     help="run the jobs on a Ray cluster (ADDR or auto; default: none, local processes)")
     rp.add_argument("--workers", type=positive_int, default=2, help="local worker processes")
-    rp.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    add_progress_flag(rp)
     rp.add_argument("--report-only", action="store_true",
                     help="run nothing: rebuild the tables and curves from the job records finished so far "
                          "(the trained files under runs/ are not needed)")

@@ -24,6 +24,7 @@ from guapo_robosuite.environments.cameras import CameraSetup, check_renderer_fla
 from guapo_robosuite.environments.config import PegInHoleConfig, check_field_names, reward_shaping_overrides
 from guapo_robosuite.environments.robots import ArmSpec, check_robots, resolve_init_qpos
 from guapo_robosuite.errors import ConfigError
+from guapo_robosuite.verbosity import quiet_robosuite
 
 #: The keyword arguments PegInHole passes on to robosuite's ManipulationEnv (the rest it sets itself).
 MANIPULATION_ENV_ARGS = frozenset(inspect.signature(ManipulationEnv.__init__).parameters) - {
@@ -35,8 +36,9 @@ SET_BY_PEG_IN_HOLE = ("gripper_types", "control_freq")
 
 def default_controller_config(action_scale_m: float, robot: str = "Panda") -> dict[str, Any]:
     """robosuite's BASIC composite config for ``robot`` with OSC_POSITION on the arm (±action_scale_m per step)."""
-    cfg = load_composite_controller_config(controller="BASIC", robot=robot)
-    arm = load_part_controller_config(default_controller="OSC_POSITION")
+    with quiet_robosuite():  # robosuite's INFO line names basic.json, whose arm part is replaced here
+        cfg = load_composite_controller_config(controller="BASIC", robot=robot)
+        arm = load_part_controller_config(default_controller="OSC_POSITION")
     arm["output_max"] = [action_scale_m] * 3
     arm["output_min"] = [-action_scale_m] * 3
     arm["gripper"] = {"type": "GRIP"}

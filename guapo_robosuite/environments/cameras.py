@@ -204,12 +204,20 @@ def camera_observables(env: PegInHole, cameras: Sequence[CameraObs]) -> OrderedD
     """``<camera>_image`` (and ``<camera>_depth``) observables of ``cameras``, rendered by ``env.render_camera_frame``.
 
     While ``env.defer_wrist_render`` is set the wrist camera's observations are black (zero) frames, and it is not
-    rendered: a caller that needs the frame renders it with ``env.render_wrist()``.
+    rendered: a caller that needs the frame renders it with ``env.render_wrist()``. While ``env.blank_camera_frames``
+    is set every camera's observations are black frames: robosuite calls each sensor once when its observable is
+    made, to learn its shape, and that call is made so, so that constructing the env makes no GL context (a process
+    that forks workers after making an env, as ``gymnasium.vector.AsyncVectorEnv`` does with its first env, leaves
+    them able to render).
     """
     out: OrderedDict[str, Observable] = OrderedDict()
-    for cam in cameras:
-        for name, fn in _camera_sensors(env, cam):
-            out[name] = Observable(name=name, sensor=fn, sampling_rate=env.control_freq)
+    blank, env.blank_camera_frames = env.blank_camera_frames, True
+    try:
+        for cam in cameras:
+            for name, fn in _camera_sensors(env, cam):
+                out[name] = Observable(name=name, sensor=fn, sampling_rate=env.control_freq)
+    finally:
+        env.blank_camera_frames = blank
     return out
 
 
@@ -218,7 +226,7 @@ def _camera_sensors(env: PegInHole, cam: CameraObs) -> list[tuple[str, Any]]:
 
     @sensor(modality="image")
     def camera_image(obs_cache: dict[str, Any]) -> Any:
-        if cam.name == WRIST_CAMERA and env.defer_wrist_render:
+        if env.blank_camera_frames or (cam.name == WRIST_CAMERA and env.defer_wrist_render):
             if cam.depth:
                 obs_cache[cam.depth_key] = np.zeros((*shape, 1), dtype=np.float32)
             return np.zeros((*shape, 3), dtype=np.uint8)

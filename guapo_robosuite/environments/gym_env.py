@@ -105,7 +105,11 @@ class PegInHoleGymEnv(gym.Env[dict[str, NDArray[Any]], NDArray[np.float32]]):
             raise ConfigError(f"render_mode={render_mode!r} renders the workspace camera, which "
                               f"has_offscreen_renderer=False rules out: pass render_mode=None")
         self.render_mode = render_mode
-        obs = self.env.reset()
+        self.env.blank_camera_frames = True  # the spaces need the shapes only: no GL context before the first reset
+        try:
+            obs = self.env.reset()
+        finally:
+            self.env.blank_camera_frames = False
         keys = default_obs_keys(self.env) if obs_keys is None else tuple(obs_keys)
         missing = [k for k in keys if k not in obs]
         if missing:

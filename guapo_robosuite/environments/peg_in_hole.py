@@ -129,6 +129,8 @@ class PegInHole(CameraViews, ManipulationEnv):
         #: When True the wrist observation is a black frame and the camera is not rendered in ``step``; a caller
         #: that needs the frame renders it with :meth:`render_wrist` (GuapoEnv, on the steps π_RL observes).
         self.defer_wrist_render = False
+        #: When True every camera observation is a black frame and nothing renders (no GL context is made).
+        self.blank_camera_frames = False
 
         super().__init__(
             robots=[self.arm_spec.name],

@@ -4,7 +4,8 @@ robosuite renders every camera through one context with shadows, reflections, th
 Panda's 352k-vertex visual meshes; a 64×64 wrist frame then costs about 85 ms on llvmpipe. The wrist
 camera only needs the peg, the box and the table, so the lean wrist view turns those features off
 and hides the robot's link meshes (moved to :data:`ROBOT_VISUAL_GROUP`), which brings a frame to a
-few milliseconds. The global workspace camera, rendered once per reset, keeps the full scene, as do the
+few milliseconds. Each renderer's GL context is the backend ``MUJOCO_GL`` names when it is made
+(:mod:`~guapo_robosuite.environments.gl_backend`), whatever MuJoCo chose at its import. The global workspace camera, rendered once per reset, keeps the full scene, as do the
 other cameras a user names (``camera_names``). Every frame is top row first (OpenCV's convention), whatever
 ``robosuite.macros.IMAGE_CONVENTION`` says.
 """
@@ -16,6 +17,8 @@ from typing import Any
 import mujoco
 import numpy as np
 from numpy.typing import NDArray
+
+from guapo_robosuite.environments.gl_backend import renderer_with_backend
 
 #: MuJoCo geom group that holds the robot's visual meshes (robosuite puts all visuals in group 1).
 ROBOT_VISUAL_GROUP = 3
@@ -44,7 +47,7 @@ class CameraRenderer:
         if lean:
             model.vis.quality.offsamples = 0  # read when the GL context's buffers are made
         try:
-            self.renderer = mujoco.Renderer(model, height=height, width=width)
+            self.renderer = renderer_with_backend(model, height=height, width=width)
         finally:
             model.vis.quality.offsamples = samples
         self.option = mujoco.MjvOption()

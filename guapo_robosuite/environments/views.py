@@ -16,6 +16,7 @@ from numpy.typing import NDArray
 
 from guapo_robosuite.environments.cameras import WRIST_CAMERA
 from guapo_robosuite.environments.config import PegInHoleConfig
+from guapo_robosuite.environments.gl_backend import gl_context_class
 from guapo_robosuite.environments.rendering import CameraRenderer, RendererCache
 from guapo_robosuite.environments.scene import GLOBAL_CAMERA
 from guapo_robosuite.errors import EnvStateError
@@ -39,6 +40,8 @@ class CameraViews:
 
     def init_views(self, has_offscreen: bool) -> None:
         """No renderer yet; ``has_offscreen``: robosuite's ``has_offscreen_renderer`` (without it nothing renders)."""
+        if has_offscreen:
+            gl_context_class()  # a GL backend that cannot render here is an error now, not at the first frame
         self._has_offscreen = has_offscreen
         self._renderers = RendererCache()
         self._wrist_renderer: CameraRenderer | None = None
