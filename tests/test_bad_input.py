@@ -64,8 +64,12 @@ def test_unknown_setting_and_wrong_robot() -> None:
     # robosuite itself would raise a bare TypeError naming only the first; the package names every one
     with pytest.raises(ConfigError, match=r"\['hole_size', 'use_object_ob'\]"):
         robosuite.make("PegInHole", robots="Panda", use_object_ob=True, hole_size=0.03)
-    with pytest.raises(ConfigError, match="'control_freq' is set by PegInHole itself"):
-        robosuite.make("PegInHole", robots="Panda", control_freq=10)
+    with pytest.raises(ConfigError, match="control_freq=10 and control_freq_hz=20 name the same rate"):
+        robosuite.make("PegInHole", robots="Panda", control_freq=10, control_freq_hz=20)
+    with pytest.raises(ConfigError, match="reward_scale must be a positive number or None"):
+        robosuite.make("PegInHole", robots="Panda", reward_scale=-1.0)
+    with pytest.raises(ConfigError, match="'gripper_types' is set by PegInHole itself"):
+        robosuite.make("PegInHole", robots="Panda", gripper_types="PandaGripper")
     for bad, match in (({"camera_heights": 84}, "square"),
                        ({"camera_widths": [64, 84]}, "camera_widths must be one value or a list of 1"),
                        ({"camera_names": "no_such_camera"}, "agentview")):  # the error lists the cameras there are

@@ -18,6 +18,7 @@ import pytest
 import robosuite
 import robosuite.macros as macros
 from gymnasium.wrappers import RenderCollection, TimeLimit
+from robosuite.controllers import load_composite_controller_config, load_part_controller_config
 from robosuite.utils.camera_utils import get_real_depth_map
 from robosuite.wrappers import GymWrapper
 
@@ -74,6 +75,35 @@ def test_robosuite_gym_wrapper_works_unpatched_and_reports_the_horizon_as_termin
     finally:
         env.close_renderers()
         env.close()
+
+
+def test_robosuites_argument_names_and_controller_configs_keep_robosuites_meaning() -> None:
+    env = robosuite.make("PegInHole", robots="Panda", control_freq=10, reward_scale=2.5, use_camera_obs=False,
+                         horizon=3, seed=0)
+    try:
+        assert env.control_freq == 10 and env.config.control_freq_hz == 10
+        env.reset()
+        assert env.step(np.zeros(3))[1] == -2.5 and env.reward_scale == 2.5  # sparse -1 per step, scaled
+        assert GymWrapper(env).reward_range == (0, 2.5)
+    finally:
+        env.close()
+    basic = load_composite_controller_config(controller="BASIC", robot="Panda")
+    with pytest.raises(ConfigError, match="arm is 'OSC_POSE': pass lean_control=False"):
+        robosuite.make("PegInHole", robots="Panda", controller_configs=basic, use_camera_obs=False)
+    configs = ((basic, False, 6), (load_part_controller_config(default_controller="OSC_POSE"), False, 6),
+               (load_part_controller_config(default_controller="OSC_POSITION"), True, 3))
+    for config, lean, dim in configs:  # robosuite's composite and part configs, the latter put on the arm
+        env = robosuite.make("PegInHole", robots="Panda", controller_configs=config, lean_control=lean,
+                             use_camera_obs=False, horizon=20, seed=0)
+        try:
+            env.reset()
+            assert env.action_spec[0].shape == (dim,)
+            start = env.peg_tip_pos_world.copy()
+            for _ in range(10):
+                env.step(np.r_[0.0, 0.0, 1.0, np.zeros(dim - 3)])  # up
+            assert env.peg_tip_pos_world[2] > start[2] + 0.02, (config.get("type"), lean)
+        finally:
+            env.close()
 
 
 # ------------------------------------------------------------------------------------------------
@@ -193,14 +223,24 @@ def test_renderer_flags_and_render_modes_do_what_they_say_or_refuse(monkeypatch:
         with pytest.raises(EnvStateError, match="has_offscreen_renderer=False"):
             env.render_global()
         with pytest.raises(ConfigError, match="render_mode='rgb_array'.*has_offscreen_renderer=False"):
-            gymnasium.make(GYM_ENV_ID, has_offscreen_renderer=False, use_camera_obs=False)
-        g = gymnasium.make(GYM_ENV_ID, render_mode=None, has_offscreen_renderer=False, use_camera_obs=False, horizon=2)
-        g.reset()
-        g.close()
+            gymnasium.make(GYM_ENV_ID, render_mode="rgb_array", has_offscreen_renderer=False, use_camera_obs=False)
+        for given in ({}, {"render_mode": None}):  # the default follows the renderer flags
+            g = gymnasium.make(GYM_ENV_ID, **given, has_offscreen_renderer=False, use_camera_obs=False, horizon=2)
+            assert g.render_mode is None and g.unwrapped.render_mode is None
+            g.reset()
+            assert g.render() is None  # gymnasium's convention for no render mode
+            g.close()
     finally:
         env.close()
     with pytest.raises(ConfigError, match="render_mode='human'.*HumanRendering"):
         gymnasium.make(GYM_ENV_ID, render_mode="human", use_wrist_camera=False)
+    g = gymnasium.make(GYM_ENV_ID, horizon=2, use_wrist_camera=False)
+    try:
+        assert g.render_mode == "rgb_array"
+        g.reset()
+        assert g.render().shape == (240, 320, 3)
+    finally:
+        g.close()
     g = gymnasium.make(GYM_ENV_ID, render_mode="rgb_array_list", horizon=2, use_wrist_camera=False)
     try:
         assert any(isinstance(w, RenderCollection) for w in _wrappers(g))

@@ -3,9 +3,17 @@
 The task config is ``task_config`` (a :class:`PegInHoleConfig`, a mapping of its fields, or None for the defaults)
 with every keyword argument that names a config field applied over it (and robosuite's ``reward_shaping``, mapped to
 ``reward_mode``). robosuite's flags must be bools; its camera and renderer arguments are settled by
-:mod:`~guapo_robosuite.environments.cameras`; ``gripper_types`` and ``control_freq`` are PegInHole's own
-(the peg replaces the gripper; the control rate is ``control_freq_hz``); any other keyword must be a robosuite
-``ManipulationEnv`` argument (:data:`MANIPULATION_ENV_ARGS`), else a :class:`ConfigError` lists them all.
+:mod:`~guapo_robosuite.environments.cameras`; ``control_freq`` (Hz) is the config's ``control_freq_hz``;
+``reward_scale`` multiplies the task's reward (None: 1, robosuite's "unnormalised"; PegInHole's rewards already
+have magnitude at most 1 per step, so robosuite's normalised reward is the reward itself); ``gripper_types`` is
+PegInHole's own (the peg replaces the gripper); any other keyword must be a robosuite ``ManipulationEnv`` argument
+(:data:`MANIPULATION_ENV_ARGS`), else a :class:`ConfigError` lists them all.
+
+``controller_configs`` is robosuite's composite config (``load_composite_controller_config``) or, as robosuite
+itself accepts, a part config of the arm (``load_part_controller_config``), which robosuite's
+``refactor_composite_controller_config`` puts on the arm. With ``lean_control`` (the default) the arm's part must be
+OSC_POSITION (the lean path reproduces only that); any other, BASIC's OSC_POSE included, runs through robosuite's
+own controller with ``lean_control=False``.
 """
 
 from __future__ import annotations
@@ -18,6 +26,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 from robosuite.controllers import load_composite_controller_config, load_part_controller_config
+from robosuite.controllers.composite.composite_controller_factory import (
+    is_part_controller_config,
+    refactor_composite_controller_config,
+)
 from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
 
 from guapo_robosuite.environments.cameras import CameraSetup, check_renderer_flags, resolve_cameras
@@ -31,7 +43,7 @@ MANIPULATION_ENV_ARGS = frozenset(inspect.signature(ManipulationEnv.__init__).pa
     "self", "robots", "controller_configs", "gripper_types", "initialization_noise", "use_camera_obs",
     "control_freq", "horizon", "ignore_done", "hard_reset", "seed"}
 #: robosuite arguments that PegInHole sets itself (horizon is a config field, taken with the others).
-SET_BY_PEG_IN_HOLE = ("gripper_types", "control_freq")
+SET_BY_PEG_IN_HOLE = ("gripper_types",)
 
 
 def default_controller_config(action_scale_m: float, robot: str = "Panda") -> dict[str, Any]:
@@ -49,7 +61,7 @@ def default_controller_config(action_scale_m: float, robot: str = "Panda") -> di
 @dataclass(frozen=True)
 class EnvArguments:
     """What the constructor settled: the task config, the arm and its start joints, the cameras, whether frames can
-    be rendered, and robosuite's controller config."""
+    be rendered, robosuite's controller config and the factor on the reward (robosuite's ``reward_scale``)."""
 
     config: PegInHoleConfig
     arm: ArmSpec
@@ -57,6 +69,7 @@ class EnvArguments:
     cameras: CameraSetup
     has_offscreen: bool
     controller_configs: dict[str, Any]
+    reward_scale: float = 1.0
 
 
 def check_flags(flags: Mapping[str, Any]) -> None:
@@ -69,6 +82,12 @@ def check_flags(flags: Mapping[str, Any]) -> None:
 def task_config_of(task_config: PegInHoleConfig | Mapping[str, Any] | None, kwargs: dict[str, Any]) -> PegInHoleConfig:
     """``task_config`` with the config fields among ``kwargs`` applied (taken out of ``kwargs``)."""
     overrides = {k: kwargs.pop(k) for k in list(kwargs) if k in PegInHoleConfig.__dataclass_fields__}
+    if "control_freq" in kwargs:  # robosuite's name for the control rate
+        control_freq = kwargs.pop("control_freq")
+        if "control_freq_hz" in overrides and overrides["control_freq_hz"] != control_freq:
+            raise ConfigError(f"control_freq={control_freq!r} and control_freq_hz={overrides['control_freq_hz']!r} "
+                              "name the same rate: pass one of them")
+        overrides["control_freq_hz"] = control_freq
     if task_config is None:
         config = PegInHoleConfig()
     elif isinstance(task_config, PegInHoleConfig):
@@ -104,6 +123,9 @@ def settle_arguments(
     config = task_config_of(task_config, kwargs)
     arm = check_robots(robots)
     arm_init_qpos = resolve_init_qpos(arm, config.init_qpos)  # init_qpos, or the arm's own at its default
+    reward_scale = kwargs.pop("reward_scale", None)
+    if reward_scale is not None and not (isinstance(reward_scale, (int, float)) and 0 < float(reward_scale) < np.inf):
+        raise ConfigError(f"reward_scale must be a positive number or None (unscaled), got {reward_scale!r}")
     check_robosuite_arguments(kwargs)
     cameras = resolve_cameras(kwargs, config, use_camera_obs)  # (takes robosuite's camera arguments)
     config = cameras.config
@@ -112,6 +134,21 @@ def settle_arguments(
         raise ConfigError("S_u_hat_source='simulated_perception' renders the workspace camera at every reset, which "
                           "has_offscreen_renderer=False rules out: pass has_offscreen_renderer=True, or "
                           "S_u_hat_source='true' or 'manual'")
+    return EnvArguments(config, arm, arm_init_qpos, cameras, has_offscreen,
+                        controller_config_of(controller_configs, config, arm.name),
+                        1.0 if reward_scale is None else float(reward_scale))
+
+
+def controller_config_of(controller_configs: dict[str, Any] | None, config: PegInHoleConfig, robot: str) -> dict[str, Any]:
+    """robosuite's composite config for the env (see the module docstring): the default, or the one given, a part
+    config put on the arm; with ``lean_control`` its arm part must be OSC_POSITION."""
     if controller_configs is None:
-        controller_configs = default_controller_config(config.action_scale_m, arm.name)
-    return EnvArguments(config, arm, arm_init_qpos, cameras, has_offscreen, controller_configs)
+        return default_controller_config(config.action_scale_m, robot)
+    if is_part_controller_config(controller_configs):
+        with quiet_robosuite():
+            controller_configs = refactor_composite_controller_config(dict(controller_configs), robot, ["right"])
+    arm_type = controller_configs.get("body_parts", {}).get("right", {}).get("type")
+    if config.lean_control and arm_type != "OSC_POSITION":
+        raise ConfigError(f"lean_control=True (the default) runs OSC_POSITION only, and this controller config's arm "
+                          f"is {arm_type!r}: pass lean_control=False to run it through robosuite's own controller")
+    return dict(controller_configs)

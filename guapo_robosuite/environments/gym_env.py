@@ -17,8 +17,9 @@ own that could double or contradict it, and the made env's ``spec.max_episode_st
 ``max_episode_steps=`` given to ``gymnasium.make`` adds gymnasium's ``TimeLimit``, which can only end episodes
 earlier than the horizon: pass ``horizon=`` to make them longer.
 
-**Rendering.** ``render_mode="rgb_array"`` (the default) returns the workspace camera frame; ``"rgb_array_list"``
-collects them (gymnasium's ``RenderCollection``). There is no on-screen ``"human"`` mode: it is refused, as it is
+**Rendering.** ``render_mode="rgb_array"`` returns the workspace camera frame; ``"rgb_array_list"`` collects them
+(gymnasium's ``RenderCollection``); with ``render_mode=None``, ``render()`` returns None, as gymnasium's envs do. The
+default follows robosuite's renderer flags: ``"rgb_array"``, or None with ``has_offscreen_renderer=False``. There is no on-screen ``"human"`` mode: it is refused, as it is
 on a headless machine, where PegInHole is meant to run.
 """
 
@@ -67,6 +68,10 @@ def default_obs_keys(env: PegInHole) -> tuple[str, ...]:
     return tuple(keys)
 
 
+#: ``render_mode``'s default: ``"rgb_array"``, or None where the env has no off-screen renderer.
+FOLLOW_RENDERER = "follow the renderer flags"
+
+
 class PegInHoleGymEnv(gym.Env[dict[str, NDArray[Any]], NDArray[np.float32]]):
     """``gymnasium.Env`` around a :class:`PegInHole`.
 
@@ -74,7 +79,8 @@ class PegInHoleGymEnv(gym.Env[dict[str, NDArray[Any]], NDArray[np.float32]]):
         env: an existing PegInHole env; if None, one is made with ``robosuite.make("PegInHole", **make_kwargs)``.
         obs_keys: robosuite observation keys to expose (vectors become float32 Boxes, images uint8 Boxes); None:
             :func:`default_obs_keys` (proprioception, peg tip, every observed camera, the estimate keys if on).
-        render_mode: ``"rgb_array"`` (the workspace camera; the only mode) or None.
+        render_mode: ``"rgb_array"`` (the workspace camera; the only mode) or None; by default ``"rgb_array"``,
+            None where ``has_offscreen_renderer=False``.
         **make_kwargs: passed to ``robosuite.make`` (``robots``, default ``"Panda"``; config fields such as
             ``reward_mode``, ``horizon``, ``seed``; robosuite's camera arguments...). Refused when ``env`` is given.
 
@@ -87,8 +93,11 @@ class PegInHoleGymEnv(gym.Env[dict[str, NDArray[Any]], NDArray[np.float32]]):
     _spec: EnvSpec | None = None
 
     def __init__(self, env: PegInHole | None = None, obs_keys: Sequence[str] | None = None,
-                 render_mode: str | None = "rgb_array", **make_kwargs: Any):
+                 render_mode: str | None = FOLLOW_RENDERER, **make_kwargs: Any):
         super().__init__()
+        if render_mode == FOLLOW_RENDERER:
+            offscreen = env.has_offscreen_renderer if env is not None else make_kwargs.get("has_offscreen_renderer", True)
+            render_mode = "rgb_array" if offscreen else None
         if render_mode == "human":
             raise ConfigError(HUMAN_RENDER_ERROR)
         if render_mode not in (None, *self.metadata["render_modes"]):
@@ -171,16 +180,16 @@ class PegInHoleGymEnv(gym.Env[dict[str, NDArray[Any]], NDArray[np.float32]]):
         truncated = bool(done and not terminated)
         return self._convert(obs), float(reward), terminated, truncated, info
 
-    def render(self) -> NDArray[np.uint8]:  # type: ignore[override]
-        """The workspace camera frame (rgb_array)."""
-        return self.env.render_global()
+    def render(self) -> NDArray[np.uint8] | None:  # type: ignore[override]
+        """The workspace camera frame (rgb_array); None with ``render_mode=None``."""
+        return None if self.render_mode is None else self.env.render_global()
 
     def close(self) -> None:
         self.env.close_renderers()
         self.env.close()
 
 
-def make_gym_env(render_mode: str | None = "rgb_array", **kwargs: Any) -> gym.Env[Any, Any]:
+def make_gym_env(render_mode: str | None = FOLLOW_RENDERER, **kwargs: Any) -> gym.Env[Any, Any]:
     """``gymnasium.make(GYM_ENV_ID, **kwargs)``'s entry point: a :class:`PegInHoleGymEnv`.
 
     It is a function, not the class, so that gymnasium passes ``render_mode="human"`` on to be refused with the way

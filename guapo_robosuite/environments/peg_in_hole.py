@@ -110,6 +110,7 @@ class PegInHole(CameraViews, ManipulationEnv):
         #: The arm's start joints (``init_qpos``, or the arm's own where it is left at its default).
         self.arm_init_qpos = settled.arm_init_qpos
         self.camera_setup = settled.cameras
+        self._reward_scale = settled.reward_scale
         self.init_views(settled.has_offscreen)
 
         self.S_u_hat: BoxRegion | None = None
@@ -151,10 +152,10 @@ class PegInHole(CameraViews, ManipulationEnv):
 
     @property
     def reward_scale(self) -> float:
-        """robosuite's ``reward_scale``: the factor on the task's reward. PegInHole's rewards are the paper's, unscaled
-        (sparse: -1 per step, 0 on success; shaped: at most 1, on success), so it is 1.0. robosuite's ``GymWrapper``
-        reads it for its ``reward_range`` (0, reward_scale), which does not bound the sparse reward from below."""
-        return 1.0
+        """robosuite's ``reward_scale``: the factor on the task's reward (1.0 unless given; the paper's rewards:
+        sparse -1 per step, 0 on success; shaped at most 1, on success). robosuite's ``GymWrapper`` reads it for its
+        ``reward_range`` (0, reward_scale), which does not bound the sparse reward from below."""
+        return self._reward_scale
 
     @property
     def observed_cameras(self) -> tuple[CameraObs, ...]:
@@ -386,6 +387,7 @@ class PegInHole(CameraViews, ManipulationEnv):
         return bool(self.S_g.contains(self.peg_tip_pos_world))
 
     def reward(self, action: Any = None) -> float:
-        """Sparse (§IV-E, GUAPO): -1 per step, 0 on success. Shaped (baselines): -‖tip − μ̂_hole‖, 0 in Ŝ_u, 1 on success."""
+        """Sparse (§IV-E, GUAPO): -1 per step, 0 on success. Shaped (baselines): -‖tip − μ̂_hole‖, 0 in Ŝ_u, 1 on success.
+        Both times ``reward_scale``."""
         success = self._check_success() if self._step_success is None else self._step_success
-        return task_reward(self.config, success, self.peg_tip_pos_world, self.S_u_hat)
+        return self._reward_scale * task_reward(self.config, success, self.peg_tip_pos_world, self.S_u_hat)
