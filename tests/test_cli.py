@@ -419,9 +419,9 @@ def test_evaluate_uses_the_detector_the_checkpoint_was_trained_with(
     vae_file: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     run = tmp_path / "run"
-    # train's default detector (TrainConfig's: learned), stored in the checkpoint's meta.json
+    # a detector other than the default (simulated), stored in the checkpoint's meta.json
     assert main(["train", "--method", "sac", "--vae", vae_file, "--iterations", "1", "--episodes-per-iteration", "1",
-                 "--horizon", "10", "--out", str(run)]) == 0
+                 "--horizon", "10", "--detector", "learned", "--out", str(run)]) == 0
     from guapo_robosuite.sac.checkpoint import read_meta, resolve_checkpoint
 
     assert read_meta(resolve_checkpoint(run))["config"]["detector"] == "learned"
@@ -437,3 +437,47 @@ def test_evaluate_uses_the_detector_the_checkpoint_was_trained_with(
     assert main(["evaluate", "--method", "mb-dope", "--trials", "1", "--horizon", "5", "--no-progress",
                  "--json", str(tmp_path / "scripted.json")]) == 0
     assert json.loads((tmp_path / "scripted.json").read_text())["detector"] == "simulated"
+
+
+def test_every_command_and_config_defaults_to_the_simulated_detector() -> None:
+    """One default: each command's --detector (through its config where a config holds it), TrainConfig's, the study's
+    and the scripted methods' (evaluate's None stands for the checkpoint's detector, else simulated)."""
+    import inspect
+
+    from guapo_robosuite.cli.parsing import CONFIG_DEFAULT
+    from guapo_robosuite.config import CONFIG_FIELD, default_at
+    from guapo_robosuite.experiments.evaluation import DEFAULT_SCRIPTED_DETECTOR
+    from guapo_robosuite.experiments.perception_evaluation import evaluate_perception
+    from guapo_robosuite.experiments.study import reproduce
+    from guapo_robosuite.training import TrainConfig
+
+    seen = {}
+    for command, parser in _config_parsers().items():
+        for action in parser._actions:
+            if "--detector" in action.option_strings:
+                if hasattr(action, CONFIG_FIELD):
+                    cls, path = getattr(action, CONFIG_FIELD)
+                    seen[command] = default_at(cls, path)
+                else:
+                    assert not hasattr(action, CONFIG_DEFAULT), command
+                    seen[command] = action.default
+    assert {"train", "evaluate", "evaluate-perception", "reproduce"} <= set(seen)
+    assert seen.pop("evaluate") is None and set(seen.values()) == {"simulated"}, seen
+    assert TrainConfig().detector == DEFAULT_SCRIPTED_DETECTOR == "simulated"
+    for fn in (reproduce, evaluate_perception):
+        parameter = inspect.signature(fn).parameters["detector"]
+        assert parameter.default in ("simulated", inspect.Parameter.empty), fn
+
+
+def test_version_prints_the_package_version(guapo: Guapo) -> None:
+    import guapo_robosuite
+
+    proc = guapo("--version")
+    assert proc.returncode == 0 and proc.stdout.strip() == f"guapo {guapo_robosuite.__version__}"
+
+
+def test_every_long_command_has_no_progress() -> None:
+    parsers = _config_parsers()
+    for command in ("evaluate", "evaluate-perception", "collect", "train-vae", "train", "train-perception", "reproduce"):
+        (action,) = [a for a in parsers[command]._actions if "--no-progress" in a.option_strings]
+        assert action.default is False and "terminal" in action.help, command

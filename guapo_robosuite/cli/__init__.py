@@ -23,6 +23,7 @@ import argparse
 import sys
 from collections.abc import Callable, Sequence
 
+import guapo_robosuite
 from guapo_robosuite.cli import data, dev, evaluate, learn, study
 from guapo_robosuite.cli.flag_names import config_field_names, name_flags, record_flag_names
 from guapo_robosuite.cli.parsing import Parser
@@ -33,6 +34,7 @@ from guapo_robosuite.verbosity import set_verbose
 def build_parser() -> argparse.ArgumentParser:
     """The ``guapo`` parser: every command, in the order ``guapo --help`` lists them."""
     parser = argparse.ArgumentParser(prog="guapo", description="GUAPO on robosuite: evaluate, benchmark, reproduce.")
+    parser.add_argument("--version", action="version", version=f"guapo {guapo_robosuite.__version__}")
     parser.add_argument("--verbose", action="store_true",
                         help="print robosuite's messages (its import-time warnings included), here and in workers")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=Parser)

@@ -103,7 +103,7 @@ class TrainConfig(Config):
     vae_path: str = ""
     """Path of the frozen β-VAE checkpoint (``guapo train-vae``), copied into the run folder; ``""``: the encoder
     shipped with the package (:func:`guapo_robosuite.models.default_vae_path`)."""
-    detector: Literal["learned", "simulated"] = "learned"
+    detector: Literal["learned", "simulated"] = "simulated"
     """Perception at reset: the trained keypoint CNN (DOPE stand-in) or the simulated detector."""
     iterations: int = setting(60, low=1)
     """Training iterations; a checkpoint is written after each (§IV-D: 60)."""
