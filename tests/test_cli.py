@@ -122,6 +122,13 @@ def test_collect_train_vae_train_and_evaluate_a_learned_method(guapo: Guapo, tmp
     assert wrong.returncode == 2 and "Traceback" not in wrong.stderr
     missing = guapo("evaluate", "--method", "guapo", "--trials", "1", "--no-progress")
     assert missing.returncode == 2 and "pass --checkpoint" in missing.stderr
+    other_arm = guapo("evaluate", "--method", "guapo", "--checkpoint", str(run), "--robot", "UR5e", "--trials", "1")
+    assert other_arm.returncode == 2 and "Traceback" not in other_arm.stderr
+    assert "trained with robots='Panda', but the env has robots='UR5e'" in other_arm.stderr
+    gif = tmp_path / "guapo.gif"  # the method is the checkpoint's
+    proc = guapo("video", "--checkpoint", str(run), "--horizon", "6", "--stride", "3", "--out", str(gif))
+    assert proc.returncode == 0, proc.stderr
+    assert f"wrote {gif} (guapo; trial 0: time out after 6 steps)" in proc.stdout
     png = tmp_path / "fig4.png"
     proc = guapo("curves", str(run), "--out", str(png))
     assert proc.returncode == 0, proc.stderr
@@ -131,6 +138,25 @@ def test_collect_train_vae_train_and_evaluate_a_learned_method(guapo: Guapo, tmp
     assert iio.imread(png).shape == (400, 1000, 4)  # 10 x 4 in at 100 dpi, RGBA
     not_a_run = guapo("curves", str(tmp_path), "--out", str(tmp_path / "x.png"))
     assert not_a_run.returncode == 2 and "Traceback" not in not_a_run.stderr
+
+
+def test_video_of_a_scripted_method_writes_a_playable_gif_with_the_overlay(guapo: Guapo, tmp_path: Path) -> None:
+    import imageio.v3 as iio
+
+    from guapo_robosuite.experiments.videos import PANEL_PX
+
+    gif = tmp_path / "mb.gif"
+    proc = guapo("video", "--method", "mb-perfect", "--horizon", "10", "--stride", "5", "--trials", "2", "--out", str(gif))
+    assert proc.returncode == 0, proc.stderr
+    frames = iio.imread(gif, index=None)
+    assert frames.shape == (2 * 3, 240, 320 + PANEL_PX, 3)  # s_0, s_5, s_10 of each trial; camera + panel
+    assert frames[:, :, 320:].std() > 1.0  # the panel: the wrist view and the labels
+    again = guapo("video", "--method", "mb-perfect", "--out", str(gif))
+    assert again.returncode == 2 and "exists" in again.stderr
+    for args, fragment in ((["--method", "mb-perfect", "--out", str(tmp_path / "v.mp4")], "must be a .gif"),
+                           (["--out", str(tmp_path / "v.gif")], "--checkpoint")):
+        refused = guapo("video", *args)
+        assert refused.returncode == 2 and fragment in refused.stderr and "Traceback" not in refused.stderr
 
 
 def test_train_perception_on_a_tiny_budget(guapo: Guapo, tmp_path: Path) -> None:
@@ -197,6 +223,7 @@ NO_CONFIG_COMMANDS: dict[str, str] = {
     "evaluate": "its flags are evaluate()'s arguments (method, trials, seed, horizon, detector, ...); no config holds them",
     "evaluate-perception": "its flags are evaluate_perception()'s arguments",
     "curves": "its flags are plot_runs()'s arguments",
+    "video": "its flags are write_video()'s arguments",
     "reproduce": "its flags are reproduce()'s arguments; --vae-source overrides the chosen preset's field (default "
                  "None: the preset's own, as --preset picks one of several StudyPresets)",
     "train-vae": "--epochs/--beta/--latent/--batch-size/--max-frames/--seed override a VAETrainingConfig preset "

@@ -8,7 +8,7 @@ are reported the same way, without a traceback, and with the library's names for
 
 Every option's ``--help`` line ends with its default (:class:`~.parsing.DefaultsHelpFormatter`).
 
-One module per command group: :mod:`.evaluate` (``evaluate``, ``evaluate-perception``, ``curves``,
+One module per command group: :mod:`.evaluate` (``evaluate``, ``evaluate-perception``, ``video``, ``curves``,
 ``probe-latent``), :mod:`.data` (``collect``), :mod:`.learn` (``train-vae``, ``train``, ``train-perception``),
 :mod:`.study` (``reproduce``) and :mod:`.dev` (``dev``); :mod:`.parsing` and :mod:`.flag_names` are what they share.
 
@@ -39,7 +39,7 @@ def build_parser() -> argparse.ArgumentParser:
                         help="print robosuite's messages (its import-time warnings included), here and in workers")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=Parser)
     for add in (evaluate.add_evaluate, evaluate.add_evaluate_perception, data.add_collect, learn.add_train_vae,
-                learn.add_train, learn.add_train_perception, study.add_reproduce, evaluate.add_curves,
+                learn.add_train, learn.add_train_perception, study.add_reproduce, evaluate.add_video, evaluate.add_curves,
                 evaluate.add_probe_latent, dev.add_dev):
         add(sub)
     record_flag_names(parser)

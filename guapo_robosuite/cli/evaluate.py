@@ -137,6 +137,46 @@ def add_evaluate_perception(sub: Any) -> None:
     ep.set_defaults(func=cmd_evaluate_perception)
 
 
+def cmd_video(args: argparse.Namespace) -> int:
+    from guapo_robosuite.errors import ConfigError
+    from guapo_robosuite.experiments.videos import write_video
+
+    if args.method is None and args.checkpoint is None:
+        raise ConfigError("name a scripted method (--method mb-perfect) or a trained run (--checkpoint RUN)")
+    env_kwargs = {k: v for k, v in (("horizon", args.horizon), ("robots", args.robot)) if v is not None}
+    result = write_video(args.out, args.method, args.checkpoint, trials=args.trials, eval_seed=args.seed,
+                         stride=args.stride, detector=args.detector, setting=args.setting, env_kwargs=env_kwargs,
+                         force=args.force)
+    outcomes = ", ".join(f"trial {t['trial']}: {'success' if t['success'] else 'time out'} after {t['steps']} steps"
+                         for t in result["trials"])
+    print(f"wrote {result['out']} ({result['method']}; {outcomes})")
+    return 0
+
+
+def add_video(sub: Any) -> None:
+    """Add ``guapo video`` to ``sub``."""
+    from guapo_robosuite.environments.perception import DETECTORS
+    from guapo_robosuite.environments.robots import SUPPORTED_ROBOTS
+    from guapo_robosuite.experiments.evaluation import ALL_METHODS, SETTINGS
+
+    vi = sub.add_parser("video", help="a GIF of evaluation trials with the S_u_hat and controller (MB/RL) overlay")
+    vi.add_argument("--checkpoint", help="a `guapo train` folder (default: none; then --method names a scripted one)")
+    vi.add_argument("--method", choices=ALL_METHODS, default=None,
+                    help="the method (default: the one the --checkpoint trained)")
+    vi.add_argument("--out", required=True, help="the .gif file to write")
+    vi.add_argument("--trials", type=positive_int, default=1, help="evaluation trials, one after the other")
+    vi.add_argument("--seed", type=non_negative_int, default=0, help="evaluation seed (trial i is evaluate's trial i)")
+    vi.add_argument("--horizon", type=positive_int, default=None, help="steps per trial (default: the env's, 1000)")
+    vi.add_argument("--stride", type=positive_int, default=2, help="record every stride-th step (and the last)")
+    vi.add_argument("--detector", choices=DETECTORS, default=None,
+                    help="perception (default: a trained run's own; simulated for the scripted methods)")
+    vi.add_argument("--setting", choices=SETTINGS, default="fixed", help="learned methods: training box pose or moved box")
+    vi.add_argument("--robot", choices=SUPPORTED_ROBOTS, default=None,
+                    help="the arm (default: the one the run was trained with; the Panda for scripted methods)")
+    vi.add_argument("--force", action="store_true", help="overwrite an existing --out")
+    vi.set_defaults(func=cmd_video)
+
+
 def add_curves(sub: Any) -> None:
     """Add ``guapo curves`` to ``sub``."""
     cu = sub.add_parser("curves", help="Fig. 4 (training success and steps per iteration) from `guapo train` folders")
@@ -162,4 +202,4 @@ def add_probe_latent(sub: Any) -> None:
     pl.set_defaults(func=cmd_probe_latent)
 
 
-__all__ = ["PROBE_FLAGS", "add_curves", "add_evaluate", "add_evaluate_perception", "add_probe_latent"]
+__all__ = ["PROBE_FLAGS", "add_curves", "add_evaluate", "add_evaluate_perception", "add_probe_latent", "add_video"]

@@ -21,6 +21,12 @@ earlier than the horizon: pass ``horizon=`` to make them longer.
 (gymnasium's ``RenderCollection``); with ``render_mode=None``, ``render()`` returns None, as gymnasium's envs do. The
 default follows robosuite's renderer flags: ``"rgb_array"``, or None with ``has_offscreen_renderer=False``. There is no on-screen ``"human"`` mode: it is refused, as it is
 on a headless machine, where PegInHole is meant to run.
+
+**Vector envs.** The constructor learns the observation spaces from a reset with black camera frames, so making the
+env makes no GL context, and ``gymnasium.vector.AsyncVectorEnv`` works under its default ``fork`` context (its
+parent makes one env for the spaces). In a process that has already rendered with EGL, forked workers cannot
+render: their first frame raises an error naming ``context="spawn"``
+(:mod:`~guapo_robosuite.environments.gl_backend`).
 """
 
 from __future__ import annotations

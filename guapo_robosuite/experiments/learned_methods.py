@@ -48,7 +48,7 @@ from guapo_robosuite.guapo.switch import (
 )
 from guapo_robosuite.io.provenance import file_sha256
 from guapo_robosuite.keys import PEG_TIP_KEY, WRIST_IMAGE_KEY
-from guapo_robosuite.sac.checkpoint import STATE, load_into_policy, read_meta, resolve_checkpoint
+from guapo_robosuite.sac.checkpoint import STATE, check_trained_env, load_into_policy, read_meta, resolve_checkpoint
 from guapo_robosuite.training import TrainConfig, attractor_for
 
 
@@ -135,6 +135,8 @@ def load_learned_method(
 
     Args:
         name: the method; a checkpoint of another method raises :class:`DataFileError` naming meta.json.
+            An ``env`` other than the one the run was trained in (its arm, recorded in meta.json) raises
+            :class:`ConfigError` naming both.
         checkpoint_dir: the training output folder (its latest checkpoint is used) or a checkpoint folder.
         env: the evaluation PegInHole env (perception renders its workspace camera).
         detector: ``"learned"`` or ``"simulated"`` perception for the episodes that perceive; ``None`` (the default)
@@ -150,6 +152,7 @@ def load_learned_method(
         raise ConfigError(f"setting must be one of {SETTINGS}, got {setting!r}")
     ckpt = resolve_checkpoint(checkpoint_dir)
     meta = read_meta(ckpt, name)
+    check_trained_env(meta, {"robots": env.arm_spec.name}, ckpt)  # e.g. a Panda's π_RL on a UR5e: refused here
     try:
         config = TrainConfig.from_dict(meta["config"])
     except (ConfigError, TypeError) as exc:

@@ -16,6 +16,7 @@ MP4 would need ffmpeg, which is not a dependency).
 
 from __future__ import annotations
 
+import os
 from collections.abc import Mapping
 from typing import Any
 
@@ -174,3 +175,53 @@ def record_videos(
         env.close_renderers()
         env.close()
     return out
+
+
+def write_video(
+    out: str | os.PathLike[str],
+    method_name: str | None = None,
+    checkpoint: str | None = None,
+    trials: int = 1,
+    eval_seed: int = 0,
+    stride: int = 1,
+    detector: str | None = None,
+    setting: str = "fixed",
+    env_kwargs: Mapping[str, Any] | None = None,
+    force: bool = False,
+) -> dict[str, Any]:
+    """One GIF at ``out`` of evaluation trials 0..trials-1 of a method (seed ``eval_seed``), one after the other,
+    every frame annotated as :func:`annotate` draws it; returns ``{"out", "method", "trials": [summaries]}``.
+
+    ``method_name`` None: the method a ``checkpoint`` trained. A learned method's env is the one its run records
+    (its arm) unless ``env_kwargs`` names another, which loading then refuses. ``out`` must end in ``.gif`` (MP4
+    would need ffmpeg, which is not a dependency); an existing ``out`` needs ``force``."""
+    from guapo_robosuite.environments.make import make_peg_in_hole
+    from guapo_robosuite.io.atomic import atomic_write_bytes, check_output_path
+    from guapo_robosuite.sac.checkpoint import read_meta, resolve_checkpoint, trained_env
+
+    if not str(out).lower().endswith(".gif"):
+        raise ConfigError(f"out {str(out)!r} must be a .gif file (MP4 would need ffmpeg, which is not a dependency)")
+    if isinstance(trials, bool) or not isinstance(trials, int) or trials < 1:
+        raise ConfigError(f"trials must be a positive integer, got {trials!r}")
+    check_output_path(out, force)
+    recorded: dict[str, Any] = {}
+    if checkpoint is not None:
+        meta = read_meta(resolve_checkpoint(checkpoint))
+        method_name = method_name or str(meta["method"])
+        recorded = trained_env(meta)
+    if method_name is None:
+        raise ConfigError("name a method, or a checkpoint whose method is recorded")
+    env = make_peg_in_hole(**{**recorded, "use_wrist_camera": True, **(env_kwargs or {})})
+    frames: list[NDArray[np.uint8]] = []
+    summaries = []
+    try:
+        method = make_method(method_name, env, detector, checkpoint, setting)
+        for trial in range(trials):
+            episode, summary = record_episode(env, method, episode_seed(eval_seed, trial), stride)
+            frames += episode
+            summaries.append({**summary, "trial": trial})
+    finally:
+        env.close_renderers()
+        env.close()
+    atomic_write_bytes(out, encode_gif(frames, CONTROL_HZ / stride))
+    return {"out": str(out), "method": method_name, "trials": summaries}

@@ -31,7 +31,7 @@ import numpy as np
 import torch
 from stable_baselines3 import SAC
 
-from guapo_robosuite.errors import DataFileError
+from guapo_robosuite.errors import ConfigError, DataFileError
 from guapo_robosuite.io.atomic import atomic_write_bytes, atomic_write_json
 from guapo_robosuite.io.header import FileFormat, check_header
 from guapo_robosuite.sac.replay import ExecutedActionReplayBuffer
@@ -175,6 +175,26 @@ def read_meta(ckpt_dir: Path, method: str | None = None) -> dict[str, Any]:
     if not isinstance(meta.get("config"), dict):
         raise _err(path, "has no 'config' object")
     return meta
+
+
+#: meta.json's record of the env a run was trained in, a dict of ``robosuite.make`` arguments (``{"robots":
+#: "Panda"}``) that may gain keys; a checkpoint written before it was recorded was trained on the Panda.
+ENV_IDENTITY, UNRECORDED_ENV = "env", {"robots": "Panda"}
+
+
+def trained_env(meta: dict[str, Any]) -> dict[str, Any]:
+    """The env identity a checkpoint's meta.json records (:data:`ENV_IDENTITY`)."""
+    return dict(meta.get(ENV_IDENTITY, UNRECORDED_ENV))
+
+
+def check_trained_env(meta: dict[str, Any], env: dict[str, Any], ckpt_dir: Path) -> None:
+    """``env`` (the same keys) must be the one the run was trained in, else a ConfigError naming both."""
+    trained = trained_env(meta)
+    differ = sorted(k for k, v in trained.items() if env.get(k) != v)
+    if differ:
+        raise ConfigError(f"{str(ckpt_dir / META)!r} was trained with " + ", ".join(f"{k}={trained[k]!r}" for k in differ)
+                          + ", but the env has " + ", ".join(f"{k}={env.get(k)!r}" for k in differ)
+                          + ": make the env with the run's")
 
 
 def load_policy_state(ckpt_dir: Path) -> dict[str, torch.Tensor]:

@@ -49,6 +49,7 @@ from guapo_robosuite.io.provenance import file_sha256, versions
 from guapo_robosuite.io.resume import decide_start
 from guapo_robosuite.sac.checkpoint import (
     CHECKPOINTS_DIR,
+    ENV_IDENTITY,
     LATEST,
     read_meta,
     resolve_checkpoint,
@@ -187,6 +188,7 @@ def _run(
         "vae_file": VAE_COPY,
         "vae_sha256": vae_sha,
         "hybrid_env": genv.config.to_dict(),
+        ENV_IDENTITY: {"robots": genv.env.arm_spec.name},
     }
     start_steps = model.num_timesteps
     t_run = time.perf_counter()
