@@ -33,8 +33,27 @@ def is_verbose() -> bool:
 
 
 def set_verbose(verbose: bool) -> None:
-    """Set ``GUAPO_VERBOSE`` for this process and the worker processes it starts later."""
+    """Set ``GUAPO_VERBOSE`` for this process and the worker processes it starts later, and robosuite's logger level:
+    INFO (robosuite's default) when verbose, else ERROR, which also hides the messages of robosuite's own envs (the
+    stock Lift of ``guapo dev bench env``)."""
     os.environ[VERBOSE_ENV] = "1" if verbose else "0"
+    logging.getLogger(ROBOSUITE_LOGGER).setLevel(logging.INFO if verbose else logging.ERROR)
+
+
+@contextmanager
+def verbosity(verbose: bool) -> Iterator[None]:
+    """:func:`set_verbose` inside the block (a ``guapo`` command), both settings restored after it."""
+    logger = logging.getLogger(ROBOSUITE_LOGGER)
+    level, value = logger.level, os.environ.get(VERBOSE_ENV)
+    set_verbose(verbose)
+    try:
+        yield
+    finally:
+        logger.setLevel(level)
+        if value is None:
+            os.environ.pop(VERBOSE_ENV, None)
+        else:
+            os.environ[VERBOSE_ENV] = value
 
 
 @contextmanager

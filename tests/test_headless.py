@@ -22,7 +22,7 @@ import robosuite
 
 from guapo_robosuite.environments import GYM_ENV_ID
 from guapo_robosuite.errors import EnvStateError
-from guapo_robosuite.verbosity import ROBOSUITE_LOGGER, VERBOSE_ENV
+from guapo_robosuite.verbosity import ROBOSUITE_LOGGER, VERBOSE_ENV, is_verbose, verbosity
 
 GUAPO = Path(sys.executable).parent / "guapo"  # the installed console script
 #: robosuite's import-time warnings and MuJoCo's EGL noise at exit, none of which a default run may print
@@ -115,6 +115,18 @@ def test_the_controller_config_logs_nothing_unless_verbose(monkeypatch: pytest.M
         logger.removeHandler(handler)
 
 
+def test_a_command_hides_robosuites_messages_unless_verbose_and_restores_the_logger_after(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.delenv(VERBOSE_ENV, raising=False)
+    logger = logging.getLogger(ROBOSUITE_LOGGER)
+    before = logger.level
+    with verbosity(False):  # a guapo command without --verbose: robosuite's own envs' warnings hidden too
+        assert not logger.isEnabledFor(logging.WARNING) and logger.isEnabledFor(logging.ERROR) and not is_verbose()
+    with verbosity(True):  # --verbose: robosuite's INFO lines, here and in the workers (the variable)
+        assert logger.isEnabledFor(logging.INFO) and os.environ[VERBOSE_ENV] == "1"
+    assert logger.level == before and VERBOSE_ENV not in os.environ
+
+
 VECTOR_SCRIPT = textwrap.dedent("""
     import time, gymnasium, guapo_robosuite
     make = lambda: gymnasium.make("guapo_robosuite/PegInHole-v0", horizon=50)
@@ -152,3 +164,23 @@ def test_forking_after_rendering_with_egl_is_a_one_line_error_within_seconds() -
         venv.close(terminate=True)
         env.close()
     assert time.monotonic() - start < 30
+
+
+def test_the_studys_worker_processes_print_nothing(tmp_path: Path) -> None:
+    """``guapo reproduce``'s local engine (a spawn pool): each worker imports the package afresh, quietly."""
+    script = tmp_path / "workers.py"
+    script.write_text(textwrap.dedent("""
+        import functools
+        from guapo_robosuite.experiments.engines import LocalEngine
+        from guapo_robosuite.experiments.evaluation import evaluate
+        if __name__ == "__main__":
+            engine = LocalEngine(functools.partial(evaluate, trials=1, progress=False, env_kwargs={"horizon": 10}),
+                                 workers=1)
+            engine.submit("mb-perfect")
+            ((_, result),) = engine.wait()
+            engine.close()
+            print("TRIALS", result["trials"])
+    """))
+    proc = _run([sys.executable, str(script)])
+    assert proc.returncode == 0, proc.stderr
+    assert "TRIALS 1" in proc.stdout and proc.stderr == "", proc.stderr

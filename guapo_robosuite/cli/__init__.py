@@ -28,7 +28,7 @@ from guapo_robosuite.cli import data, dev, evaluate, learn, study
 from guapo_robosuite.cli.flag_names import config_field_names, name_flags, record_flag_names
 from guapo_robosuite.cli.parsing import Parser
 from guapo_robosuite.errors import GuapoError
-from guapo_robosuite.verbosity import set_verbose
+from guapo_robosuite.verbosity import verbosity
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -49,11 +49,10 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    if args.verbose:
-        set_verbose(True)
     func: Callable[[argparse.Namespace], int] = args.func
     try:
-        return func(args)
+        with verbosity(args.verbose):  # robosuite's messages: only with --verbose
+            return func(args)
     except GuapoError as exc:
         command = " ".join(c for c in (args.command, getattr(args, "bench_command", None)) if c)
         flags = getattr(args, "flag_names", {})
