@@ -468,7 +468,7 @@ def test_evaluate_uses_the_detector_the_checkpoint_was_trained_with(
 
 def test_every_command_and_config_defaults_to_the_simulated_detector() -> None:
     """One default: each command's --detector (through its config where a config holds it), TrainConfig's, the study's
-    and the scripted methods' (evaluate's None stands for the checkpoint's detector, else simulated)."""
+    and the scripted methods' (evaluate's and video's None stands for the checkpoint's detector, else simulated)."""
     import inspect
 
     from guapo_robosuite.cli.parsing import CONFIG_DEFAULT
@@ -489,7 +489,8 @@ def test_every_command_and_config_defaults_to_the_simulated_detector() -> None:
                     assert not hasattr(action, CONFIG_DEFAULT), command
                     seen[command] = action.default
     assert {"train", "evaluate", "evaluate-perception", "reproduce"} <= set(seen)
-    assert seen.pop("evaluate") is None and set(seen.values()) == {"simulated"}, seen
+    assert seen.pop("evaluate") is None and seen.pop("video") is None  # a run's own detector, else simulated
+    assert set(seen.values()) == {"simulated"}, seen
     assert TrainConfig().detector == DEFAULT_SCRIPTED_DETECTOR == "simulated"
     for fn in (reproduce, evaluate_perception):
         parameter = inspect.signature(fn).parameters["detector"]

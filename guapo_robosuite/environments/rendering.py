@@ -4,9 +4,9 @@ robosuite renders every camera through one context with shadows, reflections, th
 Panda's 352k-vertex visual meshes; a 64×64 wrist frame then costs about 85 ms on llvmpipe. The wrist
 camera only needs the peg, the box and the table, so the lean wrist view turns those features off
 and hides the robot's link meshes (moved to :data:`ROBOT_VISUAL_GROUP`), which brings a frame to a
-few milliseconds. Each renderer's GL context is the backend ``MUJOCO_GL`` names when it is made
-(:mod:`~guapo_robosuite.environments.gl_backend`), whatever MuJoCo chose at its import. The global workspace camera, rendered once per reset, keeps the full scene, as do the
-other cameras a user names (``camera_names``). Every frame is top row first (OpenCV's convention), whatever
+few milliseconds. The global workspace camera, rendered once per reset, keeps the full scene, as do the
+other cameras a user names (``camera_names``). Each renderer's GL context is the backend ``MUJOCO_GL`` names when
+it is made (:mod:`~guapo_robosuite.environments.gl_backend`), whatever MuJoCo chose at its import. Every frame is top row first (OpenCV's convention), whatever
 ``robosuite.macros.IMAGE_CONVENTION`` says.
 """
 
