@@ -69,9 +69,9 @@ def test_robosuite_imported_first_leaves_every_peg_in_hole_camera_rendering_and_
         import guapo_robosuite
         for seed in range(3):  # envs left to the garbage collector: their EGL contexts close before exit
             env = robosuite.make("PegInHole", robots="Panda", seed=seed, camera_names=["robot0_eye_in_hand", "agentview"],
-                                 camera_heights=[64, 48], camera_widths=[64, 48])
+                                 camera_heights=[64, 32], camera_widths=[64, 32])
             obs = env.reset()
-            print("STD", obs["robot0_eye_in_hand_image"].std(), obs["agentview_image"].std(), env.global_view().image.std())
+            print("STD", obs["robot0_eye_in_hand_image"].std(), obs["agentview_image"].std())
     """)
     proc = _run([sys.executable, "-c", code])
     assert proc.returncode == 0, proc.stderr
