@@ -8,12 +8,13 @@ are reported the same way, without a traceback, and with the library's names for
 
 Every option's ``--help`` line ends with its default (:class:`~.parsing.DefaultsHelpFormatter`).
 
-One module per command group: :mod:`.evaluate` (``evaluate``, ``evaluate-perception``, ``curves``,
+One module per command group: :mod:`.evaluate` (``evaluate``, ``evaluate-perception``, ``video``, ``curves``,
 ``probe-latent``), :mod:`.data` (``collect``), :mod:`.learn` (``train-vae``, ``train``, ``train-perception``),
 :mod:`.study` (``reproduce``) and :mod:`.dev` (``dev``); :mod:`.parsing` and :mod:`.flag_names` are what they share.
 
-The ``guapo`` console script starts in :mod:`guapo_robosuite_cli`, which imports the library with robosuite's
-import-time warnings silenced, then calls :func:`main`; ``python -m guapo_robosuite.cli`` runs :func:`main` too.
+The ``guapo`` console script starts in :mod:`guapo_robosuite_cli`, which imports the library (robosuite's
+import-time warnings silenced unless ``--verbose``: :mod:`guapo_robosuite.verbosity`), then calls :func:`main`;
+``python -m guapo_robosuite.cli`` runs :func:`main` too.
 """
 
 from __future__ import annotations
@@ -22,18 +23,23 @@ import argparse
 import sys
 from collections.abc import Callable, Sequence
 
+import guapo_robosuite
 from guapo_robosuite.cli import data, dev, evaluate, learn, study
 from guapo_robosuite.cli.flag_names import config_field_names, name_flags, record_flag_names
 from guapo_robosuite.cli.parsing import Parser
 from guapo_robosuite.errors import GuapoError
+from guapo_robosuite.verbosity import verbosity
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The ``guapo`` parser: every command, in the order ``guapo --help`` lists them."""
     parser = argparse.ArgumentParser(prog="guapo", description="GUAPO on robosuite: evaluate, benchmark, reproduce.")
+    parser.add_argument("--version", action="version", version=f"guapo {guapo_robosuite.__version__}")
+    parser.add_argument("--verbose", action="store_true",
+                        help="print robosuite's messages (its import-time warnings included), here and in workers")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=Parser)
     for add in (evaluate.add_evaluate, evaluate.add_evaluate_perception, data.add_collect, learn.add_train_vae,
-                learn.add_train, learn.add_train_perception, study.add_reproduce, evaluate.add_curves,
+                learn.add_train, learn.add_train_perception, study.add_reproduce, evaluate.add_video, evaluate.add_curves,
                 evaluate.add_probe_latent, dev.add_dev):
         add(sub)
     record_flag_names(parser)
@@ -45,7 +51,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     func: Callable[[argparse.Namespace], int] = args.func
     try:
-        return func(args)
+        with verbosity(args.verbose):  # robosuite's messages: only with --verbose
+            return func(args)
     except GuapoError as exc:
         command = " ".join(c for c in (args.command, getattr(args, "bench_command", None)) if c)
         flags = getattr(args, "flag_names", {})

@@ -6,7 +6,14 @@ import argparse
 import sys
 from typing import Any
 
-from guapo_robosuite.cli.parsing import add_config_parser, add_task_flag, non_negative_int, positive_int
+from guapo_robosuite.cli.parsing import (
+    add_config_parser,
+    add_progress_flag,
+    add_task_flag,
+    non_negative_int,
+    positive_int,
+    show_progress,
+)
 
 #: The CollectionConfig fields `guapo collect` has a flag for (the flag is the field's name, see
 #: guapo_robosuite.config.flag_of); every other field keeps its declared default.
@@ -29,7 +36,8 @@ def cmd_collect(args: argparse.Namespace) -> int:
     # The flags set the env's horizon; the policy mixture is the default one, or with --resume the file's.
     try:
         summary = collect(args.episodes, args.out, seed=args.seed, resume=args.resume,
-                          env_kwargs={"horizon": config.horizon, **({} if args.task is None else {"task": args.task})})
+                          env_kwargs={"horizon": config.horizon, **({} if args.task is None else {"task": args.task})},
+                          progress=show_progress(args))
     except CollectionInterrupted as exc:
         print(f"guapo collect: interrupted; {args.out} holds {exc.summary.get('total_demos')} finished demos "
               f"(rerun with --resume to continue)", file=sys.stderr)
@@ -53,6 +61,7 @@ def add_collect(sub: Any) -> None:
     add_task_flag(co, "the default task (loose); with --resume it must be the file's")
     co.add_argument("--seed", type=non_negative_int, default=None,
                     help="collection seed (default: 0, or with --resume the file's)")
+    add_progress_flag(co)
     co.set_defaults(func=cmd_collect)
 
 

@@ -107,7 +107,7 @@ class TrainConfig(Config):
     task: str = setting(DEFAULT_TASK, choices=TASK_NAMES)
     """The task tier trained on (:mod:`guapo_robosuite.environments.tasks`: loose, paper, snug, tight); a checkpoint
     records it and is evaluated on it. Checkpoints written before tiers existed ran on ``loose``."""
-    detector: Literal["learned", "simulated"] = "learned"
+    detector: Literal["learned", "simulated"] = "simulated"
     """Perception at reset: the trained keypoint CNN (DOPE stand-in) or the simulated detector."""
     iterations: int = setting(60, low=1)
     """Training iterations; a checkpoint is written after each (§IV-D: 60)."""
