@@ -11,10 +11,12 @@ from guapo_robosuite.cli.parsing import (
     Parser,
     add_config_parser,
     add_json_output,
+    add_progress_flag,
     default_from,
     non_negative_int,
     positive_int,
     run_with_json,
+    show_progress,
 )
 
 #: The ExplorationConfig fields `guapo dev explore` has a flag of the field's name for (--rl-action-scale,
@@ -71,7 +73,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     except (OSError, ValueError) as exc:
         raise ConfigError(f"cannot read the candidates {args.candidates!r}: {exc}") from None
     results = run_calibration(read_candidates(spec), args.out, trials=args.trials, seeds=args.seeds,
-                              rows=tuple(args.rows), progress=not args.no_progress)
+                              rows=tuple(args.rows), progress=show_progress(args), seed_base=args.seed_base)
     print(format_calibration(results), end="")
     return 0
 
@@ -99,9 +101,11 @@ def add_dev(sub: Any) -> None:
     cal.add_argument("--candidates", required=True, help="JSON list of {name, task, fields[, noise_std_m]}")
     cal.add_argument("--out", required=True, help="folder for calibration.json and calibration.md (resumable)")
     cal.add_argument("--trials", type=positive_int, default=10, help="trials per seed and row")
-    cal.add_argument("--seeds", type=positive_int, default=1, help="training-side seeds (500, 501, ...)")
+    cal.add_argument("--seeds", type=positive_int, default=1, help="seeds: --seed-base, --seed-base + 1, ...")
+    cal.add_argument("--seed-base", type=non_negative_int, default=500,
+                     help="first seed: 500 (training side) to search; 10000, the study's evaluation seeds, to confirm")
     cal.add_argument("--rows", nargs="+", choices=list(SCRIPTED_ROWS), default=list(SCRIPTED_ROWS), help="rows to run")
-    cal.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_progress_flag(cal)
     cal.set_defaults(func=cmd_calibrate)
 
     bench = dev_sub.add_parser("bench", help="speed benchmarks, with ratios against a baseline measured in the same run")

@@ -47,9 +47,10 @@ class ImpedanceConfig(Config):
     damping_ns_per_m: tuple[float, float, float] = setting((155.0, 155.0, 155.0), low=0.0)
     """D: translational damping along world x, y, z, newton-seconds per metre. About 2 √(K m) with m ≈ 2 kg, the
     Panda's end-effector mass over the workspace, is critically damped."""
-    error_clip_m: tuple[float, float, float] = setting((0.007, 0.007, 0.004), low=0.0, low_open=True)
+    error_clip_m: tuple[float, float, float] = setting((0.007, 0.007, 0.01), low=0.0, low_open=True)
     """c: the reference error x_goal − x is clipped to [−c, c] per world axis, metres; K c is the largest static
-    force along each axis (21 N sideways and 12 N down by default). The stiffness, not the clip, sets how closely
+    force along each axis (21 N sideways and 30 N down by default). The vertical bound must exceed μ times the
+    sideways one, or a peg pushed against a wall of the hole by a sideways command sticks there by friction. The stiffness, not the clip, sets how closely
     the tip follows a small step against the arm's joint friction (a step of 0.3 mm is 0.9 N at the default K)."""
     rot_stiffness_nm_per_rad: float = setting(60.0, low=0.0)
     """K_o: rotational stiffness about every axis, newton-metres per radian (holds the peg upright)."""

@@ -143,10 +143,12 @@ def read_candidates(spec: Any) -> list[dict[str, Any]]:
 
 
 def run_calibration(candidates: Sequence[Mapping[str, Any]], out: str, *, trials: int, seeds: int,
-                    rows: Sequence[str] = tuple(SCRIPTED_ROWS), progress: bool = True) -> list[dict[str, Any]]:
+                    rows: Sequence[str] = tuple(SCRIPTED_ROWS), progress: bool = True,
+                    seed_base: int = CALIBRATION_SEED_BASE) -> list[dict[str, Any]]:
     """Calibrate each candidate, writing ``out``/calibration.json and .md after each one (atomically). A rerun on
     the same folder with the same settings keeps the finished candidates and runs the rest; other settings are
-    refused."""
+    refused. ``seed_base`` is :data:`CALIBRATION_SEED_BASE` for a search; a chosen candidate is confirmed on the
+    study's evaluation seeds (``study.plan.EVAL_SEED_BASE``), which no search has seen."""
     import json
     from pathlib import Path
 
@@ -157,7 +159,7 @@ def run_calibration(candidates: Sequence[Mapping[str, Any]], out: str, *, trials
     folder = Path(out)
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / "calibration.json"
-    settings = {"trials": trials, "seeds": seeds, "rows": list(rows), "seed_base": CALIBRATION_SEED_BASE}
+    settings = {"trials": trials, "seeds": seeds, "rows": list(rows), "seed_base": seed_base}
     done: list[dict[str, Any]] = []
     if path.is_file():
         saved = json.loads(path.read_text())
@@ -169,7 +171,7 @@ def run_calibration(candidates: Sequence[Mapping[str, Any]], out: str, *, trials
         if c["name"] in finished:
             continue
         result = calibrate_candidate(c["name"], c["task"], c["fields"], trials=trials, seeds=seeds,
-                                     noise_std_m=c["noise_std_m"], rows=rows)
+                                     noise_std_m=c["noise_std_m"], rows=rows, seed_base=seed_base)
         done.append(result)
         finished[c["name"]] = result
         atomic_write_json(path, {"settings": settings, "candidates": done})
