@@ -30,3 +30,28 @@ class DataFileError(GuapoError, ValueError):
 
 class OutputExistsError(GuapoError, FileExistsError):
     """An output path exists and neither ``--resume`` nor ``--force`` was given."""
+
+
+class OutputWriteError(GuapoError, OSError):
+    """An output could not be written (disk full, read-only file system, no permission, a path under a file); the
+    message names the path, the cause and what was kept."""
+
+
+def describe_os_error(exc: OSError) -> str:
+    """``exc`` in one line: ``'<path>': <cause>`` (both paths of a rename), or its text where it names no file.
+
+    A folder that cannot be made or entered because the path, or a folder on it, is a file (``FileExistsError`` of
+    ``mkdir``, ``NotADirectoryError``) is named as that file: ``'<file>' is a file, not a folder``.
+    """
+    import errno
+    import os
+
+    cause = exc.strerror or str(exc) or type(exc).__name__
+    if exc.errno in (errno.EEXIST, errno.ENOTDIR) and isinstance(exc.filename, (str, os.PathLike)):
+        path = os.fspath(exc.filename)
+        while path and not os.path.lexists(path):
+            path = os.path.dirname(path)
+        if path and not os.path.isdir(path):
+            return f"{path!r} is a file, not a folder ({cause})"
+    paths = [repr(str(p)) for p in (exc.filename, exc.filename2) if p is not None]
+    return f"{' -> '.join(paths)}: {cause}" if paths else cause

@@ -129,6 +129,16 @@ def vae_file(tmp_path_factory: pytest.TempPathFactory) -> str:
     return str(path)
 
 
+@pytest.fixture(scope="session")
+def small_demo_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A real demo file of ``guapo collect``: 2 episodes of at most 12 steps, seed 5 (read only; copy it to change it)."""
+    from guapo_robosuite.demos.collection import collect
+
+    out = tmp_path_factory.mktemp("small_demos") / "demos.hdf5"
+    collect(2, out, seed=5, progress=False, env_kwargs={"horizon": 12})
+    return out
+
+
 #: The tiny study of :func:`tiny_study`: one seed (the ``tiny`` preset of experiments/study/preset.py).
 TINY_STUDY_SEEDS = 1
 

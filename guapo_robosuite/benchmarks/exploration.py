@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from guapo_robosuite.config import Config, setting, setting_like
+from guapo_robosuite.config import MAX_SEED, Config, setting, setting_like
 from guapo_robosuite.controllers.attractor import Attractor, AttractorConfig
 from guapo_robosuite.environments.config import PegInHoleConfig
 from guapo_robosuite.geometry.frames import yaw_matrix
@@ -48,11 +48,11 @@ def _defaults() -> tuple[float, float]:
 class ExplorationConfig(Config):
     """Settings of :func:`explore`; ``None`` fields take GUAPO's training defaults (``TrainConfig``, ``PegInHoleConfig``)."""
 
-    episodes: int = setting(24, low=1)
+    episodes: int = setting(24, low=1, high=1_000_000)
     """Episodes, each with a new box pose."""
-    horizon: int = setting(1000, low=1)
+    horizon: int = setting(1000, low=1, high=1_000_000)
     """Steps per episode (20 Hz); an episode ends at success."""
-    seed: int = setting(100, low=0)
+    seed: int = setting(100, low=0, high=MAX_SEED)
     """Seed of the box poses and the random actions (a training-side seed)."""
     rl_action_scale: float | None = setting_like(None, HybridEnvConfig, "rl_action_scale")
     """π_RL's action range (``TrainConfig.switch.rl_action_scale``), dimensionless, in (0, 1]."""

@@ -4,7 +4,9 @@ Usage errors (bad flags, bad values, an output that exists without ``--force``) 
 message and exit status 2; the library's own errors (:class:`guapo_robosuite.errors.GuapoError`)
 are reported the same way, without a traceback, and with the library's names for a value (``vae_path``,
 ``checkpoint``, ``setting='moved'``) replaced by the flag the user typed (``--vae``, ``--checkpoint``,
-``--setting moved``): see :func:`~.flag_names.name_flags`.
+``--setting moved``): see :func:`~.flag_names.name_flags`. An OS error (disk full, read-only, no permission, an
+``--out`` under a file), an overflow or a memory error ends with one line naming the path or value and exit
+status 1, never a traceback.
 
 Every option's ``--help`` line ends with its default (:class:`~.parsing.DefaultsHelpFormatter`).
 
@@ -25,7 +27,7 @@ from collections.abc import Callable, Sequence
 from guapo_robosuite.cli import data, dev, evaluate, learn, study
 from guapo_robosuite.cli.flag_names import config_field_names, name_flags, record_flag_names
 from guapo_robosuite.cli.parsing import Parser
-from guapo_robosuite.errors import GuapoError
+from guapo_robosuite.errors import GuapoError, describe_os_error
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -44,14 +46,25 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     func: Callable[[argparse.Namespace], int] = args.func
+    command = " ".join(c for c in (args.command, getattr(args, "bench_command", None)) if c)
     try:
         return func(args)
     except GuapoError as exc:
-        command = " ".join(c for c in (args.command, getattr(args, "bench_command", None)) if c)
         flags = getattr(args, "flag_names", {})
         message = name_flags(config_field_names(str(exc), flags), flags)
-        print(f"guapo {command}: error: {message}", file=sys.stderr)
-        return 2
+        print(f"guapo {command}: error: {one_line(message)}", file=sys.stderr)
+        return 1 if isinstance(exc, OSError) and not isinstance(exc, FileExistsError) else 2
+    except OSError as exc:  # disk full, read-only, no permission, an --out under a file, ...
+        print(f"guapo {command}: error: {one_line(describe_os_error(exc))}", file=sys.stderr)
+        return 1
+    except (OverflowError, MemoryError) as exc:  # a value too large for the library (every integer flag is bounded)
+        print(f"guapo {command}: error: {type(exc).__name__}: {one_line(str(exc))}", file=sys.stderr)
+        return 1
+
+
+def one_line(message: str) -> str:
+    """``message`` with its line breaks (a library's multi-line text) joined into one line."""
+    return " ".join(message.split("\n")).strip()
 
 
 __all__ = ["build_parser", "main"]

@@ -6,7 +6,7 @@ import argparse
 import sys
 from typing import Any
 
-from guapo_robosuite.cli.parsing import add_config_parser, non_negative_int, positive_int
+from guapo_robosuite.cli.parsing import add_config_parser, positive_int, seed_int
 
 #: The CollectionConfig fields `guapo collect` has a flag for (the flag is the field's name, see
 #: guapo_robosuite.config.flag_of); every other field keeps its declared default.
@@ -50,7 +50,7 @@ def add_collect(sub: Any) -> None:
     co.add_argument("--episodes", type=positive_int, required=True, help="number of demos the file should hold")
     co.add_argument("--out", required=True, help="the .hdf5 file to write")
     co.add_argument("--resume", action="store_true", help="append to an existing file (after an interruption)")
-    co.add_argument("--seed", type=non_negative_int, default=None,
+    co.add_argument("--seed", type=seed_int, default=None,
                     help="collection seed (default: 0, or with --resume the file's)")
     co.set_defaults(func=cmd_collect)
 

@@ -12,9 +12,9 @@ from guapo_robosuite.cli.parsing import (
     add_config_parser,
     add_json_output,
     default_from,
-    non_negative_int,
     positive_int,
     run_with_json,
+    seed_int,
 )
 
 #: The ExplorationConfig fields `guapo dev explore` has a flag of the field's name for (--rl-action-scale,
@@ -81,13 +81,13 @@ def add_dev(sub: Any) -> None:
     bench_sub = bench.add_subparsers(dest="bench_command", required=True, metavar="BENCH", parser_class=Parser)
     be = bench_sub.add_parser("env", help="PegInHole steps/s with the wrist camera vs stock robosuite Lift")
     be.add_argument("--steps", type=positive_int, default=300, help="timed steps per env")
-    be.add_argument("--seed", type=non_negative_int, default=0, help="env seed")
+    be.add_argument("--seed", type=seed_int, default=0, help="env seed")
     add_json_output(be)
     be.add_argument("--skip-stock-path", action="store_true", help="skip PegInHole on robosuite's own control/render")
     be.set_defaults(func=cmd_bench_env)
     bt = bench_sub.add_parser("train", help="GUAPO training steps/s and time split vs the naive SB3 pipeline")
     bt.add_argument("--steps", type=positive_int, default=2000, help="GUAPO training steps")
-    bt.add_argument("--seed", type=non_negative_int, default=0, help="training seed")
+    bt.add_argument("--seed", type=seed_int, default=0, help="training seed")
     add_json_output(bt)
     bt.add_argument("--skip-naive", action="store_true", help="skip the naive pipeline")
     bt.set_defaults(func=cmd_bench_train)

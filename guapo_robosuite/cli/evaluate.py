@@ -9,9 +9,9 @@ from typing import Any
 from guapo_robosuite.cli.parsing import (
     add_config_parser,
     add_json_output,
-    non_negative_int,
     positive_int,
     run_with_json,
+    seed_int,
 )
 
 #: The ProbeConfig fields `guapo probe-latent` has a flag for (the flag is the field's name).
@@ -104,7 +104,7 @@ def add_evaluate(sub: Any) -> None:
     ev = sub.add_parser("evaluate", help="evaluate a method on PegInHole and print Table I's metrics")
     ev.add_argument("--method", required=True, choices=ALL_METHODS, help="the method to evaluate")
     ev.add_argument("--trials", type=positive_int, default=30, help="number of trials")
-    ev.add_argument("--seed", type=non_negative_int, default=0, help="evaluation seed")
+    ev.add_argument("--seed", type=seed_int, default=0, help="evaluation seed")
     ev.add_argument("--horizon", type=positive_int, default=1000, help="steps per trial (the paper's 1000)")
     add_json_output(ev)
     ev.add_argument("--detector", choices=DETECTORS, default=None,
@@ -126,7 +126,7 @@ def add_evaluate_perception(sub: Any) -> None:
     ep = sub.add_parser("evaluate-perception", help="calibrate a detector: hole error, coverage of S_u, volume ratio")
     ep.add_argument("--detector", choices=DETECTORS, default="simulated", help="the detector to calibrate")
     ep.add_argument("--trials", type=positive_int, default=200, help="number of box poses")
-    ep.add_argument("--seed", type=non_negative_int, default=0, help="evaluation seed")
+    ep.add_argument("--seed", type=seed_int, default=0, help="evaluation seed")
     ep.add_argument("--json", help="write the results as JSON to this path (default: none, print only)")
     ep.add_argument("--figure", help="write a Fig. 2a-like PNG of the first trial to this path (default: none)")
     ep.add_argument("--covariance-scale", type=float, default=1.0, help="factor on the fitted keypoint covariances")

@@ -15,6 +15,7 @@ from guapo_robosuite.cli.parsing import (
     describe_default,
     non_negative_int,
     positive_int,
+    seed_int,
     show_value,
 )
 
@@ -56,7 +57,7 @@ VAE_FLAGS: tuple[tuple[str, str, Callable[[str], Any], str], ...] = (
     ("--batch-size", "batch_size", positive_int, "frames per gradient step"),
     ("--max-frames", "max_frames", positive_int, "most frames loaded from the dataset, a seeded uniform subset "
                                                  "(the paper trains on 160,000)"),
-    ("--seed", "seed", non_negative_int, "seed of initialisation, frame subset, split and shuffling"),
+    ("--seed", "seed", seed_int, "seed of initialisation, frame subset, split and shuffling"),
 )
 
 

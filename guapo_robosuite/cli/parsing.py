@@ -13,6 +13,8 @@ import importlib
 from collections.abc import Callable
 from typing import Any
 
+from guapo_robosuite.config.fields import MAX_COUNT, MAX_SEED
+
 
 class DefaultsHelpFormatter(argparse.HelpFormatter):
     """Ends every option's help with ``(default: X)``.
@@ -78,16 +80,16 @@ TRAIN_CONFIG = ("guapo_robosuite.training", "TrainConfig")
 PERCEPTION_CONFIG = ("guapo_robosuite.perception.learned", "PerceptionTrainingConfig")
 
 
-def int_at_least(minimum: int, what: str) -> Callable[[str], int]:
-    """An argparse type: an integer >= ``minimum``; the message says what was expected."""
+def int_at_least(minimum: int, what: str, maximum: int = MAX_COUNT) -> Callable[[str], int]:
+    """An argparse type: an integer in ``[minimum, maximum]``; the message says what was expected."""
 
     def parse(text: str) -> int:
         try:
             value = int(text)
         except ValueError:
             value = minimum - 1
-        if value < minimum:
-            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}")
+        if not minimum <= value <= maximum:
+            raise argparse.ArgumentTypeError(f"expected {what} (at most {maximum}), got {text!r}")
         return value
 
     return parse
@@ -95,6 +97,8 @@ def int_at_least(minimum: int, what: str) -> Callable[[str], int]:
 
 positive_int = int_at_least(1, "a positive integer")
 non_negative_int = int_at_least(0, "a non-negative integer")
+#: A seed: a non-negative integer of at most 32 bits (:data:`guapo_robosuite.config.MAX_SEED`).
+seed_int = int_at_least(0, "a non-negative integer", MAX_SEED)
 
 
 def add_json_output(parser: argparse.ArgumentParser) -> None:
@@ -170,5 +174,5 @@ def ensure_populated(parser: argparse.ArgumentParser) -> argparse.ArgumentParser
 __all__ = [
     "CONFIG_DEFAULT", "PERCEPTION_CONFIG", "TRAIN_CONFIG", "ConfigParser", "add_config_parser", "DefaultsHelpFormatter", "Parser", "add_json_output",
     "default_from", "describe_default", "ensure_populated", "int_at_least", "non_negative_int", "positive_int",
-    "run_with_json", "show_value",
+    "run_with_json", "seed_int", "show_value",
 ]

@@ -44,6 +44,8 @@ from __future__ import annotations
 from guapo_robosuite.config.base import Config
 from guapo_robosuite.config.checks import check_fields
 from guapo_robosuite.config.fields import (
+    MAX_COUNT,
+    MAX_SEED,
     Bound,
     Bounds,
     FieldSpec,
@@ -56,6 +58,6 @@ from guapo_robosuite.config.fields import (
 from guapo_robosuite.config.flags import CONFIG_FIELD, add_arguments, flag_of, from_args
 
 __all__ = [
-    "CONFIG_FIELD", "Bound", "Bounds", "Config", "FieldSpec", "add_arguments", "check_fields", "default_at",
+    "CONFIG_FIELD", "MAX_COUNT", "MAX_SEED", "Bound", "Bounds", "Config", "FieldSpec", "add_arguments", "check_fields", "default_at",
     "field_specs", "flag_of", "from_args", "leaves", "setting", "setting_like",
 ]

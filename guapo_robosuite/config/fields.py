@@ -23,6 +23,14 @@ if TYPE_CHECKING:
 
 _META = "guapo_config"
 
+#: The largest seed a config admits: SB3's ``set_random_seed`` and torch's CPU generator are seeded through numpy's
+#: legacy generator, which takes 32 bits.
+MAX_SEED = 2**32 - 1
+
+#: The largest count a command-line integer outside the configs admits (trials, episodes, workers): far beyond any
+#: run, and small enough that no product of counts overflows NumPy's 64-bit sizes.
+MAX_COUNT = 10**9
+
 Bound = Union[float, str, None]
 """A bound: a number, the name of another field of the same config (its value is the bound), or None (none)."""
 
@@ -255,6 +263,6 @@ def default_at(cls: type[Config], path: Sequence[str]) -> Any:
 
 
 __all__ = [
-    "Bound", "Bounds", "FieldSpec", "default_at", "field_specs", "is_config_class", "leaves", "setting",
+    "MAX_COUNT", "MAX_SEED", "Bound", "Bounds", "FieldSpec", "default_at", "field_specs", "is_config_class", "leaves", "setting",
     "setting_like",
 ]

@@ -52,11 +52,11 @@ class CollectionConfig(Config):
     """How the scripted collection policy mixes its behaviours (see the module docstring). Each range is a
     (low, high) pair with low <= high, drawn from uniformly per episode (integers: both ends included)."""
 
-    horizon: int = setting(300, low=1)
+    horizon: int = setting(300, low=1, high=100_000)
     """Steps per demo at most, policy steps (20 Hz). Passed to the env as its ``horizon``."""
     miss_offset_max_m: float = setting(0.03, low=0.0)
     """Largest horizontal offset r of the aim point during the offset phase, metres (0–3 cm)."""
-    miss_phase_steps: tuple[int, int] = setting((20, 150), low=0)
+    miss_phase_steps: tuple[int, int] = setting((20, 150), low=0, high=100_000)
     """Range (inclusive) of T_off, the steps aimed at the offset point before recovery, policy steps."""
     p_no_recovery: float = setting(0.2, low=0.0, high=1.0)
     """Probability that an episode keeps the offset aim to the end (rim misses), in [0, 1]."""
@@ -64,7 +64,7 @@ class CollectionConfig(Config):
     """Range of σ_mb, the MB policy's displacement noise per axis, metres."""
     explore_std_range: tuple[float, float] = setting((0.1, 0.5), low=0.0)
     """Range of σ_ex, the exploratory action perturbation inside/around S_u, action units (1 = action_scale_m)."""
-    explore_steps_range: tuple[int, int] = setting((0, 80), low=0)
+    explore_steps_range: tuple[int, int] = setting((0, 80), low=0, high=100_000)
     """Range (inclusive) of the number of steps inside the exploration region that get the perturbation, policy
     steps."""
     explore_scale: float = setting(1.5, low=1.0)
@@ -80,7 +80,7 @@ class CollectionConfig(Config):
     via_box_m: tuple[tuple[float, float], tuple[float, float], tuple[float, float]] = setting(
         ((-0.10, 0.10), (-0.10, 0.10), (0.05, 0.15)))
     """Via point range relative to the hole opening, metres: a (low, high) pair per axis (x, y, z)."""
-    via_steps: int = setting(25, low=0)
+    via_steps: int = setting(25, low=0, high=100_000)
     """Most steps spent going to the via point, policy steps."""
 
     def check(self) -> None:

@@ -98,7 +98,7 @@ class PegInHoleConfig(Config):
     evaluation trials differ even when the box, the estimate and the policy are fixed. It is drawn from its own
     stream of the env's seed (the box placement is unchanged), and the held hand orientation is the nominal one
     of ``init_qpos`` (hand vertical), which the controller restores."""
-    horizon: int = setting(1000, low=1)
+    horizon: int = setting(1000, low=1, high=1_000_000)
     """Episode length in policy steps (20 Hz); reaching it is reported as truncation, not termination."""
     control_freq_hz: float = setting(20.0, low=0.0, low_open=True)
     """Policy rate, Hz. The OSC controller runs at every physics substep (500 Hz)."""
@@ -136,7 +136,7 @@ class PegInHoleConfig(Config):
     """Render the 64x64 wrist camera (robot0_eye_in_hand) into the observation every step. robosuite's own camera
     arguments (``camera_names``, ``camera_heights``, ``camera_widths``, ``camera_depths``, ``use_camera_obs``) keep
     their robosuite meaning and settle this field and ``wrist_camera_size_px`` (see ``environments/cameras.py``)."""
-    wrist_camera_size_px: int = setting(64, low=1)
+    wrist_camera_size_px: int = setting(64, low=1, high=4096)
     """Side of the square wrist image, pixels."""
     lean_wrist_render: bool = True
     """Wrist view without shadows, reflections, skybox and robot link meshes (it sees the peg, box and table)."""
@@ -172,9 +172,9 @@ class PegInHoleConfig(Config):
     }
     """A mount that sees the peg tip and the hole opening together at the hand-over poses (tip 0-3 cm above the
     opening, up to 3 cm off its axis); with the tip at goal depth the camera is still 1 cm above the box top."""
-    global_camera_width_px: int = setting(320, low=1)
+    global_camera_width_px: int = setting(320, low=1, high=4096)
     """Width of the workspace camera image rendered at reset for perception, pixels."""
-    global_camera_height_px: int = setting(240, low=1)
+    global_camera_height_px: int = setting(240, low=1, high=4096)
     """Height of the workspace camera image, pixels."""
     global_camera_fovy_deg: float = setting(45.0, low=0.0, low_open=True, high=180.0, high_open=True)
     """Vertical field of view of the workspace camera, degrees."""

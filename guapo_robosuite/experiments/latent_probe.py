@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from guapo_robosuite.config import Config, setting
+from guapo_robosuite.config import MAX_SEED, Config, setting
 from guapo_robosuite.keys import JOINT_VEL_KEY, WRIST_IMAGE_KEY
 
 FloatArray = NDArray[np.float64]
@@ -43,20 +43,20 @@ REACH_TOLERANCE_M = 0.0015
 class ProbeConfig(Config):
     """Sampling, split and regression settings of :func:`probe_latent`."""
 
-    box_poses: int = setting(12, low=2)
+    box_poses: int = setting(12, low=2, high=10_000)
     """Number of box poses (env resets), each a group of the train/test split; at least 2 (one to fit, one to
     test)."""
-    frames_per_pose: int = setting(40, low=1)
+    frames_per_pose: int = setting(40, low=1, high=10_000)
     """Tip targets, hence frames, per box pose."""
     lateral_range_m: float = setting(0.015, low=0.0, high=1.0, high_open=True)
     """Largest |δ_x|, |δ_y| of a target from the hole opening, world frame, metres (S_u's lateral half-extent)."""
     height_max_m: float = setting(0.04, low=0.0, high=1.0, high_open=True)
     """Largest height δ_z of a target above the opening, metres (S_u's vertical half-extent)."""
-    max_steps_per_target: int = setting(40, low=1)
+    max_steps_per_target: int = setting(40, low=1, high=100_000)
     """Most 20 Hz steps spent driving the tip to one target; the frame is taken where the tip then is."""
     test_fraction: float = setting(0.25, low=0.0, low_open=True, high=1.0, high_open=True)
     """Fraction of box poses held out for the error report, in (0, 1); at least one pose each side."""
-    seed: int = setting(200, low=0)
+    seed: int = setting(200, low=0, high=MAX_SEED)
     """Seed of the box poses and the targets (a training-side seed)."""
     env_kwargs: Mapping[str, Any] = field(default_factory=dict)
     """Extra PegInHole settings (e.g. ``PegInHoleConfig.TILTED_WRIST_CAMERA``)."""

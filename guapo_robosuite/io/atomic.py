@@ -19,7 +19,7 @@ import secrets
 from pathlib import Path
 from typing import Any
 
-from guapo_robosuite.errors import OutputExistsError
+from guapo_robosuite.errors import OutputExistsError, OutputWriteError, describe_os_error
 
 #: Characters of the random part of a temporary name (those of :func:`tempfile.mkstemp`).
 _RANDOM_CHARS = "abcdefghijklmnopqrstuvwxyz0123456789_"
@@ -46,20 +46,39 @@ def create_temp_file(target: str | os.PathLike[str]) -> tuple[int, Path]:
 
 
 def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> Path:
-    """Write ``data`` to ``path`` atomically; returns the path. A new file gets mode ``0o666`` less the umask."""
+    """Write ``data`` to ``path`` atomically; returns the path. A new file gets mode ``0o666`` less the umask.
+
+    An OS error (disk full, read-only, no permission, a folder on the path that is a file) removes the temporary
+    file and raises :class:`OutputWriteError` naming the path, the cause and what was kept: ``path`` is untouched,
+    its previous version (if any) stays whole.
+    """
     target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = create_temp_file(target)
+    tmp: Path | None = None
     try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = create_temp_file(target)
         with os.fdopen(fd, "wb") as handle:
             handle.write(data)
             handle.flush()
             os.fsync(handle.fileno())
         os.replace(tmp, target)
+    except OSError as exc:
+        if tmp is not None:
+            tmp.unlink(missing_ok=True)
+        raise write_error(target, exc) from exc
     except BaseException:
-        tmp.unlink(missing_ok=True)
+        if tmp is not None:
+            tmp.unlink(missing_ok=True)
         raise
     return target
+
+
+def write_error(target: Path, exc: OSError, kept: str | None = None) -> OutputWriteError:
+    """The :class:`OutputWriteError` of a failed write of ``target``: the path, the cause and ``kept`` (default: the
+    previous version of ``target``, if any, is kept whole)."""
+    if kept is None:
+        kept = "its previous version is kept" if target.exists() else "nothing was written"
+    return OutputWriteError(f"cannot write {str(target)!r}: {describe_os_error(exc)}; {kept}")
 
 
 def atomic_write_json(path: str | os.PathLike[str], obj: Any) -> Path:

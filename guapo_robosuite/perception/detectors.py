@@ -156,7 +156,7 @@ class KeypointPoseEstimator:
 class SimulatedDetectorConfig(Config):
     """Noise model of :class:`SimulatedDetector`; defaults calibrated for :class:`CalibrationScene` (see module)."""
 
-    stride: int = setting(4, low=1)
+    stride: int = setting(4, low=1, high=64)
     """Image pixels per belief-map cell (a 320x240 image gives 80x60 maps)."""
     blob_sigma_px: float = setting(4.0, low=0.0, low_open=True)
     """Std of each rendered belief blob, image pixels; this is what the fitted covariance measures."""

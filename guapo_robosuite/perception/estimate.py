@@ -75,11 +75,11 @@ class EstimatorConfig(Config):
     """Std of the Gaussian smoothing before peak finding, belief-map pixels (DOPE uses 3 on 1/8 maps)."""
     peak_threshold: float = setting(0.1, low=0.0)
     """Minimum smoothed belief for a peak, belief units (DOPE's ``thresh_map`` is 0.01, ``thresh_points`` 0.1)."""
-    fit_window_px: int = setting(5, low=1)
+    fit_window_px: int = setting(5, low=1, high=64)
     """Half-size of the Gaussian-fit window, belief-map pixels (5 -> an 11x11 window, as DOPE's refinement)."""
     min_variance_px2: float = setting(1.0 / 12.0, low=0.0, low_open=True)
     """Floor on each principal variance of a fitted Gaussian, belief-map pixels²."""
-    n_samples: int = setting(100, low=2)
+    n_samples: int = setting(100, low=2, high=100_000)
     """Keypoint sets drawn per image (the paper uses 100)."""
     min_valid_samples: int = setting(50, low=2, high="n_samples")
     """Fewer successful PnP samples than this -> failure result."""

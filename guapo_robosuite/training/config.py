@@ -21,28 +21,25 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, ClassVar, Literal
 
-from guapo_robosuite.config import Config, setting
+from guapo_robosuite.config import MAX_SEED, Config, setting
 from guapo_robosuite.controllers.attractor import AttractorConfig
 from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.guapo.switch import HybridEnvConfig, Mode
 from guapo_robosuite.io.resume import check_identity
 from guapo_robosuite.perception.estimate import EstimatorConfig
 
-#: The largest training seed: SB3's ``set_random_seed`` seeds numpy's legacy generator, which takes 32 bits.
-MAX_SEED = 2**32 - 1
-
 
 @dataclass(frozen=True)
 class SACConfig(Config):
     """SAC's settings (the paper gives none; chosen on training seeds only, see the module docstring)."""
 
-    learning_starts: int = setting(1000, low=0)
+    learning_starts: int = setting(1000, low=0, high=100_000_000)
     """Env steps of uniform random agent actions before SAC updates start, steps."""
-    batch_size: int = setting(256, low=1)
+    batch_size: int = setting(256, low=1, high=65_536)
     """SAC minibatch size, transitions."""
-    gradient_steps: int = setting(1, low=1)
+    gradient_steps: int = setting(1, low=1, high=10_000)
     """SAC updates per env step (update-to-data ratio)."""
-    buffer_size: int = setting(120_000, low=1)
+    buffer_size: int = setting(120_000, low=1, high=10_000_000)
     """Replay capacity, transitions (default: the whole 60 × 2 × 1000-step budget)."""
     gamma: float = setting(0.99, low=0.0, low_open=True, high=1.0, high_open=True)
     """Discount factor per 20 Hz step, dimensionless."""
@@ -54,7 +51,7 @@ class SACConfig(Config):
     """Initial value of SAC's learnt entropy coefficient α."""
     target_entropy: float = -3.0
     """SAC's entropy target, nats (−dim(A) for the 3-D Δx action)."""
-    net_arch: tuple[int, ...] = setting((256, 256), low=1)
+    net_arch: tuple[int, ...] = setting((256, 256), low=1, high=65_536)
     """Hidden layer widths of the actor and critic MLPs (§IV-C: a 2-layer MLP)."""
     residual_zero_init: bool = True
     """Residual only: zero the actor's mean layer so the initial residual mean is 0 (as RPL does)."""
@@ -105,11 +102,11 @@ class TrainConfig(Config):
     shipped with the package (:func:`guapo_robosuite.models.default_vae_path`)."""
     detector: Literal["learned", "simulated"] = "learned"
     """Perception at reset: the trained keypoint CNN (DOPE stand-in) or the simulated detector."""
-    iterations: int = setting(60, low=1)
+    iterations: int = setting(60, low=1, high=1_000_000)
     """Training iterations; a checkpoint is written after each (§IV-D: 60)."""
-    episodes_per_iteration: int = setting(2, low=1)
+    episodes_per_iteration: int = setting(2, low=1, high=100_000)
     """Episodes per iteration (§IV-D: 2)."""
-    horizon: int = setting(1000, low=1)
+    horizon: int = setting(1000, low=1, high=1_000_000)
     """Maximum steps per episode at 20 Hz; an episode also ends at success (§IV-D: 1000)."""
     seed: int = setting(0, low=0, high=MAX_SEED)
     """Training seed (networks, replay sampling, perception noise, box pose); at most 2**32 - 1, the seeds SB3's
@@ -117,7 +114,7 @@ class TrainConfig(Config):
     box_placement: Literal["fixed", "random"] = "fixed"
     """'fixed': one box pose for the whole run (the paper's set-up, where loop closure pays off); 'random': a new
     pose every episode (localisation is then forgotten at every reset)."""
-    torch_threads: int = setting(1, low=1)
+    torch_threads: int = setting(1, low=1, high=1024)
     """torch CPU threads (1 measured fastest for these small nets on a shared 2-core machine)."""
     switch: HybridEnvConfig = HybridEnvConfig(observe_mb_steps=False)
     """The switch of eq. 2 (:class:`HybridEnvConfig`: loop closure, π_RL's action range). Its ``mode`` is always

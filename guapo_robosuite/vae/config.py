@@ -9,7 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from guapo_robosuite.config import Config, setting
+from guapo_robosuite.config import MAX_SEED, Config, setting
 from guapo_robosuite.errors import ConfigError
 
 
@@ -17,22 +17,22 @@ from guapo_robosuite.errors import ConfigError
 class VAETrainingConfig(Config):
     """Architecture and training settings of the β-VAE. Use :meth:`preset` for ``"cpu"`` / ``"paper"``."""
 
-    latent_dim: int = setting(64, low=1)
+    latent_dim: int = setting(64, low=1, high=4096)
     """Size of the latent z, dimensionless (the paper's 64, §IV-C)."""
     beta: float = setting(1.0, low=0.0, low_open=True)
     """β, the weight of the KL term in L = L_rec + β·KL, dimensionless, > 0."""
-    epochs: int = setting(10, low=1)
+    epochs: int = setting(10, low=1, high=1_000_000)
     """Passes over the training frames."""
-    batch_size: int = setting(64, low=1)
+    batch_size: int = setting(64, low=1, high=65_536)
     """Frames per gradient step."""
     learning_rate: float = setting(1e-3, low=0.0, low_open=True)
     """Adam step size."""
-    max_frames: int | None = setting(20_000, low=2)
+    max_frames: int | None = setting(20_000, low=2, high=100_000_000)
     """Most frames loaded from the dataset (a seeded uniform subset when it holds more); None: all.
     The paper trains on 160,000 (§IV-D)."""
-    channels: tuple[int, int, int, int] = setting((16, 32, 64, 128), low=1)
+    channels: tuple[int, int, int, int] = setting((16, 32, 64, 128), low=1, high=4096)
     """Output channels of the 4 stride-2 convolutions of the encoder (mirrored in the decoder)."""
-    hidden_dim: int = setting(256, low=1)
+    hidden_dim: int = setting(256, low=1, high=8192)
     """Width of the fully connected layer on either side of the latent."""
     pixel_noise_std: float = setting(0.1, low=0.0, low_open=True)
     """σ_x of the Gaussian image likelihood, in pixel intensity units (pixels scaled to [0, 1])."""
@@ -40,7 +40,7 @@ class VAETrainingConfig(Config):
     """σ_v of the Gaussian joint-velocity likelihood, in units of the per-joint std (z-scored)."""
     val_fraction: float = setting(0.1, low=0.0, low_open=True, high=1.0, high_open=True)
     """Fraction of frames held out when the file's mask/valid is empty, in (0, 1)."""
-    seed: int = setting(0, low=0)
+    seed: int = setting(0, low=0, high=MAX_SEED)
     """Seed of initialisation, frame subset, split fallback, shuffling and sampling."""
     num_threads: int = setting(1, low=1, high=2)
     """torch intra-op threads during training (restored afterwards), 1 or 2. On this shared 2-core
@@ -48,7 +48,7 @@ class VAETrainingConfig(Config):
     process held a core: OpenMP workers spin against the other load."""
     device: str = "cpu"
     """torch device for training ("cpu", "cuda", "cuda:0", ...); the checkpoint is always saved on the CPU."""
-    recon_grid_frames: int = setting(8, low=1)
+    recon_grid_frames: int = setting(8, low=1, high=1024)
     """Held-out frames shown in the reconstruction PNG (originals above reconstructions)."""
     preset_name: str = "cpu"
     """Label of the preset this config came from (informational)."""

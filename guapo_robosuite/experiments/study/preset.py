@@ -27,26 +27,26 @@ class StudyPreset(Config):
 
     name: str = setting(MISSING)
     """Label (``paper``, ``quick``, ``tiny`` or your own), non-empty."""
-    iterations: int = setting(MISSING, low=1)
+    iterations: int = setting(MISSING, low=1, high=1_000_000)
     """Training iterations per learned method and seed (§IV-D: 60)."""
-    episodes_per_iteration: int = setting(MISSING, low=1)
+    episodes_per_iteration: int = setting(MISSING, low=1, high=100_000)
     """Training episodes per iteration (§IV-D: 2)."""
-    horizon: int = setting(MISSING, low=1)
+    horizon: int = setting(MISSING, low=1, high=1_000_000)
     """Maximum steps per episode, training and evaluation, 20 Hz (§IV-D: 1000)."""
-    learning_starts: int = setting(MISSING, low=0)
+    learning_starts: int = setting(MISSING, low=0, high=100_000_000)
     """Env steps of uniform random agent actions before SAC updates start."""
-    eval_trials: int = setting(30, low=1)
+    eval_trials: int = setting(30, low=1, high=1_000_000)
     """Evaluation trials per method and seed for Table I (the paper: 30)."""
-    generalisation_trials: int = setting(30, low=1)
+    generalisation_trials: int = setting(30, low=1, high=1_000_000)
     """Trials per seed of each generalisation setting (new in-range poses; poses outside the range)."""
     generalisation_box_x_range_m: tuple[float, float] = setting(TRAIN_BOX_X_RANGE_M)
     """Box centre x range of the out-of-range evaluation, metres, (low, high) with low <= high."""
     generalisation_box_y_range_m: tuple[float, float] = setting((-0.26, -0.20))
     """Box centre y range of the out-of-range evaluation, metres, (low, high) with low <= high (training:
     −0.20..−0.10; this is 6 cm beyond)."""
-    vae_demo_episodes: int = setting(800, low=1)
+    vae_demo_episodes: int = setting(800, low=1, high=1_000_000)
     """Scripted demos collected for the β-VAE."""
-    vae_demo_horizon: int = setting(300, low=1)
+    vae_demo_horizon: int = setting(300, low=1, high=100_000)
     """Steps per demo."""
     vae_source: str = setting("train", choices=("train", "shipped"))
     """Where the ``vae`` job's β-VAE comes from: ``train`` (collect ``vae_demo_episodes`` scripted demos and train it
@@ -58,19 +58,19 @@ class StudyPreset(Config):
     more reliably; docs/results/quick_encoder_screen.md)."""
     vae_preset: str = setting("cpu", choices=("cpu", "paper"))
     """``VAETrainingConfig.preset`` name (``cpu`` or ``paper``) the overrides below apply to."""
-    vae_epochs: int = setting(10, low=1)
+    vae_epochs: int = setting(10, low=1, high=1_000_000)
     """β-VAE training epochs."""
-    vae_max_frames: int | None = setting(20_000, low=2)
+    vae_max_frames: int | None = setting(20_000, low=2, high=100_000_000)
     """Most frames the β-VAE trains on (None: all)."""
-    vae_batch_size: int = setting(64, low=1)
+    vae_batch_size: int = setting(64, low=1, high=65_536)
     """β-VAE minibatch size."""
-    video_episodes: int = setting(3, low=1)
+    video_episodes: int = setting(3, low=1, high=1000)
     """GUAPO evaluation trials recorded as GIF (seed index 0)."""
-    video_stride: int = setting(2, low=1)
+    video_stride: int = setting(2, low=1, high=10_000)
     """Record every ``video_stride``-th step (and the last)."""
-    batch_size: int = setting(256, low=1)
+    batch_size: int = setting(256, low=1, high=65_536)
     """SAC minibatch size."""
-    net_arch: tuple[int, ...] = setting((256, 256), low=1)
+    net_arch: tuple[int, ...] = setting((256, 256), low=1, high=65_536)
     """SAC actor and critic hidden layers (widths >= 1, at least one layer)."""
 
     def check(self) -> None:
