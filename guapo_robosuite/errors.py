@@ -55,3 +55,7 @@ def describe_os_error(exc: OSError) -> str:
             return f"{path!r} is a file, not a folder ({cause})"
     paths = [repr(str(p)) for p in (exc.filename, exc.filename2) if p is not None]
     return f"{' -> '.join(paths)}: {cause}" if paths else cause
+
+
+class OutputLockedError(GuapoError, RuntimeError):
+    """Another live process is writing the same output (its lock is held); the message names its pid."""

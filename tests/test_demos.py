@@ -245,7 +245,8 @@ def test_resume_drops_incomplete_demo(tmp_path: Path) -> None:
     w = DemoWriter(path, ENV_ARGS)
     w.append(_fake_demo(3))
     w.append(_fake_demo(4))
-    with h5py.File(path, "a") as f:  # simulate a SIGKILL inside the write of demo_1
+    w.close()
+    with h5py.File(path, "a") as f:  # a file written before the journal, killed inside the write of demo_1
         del f["data/demo_1"].attrs["num_samples"]
     with pytest.raises(DataFileError, match="demo_1 is incomplete"):
         DemoFile(path)
@@ -254,6 +255,7 @@ def test_resume_drops_incomplete_demo(tmp_path: Path) -> None:
     assert w2.append(_fake_demo(2)) == "demo_1"
     with DemoFile(path) as df:
         assert df.demo_names == ("demo_0", "demo_1") and df.info.total == 5
+    w2.close()
     with pytest.raises(ConfigError, match="env_args"):
         DemoWriter(path, {**ENV_ARGS, "env_name": "Other"}, resume=True)
     with pytest.raises(ConfigError):

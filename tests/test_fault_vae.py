@@ -20,6 +20,7 @@ import guapo_robosuite.vae.training as vae_module
 from guapo_robosuite.cli import main
 from guapo_robosuite.demos.hdf5_writer import DemoWriter
 from guapo_robosuite.errors import ConfigError, DataFileError, OutputExistsError
+from guapo_robosuite.io.lock import lock_path
 from guapo_robosuite.vae import VAETrainingConfig, load_checkpoint, partial_path, recon_png_path, train_vae
 from guapo_robosuite.vae.checkpoint import PARTIAL_FORMAT, read_partial
 from tests.test_vae import ENV_ARGS, TINY, _synthetic_demo
@@ -121,7 +122,7 @@ def test_sigkill_then_resume_matches_uninterrupted(tmp_path: Path) -> None:
     print(f"killed {delay:.2f} s after the first epoch, with {state['epochs_done']}/{epochs} epochs saved")
     assert 1 <= state["epochs_done"] <= epochs and len(state["history"]) == state["epochs_done"]
     names = {p.name for p in tmp_path.iterdir()}
-    allowed = {data.name, partial.name, out.name, recon_png_path(out).name}
+    allowed = {data.name, partial.name, out.name, recon_png_path(out).name, lock_path(out).name}  # (a free lock)
     stray = {n for n in names - allowed if not (n.startswith((f".{out.name}.", f".{recon_png_path(out).name}.")) and n.endswith(".tmp"))}
     assert not stray, f"unexpected files after the kill: {sorted(stray)}"
 

@@ -34,6 +34,10 @@ def cmd_collect(args: argparse.Namespace) -> int:
         print(f"guapo collect: interrupted; {args.out} holds {exc.summary.get('total_demos')} finished demos "
               f"(rerun with --resume to continue)", file=sys.stderr)
         return 130
+    if not summary["collected"]:  # --resume on a finished file
+        print(f"{args.out}: finished already, {summary['total_demos']} demos (--episodes {args.episodes}); "
+              f"nothing to collect")
+        return 0
     print(
         f"{args.out}: {summary['total_demos']} demos, {summary['total_samples']} frames, "
         f"success rate {summary['success_rate']:.2f}, {summary['frames_per_s']:.0f} frames/s"

@@ -135,6 +135,25 @@ def run_episode(env: Any, config: CollectionConfig, ep_seed: int) -> tuple[Demo,
     return demo, record
 
 
+def stored_settings(stored: Mapping[str, Any], seed: int | None, config: CollectionConfig | None,
+                    default: CollectionConfig, out: str | os.PathLike[str]) -> tuple[int, CollectionConfig]:
+    """The seed and policy mixture a resumed collection continues with: those ``stored`` in the file (recorded when
+    it was created, so a run killed before its first demo resumes with its own seed too), where ``seed`` /
+    ``config`` are None; a given one that differs from the stored one raises :class:`ConfigError`."""
+    recorded = stored.get("seed")
+    base_seed = int(recorded) if isinstance(recorded, int) and not isinstance(recorded, bool) else 0
+    if seed is not None and "seed" in stored and seed != base_seed:
+        raise ConfigError(f"--seed {seed} differs from the seed {recorded} stored in {str(out)!r}")
+    if seed is not None:
+        base_seed = seed
+    cfg = default
+    if config is None and "config" in stored:
+        cfg = CollectionConfig.from_dict(stored["config"])
+    elif stored.get("config", cfg.to_dict()) != cfg.to_dict():
+        raise ConfigError(f"the collection config differs from the one stored in {str(out)!r}")
+    return base_seed, cfg
+
+
 class CollectionInterrupted(KeyboardInterrupt):
     """Ctrl-C or SIGTERM stopped :func:`collect`; ``summary`` describes what the file holds."""
 
@@ -176,7 +195,8 @@ def collect(
             already in the file count: rerunning an interrupted command completes it).
         out: the ``.hdf5`` file (layout: :mod:`guapo_robosuite.demos.hdf5_layout`).
         seed: base seed; episode k uses ``episode_seed(seed, k)``. None: 0 for a new file, the
-            stored seed on resume (a different seed on resume raises :class:`ConfigError`).
+            stored seed on resume, also of a file killed before its first demo (a different seed on resume
+            raises :class:`ConfigError`).
         resume: append to an existing ``out``; without it an existing ``out`` raises
             :class:`OutputExistsError`.
         progress: show a tqdm bar (demos, frames/s, success rate).
@@ -239,16 +259,8 @@ def collect(
             env_args = env_args_of(env, kwargs)
             collection_meta = {"seed": base_seed, "config": cfg.to_dict(), "obs_keys": list(OBS_KEYS)}
             writer = DemoWriter(out, env_args, resume=resume, collection=collection_meta)
-            stored = writer.collection
-            if resume and writer.num_demos > 0 and stored:
-                if seed is None:
-                    base_seed = int(stored.get("seed", 0))
-                elif int(stored.get("seed", seed)) != seed:
-                    raise ConfigError(f"--seed {seed} differs from the seed {stored.get('seed')} stored in {str(out)!r}")
-                if config is None and "config" in stored:
-                    cfg = CollectionConfig.from_dict(stored["config"])
-                elif stored.get("config", cfg.to_dict()) != cfg.to_dict():
-                    raise ConfigError(f"the collection config differs from the one stored in {str(out)!r}")
+            if resume and writer.collection:
+                base_seed, cfg = stored_settings(writer.collection, seed, config, cfg, out)
             existing = writer.num_demos
             bar = tqdm(total=episodes, initial=min(existing, episodes), unit="demo", desc="collect", disable=not progress)
             t_loop.append(time.perf_counter())
@@ -268,6 +280,8 @@ def collect(
     except KeyboardInterrupt as exc:
         raise CollectionInterrupted(summary(True)) from exc
     finally:
+        if writer is not None:
+            writer.close()
         if bar is not None:
             bar.close()
         env.close_renderers()
@@ -276,4 +290,4 @@ def collect(
 
 
 __all__ = ["ENV_NAME", "CollectionConfig", "CollectionInterrupted", "CollectionPolicy", "EpisodePlan", "collect",
-           "env_args_of", "make_env", "run_episode"]
+           "env_args_of", "make_env", "run_episode", "stored_settings"]

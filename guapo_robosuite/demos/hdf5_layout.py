@@ -39,12 +39,15 @@ Storage: every dataset is chunked and gzip-compressed (level 4; float arrays byt
 chunks hold 32 frames.
 
 Crash safety: a demo is buffered in memory while its episode runs and written only when it ends.
-The writer opens the file, writes the demo group, sets ``num_samples`` last, rewrites ``total`` and
-the masks, and closes the file (which flushes it) — the file is closed between demos, so a kill at
-any time outside that short write (tens of ms, against seconds of simulation per demo) leaves a
-complete, valid file. SIGINT/SIGTERM arriving during a write are deferred until the write is done.
-A demo left half-written by a SIGKILL inside the write window has no ``num_samples``: the reader
-reports it, and ``DemoWriter(resume=True)`` deletes it and rewrites ``total`` and the masks.
+The writer opens the file through an undo journal (:mod:`guapo_robosuite.io.journal`: the old bytes of every
+block it overwrites are saved and fsynced first), writes the demo group, sets ``num_samples`` last, rewrites
+``total`` and the masks, closes the file, fsyncs it and deletes the journal. A write that fails (a full disk, a
+read-only or lost file system) is rolled back at once; one killed inside that short write (tens of ms, against
+seconds of simulation per demo) is rolled back by the next reader or writer. Either way the file is exactly as it
+was after its last finished demo. SIGINT/SIGTERM arriving during a write are deferred until the write is done.
+One process writes a file at a time (:class:`~guapo_robosuite.io.lock.OutputLock` on ``.<name>.lock``). A file
+written before the journal may hold a demo without ``num_samples``: the reader reports it, and
+``DemoWriter(resume=True)`` deletes it and rewrites ``total`` and the masks.
 
 Playback (robomimic's ``reset_to``): :func:`restore_state` rebuilds the sim from ``model_file``,
 restores the box pose (a fixed body, hence not in the flattened state) and loads ``states[t]``.
@@ -68,6 +71,7 @@ from numpy.typing import NDArray
 
 from guapo_robosuite.errors import ConfigError, DataFileError
 from guapo_robosuite.io.header import FileFormat
+from guapo_robosuite.io.journal import recover
 from guapo_robosuite.keys import EEF_POS_KEY, JOINT_POS_KEY, JOINT_VEL_KEY, PEG_TIP_KEY, WRIST_IMAGE_KEY
 
 FORMAT_NAME = "guapo-demos"
@@ -186,11 +190,18 @@ class Demo:
 
 @contextlib.contextmanager
 def open_h5(path: Path, mode: str) -> Iterator[h5py.File]:
-    """``path`` opened with h5py in ``mode``, or :class:`DataFileError` naming the file and why it cannot be."""
+    """``path`` opened with h5py in ``mode``, or :class:`DataFileError` naming the file and why it cannot be.
+
+    A change that a killed writer left half done (its undo journal, :mod:`guapo_robosuite.io.journal`) is rolled
+    back first, so a reader sees the file as it was after its last finished demo."""
     if not path.exists():
         raise DataFileError(f"{str(path)!r}: no such file")
     if path.is_dir():
         raise DataFileError(f"{str(path)!r} is a directory, not an HDF5 file")
+    try:
+        recover(path, "demo file")  # a killed writer's half-written demo is rolled back first
+    except OSError as exc:
+        raise DataFileError(f"{str(path)!r}: a killed write left an undo journal that cannot be applied: {exc}") from exc
     try:
         f = h5py.File(path, mode)
     except OSError as exc:

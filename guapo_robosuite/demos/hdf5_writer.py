@@ -1,11 +1,15 @@
-"""Writing demo files crash-safely (:class:`DemoWriter`): one complete demo at a time, signals deferred during a
-write, an interrupted demo dropped on resume (the layout and its crash-safety rules: :mod:`.hdf5_layout`).
+"""Writing demo files crash-safely (:class:`DemoWriter`): one complete demo at a time, through an undo journal
+(:mod:`guapo_robosuite.io.journal`), so that a write that fails (a full disk, a read-only or lost file system) or is
+killed leaves the file exactly as it was before that demo; signals are deferred during a write, and one writer at a
+time holds the file's lock (:mod:`guapo_robosuite.io.lock`). The layout and its crash-safety rules:
+:mod:`.hdf5_layout`.
 """
 
 from __future__ import annotations
 
 import contextlib
 import os
+import shutil
 import signal
 import threading
 from collections.abc import Iterator, Mapping
@@ -31,12 +35,17 @@ from guapo_robosuite.demos.hdf5_layout import (
     demo_name,
     is_valid_index,
     json_roundtrip,
-    open_h5,
     to_json,
 )
 from guapo_robosuite.demos.hdf5_reader import DemoFile
-from guapo_robosuite.errors import ConfigError, OutputExistsError
-from guapo_robosuite.io.atomic import create_temp_file
+from guapo_robosuite.errors import ConfigError, OutputExistsError, OutputLockedError, OutputWriteError
+from guapo_robosuite.io.atomic import create_temp_file, write_error
+from guapo_robosuite.io.journal import UndoJournal, roll_back
+from guapo_robosuite.io.lock import OutputLock
+
+#: The preflight of an append refuses it before writing when the free space is below the demo's uncompressed
+#: size divided by this (what gzip leaves of the images at the least); the journal covers a wrong guess.
+PREFLIGHT_COMPRESSION = 4
 
 
 @contextlib.contextmanager
@@ -124,26 +133,44 @@ class DemoWriter:
         self.env_args = json_roundtrip(dict(env_args))
         _check_env_args(self.path, self.env_args)
         self.dropped_incomplete: list[str] = []
-        if self.path.exists():
-            if not resume:
-                raise OutputExistsError(
-                    f"output {str(self.path)!r} exists; pass --resume to append to it, or choose another path"
-                )
-            self._open_for_resume()
-        else:
-            self._create(collection or {})
-        info = DemoFile.inspect(self.path)
+        self._num_demos = 0
+        if self.path.exists() and not resume:
+            raise OutputExistsError(
+                f"output {str(self.path)!r} exists; pass --resume to append to it, or choose another path"
+            )
+        self._lock = OutputLock(self.path, "demo file").acquire()  # held until close()
+        try:
+            if self.path.exists():
+                roll_back(self.path)  # a killed writer's half-written demo (its undo journal)
+                self._open_for_resume()
+            else:
+                self._create(collection or {})
+            info = DemoFile.inspect(self.path)
+        except BaseException:
+            self._lock.release()
+            raise
         self._next_index = 0 if not info.demo_names else demo_index(info.demo_names[-1]) + 1
         self._num_demos = len(info.demo_names)
         self._total = info.total
         self.collection: dict[str, Any] = info.collection
 
+    def close(self) -> None:
+        """Release the file's lock (another writer may open it then); idempotent."""
+        self._lock.release()
+
+    def __enter__(self) -> DemoWriter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
     # -- setup ---------------------------------------------------------------------------------
     def _create(self, collection: Mapping[str, Any]) -> None:
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = create_temp_file(self.path)  # mode 0o666 less the umask, as any new file (not mkstemp's 0o600)
-        os.close(fd)
+        tmp = None
         try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            fd, tmp = create_temp_file(self.path)  # mode 0o666 less the umask, as any new file (not mkstemp's 0o600)
+            os.close(fd)
             with h5py.File(tmp, "w") as f:
                 data = f.create_group("data")
                 data.attrs["total"] = 0
@@ -153,8 +180,11 @@ class DemoWriter:
                 data.attrs["collection"] = to_json(dict(collection))
                 _write_masks(f)
             os.replace(tmp, self.path)
-        except BaseException:
-            tmp.unlink(missing_ok=True)
+        except BaseException as exc:
+            if tmp is not None:
+                tmp.unlink(missing_ok=True)
+            if isinstance(exc, OSError):
+                raise write_error(self.path, exc, "nothing was written") from exc
             raise
 
     def _open_for_resume(self) -> None:
@@ -164,13 +194,40 @@ class DemoWriter:
                 f"cannot resume {str(self.path)!r}: its env_args differ from this run's "
                 f"({_dict_diff(info.env_args, self.env_args)}); collect into a new file instead"
             )
-        if info.incomplete:
-            with _deferred_signals(), open_h5(self.path, "a") as f:
+        if info.incomplete:  # (a file written before the journal: a demo without num_samples)
+            self._num_demos = len(info.demo_names)
+            with _deferred_signals(), self._journalled() as f:
                 for name in info.incomplete:
                     del f["data"][name]
                 _write_total(f)
                 _write_masks(f)
             self.dropped_incomplete = list(info.incomplete)
+
+    @contextlib.contextmanager
+    def _journalled(self) -> Iterator[h5py.File]:
+        """The file open for an in-place change through an undo journal: committed when the block ends; rolled back
+        when it fails, an OS error raised as :class:`OutputWriteError` naming the file, the cause and what it keeps."""
+        try:
+            journal = UndoJournal(self.path)
+        except OSError as exc:
+            raise write_error(self.path, exc, self._kept()) from exc
+        try:
+            f = h5py.File(journal, "r+")
+            try:
+                yield f
+            finally:
+                f.close()
+            journal.commit()
+        except BaseException as exc:
+            journal.rollback()
+            cause = journal.failure or (exc if isinstance(exc, OSError) else None)
+            if cause is not None:
+                raise write_error(self.path, cause, self._kept()) from exc
+            raise
+
+    def _kept(self) -> str:
+        return (f"the file is as it was, with its {self._num_demos} finished demos "
+                f"(free space, then rerun with --resume to continue)")
 
     # -- state ---------------------------------------------------------------------------------
     @property
@@ -192,29 +249,46 @@ class DemoWriter:
     def append(self, demo: Demo) -> str:
         """Write ``demo`` as the next ``demo_<k>``, update ``total`` and the masks, close the file.
 
-        Returns the demo's name. Signals are deferred until the file is closed.
+        Returns the demo's name. Signals are deferred until the file is closed. A failed write (an
+        :class:`OutputWriteError`) leaves the file as it was before this demo.
         """
         demo.check()
+        if not self._lock.held:
+            raise OutputLockedError(f"this DemoWriter of {str(self.path)!r} was closed; open a new one to append")
         name = demo_name(self._next_index)
-        with _deferred_signals():
-            with open_h5(self.path, "a") as f:
-                g = f["data"].create_group(name)
-                for key in DEMO_DATASETS:
-                    _create_dataset(g, key, getattr(demo, key))
-                for group_name, values in (("obs", demo.obs), ("next_obs", demo.next_obs)):
-                    sub = g.create_group(group_name)
-                    for key, arr in values.items():
-                        _create_dataset(sub, key, arr)
-                g.attrs["model_file"] = demo.model_file
-                for key, value in demo.attrs.items():
-                    g.attrs[key] = _attr_value(key, value)
-                g.attrs["num_samples"] = demo.num_samples  # last: marks the demo complete
-                self._total = _write_total(f)
-                _write_masks(f)
-                f.flush()
+        self._preflight(demo)
+        with _deferred_signals(), self._journalled() as f:
+            g = f["data"].create_group(name)
+            for key in DEMO_DATASETS:
+                _create_dataset(g, key, getattr(demo, key))
+            for group_name, values in (("obs", demo.obs), ("next_obs", demo.next_obs)):
+                sub = g.create_group(group_name)
+                for key, arr in values.items():
+                    _create_dataset(sub, key, arr)
+            g.attrs["model_file"] = demo.model_file
+            for key, value in demo.attrs.items():
+                g.attrs[key] = _attr_value(key, value)
+            g.attrs["num_samples"] = demo.num_samples  # last: marks the demo complete
+            total = _write_total(f)
+            _write_masks(f)
+        self._total = total
         self._next_index += 1
         self._num_demos += 1
         return name
+
+
+    def _preflight(self, demo: Demo) -> None:
+        """Refuse the append before writing when the free space is surely too small (:data:`PREFLIGHT_COMPRESSION`)."""
+        arrays = [getattr(demo, k) for k in DEMO_DATASETS] + [*demo.obs.values(), *demo.next_obs.values()]
+        need = sum(np.asarray(a).nbytes for a in arrays) // PREFLIGHT_COMPRESSION
+        try:
+            free = shutil.disk_usage(self.path.parent).free
+        except OSError:
+            return
+        if free < need:
+            raise OutputWriteError(
+                f"cannot write {str(self.path)!r}: {free / 2**20:.1f} MiB free, the next demo needs about "
+                f"{need / 2**20:.1f} MiB; {self._kept()}")
 
 
 def _attr_value(key: str, value: Any) -> Any:

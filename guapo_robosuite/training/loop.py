@@ -45,6 +45,7 @@ from guapo_robosuite.errors import ConfigError, DataFileError, OutputExistsError
 from guapo_robosuite.guapo.switch import Localization, box_pose_of
 from guapo_robosuite.guapo.wrapper import GuapoEnv
 from guapo_robosuite.io.atomic import atomic_write_bytes, remove_stale_temp_files
+from guapo_robosuite.io.lock import OutputLock
 from guapo_robosuite.io.provenance import file_sha256, versions
 from guapo_robosuite.io.resume import decide_start
 from guapo_robosuite.sac.checkpoint import (
@@ -95,50 +96,54 @@ def train(
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise OutputExistsError(f"output {str(out)!r} exists and is not a folder")
-    ckpt: Path | None = None
-    meta: dict[str, Any] = {}
-    # the folder is the run's state (there is no separate output, and no --force): resume it, or refuse it if not empty
-    plan = decide_start(None, out, resume=resume, force=False, state_exists=out.is_dir() and any(out.iterdir()),
-                         state_holds="files of an earlier run", force_flag=None)
-    if plan.resume and (out / LATEST).exists():  # resumed before its first checkpoint: it starts at iteration 0
-        ckpt = resolve_checkpoint(out)
-        meta = read_meta(ckpt, config.method)
-        check_resumable(meta["config"], config, ckpt / "meta.json")
-    src: Path | None = None
-    if ckpt is None:  # a fresh run: check the β-VAE before the output folder is created or written
-        from guapo_robosuite.models import default_vae_path
-
-        src = Path(config.vae_path) if config.vae_path else default_vae_path()
-        if not src.is_file():
-            raise DataFileError(f"{str(src)!r}: vae_path is not a file")
-        FrozenEncoder.load(src)  # validate before copying
-    if resume and out.is_dir():
-        # the .<name>.<random>.tmp files of atomic writes a kill interrupted (no other run may write this folder)
-        for folder in (out, out / CHECKPOINTS_DIR, ckpt):
-            if folder is not None:
-                remove_stale_temp_files(folder)
-    out.mkdir(parents=True, exist_ok=True)
-
-    vae_copy = out / VAE_COPY
-    if src is not None:
-        atomic_write_bytes(vae_copy, src.read_bytes())
-    vae_sha = file_sha256(vae_copy) if vae_copy.is_file() else ""
-    if ckpt is not None and meta.get("vae_sha256") != vae_sha:
-        raise DataFileError(f"{str(vae_copy)!r}: SHA-256 differs from the one recorded in the checkpoint")
-    encoder = FrozenEncoder.load(vae_copy)
-
-    old_threads = torch.get_num_threads()
-    old_det = torch.are_deterministic_algorithms_enabled()
-    torch.set_num_threads(config.torch_threads)
-    set_deterministic_kernels(True)
-    genv = make_env(config, encoder)
+    lock = OutputLock(out, "run folder").acquire()  # one writer per run folder, held for the run
     try:
-        hooks.on_env_made(genv)
-        return _run(config, out, ckpt, genv, vae_sha, progress, hooks)
+        ckpt: Path | None = None
+        meta: dict[str, Any] = {}
+        # the folder is the run's state (there is no separate output, and no --force): resume it, or refuse it if not empty
+        plan = decide_start(None, out, resume=resume, force=False, state_exists=out.is_dir() and any(out.iterdir()),
+                             state_holds="files of an earlier run", force_flag=None)
+        if plan.resume and (out / LATEST).exists():  # resumed before its first checkpoint: it starts at iteration 0
+            ckpt = resolve_checkpoint(out)
+            meta = read_meta(ckpt, config.method)
+            check_resumable(meta["config"], config, ckpt / "meta.json")
+        src: Path | None = None
+        if ckpt is None:  # a fresh run: check the β-VAE before the output folder is created or written
+            from guapo_robosuite.models import default_vae_path
+
+            src = Path(config.vae_path) if config.vae_path else default_vae_path()
+            if not src.is_file():
+                raise DataFileError(f"{str(src)!r}: vae_path is not a file")
+            FrozenEncoder.load(src)  # validate before copying
+        if resume and out.is_dir():
+            # the .<name>.<random>.tmp files of atomic writes a kill interrupted (no other run may write this folder)
+            for folder in (out, out / CHECKPOINTS_DIR, ckpt):
+                if folder is not None:
+                    remove_stale_temp_files(folder)
+        out.mkdir(parents=True, exist_ok=True)
+
+        vae_copy = out / VAE_COPY
+        if src is not None:
+            atomic_write_bytes(vae_copy, src.read_bytes())
+        vae_sha = file_sha256(vae_copy) if vae_copy.is_file() else ""
+        if ckpt is not None and meta.get("vae_sha256") != vae_sha:
+            raise DataFileError(f"{str(vae_copy)!r}: SHA-256 differs from the one recorded in the checkpoint")
+        encoder = FrozenEncoder.load(vae_copy)
+
+        old_threads = torch.get_num_threads()
+        old_det = torch.are_deterministic_algorithms_enabled()
+        torch.set_num_threads(config.torch_threads)
+        set_deterministic_kernels(True)
+        genv = make_env(config, encoder)
+        try:
+            hooks.on_env_made(genv)
+            return _run(config, out, ckpt, genv, vae_sha, progress, hooks)
+        finally:
+            genv.close()
+            torch.set_num_threads(old_threads)
+            set_deterministic_kernels(old_det)
     finally:
-        genv.close()
-        torch.set_num_threads(old_threads)
-        set_deterministic_kernels(old_det)
+        lock.release()
 
 
 def set_deterministic_kernels(mode: bool) -> None:

@@ -25,6 +25,7 @@ from tqdm import tqdm
 
 from guapo_robosuite.errors import ConfigError, DataFileError
 from guapo_robosuite.io.atomic import atomic_write_bytes, remove_stale_temp_files
+from guapo_robosuite.io.lock import OutputLock
 from guapo_robosuite.io.provenance import file_sha256
 from guapo_robosuite.io.resume import check_identity, decide_start
 from guapo_robosuite.vae.checkpoint import (
@@ -130,7 +131,8 @@ def train_vae(
       interrupted run is not thrown away by mistake) unless ``force``, which deletes it.
 
     Temporary ``.<name>.*.tmp`` files beside the outputs, which a kill during an atomic write leaves
-    behind, are deleted at the start: two runs must not write the same ``out_path`` at once.
+    behind, are deleted at the start, under the lock of ``out_path`` that the run holds
+    (:class:`~guapo_robosuite.io.lock.OutputLock`): a second run on the same ``out_path`` is refused.
     """
 
     cfg = config or VAETrainingConfig.preset("cpu")
@@ -138,7 +140,12 @@ def train_vae(
         raise ConfigError(f"config must be a VAETrainingConfig, got {type(cfg).__name__}")
     out = Path(out_path)
     partial = partial_path(out)
-    saved = _prepare_outputs(out, partial, cfg, resume=resume, force=force)
+    lock = OutputLock(out, "β-VAE checkpoint").acquire()  # one writer per checkpoint, held for the run
+    try:
+        saved = _prepare_outputs(out, partial, cfg, resume=resume, force=force)
+    except BaseException:
+        lock.release()
+        raise
     old_threads = torch.get_num_threads()
     torch.set_num_threads(cfg.num_threads)
     try:
@@ -157,6 +164,7 @@ def train_vae(
         return {"checkpoint": str(out), **metadata}
     finally:
         torch.set_num_threads(old_threads)
+        lock.release()
 
 
 @dataclass
