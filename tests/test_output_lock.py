@@ -50,6 +50,7 @@ def holder() -> Iterator[object]:
     (["collect", "--episodes", "1", "--horizon", "5", "--out", "{tmp}/demos.hdf5", "--resume"], "demos.hdf5"),
     (["train", "--method", "sac", "--iterations", "1", "--horizon", "5", "--out", "{tmp}/run"], "run"),
     (["train-vae", "--dataset", "{demos}", "--out", "{tmp}/vae.pt"], "vae.pt"),
+    (["reproduce", "--preset", "tiny", "--out", "{tmp}/study", "--no-progress"], "study"),
 ])
 def test_a_second_writer_is_refused_naming_the_holder_and_takes_over_a_killed_ones_lock(
         argv: list[str], target: str, holder, small_demo_file: Path, tmp_path: Path,  # type: ignore[no-untyped-def]
@@ -61,7 +62,8 @@ def test_a_second_writer_is_refused_naming_the_holder_and_takes_over_a_killed_on
     err = capsys.readouterr().err
     lines = [line for line in err.replace("\r", "\n").splitlines() if "error" in line]
     assert len(lines) == 1 and f"being written by process {proc.pid}" in lines[0] and "Traceback" not in err, err
-    assert not (tmp_path / target).exists() or target == "demos.hdf5"  # nothing was written
+    written = tmp_path / target
+    assert not written.exists() or (written.is_dir() and not any(written.iterdir()))  # nothing was written
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait(timeout=10)
     assert lock_path(tmp_path / target).exists()  # the killed holder's lock file is left behind ...

@@ -51,6 +51,7 @@ from guapo_robosuite.experiments.study.records import (
 )
 from guapo_robosuite.experiments.study.report import build_reports
 from guapo_robosuite.geometry.validation import check_int
+from guapo_robosuite.io.lock import OutputLock
 from guapo_robosuite.io.provenance import git_commit
 
 if TYPE_CHECKING:
@@ -97,16 +98,18 @@ def reproduce(
     p = get_preset(preset)
     variants = check_variants(variants)
     root = _study_folder(out, seeds, workers, detector, report_only)
-    check_study_file(root, p, detector)
-    t0 = time.perf_counter()
-    specs = plan_jobs(p, seeds, detector, variants)
-    if report_only:
-        return _report_only(root, p, seeds, detector, specs, t0, variants)
-    remove_stale_driver_temp_files(root)
-    run = _DriverRun(root, p, seeds, detector, tuple(variants), specs, started=now(),
-                     commit=git_commit(),  # this run's: a later checkout must not relabel it
-                     prior_runs=prior_driver_runs(root), records=finished_records(root, specs))
-    return run.execute(ray_address, workers, progress, t0)
+    # one driver per folder, held for the run (report_only only reads, and may run beside a driver)
+    with contextlib.nullcontext() if report_only else OutputLock(root, "study folder"):
+        check_study_file(root, p, detector)
+        t0 = time.perf_counter()
+        specs = plan_jobs(p, seeds, detector, variants)
+        if report_only:
+            return _report_only(root, p, seeds, detector, specs, t0, variants)
+        remove_stale_driver_temp_files(root)
+        run = _DriverRun(root, p, seeds, detector, tuple(variants), specs, started=now(),
+                         commit=git_commit(),  # this run's: a later checkout must not relabel it
+                         prior_runs=prior_driver_runs(root), records=finished_records(root, specs))
+        return run.execute(ray_address, workers, progress, t0)
 
 
 def _study_folder(out: str | os.PathLike[str], seeds: int, workers: int, detector: str, report_only: bool) -> Path:
