@@ -117,6 +117,7 @@ def vae_file(tmp_path_factory: pytest.TempPathFactory) -> str:
     """A β-VAE checkpoint with random weights in train_vae's file format; enough to exercise training."""
     import torch
 
+    from guapo_robosuite.io.content_hash import with_hash
     from guapo_robosuite.vae import BetaVAE, VAETrainingConfig
     from guapo_robosuite.vae.checkpoint import CHECKPOINT_FORMAT, CHECKPOINT_VERSION
 
@@ -124,8 +125,8 @@ def vae_file(tmp_path_factory: pytest.TempPathFactory) -> str:
     cfg = VAETrainingConfig.preset("cpu")
     model = BetaVAE.from_config(cfg)
     path = tmp_path_factory.mktemp("vae") / "vae.pt"
-    torch.save({"format": CHECKPOINT_FORMAT, "format_version": CHECKPOINT_VERSION, "state_dict": model.state_dict(),
-                "metadata": {"config": cfg.to_dict()}}, path)
+    torch.save(with_hash({"format": CHECKPOINT_FORMAT, "format_version": CHECKPOINT_VERSION,
+                          "state_dict": model.state_dict(), "metadata": {"config": cfg.to_dict()}}), path)
     return str(path)
 
 

@@ -179,12 +179,14 @@ def test_corrupt_resume_file_raises_data_file_error(interrupted: dict, tmp_path:
     data, out = interrupted["data"], tmp_path / "c.pt"
     partial = partial_path(out)
     good = interrupted["partial_bytes"]
-    state = torch.load(partial_path(interrupted["dir"] / "stopped.pt"), weights_only=True)
+    hashed = torch.load(partial_path(interrupted["dir"] / "stopped.pt"), weights_only=True)
+    state = {k: v for k, v in hashed.items() if k != "content_sha256"}  # (layout checks: files without a hash)
     cases: list[tuple[str, bytes | dict, str]] = [
         ("truncated", good[: len(good) // 2], "truncated"),
         ("empty", b"", "not a loadable"),
         ("garbage", os.urandom(4096), "not a loadable"),
-        ("non-tensor", {"format": PARTIAL_FORMAT, "obj": Path("x")}, "not a loadable"),
+        ("non-tensor", {"format": PARTIAL_FORMAT, "obj": Path("x")}, "not a partial VAE run of this package"),
+        ("tampered", {**hashed, "train_seconds": hashed["train_seconds"] + 1.0}, "corrupt partial VAE run"),
         ("format", {**state, "format": "other"}, "format"),
         ("version", {**state, "format_version": 99}, "format_version"),
         ("history", {**state, "history": []}, "history"),

@@ -17,8 +17,10 @@ from typing import Any
 import h5py
 import numpy as np
 
+from guapo_robosuite.demos.hdf5_hashes import check_data_hash, check_demo_hash
 from guapo_robosuite.demos.hdf5_layout import DEMO_NAME_RE, DEMOS, HEADER_ATTRS, IMAGE_KEY, demo_index
 from guapo_robosuite.errors import DataFileError
+from guapo_robosuite.io.content_hash import warn_missing_hash
 from guapo_robosuite.io.header import check_header
 
 Err = Callable[[str], DataFileError]
@@ -57,11 +59,17 @@ def inspect_file(p: Path, f: h5py.File, err: Err, allow_incomplete: bool,
     version = check_header(data.attrs, DEMOS, p, keys=HEADER_ATTRS) if any(k in data.attrs for k in HEADER_ATTRS) else None
     env_args = _env_args(data, err)
     collection = _collection(data, err)
+    hashed = (version or 1) >= 2  # a version-2 file carries every hash (.hdf5_hashes)
+    check_data_hash(data, err, required=hashed)
     names, incomplete = _demo_names(data, err, allow_incomplete)
     num_samples: dict[str, int] = {}
     obs_keys: tuple[str, ...] | None = None
+    unhashed = 0
     for name in names:
         num_samples[name], obs_keys = _check_demo(data[name], f"data/{name}", err, required_obs_keys, obs_keys)
+        unhashed += not check_demo_hash(data[name], f"data/{name}", err, required=hashed)
+    if unhashed and version is not None:
+        warn_missing_hash(p, "demo file")
     total = _check_total(data, num_samples, incomplete, err)
     train, valid = _check_masks(f, names, num_samples, incomplete, err)
     return FileInfo(

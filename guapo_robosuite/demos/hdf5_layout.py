@@ -13,8 +13,11 @@ Layout (robomimic, ``docs/datasets/overview.md``; N = num_samples of a demo, H =
         attrs["guapo_format"]       "guapo-demos" (this module's tag; absent in foreign robomimic files)
         attrs["guapo_format_version"]  int, FORMAT_VERSION
         attrs["collection"]         JSON: how the demos were collected (seed, policy config); optional
+        attrs["content_sha256"]     the hash of env_args, collection and the header (version 2, .hdf5_hashes)
         /demo_<k>                   group, k = 0, 1, ... (readers sort on int(name[5:]))
             attrs["num_samples"]    int N ≥ 1, written LAST: a demo without it is incomplete
+            attrs["content_sha256"] the hash of its other attributes and its datasets' hashes (version 2; each
+                                    dataset carries attrs["content_sha256"] of its array)
             attrs["model_file"]     str: the MJCF XML, ``env.sim.model.get_xml()`` at the episode start
             attrs[...]              optional per-demo extras (episode_seed, success, box pose, plan, ...)
             actions                 (N, A) float64 in [-1, 1], the action taken at step t
@@ -75,10 +78,12 @@ from guapo_robosuite.io.journal import recover
 from guapo_robosuite.keys import EEF_POS_KEY, JOINT_POS_KEY, JOINT_VEL_KEY, PEG_TIP_KEY, WRIST_IMAGE_KEY
 
 FORMAT_NAME = "guapo-demos"
-FORMAT_VERSION = 1
+#: 2: every dataset, demo and the data group carry content hashes (:mod:`.hdf5_hashes`); 1 (read with a warning):
+#: without them.
+FORMAT_VERSION = 2
 #: The file's header (:mod:`guapo_robosuite.io.header`), kept as attributes of the ``data`` group under
 #: :data:`HEADER_ATTRS`; robomimic files written elsewhere have neither attribute and are read as they are.
-DEMOS = FileFormat(FORMAT_NAME, FORMAT_VERSION)
+DEMOS = FileFormat(FORMAT_NAME, FORMAT_VERSION, oldest_readable=1)
 HEADER_ATTRS = ("guapo_format", "guapo_format_version")
 #: robomimic's env type of robosuite environments (``EnvType.ROBOSUITE_TYPE``).
 ROBOSUITE_ENV_TYPE = 1

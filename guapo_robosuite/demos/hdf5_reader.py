@@ -13,9 +13,11 @@ import h5py
 import numpy as np
 from numpy.typing import NDArray
 
+from guapo_robosuite.demos.hdf5_hashes import check_array
 from guapo_robosuite.demos.hdf5_inspect import FileInfo, inspect_file
 from guapo_robosuite.demos.hdf5_layout import DEMO_DATASETS, REQUIRED_OBS_KEYS, Demo, open_h5
 from guapo_robosuite.errors import DataFileError
+from guapo_robosuite.io.content_hash import HASH_KEY
 
 
 class DemoFile:
@@ -62,9 +64,14 @@ class DemoFile:
             raise self._err(f"{path} is missing")
         try:
             ds = self._f[path]
-            return np.asarray(ds[rows] if rows is not None else ds[()])
-        except (OSError, ValueError, KeyError) as exc:
-            raise self._err(f"{path} cannot be read (corrupt data): {exc}") from exc
+            recorded = ds.attrs.get(HASH_KEY)
+            if recorded is None:
+                return np.asarray(ds[rows] if rows is not None else ds[()])
+            arr = np.asarray(ds[()])  # a hashed dataset is checked whole
+        except (OSError, ValueError, KeyError, RuntimeError, TypeError) as exc:
+            raise self._err(f"{path} cannot be read (corrupt data): {type(exc).__name__}: {exc}") from exc
+        check_array(arr, recorded, path, self._err)
+        return arr[rows] if rows is not None else arr
 
     def load_demo(self, demo: str) -> Demo:
         """A whole demo in memory."""

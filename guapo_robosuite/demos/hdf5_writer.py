@@ -21,6 +21,7 @@ import h5py
 import numpy as np
 from numpy.typing import NDArray
 
+from guapo_robosuite.demos.hdf5_hashes import array_hash, data_digest, seal_demo
 from guapo_robosuite.demos.hdf5_layout import (
     DEMO_DATASETS,
     DEMO_NAME_RE,
@@ -40,6 +41,7 @@ from guapo_robosuite.demos.hdf5_layout import (
 from guapo_robosuite.demos.hdf5_reader import DemoFile
 from guapo_robosuite.errors import ConfigError, OutputExistsError, OutputLockedError, OutputWriteError
 from guapo_robosuite.io.atomic import create_temp_file, write_error
+from guapo_robosuite.io.content_hash import HASH_KEY
 from guapo_robosuite.io.journal import UndoJournal, roll_back
 from guapo_robosuite.io.lock import OutputLock
 
@@ -81,7 +83,7 @@ def _create_dataset(group: h5py.Group, name: str, arr: NDArray[Any]) -> None:
         chunks: tuple[int, ...] = (min(arr.shape[0], IMAGE_CHUNK_FRAMES), *arr.shape[1:])
     else:
         chunks = (min(arr.shape[0], VECTOR_CHUNK_ROWS), *arr.shape[1:])
-    group.create_dataset(
+    ds = group.create_dataset(
         name,
         data=arr,
         chunks=chunks,
@@ -89,6 +91,7 @@ def _create_dataset(group: h5py.Group, name: str, arr: NDArray[Any]) -> None:
         compression_opts=GZIP_LEVEL,
         shuffle=arr.dtype.itemsize > 1,
     )
+    ds.attrs[HASH_KEY] = array_hash(arr)
 
 
 def _write_masks(f: h5py.File) -> None:
@@ -178,6 +181,7 @@ class DemoWriter:
                 for key, value in DEMOS.header(HEADER_ATTRS).items():
                     data.attrs[key] = value
                 data.attrs["collection"] = to_json(dict(collection))
+                data.attrs[HASH_KEY] = data_digest(dict(data.attrs.items()))
                 _write_masks(f)
             os.replace(tmp, self.path)
         except BaseException as exc:
@@ -268,7 +272,7 @@ class DemoWriter:
             g.attrs["model_file"] = demo.model_file
             for key, value in demo.attrs.items():
                 g.attrs[key] = _attr_value(key, value)
-            g.attrs["num_samples"] = demo.num_samples  # last: marks the demo complete
+            seal_demo(g, demo.num_samples)  # its hash, then num_samples last: marks the demo complete
             total = _write_total(f)
             _write_masks(f)
         self._total = total

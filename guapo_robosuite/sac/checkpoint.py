@@ -6,7 +6,9 @@ atomically last), so a crash leaves either the previous checkpoint or the comple
 
     checkpoints/iter_000012/
         meta.json        format, format_version, method, the TrainConfig (its ``detector`` is the one evaluation
-                         uses by default), library versions, observation size
+                         uses by default), library versions, observation size; written last, with the SHA-256 of
+                         each file below (``files_sha256``, checked when the file is loaded) and its own
+                         ``content_sha256`` (a checkpoint without them, written before, loads with a warning)
         policy.pt        SACPolicy.state_dict() (actor, critic, critic_target)      torch.save, weights_only load
         optim.pt         actor / critic / entropy optimiser state, log α, torch RNG  torch.save, weights_only load
         replay.npz       the filled part of the replay buffer + pos, full             np.savez, allow_pickle=False
@@ -19,6 +21,7 @@ another method or format raises :class:`~guapo_robosuite.errors.DataFileError` n
 
 from __future__ import annotations
 
+import hashlib
 import io
 import json
 import os
@@ -33,7 +36,10 @@ from stable_baselines3 import SAC
 
 from guapo_robosuite.errors import DataFileError
 from guapo_robosuite.io.atomic import atomic_write_bytes, atomic_write_json
+from guapo_robosuite.io.content_hash import check_hash, json_with_hash, warn_missing_hash
 from guapo_robosuite.io.header import FileFormat, check_header
+from guapo_robosuite.io.provenance import file_sha256
+from guapo_robosuite.io.torch_file import read_torch_file
 from guapo_robosuite.sac.replay import ExecutedActionReplayBuffer
 
 CHECKPOINT_FORMAT = "guapo-sac-checkpoint"
@@ -43,6 +49,8 @@ SAC_CHECKPOINT = FileFormat(CHECKPOINT_FORMAT, FORMAT_VERSION)
 LATEST = "latest.json"
 CHECKPOINTS_DIR = "checkpoints"
 META, POLICY, OPTIM, REPLAY, STATE = "meta.json", "policy.pt", "optim.pt", "replay.npz", "state.json"
+#: The entry of ``meta.json`` that maps each other file of the checkpoint to its SHA-256 (checked on load).
+FILES_SHA256 = "files_sha256"
 
 
 def _err(path: Path, why: str) -> DataFileError:
@@ -55,13 +63,28 @@ def _torch_bytes(obj: Any) -> bytes:
     return buf.getvalue()
 
 
-def _load_torch(path: Path) -> Any:
+def _json_bytes(obj: Any) -> bytes:
+    return (json.dumps(obj, indent=2) + "\n").encode()
+
+
+def verify_file(path: Path) -> None:
+    """Refuse a file of checkpoint ``path.parent`` whose SHA-256 differs from the one its ``meta.json`` recorded
+    (:class:`DataFileError` naming it); a checkpoint written before the hashes loads with a warning."""
     if not path.is_file():
         raise _err(path, "missing from the checkpoint")
-    try:
-        return torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:  # torch raises many types for bad files
-        raise _err(path, f"not a loadable tensor file (truncated, corrupt, or holds non-tensor objects): {exc}") from exc
+    hashes = _load_json(path.parent / META).get(FILES_SHA256)
+    if hashes is None:
+        warn_missing_hash(path.parent, "SAC checkpoint")
+        return
+    if not isinstance(hashes, dict) or not isinstance(hashes.get(path.name), str):
+        raise _err(path.parent / META, f"has no SHA-256 of {path.name} (corrupt)")
+    if file_sha256(path) != hashes[path.name]:
+        raise _err(path, f"corrupt: its SHA-256 differs from the one {META} recorded when it was written")
+
+
+def _load_torch(path: Path) -> Any:
+    verify_file(path)
+    return read_torch_file(path, "SAC checkpoint file")
 
 
 def _load_json(path: Path) -> dict[str, Any]:
@@ -119,8 +142,6 @@ def save_checkpoint(run_dir: Path, name: str, model: SAC, meta: dict[str, Any], 
     buffer = model.replay_buffer
     if not isinstance(buffer, ExecutedActionReplayBuffer):
         raise DataFileError("the model's replay buffer must be an ExecutedActionReplayBuffer to be checkpointed")
-    atomic_write_json(tmp / META, {**SAC_CHECKPOINT.header(), **meta})
-    atomic_write_bytes(tmp / POLICY, _torch_bytes(model.policy.state_dict()))
     optim: dict[str, Any] = {
         "actor": model.actor.optimizer.state_dict(),
         "critic": model.critic.optimizer.state_dict(),
@@ -129,12 +150,20 @@ def save_checkpoint(run_dir: Path, name: str, model: SAC, meta: dict[str, Any], 
     if model.ent_coef_optimizer is not None and model.log_ent_coef is not None:
         optim["ent_coef"] = model.ent_coef_optimizer.state_dict()
         optim["log_ent_coef"] = model.log_ent_coef.detach().clone()
-    atomic_write_bytes(tmp / OPTIM, _torch_bytes(optim))
     buf = io.BytesIO()
     np.savez(buf, **buffer.state_arrays())
-    atomic_write_bytes(tmp / REPLAY, buf.getvalue())
     counters = {"num_timesteps": int(model.num_timesteps), "n_updates": int(model._n_updates)}
-    atomic_write_json(tmp / STATE, {**state, "counters": counters, "rng": capture_rng(model)})
+    files = {
+        POLICY: _torch_bytes(model.policy.state_dict()),
+        OPTIM: _torch_bytes(optim),
+        REPLAY: buf.getvalue(),
+        STATE: _json_bytes({**state, "counters": counters, "rng": capture_rng(model)}),
+    }
+    for file_name, data in files.items():
+        atomic_write_bytes(tmp / file_name, data)
+    # meta.json last, with the SHA-256 of every other file (checked on load) and its own content hash
+    hashes = {file_name: hashlib.sha256(data).hexdigest() for file_name, data in files.items()}
+    atomic_write_json(tmp / META, json_with_hash({**SAC_CHECKPOINT.header(), **meta, FILES_SHA256: hashes}))
     if final.exists():
         shutil.rmtree(final)
     os.replace(tmp, final)
@@ -170,6 +199,7 @@ def read_meta(ckpt_dir: Path, method: str | None = None) -> dict[str, Any]:
     path = ckpt_dir / META
     meta = _load_json(path)
     check_header(meta, SAC_CHECKPOINT, path)
+    check_hash(meta, path, "checkpoint metadata")
     if method is not None and meta.get("method") != method:
         raise _err(path, f"is a checkpoint of method {meta.get('method')!r}, not {method!r}")
     if not isinstance(meta.get("config"), dict):
@@ -214,6 +244,7 @@ def restore_sac(model: SAC, ckpt_dir: Path) -> dict[str, Any]:
             raise
         raise _err(path, f"optimiser state does not fit the model: {exc}") from exc
     _load_replay(model, ckpt_dir / REPLAY)
+    verify_file(ckpt_dir / STATE)
     state = _load_json(ckpt_dir / STATE)
     try:
         counters = state["counters"]
@@ -229,13 +260,12 @@ def _load_replay(model: SAC, path: Path) -> None:
     buffer = model.replay_buffer
     if not isinstance(buffer, ExecutedActionReplayBuffer):
         raise DataFileError("the model's replay buffer must be an ExecutedActionReplayBuffer")
-    if not path.is_file():
-        raise _err(path, "missing from the checkpoint")
+    verify_file(path)
     try:
         with np.load(path, allow_pickle=False) as data:
             arrays = {k: np.array(data[k]) for k in data.files}
-    except (OSError, ValueError, EOFError) as exc:
-        raise _err(path, f"not a readable .npz of plain arrays: {exc}") from exc
+    except Exception as exc:  # OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error, ... for a damaged file
+        raise _err(path, f"not a readable .npz of plain arrays ({type(exc).__name__}: {exc})") from None
     need = ("observations", "next_observations", "actions", "rewards", "dones", "timeouts", "pos", "full", "buffer_size")
     missing = [k for k in need if k not in arrays]
     if missing:

@@ -5,8 +5,10 @@ Checkpoint (``torch.save`` of plain containers, loadable with ``torch.load(weigh
 
     {"format": "guapo-beta-vae", "format_version": 1,
      "state_dict": {name: tensor},          # the whole BetaVAE (encoder + decoder + v normalisation)
-     "metadata": {...}}                     # JSON-able: config, joint_vel_mean/std, dataset path and
+     "metadata": {...},                     # JSON-able: config, joint_vel_mean/std, dataset path and
                                             # SHA-256, split sizes, per-epoch history, final metrics
+     "content_sha256": str}                 # of all the rest (guapo_robosuite.io.content_hash), checked on load;
+                                            # a file without it (written before) loads with a MissingHashWarning
 
 Resume file ``<out>.partial.pt`` (:func:`partial_path`), rewritten atomically after every epoch while
 :func:`~guapo_robosuite.vae.training.train_vae` runs and removed once the checkpoint is written; tensors and plain data only,
@@ -18,7 +20,8 @@ loaded with ``torch.load(weights_only=True)`` (:func:`read_partial`)::
      "train_seconds": float, "resumed_at_epochs": [int],
      "model": state_dict (CPU tensors), "optimizer": Adam state_dict,
      "rng": {"shuffle": torch.Generator state, "torch_cpu": torch.get_rng_state(),
-             "torch_cuda": torch.cuda.get_rng_state() or None}}
+             "torch_cuda": torch.cuda.get_rng_state() or None},
+     "content_sha256": str}
 
 ``train_vae(..., resume=True)`` (``guapo train-vae --resume``) continues from it and ends with the same
 weights, bit for bit on the CPU, as an uninterrupted run (see :func:`~guapo_robosuite.vae.training.train_vae`).
@@ -26,17 +29,17 @@ weights, bit for bit on the CPU, as an uninterrupted run (see :func:`~guapo_robo
 
 from __future__ import annotations
 
-import io
 import os
 from pathlib import Path
 from typing import Any
 
-import torch
 from torch import Tensor
 
 from guapo_robosuite.errors import ConfigError, DataFileError
 from guapo_robosuite.io.atomic import atomic_write_bytes
+from guapo_robosuite.io.content_hash import check_hash
 from guapo_robosuite.io.header import FileFormat, check_header
+from guapo_robosuite.io.torch_file import read_torch_file, torch_bytes
 from guapo_robosuite.vae.config import VAETrainingConfig
 from guapo_robosuite.vae.model import BetaVAE
 
@@ -77,11 +80,9 @@ def read_partial(path: str | os.PathLike[str]) -> dict[str, Any]:
 
     if p.is_dir():
         raise err("is a directory, not a partial VAE run")
-    try:
-        state = torch.load(p, map_location="cpu", weights_only=True)
-    except Exception as exc:  # UnpicklingError, RuntimeError, EOFError, OSError, ... for bad files
-        raise err(f"not a loadable partial VAE run (empty, truncated, corrupt, or holds non-tensor objects): {exc}") from exc
+    state = read_torch_file(p, "partial VAE run", f"; {PARTIAL_REMEDY}")
     check_header(state, PARTIAL, p, hint=f"; {PARTIAL_REMEDY}")
+    check_hash(state, p, "partial VAE run")
     config, done, history = state.get("config"), state.get("epochs_done"), state.get("history")
     if not isinstance(config, dict) or not isinstance(config.get("epochs"), int):
         raise err("'config' is missing or invalid")
@@ -113,10 +114,8 @@ def read_partial(path: str | os.PathLike[str]) -> dict[str, Any]:
 
 
 def write_torch_file(path: Path, contents: dict[str, Any]) -> None:
-    """``torch.save`` of ``contents`` (tensors and plain data), written atomically to ``path``."""
-    buf = io.BytesIO()
-    torch.save(contents, buf)
-    atomic_write_bytes(path, buf.getvalue())
+    """``torch.save`` of ``contents`` (tensors and plain data) and their content hash, written atomically to ``path``."""
+    atomic_write_bytes(path, torch_bytes(contents))
 
 
 def load_checkpoint(path: str | os.PathLike[str]) -> tuple[BetaVAE, dict[str, Any]]:
@@ -130,11 +129,9 @@ def load_checkpoint(path: str | os.PathLike[str]) -> tuple[BetaVAE, dict[str, An
         raise err("no such file (train one with `guapo train-vae`)")
     if p.is_dir():
         raise err("is a directory, not a VAE checkpoint")
-    try:
-        ckpt = torch.load(p, map_location="cpu", weights_only=True)
-    except Exception as exc:  # torch raises many types for bad files (UnpicklingError, RuntimeError, EOFError, ...)
-        raise err(f"not a loadable VAE checkpoint (empty, truncated, corrupt, or holds non-tensor objects): {exc}") from exc
+    ckpt = read_torch_file(p, "β-VAE checkpoint")
     check_header(ckpt, CHECKPOINT, p)
+    check_hash(ckpt, p, "β-VAE checkpoint")
     state, meta = ckpt.get("state_dict"), ckpt.get("metadata")
     if not isinstance(state, dict) or not all(isinstance(v, Tensor) for v in state.values()):
         raise err("'state_dict' must map names to tensors")
