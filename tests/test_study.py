@@ -324,6 +324,7 @@ def test_a_finished_job_trained_with_another_train_config_is_refused(tiny_study_
     record = load(path)
     assert record["result"]["train_config"]["switch"]["rl_action_scale"] == 1.0  # the default it was trained with
     record["result"]["train_config"]["switch"]["rl_action_scale"] = 0.5  # as if trained before the default changed
+    del record["content_sha256"]  # (a record of that time, written before the records' hashes)
     path.write_text(json.dumps(record))
     before = {p: p.stat().st_mtime_ns for p in (out / "jobs").iterdir()}
     for report_only in (False, True):

@@ -60,9 +60,36 @@ def cmd_explore(args: argparse.Namespace) -> int:
     return run_with_json(args, lambda: explore(config), format_exploration)
 
 
+def cmd_fuzz(args: argparse.Namespace) -> int:
+    """Exit status 1 when a trial crashed, hung, escaped with a traceback or loaded changed contents."""
+    import tempfile
+    from pathlib import Path
+
+    from guapo_robosuite.benchmarks.fuzz import format_fuzz, fuzz, targets
+    from guapo_robosuite.errors import ConfigError
+    from guapo_robosuite.sac.checkpoint import resolve_checkpoint
+
+    if not (args.demos or args.vae or args.checkpoint):
+        raise ConfigError("pass at least one of --demos, --vae and --checkpoint")
+    if not 0 < args.timeout <= 3600:
+        raise ConfigError(f"--timeout must be in (0, 3600] seconds, got {args.timeout}")
+    found = targets(args.demos and Path(args.demos), args.vae and Path(args.vae),
+                    args.checkpoint and resolve_checkpoint(args.checkpoint))
+    flips = {kind: args.demo_flips if kind == "demos" else args.checkpoint_flips for kind in found}
+    results: list[dict[str, Any]] = []
+
+    def run() -> dict[str, Any]:
+        with tempfile.TemporaryDirectory(prefix="guapo-fuzz-") as work:
+            results.append(fuzz(found, flips, Path(work), args.seed, args.timeout))
+        return results[0]
+
+    run_with_json(args, run, format_fuzz)
+    return 1 if any(kind["bad"] for kind in results[0]["kinds"].values()) else 0
+
+
 def add_dev(sub: Any) -> None:
     """Add ``guapo dev`` and its tools to the subcommands ``sub``."""
-    dev = sub.add_parser("dev", help="developer tools: speed benchmarks and exploration counts")
+    dev = sub.add_parser("dev", help="developer tools: speed benchmarks, exploration counts, artefact fuzzing")
     dev_sub = dev.add_subparsers(dest="dev_command", required=True, metavar="TOOL", parser_class=Parser)
     # --episodes, --horizon, --seed: from ExplorationConfig's declarations (guapo_robosuite.config.add_arguments)
     ex = add_config_parser(dev_sub, "explore", _add_exploration_config_flags,
@@ -91,6 +118,19 @@ def add_dev(sub: Any) -> None:
     add_json_output(bt)
     bt.add_argument("--skip-naive", action="store_true", help="skip the naive pipeline")
     bt.set_defaults(func=cmd_bench_train)
+
+    fz = dev_sub.add_parser("fuzz", help="flip bytes among the metadata of artefacts; count crashes, hangs, tracebacks "
+                                         "and silently changed contents (each trial a forked child)")
+    fz.add_argument("--demos", help="a demo file of `guapo collect` (default: none)")
+    fz.add_argument("--vae", help="a beta-VAE checkpoint of `guapo train-vae` (default: none)")
+    fz.add_argument("--checkpoint", help="a `guapo train` run folder or checkpoint folder: flips its policy.pt, "
+                                         "optim.pt, replay.npz and meta.json (default: none)")
+    fz.add_argument("--demo-flips", type=positive_int, default=1000, help="trials on the demo file")
+    fz.add_argument("--checkpoint-flips", type=positive_int, default=100, help="trials on each checkpoint file")
+    fz.add_argument("--seed", type=seed_int, default=0, help="seed of the flipped offsets and values")
+    fz.add_argument("--timeout", type=float, default=60.0, help="seconds a trial may take before it counts as a hang")
+    add_json_output(fz)
+    fz.set_defaults(func=cmd_fuzz)
 
 
 __all__ = ["add_dev"]

@@ -72,6 +72,7 @@ import h5py
 import numpy as np
 from numpy.typing import NDArray
 
+from guapo_robosuite.demos.hdf5_probe import probe_file
 from guapo_robosuite.errors import ConfigError, DataFileError
 from guapo_robosuite.io.header import FileFormat
 from guapo_robosuite.io.journal import recover
@@ -198,7 +199,9 @@ def open_h5(path: Path, mode: str) -> Iterator[h5py.File]:
     """``path`` opened with h5py in ``mode``, or :class:`DataFileError` naming the file and why it cannot be.
 
     A change that a killed writer left half done (its undo journal, :mod:`guapo_robosuite.io.journal`) is rolled
-    back first, so a reader sees the file as it was after its last finished demo."""
+    back first, so a reader sees the file as it was after its last finished demo; then the file's metadata is
+    walked in a child process (:func:`~guapo_robosuite.demos.hdf5_probe.probe_file`), so that a file that would
+    crash or hang libhdf5 is refused instead."""
     if not path.exists():
         raise DataFileError(f"{str(path)!r}: no such file")
     if path.is_dir():
@@ -208,6 +211,7 @@ def open_h5(path: Path, mode: str) -> Iterator[h5py.File]:
     except OSError as exc:
         raise DataFileError(f"{str(path)!r}: a killed write left an undo journal that cannot be applied: {exc}") from exc
     try:
+        probe_file(path)  # damaged metadata that crashes or hangs libhdf5 is found in a child process first
         f = h5py.File(path, mode)
     except OSError as exc:
         raise DataFileError(

@@ -75,10 +75,10 @@ class DemoFile:
 
     def load_demo(self, demo: str) -> Demo:
         """A whole demo in memory."""
-        assert self._f is not None
-        g = self._f[f"data/{demo}"]
+        attrs = self.demo_attrs(demo)
+        model_file = attrs.pop("model_file")
+        attrs = {k: v for k, v in attrs.items() if k not in ("num_samples", HASH_KEY)}
         obs_keys = self.info.obs_keys
-        attrs = {k: v for k, v in g.attrs.items() if k not in ("num_samples", "model_file")}
         return Demo(
             obs={k: self.read(demo, f"obs/{k}") for k in obs_keys},
             next_obs={k: self.read(demo, f"next_obs/{k}") for k in obs_keys},
@@ -86,14 +86,20 @@ class DemoFile:
             rewards=self.read(demo, "rewards"),
             dones=self.read(demo, "dones"),
             states=self.read(demo, "states"),
-            model_file=str(g.attrs["model_file"]),
+            model_file=str(model_file),
             attrs=attrs,
         )
 
     def demo_attrs(self, demo: str) -> dict[str, Any]:
-        """The attributes of ``data/<demo>``."""
-        assert self._f is not None
-        return dict(self._f[f"data/{demo}"].attrs.items())
+        """The attributes of ``data/<demo>`` (checked against the demo's hash when the file was opened)."""
+        if self._f is None:
+            raise self._err("file is closed")
+        if demo not in self.info.num_samples:
+            raise self._err(f"no complete demo {demo!r}; demos are {list(self.info.demo_names)}")
+        try:
+            return dict(self._f[f"data/{demo}"].attrs.items())
+        except (OSError, ValueError, KeyError, RuntimeError, TypeError) as exc:
+            raise self._err(f"data/{demo} attributes cannot be read: {type(exc).__name__}: {exc}") from exc
 
     def verify_data(self) -> None:
         """Decompress every dataset of every demo (finds corrupt chunks that opening cannot see)."""

@@ -95,11 +95,15 @@ def with_hash(contents: Mapping[str, Any]) -> dict[str, Any]:
     return out
 
 
-def check_hash(contents: Mapping[str, Any], path: str | os.PathLike[str], what: str = "file") -> None:
+def check_hash(contents: Mapping[str, Any], path: str | os.PathLike[str], what: str = "file",
+               required: bool = False) -> None:
     """Refuse ``contents`` whose :data:`HASH_KEY` differs from their hash (:class:`DataFileError` naming the file);
-    contents without one load with a :class:`MissingHashWarning`."""
+    contents without one load with a :class:`MissingHashWarning`, unless ``required`` (the file has other fields
+    only files with a hash have: the missing hash is damage)."""
     recorded = contents.get(HASH_KEY)
     if recorded is None:
+        if required:
+            raise DataFileError(f"{str(path)!r}: corrupt {what}: its content hash ({HASH_KEY!r}) is missing")
         warn_missing_hash(path, what)
         return
     try:

@@ -199,7 +199,7 @@ def read_meta(ckpt_dir: Path, method: str | None = None) -> dict[str, Any]:
     path = ckpt_dir / META
     meta = _load_json(path)
     check_header(meta, SAC_CHECKPOINT, path)
-    check_hash(meta, path, "checkpoint metadata")
+    check_hash(meta, path, "checkpoint metadata", required=FILES_SHA256 in meta)  # (both are written together)
     if method is not None and meta.get("method") != method:
         raise _err(path, f"is a checkpoint of method {meta.get('method')!r}, not {method!r}")
     if not isinstance(meta.get("config"), dict):
@@ -226,10 +226,8 @@ def load_into_policy(policy: torch.nn.Module, ckpt_dir: Path) -> None:
 def restore_sac(model: SAC, ckpt_dir: Path) -> dict[str, Any]:
     """Load every state of a checkpoint into a SAC rebuilt from its config; returns the trainer's state.json."""
     load_into_policy(model.policy, ckpt_dir)
-    optim = _load_torch(ckpt_dir / OPTIM)
+    optim = load_optim_state(ckpt_dir)
     path = ckpt_dir / OPTIM
-    if not isinstance(optim, dict) or not {"actor", "critic", "torch_rng"} <= set(optim):
-        raise _err(path, "must hold 'actor', 'critic' and 'torch_rng'")
     try:
         model.actor.optimizer.load_state_dict(optim["actor"])
         model.critic.optimizer.load_state_dict(optim["critic"])
@@ -244,8 +242,7 @@ def restore_sac(model: SAC, ckpt_dir: Path) -> dict[str, Any]:
             raise
         raise _err(path, f"optimiser state does not fit the model: {exc}") from exc
     _load_replay(model, ckpt_dir / REPLAY)
-    verify_file(ckpt_dir / STATE)
-    state = _load_json(ckpt_dir / STATE)
+    state = load_trainer_state(ckpt_dir)
     try:
         counters = state["counters"]
         model.num_timesteps = int(counters["num_timesteps"])
@@ -256,10 +253,22 @@ def restore_sac(model: SAC, ckpt_dir: Path) -> dict[str, Any]:
     return state
 
 
-def _load_replay(model: SAC, path: Path) -> None:
-    buffer = model.replay_buffer
-    if not isinstance(buffer, ExecutedActionReplayBuffer):
-        raise DataFileError("the model's replay buffer must be an ExecutedActionReplayBuffer")
+def load_optim_state(ckpt_dir: Path) -> dict[str, Any]:
+    """optim.pt, checked (its SHA-256, then its entries)."""
+    optim = _load_torch(ckpt_dir / OPTIM)
+    if not isinstance(optim, dict) or not {"actor", "critic", "torch_rng"} <= set(optim):
+        raise _err(ckpt_dir / OPTIM, "must hold 'actor', 'critic' and 'torch_rng'")
+    return optim
+
+
+def load_trainer_state(ckpt_dir: Path) -> dict[str, Any]:
+    """state.json, checked against its SHA-256."""
+    verify_file(ckpt_dir / STATE)
+    return _load_json(ckpt_dir / STATE)
+
+
+def load_replay_arrays(path: Path) -> dict[str, np.ndarray]:
+    """The arrays of replay.npz, checked (its SHA-256, then a plain-array .npz with every array a buffer needs)."""
     verify_file(path)
     try:
         with np.load(path, allow_pickle=False) as data:
@@ -270,6 +279,14 @@ def _load_replay(model: SAC, path: Path) -> None:
     missing = [k for k in need if k not in arrays]
     if missing:
         raise _err(path, f"missing arrays {missing}")
+    return arrays
+
+
+def _load_replay(model: SAC, path: Path) -> None:
+    buffer = model.replay_buffer
+    if not isinstance(buffer, ExecutedActionReplayBuffer):
+        raise DataFileError("the model's replay buffer must be an ExecutedActionReplayBuffer")
+    arrays = load_replay_arrays(path)
     n = arrays["observations"].shape[0]
     if int(arrays["buffer_size"]) != buffer.buffer_size:
         raise _err(path, f"buffer_size {int(arrays['buffer_size'])} differs from the config's {buffer.buffer_size}")

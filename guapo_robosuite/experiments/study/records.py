@@ -1,7 +1,8 @@
 """The study folder's job records and identity: what a rerun skips, what it refuses, what a job is given.
 
 **Resume.** Rerunning with the same folder skips every job whose record says ``ok`` (and whose artifacts are
-there; :func:`load_record`); failed jobs run again. A finished learned job trained with another ``TrainConfig``
+there; :func:`load_record`); failed jobs run again. A record carries its content hash (:func:`store_record`): a
+damaged record is a :class:`DataFileError` naming it (the artifacts, checkpoints and β-VAEs, carry their own). A finished learned job trained with another ``TrainConfig``
 than this code would use, or a folder of another preset or detector (``study.json``), is refused naming the
 difference. The ``.<name>.<random>.tmp`` files of writes a killed driver interrupted are deleted first (outside
 ``scratch/``, which each job cleans on its own resume).
@@ -20,6 +21,7 @@ from guapo_robosuite.experiments.study.jobs import RECORDED_VAE_PATH, learned_tr
 from guapo_robosuite.experiments.study.plan import JOBS_DIR, RUNS_DIR, SCRATCH_DIR, STUDY_FILE, JobSpec, run_dir
 from guapo_robosuite.experiments.study.preset import StudyPreset
 from guapo_robosuite.io.atomic import atomic_write_bytes, atomic_write_json, remove_stale_temp_files
+from guapo_robosuite.io.content_hash import HASH_KEY, check_hash, json_with_hash, warn_missing_hash
 from guapo_robosuite.io.resume import check_identity
 
 
@@ -32,7 +34,13 @@ def load_record(out: Path, spec: JobSpec, need_artifacts: bool = True) -> dict[s
         record: dict[str, Any] = json.loads(path.read_text())
     except (OSError, ValueError):
         return None
-    if not isinstance(record, dict) or record.get("status") != "ok" or record.get("spec") != spec.key():
+    if not isinstance(record, dict):
+        return None
+    if HASH_KEY in record:
+        check_hash(record, path, "job record")
+    else:  # a record written before the hashes (one warning for the folder)
+        warn_missing_hash(path.parent, "study's job records")
+    if record.get("status") != "ok" or record.get("spec") != spec.key():
         return None
     if need_artifacts and not all((out / rel).is_file() for rel in record.get("artifacts", [])):
         return None
@@ -107,6 +115,7 @@ def store_record(out: Path, record: dict[str, Any], engine_name: str) -> dict[st
             atomic_write_bytes(out / rel, data)
     stored = {**record, "artifacts": sorted(arts), "artifact_bytes": {k: len(v) for k, v in arts.items()},
               "engine": engine_name}
+    stored = json_with_hash(stored)  # checked by load_record (the artifacts carry their own hashes)
     atomic_write_json(out / JOBS_DIR / f"{record['job_id']}.json", stored)
     return stored
 
