@@ -140,6 +140,18 @@ def small_demo_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return out
 
 
+@pytest.fixture(scope="module")
+def sac_run(vae_file: str, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A SAC run folder with a whole checkpoint (policy, optimisers, replay buffer): one iteration of one 6-step
+    episode with :func:`vae_file` (read only; copy it to change it)."""
+    from guapo_robosuite.cli import main
+
+    out = tmp_path_factory.mktemp("sac_run") / "run"
+    assert main(["train", "--method", "sac", "--vae", vae_file, "--iterations", "1", "--episodes-per-iteration", "1",
+                 "--horizon", "6", "--out", str(out)]) == 0
+    return out
+
+
 #: The tiny study of :func:`tiny_study`: one seed (the ``tiny`` preset of experiments/study/preset.py).
 TINY_STUDY_SEEDS = 1
 

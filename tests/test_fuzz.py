@@ -4,6 +4,7 @@ no hang, no traceback and no silently changed content (:mod:`guapo_robosuite.ben
 
 from __future__ import annotations
 
+import faulthandler
 import os
 import signal
 import time
@@ -17,10 +18,8 @@ from guapo_robosuite.sac.checkpoint import resolve_checkpoint
 
 
 def test_flipped_metadata_is_refused_or_harmless(small_demo_file: Path, tiny_study: tuple[Path, dict[str, Any]],
-                                                 tmp_path: Path) -> None:
-    study = tiny_study[0]
-    found = targets(small_demo_file, study / "runs" / "vae" / "vae.pt",
-                    resolve_checkpoint(study / "runs" / "sac-seed0" / "run"))
+                                                 sac_run: Path, tmp_path: Path) -> None:
+    found = targets(small_demo_file, tiny_study[0] / "runs" / "vae" / "vae.pt", resolve_checkpoint(sac_run))
     assert set(found) == {"demos", "vae", "policy", "optim", "replay", "meta"}
     assert all(len(t.offsets) > 100 for t in found.values())
     flips = {kind: 16 if kind == "demos" else 4 for kind in found}
@@ -39,6 +38,7 @@ def test_the_harness_tells_a_crash_a_hang_a_traceback_and_a_silent_change(tmp_pa
     assert summary["kinds"]["meta"]["counts"]["silent change"] == 5
 
     def segfault(p: Path) -> None:
+        faulthandler.disable()  # (pytest's handler would print the child's stack)
         os.kill(os.getpid(), signal.SIGSEGV)
 
     def sleep(p: Path) -> None:
