@@ -103,8 +103,8 @@ class UndoJournal(io.RawIOBase):
     """``target`` opened for reading and writing, every overwrite of its old bytes journalled first (module
     docstring). Close it with :meth:`commit` (keep the change) or :meth:`rollback` (undo it).
 
-    ``failure`` holds the first :class:`OSError` a write raised; from then on the change lives in memory only and
-    must be rolled back (see the comment on the file-object methods).
+    ``failure`` holds the first :class:`OSError` a read or write raised; from then on the change lives in memory
+    only and must be rolled back (see the comment on the file-object methods).
     """
 
     def __init__(self, target: str | os.PathLike[str]) -> None:
@@ -191,7 +191,11 @@ class UndoJournal(io.RawIOBase):
     def readinto(self, buffer: Any) -> int:
         view = memoryview(buffer).cast("B")
         want = len(view)
-        data = os.pread(self._file.fileno(), want, self._pos)
+        try:
+            data = os.pread(self._file.fileno(), want, self._pos)
+        except OSError as exc:  # (never raised into h5py, see above): zeros, and the change is rolled back
+            self.failure = self.failure or exc
+            data = bytes(want)
         view[:len(data)] = data
         got = len(data)
         for offset, chunk in self._overlay:  # later writes last, so they win
