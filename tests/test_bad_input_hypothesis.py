@@ -365,7 +365,7 @@ VAE_SPEC = Spec(
                                               | st.booleans() | st.none()),
                               st.lists(st.integers(1, 64), min_size=4, max_size=4), st.integers(), st.none()),
         "val_fraction": bad_real(0.0, 1.0, lo_open=True, hi_open=True),
-        "seed": bad_int(0),
+        "seed": bad_int(0, 2**32 - 1),
         "device": st.one_of(st.text(max_size=6).filter(lambda s: s != "cpu" and not s.startswith("cuda")), st.none(),
                             st.integers()),
         "preset_name": st.one_of(st.none(), st.integers(), st.lists(st.text(max_size=2), max_size=2)),
@@ -375,7 +375,7 @@ VAE_SPEC = Spec(
         "num_threads": st.integers(1, 2), "beta": _floats(1e-6, 100.0), "learning_rate": _floats(1e-8, 1.0),
         "max_frames": st.none() | st.integers(2, 10**7),
         "channels": st.tuples(*[st.integers(1, 256)] * 4), "val_fraction": _floats(0.0, 1.0, lo_open=True, hi_open=True),
-        "seed": st.integers(0, 2**63), "device": st.sampled_from(["cpu", "cuda", "cuda:0", "cuda:1"]),
+        "seed": st.integers(0, 2**32 - 1), "device": st.sampled_from(["cpu", "cuda", "cuda:0", "cuda:1"]),
         "preset_name": st.text(max_size=8),
     },
 )
@@ -388,7 +388,7 @@ PERCEPTION_SPEC = Spec(
         "box_yaw_widen_rad": bad_real(0.0, 0.3), "epochs": bad_int(1), "batch_size": bad_int(1),
         "lr": POS, "lr_final_fraction": bad_real(0.0, 1.0), "weight_decay": NONNEG, "foreground_weight": NONNEG,
         "blob_sigma_cells": POS, "channels": bad_int(4), "n_stages": bad_int(1), "augment": bad_bool(),
-        "seed": bad_int(0), "torch_threads": bad_int(1),
+        "seed": bad_int(0, 2**32 - 1), "torch_threads": bad_int(1),
     },
     valid={
         "n_train_images": st.integers(1, 10**5), "n_val_images": st.integers(0, 10**4),
@@ -397,7 +397,7 @@ PERCEPTION_SPEC = Spec(
         "lr_final_fraction": _floats(0.0, 1.0), "weight_decay": _floats(0.0, 1.0),
         "foreground_weight": _floats(0.0, 100.0), "blob_sigma_cells": _floats(1e-3, 10.0),
         "channels": st.integers(4, 256), "n_stages": st.integers(1, 6), "augment": st.booleans(),
-        "seed": st.integers(0, 2**32), "torch_threads": st.integers(1, 64) | st.sampled_from([np.int64(1)]),
+        "seed": st.integers(0, 2**32 - 1), "torch_threads": st.integers(1, 64) | st.sampled_from([np.int64(1)]),
     },
 )
 
