@@ -204,6 +204,7 @@ NO_CONFIG_COMMANDS: dict[str, str] = {
                  "which --help shows); the preset, not one default, holds them",
     "dev bench env": "its flags are bench_env()'s arguments",
     "dev bench train": "its flags are bench_train()'s arguments",
+    "dev fuzz": "its flags are the artefacts and fuzz()'s trial counts, seed and timeout",
 }
 
 #: The options of the commands with config flags that stand for no config field, and why.

@@ -123,7 +123,10 @@ class OutputLock:
 
     def __del__(self) -> None:
         if getattr(self, "_fd", None) is not None:
-            self.release()
+            try:
+                self.release()
+            except Exception:  # noqa: BLE001 (at interpreter exit the kernel drops the lock anyway)
+                pass
 
 
 __all__ = ["OutputLock", "holder_pid", "lock_path"]
