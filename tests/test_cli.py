@@ -122,6 +122,13 @@ def test_collect_train_vae_train_and_evaluate_a_learned_method(guapo: Guapo, tmp
     assert wrong.returncode == 2 and "Traceback" not in wrong.stderr
     missing = guapo("evaluate", "--method", "guapo", "--trials", "1", "--no-progress")
     assert missing.returncode == 2 and "pass --checkpoint" in missing.stderr
+    other_arm = guapo("evaluate", "--method", "guapo", "--checkpoint", str(run), "--robot", "UR5e", "--trials", "1")
+    assert other_arm.returncode == 2 and "Traceback" not in other_arm.stderr
+    assert "trained with robots='Panda', but the env has robots='UR5e'" in other_arm.stderr
+    gif = tmp_path / "guapo.gif"  # the method is the checkpoint's
+    proc = guapo("video", "--checkpoint", str(run), "--horizon", "6", "--stride", "3", "--out", str(gif))
+    assert proc.returncode == 0, proc.stderr
+    assert f"wrote {gif} (guapo; trial 0: time out after 6 steps)" in proc.stdout
     png = tmp_path / "fig4.png"
     proc = guapo("curves", str(run), "--out", str(png))
     assert proc.returncode == 0, proc.stderr
@@ -131,6 +138,25 @@ def test_collect_train_vae_train_and_evaluate_a_learned_method(guapo: Guapo, tmp
     assert iio.imread(png).shape == (400, 1000, 4)  # 10 x 4 in at 100 dpi, RGBA
     not_a_run = guapo("curves", str(tmp_path), "--out", str(tmp_path / "x.png"))
     assert not_a_run.returncode == 2 and "Traceback" not in not_a_run.stderr
+
+
+def test_video_of_a_scripted_method_writes_a_playable_gif_with_the_overlay(guapo: Guapo, tmp_path: Path) -> None:
+    import imageio.v3 as iio
+
+    from guapo_robosuite.experiments.videos import PANEL_PX
+
+    gif = tmp_path / "mb.gif"
+    proc = guapo("video", "--method", "mb-perfect", "--horizon", "10", "--stride", "5", "--trials", "2", "--out", str(gif))
+    assert proc.returncode == 0, proc.stderr
+    frames = iio.imread(gif, index=None)
+    assert frames.shape == (2 * 3, 240, 320 + PANEL_PX, 3)  # s_0, s_5, s_10 of each trial; camera + panel
+    assert frames[:, :, 320:].std() > 1.0  # the panel: the wrist view and the labels
+    again = guapo("video", "--method", "mb-perfect", "--out", str(gif))
+    assert again.returncode == 2 and "exists" in again.stderr
+    for args, fragment in ((["--method", "mb-perfect", "--out", str(tmp_path / "v.mp4")], "must be a .gif"),
+                           (["--out", str(tmp_path / "v.gif")], "--checkpoint")):
+        refused = guapo("video", *args)
+        assert refused.returncode == 2 and fragment in refused.stderr and "Traceback" not in refused.stderr
 
 
 def test_train_perception_on_a_tiny_budget(guapo: Guapo, tmp_path: Path) -> None:
@@ -197,6 +223,7 @@ NO_CONFIG_COMMANDS: dict[str, str] = {
     "evaluate": "its flags are evaluate()'s arguments (method, trials, seed, horizon, detector, ...); no config holds them",
     "evaluate-perception": "its flags are evaluate_perception()'s arguments",
     "curves": "its flags are plot_runs()'s arguments",
+    "video": "its flags are write_video()'s arguments",
     "reproduce": "its flags are reproduce()'s arguments; --vae-source overrides the chosen preset's field (default "
                  "None: the preset's own, as --preset picks one of several StudyPresets)",
     "train-vae": "--epochs/--beta/--latent/--batch-size/--max-frames/--seed override a VAETrainingConfig preset "
@@ -204,6 +231,7 @@ NO_CONFIG_COMMANDS: dict[str, str] = {
                  "which --help shows); the preset, not one default, holds them",
     "dev bench env": "its flags are bench_env()'s arguments",
     "dev bench train": "its flags are bench_train()'s arguments",
+    "dev calibrate": "its flags are run_calibration()'s arguments; the candidates file holds the task fields",
     "dev fuzz": "its flags are the artefacts and fuzz()'s trial counts, seed and timeout",
 }
 
@@ -214,21 +242,26 @@ NOT_CONFIG_FLAGS: dict[str, dict[str, str]] = {
         "--out": "the output file (required)",
         "--resume": "collect()'s resume argument, off unless given",
         "--seed": "collect()'s seed argument: None is 0 for a new file, the file's own on --resume",
+        "--no-progress": "hides the progress bar, off unless given",
+        "--task": "the env's task keyword (None: PegInHoleConfig's defaults, the loose tier)",
     },
     "train": {
         "--method": "sets TrainConfig.method, but required: no default to compare",
         "--vae": "sets TrainConfig.vae_path; None stands for its '' (the encoder shipped with the package)",
         "--out": "the run folder (required)",
         "--resume": "train()'s resume argument, off unless given",
+        "--no-progress": "hides the progress bar, off unless given",
     },
     "train-perception": {
         "--out": "the weights file (required)",
         "--force": "overwrite, off unless given",
         "--resume": "train_perception()'s resume argument, off unless given",
+        "--no-progress": "hides the progress bar, off unless given",
     },
     "probe-latent": {
         "--vae": "probe_latent()'s checkpoint argument (None: the shipped encoder)",
         "--camera": "picks ProbeConfig.env_kwargs: stock is {} (its default), tilted PegInHoleConfig.TILTED_WRIST_CAMERA",
+        "--task": "adds the env's task keyword to ProbeConfig.env_kwargs (None: none, the loose tier)",
         "--json": "the output file (None: print only)",
         "--force": "overwrite --json, off unless given",
     },
@@ -325,9 +358,10 @@ def test_the_console_script_prints_no_robosuite_warnings() -> None:
 
 
 def test_the_launcher_silences_only_the_import() -> None:
-    """After the CLI's quiet import, robosuite's logger works again (library users keep robosuite's behaviour)."""
+    """After the quiet import, robosuite's logger works again: only the import is silenced."""
     code = ("import logging, guapo_robosuite_cli as c; c.import_quietly(); "
-            "logging.getLogger(c.ROBOSUITE_LOGGER).warning('after the import')")
+            "from guapo_robosuite.verbosity import ROBOSUITE_LOGGER; "
+            "logging.getLogger(ROBOSUITE_LOGGER).warning('after the import')")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert "after the import" in proc.stderr
@@ -416,9 +450,9 @@ def test_evaluate_uses_the_detector_the_checkpoint_was_trained_with(
     vae_file: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     run = tmp_path / "run"
-    # train's default detector (TrainConfig's: learned), stored in the checkpoint's meta.json
+    # a detector other than the default (simulated), stored in the checkpoint's meta.json
     assert main(["train", "--method", "sac", "--vae", vae_file, "--iterations", "1", "--episodes-per-iteration", "1",
-                 "--horizon", "10", "--out", str(run)]) == 0
+                 "--horizon", "10", "--detector", "learned", "--out", str(run)]) == 0
     from guapo_robosuite.sac.checkpoint import read_meta, resolve_checkpoint
 
     assert read_meta(resolve_checkpoint(run))["config"]["detector"] == "learned"
@@ -434,3 +468,48 @@ def test_evaluate_uses_the_detector_the_checkpoint_was_trained_with(
     assert main(["evaluate", "--method", "mb-dope", "--trials", "1", "--horizon", "5", "--no-progress",
                  "--json", str(tmp_path / "scripted.json")]) == 0
     assert json.loads((tmp_path / "scripted.json").read_text())["detector"] == "simulated"
+
+
+def test_every_command_and_config_defaults_to_the_simulated_detector() -> None:
+    """One default: each command's --detector (through its config where a config holds it), TrainConfig's, the study's
+    and the scripted methods' (evaluate's and video's None stands for the checkpoint's detector, else simulated)."""
+    import inspect
+
+    from guapo_robosuite.cli.parsing import CONFIG_DEFAULT
+    from guapo_robosuite.config import CONFIG_FIELD, default_at
+    from guapo_robosuite.experiments.evaluation import DEFAULT_SCRIPTED_DETECTOR
+    from guapo_robosuite.experiments.perception_evaluation import evaluate_perception
+    from guapo_robosuite.experiments.study import reproduce
+    from guapo_robosuite.training import TrainConfig
+
+    seen = {}
+    for command, parser in _config_parsers().items():
+        for action in parser._actions:
+            if "--detector" in action.option_strings:
+                if hasattr(action, CONFIG_FIELD):
+                    cls, path = getattr(action, CONFIG_FIELD)
+                    seen[command] = default_at(cls, path)
+                else:
+                    assert not hasattr(action, CONFIG_DEFAULT), command
+                    seen[command] = action.default
+    assert {"train", "evaluate", "evaluate-perception", "reproduce"} <= set(seen)
+    assert seen.pop("evaluate") is None and seen.pop("video") is None  # a run's own detector, else simulated
+    assert set(seen.values()) == {"simulated"}, seen
+    assert TrainConfig().detector == DEFAULT_SCRIPTED_DETECTOR == "simulated"
+    for fn in (reproduce, evaluate_perception):
+        parameter = inspect.signature(fn).parameters["detector"]
+        assert parameter.default in ("simulated", inspect.Parameter.empty), fn
+
+
+def test_version_prints_the_package_version(guapo: Guapo) -> None:
+    import guapo_robosuite
+
+    proc = guapo("--version")
+    assert proc.returncode == 0 and proc.stdout.strip() == f"guapo {guapo_robosuite.__version__}"
+
+
+def test_every_long_command_has_no_progress() -> None:
+    parsers = _config_parsers()
+    for command in ("evaluate", "evaluate-perception", "collect", "train-vae", "train", "train-perception", "reproduce"):
+        (action,) = [a for a in parsers[command]._actions if "--no-progress" in a.option_strings]
+        assert action.default is False and "terminal" in action.help, command

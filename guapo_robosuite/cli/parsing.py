@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import importlib
+import sys
 from collections.abc import Callable
 from typing import Any
 
@@ -171,8 +172,28 @@ def ensure_populated(parser: argparse.ArgumentParser) -> argparse.ArgumentParser
     return parser
 
 
+def add_task_flag(parser: argparse.ArgumentParser, default_help: str = "the default task") -> None:
+    """``--task NAME``: a tier of :mod:`guapo_robosuite.environments.tasks` (default None: ``default_help``)."""
+    from guapo_robosuite.environments.tasks import TASK_NAMES
+
+    parser.add_argument("--task", choices=TASK_NAMES, default=None,
+                        help=f"the task tier (loose, paper, snug, tight; see the README); default: {default_help}")
+
+
 __all__ = [
-    "CONFIG_DEFAULT", "PERCEPTION_CONFIG", "TRAIN_CONFIG", "ConfigParser", "add_config_parser", "DefaultsHelpFormatter", "Parser", "add_json_output",
+    "add_task_flag", "CONFIG_DEFAULT", "PERCEPTION_CONFIG", "TRAIN_CONFIG", "ConfigParser", "add_config_parser", "DefaultsHelpFormatter", "Parser", "add_json_output",
     "default_from", "describe_default", "ensure_populated", "int_at_least", "non_negative_int", "positive_int",
     "run_with_json", "seed_int", "show_value",
 ]
+
+
+def add_progress_flag(parser: argparse.ArgumentParser) -> None:
+    """``--no-progress``: every long command's switch for its progress bar (see :func:`show_progress`)."""
+    parser.add_argument("--no-progress", action="store_true",
+                        help="hide the progress bar (shown only when stderr is a terminal)")
+
+
+def show_progress(args: argparse.Namespace) -> bool:
+    """Whether to draw the progress bar: not ``--no-progress``, and stderr a terminal (a log file or a pipe gets the
+    result only)."""
+    return not args.no_progress and sys.stderr.isatty()

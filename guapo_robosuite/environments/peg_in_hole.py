@@ -36,6 +36,7 @@ from robosuite.utils.observables import Observable, sensor
 from guapo_robosuite.controllers.lean_osc import LeanOSCPosition
 from guapo_robosuite.environments import estimates
 from guapo_robosuite.environments.arguments import check_flags, settle_arguments
+from guapo_robosuite.environments.arm_control import install_arm_controller, lean_controller
 from guapo_robosuite.environments.cameras import CameraObs, camera_observables, check_camera_names
 from guapo_robosuite.environments.config import PegInHoleConfig
 from guapo_robosuite.environments.rendering import DeferredRenderContext
@@ -110,6 +111,7 @@ class PegInHole(CameraViews, ManipulationEnv):
         #: The arm's start joints (``init_qpos``, or the arm's own where it is left at its default).
         self.arm_init_qpos = settled.arm_init_qpos
         self.camera_setup = settled.cameras
+        self._reward_scale = settled.reward_scale
         self.init_views(settled.has_offscreen)
 
         self.S_u_hat: BoxRegion | None = None
@@ -129,6 +131,8 @@ class PegInHole(CameraViews, ManipulationEnv):
         #: When True the wrist observation is a black frame and the camera is not rendered in ``step``; a caller
         #: that needs the frame renders it with :meth:`render_wrist` (GuapoEnv, on the steps π_RL observes).
         self.defer_wrist_render = False
+        #: When True every camera observation is a black frame and nothing renders (no GL context is made).
+        self.blank_camera_frames = False
 
         super().__init__(
             robots=[self.arm_spec.name],
@@ -149,10 +153,10 @@ class PegInHole(CameraViews, ManipulationEnv):
 
     @property
     def reward_scale(self) -> float:
-        """robosuite's ``reward_scale``: the factor on the task's reward. PegInHole's rewards are the paper's, unscaled
-        (sparse: -1 per step, 0 on success; shaped: at most 1, on success), so it is 1.0. robosuite's ``GymWrapper``
-        reads it for its ``reward_range`` (0, reward_scale), which does not bound the sparse reward from below."""
-        return 1.0
+        """robosuite's ``reward_scale``: the factor on the task's reward (1.0 unless given; the paper's rewards:
+        sparse -1 per step, 0 on success; shaped at most 1, on success). robosuite's ``GymWrapper`` reads it for its
+        ``reward_range`` (0, reward_scale), which does not bound the sparse reward from below."""
+        return self._reward_scale
 
     @property
     def observed_cameras(self) -> tuple[CameraObs, ...]:
@@ -221,7 +225,7 @@ class PegInHole(CameraViews, ManipulationEnv):
         c = self.config
         self.sim.forward()
         robot = self.robots[0]
-        arm = robot.part_controllers["right"]
+        arm = install_arm_controller(robot, c)  # OSC_POSITION, or the impedance law (config.controller)
         nominal_ori_world = np.array(self.sim.data.site_xmat[self.sim.model.site_name2id(arm.ref_name)]).reshape(3, 3)
         if c.init_qpos_noise_rad > 0 and not self.deterministic_reset:
             noise = self._start_rng.uniform(-c.init_qpos_noise_rad, c.init_qpos_noise_rad, len(self.arm_init_qpos))
@@ -243,13 +247,9 @@ class PegInHole(CameraViews, ManipulationEnv):
             pin_orientation_goal(arm, held_ori_world)
         self._lean_osc = None
         if c.lean_control:
-            self._lean_osc = LeanOSCPosition(
-                self.sim.model._model,
-                self.sim.data._data,
-                arm,
-                np.asarray(robot._ref_actuators_indexes_dict["right"]),
-                held_ori_world=held_ori_world,
-            )
+            self._lean_osc = lean_controller(
+                c, self.sim.model._model, self.sim.data._data, arm,
+                np.asarray(robot._ref_actuators_indexes_dict["right"]), held_ori_world)
         estimates.fill_at_reset(self)  # Ŝ_u of the new episode (S_u_hat_source)
 
     def reseed(self, seed: int | None) -> None:
@@ -384,6 +384,7 @@ class PegInHole(CameraViews, ManipulationEnv):
         return bool(self.S_g.contains(self.peg_tip_pos_world))
 
     def reward(self, action: Any = None) -> float:
-        """Sparse (§IV-E, GUAPO): -1 per step, 0 on success. Shaped (baselines): -‖tip − μ̂_hole‖, 0 in Ŝ_u, 1 on success."""
+        """Sparse (§IV-E, GUAPO): -1 per step, 0 on success. Shaped (baselines): -‖tip − μ̂_hole‖, 0 in Ŝ_u, 1 on success.
+        Both times ``reward_scale``."""
         success = self._check_success() if self._step_success is None else self._step_success
-        return task_reward(self.config, success, self.peg_tip_pos_world, self.S_u_hat)
+        return self._reward_scale * task_reward(self.config, success, self.peg_tip_pos_world, self.S_u_hat)

@@ -21,10 +21,12 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
+from guapo_robosuite.controllers.attractor import Attractor
 from guapo_robosuite.controllers.policy import Policy
 from guapo_robosuite.controllers.scripted import DOPE_NOISE_STD_M, MBPolicy
 from guapo_robosuite.environments.peg_in_hole import PegInHole
 from guapo_robosuite.environments.perception import DETECTORS, EnvPerception
+from guapo_robosuite.environments.tasks import task_attractor_config, task_name_of
 from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.perception.estimate import PoseEstimate
 from guapo_robosuite.perception.metrics import trial_record
@@ -51,11 +53,13 @@ class Method:
     episode_stats: Callable[[], dict[str, Any]] | None = None
 
 
-def _scripted(name: str, noise_std_m: float, perceive: bool) -> Callable[[PegInHole, str], Method]:
-    """MB-Perfect / MB-Rand-Perfect (true hole) and MB-DOPE / MB-Rand-DOPE (the estimate μ̂_hole), §V-A."""
+def scripted_method(name: str, noise_std_m: float, perceive: bool) -> Callable[[PegInHole, str], Method]:
+    """MB-Perfect / MB-Rand-Perfect (true hole) and MB-DOPE / MB-Rand-DOPE (the estimate μ̂_hole), §V-A, as a factory
+    (env, detector name) → :class:`Method`; ``noise_std_m`` is the σ of the injected random actions, metres."""
 
     def build(env: PegInHole, detector: str) -> Method:
-        policy = MBPolicy(np.zeros(3), noise_std_m=noise_std_m)
+        attractor = Attractor(task_attractor_config(env.config))  # the task's alignment tolerance
+        policy = MBPolicy(np.zeros(3), attractor=attractor, noise_std_m=noise_std_m)
         method = Method(name, policy, lambda env, seed: None)
         if perceive:
             method.perception = EnvPerception(env, detector)
@@ -79,10 +83,10 @@ def _scripted(name: str, noise_std_m: float, perceive: bool) -> Callable[[PegInH
 
 #: Method name (as ``guapo evaluate --method`` takes it) → factory(env, detector name).
 METHODS: dict[str, Callable[[PegInHole, str], Method]] = {
-    "mb-perfect": _scripted("mb-perfect", 0.0, perceive=False),
-    "mb-rand-perfect": _scripted("mb-rand-perfect", DOPE_NOISE_STD_M, perceive=False),
-    "mb-dope": _scripted("mb-dope", 0.0, perceive=True),
-    "mb-rand-dope": _scripted("mb-rand-dope", DOPE_NOISE_STD_M, perceive=True),
+    "mb-perfect": scripted_method("mb-perfect", 0.0, perceive=False),
+    "mb-rand-perfect": scripted_method("mb-rand-perfect", DOPE_NOISE_STD_M, perceive=False),
+    "mb-dope": scripted_method("mb-dope", 0.0, perceive=True),
+    "mb-rand-dope": scripted_method("mb-rand-dope", DOPE_NOISE_STD_M, perceive=True),
 }
 
 
@@ -235,8 +239,12 @@ def evaluate(
     if env is None:
         from guapo_robosuite.environments.make import make_peg_in_hole
 
-        # env_kwargs may name the arm: {"robots": "Sawyer"}
-        env = make_peg_in_hole(**{"use_wrist_camera": method in LEARNED_METHODS, **(env_kwargs or {})})
+        kwargs = dict(env_kwargs or {})  # may name the arm ({"robots": "Sawyer"}) and the task ({"task": "tight"})
+        if method in LEARNED_METHODS and checkpoint is not None and "task" not in kwargs and "task_config" not in kwargs:
+            from guapo_robosuite.experiments.learned_methods import checkpoint_task
+
+            kwargs["task"] = checkpoint_task(checkpoint, method)  # a trained run is evaluated on its own task
+        env = make_peg_in_hole(**{"use_wrist_camera": method in LEARNED_METHODS, **kwargs})
     episodes = []
     try:
         runner = make_method(method, env, detector, checkpoint, setting)
@@ -251,6 +259,7 @@ def evaluate(
             env.close()
     used = runner.perception.detector_name if runner.perception is not None else None
     result = summarize(method, trials, seed, episodes, used)
+    result["task"] = task_name_of(env.config)
     if method in LEARNED_METHODS:
         result["checkpoint"] = str(checkpoint)
         result["setting"] = setting

@@ -34,6 +34,7 @@ from stable_baselines3.sac.policies import SACPolicy
 from guapo_robosuite.controllers.attractor import Attractor
 from guapo_robosuite.environments.peg_in_hole import PegInHole
 from guapo_robosuite.environments.perception import DETECTORS, EnvPerception
+from guapo_robosuite.environments.tasks import task_name_of
 from guapo_robosuite.errors import ConfigError, DataFileError
 from guapo_robosuite.experiments.evaluation import SETTINGS, Method
 from guapo_robosuite.guapo.switch import (
@@ -48,7 +49,7 @@ from guapo_robosuite.guapo.switch import (
 )
 from guapo_robosuite.io.provenance import file_sha256
 from guapo_robosuite.keys import PEG_TIP_KEY, WRIST_IMAGE_KEY
-from guapo_robosuite.sac.checkpoint import STATE, load_into_policy, read_meta, resolve_checkpoint
+from guapo_robosuite.sac.checkpoint import STATE, check_trained_env, load_into_policy, read_meta, resolve_checkpoint
 from guapo_robosuite.training import TrainConfig, attractor_for
 
 
@@ -123,6 +124,15 @@ def load_actor(config: TrainConfig, ckpt_dir: Path, obs_dim: int) -> SACPolicy:
     return policy
 
 
+def checkpoint_task(checkpoint_dir: str | Path, name: str) -> str:
+    """The task tier the run ``name`` in ``checkpoint_dir`` was trained on (``TrainConfig.task``, in meta.json)."""
+    ckpt = resolve_checkpoint(checkpoint_dir)
+    try:
+        return TrainConfig.from_dict(read_meta(ckpt, name)["config"]).task
+    except (ConfigError, TypeError) as exc:
+        raise DataFileError(f"{str(ckpt / 'meta.json')!r}: invalid config: {exc}") from exc
+
+
 def load_learned_method(
     name: str,
     checkpoint_dir: str | Path,
@@ -135,6 +145,8 @@ def load_learned_method(
 
     Args:
         name: the method; a checkpoint of another method raises :class:`DataFileError` naming meta.json.
+            An ``env`` other than the one the run was trained in (its arm, recorded in meta.json) raises
+            :class:`ConfigError` naming both.
         checkpoint_dir: the training output folder (its latest checkpoint is used) or a checkpoint folder.
         env: the evaluation PegInHole env (perception renders its workspace camera).
         detector: ``"learned"`` or ``"simulated"`` perception for the episodes that perceive; ``None`` (the default)
@@ -150,10 +162,14 @@ def load_learned_method(
         raise ConfigError(f"setting must be one of {SETTINGS}, got {setting!r}")
     ckpt = resolve_checkpoint(checkpoint_dir)
     meta = read_meta(ckpt, name)
+    check_trained_env(meta, {"robots": env.arm_spec.name}, ckpt)  # e.g. a Panda's π_RL on a UR5e: refused here
     try:
         config = TrainConfig.from_dict(meta["config"])
     except (ConfigError, TypeError) as exc:
         raise DataFileError(f"{str(ckpt / 'meta.json')!r}: invalid config: {exc}") from exc
+    if task_name_of(env.config) != config.task:
+        raise ConfigError(f"{str(ckpt)!r} was trained on the task {config.task!r}, but the evaluation env is the task "
+                          f"{task_name_of(env.config)!r}: evaluate it on {config.task!r} (the default for a checkpoint)")
     if detector is None:
         detector = config.detector  # the run's own perception (meta.json's TrainConfig)
     if encoder is None:
@@ -165,7 +181,7 @@ def load_learned_method(
     trained_loc, box_pose = _trained_state(ckpt)
     if setting == "fixed" and box_pose is None:
         raise ConfigError(f"{str(ckpt)!r} was trained with box_placement='random': only setting='moved' applies")
-    policy = HybridPolicy(actor, encoder, env, config.switch, attractor=attractor_for(config))
+    policy = HybridPolicy(actor, encoder, env, config.switch, attractor=attractor_for(config, env.config))
     method = Method(f"{name}", policy, lambda env, seed: None, perception=EnvPerception(env, detector, config=config.estimator),
                     episode_stats=policy.episode_stats)
 
