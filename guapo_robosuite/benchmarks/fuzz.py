@@ -20,18 +20,16 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import os
 import random
-import select
 import shutil
-import signal
 import struct
-import time
 import traceback
 import zipfile
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
+
+from guapo_robosuite.io.child import run_in_fork
 
 #: The outcomes a trial may have, the acceptable ones first.
 OUTCOMES = ("refused", "unchanged", "silent change", "traceback", "crash", "hang")
@@ -113,7 +111,8 @@ def json_metadata_offsets(path: Path) -> list[int]:
 
 
 # -- one trial ---------------------------------------------------------------------------------
-def _in_child(load: Callable[[Path], Any], target: Path) -> str:
+def _answer(load: Callable[[Path], Any], target: Path) -> str:
+    """What a trial's child answers: ``ok <content hash>``, ``refused <message>`` or ``traceback <exception>``."""
     from guapo_robosuite.errors import GuapoError
     from guapo_robosuite.io.content_hash import content_sha256
 
@@ -128,37 +127,11 @@ def _in_child(load: Callable[[Path], Any], target: Path) -> str:
 def run_forked(load: Callable[[Path], Any], target: Path, timeout_s: float) -> tuple[str, str]:
     """(outcome kind, detail) of ``load(target)`` in a forked child: ``ok <hash>``, ``refused``, ``traceback``,
     ``crash`` (the signal) or ``hang``."""
-    r, w = os.pipe()
-    pid = os.fork()
-    if pid == 0:  # the child: answer on the pipe, never return into the caller's code
-        os.close(r)
-        try:
-            answer = _in_child(load, target)
-            os.write(w, answer.encode()[:4000])
-        finally:
-            os._exit(0)
-    os.close(w)
-    chunks, deadline = [], time.monotonic() + timeout_s
-    try:
-        while True:
-            left = deadline - time.monotonic()
-            ready, _, _ = select.select([r], [], [], max(0.0, left))
-            if not ready:
-                os.kill(pid, signal.SIGKILL)
-                os.waitpid(pid, 0)
-                return "hang", f"no answer in {timeout_s:.0f} s"
-            chunk = os.read(r, 4096)
-            if not chunk:
-                break
-            chunks.append(chunk)
-    finally:
-        os.close(r)
-    _, status = os.waitpid(pid, 0)
-    if os.WIFSIGNALED(status):
-        return "crash", signal.Signals(os.WTERMSIG(status)).name
-    text = b"".join(chunks).decode(errors="replace")
+    outcome, text = run_in_fork(lambda: _answer(load, target), timeout_s)
+    if outcome != "ok":
+        return ("traceback" if outcome == "error" else outcome), text
     kind, _, detail = text.partition(" ")
-    return (kind or "crash"), detail
+    return kind, detail
 
 
 @dataclasses.dataclass
