@@ -53,6 +53,7 @@ from guapo_robosuite.config import MAX_SEED, Config, setting
 from guapo_robosuite.errors import ConfigError, DataFileError
 from guapo_robosuite.io.atomic import atomic_write_bytes
 from guapo_robosuite.io.header import FileFormat, check_header
+from guapo_robosuite.io.torch_file import read_torch_file
 from guapo_robosuite.models import PERCEPTION_WEIGHTS, packaged_path
 from guapo_robosuite.perception.camera import GlobalCameraView
 from guapo_robosuite.perception.cuboid import NUM_KEYPOINTS
@@ -224,10 +225,7 @@ def load_checkpoint(path: str | os.PathLike[str]) -> tuple[dict[str, torch.Tenso
         raise DataFileError(
             f"perception weights file {str(p)!r} not found; create it with `guapo train-perception --out {p}`"
         )
-    try:
-        obj = torch.load(p, map_location="cpu", weights_only=True)
-    except Exception as exc:  # torch raises many types for corrupt/truncated/unsafe files
-        raise DataFileError(f"perception weights file {str(p)!r} is corrupt or not a torch file: {exc}") from exc
+    obj = read_torch_file(p, "perception weights file", f"; retrain with `guapo train-perception --out {p}`")
     check_header(obj, CHECKPOINT_FORMAT, p, what="perception weights file",
                  hint=f"; retrain with `guapo train-perception --out {p}`")
     state, meta_json = obj.get("state_dict"), obj.get("meta_json")

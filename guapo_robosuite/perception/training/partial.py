@@ -31,6 +31,7 @@ from guapo_robosuite.errors import DataFileError
 from guapo_robosuite.io.atomic import atomic_write_bytes, atomic_write_json
 from guapo_robosuite.io.header import FileFormat, check_header
 from guapo_robosuite.io.resume import check_identity, identity_hash
+from guapo_robosuite.io.torch_file import read_torch_file
 from guapo_robosuite.perception.learned import BeliefNet, PerceptionTrainingConfig
 
 #: The partial state of an unfinished ``train_perception(config, out)`` lives in the folder ``<out>.partial``.
@@ -134,12 +135,7 @@ def load_train_state(path: Path, ident: dict[str, Any], digest: str, epochs: int
         DataFileError: naming the file, when it is corrupt, of another format or inconsistent.
         ConfigError: it was written for another config (names the fields).
     """
-    try:
-        obj = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:  # torch raises many types for corrupt/truncated/unsafe files
-        first_line = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
-        raise DataFileError(f"partial training state {str(path)!r} is corrupt or not a torch file; delete it to redo "
-                            f"the training from the saved renders (torch: {first_line})") from exc
+    obj = read_torch_file(path, "partial training state", "; delete it to redo the training from the saved renders")
     check_header(obj, STATE_FORMAT, path, what="partial training state")
     check_stored_identity(obj, ident, digest, path)
     if not _state_fields_ok(obj, epochs):
