@@ -117,6 +117,7 @@ def vae_file(tmp_path_factory: pytest.TempPathFactory) -> str:
     """A β-VAE checkpoint with random weights in train_vae's file format; enough to exercise training."""
     import torch
 
+    from guapo_robosuite.io.content_hash import with_hash
     from guapo_robosuite.vae import BetaVAE, VAETrainingConfig
     from guapo_robosuite.vae.checkpoint import CHECKPOINT_FORMAT, CHECKPOINT_VERSION
 
@@ -124,9 +125,31 @@ def vae_file(tmp_path_factory: pytest.TempPathFactory) -> str:
     cfg = VAETrainingConfig.preset("cpu")
     model = BetaVAE.from_config(cfg)
     path = tmp_path_factory.mktemp("vae") / "vae.pt"
-    torch.save({"format": CHECKPOINT_FORMAT, "format_version": CHECKPOINT_VERSION, "state_dict": model.state_dict(),
-                "metadata": {"config": cfg.to_dict()}}, path)
+    torch.save(with_hash({"format": CHECKPOINT_FORMAT, "format_version": CHECKPOINT_VERSION,
+                          "state_dict": model.state_dict(), "metadata": {"config": cfg.to_dict()}}), path)
     return str(path)
+
+
+@pytest.fixture(scope="session")
+def small_demo_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A real demo file of ``guapo collect``: 2 episodes of at most 12 steps, seed 5 (read only; copy it to change it)."""
+    from guapo_robosuite.demos.collection import collect
+
+    out = tmp_path_factory.mktemp("small_demos") / "demos.hdf5"
+    collect(2, out, seed=5, progress=False, env_kwargs={"horizon": 12})
+    return out
+
+
+@pytest.fixture(scope="module")
+def sac_run(vae_file: str, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A SAC run folder with a whole checkpoint (policy, optimisers, replay buffer): one iteration of one 6-step
+    episode with :func:`vae_file` (read only; copy it to change it)."""
+    from guapo_robosuite.cli import main
+
+    out = tmp_path_factory.mktemp("sac_run") / "run"
+    assert main(["train", "--method", "sac", "--vae", vae_file, "--iterations", "1", "--episodes-per-iteration", "1",
+                 "--horizon", "6", "--out", str(out)]) == 0
+    return out
 
 
 #: The tiny study of :func:`tiny_study`: one seed (the ``tiny`` preset of experiments/study/preset.py).

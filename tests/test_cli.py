@@ -232,6 +232,7 @@ NO_CONFIG_COMMANDS: dict[str, str] = {
     "dev bench env": "its flags are bench_env()'s arguments",
     "dev bench train": "its flags are bench_train()'s arguments",
     "dev calibrate": "its flags are run_calibration()'s arguments; the candidates file holds the task fields",
+    "dev fuzz": "its flags are the artefacts and fuzz()'s trial counts, seed and timeout",
 }
 
 #: The options of the commands with config flags that stand for no config field, and why.

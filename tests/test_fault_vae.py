@@ -20,6 +20,7 @@ import guapo_robosuite.vae.training as vae_module
 from guapo_robosuite.cli import main
 from guapo_robosuite.demos.hdf5_writer import DemoWriter
 from guapo_robosuite.errors import ConfigError, DataFileError, OutputExistsError
+from guapo_robosuite.io.lock import lock_path
 from guapo_robosuite.vae import VAETrainingConfig, load_checkpoint, partial_path, recon_png_path, train_vae
 from guapo_robosuite.vae.checkpoint import PARTIAL_FORMAT, read_partial
 from tests.test_vae import ENV_ARGS, TINY, _synthetic_demo
@@ -121,7 +122,7 @@ def test_sigkill_then_resume_matches_uninterrupted(tmp_path: Path) -> None:
     print(f"killed {delay:.2f} s after the first epoch, with {state['epochs_done']}/{epochs} epochs saved")
     assert 1 <= state["epochs_done"] <= epochs and len(state["history"]) == state["epochs_done"]
     names = {p.name for p in tmp_path.iterdir()}
-    allowed = {data.name, partial.name, out.name, recon_png_path(out).name}
+    allowed = {data.name, partial.name, out.name, recon_png_path(out).name, lock_path(out).name}  # (a free lock)
     stray = {n for n in names - allowed if not (n.startswith((f".{out.name}.", f".{recon_png_path(out).name}.")) and n.endswith(".tmp"))}
     assert not stray, f"unexpected files after the kill: {sorted(stray)}"
 
@@ -178,12 +179,14 @@ def test_corrupt_resume_file_raises_data_file_error(interrupted: dict, tmp_path:
     data, out = interrupted["data"], tmp_path / "c.pt"
     partial = partial_path(out)
     good = interrupted["partial_bytes"]
-    state = torch.load(partial_path(interrupted["dir"] / "stopped.pt"), weights_only=True)
+    hashed = torch.load(partial_path(interrupted["dir"] / "stopped.pt"), weights_only=True)
+    state = {k: v for k, v in hashed.items() if k != "content_sha256"}  # (layout checks: files without a hash)
     cases: list[tuple[str, bytes | dict, str]] = [
         ("truncated", good[: len(good) // 2], "truncated"),
         ("empty", b"", "not a loadable"),
         ("garbage", os.urandom(4096), "not a loadable"),
-        ("non-tensor", {"format": PARTIAL_FORMAT, "obj": Path("x")}, "not a loadable"),
+        ("non-tensor", {"format": PARTIAL_FORMAT, "obj": Path("x")}, "not a partial VAE run of this package"),
+        ("tampered", {**hashed, "train_seconds": hashed["train_seconds"] + 1.0}, "corrupt partial VAE run"),
         ("format", {**state, "format": "other"}, "format"),
         ("version", {**state, "format_version": 99}, "format_version"),
         ("history", {**state, "history": []}, "history"),

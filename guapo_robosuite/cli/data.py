@@ -10,8 +10,8 @@ from guapo_robosuite.cli.parsing import (
     add_config_parser,
     add_progress_flag,
     add_task_flag,
-    non_negative_int,
     positive_int,
+    seed_int,
     show_progress,
 )
 
@@ -42,6 +42,10 @@ def cmd_collect(args: argparse.Namespace) -> int:
         print(f"guapo collect: interrupted; {args.out} holds {exc.summary.get('total_demos')} finished demos "
               f"(rerun with --resume to continue)", file=sys.stderr)
         return 130
+    if not summary["collected"]:  # --resume on a finished file
+        print(f"{args.out}: finished already, {summary['total_demos']} demos (--episodes {args.episodes}); "
+              f"nothing to collect")
+        return 0
     print(
         f"{args.out}: {summary['total_demos']} demos, {summary['total_samples']} frames, "
         f"success rate {summary['success_rate']:.2f}, {summary['frames_per_s']:.0f} frames/s"
@@ -59,7 +63,7 @@ def add_collect(sub: Any) -> None:
     co.add_argument("--out", required=True, help="the .hdf5 file to write")
     co.add_argument("--resume", action="store_true", help="append to an existing file (after an interruption)")
     add_task_flag(co, "the default task (loose); with --resume it must be the file's")
-    co.add_argument("--seed", type=non_negative_int, default=None,
+    co.add_argument("--seed", type=seed_int, default=None,
                     help="collection seed (default: 0, or with --resume the file's)")
     add_progress_flag(co)
     co.set_defaults(func=cmd_collect)

@@ -11,9 +11,9 @@ from guapo_robosuite.cli.parsing import (
     add_json_output,
     add_progress_flag,
     add_task_flag,
-    non_negative_int,
     positive_int,
     run_with_json,
+    seed_int,
     show_progress,
 )
 
@@ -109,7 +109,7 @@ def add_evaluate(sub: Any) -> None:
     ev = sub.add_parser("evaluate", help="evaluate a method on PegInHole and print Table I's metrics")
     ev.add_argument("--method", required=True, choices=ALL_METHODS, help="the method to evaluate")
     ev.add_argument("--trials", type=positive_int, default=30, help="number of trials")
-    ev.add_argument("--seed", type=non_negative_int, default=0, help="evaluation seed")
+    ev.add_argument("--seed", type=seed_int, default=0, help="evaluation seed")
     ev.add_argument("--horizon", type=positive_int, default=1000, help="steps per trial (the paper's 1000)")
     add_json_output(ev)
     ev.add_argument("--detector", choices=DETECTORS, default=None,
@@ -132,7 +132,7 @@ def add_evaluate_perception(sub: Any) -> None:
     ep = sub.add_parser("evaluate-perception", help="calibrate a detector: hole error, coverage of S_u, volume ratio")
     ep.add_argument("--detector", choices=DETECTORS, default="simulated", help="the detector to calibrate")
     ep.add_argument("--trials", type=positive_int, default=200, help="number of box poses")
-    ep.add_argument("--seed", type=non_negative_int, default=0, help="evaluation seed")
+    ep.add_argument("--seed", type=seed_int, default=0, help="evaluation seed")
     ep.add_argument("--json", help="write the results as JSON to this path (default: none, print only)")
     ep.add_argument("--figure", help="write a Fig. 2a-like PNG of the first trial to this path (default: none)")
     ep.add_argument("--covariance-scale", type=float, default=1.0, help="factor on the fitted keypoint covariances")
@@ -169,7 +169,7 @@ def add_video(sub: Any) -> None:
                     help="the method (default: the one the --checkpoint trained)")
     vi.add_argument("--out", required=True, help="the .gif file to write")
     vi.add_argument("--trials", type=positive_int, default=1, help="evaluation trials, one after the other")
-    vi.add_argument("--seed", type=non_negative_int, default=0, help="evaluation seed (trial i is evaluate's trial i)")
+    vi.add_argument("--seed", type=seed_int, default=0, help="evaluation seed (trial i is evaluate's trial i)")
     vi.add_argument("--horizon", type=positive_int, default=None, help="steps per trial (default: the env's, 1000)")
     vi.add_argument("--stride", type=positive_int, default=2, help="record every stride-th step (and the last)")
     vi.add_argument("--detector", choices=DETECTORS, default=None,
