@@ -41,7 +41,7 @@ only :mod:`guapo_robosuite.errors` and the standard library, so every layer can 
 
 from __future__ import annotations
 
-from guapo_robosuite.config.base import Config
+from guapo_robosuite.config.base import Config, sequences_as_tuples
 from guapo_robosuite.config.checks import check_fields
 from guapo_robosuite.config.fields import (
     MAX_COUNT,
@@ -59,5 +59,5 @@ from guapo_robosuite.config.flags import CONFIG_FIELD, add_arguments, flag_of, f
 
 __all__ = [
     "CONFIG_FIELD", "MAX_COUNT", "MAX_SEED", "Bound", "Bounds", "Config", "FieldSpec", "add_arguments", "check_fields", "default_at",
-    "field_specs", "flag_of", "from_args", "leaves", "setting", "setting_like",
+    "field_specs", "flag_of", "from_args", "leaves", "sequences_as_tuples", "setting", "setting_like",
 ]

@@ -100,9 +100,20 @@ class Config:
         for name, v in changes.items():
             current = getattr(self, name)
             if specs[name].kind == "config" and isinstance(v, Mapping) and isinstance(current, Config):
-                # through the dict form, so that a mapping of JSON values (lists for tuples) is read as from_dict does
-                changes[name] = type(current).from_dict(_merged(current.to_dict(), type(current)._upgrade(v)))
+                changes[name] = current.replace(**v)
         return dataclasses.replace(self, **changes)  # type: ignore[type-var]
+
+
+def sequences_as_tuples(config: Config) -> None:
+    """In ``config``'s ``__post_init__``, before the checks: its tuple fields given as lists or NumPy arrays (robosuite
+    keyword arguments, JSON values) are stored as tuples. A config that robosuite's keyword arguments reach
+    (``PegInHoleConfig`` and the configs nested in it) calls it; the others keep refusing a list."""
+    import numpy as np
+
+    for name, spec in field_specs(type(config)).items():
+        value = getattr(config, name)
+        if spec.kind == "tuple" and isinstance(value, (list, np.ndarray)):
+            object.__setattr__(config, name, tuple(value.tolist() if isinstance(value, np.ndarray) else value))
 
 
 def _merged(base: Mapping[str, Any], changes: Mapping[str, Any]) -> dict[str, Any]:
@@ -113,4 +124,4 @@ def _merged(base: Mapping[str, Any], changes: Mapping[str, Any]) -> dict[str, An
     return out
 
 
-__all__ = ["C", "Config"]
+__all__ = ["C", "Config", "sequences_as_tuples"]

@@ -33,7 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from guapo_robosuite.config import Config, setting
+from guapo_robosuite.config import Config, sequences_as_tuples, setting
 
 FloatArray = NDArray[np.float64]
 
@@ -56,6 +56,10 @@ class ImpedanceConfig(Config):
     """K_o: rotational stiffness about every axis, newton-metres per radian (holds the peg upright)."""
     rot_damping_nms_per_rad: float = setting(4.0, low=0.0)
     """D_o: rotational damping, newton-metre-seconds per radian."""
+
+    def __post_init__(self) -> None:
+        sequences_as_tuples(self)  # reached by robosuite keyword arguments (``impedance={...}``) and JSON
+        super().__post_init__()
 
     @property
     def max_force_n(self) -> FloatArray:

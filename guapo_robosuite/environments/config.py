@@ -13,9 +13,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, ClassVar, Literal
 
-import numpy as np
-
-from guapo_robosuite.config import Config, field_specs, setting
+from guapo_robosuite.config import Config, field_specs, sequences_as_tuples, setting
 from guapo_robosuite.controllers.impedance import ImpedanceConfig
 from guapo_robosuite.errors import ConfigError
 
@@ -225,11 +223,7 @@ class PegInHoleConfig(Config):
     """A reset whose peg tip starts closer than this to the hole opening is re-sampled, metres."""
 
     def __post_init__(self) -> None:
-        # tuple fields given as lists or arrays (robosuite keyword arguments, JSON) are read as tuples
-        for name, spec in field_specs(PegInHoleConfig).items():
-            value = getattr(self, name)
-            if spec.kind == "tuple" and isinstance(value, (list, np.ndarray)):
-                object.__setattr__(self, name, tuple(value.tolist() if isinstance(value, np.ndarray) else value))
+        sequences_as_tuples(self)  # robosuite keyword arguments and JSON give lists or arrays for tuples
         super().__post_init__()
 
     def check(self) -> None:
