@@ -210,3 +210,37 @@ def test_a_failed_vae_resume_file_write_keeps_the_last_epoch_and_resumes_bit_ide
     train_vae(data, out, config, progress=False, resume=True)
     a, b = (torch.load(p, weights_only=True)["state_dict"] for p in (reference, out))
     assert all(torch.equal(a[k], b[k]) for k in a)
+
+
+def test_a_failed_job_record_write_in_reproduce_keeps_the_finished_records_and_resumes(
+        tiny_study_copy: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+    """``guapo reproduce`` on a disk that fills when it writes a job's record: one line naming the file, every
+    other record byte for byte as it was, and a rerun after space is freed writes the missing record and reports."""
+    import json
+
+    import guapo_robosuite.io.atomic as atomic
+
+    out = tiny_study_copy
+    jobs = out / "jobs"
+    lost = sorted(p for p in jobs.glob("mb-perfect*.json"))[0]
+    lost.unlink()
+    kept = {p.name: p.read_bytes() for p in jobs.iterdir()}
+    real = atomic.create_temp_file
+
+    def create(target: str | os.PathLike[str]) -> tuple[int, Path]:
+        if Path(target).name == lost.name:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(target))
+        return real(target)
+
+    monkeypatch.setattr(atomic, "create_temp_file", create)
+    argv = ["reproduce", "--preset", "tiny", "--seeds", "1", "--out", str(out), "--no-progress"]
+    capsys.readouterr()
+    assert main(argv) == 1
+    err = error_line(capsys.readouterr().err, "reproduce")
+    assert "No space left on device" in err and lost.name in err
+    assert {p.name: p.read_bytes() for p in jobs.iterdir()} == kept, "no finished record is lost or changed"
+    monkeypatch.undo()
+    assert main(argv) == 0, capsys.readouterr().err
+    assert lost.is_file() and {p.name: p.read_bytes() for p in jobs.iterdir() if p.name in kept} == kept
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["driver_runs"][-1]["jobs_run"] == 1
