@@ -17,8 +17,12 @@ from guapo_robosuite.environments.tasks import DEFAULT_TASK, TASK_NAMES, TASKS, 
 from guapo_robosuite.errors import ConfigError
 from tests.conftest import drive_tip_to
 
-#: Deepest contact penetration allowed anywhere on the peg, metres (a fifth of the tight tier's play per side).
-PENETRATION_TOL_M = 1e-4
+#: Deepest penetration allowed into a wall of the hole (a contact whose normal is within 45 degrees of horizontal),
+#: metres: a fifth of the tight tier's play per side, so that the play is real.
+LATERAL_PENETRATION_TOL_M = 1e-4
+#: Deepest penetration allowed into a horizontal face, metres. The peg's bottom edge pressed onto the box top with
+#: the impedance law's full 30 N sinks 0.1-0.4 mm into MuJoCo's soft contact (measured on the tight tier).
+VERTICAL_PENETRATION_TOL_M = 5e-4
 #: The largest contact force an aligned peg may need to enter, newtons ("a moderate force").
 MODERATE_FORCE_N = 30.0
 
@@ -27,8 +31,9 @@ def _play_per_side_m(config: PegInHoleConfig) -> float:
     return config.clearance_m / 2
 
 
-def _peg_contacts(env: PegInHole) -> list[tuple[float, float]]:
-    """(penetration distance, normal force) of every contact of the peg, metres and newtons."""
+def _peg_contacts(env: PegInHole) -> list[tuple[float, float, bool]]:
+    """(penetration distance, normal force, whether the normal is within 45 degrees of vertical) of every contact of
+    the peg, metres and newtons."""
     m, d = env.sim.model._model, env.sim.data._data
     out = []
     for i in range(d.ncon):
@@ -36,7 +41,7 @@ def _peg_contacts(env: PegInHole) -> list[tuple[float, float]]:
         if env.peg_body_id in (int(m.geom_bodyid[c.geom1]), int(m.geom_bodyid[c.geom2])):
             f = np.zeros(6)
             mujoco.mj_contactForce(m, d, i, f)
-            out.append((float(c.dist), abs(float(f[0]))))
+            out.append((float(c.dist), abs(float(f[0])), abs(float(c.frame[2])) > np.sqrt(0.5)))
     return out
 
 
@@ -70,7 +75,9 @@ def _servo(env: PegInHole, target_world: np.ndarray, steps: int, gain: float = 1
 
 def _hover(env: PegInHole, offset_xy: np.ndarray, tolerance_m: float | None = None) -> None:
     """Reset, then hold the tip 5 mm above the opening at ``offset_xy`` (box frame), to within ``tolerance_m``
-    horizontally (default 0.3 of the play)."""
+    horizontally (default 0.3 of the play). The env is reseeded first, so that the box pose does not depend on which
+    tests ran before on this worker."""
+    env.reseed(3)
     env.reset()
     drive_tip_to(env, _above(env, offset_xy, 0.05), steps=200, gain=0.5)
     target = _above(env, offset_xy, 0.005)
@@ -107,7 +114,7 @@ def test_an_aligned_upright_peg_enters_under_a_moderate_force(tier_env: PegInHol
     worst_force = 0.0
     for _ in range(200):
         _servo(env, _above(env, np.zeros(2), -0.05), steps=1)
-        worst_force = max([worst_force] + [f for _, f in _peg_contacts(env)])
+        worst_force = max([worst_force] + [f for _, f, _ in _peg_contacts(env)])
         if env._check_success():
             break
     assert env._check_success(), f"tip {env.peg_tip_pos_world - env.hole_pos_world} after 200 steps"
@@ -115,10 +122,11 @@ def test_an_aligned_upright_peg_enters_under_a_moderate_force(tier_env: PegInHol
 
 
 def test_pressing_for_1000_steps_neither_penetrates_nor_explodes(tier_env: PegInHole) -> None:
-    """Pressed down full scale beside the hole and then in it for 1000 steps in all: no contact deeper than
-    :data:`PENETRATION_TOL_M`, a finite state and no instability flag."""
+    """Pressed down full scale beside the hole and then in it for 1000 steps in all: no wall contact deeper than
+    :data:`LATERAL_PENETRATION_TOL_M`, no face contact deeper than :data:`VERTICAL_PENETRATION_TOL_M`, a finite state
+    and no instability flag."""
     env = tier_env
-    deepest = 0.0
+    deepest = {True: 0.0, False: 0.0}  # vertical normal: deepest distance
     for offset, steps in ((np.array([0.045, 0.0]), 500), (np.zeros(2), 500)):
         _hover(env, offset, tolerance_m=None if np.linalg.norm(offset) == 0.0 else 0.002)
         for _ in range(steps):
@@ -127,9 +135,11 @@ def test_pressing_for_1000_steps_neither_penetrates_nor_explodes(tier_env: PegIn
             else:
                 env.step(np.array([0.0, 0.0, -1.0]))
             assert env.instability() is None
-            deepest = min([deepest] + [dist for dist, _ in _peg_contacts(env)])
+            for dist, _, vertical in _peg_contacts(env):
+                deepest[vertical] = min(deepest[vertical], dist)
         assert np.all(np.isfinite(env.sim.data.qpos)) and np.all(np.isfinite(env.sim.data.qvel))
-    assert deepest > -PENETRATION_TOL_M, f"penetration {-deepest * 1e3:.3f} mm"
+    assert deepest[False] > -LATERAL_PENETRATION_TOL_M, f"into a wall {-deepest[False] * 1e3:.3f} mm"
+    assert deepest[True] > -VERTICAL_PENETRATION_TOL_M, f"into a face {-deepest[True] * 1e3:.3f} mm"
 
 
 def test_tiers_through_robosuite_make_gymnasium_and_field_overrides() -> None:
