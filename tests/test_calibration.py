@@ -80,3 +80,12 @@ def test_guapo_dev_calibrate_cli(tmp_path: Path) -> None:
     spec.write_text("[{]")
     bad = subprocess.run(cmd[:-1] + ["--out", str(tmp_path / "o2")], capture_output=True, text=True, timeout=300)
     assert bad.returncode == 2 and "cannot read the candidates" in bad.stderr and "Traceback" not in bad.stderr
+
+
+def test_a_bad_noise_or_a_foreign_output_file_is_refused_by_name(tmp_path: Path) -> None:
+    with pytest.raises(ConfigError, match="noise_std_m must be a finite number >= 0, got 'x'"):
+        read_candidates([{"name": "a", "noise_std_m": "x"}])
+    (tmp_path / "calibration.json").write_text("{not json")
+    with pytest.raises(ConfigError, match="is not a calibration file this command wrote"):
+        run_calibration(read_candidates([{"name": "a"}]), str(tmp_path), trials=1, seeds=1, rows=("mb-perfect",),
+                        progress=False)

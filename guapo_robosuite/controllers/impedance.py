@@ -50,8 +50,9 @@ class ImpedanceConfig(Config):
     error_clip_m: tuple[float, float, float] = setting((0.007, 0.007, 0.01), low=0.0, low_open=True)
     """c: the reference error x_goal − x is clipped to [−c, c] per world axis, metres; K c is the largest static
     force along each axis (21 N sideways and 30 N down by default). The vertical bound must exceed μ times the
-    sideways one, or a peg pushed against a wall of the hole by a sideways command sticks there by friction. The stiffness, not the clip, sets how closely
-    the tip follows a small step against the arm's joint friction (a step of 0.3 mm is 0.9 N at the default K)."""
+    sideways one, or a peg pushed against a wall of the hole by a sideways command sticks there by friction. The
+    stiffness, not the clip, sets how closely the tip follows a small step against the arm's joint friction (a step
+    of 0.3 mm is 0.9 N at the default K)."""
     rot_stiffness_nm_per_rad: float = setting(60.0, low=0.0)
     """K_o: rotational stiffness about every axis, newton-metres per radian (holds the peg upright)."""
     rot_damping_nms_per_rad: float = setting(4.0, low=0.0)
@@ -67,17 +68,23 @@ class ImpedanceConfig(Config):
         return np.asarray(self.stiffness_n_per_m) * np.asarray(self.error_clip_m)
 
 
-def impedance_wrench(
-    config: ImpedanceConfig, pos_error_world: FloatArray, lin_vel_world: FloatArray,
-    ori_error: FloatArray, ang_vel_world: FloatArray,
-) -> tuple[FloatArray, FloatArray]:
-    """(F, τ_ori) of the module docstring, world frame, (3,) each: K clip(e, −c, c) − D ẋ and K_o e_R − D_o ω, with
-    ``pos_error_world`` e before the clip."""
-    clip = np.asarray(config.error_clip_m)
-    force = (np.asarray(config.stiffness_n_per_m) * np.clip(pos_error_world, -clip, clip)
-             - np.asarray(config.damping_ns_per_m) * lin_vel_world)
-    torque = config.rot_stiffness_nm_per_rad * ori_error - config.rot_damping_nms_per_rad * ang_vel_world
-    return force, torque
+class ImpedanceLaw:
+    """The wrench of the module docstring for one :class:`ImpedanceConfig`, its gains held as arrays (built once per
+    controller, evaluated at every physics substep)."""
+
+    def __init__(self, config: ImpedanceConfig) -> None:
+        self.config = config
+        self._k = np.asarray(config.stiffness_n_per_m, dtype=np.float64)
+        self._d = np.asarray(config.damping_ns_per_m, dtype=np.float64)
+        self._c = np.asarray(config.error_clip_m, dtype=np.float64)
+
+    def wrench(self, pos_error_world: FloatArray, lin_vel_world: FloatArray, ori_error: FloatArray,
+               ang_vel_world: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """(F, τ_ori), world frame, (3,) each: K clip(e, −c, c) − D ẋ and K_o e_R − D_o ω, with ``pos_error_world``
+        e before the clip."""
+        force = self._k * np.clip(pos_error_world, -self._c, self._c) - self._d * lin_vel_world
+        cfg = self.config
+        return force, cfg.rot_stiffness_nm_per_rad * ori_error - cfg.rot_damping_nms_per_rad * ang_vel_world
 
 
-__all__ = ["ImpedanceConfig", "impedance_wrench"]
+__all__ = ["ImpedanceConfig", "ImpedanceLaw"]

@@ -10,7 +10,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from guapo_robosuite.controllers.impedance import ImpedanceConfig, impedance_wrench
+from guapo_robosuite.controllers.impedance import ImpedanceConfig, ImpedanceLaw
 from guapo_robosuite.controllers.lean_osc import LeanOSCPosition, orientation_error
 
 FloatArray = NDArray[np.float64]
@@ -32,6 +32,7 @@ class LeanCartesianImpedance(LeanOSCPosition):
                  impedance: ImpedanceConfig | None = None):
         super().__init__(model, data, controller, actuator_ids, held_ori_world)
         self.impedance = ImpedanceConfig() if impedance is None else impedance
+        self._law = ImpedanceLaw(self.impedance)
 
     def compute_torques(self) -> FloatArray:
         """Joint torques for the current state (after ``mj_step1``), clipped to the actuator range, shape (n,)."""
@@ -41,9 +42,8 @@ class LeanCartesianImpedance(LeanOSCPosition):
         qvel = data.qvel
         twist = jac @ qvel
         ref_ori = data.site_xmat[self.site_id].reshape(3, 3)
-        force, torque = impedance_wrench(
-            self.impedance, self.goal_pos_world - data.site_xpos[self.site_id], twist[:3],
-            orientation_error(self.goal_ori_world, ref_ori), twist[3:])
+        force, torque = self._law.wrench(self.goal_pos_world - data.site_xpos[self.site_id], twist[:3],
+                                         orientation_error(self.goal_ori_world, ref_ori), twist[3:])
         mujoco.mj_solveM(model, data, self._minv_jt_rows, jac)
         lam_inv = jac @ self._minv_jt_rows.T  # (6, 6) J M⁻¹ Jᵀ
         u = self._kn * (self.initial_joint - data.qpos[: self._n]) - self._kvn * qvel

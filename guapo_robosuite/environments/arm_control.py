@@ -20,7 +20,7 @@ from robosuite.controllers.parts.arm.osc import OperationalSpaceController
 from robosuite.controllers.parts.controller import Controller
 from robosuite.utils.control_utils import nullspace_torques, opspace_matrices, orientation_error
 
-from guapo_robosuite.controllers.impedance import ImpedanceConfig, impedance_wrench
+from guapo_robosuite.controllers.impedance import ImpedanceConfig, ImpedanceLaw
 from guapo_robosuite.controllers.lean_impedance import LeanCartesianImpedance
 from guapo_robosuite.controllers.lean_osc import LeanOSCPosition
 from guapo_robosuite.environments.config import PegInHoleConfig
@@ -36,6 +36,7 @@ class CartesianImpedanceController(OperationalSpaceController):  # type: ignore[
     """
 
     impedance: ImpedanceConfig
+    law: ImpedanceLaw
 
     @classmethod
     def from_osc(cls, osc: OperationalSpaceController, impedance: ImpedanceConfig) -> CartesianImpedanceController:
@@ -43,6 +44,7 @@ class CartesianImpedanceController(OperationalSpaceController):  # type: ignore[
         out = cls.__new__(cls)
         out.__dict__.update(osc.__dict__)
         out.impedance = impedance
+        out.law = ImpedanceLaw(impedance)
         return out
 
     @property
@@ -60,9 +62,8 @@ class CartesianImpedanceController(OperationalSpaceController):  # type: ignore[
             goal_pos, goal_ori = self.goal_pos, self.goal_ori
         base_vel = np.array(self.sim.data.get_site_xvelp(f"{self.naming_prefix}{self.part_name}_center"))
         base_ang = np.array(self.sim.data.get_site_xvelr(f"{self.naming_prefix}{self.part_name}_center"))
-        force, torque = impedance_wrench(
-            self.impedance, goal_pos - self.ref_pos, self.ref_pos_vel - base_vel,
-            orientation_error(goal_ori, self.ref_ori_mat), self.ref_ori_vel - base_ang)
+        force, torque = self.law.wrench(goal_pos - self.ref_pos, self.ref_pos_vel - base_vel,
+                                        orientation_error(goal_ori, self.ref_ori_mat), self.ref_ori_vel - base_ang)
         _, _, _, nullspace = opspace_matrices(self.mass_matrix, self.J_full, self.J_pos, self.J_ori)
         self.torques = self.J_pos.T @ force + self.J_ori.T @ torque + self.torque_compensation
         self.torques += nullspace_torques(self.mass_matrix, nullspace, self.initial_joint, self.joint_pos,

@@ -135,10 +135,10 @@ def read_candidates(spec: Any) -> list[dict[str, Any]]:
             raise ConfigError(f"candidate {c['name']!r}: 'fields' must be an object of PegInHoleConfig fields")
         task = c.get("task", "paper")
         task_config(task, **dict(fields))  # the tier exists and the fields are valid
-        noise = float(c.get("noise_std_m", DOPE_NOISE_STD_M))
-        if not noise >= 0.0:
-            raise ConfigError(f"candidate {c['name']!r}: noise_std_m must be >= 0, got {c.get('noise_std_m')!r}")
-        out.append({"name": c["name"], "task": task, "fields": dict(fields), "noise_std_m": noise})
+        noise = c.get("noise_std_m", DOPE_NOISE_STD_M)
+        if isinstance(noise, bool) or not isinstance(noise, (int, float)) or not 0.0 <= noise < float("inf"):
+            raise ConfigError(f"candidate {c['name']!r}: noise_std_m must be a finite number >= 0, got {c.get('noise_std_m')!r}")
+        out.append({"name": c["name"], "task": task, "fields": dict(fields), "noise_std_m": float(noise)})
     return out
 
 
@@ -162,10 +162,15 @@ def run_calibration(candidates: Sequence[Mapping[str, Any]], out: str, *, trials
     settings = {"trials": trials, "seeds": seeds, "rows": list(rows), "seed_base": seed_base}
     done: list[dict[str, Any]] = []
     if path.is_file():
-        saved = json.loads(path.read_text())
+        try:
+            saved = json.loads(path.read_text())
+            candidates_done = list(saved["candidates"])
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            raise ConfigError(f"{str(path)!r} is not a calibration file this command wrote ({exc}): use another "
+                              "--out") from None
         if saved.get("settings") != settings:
             raise ConfigError(f"{str(path)!r} was run with {saved.get('settings')}, not {settings}: use another --out")
-        done = list(saved["candidates"])
+        done = candidates_done
     finished = {c["name"]: c for c in done}
     for c in tqdm(candidates, desc="calibrate", unit="candidate", disable=not progress):
         if c["name"] in finished:
