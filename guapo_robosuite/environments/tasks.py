@@ -22,6 +22,7 @@ from types import MappingProxyType
 from typing import Any
 
 from guapo_robosuite.controllers.attractor import AttractorConfig
+from guapo_robosuite.controllers.impedance import ImpedanceConfig
 from guapo_robosuite.environments.config import PegInHoleConfig
 from guapo_robosuite.errors import ConfigError
 
@@ -61,9 +62,10 @@ TASKS: Mapping[str, TaskTier] = MappingProxyType({t.name: t for t in (
           hole_width_m=0.026, chamfer_m=0.0, peg_contact_margin_m=0.0002, attractor_xy_align_tol_m=0.0005,
           attractor_xy_release_tol_m=0.002,
           **_COMPLIANT),
-    _tier("tight", "0.5 mm of play per side (IndustReal's clearance), no chamfer, impedance control, a far start",
+    _tier("tight", "0.5 mm of play per side (IndustReal's clearance), no chamfer, impedance control pressing down "
+                   "with at most 18 N, a far start",
           hole_width_m=0.025, chamfer_m=0.0, peg_contact_margin_m=0.0001, attractor_xy_align_tol_m=0.00025,
-          attractor_xy_release_tol_m=0.001,
+          attractor_xy_release_tol_m=0.001, impedance=ImpedanceConfig(error_clip_m=(0.007, 0.007, 0.006)),
           **_COMPLIANT),
 )})
 TASK_NAMES: tuple[str, ...] = tuple(TASKS)
