@@ -7,6 +7,7 @@ import json
 import pytest
 
 from guapo_robosuite import training
+from guapo_robosuite.benchmarks.floor import FLOOR_PARTS
 from guapo_robosuite.benchmarks.train_benchmark import BUCKETS, bench_train, format_train_bench
 from guapo_robosuite.errors import ConfigError
 
@@ -29,10 +30,17 @@ def test_bench_train_tiny() -> None:
     assert nv["env_steps"] == 6 and nv["update_phase_steps_per_s"] > 0
     assert r["ratio_vs_naive"] > 0
     assert r["update"]["threads_1"]["sb3_ms"] > 0 and r["update"]["threads_1"]["fast_ms"] > 0
+    # the trainer's own breakdown, and the floor: its parts measured bare on the run's env, encoder and model
+    b, floor = g["step_breakdown"], g["floor"]
+    assert b["steps"] == 80 and b["seconds"]["update"] > 0 and b["seconds"]["control"] > 0
+    assert set(floor["floor_ms"]) == set(FLOOR_PARTS) and all(v > 0 for v in floor["floor_ms"].values())
+    assert floor["updates"] == g["sac_updates"] and floor["wall_s"] == b["wall_s"] and floor["ratio"] > 0
     text = format_train_bench(r)
-    assert "ratio GUAPO / naive" in text and "sac_update" in text
+    assert "ratio GUAPO / naive" in text and "sac_update" in text and "against a floor of" in text
 
 
 def test_bench_train_rejects_bad_steps() -> None:
     with pytest.raises(ConfigError):
         bench_train(0)
+    with pytest.raises(ConfigError, match="method"):
+        bench_train(10, method="ppo")

@@ -99,12 +99,14 @@ def test_alpha_stays_at_its_initial_value_until_the_first_success(hold: bool, va
 def test_resume_gives_the_same_run_bitwise(vae_file: str, tmp_path: Path) -> None:
     full, split = tmp_path / "full", tmp_path / "split"
     h = 90  # long enough for π_MB to reach Ŝ_u, so π_RL decides, transitions are stored and SAC updates run
-    train(small(vae_file, iterations=3, horizon=h), full, progress=False)
+    whole = train(small(vae_file, iterations=3, horizon=h), full, progress=False)
     train(small(vae_file, iterations=2, horizon=h), split, progress=False)
     with pytest.raises(OutputExistsError):
         train(small(vae_file, iterations=3, horizon=h), split, progress=False)
-    train(small(vae_file, iterations=3, horizon=h), split, resume=True, progress=False)  # extend 2 → 3 iterations
+    resumed = train(small(vae_file, iterations=3, horizon=h), split, resume=True, progress=False)  # 2 → 3 iterations
     assert rows(full) == rows(split) and len(rows(full)) == 3
+    # where the steps went is summed over both calls of the resumed run
+    assert resumed["step_breakdown"]["steps"] == whole["step_breakdown"]["steps"] == whole["env_steps"]
     assert json.loads((resolve_checkpoint(full) / "state.json").read_text())["counters"]["n_updates"] > 0
     a, b = resolve_checkpoint(full), resolve_checkpoint(split)
     for name in ("policy.pt", "optim.pt"):

@@ -28,6 +28,10 @@ budget (1000 warm-up steps of 120 000); ``update_phase_steps_per_s`` is measured
 end to end on the raw 64×64 wrist images. ``ratio_vs_naive`` = GUAPO's update-phase steps/s ÷ the naive
 pipeline's update-phase steps/s.
 
+**Where the steps went, and the floor** (same call): the trainer's own ``step_breakdown``
+(:mod:`~guapo_robosuite.controllers.step_clock`) and the floor of the run, its parts measured bare after it
+(:mod:`~guapo_robosuite.benchmarks.floor`); ``method`` picks the trainer's method (``sac`` for the baselines).
+
 **Update micro-benchmark** (:mod:`~guapo_robosuite.benchmarks.update_benchmark`, same call): SB3's ``SAC.train``
 against :func:`~guapo_robosuite.sac.fast_sac.fast_train`, median ms per update.
 """
@@ -46,8 +50,11 @@ from typing import Any
 
 import torch
 
+from guapo_robosuite.benchmarks.floor import FloorCallback, floor_ratio, format_floor
 from guapo_robosuite.benchmarks.naive_pipeline import bench_naive
 from guapo_robosuite.benchmarks.update_benchmark import bench_update
+from guapo_robosuite.controllers.step_clock import format_breakdown
+from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.geometry.validation import check_int
 from guapo_robosuite.training.callbacks import TrainingCallback
 
@@ -199,20 +206,22 @@ def _schedule(steps: int) -> tuple[int, int]:
     return iterations, math.ceil(steps / iterations)
 
 
-def _bench_guapo(steps: int, seed: int, learning_starts: int, fast_update: bool, torch_threads: int) -> dict[str, Any]:
+def _bench_guapo(steps: int, seed: int, learning_starts: int, fast_update: bool, torch_threads: int,
+                 method: str = "guapo") -> dict[str, Any]:
     from guapo_robosuite.training import SACConfig, TrainConfig, train
 
     iterations, horizon = _schedule(steps)
     timers = StepTimers()
+    floor = FloorCallback()  # first: it keeps the methods unwrapped by the timers
     with tempfile.TemporaryDirectory(prefix="guapo_bench_train_") as tmp:
         vae_path = write_random_vae(Path(tmp) / "vae_random.pt", seed)
         config = TrainConfig(
-            method="guapo", vae_path=str(vae_path), detector="simulated", iterations=iterations,
+            method=method, vae_path=str(vae_path), detector="simulated", iterations=iterations,  # type: ignore[arg-type]
             episodes_per_iteration=1, horizon=horizon, seed=seed, torch_threads=torch_threads,
             sac=SACConfig(learning_starts=learning_starts, buffer_size=max(steps, 1) + horizon, fast_update=fast_update),
         )  # fmt: skip
         t = time.perf_counter()
-        summary = train(config, Path(tmp) / "run", progress=False, callbacks=[TimingCallback(timers)])
+        summary = train(config, Path(tmp) / "run", progress=False, callbacks=[floor, TimingCallback(timers)])
         wall = time.perf_counter() - t
     s = timers.seconds
     s["physics"] = max(0.0, timers.env_step_s - timers.render_in_step_s)
@@ -223,6 +232,9 @@ def _bench_guapo(steps: int, seed: int, learning_starts: int, fast_update: bool,
     update_ms = 1e3 * s["sac_update"] / timers.updates if timers.updates else None
     up_rate = timers.update_phase_steps / timers.update_phase_s if timers.update_phase_s > 0 else None
     return {
+        "method": method,
+        "step_breakdown": summary["step_breakdown"],
+        "floor": floor_ratio(summary["step_breakdown"], floor.floor_ms, timers.updates),
         "env_steps": timers.steps,
         "iterations": iterations,
         "horizon": horizon,
@@ -261,6 +273,7 @@ def bench_train(
     fast_update: bool = True,
     torch_threads: int = 1,
     update_reps: int = 20,
+    method: str = "guapo",
 ) -> dict[str, Any]:
     """GUAPO training speed over ``steps`` env steps, its time split, the naive pipeline and the update benchmark.
 
@@ -274,6 +287,7 @@ def bench_train(
             SB3's ``SAC.train``.
         torch_threads: torch CPU threads of both pipelines.
         update_reps: updates per block of the SB3-vs-fast update micro-benchmark (0: skip it).
+        method: the trainer's method (``guapo``, ``sac`` or ``residual``).
 
     Returns:
         a JSON-ready dict: ``guapo`` (steps/s, update-phase steps/s, per-bucket seconds, fractions and ms/step),
@@ -295,7 +309,9 @@ def bench_train(
         "torch": str(torch.__version__),
         "vae": "random weights (cpu preset architecture, 64-d latent)",
     }
-    results["guapo"] = g = _bench_guapo(steps, seed, ls, fast_update, torch_threads)
+    if method not in ("guapo", "sac", "residual"):
+        raise ConfigError(f"method must be 'guapo', 'sac' or 'residual', got {method!r}")
+    results["guapo"] = g = _bench_guapo(steps, seed, ls, fast_update, torch_threads, method)
     if g["update_phase_steps_per_s"] and g["steps_per_s"]:
         warm_rate = _warmup_rate(g)
         upd = g["update_phase_steps_per_s"]
@@ -326,7 +342,7 @@ def format_train_bench(results: dict[str, Any]) -> str:
     """Human-readable lines of :func:`bench_train` results."""
     g = results["guapo"]
     lines = [
-        f"GUAPO training, {g['env_steps']} steps ({g['sac_updates']} SAC updates, "
+        f"{g['method']} training, {g['env_steps']} steps ({g['sac_updates']} SAC updates, "
         f"{'fast' if g['fast_update'] else 'SB3'} update, {g['torch_threads']} torch thread(s))",
         f"  steps/s, all steps          : {g['steps_per_s']:8.1f}",
     ]
@@ -337,6 +353,8 @@ def format_train_bench(results: dict[str, Any]) -> str:
         lines.append(f"    {k:<11}: {g['per_step_ms'][k]:7.2f} ms  {100 * g['time_fraction'][k]:5.1f} %")
     if g["sac_update_ms"] is not None:
         lines.append(f"  SAC update                  : {g['sac_update_ms']:8.2f} ms each")
+    lines += format_breakdown(g["step_breakdown"])
+    lines += ["  against its floor, the parts measured bare after the run:", *format_floor(g["floor"], g["step_breakdown"])]
     if "paper_budget_minutes" in results:
         lines.append(f"  paper budget (120k steps)   : {results['paper_budget_minutes']:8.1f} min")
     if "naive" in results:

@@ -45,7 +45,8 @@ def cmd_bench_train(args: argparse.Namespace) -> int:
     from guapo_robosuite.benchmarks.train_benchmark import bench_train, format_train_bench
 
     return run_with_json(
-        args, lambda: bench_train(args.steps, seed=args.seed, include_naive=not args.skip_naive), format_train_bench
+        args, lambda: bench_train(args.steps, seed=args.seed, include_naive=not args.skip_naive, method=args.method),
+        format_train_bench,
     )
 
 
@@ -148,6 +149,8 @@ def add_dev(sub: Any) -> None:
     bt.add_argument("--seed", type=seed_int, default=0, help="training seed")
     add_json_output(bt)
     bt.add_argument("--skip-naive", action="store_true", help="skip the naive pipeline")
+    bt.add_argument("--method", choices=("guapo", "sac", "residual"), default="guapo",
+                    help="the trainer's method (default: guapo)")
     bt.set_defaults(func=cmd_bench_train)
 
     fz = dev_sub.add_parser("fuzz", help="flip bytes among the metadata of artefacts; count crashes, hangs, tracebacks "

@@ -107,6 +107,9 @@ def cmd_train(args: argparse.Namespace) -> int:
         + (f", {speed:.1f} steps/s" if speed else "")
         + f"; last iteration: {result['final']}"
     )
+    from guapo_robosuite.controllers.step_clock import format_breakdown
+
+    print("\n".join(format_breakdown(result["step_breakdown"])))
     return 0
 
 

@@ -26,12 +26,14 @@ over random states, on every supported arm).
 
 from __future__ import annotations
 
+import time
 from typing import Any
 
 import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from guapo_robosuite.controllers.step_clock import StepClock
 from guapo_robosuite.errors import ConfigError
 
 FloatArray = NDArray[np.float64]
@@ -125,6 +127,8 @@ class LeanOSCPosition:
         self.held_ori_world = None if held_ori_world is None else np.array(held_ori_world, dtype=np.float64)
         self.goal_pos_world = np.array(data.site_xpos[self.site_id])
         self.goal_ori_world = np.array(data.site_xmat[self.site_id]).reshape(3, 3)
+        #: Where :meth:`control_step` adds its ``control`` and ``physics`` seconds (the env hands it its own).
+        self.clock = StepClock()
 
     def scale_action(self, action: FloatArray) -> FloatArray:
         """Clip to [input_min, input_max] and map linearly onto [output_min, output_max] (metres)."""
@@ -189,12 +193,18 @@ class LeanOSCPosition:
     def control_step(self, action: FloatArray, n_substeps: int) -> None:
         """One policy step of ``n_substeps`` physics substeps, as robosuite's controller runs them: ``mj_step1``, the
         goal from ``action`` (:meth:`set_goal`), then at every substep the torques of its state (after ``mj_step1``)
-        and ``mj_step2``."""
-        model, data = self.model, self.data
+        and ``mj_step2``; the torques' time goes to ``clock.control``, the rest to ``clock.physics``."""
+        model, data, clock = self.model, self.data, time.perf_counter
+        start = clock()
         mujoco.mj_step1(model, data)
         self.set_goal(action)
+        control = 0.0
         for i in range(n_substeps):
             if i > 0:
                 mujoco.mj_step1(model, data)
+            t = clock()
             self.apply()
+            control += clock() - t
             mujoco.mj_step2(model, data)
+        self.clock.control += control
+        self.clock.physics += clock() - start - control

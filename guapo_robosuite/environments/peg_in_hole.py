@@ -24,6 +24,7 @@ estimate Ŝ_u (``estimates.py``).
 
 from __future__ import annotations
 
+import time
 from collections import OrderedDict
 from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any
@@ -34,6 +35,7 @@ from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
 from robosuite.utils.observables import Observable, sensor
 
 from guapo_robosuite.controllers.lean_osc import LeanOSCPosition
+from guapo_robosuite.controllers.step_clock import StepClock
 from guapo_robosuite.environments import estimates
 from guapo_robosuite.environments.arguments import check_flags, settle_arguments
 from guapo_robosuite.environments.arm_control import install_arm_controller, lean_controller
@@ -133,6 +135,8 @@ class PegInHole(CameraViews, ManipulationEnv):
         self.defer_wrist_render = False
         #: When True every camera observation is a black frame and nothing renders (no GL context is made).
         self.blank_camera_frames = False
+        #: Seconds per part of the steps (:class:`~guapo_robosuite.controllers.step_clock.StepClock`), summed.
+        self.step_clock = StepClock()
 
         super().__init__(
             robots=[self.arm_spec.name],
@@ -250,6 +254,7 @@ class PegInHole(CameraViews, ManipulationEnv):
             self._lean_osc = lean_controller(
                 c, self.sim.model._model, self.sim.data._data, arm,
                 np.asarray(robot._ref_actuators_indexes_dict["right"]), held_ori_world)
+            self._lean_osc.clock = self.step_clock
         estimates.fill_at_reset(self)  # Ŝ_u of the new episode (S_u_hat_source)
 
     def reseed(self, seed: int | None) -> None:
@@ -328,8 +333,12 @@ class PegInHole(CameraViews, ManipulationEnv):
         a = self._validate_action(action)
         if self.done:
             raise EnvStateError("step() called on a finished episode; call reset() first")
-        if self._lean_osc is None:
-            return super().step(a)  # type: ignore[no-any-return]
+        if self._lean_osc is None:  # robosuite's step: physics and controller, but for its camera frames
+            clock, start, rendered = self.step_clock, time.perf_counter(), self.step_clock.render
+            try:
+                return super().step(a)  # type: ignore[no-any-return]
+            finally:
+                clock.physics += time.perf_counter() - start - (clock.render - rendered)
         self.timestep += 1
         self._lean_osc.control_step(a, int(round(self.control_timestep / self.model_timestep)))
         self.cur_time += self.control_timestep

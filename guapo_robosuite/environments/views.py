@@ -9,11 +9,13 @@ and :meth:`CameraViews.box_cuboid` the box model that PnP fits (§III-A, §IV-A)
 
 from __future__ import annotations
 
+import time
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from guapo_robosuite.controllers.step_clock import StepClock
 from guapo_robosuite.environments.cameras import WRIST_CAMERA
 from guapo_robosuite.environments.config import PegInHoleConfig
 from guapo_robosuite.environments.gl_backend import gl_context_class
@@ -37,6 +39,7 @@ class CameraViews:
 
     sim: Any
     config: PegInHoleConfig
+    step_clock: StepClock  # every frame's time goes to its ``render``
 
     def init_views(self, has_offscreen: bool) -> None:
         """No renderer yet; ``has_offscreen``: robosuite's ``has_offscreen_renderer`` (without it nothing renders)."""
@@ -73,19 +76,29 @@ class CameraViews:
         is rendered lean (``lean_wrist_render``), the others with the full scene."""
         renderer = self._renderer(camera_name, width, height)
         data = self.sim.data._data
-        return renderer.render(data), (renderer.render_depth(data) if depth else None)
+        start = time.perf_counter()
+        frame = renderer.render(data), (renderer.render_depth(data) if depth else None)
+        self.step_clock.render += time.perf_counter() - start
+        return frame
 
     def render_wrist(self) -> NDArray[np.uint8]:
         """The wrist camera frame, uint8 (size, size, 3), OpenCV orientation."""
         size = self.config.wrist_camera_size_px
         self._wrist_renderer = self._renderer(WRIST_CAMERA, size, size)
-        return self._wrist_renderer.render(self.sim.data._data)
+        return self._timed_frame(self._wrist_renderer)
 
     def render_global(self) -> NDArray[np.uint8]:
         """The workspace camera frame, uint8 (height, width, 3), rendered on request (perception at reset)."""
         c = self.config
         self._global_renderer = self._renderer(GLOBAL_CAMERA, c.global_camera_width_px, c.global_camera_height_px)
-        return self._global_renderer.render(self.sim.data._data)
+        return self._timed_frame(self._global_renderer)
+
+    def _timed_frame(self, renderer: CameraRenderer) -> NDArray[np.uint8]:
+        """``renderer``'s frame of the current state, its time added to ``step_clock.render``."""
+        start = time.perf_counter()
+        frame = renderer.render(self.sim.data._data)
+        self.step_clock.render += time.perf_counter() - start
+        return frame
 
     def global_camera_pose(self) -> tuple[FloatArray, FloatArray, float]:
         """(cam_xpos (3,), cam_xmat (3, 3), fovy_deg) of the workspace camera, MuJoCo convention."""

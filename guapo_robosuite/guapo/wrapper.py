@@ -16,6 +16,7 @@ SAC's critic bootstraps only where π_RL acts.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Mapping
 from typing import Any
 
@@ -215,7 +216,9 @@ class GuapoEnv(gym.Env[Any, NDArray[np.float32]]):
     def _make_obs(self, obs: Mapping[str, Any], tip: FloatArray) -> Any:
         if self.env.defer_wrist_render:  # render the frame now, for this observation only
             obs = {**obs, WRIST_IMAGE_KEY: self.env.render_wrist()}
+        start = time.perf_counter()
         local = self.controller.observation(self.encoder, obs, tip)
+        self.env.step_clock.encode += time.perf_counter() - start  # the β-VAE's encoding (and the concatenation)
         if not self.config.expose_estimate_obs:
             return local
         loc = self.controller.localization

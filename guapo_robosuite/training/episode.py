@@ -11,6 +11,7 @@ stored transition is followed by ``gradient_steps`` SAC updates once ``learning_
 
 from __future__ import annotations
 
+import time
 from typing import Any
 
 import numpy as np
@@ -74,8 +75,10 @@ def run_episode(
 
     Every env step is folded by :class:`DecisionTransitions` (a π_RL step and the π_MB stretch after it form one
     k-step transition, stored with its executed action and γᵏ); each stored transition is followed by
-    ``gradient_steps`` SAC updates once ``learning_starts`` env steps have been taken.
+    ``gradient_steps`` SAC updates once ``learning_starts`` env steps have been taken. The episode's wall time
+    (reset included), its steps and its updates' seconds go to the env's ``step_clock``.
     """
+    clock, started = genv.env.step_clock, time.perf_counter()
     folder = DecisionTransitions(float(model.gamma))
     eps = exploration_noise(config, seed)
     hold = config.sac.ent_coef_hold_until_success and not _has_success(buffer)
@@ -113,7 +116,9 @@ def run_episode(
                 [{REPLAY_ACTION_KEY: tr.action, DISCOUNT_KEY: tr.discount, "TimeLimit.truncated": tr.truncated}],
             )  # obs (1, obs_dim)
             if model.num_timesteps > model.learning_starts:
+                start = time.perf_counter()
                 model.train(gradient_steps=model.gradient_steps, batch_size=model.batch_size)
+                clock.update += time.perf_counter() - start
                 if hold:
                     _hold_ent_coef(model, config.sac.ent_coef_init)
             if hold and tr.terminated:  # the first success is in the buffer: α is learnt from now on
@@ -122,6 +127,8 @@ def run_episode(
                     model.ent_coef_optimizer.state.clear()
         if done:
             break
+    clock.wall += time.perf_counter() - started
+    clock.steps += steps
     return {
         "success": bool(terminated),
         "steps": steps,

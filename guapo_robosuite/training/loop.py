@@ -20,6 +20,10 @@ Output folder ``DIR``::
     checkpoints/...   the latest checkpoint (every iteration; the last one is the final state), see sac/checkpoint.py
     latest.json       pointer to it
 
+**Where the steps went.** The summary's ``step_breakdown`` (also in each checkpoint's state.json, so that a resumed
+run sums over all its calls) gives the seconds of render, control, physics, encode, update and other, summed over
+the run's episodes, and per step (:class:`~guapo_robosuite.controllers.step_clock.StepClock`).
+
 **Resume.** Checkpoints are taken at iteration boundaries (no episode in flight) and hold every state that the
 future depends on: networks, optimisers, log α, the replay buffer, step/update counters, localisation, and the RNG
 states of numpy (replay sampling), python, torch (SAC's action sampling) and the action space (warm-up actions).
@@ -170,8 +174,11 @@ def _run(
     iteration = episode = 0
     total_wall = 0.0
     fixed_pose: list[float] | None = None
+    clock = genv.env.step_clock
+    clock.restore(None)  # summed over the run's episodes: from zero, or from the checkpoint's sums
     if ckpt is not None:
         state = restore_sac(model, ckpt)
+        clock.restore(state.get("step_breakdown"))  # (a checkpoint of a version without it: this call's only)
         try:
             iteration, episode = int(state["iteration"]), int(state["episode"])
             rows = list(state["progress"])
@@ -229,6 +236,7 @@ def _run(
             "total_wall_time_s": total_wall,
             "localization": genv.localization.to_dict(),
             "box_pose": fixed_pose if config.box_placement == "fixed" else None,
+            "step_breakdown": clock.breakdown(),
         }
         write_progress(out, rows)
         save_checkpoint(out, f"iter_{it + 1:06d}", model, meta, state_out)
@@ -250,6 +258,7 @@ def _run(
         "final": rows[-1] if rows else None,
         "checkpoint": str(resolve_checkpoint(out)) if (out / LATEST).exists() else None,
         "goal_localized": genv.goal_localized,
+        "step_breakdown": clock.breakdown(),
     }
     hooks.on_training_end(model, summary)
     return summary

@@ -36,6 +36,8 @@ if TYPE_CHECKING:
 RECORDED_VAE_PATH = "vae.pt"
 """``vae_path`` as a learned job's record keeps it (the job's own copy, relative to its work folder)."""
 Artifacts = dict[str, bytes]
+#: A learned job's record key of its training's :meth:`~guapo_robosuite.controllers.step_clock.StepClock.breakdown`.
+STEP_BREAKDOWN_KEY = "step_breakdown"
 
 
 def _eval_env_kwargs(preset: StudyPreset, **extra: Any) -> dict[str, Any]:
@@ -140,7 +142,8 @@ def _job_learned(spec: JobSpec, work: Path) -> tuple[dict[str, Any], Artifacts]:
     moved = evaluate(method, trials=p.generalisation_trials, seed=spec.eval_seed, env_kwargs=_eval_env_kwargs(p),
                      progress=False, detector=spec.detector, checkpoint=str(run), setting="moved")
     wall = ("wall_time_s", "total_wall_time_s")
-    train_summary = {k: v for k, v in summary.items() if k not in ("out_dir", "checkpoint", "steps_per_s", "final")}
+    timing = ("out_dir", "checkpoint", "steps_per_s", "final", "step_breakdown")
+    train_summary = {k: v for k, v in summary.items() if k not in timing}
     train_summary["final"] = {k: v for k, v in (summary.get("final") or {}).items() if k not in wall}
     result = {
         "train": train_summary,
@@ -149,6 +152,7 @@ def _job_learned(spec: JobSpec, work: Path) -> tuple[dict[str, Any], Artifacts]:
                      for r in _read_progress(run / "progress.csv")],
         "evaluation": _sanitize_eval(fixed, rel),
         "moved": _sanitize_eval(moved, rel),
+        STEP_BREAKDOWN_KEY: summary["step_breakdown"],  # run_job moves it out of the result into the record
     }
     return result, _bundle(run, rel)
 
@@ -224,7 +228,8 @@ def run_job(spec: JobSpec) -> dict[str, Any]:
     """Run one job; never raises (an exception becomes ``status: "failed"`` with its traceback).
 
     Returns ``{"job_id", "spec", "status", "result", "artifacts": {DIR-relative path: bytes}, "wall_time_s",
-    "host", "pid", "started_at", "finished_at"[, "error", "traceback"]}``.
+    "host", "pid", "started_at", "finished_at"[, "error", "traceback"]}``, and for a learned job
+    ``"step_breakdown"``: where its training's steps went (:mod:`~guapo_robosuite.controllers.step_clock`).
     """
     t0 = time.perf_counter()
     record: dict[str, Any] = {"job_id": spec.job_id, "spec": spec.key(), "host": socket.gethostname(),
@@ -244,6 +249,8 @@ def run_job(spec: JobSpec) -> dict[str, Any]:
                 remove_stale_temp_files((work / rel).parent, glob.escape((work / rel).name))  # of a killed run
                 atomic_write_bytes(work / rel, data)
             result, artifacts = _RUNNERS[spec.kind](spec, work)
+        if STEP_BREAKDOWN_KEY in result:  # wall times: the record's, not the result's (the same on every engine)
+            record[STEP_BREAKDOWN_KEY] = result.pop(STEP_BREAKDOWN_KEY)
         record.update(status="ok", result=result, artifacts=artifacts)
     except Exception as exc:  # noqa: BLE001 - the study goes on; the record carries the traceback
         record.update(status="failed", result=None, artifacts={}, error=f"{type(exc).__name__}: {exc}",
@@ -253,4 +260,4 @@ def run_job(spec: JobSpec) -> dict[str, Any]:
     return record
 
 
-__all__ = ["RECORDED_VAE_PATH", "Artifacts", "learned_train_config", "now", "run_job"]
+__all__ = ["RECORDED_VAE_PATH", "STEP_BREAKDOWN_KEY", "Artifacts", "learned_train_config", "now", "run_job"]
