@@ -23,14 +23,14 @@ class LeanCartesianImpedance(LeanOSCPosition):
     controller config as :class:`LeanOSCPosition`, whose goal it shares; only the torque law differs.
 
     Args:
-        model, data, controller, actuator_ids, held_ori_world: as for :class:`LeanOSCPosition`.
+        model, data, controller, actuator_ids, held_ori_world, hold_dynamics: as for :class:`LeanOSCPosition`.
         impedance: the gains and limits (:class:`ImpedanceConfig`).
     """
 
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, controller: Any,
                  actuator_ids: NDArray[np.int_], held_ori_world: FloatArray | None = None,
-                 impedance: ImpedanceConfig | None = None):
-        super().__init__(model, data, controller, actuator_ids, held_ori_world)
+                 impedance: ImpedanceConfig | None = None, hold_dynamics: bool = False):
+        super().__init__(model, data, controller, actuator_ids, held_ori_world, hold_dynamics)
         self.impedance = ImpedanceConfig() if impedance is None else impedance
         self._law = ImpedanceLaw(self.impedance)
 
@@ -51,3 +51,12 @@ class LeanCartesianImpedance(LeanOSCPosition):
         f_null = self._spd_solve(lam_inv.copy(), jac @ u)  # Λ J u
         tau = jac[:3].T @ force + jac[3:].T @ torque + data.qfrc_bias + self._mu - jac.T @ f_null
         return np.clip(tau, self.ctrl_low, self.ctrl_high)  # type: ignore[no-any-return]
+
+    def task_maps(self, jac: FloatArray, lam_inv: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """(J_pᵀ, J_oᵀ): the impedance law's wrench acts through the Jacobian alone."""
+        return jac[:3].T.copy(), jac[3:].T.copy()
+
+    def wrench(self, pos_err: FloatArray, vel: FloatArray, ori_err: FloatArray,
+               ang_vel: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """(F, τ_ori) of the impedance law (:class:`ImpedanceLaw`)."""
+        return self._law.wrench(pos_err, vel, ori_err, ang_vel)  # type: ignore[no-any-return]

@@ -64,6 +64,9 @@ class LeanOSCPosition:
         held_ori_world: if given, the orientation goal stays this rotation matrix (3, 3) instead of
             being re-based on the current orientation at each policy step (see
             :attr:`PegInHoleConfig.hold_orientation`).
+        hold_dynamics: compute the arm's dynamics (J, the task maps, the nullspace map) once per policy step, at its
+            first substep, and only the errors, velocities and bias torques at every substep
+            (:meth:`hold`, :meth:`held_torques`; ``PegInHoleConfig.controller_dynamics='control_step'``).
     """
 
     def __init__(
@@ -73,6 +76,7 @@ class LeanOSCPosition:
         controller: Any,
         actuator_ids: NDArray[np.int_],
         held_ori_world: FloatArray | None = None,
+        hold_dynamics: bool = False,
     ):
         problems = []
         if getattr(controller, "use_ori", True):
@@ -129,6 +133,8 @@ class LeanOSCPosition:
         self.goal_ori_world = np.array(data.site_xmat[self.site_id]).reshape(3, 3)
         #: Where :meth:`control_step` adds its ``control`` and ``physics`` seconds (the env hands it its own).
         self.clock = StepClock()
+        self.hold_dynamics = bool(hold_dynamics)
+        self._held: tuple[FloatArray, FloatArray, FloatArray, FloatArray] | None = None
 
     def scale_action(self, action: FloatArray) -> FloatArray:
         """Clip to [input_min, input_max] and map linearly onto [output_min, output_max] (metres)."""
@@ -190,10 +196,48 @@ class LeanOSCPosition:
         """Write the clipped torques into ``data.ctrl``."""
         self.data.ctrl[self.actuator_ids] = self.compute_torques()
 
+    def task_maps(self, jac: FloatArray, lam_inv: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """(A_p, A_o), (n, 3) each: the joint torques of a unit task force and of a unit task moment, J_pᵀ Λ_p and
+        J_oᵀ Λ_o for OSC."""
+        return jac[:3].T @ np.linalg.inv(lam_inv[:3, :3]), jac[3:].T @ np.linalg.inv(lam_inv[3:, 3:])
+
+    def wrench(self, pos_err: FloatArray, vel: FloatArray, ori_err: FloatArray,
+               ang_vel: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """(F, τ_ori) of the errors and the site's velocities: OSC's kp_p e - kd_p ẋ and kp_o e_R - kd_o ω."""
+        return self.kp[:3] * pos_err - self.kd[:3] * vel, self.kp[3:] * ori_err - self.kd[3:] * ang_vel
+
+    def hold(self) -> None:
+        """Keep the dynamics of the current state (after ``mj_step1``) for the policy step: J (6, n), the task maps
+        (:meth:`task_maps`) and the nullspace map P = M − Jᵀ Λ J (n, n), so that Nᵀ M u = P u."""
+        model, data = self.model, self.data
+        jac = np.zeros((6, self._n))
+        mujoco.mj_jacSite(model, data, jac[:3], jac[3:], self.site_id)
+        mujoco.mj_solveM(model, data, self._minv_jt_rows, jac)
+        lam_inv = jac @ self._minv_jt_rows.T  # (6, 6) J M⁻¹ Jᵀ
+        mass = np.zeros((self._n, self._n))
+        mujoco.mj_fullM(model, mass, data.qM)
+        a_p, a_o = self.task_maps(jac, lam_inv)
+        self._held = (jac, a_p, a_o, mass - jac.T @ np.linalg.solve(lam_inv, jac))
+
+    def held_torques(self) -> FloatArray:
+        """The torques of the current errors, velocities and bias torques through the dynamics :meth:`hold` kept:
+        τ = A_p F + A_o τ_ori + b(q, q̇) + P u, clipped to the actuator range, (n,)."""
+        assert self._held is not None, "hold() first"
+        jac, a_p, a_o, null = self._held
+        data, qvel = self.data, self.data.qvel
+        twist = jac @ qvel
+        ref_ori = data.site_xmat[self.site_id].reshape(3, 3)
+        force, torque = self.wrench(self.goal_pos_world - data.site_xpos[self.site_id], twist[:3],
+                                    orientation_error(self.goal_ori_world, ref_ori), twist[3:])
+        u = self._kn * (self.initial_joint - data.qpos[: self._n]) - self._kvn * qvel
+        tau = a_p @ force + a_o @ torque + data.qfrc_bias + null @ u
+        return np.clip(tau, self.ctrl_low, self.ctrl_high)  # type: ignore[no-any-return]
+
     def control_step(self, action: FloatArray, n_substeps: int) -> None:
         """One policy step of ``n_substeps`` physics substeps, as robosuite's controller runs them: ``mj_step1``, the
         goal from ``action`` (:meth:`set_goal`), then at every substep the torques of its state (after ``mj_step1``)
-        and ``mj_step2``; the torques' time goes to ``clock.control``, the rest to ``clock.physics``."""
+        and ``mj_step2`` (with ``hold_dynamics``, the dynamics of the first substep for all of them); the torques' time
+        goes to ``clock.control``, the rest to ``clock.physics``."""
         model, data, clock = self.model, self.data, time.perf_counter
         start = clock()
         mujoco.mj_step1(model, data)
@@ -203,7 +247,12 @@ class LeanOSCPosition:
             if i > 0:
                 mujoco.mj_step1(model, data)
             t = clock()
-            self.apply()
+            if not self.hold_dynamics:
+                self.apply()
+            else:  # the dynamics of the policy step's first substep, the errors of this one
+                if i == 0:
+                    self.hold()
+                data.ctrl[self.actuator_ids] = self.held_torques()
             control += clock() - t
             mujoco.mj_step2(model, data)
         self.clock.control += control

@@ -84,7 +84,9 @@ def install_arm_controller(robot: Any, config: PegInHoleConfig) -> Any:
 
 def lean_controller(config: PegInHoleConfig, model: Any, data: Any, arm: Any, actuator_ids: NDArray[np.int_],
                     held_ori_world: FloatArray | None) -> LeanOSCPosition:
-    """The lean path's controller of ``config.controller`` for the arm controller ``arm``."""
+    """The lean path's controller of ``config.controller`` for the arm controller ``arm`` (its dynamics once per policy
+    step with ``config.controller_dynamics='control_step'``)."""
+    hold = config.controller_dynamics == "control_step"
     if config.controller == "impedance":
-        return LeanCartesianImpedance(model, data, arm, actuator_ids, held_ori_world, config.impedance)
-    return LeanOSCPosition(model, data, arm, actuator_ids, held_ori_world)
+        return LeanCartesianImpedance(model, data, arm, actuator_ids, held_ori_world, config.impedance, hold)
+    return LeanOSCPosition(model, data, arm, actuator_ids, held_ori_world, hold)

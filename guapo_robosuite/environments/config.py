@@ -21,6 +21,8 @@ RewardMode = Literal["sparse", "shaped"]
 BoxPlacement = Literal["random", "fixed"]
 SUHatSource = Literal["manual", "true", "simulated_perception"]
 ArmController = Literal["osc", "impedance"]
+ControllerDynamics = Literal["substep", "control_step"]
+WristViewGeoms = Literal["scene", "task"]
 REWARD_MODES: tuple[str, ...] = typing.get_args(RewardMode)
 BOX_PLACEMENTS: tuple[str, ...] = typing.get_args(BoxPlacement)
 S_U_HAT_SOURCES: tuple[str, ...] = typing.get_args(SUHatSource)
@@ -126,6 +128,12 @@ class PegInHoleConfig(Config):
     gains of ``impedance``. Both take the same 3-D Δx action."""
     impedance: ImpedanceConfig = ImpedanceConfig()
     """Gains and limits of ``controller='impedance'`` (:class:`ImpedanceConfig`); unused with ``'osc'``."""
+    controller_dynamics: ControllerDynamics = "substep"
+    """How often the lean controller (``lean_control``) recomputes the arm's dynamics (the Jacobian, the mass matrix,
+    the operational-space and nullspace matrices). ``'substep'``: at every 500 Hz physics substep, as robosuite does
+    (the same torques). ``'control_step'``: once per policy step, at its first substep, with the errors, velocities and
+    gravity and Coriolis torques still read at every substep: a named approximation, about 1 ms less per step
+    (``tests/test_physics.py`` bounds how far the tip drifts from robosuite's controller)."""
     attractor_xy_align_tol_m: float = setting(0.004, low=0.0, low_open=True)
     """The task's alignment tolerance for the model-based controller (π_MB of the scripted baselines and of SAC and
     Residual): it descends onto the opening once the peg tip is within this horizontal distance of its target, metres.
@@ -166,6 +174,12 @@ class PegInHoleConfig(Config):
     """Side of the square wrist image, pixels."""
     lean_wrist_render: bool = True
     """Wrist view without shadows, reflections, skybox and robot link meshes (it sees the peg, box and table)."""
+    wrist_view_geoms: WristViewGeoms = "scene"
+    """What the lean wrist view draws: ``'scene'``, every geom but the robot's links (the frames the shipped β-VAE
+    was trained on); ``'task'``, only the peg, the box, the table top and the floor, and no site (no robot mount, table
+    legs, arena walls or target markers): a named option that changes a few pixels of some frames (the mount's
+    pedestal is in about one frame in ten) for a frame several times cheaper (its 33k-face mesh is most of the cost).
+    Only with ``lean_wrist_render``."""
     wrist_camera_pos_hand_m: tuple[float, float, float] = (0.05, 0.0, 0.0)
     """Position of the wrist camera (robot0_eye_in_hand) in the hand frame (robot0_right_hand: origin at the flange,
     +z along the peg axis, the peg tip at z = peg_length_m), metres.

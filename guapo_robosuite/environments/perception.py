@@ -65,8 +65,11 @@ class EnvPerception:
             self.detector.reseed(seed + 1)
 
     def estimate(self, env: PegInHole, view: GlobalCameraView | None = None) -> PoseEstimate:
-        """Estimate the hole, Ŝ_u and their uncertainty from ``view`` (rendered now if not given)."""
-        view = env.global_view() if view is None else view
+        """Estimate the hole, Ŝ_u and their uncertainty from ``view`` (rendered now if not given; the simulated
+        detector reads no pixel, only the camera's intrinsics and pose, so for it the frame is not drawn: the same
+        estimate without the workspace camera's renderer and its 320×240 full-scene frame)."""
+        simulated = isinstance(self.detector, SimulatedDetector)
+        view = env.global_view(render=not simulated) if view is None else view
         if isinstance(self.detector, SimulatedDetector):
             self.detector.set_truth(env.T_world_box)
         return self.estimator.estimate(view, self.S_u_template, env.prior_region, self.rng)

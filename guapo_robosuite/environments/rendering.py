@@ -22,6 +22,8 @@ from guapo_robosuite.environments.gl_backend import renderer_with_backend
 
 #: MuJoCo geom group that holds the robot's visual meshes (robosuite puts all visuals in group 1).
 ROBOT_VISUAL_GROUP = 3
+#: MuJoCo geom group no renderer draws: where the task view's hidden geoms wait out a frame.
+HIDDEN_GROUP = 5
 
 
 class CameraRenderer:
@@ -33,9 +35,13 @@ class CameraRenderer:
         width, height: image size, pixels.
         lean: if True, no shadows, reflections, skybox or multisample anti-aliasing, and robot link
             meshes are hidden. (4× MSAA alone doubles the llvmpipe cost of a 64×64 frame.)
+        only_geoms: (lean only) if given, the only geoms drawn, and no site (the task view,
+            ``PegInHoleConfig.wrist_view_geoms='task'``): the other geoms of the drawn groups wait out each frame in
+            :data:`HIDDEN_GROUP` (geom groups do not enter the physics).
     """
 
-    def __init__(self, model: mujoco.MjModel, camera_name: str, width: int, height: int, lean: bool):
+    def __init__(self, model: mujoco.MjModel, camera_name: str, width: int, height: int, lean: bool,
+                 only_geoms: tuple[int, ...] | None = None):
         self.model = model
         self.camera_id = int(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera_name))
         if self.camera_id < 0:
@@ -61,10 +67,25 @@ class CameraRenderer:
             flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
             flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
             flags[mujoco.mjtRndFlag.mjRND_SKYBOX] = 0
+        self.hidden_geoms: NDArray[np.int64] | None = None
+        if lean and only_geoms is not None:
+            drawn = np.asarray(self.option.geomgroup, dtype=bool)[np.clip(model.geom_group, 0, len(self.option.geomgroup) - 1)]
+            drawn[np.asarray(only_geoms, dtype=np.int64)] = False
+            self.hidden_geoms = np.flatnonzero(drawn)
+            self.option.sitegroup[:] = 0
 
     def render(self, data: mujoco.MjData) -> NDArray[np.uint8]:
         """The current frame, uint8 (height, width, 3)."""
-        self.renderer.update_scene(data, camera=self.camera_id, scene_option=self.option)
+        hidden = self.hidden_geoms
+        if hidden is None:
+            self.renderer.update_scene(data, camera=self.camera_id, scene_option=self.option)
+        else:  # the scene is built without the hidden geoms; their groups are put back at once
+            groups = self.model.geom_group[hidden].copy()
+            self.model.geom_group[hidden] = HIDDEN_GROUP
+            try:
+                self.renderer.update_scene(data, camera=self.camera_id, scene_option=self.option)
+            finally:
+                self.model.geom_group[hidden] = groups
         return self.renderer.render()
 
     def render_depth(self, data: mujoco.MjData) -> NDArray[np.float32]:
@@ -87,22 +108,24 @@ class CameraRenderer:
 
 
 class RendererCache:
-    """One :class:`CameraRenderer` per (camera, width, height, lean) of the current model, made on first use.
+    """One :class:`CameraRenderer` per (camera, width, height, lean, only_geoms) of the current model, made on first
+    use.
 
     A new MuJoCo model (hard reset, ``reset_from_xml_string``) closes the renderers of the old one."""
 
     def __init__(self) -> None:
         self._model: mujoco.MjModel | None = None
-        self._renderers: dict[tuple[str, int, int, bool], CameraRenderer] = {}
+        self._renderers: dict[tuple[Any, ...], CameraRenderer] = {}
 
-    def get(self, model: mujoco.MjModel, camera_name: str, width: int, height: int, lean: bool) -> CameraRenderer:
+    def get(self, model: mujoco.MjModel, camera_name: str, width: int, height: int, lean: bool,
+            only_geoms: tuple[int, ...] | None = None) -> CameraRenderer:
         if model is not self._model:
             self.close()
             self._model = model
-        key = (camera_name, int(width), int(height), bool(lean))
+        key = (camera_name, int(width), int(height), bool(lean), only_geoms)
         renderer = self._renderers.get(key)
         if renderer is None:
-            renderer = self._renderers[key] = CameraRenderer(model, camera_name, int(width), int(height), lean=lean)
+            renderer = self._renderers[key] = CameraRenderer(model, camera_name, int(width), int(height), lean, only_geoms)
         return renderer
 
     def close(self) -> None:

@@ -106,3 +106,23 @@ def hide_robot_visuals_from_lean_views(mj_model: Any, body_ids: set[int]) -> Non
     for gid in range(mj_model.ngeom):
         if int(mj_model.geom_bodyid[gid]) in body_ids and int(mj_model.geom_group[gid]) == 1:
             mj_model.geom_group[gid] = ROBOT_VISUAL_GROUP
+
+
+#: The world body's geoms the wrist camera's task view (``wrist_view_geoms='task'``) draws besides the box and peg.
+TASK_VIEW_WORLD_GEOMS: tuple[str, ...] = ("table_visual", "floor")
+
+
+def task_view_geoms(mj_model: Any, body_ids: set[int]) -> tuple[int, ...]:
+    """The geoms of the task view: those of the bodies ``body_ids`` and of their descendants (the box and the peg),
+    and the table top and floor (:data:`TASK_VIEW_WORLD_GEOMS`); not the robot's mount, the table legs, the arena's
+    walls or robosuite's target markers."""
+    def under(body: int) -> bool:
+        while body > 0:
+            if body in body_ids:
+                return True
+            body = int(mj_model.body_parentid[body])
+        return False
+
+    names = {mj_model.geom(g).name for g in range(mj_model.ngeom)}
+    world = {mj_model.geom(n).id for n in TASK_VIEW_WORLD_GEOMS if n in names}
+    return tuple(g for g in range(mj_model.ngeom) if g in world or under(int(mj_model.geom_bodyid[g])))

@@ -20,7 +20,7 @@ from guapo_robosuite.environments.cameras import WRIST_CAMERA
 from guapo_robosuite.environments.config import PegInHoleConfig
 from guapo_robosuite.environments.gl_backend import gl_context_class
 from guapo_robosuite.environments.rendering import CameraRenderer, RendererCache
-from guapo_robosuite.environments.scene import GLOBAL_CAMERA
+from guapo_robosuite.environments.scene import GLOBAL_CAMERA, task_view_geoms
 from guapo_robosuite.errors import EnvStateError
 
 if TYPE_CHECKING:
@@ -40,6 +40,8 @@ class CameraViews:
     sim: Any
     config: PegInHoleConfig
     step_clock: StepClock  # every frame's time goes to its ``render``
+    box_body_id: int  # the task view draws these bodies' geoms (and their children's)
+    peg_body_id: int
 
     def init_views(self, has_offscreen: bool) -> None:
         """No renderer yet; ``has_offscreen``: robosuite's ``has_offscreen_renderer`` (without it nothing renders)."""
@@ -49,6 +51,7 @@ class CameraViews:
         self._renderers = RendererCache()
         self._wrist_renderer: CameraRenderer | None = None
         self._global_renderer: CameraRenderer | None = None
+        self._task_geoms: tuple[Any, tuple[int, ...]] | None = None  # (MuJoCo model, the task view's geoms)
 
     @property
     def has_offscreen(self) -> bool:
@@ -61,7 +64,13 @@ class CameraViews:
             raise EnvStateError("this PegInHole was made with has_offscreen_renderer=False, so it renders no camera "
                                 "frame: make it with has_offscreen_renderer=True (robosuite's default)")
         lean = camera_name == WRIST_CAMERA and self.config.lean_wrist_render
-        return self._renderers.get(self.sim.model._model, camera_name, width, height, lean)
+        model = self.sim.model._model
+        only = None
+        if lean and self.config.wrist_view_geoms == "task":  # computed once per MuJoCo model
+            if self._task_geoms is None or self._task_geoms[0] is not model:
+                self._task_geoms = (model, task_view_geoms(model, {self.box_body_id, self.peg_body_id}))
+            only = self._task_geoms[1]
+        return self._renderers.get(model, camera_name, width, height, lean, only)
 
     def close_renderers(self) -> None:
         """Free every renderer (their GL contexts); a later frame makes a new one."""
@@ -109,14 +118,17 @@ class CameraViews:
             float(self.sim.model.cam_fovy[cid]),
         )
 
-    def global_view(self) -> GlobalCameraView:
-        """The workspace camera frame with its intrinsics (from MuJoCo's fovy) and pose (OpenCV convention)."""
+    def global_view(self, render: bool = True) -> GlobalCameraView:
+        """The workspace camera frame with its intrinsics (from MuJoCo's fovy) and pose (OpenCV convention); with
+        ``render=False`` a black frame of the same size, nothing drawn (for a detector that reads no pixel)."""
         from guapo_robosuite.perception.camera import CameraIntrinsics, GlobalCameraView, mujoco_cam_to_opencv
 
         pos, xmat, fovy = self.global_camera_pose()
         c = self.config
-        intrinsics = CameraIntrinsics.from_fovy(fovy, c.global_camera_width_px, c.global_camera_height_px)
-        return GlobalCameraView(self.render_global(), intrinsics, mujoco_cam_to_opencv(pos, xmat))
+        width, height = c.global_camera_width_px, c.global_camera_height_px
+        intrinsics = CameraIntrinsics.from_fovy(fovy, width, height)
+        image = self.render_global() if render else np.zeros((height, width, 3), np.uint8)
+        return GlobalCameraView(image, intrinsics, mujoco_cam_to_opencv(pos, xmat))
 
     def box_cuboid(self) -> Cuboid:
         """The box's cuboid model for pose estimation: its real size, and the hole opening in the box frame."""
