@@ -4,7 +4,8 @@ Importing the package registers the ``PegInHole`` environment with robosuite, so
 ``robosuite.make("PegInHole", robots="Panda")`` works, and its gymnasium interface with gymnasium, so that
 ``gymnasium.make("guapo_robosuite/PegInHole-v0")`` works. Where no GL backend was chosen, it picks headless EGL
 rendering (PegInHole's cameras render with it even where robosuite or MuJoCo was imported first:
-:mod:`guapo_robosuite.environments.gl_backend`). It imports robosuite without its import-time warnings unless
+:mod:`guapo_robosuite.environments.gl_backend`), and Mesa's llvmpipe rasterising in the calling thread
+(``LP_NUM_THREADS=0``) where ``LP_NUM_THREADS`` is not set. It imports robosuite without its import-time warnings unless
 ``GUAPO_VERBOSE=1`` (:mod:`guapo_robosuite.verbosity`). It leaves robosuite's process-wide settings alone (``robosuite.macros.IMAGE_CONVENTION`` included):
 PegInHole renders its own images, top row first, whatever that setting says, and other robosuite envs in the
 process keep theirs.
@@ -23,6 +24,10 @@ import os
 os.environ.setdefault("MUJOCO_GL", "egl")
 if os.environ["MUJOCO_GL"] in ("egl", "osmesa"):
     os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
+# llvmpipe (Mesa's CPU GL) rasterises in one thread per core unless told: a 64×64 frame gains nothing from them, and
+# two study workers would run four raster threads beside their torch and MuJoCo threads on two cores. Draw in the
+# calling thread (the same frames, byte for byte), unless LP_NUM_THREADS is set.
+os.environ.setdefault("LP_NUM_THREADS", "0")
 
 from guapo_robosuite.verbosity import quiet_robosuite, set_verbose  # noqa: E402
 

@@ -86,6 +86,11 @@ def test_bench_env_runs_on_a_tiny_budget(guapo: Guapo, tmp_path: Path) -> None:
     assert result["ratio_vs_stock_lift"] == pytest.approx(
         result["peg_in_hole_steps_per_s"] / result["stock_lift_wrist_camera_steps_per_s"]
     )
+    assert result["fast_options"] == {"wrist_view_geoms": "task", "controller_dynamics": "control_step"}
+    assert result["fast_options_ratio_vs_stock_lift"] == pytest.approx(
+        result["peg_in_hole_fast_options_steps_per_s"] / result["stock_lift_wrist_camera_steps_per_s"]
+    )
+    assert "ratio, with the options" in proc.stdout and result["machine"]
 
 
 def test_collect_train_vae_train_and_evaluate_a_learned_method(guapo: Guapo, tmp_path: Path) -> None:

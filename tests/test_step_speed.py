@@ -4,6 +4,10 @@ dynamics once per policy step (``controller_dynamics``), with how far it drifts 
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+
 import mujoco
 import numpy as np
 import pytest
@@ -96,3 +100,14 @@ def test_dynamics_once_per_control_step_drifts_little_from_robosuites_controller
     assert np.max(held) > 1e-6  # it is an approximation: not the same torques
     with pytest.raises(ConfigError, match="controller_dynamics"):
         PegInHoleConfig(controller_dynamics="never")
+
+
+def test_the_package_has_llvmpipe_draw_in_the_calling_thread_unless_told() -> None:
+    """Two study workers would otherwise run a raster thread per core each, beside torch and MuJoCo."""
+    env = {k: v for k, v in os.environ.items() if k != "LP_NUM_THREADS"}
+    code = "import os, guapo_robosuite; print(os.environ['LP_NUM_THREADS'])"
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "0"
+    told = subprocess.run([sys.executable, "-c", code], env={**env, "LP_NUM_THREADS": "2"}, capture_output=True,
+                          text=True, check=True).stdout
+    assert told.strip() == "2"

@@ -1,7 +1,9 @@
 """Speed benchmarks. Each reports ratios against a baseline measured in the same run (the machine is shared).
 
 ``bench_env``: PegInHole steps/s with the 64×64 wrist camera on, against stock robosuite ``Lift``
-with a 64×64 ``robot0_eye_in_hand`` camera (robosuite's default controller path and renderer).
+with a 64×64 ``robot0_eye_in_hand`` camera (robosuite's default controller path and renderer). PegInHole is
+measured as configured by default and with the named speed options of :data:`FAST_OPTIONS` (the wrist camera's task
+view and the controller's dynamics once per policy step), each against the same stock Lift run.
 """
 
 from __future__ import annotations
@@ -14,6 +16,22 @@ from typing import Any
 import numpy as np
 
 from guapo_robosuite.errors import ConfigError
+
+#: The PegInHoleConfig options that trade exactness for speed (each documented on its field), as the benchmark's
+#: second PegInHole row sets them.
+FAST_OPTIONS: dict[str, Any] = {"wrist_view_geoms": "task", "controller_dynamics": "control_step"}
+
+
+def cpu_model() -> str:
+    """The CPU's model name (``/proc/cpuinfo``, as ``lscpu`` shows it), else the platform's processor or machine."""
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.lower().startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
 
 
 def _steps_per_second(step: Callable[[np.ndarray], bool], reset: Callable[[], None], steps: int, seed: int) -> float:
@@ -31,6 +49,11 @@ def _steps_per_second(step: Callable[[np.ndarray], bool], reset: Callable[[], No
     return steps / elapsed
 
 
+def _stepper(env: Any) -> Callable[[np.ndarray], bool]:
+    """One step of ``env`` with an action; whether the episode ended."""
+    return lambda a: bool(env.step(a)[2])
+
+
 def bench_env(steps: int = 300, seed: int = 0, include_stock_path: bool = True) -> dict[str, Any]:
     """Steps/s of PegInHole (wrist camera on) and of stock Lift with a 64×64 wrist camera, and their ratio."""
     if not isinstance(steps, int) or isinstance(steps, bool) or steps < 1:
@@ -39,12 +62,13 @@ def bench_env(steps: int = 300, seed: int = 0, include_stock_path: bool = True) 
 
     from guapo_robosuite.environments.make import make_peg_in_hole
 
-    results: dict[str, Any] = {"steps": steps, "seed": seed, "machine": platform.processor() or platform.machine()}
+    results: dict[str, Any] = {"steps": steps, "seed": seed, "machine": cpu_model(), "fast_options": FAST_OPTIONS}
 
-    env = make_peg_in_hole(seed=seed)
-    results["peg_in_hole_steps_per_s"] = _steps_per_second(lambda a: bool(env.step(a)[2]), env.reset, steps, seed)
-    env.close_renderers()
-    env.close()
+    for key, options in (("peg_in_hole_steps_per_s", {}), ("peg_in_hole_fast_options_steps_per_s", FAST_OPTIONS)):
+        env = make_peg_in_hole(seed=seed, **options)
+        results[key] = _steps_per_second(_stepper(env), env.reset, steps, seed)
+        env.close_renderers()
+        env.close()
 
     if include_stock_path:
         slow = make_peg_in_hole(seed=seed, lean_control=False, lean_wrist_render=False)
@@ -82,15 +106,21 @@ def bench_env(steps: int = 300, seed: int = 0, include_stock_path: bool = True) 
 
     results["stock_lift_wrist_camera_steps_per_s"] = _steps_per_second(lift_step, lift.reset, steps, seed)
     lift.close()
-    results["ratio_vs_stock_lift"] = results["peg_in_hole_steps_per_s"] / results["stock_lift_wrist_camera_steps_per_s"]
+    lift_rate = results["stock_lift_wrist_camera_steps_per_s"]
+    results["ratio_vs_stock_lift"] = results["peg_in_hole_steps_per_s"] / lift_rate
+    results["fast_options_ratio_vs_stock_lift"] = results["peg_in_hole_fast_options_steps_per_s"] / lift_rate
     return results
 
 
 def format_env_bench(results: dict[str, Any]) -> str:
     """Human-readable lines of :func:`bench_env` results."""
-    lines = [f"PegInHole, 64x64 wrist camera       : {results['peg_in_hole_steps_per_s']:8.1f} steps/s"]
+    lines = [f"CPU: {results['machine']}",
+             f"PegInHole, 64x64 wrist camera       : {results['peg_in_hole_steps_per_s']:8.1f} steps/s",
+             f"PegInHole, with {', '.join(f'{k}={v}' for k, v in results['fast_options'].items())}",
+             f"                                      {results['peg_in_hole_fast_options_steps_per_s']:8.1f} steps/s"]
     if "peg_in_hole_stock_paths_steps_per_s" in results:
         lines.append(f"PegInHole, robosuite control/render : {results['peg_in_hole_stock_paths_steps_per_s']:8.1f} steps/s")
     lines.append(f"stock Lift, 64x64 eye-in-hand camera: {results['stock_lift_wrist_camera_steps_per_s']:8.1f} steps/s")
     lines.append(f"ratio PegInHole / stock Lift        : {results['ratio_vs_stock_lift']:8.2f}x")
+    lines.append(f"ratio, with the options / stock Lift: {results['fast_options_ratio_vs_stock_lift']:8.2f}x")
     return "\n".join(lines)
