@@ -50,6 +50,7 @@ from guapo_robosuite.experiments.study.records import (
     store_record,
 )
 from guapo_robosuite.experiments.study.report import build_reports
+from guapo_robosuite.experiments.study.schedule import Estimator, eta_s, format_eta, longest_first
 from guapo_robosuite.geometry.validation import check_int
 from guapo_robosuite.io.lock import OutputLock
 from guapo_robosuite.io.provenance import git_commit
@@ -189,18 +190,30 @@ class _DriverRun:
                 "manifest": str(self.root / MANIFEST_FILE)}
 
     def run_all(self, engine: LocalEngine | RayEngine, bar: tqdm[Any], progress: bool) -> None:
-        """Submit every job whose needs are met, as the engine has room, until none is left or can start."""
+        """Submit every job whose needs are met, the longest first (:mod:`~.schedule`), as the engine has room,
+        until none is left or can start; with ``progress``, the ETA from the estimates at each change."""
+        from tqdm import tqdm
+
+        estimator = Estimator(self.records.values())  # this folder's earlier records, else the paper study's rates
+        started: dict[str, tuple[JobSpec, float]] = {}
         while self.todo or engine.pending():
             self.skip_blocked(bar, progress)
             ready = [s for s in self.todo if all(self.status.get(d) in ("ok", "resumed") for d in s.deps)]
+            ready = longest_first(ready, estimator)
             while ready and engine.pending() < engine.capacity:
                 spec = ready.pop(0)
                 self.todo.remove(spec)
                 scratch = str(self.root / SCRATCH_DIR / spec.job_id) if engine.name == "local" else None
                 engine.submit(dataclasses.replace(spec, inputs=inputs_for(self.root, spec), scratch_dir=scratch))
                 self.status[spec.job_id] = "running"
+                started[spec.job_id] = (spec, time.perf_counter())
             if not engine.pending():
                 break  # nothing runs and nothing can start (cannot happen with plan_jobs' dependencies)
+            if progress:
+                now_s = time.perf_counter()
+                running = {j: (sp, now_s - t) for j, (sp, t) in started.items() if self.status[j] == "running"}
+                eta = eta_s(self.todo, running, self.having("ok") + self.having("resumed"), engine.capacity, estimator)
+                tqdm.write(f"ETA {format_eta(eta)} ({len(self.todo)} jobs to start, {len(running)} running)")
             bar.set_postfix_str(f"running: {', '.join(self.having('running'))}")
             for spec, record in engine.wait():
                 self.finish(spec, record, engine.name, bar, progress)

@@ -68,7 +68,9 @@ def plan_jobs(preset: StudyPreset, seeds: int, detector: str, variants: Sequence
     (:data:`~guapo_robosuite.experiments.rows.VARIANTS`, job ids named after the variant), then their generalisation
     trials and the video; the end-to-end baselines' training and generalisation follow. GUAPO acts with RL only
     inside Ŝ_u, so its jobs take minutes where SAC and Residual take hours at the paper's budget; in this order an
-    interrupted study (``--report-only``) already reports the method, and its generalisation, on every seed.
+    interrupted study (``--report-only``) already reports the method, and its generalisation, on every seed. The
+    driver starts the ready jobs longest first (:mod:`~guapo_robosuite.experiments.study.schedule`); this order
+    breaks its ties.
     """
     jobs = [JobSpec("vae", "vae", preset, detector)]
     method_rows = ("guapo", *variants)
