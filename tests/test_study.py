@@ -433,8 +433,8 @@ def test_a_shipped_encoder_preset_copies_the_packages_vae_without_collecting() -
         assert record["status"] == "ok", record.get("traceback")
         data = default_vae_path(name).read_bytes()
         assert record["artifacts"] == {"runs/vae/vae.pt": data}
-        assert record["result"] == {"vae": {"source": "shipped", "file": name,
-                                            "sha256": hashlib.sha256(data).hexdigest()}}
+        assert record["result"] == {"vae": {"source": "shipped", "file": name, "sha256": hashlib.sha256(data).hexdigest(),
+                                            "task": "loose", "why": "vae_source='shipped'"}}
     assert default_vae_path("vae.pt").read_bytes() != default_vae_path("vae_quick.pt").read_bytes()
     assert PRESETS["tiny"].shipped_vae == "vae.pt" and PRESETS["quick"].shipped_vae == "vae_quick.pt"
     with pytest.raises(ConfigError, match="shipped_vae"):

@@ -37,10 +37,11 @@ def add_reproduce(sub: Any) -> None:
 
     rp = sub.add_parser("reproduce", help="the whole study: Table I, Fig. 4, generalisation, videos, manifest")
     rp.add_argument("--preset", choices=sorted(PRESETS), required=True, help="quick: <= 10 min on 2 cores; paper: the paper's budget")
-    rp.add_argument("--vae-source", choices=("train", "shipped"), default=None,
-                    help="the β-VAE: train it as the preset says, or use the encoder shipped with the package (for "
+    rp.add_argument("--vae-source", choices=("train", "shipped", "auto"), default=None,
+                    help="the β-VAE: train it as the preset says, use the encoder shipped with the package (for "
                          "a second study, e.g. --detector learned, that should not train the same encoder again; "
-                         "default: the preset's)")
+                         "refused on another task's images), or auto: the shipped one made by the preset's recipe on "
+                         "the study's task, else train (default: the preset's)")
     rp.add_argument("--seeds", type=positive_int, default=1, help="training seeds per learned method")
     rp.add_argument("--out", required=True, help="study folder (a rerun with the same folder resumes)")
     rp.add_argument("--detector", choices=DETECTORS, default="simulated",

@@ -46,11 +46,15 @@ def _eval_env_kwargs(preset: StudyPreset, **extra: Any) -> dict[str, Any]:
 
 def _job_vae(spec: JobSpec, work: Path) -> tuple[dict[str, Any], Artifacts]:
     from guapo_robosuite.demos.collection import collect
+    from guapo_robosuite.experiments.study.vae_reuse import choose_shipped, shipped_record
     from guapo_robosuite.vae import VAETrainingConfig, recon_png_path, train_vae
 
     p = spec.preset
-    if p.vae_source == "shipped":
-        return _shipped_vae(p.shipped_vae)
+    guapo = JobSpec("guapo-seed0", "learned", p, spec.detector, "guapo", 0, 0, 0)  # the task the learned jobs train on
+    shipped = choose_shipped(p, learned_train_config(guapo, RECORDED_VAE_PATH).task)
+    if shipped is not None:  # vae_source 'shipped', or 'auto' with the same recipe and images (vae_reuse.py)
+        result, data = shipped_record(*shipped)
+        return {"vae": result}, {f"{RUNS_DIR}/vae/vae.pt": data}
     demos = work / "demos.hdf5"
     collection = collect(p.vae_demo_episodes, demos, seed=VAE_COLLECTION_SEED, resume=demos.exists(),
                          progress=False, env_kwargs={"horizon": p.vae_demo_horizon})
@@ -67,16 +71,6 @@ def _job_vae(spec: JobSpec, work: Path) -> tuple[dict[str, Any], Artifacts]:
         arts[f"{RUNS_DIR}/vae/vae_recon.png"] = png.read_bytes()
     keep = {k: v for k, v in summary.items() if k in ("final", "split")}
     return {"collection": collection, "vae": keep}, arts
-
-
-def _shipped_vae(name: str) -> tuple[dict[str, Any], Artifacts]:
-    """The ``vae`` job of a preset with ``vae_source="shipped"``: the package's encoder ``name``, with its digest."""
-    import hashlib
-
-    from guapo_robosuite.models import default_vae_path
-
-    data = default_vae_path(name).read_bytes()
-    return {"vae": {"source": "shipped", "file": name, "sha256": hashlib.sha256(data).hexdigest()}}, {f"{RUNS_DIR}/vae/vae.pt": data}
 
 
 def _sanitize_eval(result: dict[str, Any], checkpoint: str) -> dict[str, Any]:

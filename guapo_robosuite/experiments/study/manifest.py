@@ -42,6 +42,17 @@ def _machine() -> dict[str, Any]:
             "processor": platform.processor(), "cpu_count": os.cpu_count(), "python": sys.version.split()[0]}
 
 
+def vae_entry(records: Mapping[str, dict[str, Any]]) -> dict[str, Any] | None:
+    """The manifest's ``vae``: which β-VAE the study used and why. A shipped one's record (``source`` "shipped",
+    file, digest, task, why: :mod:`~guapo_robosuite.experiments.study.vae_reuse`), ``{"source": "trained", "final":
+    its validation figures}``, or None before the ``vae`` job finished."""
+    rec = records.get("vae")
+    if not rec or rec.get("status") != "ok":
+        return None
+    vae: dict[str, Any] = (rec.get("result") or {}).get("vae") or {}
+    return vae if vae.get("source") == "shipped" else {"source": "trained", "final": vae.get("final")}
+
+
 def write_manifest(root: Path, p: StudyPreset, seeds: int, detector: str, engine_info: dict[str, Any],
               specs: list[JobSpec], records: Mapping[str, dict[str, Any]], status: Mapping[str, str],
               resumed: set[str], started: str, commit: str | None, wall: float, prior_runs: list[dict[str, Any]],
@@ -72,6 +83,7 @@ def write_manifest(root: Path, p: StudyPreset, seeds: int, detector: str, engine
                   "note": "training episode seeds: training_episode_seed(k, episode), a SeedSequence tagged apart "
                           "from the evaluation's episode_seed(EVAL_SEED_BASE + k, trial)"},
         "engine": engine_info,
+        "vae": vae_entry(records),
         "versions": _versions(),
         "git_commit": commit,
         "machine": _machine(),

@@ -48,10 +48,12 @@ class StudyPreset(Config):
     """Scripted demos collected for the β-VAE."""
     vae_demo_horizon: int = setting(300, low=1, high=100_000)
     """Steps per demo."""
-    vae_source: str = setting("train", choices=("train", "shipped"))
+    vae_source: str = setting("train", choices=("train", "shipped", "auto"))
     """Where the ``vae`` job's β-VAE comes from: ``train`` (collect ``vae_demo_episodes`` scripted demos and train it
-    with the ``vae_*`` fields below) or ``shipped`` (the package's encoder ``shipped_vae``:
-    :func:`guapo_robosuite.models.default_vae_path`; the ``vae_*`` fields are then unused)."""
+    with the ``vae_*`` fields below), ``shipped`` (the package's encoder ``shipped_vae``:
+    :func:`guapo_robosuite.models.default_vae_path`; the ``vae_*`` fields are then unused; refused where the study's
+    images are of another task) or ``auto`` (a shipped encoder made by this recipe, on the images of the study's task,
+    else ``train``: :mod:`~guapo_robosuite.experiments.study.vae_reuse`)."""
     shipped_vae: str = setting(VAE, choices=SHIPPED_VAES)
     """Which shipped β-VAE file ``vae_source="shipped"`` uses: ``vae.pt`` (the paper's budget, the default of
     ``guapo train``) or ``vae_quick.pt`` (100 demos, 5 epochs: the quick preset's, with which 6-iteration runs learn
