@@ -4,9 +4,10 @@ A training step of SAC or Residual cannot cost less than its parts run back to b
 one wrist frame (``render``), one encoding of it (``encode``), one policy step of the lean controller and MuJoCo
 (``control`` + ``physics``) and, after ``learning_starts``, one SAC update (``update``). :class:`FloorCallback`
 measures each of them bare on the run's own env, encoder and model, *after* the last episode (through the trainer's
-``on_training_end`` hook, so the run is the run without it): ``reps`` frames, encodings and env steps (with the wrist
-frame deferred, timed by the env's own :class:`~guapo_robosuite.controllers.step_clock.StepClock`) and ``reps``
-updates on the run's filled replay buffer. Their medians make the floor of the run:
+``on_training_end`` hook, so the run is the run without it): along ``reps`` env steps of random actions, each step's
+control and physics (the wrist frame deferred; timed by the env's own
+:class:`~guapo_robosuite.controllers.step_clock.StepClock`), then its wrist frame and that frame's encoding, each
+timed alone; and ``reps`` updates on the run's filled replay buffer. Their medians make the floor of the run:
 
     floor = steps × (render + encode + control + physics) + updates × update
 
@@ -61,29 +62,33 @@ class FloorCallback(TrainingCallback):
         self._update = model.train
 
     def on_training_end(self, model: Any, summary: dict[str, Any]) -> None:
-        render, update = self._render, self._update
+        render, update, encoder = self._render, self._update, self._encoder
         assert render is not None and update is not None
         env, reps = self._genv.env, self.reps
-        frame = render()
         joint_vel = np.zeros(7, dtype=np.float32)
-        out = {"render": _median_ms(render, reps), "encode": _median_ms(lambda: self._encoder(frame, joint_vel), reps)}
         env.reset()
-        env.defer_wrist_render, deferred = True, env.defer_wrist_render  # the frame is timed apart, above
+        env.defer_wrist_render, deferred = True, env.defer_wrist_render  # the frame is drawn and timed apart
         rng = np.random.default_rng(0)
-        control, physics = [], []
+        times: dict[str, list[float]] = {"render": [], "encode": [], "control": [], "physics": []}
+        encoder(render(), joint_vel)  # warm
         try:
-            for _ in range(reps):
+            for _ in range(reps):  # each part timed alone, on the states of a random-action rollout
                 if env.done:
                     env.reset()
                 clock = env.step_clock
                 c0, p0 = clock.control, clock.physics
                 env.step(rng.uniform(-1.0, 1.0, 3))
-                control.append(clock.control - c0)
-                physics.append(clock.physics - p0)
+                times["control"].append(clock.control - c0)
+                times["physics"].append(clock.physics - p0)
+                t = time.perf_counter()
+                frame = render()
+                times["render"].append(time.perf_counter() - t)
+                t = time.perf_counter()
+                encoder(frame, joint_vel)
+                times["encode"].append(time.perf_counter() - t)
         finally:
             env.defer_wrist_render = deferred
-        out["control"] = 1e3 * statistics.median(control)
-        out["physics"] = 1e3 * statistics.median(physics)
+        out = {k: 1e3 * statistics.median(v) for k, v in times.items()}
         if model.replay_buffer is not None and model.replay_buffer.size() > 0:  # (SB3 samples with replacement)
             out["update"] = _median_ms(lambda: update(gradient_steps=1, batch_size=model.batch_size), reps)
         self.floor_ms = out
