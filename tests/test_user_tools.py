@@ -327,7 +327,7 @@ def test_robosuite_camera_arguments_keep_their_meaning() -> None:
     try:
         obs = env.reset()
         assert [k for k in obs if k.endswith(("_image", "_depth"))] == [f"{WRIST_CAMERA}_image"]
-        assert list(env._renderers._renderers) == [(WRIST_CAMERA, 64, 64, True)]  # no other camera is rendered
+        assert list(env._renderers._renderers) == [(WRIST_CAMERA, 64, 64, True, None)]  # no other camera drawn
         context = env.sim._render_context_offscreen
         assert not context.made  # robosuite's own render context: made only when something renders through it
     finally:
