@@ -36,6 +36,8 @@ if TYPE_CHECKING:
 RECORDED_VAE_PATH = "vae.pt"
 """``vae_path`` as a learned job's record keeps it (the job's own copy, relative to its work folder)."""
 Artifacts = dict[str, bytes]
+#: A learned job's record key of its training's :meth:`~guapo_robosuite.controllers.step_clock.StepClock.breakdown`.
+STEP_BREAKDOWN_KEY = "step_breakdown"
 
 
 def _eval_env_kwargs(preset: StudyPreset, **extra: Any) -> dict[str, Any]:
@@ -44,11 +46,15 @@ def _eval_env_kwargs(preset: StudyPreset, **extra: Any) -> dict[str, Any]:
 
 def _job_vae(spec: JobSpec, work: Path) -> tuple[dict[str, Any], Artifacts]:
     from guapo_robosuite.demos.collection import collect
+    from guapo_robosuite.experiments.study.vae_reuse import choose_shipped, shipped_record
     from guapo_robosuite.vae import VAETrainingConfig, recon_png_path, train_vae
 
     p = spec.preset
-    if p.vae_source == "shipped":
-        return _shipped_vae(p.shipped_vae)
+    guapo = JobSpec("guapo-seed0", "learned", p, spec.detector, "guapo", 0, 0, 0)  # the task the learned jobs train on
+    shipped = choose_shipped(p, learned_train_config(guapo, RECORDED_VAE_PATH).task)
+    if shipped is not None:  # vae_source 'shipped', or 'auto' with the same recipe and images (vae_reuse.py)
+        result, data = shipped_record(*shipped)
+        return {"vae": result}, {f"{RUNS_DIR}/vae/vae.pt": data}
     demos = work / "demos.hdf5"
     collection = collect(p.vae_demo_episodes, demos, seed=VAE_COLLECTION_SEED, resume=demos.exists(),
                          progress=False, env_kwargs={"horizon": p.vae_demo_horizon})
@@ -65,16 +71,6 @@ def _job_vae(spec: JobSpec, work: Path) -> tuple[dict[str, Any], Artifacts]:
         arts[f"{RUNS_DIR}/vae/vae_recon.png"] = png.read_bytes()
     keep = {k: v for k, v in summary.items() if k in ("final", "split")}
     return {"collection": collection, "vae": keep}, arts
-
-
-def _shipped_vae(name: str) -> tuple[dict[str, Any], Artifacts]:
-    """The ``vae`` job of a preset with ``vae_source="shipped"``: the package's encoder ``name``, with its digest."""
-    import hashlib
-
-    from guapo_robosuite.models import default_vae_path
-
-    data = default_vae_path(name).read_bytes()
-    return {"vae": {"source": "shipped", "file": name, "sha256": hashlib.sha256(data).hexdigest()}}, {f"{RUNS_DIR}/vae/vae.pt": data}
 
 
 def _sanitize_eval(result: dict[str, Any], checkpoint: str) -> dict[str, Any]:
@@ -140,7 +136,8 @@ def _job_learned(spec: JobSpec, work: Path) -> tuple[dict[str, Any], Artifacts]:
     moved = evaluate(method, trials=p.generalisation_trials, seed=spec.eval_seed, env_kwargs=_eval_env_kwargs(p),
                      progress=False, detector=spec.detector, checkpoint=str(run), setting="moved")
     wall = ("wall_time_s", "total_wall_time_s")
-    train_summary = {k: v for k, v in summary.items() if k not in ("out_dir", "checkpoint", "steps_per_s", "final")}
+    timing = ("out_dir", "checkpoint", "steps_per_s", "final", "step_breakdown")
+    train_summary = {k: v for k, v in summary.items() if k not in timing}
     train_summary["final"] = {k: v for k, v in (summary.get("final") or {}).items() if k not in wall}
     result = {
         "train": train_summary,
@@ -149,6 +146,7 @@ def _job_learned(spec: JobSpec, work: Path) -> tuple[dict[str, Any], Artifacts]:
                      for r in _read_progress(run / "progress.csv")],
         "evaluation": _sanitize_eval(fixed, rel),
         "moved": _sanitize_eval(moved, rel),
+        STEP_BREAKDOWN_KEY: summary["step_breakdown"],  # run_job moves it out of the result into the record
     }
     return result, _bundle(run, rel)
 
@@ -224,7 +222,8 @@ def run_job(spec: JobSpec) -> dict[str, Any]:
     """Run one job; never raises (an exception becomes ``status: "failed"`` with its traceback).
 
     Returns ``{"job_id", "spec", "status", "result", "artifacts": {DIR-relative path: bytes}, "wall_time_s",
-    "host", "pid", "started_at", "finished_at"[, "error", "traceback"]}``.
+    "host", "pid", "started_at", "finished_at"[, "error", "traceback"]}``, and for a learned job
+    ``"step_breakdown"``: where its training's steps went (:mod:`~guapo_robosuite.controllers.step_clock`).
     """
     t0 = time.perf_counter()
     record: dict[str, Any] = {"job_id": spec.job_id, "spec": spec.key(), "host": socket.gethostname(),
@@ -244,6 +243,8 @@ def run_job(spec: JobSpec) -> dict[str, Any]:
                 remove_stale_temp_files((work / rel).parent, glob.escape((work / rel).name))  # of a killed run
                 atomic_write_bytes(work / rel, data)
             result, artifacts = _RUNNERS[spec.kind](spec, work)
+        if STEP_BREAKDOWN_KEY in result:  # wall times: the record's, not the result's (the same on every engine)
+            record[STEP_BREAKDOWN_KEY] = result.pop(STEP_BREAKDOWN_KEY)
         record.update(status="ok", result=result, artifacts=artifacts)
     except Exception as exc:  # noqa: BLE001 - the study goes on; the record carries the traceback
         record.update(status="failed", result=None, artifacts={}, error=f"{type(exc).__name__}: {exc}",
@@ -253,4 +254,4 @@ def run_job(spec: JobSpec) -> dict[str, Any]:
     return record
 
 
-__all__ = ["RECORDED_VAE_PATH", "Artifacts", "learned_train_config", "now", "run_job"]
+__all__ = ["RECORDED_VAE_PATH", "STEP_BREAKDOWN_KEY", "Artifacts", "learned_train_config", "now", "run_job"]
