@@ -18,3 +18,8 @@ JOINT_VEL_KEY = "robot0_joint_vel"
 EEF_POS_KEY = "robot0_eef_pos"
 #: The wrist camera's RGB image, (H, W, 3) uint8 (robosuite's ``robot0_eye_in_hand`` camera + ``_image``).
 WRIST_IMAGE_KEY = "robot0_eye_in_hand_image"
+#: The arm's joint count the β-VAE and π_RL observe (§IV-C: the Panda's 7 joint velocities).
+JOINT_VEL_DIM = 7
+#: The ``info`` key of ``GuapoEnv.step`` holding the action the replay buffer stores (the agent's parametrisation:
+#: executed / rl_action_scale, §III-C).
+REPLAY_ACTION_KEY = "replay_action"

@@ -359,7 +359,7 @@ def test_sigkilled_study_reruns_only_unfinished_jobs(tiny_study: tuple[Path, dic
     two that need it unfinished, no reports yet); ``guapo reproduce`` reruns them and is SIGKILLed (driver and pool
     workers) at a seeded-random point just after GUAPO's job is stored, with its two dependents in flight. The rerun
     after the kill runs only the unfinished jobs, rewrites no finished record and gives the study's own tables."""
-    from guapo_robosuite.experiments.evaluation import ALL_METHODS
+    from guapo_robosuite.methods import ALL_METHODS
 
     out, log = tiny_study_copy, tmp_path / "study.log"
     for job in KILLED_JOBS:

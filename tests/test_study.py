@@ -22,12 +22,13 @@ import numpy as np
 import pytest
 
 from guapo_robosuite.errors import ConfigError
-from guapo_robosuite.experiments.evaluation import ALL_METHODS, LEARNED_METHODS, episode_seed
+from guapo_robosuite.experiments.evaluation import episode_seed
 from guapo_robosuite.experiments.reporting import table_rows, write_table
 from guapo_robosuite.experiments.statistics import mean_ci
 from guapo_robosuite.experiments.study import PRESETS, StudyPreset, get_preset, plan_jobs, reproduce
 from guapo_robosuite.experiments.study.records import finished_records
 from guapo_robosuite.experiments.videos import PANEL_PX, frame_count
+from guapo_robosuite.methods import ALL_METHODS, LEARNED_METHODS
 from guapo_robosuite.training import training_episode_seed
 from tests.conftest import TINY_STUDY_SEEDS
 
@@ -245,8 +246,8 @@ def test_every_curve_has_its_own_colour() -> None:
     """Fig. 4 draws each row in its own colour: the paper's methods, every named variant, and rows it has no fixed
     colour for (a GUAPO variant once took GUAPO's blue from matplotlib's cycle)."""
     from guapo_robosuite.experiments.curves import line_colors
-    from guapo_robosuite.experiments.evaluation import LEARNED_METHODS
     from guapo_robosuite.experiments.rows import VARIANTS
+    from guapo_robosuite.methods import LEARNED_METHODS
 
     rows = [*LEARNED_METHODS, *VARIANTS, "my-variant", "another"]
     colors = line_colors(rows)

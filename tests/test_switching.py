@@ -18,6 +18,7 @@ from guapo_robosuite.errors import ActionError, ConfigError, EnvStateError
 from guapo_robosuite.geometry.regions import BoxRegion
 from guapo_robosuite.guapo.switch import HybridController, HybridEnvConfig, Localization, box_pose_of
 from guapo_robosuite.guapo.wrapper import GuapoEnv
+from guapo_robosuite.methods import method_spec
 from guapo_robosuite.vae import BetaVAE, FrozenEncoder
 
 torch.set_num_threads(1)
@@ -26,7 +27,7 @@ torch.set_num_threads(1)
 def make_genv(mode: str, **env_kw: object) -> GuapoEnv:
     torch.manual_seed(0)
     encoder = FrozenEncoder(BetaVAE())  # random weights: the switch does not depend on what the latent means
-    reward_mode = "sparse" if mode == "guapo" else "shaped"
+    reward_mode = method_spec(mode).reward_mode
     env = make_peg_in_hole(seed=0, box_placement="fixed", reward_mode=reward_mode, **env_kw)
     return GuapoEnv(env, encoder, EnvPerception(env, "simulated", seed=0), HybridEnvConfig(mode=mode))
 

@@ -104,7 +104,8 @@ def add_evaluate(sub: Any) -> None:
     """Add ``guapo evaluate`` to the subcommands ``sub``."""
     from guapo_robosuite.environments.perception import DETECTORS
     from guapo_robosuite.environments.robots import SUPPORTED_ROBOTS
-    from guapo_robosuite.experiments.evaluation import ALL_METHODS, DEFAULT_SCRIPTED_DETECTOR, LEARNED_METHODS, SETTINGS
+    from guapo_robosuite.experiments.evaluation import DEFAULT_SCRIPTED_DETECTOR, SETTINGS
+    from guapo_robosuite.methods import ALL_METHODS, LEARNED_METHODS
 
     ev = sub.add_parser("evaluate", help="evaluate a method on PegInHole and print Table I's metrics")
     ev.add_argument("--method", required=True, choices=ALL_METHODS, help="the method to evaluate")
@@ -161,7 +162,8 @@ def add_video(sub: Any) -> None:
     """Add ``guapo video`` to ``sub``."""
     from guapo_robosuite.environments.perception import DETECTORS
     from guapo_robosuite.environments.robots import SUPPORTED_ROBOTS
-    from guapo_robosuite.experiments.evaluation import ALL_METHODS, SETTINGS
+    from guapo_robosuite.experiments.evaluation import SETTINGS
+    from guapo_robosuite.methods import ALL_METHODS
 
     vi = sub.add_parser("video", help="a GIF of evaluation trials with the S_u_hat and controller (MB/RL) overlay")
     vi.add_argument("--checkpoint", help="a `guapo train` folder (default: none; then --method names a scripted one)")

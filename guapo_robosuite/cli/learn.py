@@ -164,7 +164,7 @@ def add_train_vae(sub: Any) -> None:
 
 def add_train(sub: Any) -> None:
     """Add ``guapo train`` to ``sub`` (its config flags are added when it is first parsed)."""
-    from guapo_robosuite.experiments.evaluation import LEARNED_METHODS
+    from guapo_robosuite.methods import LEARNED_METHODS
 
     # The run's settings: flags, defaults, choices and help from TrainConfig's field declarations
     # (guapo_robosuite.config.add_arguments), added when `train` is parsed or its help shown (importing the trainer

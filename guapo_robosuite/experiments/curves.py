@@ -15,10 +15,12 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 from guapo_robosuite.errors import ConfigError, DataFileError
-from guapo_robosuite.experiments.evaluation import LEARNED_METHODS
 from guapo_robosuite.experiments.reporting import DISPLAY_NAMES, metric_range, row_order
+from guapo_robosuite.experiments.rows import VARIANTS
 from guapo_robosuite.experiments.statistics import band
 from guapo_robosuite.io.atomic import atomic_write_bytes
+from guapo_robosuite.methods import LEARNED_METHODS
+from guapo_robosuite.methods import LINE_COLORS as REGISTRY_LINE_COLORS
 
 
 def _num(v: Any) -> float | None:
@@ -44,8 +46,7 @@ def drawn_band(b: Mapping[str, Sequence[float | None]], key: str, horizon: int |
 
 
 #: The line colour of each paper row and named variant; any other row takes the next of the other tab10 colours.
-LINE_COLORS = {"guapo": "tab:blue", "sac": "tab:orange", "residual": "tab:green", "guapo-paper-sac": "tab:purple",
-               "guapo-moving-box": "tab:red"}
+LINE_COLORS: dict[str, str] = {**REGISTRY_LINE_COLORS, **{name: v.line_color for name, v in VARIANTS.items()}}
 _PALETTE = ("tab:brown", "tab:pink", "tab:olive", "tab:cyan", "tab:gray")
 
 

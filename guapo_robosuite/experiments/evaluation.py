@@ -28,6 +28,7 @@ from guapo_robosuite.environments.peg_in_hole import PegInHole
 from guapo_robosuite.environments.perception import DETECTORS, EnvPerception
 from guapo_robosuite.environments.tasks import task_attractor_config, task_name_of
 from guapo_robosuite.errors import ConfigError
+from guapo_robosuite.methods import LEARNED_METHODS, REGISTRY, method_spec
 from guapo_robosuite.perception.estimate import PoseEstimate
 from guapo_robosuite.perception.metrics import trial_record
 from guapo_robosuite.seeding import episode_seed
@@ -81,19 +82,12 @@ def scripted_method(name: str, noise_std_m: float, perceive: bool) -> Callable[[
     return build
 
 
-#: Method name (as ``guapo evaluate --method`` takes it) → factory(env, detector name).
+#: Scripted method name (as ``guapo evaluate --method`` takes it) → factory(env, detector name), from the registry:
+#: DOPE-sized random actions where ``MethodSpec.random_actions``, perception where ``MethodSpec.perceives``.
 METHODS: dict[str, Callable[[PegInHole, str], Method]] = {
-    "mb-perfect": scripted_method("mb-perfect", 0.0, perceive=False),
-    "mb-rand-perfect": scripted_method("mb-rand-perfect", DOPE_NOISE_STD_M, perceive=False),
-    "mb-dope": scripted_method("mb-dope", 0.0, perceive=True),
-    "mb-rand-dope": scripted_method("mb-rand-dope", DOPE_NOISE_STD_M, perceive=True),
+    s.name: scripted_method(s.name, DOPE_NOISE_STD_M if s.random_actions else 0.0, perceive=s.perceives)
+    for s in REGISTRY if not s.learned
 }
-
-
-#: The trained methods (``guapo train``); they need ``checkpoint``.
-LEARNED_METHODS: tuple[str, ...] = ("guapo", "sac", "residual")
-#: Every name ``guapo evaluate --method`` takes, in Table I's order.
-ALL_METHODS: tuple[str, ...] = ("mb-perfect", "mb-dope", "mb-rand-perfect", "mb-rand-dope", "sac", "residual", "guapo")
 #: Evaluation settings of the learned methods: the training box pose, or a new pose every trial.
 SETTINGS: tuple[str, ...] = ("fixed", "moved")
 
@@ -117,11 +111,10 @@ def make_method(
     ``None`` means the detector the checkpoint was trained with for the learned methods, and
     :data:`DEFAULT_SCRIPTED_DETECTOR` for the scripted ones.
     """
-    if name not in ALL_METHODS:
-        raise ConfigError(f"unknown method {name!r}; choose one of {list(ALL_METHODS)}")
+    spec = method_spec(name)
     if detector is not None and detector not in DETECTORS:
         raise ConfigError(f"unknown detector {detector!r}; choose one of {list(DETECTORS)}")
-    if name in LEARNED_METHODS:
+    if spec.learned:
         if checkpoint is None:
             raise ConfigError(f"method {name!r} is trained: pass checkpoint (the `guapo train` output folder)")
         from guapo_robosuite.experiments.learned_methods import load_learned_method

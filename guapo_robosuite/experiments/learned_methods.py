@@ -38,14 +38,13 @@ from guapo_robosuite.environments.tasks import task_name_of
 from guapo_robosuite.errors import ConfigError, DataFileError
 from guapo_robosuite.experiments.evaluation import SETTINGS, Method
 from guapo_robosuite.guapo.switch import (
-    MODES,
     HybridController,
     HybridEnvConfig,
     LatentEncoder,
     Localization,
-    box_pose_of,
-    localization_from_estimate,
+    mode_spec,
     observation_dim,
+    start_episode,
 )
 from guapo_robosuite.io.provenance import file_sha256
 from guapo_robosuite.keys import PEG_TIP_KEY, WRIST_IMAGE_KEY
@@ -154,8 +153,7 @@ def load_learned_method(
         setting: ``"fixed"`` (training box pose, localisation carried over) or ``"moved"`` (see module docstring).
         encoder: override the run's β-VAE (default: the run's ``vae.pt``, checked against its SHA-256).
     """
-    if name not in MODES:
-        raise ConfigError(f"name must be one of {MODES}, got {name!r}")
+    spec = mode_spec(name)
     if detector is not None and detector not in DETECTORS:
         raise ConfigError(f"detector must be one of {DETECTORS}, got {detector!r}")
     if setting not in SETTINGS:
@@ -186,19 +184,16 @@ def load_learned_method(
                     episode_stats=policy.episode_stats)
 
     def setup(env: PegInHole, episode_seed: int) -> None:
-        loc = Localization()
+        belief = Localization()
         if setting == "fixed":
             assert box_pose is not None
             env.set_box_pose(np.array(box_pose[:3]), float(box_pose[3]))
-            if name == "guapo" and trained_loc.goal_localized:
-                loc = trained_loc
-        if not loc.goal_localized:
-            assert method.perception is not None
-            method.perception.reseed(episode_seed)
-            estimate = method.perception.estimate(env)
+            if spec.loop_closure:
+                belief = trained_loc  # kept while the box is at the training pose
+        assert method.perception is not None
+        loc, estimate = start_episode(env, belief, method.perception, perception_seed=episode_seed)
+        if estimate is not None:
             method.last_estimate = estimate
-            loc = localization_from_estimate(estimate, box_pose_of(env))
-        env.set_S_u_hat(loc.S_u_hat)
         policy.set_localization(loc)
 
     method.setup = setup

@@ -19,10 +19,12 @@ from typing import Any
 
 import numpy as np
 
-from guapo_robosuite.experiments.evaluation import ALL_METHODS, LEARNED_METHODS
 from guapo_robosuite.experiments.rows import VARIANTS
 from guapo_robosuite.experiments.statistics import mean_ci
 from guapo_robosuite.io.atomic import atomic_write_bytes, atomic_write_json
+from guapo_robosuite.methods import ALL_METHODS, LEARNED_METHODS
+from guapo_robosuite.methods import DISPLAY_NAMES as REGISTRY_DISPLAY_NAMES
+from guapo_robosuite.methods import PAPER_TABLE as REGISTRY_PAPER_TABLE
 
 #: The four metrics of Table I, as the evaluation JSON names them, with their row labels.
 METRICS: tuple[tuple[str, str], ...] = (
@@ -45,25 +47,12 @@ DIAGNOSTIC_METRICS: tuple[tuple[str, str], ...] = (
 RATE_METRICS = frozenset({"success_rate", "entered_S_u", "entered_S_u_hat", "S_u_hat_covers_S_u"})
 #: Decimals shown in Markdown for the non-rate metrics that need more than one.
 DECIMALS = {"hole_error_cm": 2, "final_tip_to_hole_cm": 2, "rl_lateral_action_abs": 2}
-#: Paper Table I (real robot, 30 trials; rates as fractions, None = "n/a").
-PAPER_TABLE: dict[str, dict[str, float | None]] = {
-    "mb-perfect": {"success_rate": 1.0, "avg_steps_to_success": 158.3, "entered_S_u": 1.0, "entered_S_u_hat": 1.0},
-    "mb-dope": {"success_rate": 0.0, "avg_steps_to_success": None, "entered_S_u": 0.0, "entered_S_u_hat": 1.0},
-    "mb-rand-perfect": {"success_rate": 0.8667, "avg_steps_to_success": 554.1, "entered_S_u": 1.0,
-                        "entered_S_u_hat": 1.0},
-    "mb-rand-dope": {"success_rate": 0.266, "avg_steps_to_success": 925.4, "entered_S_u": 0.70,
-                     "entered_S_u_hat": 0.933},
-    "sac": {"success_rate": 0.0, "avg_steps_to_success": None, "entered_S_u": 0.0, "entered_S_u_hat": 0.0},
-    "residual": {"success_rate": 0.0, "avg_steps_to_success": None, "entered_S_u": 0.0, "entered_S_u_hat": 1.0},
-    "guapo": {"success_rate": 0.93, "avg_steps_to_success": 469.6, "entered_S_u": 1.0, "entered_S_u_hat": 1.0},
-}
-DISPLAY_NAMES = {
-    "mb-perfect": "MB-Perfect", "mb-dope": "MB-DOPE", "mb-rand-perfect": "MB-Rand-Perfect",
-    "mb-rand-dope": "MB-Rand-DOPE", "sac": "SAC", "residual": "Residual", "guapo": "GUAPO",
-    **{name: v.display_name for name, v in VARIANTS.items()},
-}
-# a variant row shows the paper's numbers of its method
-PAPER_TABLE.update({name: PAPER_TABLE[v.method] for name, v in VARIANTS.items()})
+#: Paper Table I (real robot, 30 trials; rates as fractions, None = "n/a"): the registry's rows
+#: (:data:`~guapo_robosuite.methods.PAPER_TABLE`), and a variant row shows its method's.
+PAPER_TABLE: dict[str, Mapping[str, float | None]] = {
+    **REGISTRY_PAPER_TABLE, **{name: REGISTRY_PAPER_TABLE[v.method] for name, v in VARIANTS.items()}}
+#: Row → its label: the registry's display names, then the variants'.
+DISPLAY_NAMES: dict[str, str] = {**REGISTRY_DISPLAY_NAMES, **{name: v.display_name for name, v in VARIANTS.items()}}
 CI_NOTE_ONE_SEED = ("With one seed there is no spread to estimate: every interval is the degenerate [mean, mean]. "
                     "Run with --seeds 2 or more for Student-t 95% intervals.")
 

@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from guapo_robosuite.errors import ConfigError
-from guapo_robosuite.experiments.evaluation import LEARNED_METHODS
+from guapo_robosuite.methods import LEARNED_METHODS, PAPER_METHOD
 
 
 @dataclass(frozen=True)
@@ -36,6 +36,8 @@ class Variant:
     """The learned method (``guapo``, ``sac`` or ``residual``) it trains and evaluates."""
     display_name: str
     """Its label in the reports."""
+    line_color: str
+    """Its fixed line colour in Fig. 4 (a matplotlib name)."""
     train_changes: Mapping[str, Any] = field(default_factory=dict)
     """``TrainConfig`` field → value, applied with ``TrainConfig.replace`` over the study's schedule and the code's
     defaults (a field of a nested config by its flat name, ``TrainConfig.LEGACY_KEYS``, as study.json records it)."""
@@ -43,10 +45,10 @@ class Variant:
 
 VARIANTS: dict[str, Variant] = {
     "guapo-paper-sac": Variant(
-        "guapo", "GUAPO (paper's SAC noise)",
+        PAPER_METHOD, "GUAPO (paper's SAC noise)", "tab:purple",
         {"exploration_noise": "white", "ent_coef_hold_until_success": False},
     ),
-    "guapo-moving-box": Variant("guapo", "GUAPO (box moves every episode)", {"box_placement": "random"}),
+    "guapo-moving-box": Variant(PAPER_METHOD, "GUAPO (box moves every episode)", "tab:red", {"box_placement": "random"}),
 }
 
 

@@ -34,7 +34,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Literal, Protocol
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -43,19 +43,17 @@ from guapo_robosuite.config import Config, setting
 from guapo_robosuite.controllers.attractor import Attractor
 from guapo_robosuite.controllers.scripted import MBPolicy
 from guapo_robosuite.environments.peg_in_hole import PegInHole
+from guapo_robosuite.environments.perception import EnvPerception
 from guapo_robosuite.errors import ConfigError, EnvStateError
 from guapo_robosuite.geometry.regions import BoxRegion
-from guapo_robosuite.keys import JOINT_VEL_KEY, PEG_TIP_KEY, WRIST_IMAGE_KEY
+from guapo_robosuite.keys import JOINT_VEL_DIM, JOINT_VEL_KEY, PEG_TIP_KEY, WRIST_IMAGE_KEY
+from guapo_robosuite.methods import LEARNED_METHODS, TIP_TO_HOLE_OBS, LearnedName, MethodSpec, method_spec
 from guapo_robosuite.perception.estimate import PoseEstimate
 
 FloatArray = NDArray[np.float64]
-Mode = Literal["guapo", "sac", "residual"]
-MODES: tuple[str, ...] = ("guapo", "sac", "residual")
-
-#: Dimension of the joint-velocity part of the local observation.
-JOINT_VEL_DIM = 7
-#: Dimension of the baselines' extra observation p_tip − μ̂_hole, metres.
-RELATIVE_TIP_DIM = 3
+Mode = LearnedName
+#: The switch's modes: the learned methods of the registry (:data:`~guapo_robosuite.methods.LEARNED_METHODS`).
+MODES: tuple[str, ...] = LEARNED_METHODS
 
 
 class LatentEncoder(Protocol):
@@ -66,15 +64,17 @@ class LatentEncoder(Protocol):
     def __call__(self, image: ArrayLike, joint_vel: ArrayLike) -> NDArray[np.float32]: ...
 
 
-def _check_mode(mode: str) -> None:
+def mode_spec(mode: str) -> MethodSpec:
+    """The registry entry of the learned method ``mode``; :class:`ConfigError` names the modes otherwise."""
     if mode not in MODES:
         raise ConfigError(f"mode must be one of {MODES}, got {mode!r}")
+    return method_spec(mode)
 
 
 def observation_dim(mode: str, latent_dim: int) -> int:
-    """71 (= 64 + 7) for GUAPO, 74 for the baselines (+ p_tip − μ̂_hole) with the paper's 64-d latent."""
-    _check_mode(mode)
-    return latent_dim + JOINT_VEL_DIM + (0 if mode == "guapo" else RELATIVE_TIP_DIM)
+    """latent_dim + 7 joint velocities + the method's extra observations (``MethodSpec.extra_observation_dim``):
+    71 for GUAPO, 74 for the baselines (+ p_tip − μ̂_hole) with the paper's 64-d latent."""
+    return latent_dim + JOINT_VEL_DIM + mode_spec(mode).extra_observation_dim
 
 
 # ------------------------------------------------------------------------------------------------
@@ -159,6 +159,27 @@ def localization_from_success(env: PegInHole, box_pose: tuple[float, float, floa
     return Localization(region, hole, np.zeros(3), True, "success", box_pose)
 
 
+def start_episode(
+    env: PegInHole, belief: Localization, perception: EnvPerception, perception_seed: int | None = None
+) -> tuple[Localization, PoseEstimate | None]:
+    """Algorithm 1's start of an episode, after ``env.reset()``: forget ``belief`` if the box moved since it was
+    formed (its ``box_pose`` is not the env's), keep it if the goal is still localised, and otherwise run perception
+    (reseeded with ``perception_seed`` when given) for a new Ŝ_u. Sets ``env.S_u_hat`` and returns (the episode's
+    belief, perception's estimate or None when it did not run). Training (``GuapoEnv.reset``) and evaluation
+    (``experiments.learned_methods``) both start their episodes here."""
+    pose = box_pose_of(env)
+    if belief.box_pose is not None and belief.box_pose != pose:
+        belief = Localization()  # the box moved: forget (Algorithm 1 assumes a fixed goal)
+    estimate = None
+    if not belief.goal_localized:
+        if perception_seed is not None:
+            perception.reseed(perception_seed)
+        estimate = perception.estimate(env)
+        belief = localization_from_estimate(estimate, pose)
+    env.set_S_u_hat(belief.S_u_hat)
+    return belief, estimate
+
+
 # ------------------------------------------------------------------------------------------------
 # the switch's settings
 # ------------------------------------------------------------------------------------------------
@@ -206,6 +227,7 @@ class HybridController:
         if not isinstance(config, HybridEnvConfig):
             raise ConfigError(f"config must be a HybridEnvConfig, got {type(config).__name__}")
         self.mode = config.mode
+        self.spec = mode_spec(config.mode)
         self.rl_action_scale = config.rl_action_scale
         self.attractor = attractor if attractor is not None else Attractor()
         self._mb = MBPolicy(np.zeros(3), attractor=self.attractor, insertion_depth_m=config.residual_insertion_depth_m)
@@ -219,8 +241,8 @@ class HybridController:
         self._mb.set_target(loc.mu_hole_world)
 
     def rl_active(self, tip_world: FloatArray) -> bool:
-        """α(s) of eq. 2 for GUAPO; the agent acts everywhere in the baselines."""
-        if self.mode != "guapo":
+        """α(s) of eq. 2 for the switch (GUAPO); the agent acts everywhere in the other modes."""
+        if self.spec.acts != "switch":
             return True
         region = self.localization.S_u_hat
         if region is None:
@@ -231,9 +253,9 @@ class HybridController:
         """(executed action (3,), replay action (3,), α) for the agent's proposal ``agent_action`` (3,) in [-1, 1]."""
         a_rl = np.clip(np.asarray(agent_action, dtype=np.float64), -1.0, 1.0)
         k = self.rl_action_scale  # executed = k · a_rl; the replay action is executed / k, exactly (not clipped)
-        if self.mode == "sac":
+        if self.spec.acts == "everywhere":
             return k * a_rl, a_rl, True
-        if self.mode == "residual":
+        if self.spec.acts == "mb-plus-rl":
             a_mb = self._mb.predict({PEG_TIP_KEY: tip_world})
             executed = np.clip(a_mb + k * a_rl, -1.0, 1.0)
             return executed, (executed - a_mb) / k, True
@@ -245,10 +267,11 @@ class HybridController:
         return a_mb, a_mb / k, False
 
     def observation(self, encoder: LatentEncoder, obs: Mapping[str, Any], tip_world: FloatArray) -> NDArray[np.float32]:
-        """o^l = [μ_VAE (d), joint vel (7)] (+ p_tip − μ̂_hole (3) for the baselines), float32, encoded once."""
+        """o^l = [μ_VAE (d), joint vel (7)] (+ the mode's extra observations: p_tip − μ̂_hole (3) for the baselines),
+        float32, encoded once."""
         jv = np.asarray(obs[JOINT_VEL_KEY], dtype=np.float32)  # (7,)
         latent = encoder(obs[WRIST_IMAGE_KEY], jv)  # (d,)
         parts = [np.asarray(latent, dtype=np.float32), jv]
-        if self.mode != "guapo":
+        if TIP_TO_HOLE_OBS in self.spec.extra_observations:
             parts.append((tip_world - self.localization.mu_hole_world).astype(np.float32))  # (3,)
         return np.concatenate(parts)

@@ -30,22 +30,20 @@ from guapo_robosuite.environments.perception import EnvPerception
 from guapo_robosuite.errors import ActionError, ConfigError, EnvStateError
 from guapo_robosuite.geometry.validation import finite_vector
 from guapo_robosuite.guapo.switch import (
-    JOINT_VEL_DIM,
     FloatArray,
     HybridController,
     HybridEnvConfig,
     LatentEncoder,
     Localization,
     box_pose_of,
-    localization_from_estimate,
     localization_from_success,
+    mode_spec,
     observation_dim,
+    start_episode,
 )
-from guapo_robosuite.keys import WRIST_IMAGE_KEY
+from guapo_robosuite.keys import JOINT_VEL_DIM, REPLAY_ACTION_KEY, WRIST_IMAGE_KEY
 from guapo_robosuite.perception.estimate import PoseEstimate
 
-#: The info key holding the action the replay buffer stores (agent parametrisation, normalised [-1, 1]).
-REPLAY_ACTION_KEY = "replay_action"
 #: Dimension of the optional ``"estimate"`` observation: μ̂_hole (3), σ (3), Ŝ_u centre (3), Ŝ_u half-extents (3).
 ESTIMATE_DIM = 12
 
@@ -92,7 +90,7 @@ class GuapoEnv(gym.Env[Any, NDArray[np.float32]]):
             raise ConfigError(f"the β-VAE and π_RL observe {JOINT_VEL_DIM} joint velocities (§IV-C), and the "
                               f"{env.arm_spec.name} has {env.arm_spec.n_joints} joints: use a 7-joint arm (Panda, "
                               "Sawyer, IIWA, Kinova3) for the learned methods")
-        want = "sparse" if self.config.mode == "guapo" else "shaped"
+        want = mode_spec(self.config.mode).reward_mode  # §IV-E: sparse for GUAPO, shaped for the baselines
         if env.config.reward_mode != want:
             raise ConfigError(f"reward_mode must be {want!r} for mode {self.config.mode!r} (§IV-E), got {env.config.reward_mode!r}")
         self.env = env
@@ -139,19 +137,9 @@ class GuapoEnv(gym.Env[Any, NDArray[np.float32]]):
             if self.env.config.box_placement == "random":
                 self.env.reseed(seed)
         obs = self.env.reset()
-        pose = box_pose_of(self.env)
-        loc = self.controller.localization
-        if loc.box_pose is not None and loc.box_pose != pose:
-            loc = Localization()  # the box moved: forget (Algorithm 1 assumes a fixed goal)
-        perceived = False
-        self.last_estimate = None
-        if not loc.goal_localized:
-            estimate = self.perception.estimate(self.env)
-            self.last_estimate = estimate
-            loc = localization_from_estimate(estimate, pose)
-            perceived = True
+        loc, self.last_estimate = start_episode(self.env, self.controller.localization, self.perception)
+        perceived = self.last_estimate is not None
         self.controller.set_localization(loc)
-        self.env.set_S_u_hat(loc.S_u_hat)
         self._needs_reset = False
         self.episode_steps = 0
         self.rl_steps = 0
@@ -173,7 +161,7 @@ class GuapoEnv(gym.Env[Any, NDArray[np.float32]]):
         self.rl_steps += int(rl)
         success = bool(info["is_success"])
         loop_closed = False
-        if success and self.config.mode == "guapo" and self.config.loop_closure and not self.goal_localized:
+        if success and self.controller.spec.loop_closure and self.config.loop_closure and not self.goal_localized:
             self.controller.set_localization(localization_from_success(self.env, box_pose_of(self.env)))
             loop_closed = True
         terminated = success

@@ -15,6 +15,7 @@ from guapo_robosuite.environments.config import PegInHoleConfig
 from guapo_robosuite.environments.perception import EnvPerception
 from guapo_robosuite.environments.tasks import task_attractor_config, task_config
 from guapo_robosuite.guapo.wrapper import GuapoEnv
+from guapo_robosuite.methods import method_spec
 from guapo_robosuite.sac.replay import ExecutedActionReplayBuffer
 from guapo_robosuite.training.config import TrainConfig
 
@@ -25,7 +26,7 @@ def make_env(config: TrainConfig, encoder: Any, box_placement: str | None = None
 
     from guapo_robosuite.environments.make import make_peg_in_hole
 
-    reward_mode = "sparse" if config.method == "guapo" else "shaped"
+    reward_mode = method_spec(config.method).reward_mode
     env = make_peg_in_hole(
         task_config(config.task),
         seed=config.seed,
@@ -39,9 +40,10 @@ def make_env(config: TrainConfig, encoder: Any, box_placement: str | None = None
 
 
 def attractor_for(config: TrainConfig, env_config: PegInHoleConfig) -> Attractor:
-    """π_MB on the task ``env_config`` (its alignment tolerances, :func:`task_attractor_config`): GUAPO's gains
-    (``config.attractor``), or for the baselines the default ones, as MB-DOPE's."""
-    return Attractor(task_attractor_config(env_config, config.attractor if config.method == "guapo" else None))
+    """π_MB on the task ``env_config`` (its alignment tolerances, :func:`task_attractor_config`): the switch's gains
+    (``config.attractor``, GUAPO's) where the method switches (eq. 2), or the default ones, as MB-DOPE's."""
+    switches = method_spec(config.method).acts == "switch"
+    return Attractor(task_attractor_config(env_config, config.attractor if switches else None))
 
 
 def build_sac(config: TrainConfig, env: GuapoEnv) -> SAC:
@@ -68,7 +70,7 @@ def build_sac(config: TrainConfig, env: GuapoEnv) -> SAC:
         device="cpu",
         verbose=0,
     )
-    if config.method == "residual" and config.sac.residual_zero_init:
+    if method_spec(config.method).acts == "mb-plus-rl" and config.sac.residual_zero_init:
         mu = model.actor.mu  # the last layer of the actor's mean (nn.Linear)
         assert isinstance(mu, torch.nn.Linear)
         with torch.no_grad():

@@ -13,8 +13,8 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from guapo_robosuite.experiments.evaluation import ALL_METHODS, LEARNED_METHODS
 from guapo_robosuite.experiments.study.preset import StudyPreset
+from guapo_robosuite.methods import LEARNED_METHODS, PAPER_METHOD, SCRIPTED_METHODS
 
 #: Evaluation seed of seed index k: EVAL_SEED_BASE + k (training uses k itself).
 EVAL_SEED_BASE = 10_000
@@ -22,7 +22,6 @@ EVAL_SEED_BASE = 10_000
 GENERALISATION_SEED_BASE = 20_000
 #: Seed of the scripted demo collection for the β-VAE (shared by all seeds).
 VAE_COLLECTION_SEED = 30_000
-SCRIPTED_METHODS: tuple[str, ...] = tuple(m for m in ALL_METHODS if m not in LEARNED_METHODS)
 #: The study folder's subfolders and files (docs/file_formats.md).
 JOBS_DIR, RUNS_DIR, SCRATCH_DIR, VIDEOS_DIR = "jobs", "runs", "scratch", "videos"
 STUDY_FILE, MANIFEST_FILE = "study.json", "manifest.json"
@@ -71,8 +70,8 @@ def plan_jobs(preset: StudyPreset, seeds: int, detector: str, variants: Sequence
     interrupted study (``--report-only``) already reports the method, and its generalisation, on every seed.
     """
     jobs = [JobSpec("vae", "vae", preset, detector)]
-    method_rows = ("guapo", *variants)
-    baselines = tuple(m for m in LEARNED_METHODS if m != "guapo")
+    method_rows = (PAPER_METHOD, *variants)
+    baselines = tuple(m for m in LEARNED_METHODS if m != PAPER_METHOD)
 
     def training(rows: Sequence[str]) -> list[JobSpec]:
         return [JobSpec(learned_job_id(m, k), "learned", preset, detector, m, k, k, EVAL_SEED_BASE + k, ("vae",))
@@ -82,9 +81,9 @@ def plan_jobs(preset: StudyPreset, seeds: int, detector: str, variants: Sequence
         return [JobSpec(f"generalisation-{m}-seed{k}", "generalisation", preset, detector, m, k, k,
                         GENERALISATION_SEED_BASE + k, (learned_job_id(m, k),)) for k in range(seeds) for m in rows]
 
-    jobs += training(("guapo",)) + training(variants) + generalisation(method_rows)
-    jobs.append(JobSpec("video-guapo-seed0", "video", preset, detector, "guapo", 0, 0, EVAL_SEED_BASE,
-                        (learned_job_id("guapo", 0),)))
+    jobs += training((PAPER_METHOD,)) + training(variants) + generalisation(method_rows)
+    jobs.append(JobSpec(f"video-{PAPER_METHOD}-seed0", "video", preset, detector, PAPER_METHOD, 0, 0, EVAL_SEED_BASE,
+                        (learned_job_id(PAPER_METHOD, 0),)))
     jobs += training(baselines) + generalisation(baselines)
     for k in range(seeds):
         for m in SCRIPTED_METHODS:

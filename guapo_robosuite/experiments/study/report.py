@@ -10,10 +10,10 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from guapo_robosuite.experiments.evaluation import ALL_METHODS
 from guapo_robosuite.experiments.rows import VARIANTS, learned_rows
 from guapo_robosuite.experiments.study.plan import EVAL_SEED_BASE, GENERALISATION_SEED_BASE, learned_job_id
 from guapo_robosuite.experiments.study.preset import TRAIN_BOX_X_RANGE_M, TRAIN_BOX_Y_RANGE_M, StudyPreset
+from guapo_robosuite.methods import ALL_METHODS
 
 
 def curves_title(preset_name: str, seeds: int) -> str:
