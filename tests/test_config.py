@@ -70,3 +70,51 @@ def test_a_tuple_of_pairs_is_declared_checked_and_stored_as_nested_lists() -> No
     assert CollectionConfig().to_dict()["via_box_m"] == [[-0.1, 0.1], [-0.1, 0.1], [0.05, 0.15]]
     assert CollectionConfig.from_dict(json.loads(json.dumps(CollectionConfig().to_dict()))) == CollectionConfig()
     assert CollectionConfig(via_box_m=((0, 1), (0, 1), (0, 1))).via_box_m == ((0.0, 1.0),) * 3
+
+
+#: Field names that several configs declare for settings that differ in meaning (each run's own seed), so that the
+#: same literal default in two of them is no copy.
+DISTINCT_SETTINGS = {"seed": "the seed of each config's own run"}
+
+
+def literal_defaults(source: str, module: str) -> list[tuple[str, str, str]]:
+    """(field, class, default) for each field of a ``Config`` class in ``source`` whose default is written as a
+    literal (a number, string, bool or tuple of them, directly or as ``setting(literal, ...)``'s first argument)."""
+    import ast
+
+    def literal(node: ast.expr) -> bool:
+        return all(isinstance(n, ast.Constant | ast.Tuple | ast.UnaryOp | ast.USub | ast.Load) for n in ast.walk(node))
+
+    out = []
+    for cls in ast.walk(ast.parse(source)):
+        if not isinstance(cls, ast.ClassDef) or not any(ast.unparse(b).endswith("Config") for b in cls.bases):
+            continue
+        for st in cls.body:
+            if isinstance(st, ast.AnnAssign) and isinstance(st.target, ast.Name) and st.value is not None:
+                value: ast.expr | None = st.value
+                if isinstance(value, ast.Call) and ast.unparse(value.func) == "setting":
+                    value = value.args[0] if value.args else None
+                if value is not None and literal(value):
+                    out.append((st.target.id, f"{module}.{cls.name}", ast.unparse(value)))
+    return out
+
+
+def copied_defaults(declared: list[tuple[str, str, str]]) -> dict[str, list[str]]:
+    """Field → the configs that declare it with the same literal default (a copy), for names not in
+    :data:`DISTINCT_SETTINGS`."""
+    by_key: dict[tuple[str, str], list[str]] = {}
+    for name, cls, default in declared:
+        by_key.setdefault((name, default), []).append(cls)
+    return {name: classes for (name, _), classes in by_key.items() if len(classes) > 1 and name not in DISTINCT_SETTINGS}
+
+
+def test_no_two_configs_declare_the_same_setting_with_their_own_literal_default() -> None:
+    """A default is written once: a second config with the same setting takes it from the first
+    (``setting(OtherConfig.field, ...)``), so that the two cannot drift apart."""
+    root = Path(__file__).resolve().parents[1] / "guapo_robosuite"
+    declared = [d for p in sorted(root.rglob("*.py")) for d in literal_defaults(p.read_text(), p.stem)]
+    assert len({cls for _, cls, _ in declared}) >= 10  # the scan sees the package's configs
+    assert copied_defaults(declared) == {}
+    copy = "class A(Config):\n    horizon: int = setting(1000, low=1)\nclass B(Config):\n    horizon: int = 1000\n"
+    reference = "class C(Config):\n    horizon: int = setting(A.horizon, low=1)\n"
+    assert copied_defaults(literal_defaults(copy + reference, "m")) == {"horizon": ["m.A", "m.B"]}

@@ -50,7 +50,7 @@ class ExplorationConfig(Config):
 
     episodes: int = setting(24, low=1, high=1_000_000)
     """Episodes, each with a new box pose."""
-    horizon: int = setting(1000, low=1, high=1_000_000)
+    horizon: int = setting(PegInHoleConfig.horizon, low=1, high=1_000_000)
     """Steps per episode (20 Hz); an episode ends at success."""
     seed: int = setting(100, low=0, high=MAX_SEED)
     """Seed of the box poses and the random actions (a training-side seed)."""

@@ -102,6 +102,7 @@ def cmd_probe_latent(args: argparse.Namespace) -> int:
 
 def add_evaluate(sub: Any) -> None:
     """Add ``guapo evaluate`` to the subcommands ``sub``."""
+    from guapo_robosuite.environments.config import PegInHoleConfig
     from guapo_robosuite.environments.perception import DETECTORS
     from guapo_robosuite.environments.robots import SUPPORTED_ROBOTS
     from guapo_robosuite.experiments.evaluation import DEFAULT_SCRIPTED_DETECTOR, SETTINGS
@@ -111,7 +112,8 @@ def add_evaluate(sub: Any) -> None:
     ev.add_argument("--method", required=True, choices=ALL_METHODS, help="the method to evaluate")
     ev.add_argument("--trials", type=positive_int, default=30, help="number of trials")
     ev.add_argument("--seed", type=seed_int, default=0, help="evaluation seed")
-    ev.add_argument("--horizon", type=positive_int, default=1000, help="steps per trial (the paper's 1000)")
+    ev.add_argument("--horizon", type=positive_int, default=PegInHoleConfig.horizon,
+                    help=f"steps per trial (the paper's {PegInHoleConfig.horizon})")
     add_json_output(ev)
     ev.add_argument("--detector", choices=DETECTORS, default=None,
                     help="perception of the methods that perceive (default: a learned method's own, the one its "
@@ -129,6 +131,7 @@ def add_evaluate(sub: Any) -> None:
 def add_evaluate_perception(sub: Any) -> None:
     """Add ``guapo evaluate-perception`` to ``sub``."""
     from guapo_robosuite.environments.perception import DETECTORS
+    from guapo_robosuite.perception.estimate import EstimatorConfig
 
     ep = sub.add_parser("evaluate-perception", help="calibrate a detector: hole error, coverage of S_u, volume ratio")
     ep.add_argument("--detector", choices=DETECTORS, default="simulated", help="the detector to calibrate")
@@ -136,7 +139,8 @@ def add_evaluate_perception(sub: Any) -> None:
     ep.add_argument("--seed", type=seed_int, default=0, help="evaluation seed")
     ep.add_argument("--json", help="write the results as JSON to this path (default: none, print only)")
     ep.add_argument("--figure", help="write a Fig. 2a-like PNG of the first trial to this path (default: none)")
-    ep.add_argument("--covariance-scale", type=float, default=1.0, help="factor on the fitted keypoint covariances")
+    ep.add_argument("--covariance-scale", type=float, default=EstimatorConfig.covariance_scale,
+                    help="factor on the fitted keypoint covariances")
     ep.add_argument("--force", action="store_true", help="overwrite existing output files")
     add_progress_flag(ep)
     ep.set_defaults(func=cmd_evaluate_perception)

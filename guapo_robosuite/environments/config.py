@@ -1,8 +1,10 @@
 """Typed configuration of the PegInHole task.
 
 Every default here reproduces the paper's setting (§IV, §V of Lee, Florensa et al., ICRA 2020) as
-closely as simulation allows; this module is the one place where those defaults live. Each field's
-docstring gives its unit.
+closely as simulation allows. The workspace's defaults (box, placement ranges, S_u, workspace camera) are
+read from :data:`~guapo_robosuite.geometry.workspace.WORKSPACE` and π_MB's Δx scale from
+:class:`~guapo_robosuite.controllers.attractor.AttractorConfig`, where each is declared once; the others live here.
+Each field's docstring gives its unit.
 """
 
 from __future__ import annotations
@@ -14,8 +16,10 @@ from dataclasses import dataclass
 from typing import Any, ClassVar, Literal
 
 from guapo_robosuite.config import Config, field_specs, sequences_as_tuples, setting
+from guapo_robosuite.controllers.attractor import AttractorConfig
 from guapo_robosuite.controllers.impedance import ImpedanceConfig
 from guapo_robosuite.errors import ConfigError
+from guapo_robosuite.geometry.workspace import WORKSPACE
 
 RewardMode = Literal["sparse", "shaped"]
 BoxPlacement = Literal["random", "fixed"]
@@ -49,9 +53,9 @@ class PegInHoleConfig(Config):
     """Side of the square hole, metres. Clearance = hole_width_m - 2 * peg_radius_m (6 mm by default)."""
     hole_depth_m: float = setting(0.06, low=0.0, low_open=True, high="box_height_m", high_open=True)
     """Depth of the (blind) hole below the box's top face, metres."""
-    box_size_xy_m: float = setting(0.14, low=0.0, low_open=True)
+    box_size_xy_m: float = setting(WORKSPACE.box_size_xy_m, low=0.0, low_open=True)
     """Outer side of the square box, metres."""
-    box_height_m: float = setting(0.08, low=0.0, low_open=True)
+    box_height_m: float = setting(WORKSPACE.box_height_m, low=0.0, low_open=True)
     """Height of the box above the table, metres; must exceed hole_depth_m (the rest is the floor)."""
     goal_depth_m: float = setting(0.03, low=0.0, low_open=True, high="hole_depth_m")
     """S_g: the peg tip must be at least this far below the hole opening, metres."""
@@ -72,7 +76,7 @@ class PegInHoleConfig(Config):
     the top face and narrows to hole_width_m at chamfer_m below it; the bevel is real collision geometry (four
     45-degree box geoms along the rim edges), so a peg pressed down up to about chamfer_m beyond the clearance
     off the hole axis is pushed sideways into the hole. The box's outer cuboid (perception) is unchanged."""
-    S_u_half_extents_m: tuple[float, float, float] = setting((0.015, 0.015, 0.04), low=0.0, low_open=True)
+    S_u_half_extents_m: tuple[float, float, float] = setting(WORKSPACE.S_u_half_extents_m, low=0.0, low_open=True)
     """Half-size of the user-given uncertain region S_u, centred on the hole opening, metres (x, y, z).
 
     The paper gives only "a rectangle centred at the opening of the hole" (§IV-A). 3 × 3 × 8 cm holds every tip
@@ -86,11 +90,11 @@ class PegInHoleConfig(Config):
     # ----- box placement ------------------------------------------------------------------------
     box_placement: BoxPlacement = "random"
     """'random': a new box pose every episode; 'fixed': sampled once from the seed, kept across episodes."""
-    box_x_range_m: tuple[float, float] = (-0.05, 0.10)
+    box_x_range_m: tuple[float, float] = WORKSPACE.box_x_range_m
     """Range of the box centre's x on the table (table-centred world frame), metres."""
-    box_y_range_m: tuple[float, float] = (-0.20, -0.10)
+    box_y_range_m: tuple[float, float] = WORKSPACE.box_y_range_m
     """Range of the box centre's y, metres."""
-    box_yaw_range_rad: tuple[float, float] = (-math.pi / 8, math.pi / 8)
+    box_yaw_range_rad: tuple[float, float] = WORKSPACE.box_yaw_range_rad
     """Range of the box yaw about world z, radians."""
 
     # ----- robot, control and time --------------------------------------------------------------
@@ -108,7 +112,7 @@ class PegInHoleConfig(Config):
     """Episode length in policy steps (20 Hz); reaching it is reported as truncation, not termination."""
     control_freq_hz: float = setting(20.0, low=0.0, low_open=True)
     """Policy rate, Hz. The OSC controller runs at every physics substep (500 Hz)."""
-    action_scale_m: float = setting(0.05, low=0.0, low_open=True)
+    action_scale_m: float = setting(AttractorConfig.action_scale_m, low=0.0, low_open=True)
     """End-effector displacement commanded by an action of 1.0, metres per policy step (OSC output_max)."""
     hold_orientation: bool = True
     """Pin the OSC orientation goal to the hand's orientation at reset. robosuite's OSC_POSITION re-bases
@@ -198,15 +202,15 @@ class PegInHoleConfig(Config):
     }
     """A mount that sees the peg tip and the hole opening together at the hand-over poses (tip 0-3 cm above the
     opening, up to 3 cm off its axis); with the tip at goal depth the camera is still 1 cm above the box top."""
-    global_camera_width_px: int = setting(320, low=1, high=4096)
+    global_camera_width_px: int = setting(WORKSPACE.camera_width_px, low=1, high=4096)
     """Width of the workspace camera image rendered at reset for perception, pixels."""
-    global_camera_height_px: int = setting(240, low=1, high=4096)
+    global_camera_height_px: int = setting(WORKSPACE.camera_height_px, low=1, high=4096)
     """Height of the workspace camera image, pixels."""
-    global_camera_fovy_deg: float = setting(45.0, low=0.0, low_open=True, high=180.0, high_open=True)
+    global_camera_fovy_deg: float = setting(WORKSPACE.camera_fovy_deg, low=0.0, low_open=True, high=180.0, high_open=True)
     """Vertical field of view of the workspace camera, degrees."""
-    global_camera_pos_world: tuple[float, float, float] = (1.0, 0.0, 1.75)
+    global_camera_pos_world: tuple[float, float, float] = WORKSPACE.camera_pos_world
     """Position of the workspace camera in the world frame, metres."""
-    global_camera_target_world: tuple[float, float, float] = (0.0, -0.1, 0.8)
+    global_camera_target_world: tuple[float, float, float] = WORKSPACE.camera_target_world
     """Point the workspace camera looks at, world frame, metres."""
 
     # ----- observations -------------------------------------------------------------------------

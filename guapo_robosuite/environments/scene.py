@@ -25,13 +25,14 @@ from guapo_robosuite.environments.objects import HoleBoxObject, make_peg
 from guapo_robosuite.environments.rendering import ROBOT_VISUAL_GROUP, look_at_quat_wxyz, wrist_camera_quat_wxyz
 from guapo_robosuite.environments.robots import ArmSpec, adapt_robot_model
 from guapo_robosuite.errors import ConfigError
+from guapo_robosuite.geometry.workspace import WORKSPACE
 
 #: The workspace camera: the one perception sees the box through (§III-A, Algorithm 1's "Run perception").
 GLOBAL_CAMERA = "workspace"
 #: The table's full size (x, y, z), metres.
 TABLE_FULL_SIZE_M = (0.8, 0.8, 0.05)
 #: The table top's centre, world frame, metres: the box stands on it at z = TABLE_OFFSET_M[2].
-TABLE_OFFSET_M = (0.0, 0.0, 0.8)
+TABLE_OFFSET_M = (0.0, 0.0, WORKSPACE.table_top_z_m)
 
 
 class Scene(NamedTuple):

@@ -43,6 +43,7 @@ from guapo_robosuite.errors import ConfigError, EnvStateError
 from guapo_robosuite.geometry.frames import yaw_matrix
 from guapo_robosuite.geometry.regions import BoxRegion
 from guapo_robosuite.geometry.validation import check_int, describe, is_finite_reals
+from guapo_robosuite.geometry.workspace import WORKSPACE
 from guapo_robosuite.perception.camera import (
     CameraIntrinsics,
     GlobalCameraView,
@@ -264,33 +265,33 @@ def _blob(xs: FloatArray, ys: FloatArray, center: FloatArray, inv2s2: float) -> 
 
 @dataclass(frozen=True)
 class CalibrationScene:
-    """The synthetic geometry the environment uses, for :func:`calibrate` (world z up, metres)."""
+    """The synthetic geometry the environment uses, for :func:`calibrate` (world z up, metres); its defaults are the
+    workspace's (:data:`~guapo_robosuite.geometry.workspace.WORKSPACE`), which the env reads too."""
 
-    width: int = 320
+    width: int = WORKSPACE.camera_width_px
     """Image width, pixels."""
-    height: int = 240
+    height: int = WORKSPACE.camera_height_px
     """Image height, pixels."""
-    fovy_deg: float = 45.0
+    fovy_deg: float = WORKSPACE.camera_fovy_deg
     """MuJoCo vertical field of view, degrees."""
-    camera_pos_world: tuple[float, float, float] = (1.0, 0.0, 1.75)
+    camera_pos_world: tuple[float, float, float] = WORKSPACE.camera_pos_world
     """Camera position, world frame, metres."""
-    camera_target_world: tuple[float, float, float] = (0.0, -0.1, 0.8)
+    camera_target_world: tuple[float, float, float] = WORKSPACE.camera_target_world
     """Point the camera looks at, world frame, metres."""
-    box_size_m: tuple[float, float, float] = (0.14, 0.14, 0.08)
+    box_size_m: tuple[float, float, float] = (WORKSPACE.box_size_xy_m, WORKSPACE.box_size_xy_m, WORKSPACE.box_height_m)
     """Cuboid edge lengths, metres."""
-    hole_offset_box_m: tuple[float, float, float] = (0.0, 0.0, 0.04)
+    hole_offset_box_m: tuple[float, float, float] = (0.0, 0.0, WORKSPACE.box_height_m / 2)
     """Hole opening in the box frame (centre of the top face), metres."""
-    table_top_z_m: float = 0.8
+    table_top_z_m: float = WORKSPACE.table_top_z_m
     """Table-top height; the box rests on it (centroid at table_top_z + size_z / 2), metres."""
-    box_x_range_m: tuple[float, float] = (-0.05, 0.10)
+    box_x_range_m: tuple[float, float] = WORKSPACE.box_x_range_m
     """Range of the box centroid's world x, metres."""
-    box_y_range_m: tuple[float, float] = (-0.20, -0.10)
+    box_y_range_m: tuple[float, float] = WORKSPACE.box_y_range_m
     """Range of the box centroid's world y, metres."""
-    box_yaw_range_rad: tuple[float, float] = (-math.pi / 8, math.pi / 8)
+    box_yaw_range_rad: tuple[float, float] = WORKSPACE.box_yaw_range_rad
     """Range of the box yaw about world z, radians."""
-    S_u_half_extents_m: tuple[float, float, float] = (0.015, 0.015, 0.04)
-    """Half extents of the axis-aligned S_u centred at the hole opening, metres (default: the env's,
-    ``PegInHoleConfig.S_u_half_extents_m``, which tests/test_perception.py checks it equals)."""
+    S_u_half_extents_m: tuple[float, float, float] = WORKSPACE.S_u_half_extents_m
+    """Half extents of the axis-aligned S_u centred at the hole opening, metres."""
     cuboid: Cuboid = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:

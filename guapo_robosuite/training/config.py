@@ -23,11 +23,13 @@ from typing import Any, ClassVar, Literal
 
 from guapo_robosuite.config import MAX_SEED, Config, setting
 from guapo_robosuite.controllers.attractor import AttractorConfig
+from guapo_robosuite.environments.config import PegInHoleConfig
 from guapo_robosuite.environments.tasks import DEFAULT_TASK, TASK_NAMES
 from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.guapo.switch import HybridEnvConfig, Mode
 from guapo_robosuite.io.resume import check_identity
 from guapo_robosuite.perception.estimate import EstimatorConfig
+from guapo_robosuite.perception.learned import PerceptionTrainingConfig
 
 
 @dataclass(frozen=True)
@@ -110,7 +112,7 @@ class TrainConfig(Config):
     """Training iterations; a checkpoint is written after each (§IV-D: 60)."""
     episodes_per_iteration: int = setting(2, low=1, high=100_000)
     """Episodes per iteration (§IV-D: 2)."""
-    horizon: int = setting(1000, low=1, high=1_000_000)
+    horizon: int = setting(PegInHoleConfig.horizon, low=1, high=1_000_000)
     """Maximum steps per episode at 20 Hz; an episode also ends at success (§IV-D: 1000)."""
     seed: int = setting(0, low=0, high=MAX_SEED)
     """Training seed (networks, replay sampling, perception noise, box pose); at most 2**32 - 1, the seeds SB3's
@@ -118,7 +120,7 @@ class TrainConfig(Config):
     box_placement: Literal["fixed", "random"] = "fixed"
     """'fixed': one box pose for the whole run (the paper's set-up, where loop closure pays off); 'random': a new
     pose every episode (localisation is then forgotten at every reset)."""
-    torch_threads: int = setting(1, low=1, high=1024)
+    torch_threads: int = setting(PerceptionTrainingConfig.torch_threads, low=1, high=1024)
     """torch CPU threads (1 measured fastest for these small nets on a shared 2-core machine)."""
     switch: HybridEnvConfig = HybridEnvConfig(observe_mb_steps=False)
     """The switch of eq. 2 (:class:`HybridEnvConfig`: loop closure, π_RL's action range). Its ``mode`` is always

@@ -14,8 +14,9 @@ import torch
 from torch import Tensor
 
 from guapo_robosuite.errors import DataFileError
+from guapo_robosuite.keys import JOINT_VEL_DIM
 from guapo_robosuite.vae.config import VAETrainingConfig
-from guapo_robosuite.vae.model import IMAGE_CHANNELS, IMAGE_SIZE, JOINT_VEL_DIM
+from guapo_robosuite.vae.model import IMAGE_CHANNELS, IMAGE_SIZE
 
 
 @dataclass

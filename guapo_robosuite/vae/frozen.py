@@ -15,8 +15,9 @@ from numpy.typing import ArrayLike, NDArray
 from torch import Tensor, nn
 
 from guapo_robosuite.errors import ConfigError
+from guapo_robosuite.keys import JOINT_VEL_DIM
 from guapo_robosuite.vae.checkpoint import load_checkpoint
-from guapo_robosuite.vae.model import IMAGE_CHANNELS, IMAGE_SIZE, JOINT_VEL_DIM, BetaVAE, Encoder
+from guapo_robosuite.vae.model import IMAGE_CHANNELS, IMAGE_SIZE, BetaVAE, Encoder
 
 
 class FrozenEncoder:

@@ -28,11 +28,11 @@ import torch
 from torch import Tensor, nn
 from torch.nn import functional as F
 
+from guapo_robosuite.keys import JOINT_VEL_DIM
 from guapo_robosuite.vae.config import VAETrainingConfig
 
 IMAGE_SIZE = 64
 IMAGE_CHANNELS = 3
-JOINT_VEL_DIM = 7
 
 
 class Encoder(nn.Module):

@@ -28,6 +28,7 @@ from guapo_robosuite.io.atomic import atomic_write_bytes, remove_stale_temp_file
 from guapo_robosuite.io.lock import OutputLock
 from guapo_robosuite.io.provenance import file_sha256
 from guapo_robosuite.io.resume import check_identity, decide_start
+from guapo_robosuite.keys import JOINT_VEL_DIM
 from guapo_robosuite.vae.checkpoint import (
     CHECKPOINT,
     PARTIAL,
@@ -39,7 +40,7 @@ from guapo_robosuite.vae.checkpoint import (
 )
 from guapo_robosuite.vae.config import VAETrainingConfig
 from guapo_robosuite.vae.data import FrameSet, load_frames, to_input
-from guapo_robosuite.vae.model import IMAGE_CHANNELS, IMAGE_SIZE, JOINT_VEL_DIM, BetaVAE, beta_vae_terms
+from guapo_robosuite.vae.model import IMAGE_CHANNELS, IMAGE_SIZE, BetaVAE, beta_vae_terms
 
 #: Smallest joint-velocity std used for normalisation (a joint that never moves), rad/s.
 MIN_JOINT_VEL_STD = 1e-3

@@ -11,11 +11,13 @@ from dataclasses import MISSING, dataclass
 
 from guapo_robosuite.config import Config, setting
 from guapo_robosuite.errors import ConfigError
+from guapo_robosuite.geometry.workspace import WORKSPACE
 from guapo_robosuite.models import SHIPPED_VAES, VAE, VAE_QUICK
+from guapo_robosuite.training.config import SACConfig
 
-#: The PegInHole box placement ranges used for training (the env defaults), metres.
-TRAIN_BOX_X_RANGE_M = (-0.05, 0.10)
-TRAIN_BOX_Y_RANGE_M = (-0.20, -0.10)
+#: The PegInHole box placement ranges used for training (the workspace's, which the env reads), metres.
+TRAIN_BOX_X_RANGE_M = WORKSPACE.box_x_range_m
+TRAIN_BOX_Y_RANGE_M = WORKSPACE.box_y_range_m
 
 
 @dataclass(frozen=True)
@@ -68,9 +70,9 @@ class StudyPreset(Config):
     """GUAPO evaluation trials recorded as GIF (seed index 0)."""
     video_stride: int = setting(2, low=1, high=10_000)
     """Record every ``video_stride``-th step (and the last)."""
-    batch_size: int = setting(256, low=1, high=65_536)
+    batch_size: int = setting(SACConfig.batch_size, low=1, high=65_536)
     """SAC minibatch size."""
-    net_arch: tuple[int, ...] = setting((256, 256), low=1, high=65_536)
+    net_arch: tuple[int, ...] = setting(SACConfig.net_arch, low=1, high=65_536)
     """SAC actor and critic hidden layers (widths >= 1, at least one layer)."""
 
     def check(self) -> None:

@@ -46,6 +46,7 @@ from guapo_robosuite.environments.scene import GLOBAL_CAMERA, TABLE_FULL_SIZE_M
 from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.perception.camera import transform_points
 from guapo_robosuite.perception.cuboid import NUM_KEYPOINTS
+from guapo_robosuite.perception.learned import PerceptionTrainingConfig
 
 FloatArray = NDArray[np.float64]
 
@@ -69,9 +70,9 @@ HIDDEN_POS_WORLD = (0.0, 0.0, -5.0)
 class RandomizationConfig(Config):
     """Ranges of the per-image domain randomisation of :class:`PerceptionScene`."""
 
-    box_xy_widen_m: float = setting(0.03, low=0.0)
+    box_xy_widen_m: float = setting(PerceptionTrainingConfig.box_xy_widen_m, low=0.0)
     """The box centre is drawn from the task's x/y placement ranges widened by this on each side, metres."""
-    box_yaw_widen_rad: float = setting(0.1, low=0.0)
+    box_yaw_widen_rad: float = setting(PerceptionTrainingConfig.box_yaw_widen_rad, low=0.0)
     """The box yaw range is widened by this on each side, radians (keep the total well inside ±pi/4: the box is
     4-fold symmetric, so corner identities are only defined up to the yaw range)."""
     camera_jitter_pos_m: float = setting(0.004, low=0.0)
