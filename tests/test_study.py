@@ -21,12 +21,13 @@ import imageio.v3 as iio
 import numpy as np
 import pytest
 
+from guapo_robosuite.environments.tasks import DEFAULT_TASK, TASK_NAMES
 from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.experiments.evaluation import episode_seed
 from guapo_robosuite.experiments.reporting import table_rows, write_table
 from guapo_robosuite.experiments.statistics import mean_ci
 from guapo_robosuite.experiments.study import PRESETS, StudyPreset, get_preset, plan_jobs, reproduce
-from guapo_robosuite.experiments.study.records import finished_records
+from guapo_robosuite.experiments.study.records import UNRECORDED_TASK, finished_records
 from guapo_robosuite.experiments.videos import PANEL_PX, frame_count
 from guapo_robosuite.methods import ALL_METHODS, LEARNED_METHODS
 from guapo_robosuite.training import training_episode_seed
@@ -173,6 +174,33 @@ def test_a_folder_of_another_preset_is_refused(tiny_study_copy: Path) -> None:
     out = tiny_study_copy
     with pytest.raises(ConfigError, match="another preset"):
         reproduce("quick", 1, out, progress=False)
+
+
+def test_a_study_records_its_task_and_a_folder_of_another_task_is_refused(tiny_study_copy: Path) -> None:
+    """study.json and the manifest name the task; resuming with another one is refused naming both; a study.json
+    written before tiers existed (no task) is the loose tier's."""
+    out = tiny_study_copy
+    assert json.loads((out / "study.json").read_text())["task"] == DEFAULT_TASK
+    assert json.loads((out / "manifest.json").read_text())["task"] == DEFAULT_TASK
+    other = next(t for t in TASK_NAMES if t != DEFAULT_TASK)
+    with pytest.raises(ConfigError, match=f"task.*{DEFAULT_TASK!r}.*{other!r}|task.*{other!r}.*{DEFAULT_TASK!r}"):
+        reproduce("tiny", 1, out, progress=False, report_only=True, task=other)
+    study = json.loads((out / "study.json").read_text())
+    del study["task"]
+    (out / "study.json").write_text(json.dumps(study))
+    assert reproduce("tiny", 1, out, progress=False, report_only=True, task=UNRECORDED_TASK)["report_only"]
+    with pytest.raises(ConfigError, match="unknown task 'nope'"):
+        reproduce("tiny", 1, out, progress=False, report_only=True, task="nope")
+
+
+def test_every_job_of_a_study_runs_on_its_task() -> None:
+    """plan_jobs hands the task to every job, and a learned job trains on it."""
+    from guapo_robosuite.experiments.study.jobs import learned_train_config
+
+    specs = plan_jobs(PRESETS["tiny"], 1, "simulated", task="snug")
+    assert {s.task for s in specs} == {"snug"}
+    learned = next(s for s in specs if s.kind == "learned")
+    assert learned_train_config(learned, "vae.pt").task == "snug"
 
 
 @pytest.mark.parametrize(

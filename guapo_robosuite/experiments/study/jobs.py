@@ -26,7 +26,6 @@ from typing import TYPE_CHECKING, Any
 from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.experiments.rows import VARIANTS, base_method
 from guapo_robosuite.experiments.study.plan import RUNS_DIR, VAE_COLLECTION_SEED, VIDEOS_DIR, JobSpec, run_dir
-from guapo_robosuite.experiments.study.preset import StudyPreset
 from guapo_robosuite.io.atomic import atomic_write_bytes, remove_stale_temp_files
 from guapo_robosuite.io.provenance import git_commit
 
@@ -38,8 +37,8 @@ RECORDED_VAE_PATH = "vae.pt"
 Artifacts = dict[str, bytes]
 
 
-def _eval_env_kwargs(preset: StudyPreset, **extra: Any) -> dict[str, Any]:
-    return {"horizon": preset.horizon, **extra}
+def _eval_env_kwargs(spec: JobSpec, **extra: Any) -> dict[str, Any]:
+    return {"horizon": spec.preset.horizon, "task": spec.task, **extra}
 
 
 def _job_vae(spec: JobSpec, work: Path) -> tuple[dict[str, Any], Artifacts]:
@@ -51,7 +50,7 @@ def _job_vae(spec: JobSpec, work: Path) -> tuple[dict[str, Any], Artifacts]:
         return _shipped_vae(p.shipped_vae)
     demos = work / "demos.hdf5"
     collection = collect(p.vae_demo_episodes, demos, seed=VAE_COLLECTION_SEED, resume=demos.exists(),
-                         progress=False, env_kwargs={"horizon": p.vae_demo_horizon})
+                         progress=False, env_kwargs={"horizon": p.vae_demo_horizon, "task": spec.task})
     config = VAETrainingConfig.preset(p.vae_preset, epochs=p.vae_epochs, max_frames=p.vae_max_frames,
                                       batch_size=p.vae_batch_size, seed=0, num_threads=1)
     out = work / "vae.pt"
@@ -114,7 +113,7 @@ def learned_train_config(spec: JobSpec, vae_path: str) -> TrainConfig:
         method=base_method(spec.method),  # type: ignore[arg-type]
         vae_path=vae_path, detector=spec.detector,  # type: ignore[arg-type]
         iterations=p.iterations, episodes_per_iteration=p.episodes_per_iteration, horizon=p.horizon,
-        seed=spec.train_seed, box_placement="fixed",
+        seed=spec.train_seed, box_placement="fixed", task=spec.task,
         sac=SACConfig(learning_starts=p.learning_starts, batch_size=p.batch_size, buffer_size=p.buffer_size,
                       net_arch=p.net_arch),
     )
@@ -135,9 +134,9 @@ def _job_learned(spec: JobSpec, work: Path) -> tuple[dict[str, Any], Artifacts]:
     # a run trained on a moving box has no training pose: its Table I cell is measured on new poses (perception in
     # every trial), the harder setting, and the record says so (``evaluation.setting``)
     table_setting = "fixed" if config.box_placement == "fixed" else "moved"
-    fixed = evaluate(method, trials=p.eval_trials, seed=spec.eval_seed, env_kwargs=_eval_env_kwargs(p),
+    fixed = evaluate(method, trials=p.eval_trials, seed=spec.eval_seed, env_kwargs=_eval_env_kwargs(spec),
                      progress=False, detector=spec.detector, checkpoint=str(run), setting=table_setting)
-    moved = evaluate(method, trials=p.generalisation_trials, seed=spec.eval_seed, env_kwargs=_eval_env_kwargs(p),
+    moved = evaluate(method, trials=p.generalisation_trials, seed=spec.eval_seed, env_kwargs=_eval_env_kwargs(spec),
                      progress=False, detector=spec.detector, checkpoint=str(run), setting="moved")
     wall = ("wall_time_s", "total_wall_time_s")
     train_summary = {k: v for k, v in summary.items() if k not in ("out_dir", "checkpoint", "steps_per_s", "final")}
@@ -158,7 +157,7 @@ def _job_scripted(spec: JobSpec, work: Path) -> tuple[dict[str, Any], Artifacts]
 
     assert spec.method is not None and spec.eval_seed is not None
     p = spec.preset
-    result = evaluate(spec.method, trials=p.eval_trials, seed=spec.eval_seed, env_kwargs=_eval_env_kwargs(p),
+    result = evaluate(spec.method, trials=p.eval_trials, seed=spec.eval_seed, env_kwargs=_eval_env_kwargs(spec),
                       progress=False, detector=spec.detector)
     return {"evaluation": result}, {}
 
@@ -169,7 +168,7 @@ def _job_generalisation(spec: JobSpec, work: Path) -> tuple[dict[str, Any], Arti
     assert spec.method is not None and spec.eval_seed is not None
     p = spec.preset
     rel = run_dir(spec.method, spec.seed_index)
-    env_kwargs = _eval_env_kwargs(p, box_x_range_m=p.generalisation_box_x_range_m,
+    env_kwargs = _eval_env_kwargs(spec, box_x_range_m=p.generalisation_box_x_range_m,
                                   box_y_range_m=p.generalisation_box_y_range_m)
     result = evaluate(base_method(spec.method), trials=p.generalisation_trials, seed=spec.eval_seed,
                       env_kwargs=env_kwargs, progress=False, detector=spec.detector, checkpoint=str(work / rel), setting="moved")
@@ -184,7 +183,7 @@ def _job_video(spec: JobSpec, work: Path) -> tuple[dict[str, Any], Artifacts]:
     p = spec.preset
     rel = run_dir(spec.method, spec.seed_index)
     videos = record_videos(spec.method, str(work / rel), spec.eval_seed, p.video_episodes, p.horizon,
-                           stride=p.video_stride, detector=spec.detector, setting="fixed")
+                           stride=p.video_stride, detector=spec.detector, setting="fixed", env_kwargs={"task": spec.task})
     arts: Artifacts = {}
     summaries = []
     for v in videos:

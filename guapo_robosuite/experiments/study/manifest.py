@@ -66,6 +66,7 @@ def write_manifest(root: Path, p: StudyPreset, seeds: int, detector: str, engine
         "argv": sys.argv,
         "preset": p.to_dict(),
         "detector": detector,
+        "task": specs[0].task if specs else None,
         "variants": list(variants),
         "seeds": {"indices": ks, "training": ks, "evaluation": [EVAL_SEED_BASE + k for k in ks],
                   "generalisation": [GENERALISATION_SEED_BASE + k for k in ks], "vae_collection": VAE_COLLECTION_SEED,

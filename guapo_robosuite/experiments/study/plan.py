@@ -9,10 +9,12 @@ demo collection ``VAE_COLLECTION_SEED``. Training and evaluation seeds are there
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+from guapo_robosuite.environments.tasks import DEFAULT_TASK, task_tier
 from guapo_robosuite.experiments.study.preset import StudyPreset
 from guapo_robosuite.methods import LEARNED_METHODS, PAPER_METHOD, SCRIPTED_METHODS
 
@@ -45,6 +47,9 @@ class JobSpec:
     """Files the job needs, path relative to its work folder → bytes (filled by the driver at submission)."""
     scratch_dir: str | None = None
     """Persistent work folder (local engine: resumable); None: a temporary folder."""
+    task: str = DEFAULT_TASK
+    """The env's task tier (:mod:`~guapo_robosuite.environments.tasks`) every job trains and evaluates on. It is the
+    study's, recorded in ``study.json`` (a folder holds one task), so it is not part of :meth:`key`."""
 
     def key(self) -> dict[str, Any]:
         """What identifies the job's result (resume compares it): everything but inputs and scratch_dir."""
@@ -60,7 +65,8 @@ def learned_job_id(method: str, k: int) -> str:
     return f"{method}-seed{k}"
 
 
-def plan_jobs(preset: StudyPreset, seeds: int, detector: str, variants: Sequence[str] = ()) -> list[JobSpec]:
+def plan_jobs(preset: StudyPreset, seeds: int, detector: str, variants: Sequence[str] = (),
+              task: str = DEFAULT_TASK) -> list[JobSpec]:
     """Every job of the study, in scheduling priority order (the β-VAE, the method's rows, then the rest).
 
     The method's rows come first: GUAPO's training for every seed, then the ``variants``'
@@ -68,7 +74,9 @@ def plan_jobs(preset: StudyPreset, seeds: int, detector: str, variants: Sequence
     trials and the video; the end-to-end baselines' training and generalisation follow. GUAPO acts with RL only
     inside Ŝ_u, so its jobs take minutes where SAC and Residual take hours at the paper's budget; in this order an
     interrupted study (``--report-only``) already reports the method, and its generalisation, on every seed.
+    Every job runs on the task tier ``task``.
     """
+    task_tier(task)  # a known tier, or a ConfigError naming them
     jobs = [JobSpec("vae", "vae", preset, detector)]
     method_rows = (PAPER_METHOD, *variants)
     baselines = tuple(m for m in LEARNED_METHODS if m != PAPER_METHOD)
@@ -88,7 +96,7 @@ def plan_jobs(preset: StudyPreset, seeds: int, detector: str, variants: Sequence
     for k in range(seeds):
         for m in SCRIPTED_METHODS:
             jobs.append(JobSpec(f"{m}-seed{k}", "scripted", preset, detector, m, k, None, EVAL_SEED_BASE + k))
-    return jobs
+    return [dataclasses.replace(j, task=task) for j in jobs]
 
 
 def run_dir(method: str, k: int) -> str:

@@ -16,6 +16,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from guapo_robosuite.environments.tasks import DEFAULT_TASK
 from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.experiments.study.jobs import RECORDED_VAE_PATH, learned_train_config
 from guapo_robosuite.experiments.study.plan import JOBS_DIR, RUNS_DIR, SCRATCH_DIR, STUDY_FILE, JobSpec, run_dir
@@ -120,21 +121,29 @@ def store_record(out: Path, record: dict[str, Any], engine_name: str) -> dict[st
     return stored
 
 
-def check_study_file(out: Path, preset: StudyPreset, detector: str) -> None:
-    """The study's identity (preset and detector) must equal the one in ``study.json`` (:func:`check_identity`).
+#: The task of a study folder whose ``study.json`` names none: it was written before task tiers existed, on the task
+#: that is now the ``loose`` tier.
+UNRECORDED_TASK = "loose"
+
+
+def check_study_file(out: Path, preset: StudyPreset, detector: str, task: str = DEFAULT_TASK) -> None:
+    """The study's identity (preset, detector and task tier) must equal the one in ``study.json``
+    (:func:`check_identity`, which names both values of each difference); a ``study.json`` without a task is
+    :data:`UNRECORDED_TASK`'s.
 
     An unreadable ``study.json`` (a driver killed before the atomic writes existed) is written afresh.
     """
     path = out / STUDY_FILE
-    mine = {"preset": preset.to_dict(), "detector": detector}
+    mine = {"preset": preset.to_dict(), "detector": detector, "task": task}
     if path.is_file():
         try:
             saved = json.loads(path.read_text())
         except ValueError:
             saved = None
         if isinstance(saved, dict):
+            saved = {"task": UNRECORDED_TASK, **saved}
             check_identity({k: saved.get(k) for k in mine}, json.loads(json.dumps(mine)), out,
-                           what="preset or detector", remedy="use another --out")
+                           what="preset, detector or task", remedy="use another --out")
     atomic_write_json(path, mine)
 
 
@@ -149,5 +158,5 @@ def remove_stale_driver_temp_files(out: Path) -> list[Path]:
     return removed
 
 
-__all__ = ["check_study_file", "check_train_config", "finished_records", "inputs_for", "load_record",
+__all__ = ["UNRECORDED_TASK", "check_study_file", "check_train_config", "finished_records", "inputs_for", "load_record",
            "remove_stale_driver_temp_files", "store_record"]
