@@ -27,7 +27,7 @@ from guapo_robosuite.experiments.evaluation import episode_seed
 from guapo_robosuite.experiments.reporting import table_rows, write_table
 from guapo_robosuite.experiments.statistics import mean_ci
 from guapo_robosuite.experiments.study import PRESETS, StudyPreset, get_preset, plan_jobs, reproduce
-from guapo_robosuite.experiments.study.records import UNRECORDED_TASK, finished_records
+from guapo_robosuite.experiments.study.records import UNRECORDED_TASK, finished_records, study_task
 from guapo_robosuite.experiments.videos import PANEL_PX, frame_count
 from guapo_robosuite.methods import ALL_METHODS, LEARNED_METHODS
 from guapo_robosuite.training import training_episode_seed
@@ -185,9 +185,11 @@ def test_a_study_records_its_task_and_a_folder_of_another_task_is_refused(tiny_s
     other = next(t for t in TASK_NAMES if t != DEFAULT_TASK)
     with pytest.raises(ConfigError, match=f"task.*{DEFAULT_TASK!r}.*{other!r}|task.*{other!r}.*{DEFAULT_TASK!r}"):
         reproduce("tiny", 1, out, progress=False, report_only=True, task=other)
+    assert reproduce("tiny", 1, out, progress=False, report_only=True)["report_only"]  # no task: the folder's own
     study = json.loads((out / "study.json").read_text())
     del study["task"]
     (out / "study.json").write_text(json.dumps(study))
+    assert study_task(out) == UNRECORDED_TASK
     assert reproduce("tiny", 1, out, progress=False, report_only=True, task=UNRECORDED_TASK)["report_only"]
     with pytest.raises(ConfigError, match="unknown task 'nope'"):
         reproduce("tiny", 1, out, progress=False, report_only=True, task="nope")

@@ -9,7 +9,6 @@ from guapo_robosuite.cli.parsing import add_progress_flag, add_task_flag, positi
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
-    from guapo_robosuite.environments.tasks import DEFAULT_TASK
     from guapo_robosuite.experiments.study import get_preset, reproduce, summary_lines
 
     preset = get_preset(args.preset)
@@ -25,7 +24,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         progress=show_progress(args),
         report_only=args.report_only,
         variants=tuple(args.variant or ()),
-        task=args.task or DEFAULT_TASK,
+        task=args.task,
     )
     print("\n".join(summary_lines(result)))
     return 1 if result["failed"] else 0
@@ -50,7 +49,7 @@ def add_reproduce(sub: Any) -> None:
     rp.add_argument("--ray-address", default=None,
                     help="run the jobs on a Ray cluster (ADDR or auto; default: none, local processes)")
     rp.add_argument("--workers", type=positive_int, default=2, help="local worker processes")
-    add_task_flag(rp, "the default task; a folder keeps the task it was started with")
+    add_task_flag(rp, "the folder's own task; the default task for a new folder")
     add_progress_flag(rp)
     rp.add_argument("--report-only", action="store_true",
                     help="run nothing: rebuild the tables and curves from the job records finished so far "

@@ -36,7 +36,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from guapo_robosuite.environments.tasks import DEFAULT_TASK, task_tier
+from guapo_robosuite.environments.tasks import task_tier
 from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.experiments.rows import check_variants
 from guapo_robosuite.experiments.study.jobs import now, run_job
@@ -49,6 +49,7 @@ from guapo_robosuite.experiments.study.records import (
     inputs_for,
     remove_stale_driver_temp_files,
     store_record,
+    study_task,
 )
 from guapo_robosuite.experiments.study.report import build_reports
 from guapo_robosuite.geometry.validation import check_int
@@ -71,7 +72,7 @@ def reproduce(
     progress: bool = True,
     report_only: bool = False,
     variants: Sequence[str] = (),
-    task: str = DEFAULT_TASK,
+    task: str | None = None,
 ) -> dict[str, Any]:
     """Run (or resume) the study into ``out``; see the module docstring for the files and
     :mod:`guapo_robosuite.experiments.study` for the jobs.
@@ -94,7 +95,8 @@ def reproduce(
             evaluated for every seed. They may be added to a folder whose other jobs are finished: only the new
             rows' jobs run.
         task: the env's task tier (:mod:`~guapo_robosuite.environments.tasks`) of every job, recorded in
-            ``study.json`` and the manifest; a folder of another task is refused, naming both.
+            ``study.json`` and the manifest; a folder of another task is refused, naming both. None: the folder's
+            own task (:func:`~.records.study_task`), the default tier for a new folder.
 
     Returns ``{"out", "rows" (Table I rows), "jobs": {job id: status}, "failed", "skipped", "wall_time_s",
     "manifest"}``. Failed jobs do not raise: they are listed (tracebacks in manifest.json).
@@ -104,7 +106,7 @@ def reproduce(
     root = _study_folder(out, seeds, workers, detector, report_only)
     # one driver per folder, held for the run (report_only only reads, and may run beside a driver)
     with contextlib.nullcontext() if report_only else OutputLock(root, "study folder"):
-        task_tier(task)  # a known tier, or a ConfigError naming them
+        task = study_task(root) if task is None else task_tier(task).name  # a known tier, or a ConfigError
         check_study_file(root, p, detector, task)
         t0 = time.perf_counter()
         specs = plan_jobs(p, seeds, detector, variants, task)

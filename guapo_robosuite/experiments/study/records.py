@@ -126,6 +126,16 @@ def store_record(out: Path, record: dict[str, Any], engine_name: str) -> dict[st
 UNRECORDED_TASK = "loose"
 
 
+def study_task(out: Path) -> str:
+    """The task tier of the study in ``out``: its ``study.json``'s (:data:`UNRECORDED_TASK` where it names none), or
+    :data:`~guapo_robosuite.environments.tasks.DEFAULT_TASK` for a folder without a readable ``study.json``."""
+    try:
+        saved = json.loads((out / STUDY_FILE).read_text())
+    except (OSError, ValueError):
+        return DEFAULT_TASK
+    return str(saved.get("task", UNRECORDED_TASK)) if isinstance(saved, dict) else DEFAULT_TASK
+
+
 def check_study_file(out: Path, preset: StudyPreset, detector: str, task: str = DEFAULT_TASK) -> None:
     """The study's identity (preset, detector and task tier) must equal the one in ``study.json``
     (:func:`check_identity`, which names both values of each difference); a ``study.json`` without a task is
@@ -158,5 +168,5 @@ def remove_stale_driver_temp_files(out: Path) -> list[Path]:
     return removed
 
 
-__all__ = ["UNRECORDED_TASK", "check_study_file", "check_train_config", "finished_records", "inputs_for", "load_record",
+__all__ = ["UNRECORDED_TASK", "check_study_file", "study_task", "check_train_config", "finished_records", "inputs_for", "load_record",
            "remove_stale_driver_temp_files", "store_record"]
