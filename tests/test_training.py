@@ -200,3 +200,22 @@ def test_without_a_vae_path_the_run_uses_the_encoder_shipped_with_the_package(tm
     out = tmp_path / "run"
     train(small("", method="sac", iterations=1, horizon=20, learning_starts=10), out, progress=False)
     assert (out / "vae.pt").read_bytes() == default_vae_path().read_bytes()
+
+
+def test_a_run_trains_on_its_robot_and_records_it(vae_file: str, tmp_path: Path) -> None:
+    """TrainConfig.robot picks the arm (a 7-joint one; a 6-joint arm is refused naming the choices), the checkpoint
+    records it, and its evaluation on another arm is refused naming both."""
+    with pytest.raises(ConfigError, match="robot.*Panda.*Sawyer"):
+        small(vae_file, robot="UR5e")
+    out = tmp_path / "sawyer"
+    train(small(vae_file, iterations=1, horizon=5, robot="Sawyer"), out, progress=False)
+    meta = json.loads((resolve_checkpoint(out) / "meta.json").read_text())
+    assert meta["config"]["robot"] == "Sawyer" and meta["env"]["robots"] == "Sawyer"
+    env = make_peg_in_hole(seed=0, horizon=5)  # the Panda
+    try:
+        with pytest.raises(ConfigError, match="Sawyer.*Panda|Panda.*Sawyer"):
+            load_learned_method("guapo", out, env, "simulated")
+    finally:
+        env.close_renderers()
+        env.close()
+    assert TrainConfig.from_dict({k: v for k, v in small(vae_file).to_dict().items() if k != "robot"}).robot == "Panda"

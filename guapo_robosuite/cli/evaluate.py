@@ -103,6 +103,7 @@ def cmd_probe_latent(args: argparse.Namespace) -> int:
 def add_evaluate(sub: Any) -> None:
     """Add ``guapo evaluate`` to the subcommands ``sub``."""
     from guapo_robosuite.environments.config import PegInHoleConfig
+    from guapo_robosuite.environments.make import DEFAULT_ROBOT
     from guapo_robosuite.environments.perception import DETECTORS
     from guapo_robosuite.environments.robots import SUPPORTED_ROBOTS
     from guapo_robosuite.experiments.evaluation import DEFAULT_SCRIPTED_DETECTOR, SETTINGS
@@ -121,7 +122,7 @@ def add_evaluate(sub: Any) -> None:
     ev.add_argument("--checkpoint", help=f"training output folder of a learned method ({', '.join(LEARNED_METHODS)}; "
                                          "default: none, required for them)")
     ev.add_argument("--setting", choices=SETTINGS, default="fixed", help="learned methods: training box pose or moved box")
-    ev.add_argument("--robot", choices=SUPPORTED_ROBOTS, default="Panda",
+    ev.add_argument("--robot", choices=SUPPORTED_ROBOTS, default=DEFAULT_ROBOT,
                     help="the robosuite arm holding the peg (the learned methods: 7-joint arms, as trained)")
     add_task_flag(ev, "the default task (loose); a checkpoint's own task")
     add_progress_flag(ev)

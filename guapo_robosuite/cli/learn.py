@@ -24,7 +24,7 @@ from guapo_robosuite.cli.parsing import (
 #: The TrainConfig fields `guapo train` has a flag for (dotted paths; the flag is the leaf name, see
 #: guapo_robosuite.config.flag_of); every other field keeps its declared default.
 TRAIN_FLAGS: tuple[str, ...] = (
-    "task", "detector", "iterations", "episodes_per_iteration", "horizon", "seed", "box_placement",
+    "task", "robot", "detector", "iterations", "episodes_per_iteration", "horizon", "seed", "box_placement",
     "estimator.covariance_scale", "switch.rl_action_scale", "attractor.funnel_slope", "sac.exploration_noise",
     "sac.ent_coef_hold_until_success",
 )

@@ -21,7 +21,7 @@ from guapo_robosuite.training.config import TrainConfig
 
 
 def make_env(config: TrainConfig, encoder: Any, box_placement: str | None = None) -> GuapoEnv:
-    """PegInHole on the tier ``config.task`` (wrist camera, sparse reward for GUAPO / shaped for the baselines)
+    """PegInHole on the tier ``config.task`` with the arm ``config.robot`` (wrist camera, sparse reward for GUAPO / shaped for the baselines)
     wrapped in :class:`GuapoEnv`."""
 
     from guapo_robosuite.environments.make import make_peg_in_hole
@@ -29,6 +29,7 @@ def make_env(config: TrainConfig, encoder: Any, box_placement: str | None = None
     reward_mode = method_spec(config.method).reward_mode
     env = make_peg_in_hole(
         task_config(config.task),
+        robots=config.robot,
         seed=config.seed,
         horizon=config.horizon,
         reward_mode=reward_mode,

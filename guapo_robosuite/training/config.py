@@ -24,12 +24,18 @@ from typing import Any, ClassVar, Literal
 from guapo_robosuite.config import MAX_SEED, Config, setting
 from guapo_robosuite.controllers.attractor import AttractorConfig
 from guapo_robosuite.environments.config import PegInHoleConfig
+from guapo_robosuite.environments.make import DEFAULT_ROBOT
+from guapo_robosuite.environments.robots import ARMS
 from guapo_robosuite.environments.tasks import DEFAULT_TASK, TASK_NAMES
 from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.guapo.switch import HybridEnvConfig, Mode
 from guapo_robosuite.io.resume import check_identity
+from guapo_robosuite.keys import JOINT_VEL_DIM
 from guapo_robosuite.perception.estimate import EstimatorConfig
 from guapo_robosuite.perception.learned import PerceptionTrainingConfig
+
+#: The arms a learned method can train on: those with the 7 joints whose velocities π_RL and the β-VAE observe.
+LEARNED_ROBOTS: tuple[str, ...] = tuple(name for name, arm in ARMS.items() if arm.n_joints == JOINT_VEL_DIM)
 
 
 @dataclass(frozen=True)
@@ -106,6 +112,9 @@ class TrainConfig(Config):
     task: str = setting(DEFAULT_TASK, choices=TASK_NAMES)
     """The task tier trained on (:mod:`guapo_robosuite.environments.tasks`: loose, paper, snug, tight); a checkpoint
     records it and is evaluated on it. Checkpoints written before tiers existed ran on ``loose``."""
+    robot: str = setting(DEFAULT_ROBOT, choices=LEARNED_ROBOTS)
+    """The robosuite arm holding the peg (robosuite's name): one with the 7 joints whose velocities π_RL observes
+    (§IV-C). A checkpoint records it and is evaluated on it. Checkpoints written before this field ran on the Panda."""
     detector: Literal["learned", "simulated"] = "simulated"
     """Perception at reset: the trained keypoint CNN (DOPE stand-in) or the simulated detector."""
     iterations: int = setting(60, low=1, high=1_000_000)
