@@ -9,12 +9,17 @@ all fail, naming the module, the line and the import. The graph of imports betwe
 small in-memory sources, so that a test that cannot fail would show.
 
 The layers without the simulator (errors, keys, config, seeding, geometry, io, models, controllers but ``lean_osc``
-and ``lean_impedance``, perception but its ``training`` sub-package) must not import robosuite or MuJoCo: checked on the sources, and in a fresh
+and ``lean_impedance``, perception) must not import robosuite or MuJoCo: checked on the sources, and in a fresh
 interpreter that imports them without the package's ``__init__`` (which imports robosuite to register PegInHole).
 
 Two rules of shape, read from the same sources: no module takes a private (``_name``) name of another module of the
 package, by import or as an attribute of an imported module; and no module is longer than
-:data:`MAX_MODULE_LINES` lines (one job per module), with no exception (:data:`LONG_MODULES_BEING_SPLIT` is empty).
+:data:`MAX_MODULE_LINES` lines (one job per module), with no exception.
+
+Two rules of cycles beyond the layers': the top-level folders (``guapo_robosuite.X``, a subpackage or a module) import
+each other without a cycle, every import counted wherever it stands (:func:`folder_cycles`); and inside a folder the
+imports that run when a module is loaded (module level, outside ``if TYPE_CHECKING:``) form no cycle
+(:func:`runtime_cycles`).
 """
 
 from __future__ import annotations
@@ -52,7 +57,7 @@ LAYERS: tuple[str, ...] = (
     "guapo_robosuite.environments",
     "guapo_robosuite",
     "guapo_robosuite.demos",
-    "guapo_robosuite.perception.training",
+    "guapo_robosuite.perception_training",
     "guapo_robosuite.vae",
     "guapo_robosuite.guapo",
     "guapo_robosuite.sac",
@@ -78,8 +83,7 @@ SIMULATOR_FREE: tuple[str, ...] = (
     "guapo_robosuite.perception",
 )
 #: ... except these, which build or drive the simulation.
-SIMULATOR_FREE_EXCEPT: tuple[str, ...] = ("guapo_robosuite.controllers.lean_osc", "guapo_robosuite.controllers.lean_impedance",
-                                          "guapo_robosuite.perception.training")
+SIMULATOR_FREE_EXCEPT: tuple[str, ...] = ("guapo_robosuite.controllers.lean_osc", "guapo_robosuite.controllers.lean_impedance")
 SIMULATOR_PACKAGES = ("robosuite", "mujoco")
 
 
@@ -167,11 +171,63 @@ def layer_violations(sources: Mapping[str, tuple[str, bool]]) -> list[str]:
 
 def layer_cycles(imports: Iterable[Import]) -> list[list[str]]:
     """The cycles of the graph of imports between layers (each as its layers, first repeated last)."""
-    graph: dict[str, set[str]] = {}
+    edges = []
     for imp in imports:
         a, b = layer_of(imp.module), layer_of(imp.target)
         if a is not None and b is not None and a != b:
-            graph.setdefault(LAYERS[a], set()).add(LAYERS[b])
+            edges.append((LAYERS[a], LAYERS[b]))
+    return graph_cycles(edges)
+
+
+def folder_of(module: str) -> str:
+    """The top-level folder (or module) of the package that holds ``module``: its first two name parts."""
+    return ".".join(module.split(".")[:2])
+
+
+def folder_cycles(imports: Iterable[Import]) -> list[list[str]]:
+    """The cycles of the graph of imports between top-level folders, every import counted (module level, in a
+    function, under ``TYPE_CHECKING``), the package ``__init__`` aside (every module runs it first)."""
+    return graph_cycles((folder_of(i.module), folder_of(i.target)) for i in imports
+                        if folder_of(i.module) != folder_of(i.target) and ROOT not in (i.module, i.target))
+
+
+def runtime_imports(module: str, source: str, is_package: bool, known: Iterable[str]) -> list[Import]:
+    """The imports of :data:`PACKAGES` that run when ``module`` is loaded: its module-level statements (inside
+    ``if``/``try`` too), not those in a function or class, and not under ``if TYPE_CHECKING:``."""
+    tree = ast.parse(source)
+    found: list[ast.stmt] = []
+
+    def walk(body: list[ast.stmt]) -> None:
+        for st in body:
+            if isinstance(st, ast.Import | ast.ImportFrom):
+                found.append(st)
+            elif isinstance(st, ast.If):
+                if "TYPE_CHECKING" not in ast.unparse(st.test):
+                    walk(st.body)
+                walk(st.orelse)
+            elif isinstance(st, ast.Try):
+                for part in (st.body, *(h.body for h in st.handlers), st.orelse, st.finalbody):
+                    walk(part)
+
+    walk(tree.body)
+    lines = {st.lineno for st in found}
+    return [imp for imp in imports_of(module, source, is_package, known) if imp.line in lines]
+
+
+def runtime_cycles(sources: Mapping[str, tuple[str, bool]]) -> list[list[str]]:
+    """The cycles of the load-time imports (:func:`runtime_imports`) between the modules of one folder."""
+    edges = [(i.module, i.target) for name, (src, is_pkg) in sources.items()
+             for i in runtime_imports(name, src, is_pkg, sources)
+             if i.module != i.target and folder_of(i.module) == folder_of(i.target) and i.target in sources]
+    return graph_cycles(edges)
+
+
+def graph_cycles(edges: Iterable[tuple[str, str]]) -> list[list[str]]:
+    """The cycles a depth-first search meets in the directed graph ``edges`` (each as its nodes, first repeated
+    last); none for an acyclic graph."""
+    graph: dict[str, set[str]] = {}
+    for a, b in edges:
+        graph.setdefault(a, set()).add(b)
     cycles: list[list[str]] = []
     state: dict[str, int] = {}  # 1: on the current path, 2: done
     path: list[str] = []
@@ -267,14 +323,9 @@ def private_imports(sources: Mapping[str, tuple[str, bool]]) -> list[str]:
 #: The most lines a module of the package may have (one job per module; docs/design.md, "Architecture").
 MAX_MODULE_LINES = 400
 #: Modules allowed above :data:`MAX_MODULE_LINES`: none (a long module is split, not listed).
-LONG_MODULES_BEING_SPLIT: frozenset[str] = frozenset()
-
-
-def long_modules(sources: Mapping[str, tuple[str, bool]], allowed: Iterable[str] = ()) -> list[str]:
-    """``module: n lines`` for every module above :data:`MAX_MODULE_LINES`, but those in ``allowed``."""
-    allow = set(allowed)
-    return [f"{name}: {n} lines" for name, (src, _) in sources.items()
-            if (n := len(src.splitlines())) > MAX_MODULE_LINES and name not in allow]
+def long_modules(sources: Mapping[str, tuple[str, bool]]) -> list[str]:
+    """``module: n lines`` for every module above :data:`MAX_MODULE_LINES`."""
+    return [f"{name}: {n} lines" for name, (src, _) in sources.items() if (n := len(src.splitlines())) > MAX_MODULE_LINES]
 
 
 SOURCES = module_sources()
@@ -291,6 +342,16 @@ def test_every_import_goes_down_the_layers() -> None:
 def test_the_layers_import_each_other_without_a_cycle() -> None:
     cycles = layer_cycles(all_imports(SOURCES))
     assert not cycles, "import cycles between layers: " + "; ".join(" -> ".join(c) for c in cycles)
+
+
+def test_the_top_level_folders_import_each_other_without_a_cycle() -> None:
+    cycles = folder_cycles(all_imports(SOURCES))
+    assert not cycles, "import cycles between top-level folders: " + "; ".join(" -> ".join(c) for c in cycles)
+
+
+def test_no_folder_has_a_cycle_of_load_time_imports() -> None:
+    cycles = runtime_cycles(SOURCES)
+    assert not cycles, "load-time import cycles inside a folder: " + "; ".join(" -> ".join(c) for c in cycles)
 
 
 def test_the_design_doc_states_the_layer_order_of_this_test() -> None:
@@ -311,9 +372,8 @@ def test_no_module_takes_a_private_name_of_another() -> None:
 
 
 def test_every_module_is_at_most_max_module_lines_long() -> None:
-    found = long_modules(SOURCES, LONG_MODULES_BEING_SPLIT)
+    found = long_modules(SOURCES)
     assert not found, f"modules above {MAX_MODULE_LINES} lines (split them, one job each): {found}"
-    assert LONG_MODULES_BEING_SPLIT <= set(SOURCES), "LONG_MODULES_BEING_SPLIT names a module the package lacks"
 
 
 def test_the_simulator_free_layers_import_no_simulator_in_their_sources() -> None:
@@ -322,7 +382,7 @@ def test_the_simulator_free_layers_import_no_simulator_in_their_sources() -> Non
     found = simulator_imports(SOURCES)
     assert not found, f"simulator imports in simulator-free modules: {found}"
     assert _simulator_free("guapo_robosuite.perception.learned") and _simulator_free("guapo_robosuite.controllers")
-    assert not _simulator_free("guapo_robosuite.perception.training.learned")
+    assert not _simulator_free("guapo_robosuite.perception_training.learned")
 
 
 #: Imports the named modules into a fresh interpreter whose ``guapo_robosuite`` is the bare package folder (its
@@ -409,9 +469,27 @@ def test_the_checker_finds_a_cycle_between_layers() -> None:
     assert layer_cycles(imports[:2] + imports[3:]) == []
 
 
+def test_the_cycle_checkers_flag_a_folder_cycle_and_a_load_time_cycle() -> None:
+    sources = {name: (src, False) for name, src in {
+        "guapo_robosuite.perception.a": "def f():\n    from guapo_robosuite.environments.b import x\n",
+        "guapo_robosuite.environments.b": "from guapo_robosuite.perception.a import f\n",
+        "guapo_robosuite.experiments.c": "from guapo_robosuite.experiments.d import y\n",
+        "guapo_robosuite.experiments.d": "from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n"
+                                         "    from guapo_robosuite.experiments.c import z\n"
+                                         "def g():\n    from guapo_robosuite.experiments.c import z\n",
+        "guapo_robosuite.experiments.e": "try:\n    from guapo_robosuite.experiments.f import y\nexcept ImportError:\n"
+                                         "    pass\n",
+        "guapo_robosuite.experiments.f": "from guapo_robosuite.experiments.e import z\n",
+    }.items()}
+    assert folder_cycles(all_imports(sources)) == [
+        ["guapo_robosuite.environments", "guapo_robosuite.perception", "guapo_robosuite.environments"]]
+    assert runtime_cycles(sources) == [
+        ["guapo_robosuite.experiments.e", "guapo_robosuite.experiments.f", "guapo_robosuite.experiments.e"]]
+
+
 def test_the_checker_flags_a_simulator_import_in_a_simulator_free_module() -> None:
     sources = _fake({"guapo_robosuite.perception.fake": "def f():\n    import mujoco\n",
-                     "guapo_robosuite.perception.training.fake": "import robosuite\n"})
+                     "guapo_robosuite.perception_training.fake": "import robosuite\n"})
     assert simulator_imports(sources) == ["guapo_robosuite.perception.fake:2 imports mujoco"]
 
 
@@ -437,9 +515,8 @@ def test_the_checker_passes_public_names_dunders_and_private_attributes_of_objec
     assert private_imports(_fake({"guapo_robosuite.perception.fake": source})) == []
 
 
-def test_the_checker_flags_a_long_module_unless_allowed() -> None:
+def test_the_checker_flags_a_long_module() -> None:
     sources = _fake({"guapo_robosuite.perception.fake": "x = 1\n" * (MAX_MODULE_LINES + 1),
                      "guapo_robosuite.perception.short": "x = 1\n" * MAX_MODULE_LINES})
     assert "guapo_robosuite.perception.fake: 401 lines" in long_modules(sources)
     assert not any(m.startswith("guapo_robosuite.perception.short") for m in long_modules(sources))
-    assert long_modules(sources, {*LONG_MODULES_BEING_SPLIT, "guapo_robosuite.perception.fake"}) == []

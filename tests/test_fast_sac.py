@@ -12,7 +12,7 @@ from gymnasium import spaces
 from stable_baselines3 import SAC
 from stable_baselines3.common.logger import configure
 
-from guapo_robosuite.guapo.wrapper import REPLAY_ACTION_KEY
+from guapo_robosuite.keys import REPLAY_ACTION_KEY
 from guapo_robosuite.sac.fast_sac import FastSAC, fast_train, fast_train_unsupported_reason
 from guapo_robosuite.sac.replay import ExecutedActionReplayBuffer
 

@@ -19,10 +19,10 @@ import torch
 from guapo_robosuite.environments.config import PegInHoleConfig
 from guapo_robosuite.errors import ConfigError, DataFileError
 from guapo_robosuite.perception.learned import PerceptionTrainingConfig, load_checkpoint
-from guapo_robosuite.perception.training import dataset, learned, targets
-from guapo_robosuite.perception.training import partial as partial_files
-from guapo_robosuite.perception.training.learned import train_perception
-from guapo_robosuite.perception.training.partial import TRAIN_STATE_FILE, partial_state_dir
+from guapo_robosuite.perception_training import dataset, learned, targets
+from guapo_robosuite.perception_training import partial as partial_files
+from guapo_robosuite.perception_training.learned import train_perception
+from guapo_robosuite.perception_training.partial import TRAIN_STATE_FILE, partial_state_dir
 
 REPO = Path(__file__).resolve().parents[1]
 #: A tiny in-process run: 4 renders in 2 chunks of 2, 2 held-out renders, 2 epochs of 2 steps, no env trials.
@@ -155,8 +155,8 @@ def test_resume_in_process_matches_an_uninterrupted_run(interrupted: Path, tmp_p
 def test_resumed_rendering_continues_the_random_stream(interrupted: Path, tmp_path: Path) -> None:
     """A chunk rendered after a restart (new scene, saved generator state) equals the uninterrupted chunk, and the
     chunks together equal ``generate_dataset`` with the same seed (the data of earlier checkpoints)."""
-    from guapo_robosuite.perception.training.dataset import generate_dataset
-    from guapo_robosuite.perception.training.synthetic import RandomizationConfig
+    from guapo_robosuite.perception_training.dataset import generate_dataset
+    from guapo_robosuite.perception_training.synthetic import RandomizationConfig
 
     out = _copy_run(interrupted, tmp_path / "rerender")
     partial = partial_state_dir(out)

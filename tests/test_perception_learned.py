@@ -22,8 +22,8 @@ from guapo_robosuite.perception.learned import (
     PerceptionTrainingConfig,
     load_checkpoint,
 )
-from guapo_robosuite.perception.training.learned import VAL_ENV_SEED_BASE, train_perception
-from guapo_robosuite.perception.training.targets import keypoint_targets
+from guapo_robosuite.perception_training.learned import VAL_ENV_SEED_BASE, train_perception
+from guapo_robosuite.perception_training.targets import keypoint_targets
 
 #: An env seed used neither for the training renders (numpy seeds [seed, 0/1]) nor for validation
 #: (VAL_ENV_SEED_BASE + seed).

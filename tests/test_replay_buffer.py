@@ -14,7 +14,8 @@ from guapo_robosuite.environments.perception import EnvPerception
 from guapo_robosuite.errors import EnvStateError
 from guapo_robosuite.geometry.regions import BoxRegion
 from guapo_robosuite.guapo.switch import HybridEnvConfig, Localization, box_pose_of
-from guapo_robosuite.guapo.wrapper import REPLAY_ACTION_KEY, GuapoEnv
+from guapo_robosuite.guapo.wrapper import GuapoEnv
+from guapo_robosuite.keys import REPLAY_ACTION_KEY
 from guapo_robosuite.sac.replay import ExecutedActionReplayBuffer
 from guapo_robosuite.vae import BetaVAE, FrozenEncoder
 

@@ -17,9 +17,8 @@ from guapo_robosuite.environments.robots import (
     START_HAND_POS_WORLD,
     START_HAND_ROT_WORLD,
     SUPPORTED_ROBOTS,
-    hand_pose,
-    solve_init_qpos,
 )
+from guapo_robosuite.environments.start_pose import hand_pose, solve_init_qpos
 from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.experiments.evaluation import episode_seed, evaluate, make_method
 

@@ -44,7 +44,8 @@ def test_scripted_evaluation_is_deterministic(short_env: PegInHole) -> None:
 def test_trials_on_one_fixed_box_start_from_different_poses(noise: float | None, distinct: int) -> None:
     """A fixed box and a deterministic policy repeat one episode unless the start pose varies (init_qpos_noise_rad)."""
     from guapo_robosuite.controllers.scripted import MBPolicy
-    from guapo_robosuite.experiments.evaluation import Method, run_episode, summarize
+    from guapo_robosuite.experiments.evaluation import run_episode, summarize
+    from guapo_robosuite.experiments.method import Method
 
     kw = {} if noise is None else {"init_qpos_noise_rad": noise}
     env = make_peg_in_hole(use_wrist_camera=False, horizon=60, **kw)

@@ -106,7 +106,8 @@ def add_evaluate(sub: Any) -> None:
     from guapo_robosuite.environments.make import DEFAULT_ROBOT
     from guapo_robosuite.environments.perception import DETECTORS
     from guapo_robosuite.environments.robots import SUPPORTED_ROBOTS
-    from guapo_robosuite.experiments.evaluation import DEFAULT_SCRIPTED_DETECTOR, SETTINGS
+    from guapo_robosuite.experiments.evaluation import DEFAULT_SCRIPTED_DETECTOR
+    from guapo_robosuite.experiments.method import SETTINGS
     from guapo_robosuite.methods import ALL_METHODS, LEARNED_METHODS
 
     ev = sub.add_parser("evaluate", help="evaluate a method on PegInHole and print Table I's metrics")
@@ -167,7 +168,7 @@ def add_video(sub: Any) -> None:
     """Add ``guapo video`` to ``sub``."""
     from guapo_robosuite.environments.perception import DETECTORS
     from guapo_robosuite.environments.robots import SUPPORTED_ROBOTS
-    from guapo_robosuite.experiments.evaluation import SETTINGS
+    from guapo_robosuite.experiments.method import SETTINGS
     from guapo_robosuite.methods import ALL_METHODS
 
     vi = sub.add_parser("video", help="a GIF of evaluation trials with the S_u_hat and controller (MB/RL) overlay")

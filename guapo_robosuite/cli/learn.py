@@ -117,8 +117,8 @@ def cmd_train_perception(args: argparse.Namespace) -> int:
     from guapo_robosuite.errors import OutputExistsError
     from guapo_robosuite.io.atomic import check_output_path
     from guapo_robosuite.perception.learned import PerceptionTrainingConfig
-    from guapo_robosuite.perception.training.learned import train_perception
-    from guapo_robosuite.perception.training.partial import partial_state_dir
+    from guapo_robosuite.perception_training.learned import train_perception
+    from guapo_robosuite.perception_training.partial import partial_state_dir
 
     check_output_path(args.out, args.force)
     partial = partial_state_dir(args.out)

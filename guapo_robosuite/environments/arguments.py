@@ -34,7 +34,7 @@ from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
 
 from guapo_robosuite.environments.cameras import CameraSetup, check_renderer_flags, resolve_cameras
 from guapo_robosuite.environments.config import PegInHoleConfig, check_field_names, reward_shaping_overrides
-from guapo_robosuite.environments.robots import ArmSpec, check_robots, resolve_init_qpos, start_qpos_for_hand
+from guapo_robosuite.environments.robots import ArmSpec, check_robots, resolve_init_qpos
 from guapo_robosuite.environments.tasks import task_config as task_config_named
 from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.verbosity import quiet_robosuite
@@ -131,6 +131,8 @@ def settle_arguments(
     config = task_config_of(task_config, kwargs)
     arm = check_robots(robots)
     if config.start_hand_pos_world is not None:  # the hand's start position, solved by inverse kinematics
+        from guapo_robosuite.environments.start_pose import start_qpos_for_hand  # it builds an env of the arm
+
         arm_init_qpos = np.array(start_qpos_for_hand(arm.name, tuple(config.start_hand_pos_world)))
     else:
         arm_init_qpos = resolve_init_qpos(arm, config.init_qpos)  # init_qpos, or the arm's own at its default

@@ -20,11 +20,11 @@ Every arm is built the same way (:class:`~guapo_robosuite.environments.peg_in_ho
   stock camera. The Panda keeps the paper setting's ``DEFAULT_INIT_QPOS``, whose hand is vertical (within 1e-5
   degrees) and turned 0.03 degrees about the vertical from :data:`START_HAND_ROT_WORLD`; the start
   position is that hand's.
-* **Where the start joints come from.** :func:`solve_init_qpos` computes them by inverse kinematics on the
+* **Where the start joints come from.** :func:`~guapo_robosuite.environments.start_pose.solve_init_qpos` computes them by inverse kinematics on the
   arm's MuJoCo model as PegInHole builds it (damped least squares on the hand's 6-D pose error, with a
   null-space pull towards robosuite's own ``init_qpos`` of the arm, which picks the elbow-up, wrist-down
   branch robosuite's tasks start from). It was run once, and :data:`ARMS` stores its output;
-  ``python -m guapo_robosuite.environments.robots`` runs it again and prints the constants.
+  ``python -m guapo_robosuite.environments.start_pose`` runs it again and prints the constants.
   ``tests/test_robots.py`` checks that each stored vector puts the hand at the start pose.
 * **Two fixes of robosuite's arm models** (:func:`adapt_robot_model`, applied to every arm, a no-op where not
   needed). On the Sawyer the first link rests on the base (a contact MuJoCo does not filter) and the contact's
@@ -38,7 +38,6 @@ The UR5e has six joints, the other arms seven.
 
 from __future__ import annotations
 
-import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -70,7 +69,7 @@ class ArmSpec:
         init_qpos: start joint angles, radians (one per arm joint), hand at the start pose.
         default_gripper: the gripper robosuite would mount; PegInHole mounts the peg instead.
         robosuite_init_qpos: robosuite's own start joints of the arm, the seed and null-space target of
-            :func:`solve_init_qpos`.
+            :func:`~guapo_robosuite.environments.start_pose.solve_init_qpos`.
         contact_excludes: pairs of the arm's body names (without the ``robot0_`` prefix) whose contacts
             PegInHole turns off (a MuJoCo ``<exclude>``), see :func:`add_contact_excludes`.
     """
@@ -197,103 +196,3 @@ def pin_controller_base_site(robot_model: Any) -> bool:
         site.set("quat", " ".join(repr(float(v)) for v in quat))
         body.insert(0, site)
     return moved
-
-
-def hand_pose(model: mujoco.MjModel, data: mujoco.MjData, hand_body: str) -> tuple[FloatArray, FloatArray]:
-    """(position (3,), rotation (3, 3)) of the body ``hand_body`` in the world, after a forward pass."""
-    bid = int(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, hand_body))
-    if bid < 0:
-        raise ConfigError(f"the model has no body {hand_body!r}")
-    return np.array(data.xpos[bid]), np.array(data.xmat[bid]).reshape(3, 3)
-
-
-def solve_hand_ik(
-    model: mujoco.MjModel,
-    data: mujoco.MjData,
-    hand_body: str,
-    qpos_ids: Sequence[int],
-    dof_ids: Sequence[int],
-    q_seed: Sequence[float],
-    target_pos: Sequence[float],
-    target_rot: Sequence[Sequence[float]],
-    nullspace_gain: float = 0.05,
-    damping: float = 1e-4,
-    iterations: int = 2000,
-    tol: float = 1e-11,
-) -> FloatArray:
-    """Joint angles that put ``hand_body`` at (``target_pos``, ``target_rot``), from ``q_seed``.
-
-    Damped least squares, Δq = Jᵀ (J Jᵀ + λ I)⁻¹ e + (I − J⁺ J) k (q_seed − q), with e the 6-D pose error
-    (position, then ½ Σ cᵢ × dᵢ of the rotation columns) and J the body's 6 × n Jacobian over ``dof_ids``;
-    joints are clipped to their ranges where limited. Raises :class:`ConfigError` if it does not converge.
-    Only ``data.qpos`` at ``qpos_ids`` is changed (and the forward pass).
-    """
-    bid = int(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, hand_body))
-    qpos_idx = np.asarray(qpos_ids, dtype=np.int64)
-    dof_idx = np.asarray(dof_ids, dtype=np.int64)
-    seed = np.array(q_seed, dtype=np.float64)
-    goal_p = np.array(target_pos, dtype=np.float64)
-    goal_r = np.array(target_rot, dtype=np.float64)
-    jnt_ids = model.dof_jntid[dof_idx]
-    limited = model.jnt_limited[jnt_ids].astype(bool)
-    lo, hi = model.jnt_range[jnt_ids, 0], model.jnt_range[jnt_ids, 1]
-    q = seed.copy()
-    jp, jr = np.zeros((3, model.nv)), np.zeros((3, model.nv))
-    n = len(dof_idx)
-    err_norm = np.inf
-    for _ in range(iterations):
-        data.qpos[qpos_idx] = q
-        mujoco.mj_kinematics(model, data)
-        mujoco.mj_comPos(model, data)
-        pos, rot = data.xpos[bid], data.xmat[bid].reshape(3, 3)
-        w = goal_r @ rot.T
-        err = np.concatenate([goal_p - pos, 0.5 * np.array([w[2, 1] - w[1, 2], w[0, 2] - w[2, 0], w[1, 0] - w[0, 1]])])
-        err_norm = float(np.linalg.norm(err))
-        if err_norm < tol:
-            break
-        mujoco.mj_jacBody(model, data, jp, jr, bid)
-        jac = np.vstack([jp[:, dof_idx], jr[:, dof_idx]])
-        jjt = jac @ jac.T
-        dq = jac.T @ np.linalg.solve(jjt + damping * np.eye(6), err)
-        null = np.eye(n) - np.linalg.pinv(jac) @ jac
-        dq += null @ (nullspace_gain * (seed - q))
-        q = q + dq
-        q[limited] = np.clip(q[limited], lo[limited], hi[limited])
-    mujoco.mj_forward(model, data)
-    if err_norm > 1e-8:
-        raise ConfigError(f"inverse kinematics of {hand_body!r} did not converge (pose error {err_norm:.2e})")
-    return q
-
-
-def solve_init_qpos(name: str, hand_pos_world: Sequence[float] = START_HAND_POS_WORLD) -> FloatArray:
-    """The start joints of the arm ``name``: the hand at (``hand_pos_world``, START_HAND_ROT_WORLD; by default
-    START_HAND_POS_WORLD), solved by :func:`solve_hand_ik` on PegInHole's model of that arm from robosuite's start
-    joints."""
-
-    from guapo_robosuite.environments.make import make_peg_in_hole
-
-    arm = check_robots(name)
-    env = make_peg_in_hole(robots=name, use_wrist_camera=False, init_qpos_noise_rad=0.0, min_start_distance_m=0.0,
-                           has_offscreen_renderer=False)
-    try:
-        env.reset()
-        robot = env.robots[0]
-        model, data = env.sim.model._model, env.sim.data._data
-        return solve_hand_ik(
-            model, data, robot.robot_model.eef_name["right"], robot._ref_joint_pos_indexes,
-            robot._ref_joint_vel_indexes, arm.robosuite_init_qpos, hand_pos_world, START_HAND_ROT_WORLD,
-        )
-    finally:
-        env.close()
-
-
-@functools.lru_cache(maxsize=32)
-def start_qpos_for_hand(name: str, hand_pos_world: tuple[float, float, float]) -> tuple[float, ...]:
-    """:func:`solve_init_qpos` for ``PegInHoleConfig.start_hand_pos_world``, solved once per process and arm."""
-    return tuple(float(v) for v in solve_init_qpos(name, hand_pos_world))
-
-
-if __name__ == "__main__":
-    for arm_name in SUPPORTED_ROBOTS:
-        if arm_name != "Panda":
-            print(f"{arm_name}: {tuple(round(float(v), 10) for v in solve_init_qpos(arm_name))}")

@@ -15,43 +15,21 @@ success or the horizon. The metrics are those of Table I (§V-B):
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from tqdm import tqdm
 
 from guapo_robosuite.controllers.attractor import Attractor
-from guapo_robosuite.controllers.policy import Policy
 from guapo_robosuite.controllers.scripted import DOPE_NOISE_STD_M, MBPolicy
 from guapo_robosuite.environments.peg_in_hole import PegInHole
 from guapo_robosuite.environments.perception import DETECTORS, EnvPerception
 from guapo_robosuite.environments.tasks import task_attractor_config, task_name_of
 from guapo_robosuite.errors import ConfigError
+from guapo_robosuite.experiments.method import Method
 from guapo_robosuite.methods import LEARNED_METHODS, REGISTRY, method_spec
-from guapo_robosuite.perception.estimate import PoseEstimate
 from guapo_robosuite.perception.metrics import trial_record
 from guapo_robosuite.seeding import episode_seed
-
-#: Called after each reset, before the first action: sets targets, runs perception, fills Ŝ_u.
-EpisodeSetup = Callable[[PegInHole, int], None]
-
-
-@dataclass
-class Method:
-    """A policy plus what it must do at the start of each episode.
-
-    ``perception`` is set for methods that estimate the hole; ``last_estimate`` then holds the
-    estimate of the current episode, for the trial record. ``episode_stats``, when set, returns what the
-    policy gathered over the episode (the learned methods: π_RL's steps and mean |a_RL|), merged into the record.
-    """
-
-    name: str
-    policy: Policy
-    setup: EpisodeSetup
-    perception: EnvPerception | None = None
-    last_estimate: PoseEstimate | None = None
-    episode_stats: Callable[[], dict[str, Any]] | None = None
 
 
 def scripted_method(name: str, noise_std_m: float, perceive: bool) -> Callable[[PegInHole, str], Method]:
@@ -88,8 +66,6 @@ METHODS: dict[str, Callable[[PegInHole, str], Method]] = {
     s.name: scripted_method(s.name, DOPE_NOISE_STD_M if s.random_actions else 0.0, perceive=s.perceives)
     for s in REGISTRY if not s.learned
 }
-#: Evaluation settings of the learned methods: the training box pose, or a new pose every trial.
-SETTINGS: tuple[str, ...] = ("fixed", "moved")
 
 
 #: The detector of the scripted methods that perceive when none is named (the learned methods default to the one

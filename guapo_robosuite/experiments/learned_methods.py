@@ -36,7 +36,7 @@ from guapo_robosuite.environments.peg_in_hole import PegInHole
 from guapo_robosuite.environments.perception import DETECTORS, EnvPerception
 from guapo_robosuite.environments.tasks import task_name_of
 from guapo_robosuite.errors import ConfigError, DataFileError
-from guapo_robosuite.experiments.evaluation import SETTINGS, Method
+from guapo_robosuite.experiments.method import SETTINGS, Method
 from guapo_robosuite.guapo.switch import (
     HybridController,
     HybridEnvConfig,

@@ -28,8 +28,8 @@ from numpy.typing import NDArray
 
 from guapo_robosuite.environments.make import make_peg_in_hole
 from guapo_robosuite.environments.peg_in_hole import PegInHole
-from guapo_robosuite.experiments.evaluation import Method
 from guapo_robosuite.experiments.learned_methods import load_learned_method
+from guapo_robosuite.experiments.method import Method
 from guapo_robosuite.experiments.videos import active_controller
 from guapo_robosuite.sac.checkpoint import read_meta, resolve_checkpoint, trained_env
 

@@ -26,7 +26,8 @@ from numpy.typing import NDArray
 
 from guapo_robosuite.environments.peg_in_hole import PegInHole
 from guapo_robosuite.errors import ConfigError
-from guapo_robosuite.experiments.evaluation import Method, make_method
+from guapo_robosuite.experiments.evaluation import make_method
+from guapo_robosuite.experiments.method import Method
 from guapo_robosuite.keys import PEG_TIP_KEY, WRIST_IMAGE_KEY
 from guapo_robosuite.perception.camera import GlobalCameraView
 from guapo_robosuite.perception.drawing import BLUE, WHITE, draw_box, project_world

@@ -7,7 +7,7 @@ import neither the env, robosuite nor MuJoCo; regions are :class:`~guapo_robosui
 tests/test_architecture.py checks it, also in a fresh interpreter that loads them without the package's
 ``__init__``; importing them as part of the package still imports robosuite, through ``guapo_robosuite/__init__``,
 which registers PegInHole. Perception run on the env is :mod:`guapo_robosuite.environments.perception`; the learned
-detector's training, which renders the env, is :mod:`guapo_robosuite.perception.training`.
+detector's training, which renders the env, is :mod:`guapo_robosuite.perception_training`.
 """
 
 from guapo_robosuite.perception.camera import (

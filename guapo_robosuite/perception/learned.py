@@ -6,13 +6,13 @@ convolutional network maps an RGB image to 9 belief maps (8 cuboid corners + cen
 each trained to be a Gaussian blob at its keypoint. Everything after the maps (peaks, Gaussian fits, sampling, PnP,
 Ŝ_u) is the shared :class:`~guapo_robosuite.perception.detectors.KeypointPoseEstimator`. This module is inference
 only; the training (domain-randomised renders, targets, loss, resume) is
-:mod:`guapo_robosuite.perception.training.learned`.
+:mod:`guapo_robosuite.perception_training.learned`.
 
 Input window (ROI):
     The global camera is fixed and the task states where the box can be (the placement ranges, i.e. the prior
     region). The network therefore looks only at a fixed window of the 320x240 frame that contains every keypoint
     the (widened) placement ranges can produce, plus a margin: ``roi_px = (x0, y0, w, h)`` in full-image pixels,
-    computed once at training (:func:`~guapo_robosuite.perception.training.targets.placement_roi_px`) and stored in
+    computed once at training (:func:`~guapo_robosuite.perception_training.targets.placement_roi_px`) and stored in
     the checkpoint. The window is fed at full resolution (``input_downscale = 1``) or downscaled by an integer
     factor ``d`` (``cv2.INTER_AREA``: input pixel ``i`` averages image pixels ``x0 + i d ... x0 + i d + d - 1``).
 
@@ -73,7 +73,7 @@ INPUT_MEAN, INPUT_STD = 0.5, 0.25
 
 @dataclass(frozen=True)
 class PerceptionTrainingConfig(Config):
-    """Settings of :func:`~guapo_robosuite.perception.training.learned.train_perception` (defaults: the shipped
+    """Settings of :func:`~guapo_robosuite.perception_training.learned.train_perception` (defaults: the shipped
     weights, :data:`DEFAULT_WEIGHTS`). The checkpoint stores them; :class:`LearnedDetector` rebuilds the network and
     its input window from them."""
 
@@ -114,7 +114,7 @@ class PerceptionTrainingConfig(Config):
     """Photometric augmentation per batch (brightness, contrast, per-channel gain, pixel noise)."""
     seed: int = setting(0, low=0, high=MAX_SEED)
     """Training seed (data generation, initialisation and batching). Validation uses disjoint seeds (the constants
-    of :mod:`guapo_robosuite.perception.training.learned`)."""
+    of :mod:`guapo_robosuite.perception_training.learned`)."""
     torch_threads: int = setting(1, low=1, high=1024)
     """CPU threads for torch during training, threads. One is the default: on a shared 2-core machine two OpenMP
     threads that compete with other processes were measured 5-6x *slower* per step than one (spin-wait barriers)."""
@@ -253,7 +253,7 @@ class LearnedDetector:
 
     Args:
         weights_path: a checkpoint written by
-            :func:`~guapo_robosuite.perception.training.learned.train_perception`; default the weights shipped with
+            :func:`~guapo_robosuite.perception_training.learned.train_perception`; default the weights shipped with
             the package (:data:`DEFAULT_WEIGHTS`, ``guapo_robosuite/models/perception_dope.pt``).
 
     Raises:

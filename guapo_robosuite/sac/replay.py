@@ -34,7 +34,7 @@ from stable_baselines3.common.type_aliases import ReplayBufferSamples
 from stable_baselines3.common.vec_env import VecNormalize
 
 from guapo_robosuite.errors import ConfigError, EnvStateError
-from guapo_robosuite.guapo.wrapper import REPLAY_ACTION_KEY
+from guapo_robosuite.keys import REPLAY_ACTION_KEY
 
 #: The info key holding a transition's bootstrap discount γᵏ (k env steps to the next π_RL decision).
 DISCOUNT_KEY = "discount"

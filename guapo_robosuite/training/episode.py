@@ -17,7 +17,8 @@ import numpy as np
 import torch
 from stable_baselines3 import SAC
 
-from guapo_robosuite.guapo.wrapper import REPLAY_ACTION_KEY, GuapoEnv
+from guapo_robosuite.guapo.wrapper import GuapoEnv
+from guapo_robosuite.keys import REPLAY_ACTION_KEY
 from guapo_robosuite.sac.replay import DISCOUNT_KEY, DecisionTransitions, ExecutedActionReplayBuffer
 from guapo_robosuite.training.config import TrainConfig
 

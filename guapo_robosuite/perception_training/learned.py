@@ -2,8 +2,8 @@
 
 The network, the input window, the pixel convention and the checkpoint format are those of
 :mod:`guapo_robosuite.perception.learned` (inference); the renders come from
-:class:`~guapo_robosuite.perception.training.synthetic.PerceptionScene`. The input window ``roi_px`` is computed
-once by :func:`~guapo_robosuite.perception.training.targets.placement_roi_px` and stored in the checkpoint.
+:class:`~guapo_robosuite.perception_training.synthetic.PerceptionScene`. The input window ``roi_px`` is computed
+once by :func:`~guapo_robosuite.perception_training.targets.placement_roi_px` and stored in the checkpoint.
 
 Training targets use the inference pixel convention: a keypoint at image pixel ``(x, y)`` sits at window-map
 coordinates
@@ -20,7 +20,7 @@ and its target map is ``B(r, c) = exp(-((c - u)² + (r - v)²) / (2 sigma²))`` 
 
 Interruption and resume (:func:`train_perception`, ``guapo train-perception --resume``): an unfinished run keeps
 its partial state in ``<out>.partial/`` -- the config, the renders in chunk files of
-:data:`~guapo_robosuite.perception.training.dataset.RENDER_CHUNK_IMAGES` images, and after every epoch the full training state (network, optimiser, schedule and generator states; tensors
+:data:`~guapo_robosuite.perception_training.dataset.RENDER_CHUNK_IMAGES` images, and after every epoch the full training state (network, optimiser, schedule and generator states; tensors
 and plain data only, read with ``weights_only=True``). Every file is written atomically, so a kill loses at most
 one chunk of renders or one epoch, and a resumed run (same config, CPU, same ``torch_threads``) ends with weights
 bit-identical to an uninterrupted run's. The weights and their ``.json`` sidecar are written atomically at the end
@@ -59,8 +59,8 @@ from guapo_robosuite.perception.learned import (
     prepare_window,
     save_checkpoint,
 )
-from guapo_robosuite.perception.training.dataset import render_set
-from guapo_robosuite.perception.training.partial import (
+from guapo_robosuite.perception_training.dataset import render_set
+from guapo_robosuite.perception_training.partial import (
     EVAL_CHECKPOINT_FILE,
     PARTIAL_CONFIG_FILE,
     TRAIN_STATE_FILE,
@@ -71,8 +71,8 @@ from guapo_robosuite.perception.training.partial import (
     save_train_state,
     write_partial_config,
 )
-from guapo_robosuite.perception.training.targets import keypoint_targets, placement_roi_px
-from guapo_robosuite.perception.training.validation import evaluate_on_env, keypoint_figures
+from guapo_robosuite.perception_training.targets import keypoint_targets, placement_roi_px
+from guapo_robosuite.perception_training.validation import evaluate_on_env, keypoint_figures
 
 FloatArray = NDArray[np.float64]
 
@@ -123,7 +123,7 @@ def train_perception(
 ) -> dict[str, Any]:
     """Generate randomised renders, train :class:`BeliefNet`, validate the full pipeline, write the checkpoint.
 
-    Steps: (1) ``n_train_images`` + ``n_val_images`` renders of :class:`~guapo_robosuite.perception.training.synthetic.
+    Steps: (1) ``n_train_images`` + ``n_val_images`` renders of :class:`~guapo_robosuite.perception_training.synthetic.
     PerceptionScene` (seeds ``[seed, 0]`` and ``[seed, 1]``; the stream of ``generate_dataset``); (2) ``epochs`` of
     Adam on the stage-summed MSE to Gaussian-blob targets (tqdm bar over steps); (3) keypoint pixel error on the
     held-out renders; (4) the full pipeline (:func:`evaluate_on_env`) on ``n_val_trials`` resets of the real env
@@ -164,7 +164,7 @@ def train_perception(
         The figures: ``{"pipeline": ..., "keypoints_randomized": ..., "final_train_loss", "wall_time_s", ...}``.
     """
     from guapo_robosuite import __version__
-    from guapo_robosuite.perception.training.synthetic import RandomizationConfig
+    from guapo_robosuite.perception_training.synthetic import RandomizationConfig
 
     if not isinstance(config, PerceptionTrainingConfig):
         raise ConfigError(f"config must be a PerceptionTrainingConfig, got {type(config).__name__}")

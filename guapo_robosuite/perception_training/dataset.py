@@ -1,4 +1,4 @@
-"""The renders of a :func:`~guapo_robosuite.perception.training.learned.train_perception` run, in chunk files.
+"""The renders of a :func:`~guapo_robosuite.perception_training.learned.train_perception` run, in chunk files.
 
 A run's renders are :func:`generate_dataset`'s (the same random
 stream: one scene seeded by the generator's first draw, then one ``scene.sample(rng)`` per image), cropped to the
@@ -27,7 +27,7 @@ from guapo_robosuite.io.atomic import atomic_write_bytes
 from guapo_robosuite.perception.cuboid import NUM_KEYPOINTS
 
 if TYPE_CHECKING:
-    from guapo_robosuite.perception.training.synthetic import RandomizationConfig
+    from guapo_robosuite.perception_training.synthetic import RandomizationConfig
 
 FloatArray = NDArray[np.float64]
 
@@ -93,7 +93,7 @@ def generate_dataset(
     images = np.zeros(shape, dtype=np.uint8)
     keypoints = np.zeros((n_images, NUM_KEYPOINTS, 2))
     visible = np.zeros((n_images, NUM_KEYPOINTS), dtype=bool)
-    from guapo_robosuite.perception.training.synthetic import PerceptionScene
+    from guapo_robosuite.perception_training.synthetic import PerceptionScene
 
     scene = PerceptionScene(robots="Panda", task_config=cfg, seed=int(rng.integers(2**31)),
                             randomization=randomization)
@@ -176,7 +176,7 @@ def render_set(kind: str, n: int, seed_seq: list[int], partial: Path, digest: st
     """
     from tqdm import tqdm
 
-    from guapo_robosuite.perception.training.synthetic import PerceptionScene
+    from guapo_robosuite.perception_training.synthetic import PerceptionScene
 
     x0, y0, w, h = roi
     images = np.zeros((n, h, w, 3), dtype=np.uint8)

@@ -1,10 +1,10 @@
-"""The partial state of an unfinished :func:`~guapo_robosuite.perception.training.learned.train_perception` run.
+"""The partial state of an unfinished :func:`~guapo_robosuite.perception_training.learned.train_perception` run.
 
 It lives in the folder ``<out>.partial`` (:func:`partial_state_dir`); every file is written atomically:
 
 * ``config.json`` (:data:`PARTIAL_FORMAT`): the run's identity, the training config and the task config, and the
   SHA-256 of their canonical JSON (:func:`~guapo_robosuite.io.resume.identity_hash`), written first;
-* ``renders_{train,val}_NNNNN.npz``: chunks of renders (:mod:`guapo_robosuite.perception.training.dataset`);
+* ``renders_{train,val}_NNNNN.npz``: chunks of renders (:mod:`guapo_robosuite.perception_training.dataset`);
 * ``train_state.pt`` (:data:`STATE_FORMAT`): after every epoch, tensors and plain data only (read with
   ``torch.load(weights_only=True)``): network, Adam and schedule state_dicts, epochs done, per-epoch losses, the
   generator states, the identity and its hash;

@@ -1,0 +1,43 @@
+"""A method as the evaluation runs it (Table I, §V-B): a policy and what it does at the start of each episode.
+
+:class:`Method` is what :func:`~guapo_robosuite.experiments.evaluation.make_method` returns for a scripted method
+and :func:`~guapo_robosuite.experiments.learned_methods.load_learned_method` for a trained one; both modules import
+it from here, so that neither imports the other's module to share it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from guapo_robosuite.controllers.policy import Policy
+from guapo_robosuite.environments.peg_in_hole import PegInHole
+from guapo_robosuite.environments.perception import EnvPerception
+from guapo_robosuite.perception.estimate import PoseEstimate
+
+#: Called after each reset, before the first action: sets targets, runs perception, fills Ŝ_u.
+EpisodeSetup = Callable[[PegInHole, int], None]
+
+
+@dataclass
+class Method:
+    """A policy plus what it must do at the start of each episode.
+
+    ``perception`` is set for methods that estimate the hole; ``last_estimate`` then holds the
+    estimate of the current episode, for the trial record. ``episode_stats``, when set, returns what the
+    policy gathered over the episode (the learned methods: π_RL's steps and mean |a_RL|), merged into the record.
+    """
+
+    name: str
+    policy: Policy
+    setup: EpisodeSetup
+    perception: EnvPerception | None = None
+    last_estimate: PoseEstimate | None = None
+    episode_stats: Callable[[], dict[str, Any]] | None = None
+
+
+#: Evaluation settings of the learned methods: the training box pose, or a new pose every trial.
+SETTINGS: tuple[str, ...] = ("fixed", "moved")
+
+__all__ = ["SETTINGS", "EpisodeSetup", "Method"]
