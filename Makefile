@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 export MUJOCO_GL ?= egl
 export PYOPENGL_PLATFORM ?= egl
 
-.PHONY: install demo test lint bench clean
+.PHONY: install demo test test-slow lint bench clean
 
 install: $(VENV)/.installed
 
@@ -57,6 +57,11 @@ lint: install
 # study is made once for both, tests/conftest.py). `pytest -n 0` runs them in one process, `pytest -m slow` the slow ones.
 test: lint
 	$(BIN)/pytest
+
+# the tests marked slow, left out of `make test`: GUAPO learns to insert (tests/test_training.py, 12 iterations), the
+# five arms' 30-trial MB-Perfect (tests/test_robots.py) and the workers of a SIGKILLed study (tests/test_fault_train.py)
+test-slow: install
+	$(BIN)/pytest -m slow -n 0
 
 bench: install
 	$(BIN)/guapo dev bench env --json runs/bench/env.json --force

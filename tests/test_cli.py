@@ -203,14 +203,20 @@ def test_reproduce_on_a_finished_study_resumes_every_job_and_changes_no_result(g
 
 
 def test_explore_runs_on_a_tiny_budget_and_reports_its_settings(guapo: Guapo, tmp_path: Path) -> None:
+    """The command passes its flags to ``explore`` and writes its result: the same figures as the library call with
+    those settings; in 80 steps π_MB brings the tip into S_u and π_RL's random actions take over (0 < fraction < 1)."""
+    from guapo_robosuite.benchmarks.exploration import ExplorationConfig, explore
+
     out = tmp_path / "explore.json"
-    proc = guapo("dev", "explore", "--episodes", "2", "--horizon", "40", "--seed", "3", "--rl-action-scale", "0.4", "--json", str(out))
+    proc = guapo("dev", "explore", "--episodes", "2", "--horizon", "80", "--seed", "3", "--rl-action-scale", "0.4", "--json", str(out))
     assert proc.returncode == 0, proc.stderr
     result = json.loads(out.read_text())
     assert result["settings"]["rl_action_scale"] == 0.4 and result["settings"]["seed"] == 3
-    assert result["episodes"] == 2 and 0 <= result["successes"] <= 2
+    library = explore(ExplorationConfig(episodes=2, horizon=80, seed=3, rl_action_scale=0.4))
+    assert {k: v for k, v in result.items() if k != "wall_time_s"} == {
+        k: v for k, v in json.loads(json.dumps(library)).items() if k != "wall_time_s"}
     assert len(result["steps_to_success"]) == result["successes"]
-    assert 0.0 <= result["rl_fraction"] <= 1.0
+    assert 0.0 < result["rl_fraction"] < 1.0
     # 40 steps from >= 30 cm away: the attractor has not brought the tip down to the opening yet
     assert result["min_depth_below_opening_m"] < 0.0 and result["over_opening_steps"] == 0
     bad = guapo("dev", "explore", "--S-u-half-extents", "0.01", "-0.01", "0.04")

@@ -1,4 +1,4 @@
-"""The scripted baselines in the real env (§V-A): MB-Perfect succeeds, MB-Rand-Perfect runs."""
+"""The scripted baselines in the real env (§V-A): MB-Perfect succeeds, MB-Rand-Perfect is slower on the same trials."""
 
 from __future__ import annotations
 
@@ -14,8 +14,13 @@ def short_env() -> PegInHole:
     return make_peg_in_hole(use_wrist_camera=False, horizon=300)
 
 
-def test_mb_perfect_succeeds_in_at_least_95_percent_of_10_trials(short_env: PegInHole) -> None:
-    result = evaluate("mb-perfect", trials=10, seed=123, env=short_env, progress=False)
+@pytest.fixture(scope="module")
+def mb_perfect(short_env: PegInHole) -> dict:
+    return evaluate("mb-perfect", trials=10, seed=123, env=short_env, progress=False)
+
+
+def test_mb_perfect_succeeds_in_at_least_95_percent_of_10_trials(mb_perfect: dict) -> None:
+    result = mb_perfect
     print("MB-Perfect success rate", result["success_rate"], "steps", result["avg_steps_to_success"])
     assert result["success_rate"] >= 0.95
     assert result["entered_S_u"] == 1.0
@@ -24,11 +29,16 @@ def test_mb_perfect_succeeds_in_at_least_95_percent_of_10_trials(short_env: PegI
     assert all(1 <= e["steps"] <= 300 for e in result["episodes"])
 
 
-def test_mb_rand_perfect_runs_and_is_noisier(short_env: PegInHole) -> None:
-    result = evaluate("mb-rand-perfect", trials=2, seed=5, env=short_env, progress=False)
+def test_mb_rand_perfect_runs_and_is_noisier(short_env: PegInHole, mb_perfect: dict) -> None:
+    """On the same trials (box pose and start pose), MB-Rand-Perfect's random actions make every trial longer than
+    MB-Perfect's, and it still reaches S_u."""
+    result = evaluate("mb-rand-perfect", trials=3, seed=123, env=short_env, progress=False)
     assert set(result) >= {"method", "trials", "seed", "success_rate", "avg_steps_to_success", "entered_S_u", "episodes"}
-    assert result["method"] == "mb-rand-perfect" and result["trials"] == 2
-    assert 0.0 <= result["success_rate"] <= 1.0
+    assert result["method"] == "mb-rand-perfect" and result["trials"] == 3
+    for rand, perfect in zip(result["episodes"], mb_perfect["episodes"]):
+        assert rand["box_pos_world"] == perfect["box_pos_world"] and rand["start_tip_pos_world"] == perfect["start_tip_pos_world"]
+        assert perfect["success"] and rand["steps"] > perfect["steps"]
+    assert result["entered_S_u"] == 1.0
 
 
 def test_scripted_evaluation_is_deterministic(short_env: PegInHole) -> None:
