@@ -45,6 +45,7 @@ ROOT = "guapo_robosuite"
 LAYERS: tuple[str, ...] = (
     "guapo_robosuite.verbosity",
     "guapo_robosuite.errors",
+    "guapo_robosuite.compat",
     "guapo_robosuite.keys",
     "guapo_robosuite.methods",
     "guapo_robosuite.config",

@@ -13,6 +13,7 @@ import h5py
 import numpy as np
 from numpy.typing import NDArray
 
+from guapo_robosuite.compat import fresh_observations
 from guapo_robosuite.demos.hdf5_hashes import check_array
 from guapo_robosuite.demos.hdf5_inspect import FileInfo, inspect_file
 from guapo_robosuite.demos.hdf5_layout import DEMO_DATASETS, REQUIRED_OBS_KEYS, Demo, open_h5
@@ -149,7 +150,7 @@ def restore_state(env: Any, state: NDArray[np.float64], model_file: str | None =
         env.set_box_pose(np.asarray(demo_attrs["box_pos_world"], dtype=np.float64), float(demo_attrs["box_yaw_rad"]))
     env.sim.set_state_from_flattened(np.asarray(state, dtype=np.float64))
     env.sim.forward()
-    obs: dict[str, Any] = env._get_observations(force_update=True)
+    obs: dict[str, Any] = fresh_observations(env)
     return obs
 
 

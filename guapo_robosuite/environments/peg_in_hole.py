@@ -33,6 +33,13 @@ from numpy.typing import NDArray
 from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
 from robosuite.utils.observables import Observable, sensor
 
+from guapo_robosuite.compat import (
+    arm_indexes,
+    mj_data,
+    mj_model,
+    offscreen_render_context,
+    set_offscreen_render_context,
+)
 from guapo_robosuite.controllers.lean_osc import LeanOSCPosition
 from guapo_robosuite.environments import estimates
 from guapo_robosuite.environments.arguments import check_flags, settle_arguments
@@ -178,7 +185,7 @@ class PegInHole(CameraViews, ManipulationEnv):
         self.box_body_id = m.body_name2id(self.box.root_body)
         self.peg_body_id = m.body_name2id(self.peg.root_body)
         self.table_top_z = TABLE_OFFSET_M[2]
-        hide_robot_visuals_from_lean_views(m._model, {m.body_name2id(b) for b in self.robots[0].robot_model.bodies})
+        hide_robot_visuals_from_lean_views(mj_model(self.sim), {m.body_name2id(b) for b in self.robots[0].robot_model.bodies})
 
     def _setup_observables(self) -> OrderedDict[str, Observable]:
         camera_obs, self.use_camera_obs = self.use_camera_obs, False  # robosuite's camera sensors stay off
@@ -219,8 +226,8 @@ class PegInHole(CameraViews, ManipulationEnv):
         self.sim.forward()
 
     def _reset_internal(self) -> None:
-        if self.has_offscreen_renderer and self.sim._render_context_offscreen is None:
-            self.sim._render_context_offscreen = DeferredRenderContext(self.sim, self.render_gpu_device_id)
+        if self.has_offscreen_renderer and offscreen_render_context(self.sim) is None:
+            set_offscreen_render_context(self.sim, DeferredRenderContext(self.sim, self.render_gpu_device_id))
         super()._reset_internal()
         c = self.config
         self.sim.forward()
@@ -229,7 +236,7 @@ class PegInHole(CameraViews, ManipulationEnv):
         nominal_ori_world = np.array(self.sim.data.site_xmat[self.sim.model.site_name2id(arm.ref_name)]).reshape(3, 3)
         if c.init_qpos_noise_rad > 0 and not self.deterministic_reset:
             noise = self._start_rng.uniform(-c.init_qpos_noise_rad, c.init_qpos_noise_rad, len(self.arm_init_qpos))
-            self.sim.data.qpos[robot._ref_joint_pos_indexes] = self.arm_init_qpos + noise
+            self.sim.data.qpos[arm_indexes(robot).joint_pos] = self.arm_init_qpos + noise
             self.sim.forward()
         if self.deterministic_reset:  # reset_from_xml_string (robomimic's reset_to): the XML holds the box pose
             yaw = yaw_of_quat_wxyz(self.sim.model.body_quat[self.box_body_id])  # the box only ever turns about z
@@ -240,7 +247,7 @@ class PegInHole(CameraViews, ManipulationEnv):
             place_box_away_from_start(self)
             if c.box_placement == "fixed":
                 self._fixed_box_pose = (self.box_pos_world.copy(), self.box_yaw_rad)
-        self._warning_count = unstable_warning_count(self.sim.data._data)
+        self._warning_count = unstable_warning_count(mj_data(self.sim))
         held_ori_world = None
         if c.hold_orientation:
             held_ori_world = nominal_ori_world  # the hand of init_qpos, without the start noise
@@ -248,8 +255,7 @@ class PegInHole(CameraViews, ManipulationEnv):
         self._lean_osc = None
         if c.lean_control:
             self._lean_osc = lean_controller(
-                c, self.sim.model._model, self.sim.data._data, arm,
-                np.asarray(robot._ref_actuators_indexes_dict["right"]), held_ori_world)
+                c, mj_model(self.sim), mj_data(self.sim), arm, np.asarray(arm_indexes(robot).actuators), held_ori_world)
         estimates.fill_at_reset(self)  # Ŝ_u of the new episode (S_u_hat_source)
 
     def reseed(self, seed: int | None) -> None:
@@ -364,7 +370,7 @@ class PegInHole(CameraViews, ManipulationEnv):
         ``info["sim_unstable"]`` says why."""
         floor_z = self.hole_pos_world[2] - self.config.hole_depth_m
         reason, self._warning_count = instability(
-            self.sim.data._data, self._warning_count, self.peg_tip_pos_world, self.table_top_z, floor_z, self.S_g)
+            mj_data(self.sim), self._warning_count, self.peg_tip_pos_world, self.table_top_z, floor_z, self.S_g)
         return reason
 
     def task_info(self) -> dict[str, Any]:

@@ -18,6 +18,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from guapo_robosuite.compat import set_offscreen_render_context
 from guapo_robosuite.environments.gl_backend import renderer_with_backend
 
 #: MuJoCo geom group that holds the robot's visual meshes (robosuite puts all visuals in group 1).
@@ -145,7 +146,7 @@ class DeferredRenderContext:
 
             self._context = MjRenderContextOffscreen(self._sim, device_id=self._device_id)
             self._context.vopt = self.vopt
-            self._sim._render_context_offscreen = self  # the context registered itself in this object's place
+            set_offscreen_render_context(self._sim, self)  # the context registered itself in this object's place
         self._context.gl_ctx.make_current()
         return self._context
 

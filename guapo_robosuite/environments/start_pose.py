@@ -15,6 +15,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from guapo_robosuite.compat import arm_indexes, mj_data, mj_model
 from guapo_robosuite.environments.robots import (
     START_HAND_POS_WORLD,
     START_HAND_ROT_WORLD,
@@ -105,10 +106,10 @@ def solve_init_qpos(name: str, hand_pos_world: Sequence[float] = START_HAND_POS_
     try:
         env.reset()
         robot = env.robots[0]
-        model, data = env.sim.model._model, env.sim.data._data
+        model, data = mj_model(env.sim), mj_data(env.sim)
         return solve_hand_ik(
-            model, data, robot.robot_model.eef_name["right"], robot._ref_joint_pos_indexes,
-            robot._ref_joint_vel_indexes, arm.robosuite_init_qpos, hand_pos_world, START_HAND_ROT_WORLD,
+            model, data, robot.robot_model.eef_name["right"], arm_indexes(robot).joint_pos,
+            arm_indexes(robot).joint_vel, arm.robosuite_init_qpos, hand_pos_world, START_HAND_ROT_WORLD,
         )
     finally:
         env.close()

@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
+from guapo_robosuite.compat import mj_data, mj_model
 from guapo_robosuite.environments.cameras import WRIST_CAMERA
 from guapo_robosuite.environments.config import PegInHoleConfig
 from guapo_robosuite.environments.gl_backend import gl_context_class
@@ -58,7 +59,7 @@ class CameraViews:
             raise EnvStateError("this PegInHole was made with has_offscreen_renderer=False, so it renders no camera "
                                 "frame: make it with has_offscreen_renderer=True (robosuite's default)")
         lean = camera_name == WRIST_CAMERA and self.config.lean_wrist_render
-        return self._renderers.get(self.sim.model._model, camera_name, width, height, lean)
+        return self._renderers.get(mj_model(self.sim), camera_name, width, height, lean)
 
     def close_renderers(self) -> None:
         """Free every renderer (their GL contexts); a later frame makes a new one."""
@@ -72,20 +73,20 @@ class CameraViews:
         robosuite's convention (float32 (height, width, 1), normalised buffer in [0, 1]), else None. The wrist camera
         is rendered lean (``lean_wrist_render``), the others with the full scene."""
         renderer = self._renderer(camera_name, width, height)
-        data = self.sim.data._data
+        data = mj_data(self.sim)
         return renderer.render(data), (renderer.render_depth(data) if depth else None)
 
     def render_wrist(self) -> NDArray[np.uint8]:
         """The wrist camera frame, uint8 (size, size, 3), OpenCV orientation."""
         size = self.config.wrist_camera_size_px
         self._wrist_renderer = self._renderer(WRIST_CAMERA, size, size)
-        return self._wrist_renderer.render(self.sim.data._data)
+        return self._wrist_renderer.render(mj_data(self.sim))
 
     def render_global(self) -> NDArray[np.uint8]:
         """The workspace camera frame, uint8 (height, width, 3), rendered on request (perception at reset)."""
         c = self.config
         self._global_renderer = self._renderer(GLOBAL_CAMERA, c.global_camera_width_px, c.global_camera_height_px)
-        return self._global_renderer.render(self.sim.data._data)
+        return self._global_renderer.render(mj_data(self.sim))
 
     def global_camera_pose(self) -> tuple[FloatArray, FloatArray, float]:
         """(cam_xpos (3,), cam_xmat (3, 3), fovy_deg) of the workspace camera, MuJoCo convention."""

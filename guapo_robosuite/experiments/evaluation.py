@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
+from guapo_robosuite.compat import fresh_observations
 from guapo_robosuite.controllers.attractor import Attractor
 from guapo_robosuite.controllers.scripted import DOPE_NOISE_STD_M, MBPolicy
 from guapo_robosuite.environments.peg_in_hole import PegInHole
@@ -108,7 +109,7 @@ def run_episode(env: PegInHole, method: Method, seed: int) -> dict[str, Any]:
     method.policy.reset()
     method.last_estimate = None
     method.setup(env, seed)
-    obs = env._get_observations(force_update=True)  # setup may have moved the box
+    obs = fresh_observations(env)  # setup may have moved the box
     start_tip = env.peg_tip_pos_world
     entered_s_u = entered_s_u_hat = False
     info: dict[str, Any] = env.task_info()

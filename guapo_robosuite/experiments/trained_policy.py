@@ -26,6 +26,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from guapo_robosuite.compat import fresh_observations
 from guapo_robosuite.environments.make import make_peg_in_hole
 from guapo_robosuite.environments.peg_in_hole import PegInHole
 from guapo_robosuite.experiments.learned_methods import load_learned_method
@@ -54,7 +55,7 @@ class TrainedPolicy:
         self.method.policy.reset()
         self.method.last_estimate = None
         self.method.setup(self.env, 0 if seed is None else seed)
-        return dict(self.env._get_observations(force_update=True))
+        return fresh_observations(self.env)
 
     def predict(self, obs: Mapping[str, Any]) -> NDArray[np.float64]:
         """The action for the robosuite observation ``obs``: Δx (3,) in [-1, 1]."""

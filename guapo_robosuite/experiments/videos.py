@@ -24,6 +24,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from guapo_robosuite.compat import fresh_observations
 from guapo_robosuite.environments.peg_in_hole import PegInHole
 from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.experiments.evaluation import make_method
@@ -101,7 +102,7 @@ def record_episode(env: PegInHole, method: Method, seed: int, stride: int = 1) -
     method.policy.reset()
     method.last_estimate = None
     method.setup(env, seed)
-    obs = env._get_observations(force_update=True)  # setup may have moved the box
+    obs = fresh_observations(env)  # setup may have moved the box
     view = env.global_view()  # fixed camera: its pose and intrinsics serve the whole episode
 
     def wrist_of(o: Mapping[str, Any]) -> NDArray[np.uint8]:

@@ -40,6 +40,7 @@ from numpy.typing import NDArray
 from robosuite.models.objects import BallObject, BoxObject, CylinderObject, MujocoObject
 from robosuite.utils.mjcf_utils import CustomMaterial
 
+from guapo_robosuite.compat import mj_data, mj_model
 from guapo_robosuite.config import Config, setting
 from guapo_robosuite.environments.peg_in_hole import PegInHole
 from guapo_robosuite.environments.scene import GLOBAL_CAMERA, TABLE_FULL_SIZE_M
@@ -160,7 +161,7 @@ class PerceptionScene(PegInHole):
 
     def _setup_references(self) -> None:
         super()._setup_references()
-        m = self.sim.model._model
+        m = mj_model(self.sim)
         self.distractor_body_ids = [self.sim.model.body_name2id(o.root_body) for o in self.distractors]
 
         def visual_geoms(body_ids: set[int]) -> list[int]:
@@ -200,7 +201,7 @@ class PerceptionScene(PegInHole):
     def restore_nominal(self) -> None:
         """Undo the randomisation of materials, colours, lights and the camera (arm and box poses stay)."""
         assert self._nominal is not None
-        m = self.sim.model._model
+        m = mj_model(self.sim)
         m.cam_pos[self.camera_id] = self._nominal["cam_pos"]
         m.cam_quat[self.camera_id] = self._nominal["cam_quat"]
         m.light_pos[:] = self._nominal["light_pos"]
@@ -214,7 +215,7 @@ class PerceptionScene(PegInHole):
 
     def _random_surface(self, geom_ids: list[int], rng: np.random.Generator, keep_matid: int | None = None) -> None:
         """Give ``geom_ids`` one random material (or a flat colour) and tint, see the module docstring."""
-        m = self.sim.model._model
+        m = mj_model(self.sim)
         r = self.randomization
         if keep_matid is not None:
             matid = keep_matid
@@ -231,8 +232,8 @@ class PerceptionScene(PegInHole):
         """Redraw everything listed in the module docstring; ends with ``sim.forward()``."""
         if self._nominal is None:
             raise ConfigError("PerceptionScene.randomize() needs a reset() first")
-        m = self.sim.model._model
-        d = self.sim.data._data
+        m = mj_model(self.sim)
+        d = mj_data(self.sim)
         r = self.randomization
         c = self.config
         nom = self._nominal
@@ -288,8 +289,8 @@ class PerceptionScene(PegInHole):
         self.sim.forward()
 
     def _random_occluders(self, rng: np.random.Generator, box_pos: FloatArray) -> None:
-        m = self.sim.model._model
-        d = self.sim.data._data
+        m = mj_model(self.sim)
+        d = mj_data(self.sim)
         r = self.randomization
         init = np.array(self.arm_init_qpos)
         if rng.random() < r.arm_wide_prob:
@@ -332,8 +333,8 @@ class PerceptionScene(PegInHole):
         """
         from guapo_robosuite.perception.camera import CameraIntrinsics, mujoco_cam_to_opencv
 
-        m = self.sim.model._model
-        d = self.sim.data._data
+        m = mj_model(self.sim)
+        d = mj_data(self.sim)
         c = self.config
         cam_pos = np.array(d.cam_xpos[self.camera_id])
         T_world_cam = mujoco_cam_to_opencv(cam_pos, d.cam_xmat[self.camera_id])

@@ -34,6 +34,7 @@ import numpy as np
 import torch
 from stable_baselines3 import SAC
 
+from guapo_robosuite.compat import n_updates, set_n_updates
 from guapo_robosuite.errors import ConfigError, DataFileError
 from guapo_robosuite.io.atomic import atomic_write_bytes, atomic_write_json
 from guapo_robosuite.io.content_hash import check_hash, json_with_hash, warn_missing_hash
@@ -152,7 +153,7 @@ def save_checkpoint(run_dir: Path, name: str, model: SAC, meta: dict[str, Any], 
         optim["log_ent_coef"] = model.log_ent_coef.detach().clone()
     buf = io.BytesIO()
     np.savez(buf, **buffer.state_arrays())
-    counters = {"num_timesteps": int(model.num_timesteps), "n_updates": int(model._n_updates)}
+    counters = {"num_timesteps": int(model.num_timesteps), "n_updates": n_updates(model)}
     files = {
         POLICY: _torch_bytes(model.policy.state_dict()),
         OPTIM: _torch_bytes(optim),
@@ -266,7 +267,7 @@ def restore_sac(model: SAC, ckpt_dir: Path) -> dict[str, Any]:
     try:
         counters = state["counters"]
         model.num_timesteps = int(counters["num_timesteps"])
-        model._n_updates = int(counters["n_updates"])
+        set_n_updates(model, int(counters["n_updates"]))
         restore_rng(model, state["rng"], optim["torch_rng"])
     except (KeyError, TypeError, ValueError) as exc:
         raise _err(ckpt_dir / STATE, f"malformed counters or RNG state: {exc}") from exc

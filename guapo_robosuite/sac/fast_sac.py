@@ -60,6 +60,15 @@ from stable_baselines3.common.torch_layers import FlattenExtractor
 from stable_baselines3.sac.policies import LOG_STD_MAX, LOG_STD_MIN
 from torch import Tensor
 
+from guapo_robosuite.compat import (
+    foreach_add_,
+    foreach_mul_,
+    fused_adam_,
+    n_updates,
+    set_n_updates,
+    update_learning_rate,
+    vec_normalize_env,
+)
 from guapo_robosuite.sac.batch_views import views_of
 from guapo_robosuite.sac.replay import ExecutedActionReplayBuffer
 
@@ -125,7 +134,7 @@ def _replay_reason(model: SAC) -> str | None:
 
 def _policy_reason(model: SAC) -> str | None:
     """The fast path runs the actor and critics on raw, unnormalised, flattened observations without gSDE."""
-    if model._vec_normalize_env is not None:
+    if vec_normalize_env(model) is not None:
         return "VecNormalize"
     if model.use_sde:
         return "gSDE"
@@ -226,13 +235,9 @@ def _adam_step(opt: torch.optim.Optimizer, params: list[Tensor], grads: Sequence
     group = opt.param_groups[0]
     exp_avgs, exp_avg_sqs, steps = _adam_state(opt, params)
     beta1, beta2 = group["betas"]
-    torch._foreach_add_(steps, 1)
-    torch._fused_adam_(
-        params, list(grads), exp_avgs, exp_avg_sqs, [], steps,
-        amsgrad=False, lr=float(group["lr"]), beta1=float(beta1), beta2=float(beta2),
-        weight_decay=float(group["weight_decay"]), eps=float(group["eps"]), maximize=False,
-        grad_scale=None, found_inf=None,
-    )  # fmt: skip
+    foreach_add_(steps, 1)
+    fused_adam_(params, grads, exp_avgs, exp_avg_sqs, steps, lr=float(group["lr"]), beta1=float(beta1),
+                beta2=float(beta2), weight_decay=float(group["weight_decay"]), eps=float(group["eps"]))
 
 
 def fast_train(model: SAC, gradient_steps: int, batch_size: int = 64, *, fused_adam: bool = True) -> None:
@@ -250,7 +255,7 @@ def fast_train(model: SAC, gradient_steps: int, batch_size: int = 64, *, fused_a
     model.policy.set_training_mode(True)
     actor_opt, critic_opt, ent_opt = model.actor.optimizer, model.critic.optimizer, model.ent_coef_optimizer
     optimizers = [actor_opt, critic_opt] + ([ent_opt] if ent_opt is not None else [])
-    model._update_learning_rate(optimizers)  # type: ignore[arg-type]  # SB3: logs train/learning_rate, sets lr
+    update_learning_rate(model, optimizers)  # SB3: logs train/learning_rate, sets lr
 
     buffer = model.replay_buffer
     assert isinstance(buffer, ReplayBuffer)
@@ -317,12 +322,12 @@ def fast_train(model: SAC, gradient_steps: int, batch_size: int = 64, *, fused_a
 
         if gradient_step % model.target_update_interval == 0:
             with torch.no_grad():
-                torch._foreach_mul_(target_params, 1 - tau)
-                torch._foreach_add_(target_params, source_params, alpha=tau)
+                foreach_mul_(target_params, 1 - tau)
+                foreach_add_(target_params, source_params, alpha=tau)
 
-    model._n_updates += gradient_steps
+    set_n_updates(model, n_updates(model) + gradient_steps)
     logger = model.logger
-    logger.record("train/n_updates", model._n_updates, exclude="tensorboard")
+    logger.record("train/n_updates", n_updates(model), exclude="tensorboard")
     logger.record("train/ent_coef", _mean(ent_coefs))
     logger.record("train/actor_loss", _mean(actor_losses))
     logger.record("train/critic_loss", _mean(critic_losses))

@@ -41,6 +41,7 @@ import torch
 from stable_baselines3.common.logger import configure
 from tqdm import tqdm
 
+from guapo_robosuite.compat import set_deterministic_kernels
 from guapo_robosuite.errors import ConfigError, DataFileError, OutputExistsError
 from guapo_robosuite.guapo.switch import Localization, box_pose_of
 from guapo_robosuite.guapo.wrapper import GuapoEnv
@@ -145,20 +146,6 @@ def train(
             set_deterministic_kernels(old_det)
     finally:
         lock.release()
-
-
-def set_deterministic_kernels(mode: bool) -> None:
-    """Turn torch's deterministic kernels on or off: the flag that ``torch.use_deterministic_algorithms`` sets.
-
-    The public call also sets TorchInductor's ``deterministic`` option, and so imports ``torch._inductor`` and
-    ``torch._dynamo`` (about 2 s of every training process's start here). Nothing here compiles a model, so only
-    the kernels' flag is set, through the setter the public call ends in; a torch without it gets the public call.
-    """
-    setter = getattr(torch._C, "_set_deterministic_algorithms", None)
-    if setter is None:
-        torch.use_deterministic_algorithms(mode)
-    else:
-        setter(mode, warn_only=False)
 
 
 def _run(
