@@ -129,3 +129,24 @@ def test_link_checker_sees_links_and_anchors(tmp_path: Path) -> None:
     assert relative_links(page) == ["a.md#the-paper-preset-3-seeds", "#intro", "b.md", "a.md#nope", "a.md#s_u-size",
                                     "a.md"]
     assert [b.split(" ")[0] for b in broken_links(page)] == ["b.md", "a.md#nope"]
+
+
+def test_the_scripts_under_docs_are_frozen_at_a_commit_and_excluded_from_lint() -> None:
+    """Each script of docs/results/scripts/ names, in its first line, the commit it ran at (a commit of this
+    repository, where it has its history), and pyproject.toml excludes the folder from ruff and mypy."""
+    import re
+    import subprocess
+
+    scripts = sorted((REPO / "docs" / "results" / "scripts").glob("*.py"))
+    assert scripts
+    has_history = (REPO / ".git").exists()
+    for script in scripts:
+        first = script.read_text(encoding="utf-8").splitlines()[0]
+        m = re.match(r"# Frozen at commit ([0-9a-f]{40}) \(\d{4}-\d{2}-\d{2}\)", first)
+        assert m, f"{script.name}: the first line does not name the commit it ran at: {first!r}"
+        if has_history:
+            found = subprocess.run(["git", "-C", str(REPO), "cat-file", "-e", f"{m.group(1)}^{{commit}}"],
+                                   capture_output=True)
+            assert found.returncode == 0, f"{script.name}: {m.group(1)} is no commit of this repository"
+    pyproject = (REPO / "pyproject.toml").read_text(encoding="utf-8")
+    assert '"docs/results/scripts"' in pyproject and '"^docs/results/scripts/"' in pyproject

@@ -1,3 +1,6 @@
+# Frozen at commit 13b694970438acb4c5b8d118eb1be46f651a698f (2026-12-24): it ran against the package as it was then, and may not run on a later one
+# (rerun it from `git worktree add /tmp/frozen 13b694970438`). Not linted or typed with the package:
+# pyproject.toml excludes docs/results/scripts/ from ruff and mypy.
 """Run chosen jobs of a committed study (its SAC and Residual rows, say), then rebuild its reports in place.
 
 Why: a committed study folder (``docs/results/<study>/``) keeps its job records (``jobs/``) but not the trained

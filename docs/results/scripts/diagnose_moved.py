@@ -1,3 +1,6 @@
+# Frozen at commit 21ce1fcfddf89ccb812d43c5828ea67a969f9e61 (2026-12-16): it ran against the package as it was then, and may not run on a later one
+# (rerun it from `git worktree add /tmp/frozen 21ce1fcfddf8`). Not linted or typed with the package:
+# pyproject.toml excludes docs/results/scripts/ from ruff and mypy.
 """Why does a GUAPO policy trained at one box pose fail on new poses? (issue 16)
 
 Replays moved-box evaluation trials of trained runs, step by step, and records per step who acts (π_MB / π_RL),

@@ -1,3 +1,6 @@
+# Frozen at commit e4935eebfe402c62cd855218b2b19161992bb0df (2026-12-16): it ran against the package as it was then, and may not run on a later one
+# (rerun it from `git worktree add /tmp/frozen e4935eebfe40`). Not linted or typed with the package:
+# pyproject.toml excludes docs/results/scripts/ from ruff and mypy.
 """Generalisation screen: trained GUAPO runs on moved boxes, in range and outside it (screening seeds 60000+)."""
 import json, sys, torch
 torch.set_num_threads(1)

@@ -1,3 +1,6 @@
+# Frozen at commit 339847b623bf49bbf1bc35a3bcc27bb32d304a17 (2026-12-16): it ran against the package as it was then, and may not run on a later one
+# (rerun it from `git worktree add /tmp/frozen 339847b623bf`). Not linted or typed with the package:
+# pyproject.toml excludes docs/results/scripts/ from ruff and mypy.
 """Screening: short GUAPO trainings over seeds and settings (training seeds only)."""
 import json, sys, time
 from pathlib import Path

@@ -1,3 +1,6 @@
+# Frozen at commit 3441ec91e2f5de5ace632f05ebec3522bc960155 (2026-12-16): it ran against the package as it was then, and may not run on a later one
+# (rerun it from `git worktree add /tmp/frozen 3441ec91e2f5`). Not linted or typed with the package:
+# pyproject.toml excludes docs/results/scripts/ from ruff and mypy.
 """Issue 16 screen: GUAPO trained with the existing generalisation options, evaluated on moved boxes.
 
 Training seeds 30+ (apart from the study's 0-4), screening evaluation seed 60000 (apart from 10000+k/20000+k).

@@ -1,3 +1,6 @@
+# Frozen at commit 5af5987529e6d058051c6924b8b8ef2ecfccecae (2026-12-16): it ran against the package as it was then, and may not run on a later one
+# (rerun it from `git worktree add /tmp/frozen 5af5987529e6`). Not linted or typed with the package:
+# pyproject.toml excludes docs/results/scripts/ from ruff and mypy.
 """Screen quick-preset schedules: train a method, evaluate fixed on screening eval seeds (50000+k, not the study's)."""
 import json, sys, time, csv
 from pathlib import Path

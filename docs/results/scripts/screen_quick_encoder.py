@@ -1,3 +1,6 @@
+# Frozen at commit 4eb600714ca1aae874c57634ba7f046d80b64d9c (2026-12-16): it ran against the package as it was then, and may not run on a later one
+# (rerun it from `git worktree add /tmp/frozen 4eb600714ca1`). Not linted or typed with the package:
+# pyproject.toml excludes docs/results/scripts/ from ruff and mypy.
 """Screen the quick preset's GUAPO with a given β-VAE over training seeds 40+ (apart from the study's), evaluated
 fixed-box on screening eval seeds 50000+seed (apart from the study's 10000+k / 20000+k).
 usage: screen_quick_encoder.py NAME VAE_PATH SEEDS [METHOD [ITERATIONS]]"""
