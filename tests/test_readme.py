@@ -150,3 +150,12 @@ def test_the_scripts_under_docs_are_frozen_at_a_commit_and_excluded_from_lint() 
             assert found.returncode == 0, f"{script.name}: {m.group(1)} is no commit of this repository"
     pyproject = (REPO / "pyproject.toml").read_text(encoding="utf-8")
     assert '"docs/results/scripts"' in pyproject and '"^docs/results/scripts/"' in pyproject
+
+
+def test_the_results_page_holds_current_results_only() -> None:
+    """docs/results.md is at most 15 KB and keeps no dated history ("earlier status"): that is in docs/notebook/."""
+    page = REPO / "docs" / "results.md"
+    text = page.read_text(encoding="utf-8")
+    assert len(page.read_bytes()) <= 15_000, f"docs/results.md is {len(page.read_bytes())} bytes"
+    assert "earlier status" not in text.lower()
+    assert (REPO / "docs" / "notebook" / "results_history.md").is_file()
