@@ -413,9 +413,12 @@ PERCEPTION_SPEC = Spec(
     },
 )
 
-_STUDY_BASE: dict[str, Any] = dict(name="t", iterations=1, episodes_per_iteration=1, horizon=1, learning_starts=0)
+_STUDY_BASE: dict[str, Any] = dict(iterations=1, episodes_per_iteration=1, horizon=1, learning_starts=0)
+#: The nested configs' names for the flat keys of StudyPreset.LEGACY_KEYS that the refusals give.
+_STUDY_NESTED_NAMES = {"vae_preset": ("preset_name",), "vae_epochs": ("epochs",), "vae_max_frames": ("max_frames",),
+                       "vae_batch_size": ("batch_size",), "vae_demo_horizon": ("horizon",)}
 STUDY_SPEC = Spec(
-    lambda **kw: StudyPreset(**{**_STUDY_BASE, **kw}),
+    lambda **kw: StudyPreset(name=kw.pop("name", "t")).replace(**{**_STUDY_BASE, **kw}),
     bad={
         "name": st.one_of(st.just(""), st.none(), st.integers(), st.lists(st.text(max_size=2), max_size=2)),
         **{n: bad_int(1) for n in ("iterations", "episodes_per_iteration", "horizon", "eval_trials",
@@ -438,6 +441,7 @@ STUDY_SPEC = Spec(
         "generalisation_box_x_range_m": ORDERED_PAIR, "generalisation_box_y_range_m": ORDERED_PAIR,
         "net_arch": st.lists(st.integers(1, 512), min_size=1, max_size=3).map(tuple),
     },
+    names=_STUDY_NESTED_NAMES,
 )
 
 SPECS: dict[str, Spec] = {

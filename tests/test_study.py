@@ -105,7 +105,7 @@ def test_figure_and_videos_decode_with_the_expected_frames_and_size(tiny_study: 
         frames = iio.imread(out / v["path"], index=None)  # (n, H, W, 3)
         assert frames.shape[0] == v["frames"] == frame_count(v["steps"], preset.video_stride)
         assert frames.shape[1:3] == (240, 320 + PANEL_PX)
-        assert 1 <= v["steps"] <= preset.horizon
+        assert 1 <= v["steps"] <= preset.train.horizon
     learned = load(out / "jobs" / "guapo-seed0.json")["result"]
     trial0 = learned["evaluation"]["episodes"][0]
     assert videos[0]["steps"] == trial0["steps"] and videos[0]["success"] == trial0["success"]  # the same trial
@@ -195,6 +195,24 @@ def test_a_study_records_its_task_and_a_folder_of_another_task_is_refused(tiny_s
         reproduce("tiny", 1, out, progress=False, report_only=True, task="nope")
 
 
+def test_a_preset_holds_the_configs_of_its_parts_and_reads_the_flat_layout() -> None:
+    """StudyPreset nests the learned runs' TrainConfig, the β-VAE's and the collection's configs; a study.json of the
+    flat layout (written before) loads as the same preset, flat names still change the nested fields, and a nested
+    field the flat layout never had (SAC's gamma) reaches every learned job."""
+    from guapo_robosuite.experiments.study.jobs import learned_train_config
+
+    committed = json.loads((Path(__file__).parents[1] / "docs/results/reproduce_quick/study.json").read_text())
+    assert "iterations" in committed["preset"] and "train" not in committed["preset"]  # the flat layout
+    assert StudyPreset.from_dict(committed["preset"]) == PRESETS["quick"]
+    tiny = PRESETS["tiny"]
+    assert tiny.replace(iterations=3, vae_epochs=2).train.iterations == 3 and tiny.replace(vae_epochs=2).vae.epochs == 2
+    changed = tiny.replace(train={"sac": {"gamma": 0.9}})
+    job = next(s for s in plan_jobs(changed, 1, "simulated") if s.kind == "learned")
+    config = learned_train_config(job, "vae.pt")
+    assert config.sac.gamma == 0.9 and config.sac.net_arch == tiny.train.sac.net_arch == (32, 32)
+    assert config.sac.buffer_size == tiny.buffer_size == 24 and config.method == "guapo" and config.seed == 0
+
+
 def test_every_job_of_a_study_runs_on_its_task() -> None:
     """plan_jobs hands the task to every job, and a learned job trains on it."""
     from guapo_robosuite.experiments.study.jobs import learned_train_config
@@ -207,7 +225,7 @@ def test_every_job_of_a_study_runs_on_its_task() -> None:
 
 @pytest.mark.parametrize(
     "changes, field",
-    [({"iterations": 0}, "iterations"), ({"horizon": 1.5}, "horizon"), ({"vae_preset": "gpu"}, "vae_preset"),
+    [({"iterations": 0}, "iterations"), ({"horizon": 1.5}, "horizon"), ({"vae_preset": "gpu"}, "preset_name"),
      ({"generalisation_box_y_range_m": (0.1, -0.1)}, "generalisation_box_y_range_m"),
      ({"net_arch": ()}, "net_arch"), ({"learning_starts": -1}, "learning_starts")],
 )
@@ -218,9 +236,9 @@ def test_bad_preset_names_the_field(changes: dict[str, Any], field: str) -> None
 
 def test_presets_and_bad_arguments(tmp_path: Path) -> None:
     paper = get_preset("paper")
-    assert (paper.iterations, paper.episodes_per_iteration, paper.horizon, paper.eval_trials) == (60, 2, 1000, 30)
+    assert (paper.train.iterations, paper.train.episodes_per_iteration, paper.train.horizon, paper.eval_trials) == (60, 2, 1000, 30)
     quick = get_preset("quick")
-    assert (quick.horizon, quick.vae_source) == (paper.horizon, "shipped")  # the paper's episodes, shipped encoder
+    assert (quick.train.horizon, quick.vae_source) == (paper.train.horizon, "shipped")  # the paper's episodes, shipped encoder
     with pytest.raises(ConfigError, match="vae_source"):
         paper.replace(vae_source="download")
     assert isinstance(get_preset(paper), StudyPreset)
@@ -238,7 +256,7 @@ def test_training_and_evaluation_seeds_are_disjoint() -> None:
     preset = PRESETS["paper"]
     jobs = plan_jobs(preset, 5, "simulated")
     train = {training_episode_seed(j.train_seed, e) for j in jobs if j.kind == "learned" and j.train_seed is not None
-             for e in range(preset.iterations * preset.episodes_per_iteration)}
+             for e in range(preset.train.iterations * preset.train.episodes_per_iteration)}
     evals = {episode_seed(j.eval_seed, t) for j in jobs if j.eval_seed is not None for t in range(preset.eval_trials)}
     assert train and evals and train.isdisjoint(evals)
     assert len({j.job_id for j in jobs}) == len(jobs) == 1 + 5 * 10 + 1

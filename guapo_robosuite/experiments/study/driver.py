@@ -13,7 +13,7 @@ whichever engine (or machine) ran the job. ``DIR`` holds::
     videos/guapo-seed0-trial<i>.gif      Ŝ_u drawn, MB / RL marked, wrist view inset
     manifest.json                        versions, git commit, preset, seeds, engine, machine, wall time per job,
                                          failures with their tracebacks
-    study.json                           the preset and detector of this folder (a rerun must match)
+    study.json                           the preset, detector and task of this folder (a rerun must match)
     jobs/<job id>.json                   each finished job's record (result, wall time, host); resume skips them
     runs/vae/vae.pt, runs/<learned>-seed<k>/run/   the β-VAE and each trained policy (evaluation files only)
     scratch/<job id>/                    local engine only: a running job's work folder, removed when it succeeds

@@ -38,21 +38,20 @@ Artifacts = dict[str, bytes]
 
 
 def _eval_env_kwargs(spec: JobSpec, **extra: Any) -> dict[str, Any]:
-    return {"horizon": spec.preset.horizon, "task": spec.task, **extra}
+    return {"horizon": spec.preset.train.horizon, "task": spec.task, **extra}
 
 
 def _job_vae(spec: JobSpec, work: Path) -> tuple[dict[str, Any], Artifacts]:
     from guapo_robosuite.demos.collection import collect
-    from guapo_robosuite.vae import VAETrainingConfig, recon_png_path, train_vae
+    from guapo_robosuite.vae import recon_png_path, train_vae
 
     p = spec.preset
     if p.vae_source == "shipped":
         return _shipped_vae(p.shipped_vae)
     demos = work / "demos.hdf5"
     collection = collect(p.vae_demo_episodes, demos, seed=VAE_COLLECTION_SEED, resume=demos.exists(),
-                         progress=False, env_kwargs={"horizon": p.vae_demo_horizon, "task": spec.task})
-    config = VAETrainingConfig.preset(p.vae_preset, epochs=p.vae_epochs, max_frames=p.vae_max_frames,
-                                      batch_size=p.vae_batch_size, seed=0, num_threads=1)
+                         progress=False, env_kwargs={"task": spec.task}, config=p.collection)
+    config = p.vae
     out = work / "vae.pt"
     # resume: a study killed during VAE training continues from the last finished epoch (same weights)
     summary = train_vae(demos, out, config, progress=False, force=True, resume=True)
@@ -99,23 +98,17 @@ def _read_progress(path: Path) -> list[dict[str, Any]]:
 
 
 def learned_train_config(spec: JobSpec, vae_path: str) -> TrainConfig:
-    """The :class:`TrainConfig` of a learned job: the preset's schedule, a variant's changes (if the job's row is
-    one), every other field the code's default.
+    """The :class:`TrainConfig` of a learned job: the preset's (``StudyPreset.train``) with the job's method, seed,
+    β-VAE, detector and task and a replay holding the whole budget, then a variant's changes (if the job's row is one).
 
     A finished job's record keeps it (``result["train_config"]``, with ``vae_path="vae.pt"``), and a rerun
     refuses a folder whose finished jobs were trained with another one (:func:`~.records.check_train_config`).
     """
-    from guapo_robosuite.training import SACConfig, TrainConfig
-
     p = spec.preset
     assert spec.method is not None and spec.train_seed is not None
-    config = TrainConfig(
-        method=base_method(spec.method),  # type: ignore[arg-type]
-        vae_path=vae_path, detector=spec.detector,  # type: ignore[arg-type]
-        iterations=p.iterations, episodes_per_iteration=p.episodes_per_iteration, horizon=p.horizon,
-        seed=spec.train_seed, box_placement="fixed", task=spec.task,
-        sac=SACConfig(learning_starts=p.learning_starts, batch_size=p.batch_size, buffer_size=p.buffer_size,
-                      net_arch=p.net_arch),
+    config = p.train.replace(
+        method=base_method(spec.method), vae_path=vae_path, detector=spec.detector, seed=spec.train_seed,
+        box_placement="fixed", task=spec.task, sac={"buffer_size": p.buffer_size},
     )
     return config.replace(**VARIANTS[spec.method].train_changes) if spec.method in VARIANTS else config
 
@@ -182,7 +175,7 @@ def _job_video(spec: JobSpec, work: Path) -> tuple[dict[str, Any], Artifacts]:
     assert spec.method is not None and spec.eval_seed is not None
     p = spec.preset
     rel = run_dir(spec.method, spec.seed_index)
-    videos = record_videos(spec.method, str(work / rel), spec.eval_seed, p.video_episodes, p.horizon,
+    videos = record_videos(spec.method, str(work / rel), spec.eval_seed, p.video_episodes, p.train.horizon,
                            stride=p.video_stride, detector=spec.detector, setting="fixed", env_kwargs={"task": spec.task})
     arts: Artifacts = {}
     summaries = []

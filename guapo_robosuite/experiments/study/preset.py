@@ -1,42 +1,59 @@
 """The study's schedule (:class:`StudyPreset`) and its named presets (:data:`PRESETS`).
 
-A preset fixes Algorithm 1's training budget (iterations × episodes per iteration × horizon, §IV-D), the size of
-each evaluation (Table I: 30 trials per method and seed), the β-VAE's off-line data and training (§IV-C, §IV-D) and
-the videos. ``study.json`` keeps :meth:`StudyPreset.to_dict` of its folder's preset; a rerun must match it.
+A preset fixes Algorithm 1's training runs (a :class:`TrainConfig`: iterations × episodes per iteration × horizon,
+§IV-D), the size of each evaluation (Table I: 30 trials per method and seed), the β-VAE's off-line data and training
+(a :class:`CollectionConfig` and a :class:`VAETrainingConfig`, §IV-C, §IV-D) and the videos. ``study.json`` keeps :meth:`StudyPreset.to_dict` of its folder's preset; a rerun must match it.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import MISSING, dataclass
+from typing import ClassVar
 
 from guapo_robosuite.config import Config, setting
+from guapo_robosuite.demos.scripted_policy import CollectionConfig
 from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.geometry.workspace import WORKSPACE
 from guapo_robosuite.models import SHIPPED_VAES, VAE, VAE_QUICK
-from guapo_robosuite.training.config import SACConfig
+from guapo_robosuite.training.config import SACConfig, TrainConfig
+from guapo_robosuite.vae.config import PRESETS as VAE_PRESETS
+from guapo_robosuite.vae.config import VAETrainingConfig
 
 #: The PegInHole box placement ranges used for training (the workspace's, which the env reads), metres.
 TRAIN_BOX_X_RANGE_M = WORKSPACE.box_x_range_m
 TRAIN_BOX_Y_RANGE_M = WORKSPACE.box_y_range_m
 
 
+#: Where the keys of the flat StudyPreset layout (study.json and job records written before the preset held the
+#: training, β-VAE and collection configs) live now; :meth:`Config.from_dict` and ``replace`` move them.
+_FLAT_PRESET_KEYS: dict[str, tuple[str, ...]] = {
+    "iterations": ("train", "iterations"), "episodes_per_iteration": ("train", "episodes_per_iteration"),
+    "horizon": ("train", "horizon"), "learning_starts": ("train", "sac", "learning_starts"),
+    "batch_size": ("train", "sac", "batch_size"), "net_arch": ("train", "sac", "net_arch"),
+    "vae_preset": ("vae", "preset_name"), "vae_epochs": ("vae", "epochs"), "vae_max_frames": ("vae", "max_frames"),
+    "vae_batch_size": ("vae", "batch_size"), "vae_demo_horizon": ("collection", "horizon"),
+}
+
+
 @dataclass(frozen=True)
 class StudyPreset(Config):
-    """The schedule of a study: training budget, evaluation sizes, β-VAE data and videos.
+    """The schedule of a study: the training runs' config, evaluation sizes, the β-VAE's data and training, videos.
 
-    The fields without a default (``name`` to ``learning_starts``) must be given.
+    It holds the configs of its parts rather than copies of their fields: ``train`` (every learned job's
+    :class:`TrainConfig`, of which the job sets ``method``, ``seed``, ``vae_path``, ``detector``, ``task`` and
+    ``sac.buffer_size``), ``vae`` (the ``vae`` job's :class:`VAETrainingConfig`) and ``collection`` (its demos'
+    :class:`CollectionConfig`). ``from_dict`` and ``replace`` also take the flat names of the layout before
+    (``iterations``, ``vae_epochs``, ...: :data:`_FLAT_PRESET_KEYS`), so older study folders load.
     """
+
+    LEGACY_KEYS: ClassVar[Mapping[str, tuple[str, ...]]] = _FLAT_PRESET_KEYS
 
     name: str = setting(MISSING)
     """Label (``paper``, ``quick``, ``tiny`` or your own), non-empty."""
-    iterations: int = setting(MISSING, low=1, high=1_000_000)
-    """Training iterations per learned method and seed (§IV-D: 60)."""
-    episodes_per_iteration: int = setting(MISSING, low=1, high=100_000)
-    """Training episodes per iteration (§IV-D: 2)."""
-    horizon: int = setting(MISSING, low=1, high=1_000_000)
-    """Maximum steps per episode, training and evaluation, 20 Hz (§IV-D: 1000)."""
-    learning_starts: int = setting(MISSING, low=0, high=100_000_000)
-    """Env steps of uniform random agent actions before SAC updates start."""
+    train: TrainConfig = TrainConfig()
+    """The learned runs' schedule and settings (§IV-D: 60 iterations × 2 episodes × 1000 steps); its ``horizon`` is the
+    evaluation's and the videos' too."""
     eval_trials: int = setting(30, low=1, high=1_000_000)
     """Evaluation trials per method and seed for Table I (the paper: 30)."""
     generalisation_trials: int = setting(30, low=1, high=1_000_000)
@@ -48,35 +65,25 @@ class StudyPreset(Config):
     −0.20..−0.10; this is 6 cm beyond)."""
     vae_demo_episodes: int = setting(800, low=1, high=1_000_000)
     """Scripted demos collected for the β-VAE."""
-    vae_demo_horizon: int = setting(300, low=1, high=100_000)
-    """Steps per demo."""
+    collection: CollectionConfig = CollectionConfig()
+    """The scripted collection policy of those demos (its ``horizon``: steps per demo)."""
     vae_source: str = setting("train", choices=("train", "shipped"))
     """Where the ``vae`` job's β-VAE comes from: ``train`` (collect ``vae_demo_episodes`` scripted demos and train it
-    with the ``vae_*`` fields below) or ``shipped`` (the package's encoder ``shipped_vae``:
-    :func:`guapo_robosuite.models.default_vae_path`; the ``vae_*`` fields are then unused)."""
+    with ``vae``) or ``shipped`` (the package's encoder ``shipped_vae``:
+    :func:`guapo_robosuite.models.default_vae_path`; ``vae`` and the demo fields are then unused)."""
     shipped_vae: str = setting(VAE, choices=SHIPPED_VAES)
     """Which shipped β-VAE file ``vae_source="shipped"`` uses: ``vae.pt`` (the paper's budget, the default of
     ``guapo train``) or ``vae_quick.pt`` (100 demos, 5 epochs: the quick preset's, with which 6-iteration runs learn
     more reliably; docs/results/quick_encoder_screen.md)."""
-    vae_preset: str = setting("cpu", choices=("cpu", "paper"))
-    """``VAETrainingConfig.preset`` name (``cpu`` or ``paper``) the overrides below apply to."""
-    vae_epochs: int = setting(10, low=1, high=1_000_000)
-    """β-VAE training epochs."""
-    vae_max_frames: int | None = setting(20_000, low=2, high=100_000_000)
-    """Most frames the β-VAE trains on (None: all)."""
-    vae_batch_size: int = setting(64, low=1, high=65_536)
-    """β-VAE minibatch size."""
+    vae: VAETrainingConfig = VAETrainingConfig()
+    """The β-VAE's training (its ``preset_name`` names the ``VAETrainingConfig.preset`` its fields started from)."""
     video_episodes: int = setting(3, low=1, high=1000)
     """GUAPO evaluation trials recorded as GIF (seed index 0)."""
     video_stride: int = setting(2, low=1, high=10_000)
     """Record every ``video_stride``-th step (and the last)."""
-    batch_size: int = setting(SACConfig.batch_size, low=1, high=65_536)
-    """SAC minibatch size."""
-    net_arch: tuple[int, ...] = setting(SACConfig.net_arch, low=1, high=65_536)
-    """SAC actor and critic hidden layers (widths >= 1, at least one layer)."""
 
     def check(self) -> None:
-        """A non-empty name, and each generalisation range ordered (low <= high)."""
+        """A non-empty name, each generalisation range ordered (low <= high), and a known β-VAE preset name."""
         if not self.name:
             raise ConfigError(f"StudyPreset.name must be a non-empty string, got {self.name!r}")
         for name in ("generalisation_box_x_range_m", "generalisation_box_y_range_m"):
@@ -84,39 +91,39 @@ class StudyPreset(Config):
             if not low <= high:
                 raise ConfigError(f"StudyPreset.{name} must be a (low, high) tuple of numbers with low <= high, "
                                   f"got {(low, high)!r}")
+        if self.vae.preset_name not in VAE_PRESETS:
+            raise ConfigError(f"StudyPreset.vae.preset_name must be one of {sorted(VAE_PRESETS)}, got "
+                              f"{self.vae.preset_name!r}")
 
     @property
     def buffer_size(self) -> int:
         """Replay capacity: the whole training budget (nothing is overwritten), at most SAC's default 120,000."""
-        return min(120_000, self.iterations * self.episodes_per_iteration * self.horizon)
+        t = self.train
+        return min(SACConfig.buffer_size, t.iterations * t.episodes_per_iteration * t.horizon)
 
 
 PRESETS: dict[str, StudyPreset] = {
-    # §IV-D: 60 iterations × 2 episodes × 1000 steps; 160,000 VAE frames for 12 epochs; 30 trials.
-    # The paper gives no β-VAE architecture: the study uses the package's default net (``cpu``), the one
-    # GUAPO was tested with, at the paper's data budget; the wider ``train-vae --preset paper`` net takes
-    # about 126 min for 12 epochs on one core here, the default net about 45 min (a one-off timing of one
-    # training batch per net, 2026-12-15, not a committed benchmark).
-    "paper": StudyPreset(
-        name="paper", iterations=60, episodes_per_iteration=2, horizon=1000, learning_starts=1000,
-        eval_trials=30, generalisation_trials=30, vae_demo_episodes=800, vae_demo_horizon=300,
-        vae_preset="cpu", vae_epochs=12, vae_max_frames=160_000, vae_batch_size=64, video_episodes=3,
-        video_stride=2,
-    ),
+    # §IV-D: 60 iterations × 2 episodes × 1000 steps (TrainConfig's defaults); 160,000 VAE frames for 12 epochs; 30
+    # trials. The paper gives no β-VAE architecture: the study uses the package's default net (``cpu``), the one
+    # GUAPO was tested with, at the paper's data budget; the wider ``train-vae --preset paper`` net takes about
+    # 126 min for 12 epochs on one core here, the default net about 45 min (a one-off timing of one training batch
+    # per net, 2026-12-15, not a committed benchmark).
+    "paper": StudyPreset(name="paper", vae=VAETrainingConfig(epochs=12, max_frames=160_000)),
     # ≤ 10 minutes on a 2-core CPU machine: the paper's 1000-step horizon, 6 of its 60 iterations, the shipped
     # β-VAE instead of a new one, smaller SAC nets (64×64, batch 64) and 10 evaluation trials. Enough for GUAPO
     # to localise the hole and learn the insertion at the training pose; SAC and Residual get the same budget.
     "quick": StudyPreset(
-        name="quick", iterations=6, episodes_per_iteration=2, horizon=1000, learning_starts=1000,
-        eval_trials=10, generalisation_trials=5, vae_source="shipped", shipped_vae=VAE_QUICK, video_episodes=1, video_stride=4,
-        batch_size=64, net_arch=(64, 64),
+        name="quick", train=TrainConfig(iterations=6, sac=SACConfig(batch_size=64, net_arch=(64, 64))),
+        eval_trials=10, generalisation_trials=5, vae_source="shipped", shipped_vae=VAE_QUICK, video_episodes=1,
+        video_stride=4,
     ),
     # Tests only: seconds per job.
     "tiny": StudyPreset(
-        name="tiny", iterations=1, episodes_per_iteration=1, horizon=24, learning_starts=8,
-        eval_trials=2, generalisation_trials=1, vae_demo_episodes=2, vae_demo_horizon=24,
-        vae_preset="cpu", vae_epochs=1, vae_max_frames=48, vae_batch_size=16, video_episodes=1,
-        video_stride=3, batch_size=16, net_arch=(32, 32),
+        name="tiny",
+        train=TrainConfig(iterations=1, episodes_per_iteration=1, horizon=24,
+                          sac=SACConfig(learning_starts=8, batch_size=16, net_arch=(32, 32))),
+        eval_trials=2, generalisation_trials=1, vae_demo_episodes=2, collection=CollectionConfig(horizon=24),
+        vae=VAETrainingConfig(epochs=1, max_frames=48, batch_size=16), video_episodes=1, video_stride=3,
     ),
 }
 

@@ -41,11 +41,27 @@ def load_record(out: Path, spec: JobSpec, need_artifacts: bool = True) -> dict[s
         check_hash(record, path, "job record")
     else:  # a record written before the hashes (one warning for the folder)
         warn_missing_hash(path.parent, "study's job records")
-    if record.get("status") != "ok" or record.get("spec") != spec.key():
+    if record.get("status") != "ok" or normalised_spec(record.get("spec")) != spec.key():
         return None
     if need_artifacts and not all((out / rel).is_file() for rel in record.get("artifacts", [])):
         return None
     return record
+
+
+def normalised_preset(preset: Any) -> Any:
+    """A recorded preset dict as today's :meth:`StudyPreset.to_dict` writes it (a record in the flat layout of older
+    versions loads through ``StudyPreset.LEGACY_KEYS``); a dict that does not load is returned as it is."""
+    if not isinstance(preset, Mapping):
+        return preset
+    try:
+        return StudyPreset.from_dict(preset).to_dict()
+    except ConfigError:
+        return preset
+
+
+def normalised_spec(spec: Any) -> Any:
+    """A recorded job spec with its preset normalised (:func:`normalised_preset`), to compare with ``JobSpec.key``."""
+    return {**spec, "preset": normalised_preset(spec.get("preset"))} if isinstance(spec, Mapping) else spec
 
 
 def _dotted(values: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
@@ -151,7 +167,7 @@ def check_study_file(out: Path, preset: StudyPreset, detector: str, task: str = 
         except ValueError:
             saved = None
         if isinstance(saved, dict):
-            saved = {"task": UNRECORDED_TASK, **saved}
+            saved = {"task": UNRECORDED_TASK, **saved, "preset": normalised_preset(saved.get("preset"))}
             check_identity({k: saved.get(k) for k in mine}, json.loads(json.dumps(mine)), out,
                            what="preset, detector or task", remedy="use another --out")
     atomic_write_json(path, mine)

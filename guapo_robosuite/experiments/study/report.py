@@ -41,14 +41,14 @@ def build_reports(out: Path, preset: StudyPreset, seeds: int, detector: str,
     info = {"preset": preset.name, "seeds": ks, "evaluation_seeds": [EVAL_SEED_BASE + k for k in ks],
             "detector": detector, "variants": {v: {"method": VARIANTS[v].method,
                                                    "train_changes": dict(VARIANTS[v].train_changes)}
-                                               for v in variants}, "eval_trials": preset.eval_trials, "horizon": preset.horizon}
+                                               for v in variants}, "eval_trials": preset.eval_trials, "horizon": preset.train.horizon}
     rows = reporting.table_rows(per_method)
     reporting.write_table(out, rows, info)
     progress = {m: [r["result"]["progress"] if (r := records.get(learned_job_id(m, k))) and r["status"] == "ok" else None
                     for k in ks] for m in learned_rows(variants)}  # per seed, None: not finished
     reporting.write_diagnostics(out, per_method, progress, info)
     curves = {m: [rows for rows in runs if rows is not None] for m, runs in progress.items()}
-    training_curves.write_curves(out, curves, curves_title(preset.name, seeds), horizon=preset.horizon)
+    training_curves.write_curves(out, curves, curves_title(preset.name, seeds), horizon=preset.train.horizon)
     # a row trained on a moving box has no training pose: its Table I trials were on new poses (``setting``)
     gen = {m: {"fixed": [r if r is None or r.get("setting", "fixed") == "fixed" else None for r in per_method[m]],
                "moved": [result_of(learned_job_id(m, k), "moved") for k in ks],
