@@ -25,20 +25,22 @@ from guapo_robosuite.environments.tasks import task_config, task_name_of
 from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.experiments.evaluation import run_episode, scripted_method
 from guapo_robosuite.experiments.statistics import clopper_pearson
+from guapo_robosuite.methods import REGISTRY
 from guapo_robosuite.seeding import episode_seed
 
-#: The scripted rows, in Table I's order: (noise on, perceive).
+#: The scripted rows, in Table I's order: (noise on, perceive), from the method registry.
 SCRIPTED_ROWS: Mapping[str, tuple[bool, bool]] = {
-    "mb-perfect": (False, False), "mb-dope": (False, True), "mb-rand-perfect": (True, False),
-    "mb-rand-dope": (True, True)}
+    m.name: (m.random_actions, m.perceives) for m in REGISTRY if not m.learned}
 #: The first seed of a calibration; the study evaluates from 10_000 (``study.plan.EVAL_SEED_BASE``).
 CALIBRATION_SEED_BASE = 500
 #: Each row's band of success rates: the 95 % Clopper–Pearson interval of the paper's figure over its 30 trials
 #: (30/30, 0/30, 26/30, 8/30), rounded as the task's done-when states them.
 PAPER_BANDS: Mapping[str, tuple[float, float]] = {
     "mb-perfect": (0.90, 1.0), "mb-dope": (0.0, 0.10), "mb-rand-perfect": (0.70, 0.97), "mb-rand-dope": (0.10, 0.45)}
-#: The paper's mean steps to success (Table I) for the rows whose steps are matched, ±:data:`STEPS_TOLERANCE`.
-PAPER_STEPS: Mapping[str, float] = {"mb-perfect": 158.3, "mb-rand-perfect": 554.1}
+#: The paper's mean steps to success (Table I, the registry's rows) for the rows whose steps are matched (those with
+#: the true hole, MB-Perfect and MB-Rand-Perfect), ±:data:`STEPS_TOLERANCE`.
+PAPER_STEPS: Mapping[str, float] = {m.name: float(m.paper_row["avg_steps_to_success"] or 0.0) for m in REGISTRY
+                                    if not m.learned and not m.perceives}
 STEPS_TOLERANCE = 0.30
 
 
