@@ -127,8 +127,8 @@ def test_look_at_and_scene_view_see_the_box() -> None:
 
 
 def test_calibration_scene_is_the_envs_default_geometry() -> None:
-    """CalibrationScene keeps its own copy of the env's default geometry (perception does not import the env):
-    camera, box, table, placement ranges and S_u agree with PegInHoleConfig's defaults."""
+    """CalibrationScene (perception does not import the env) and PegInHoleConfig both read the workspace's defaults:
+    camera, box, table, placement ranges and S_u agree."""
     from guapo_robosuite.environments.config import PegInHoleConfig
     from guapo_robosuite.environments.scene import TABLE_OFFSET_M
 
