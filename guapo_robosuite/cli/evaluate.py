@@ -102,15 +102,20 @@ def cmd_probe_latent(args: argparse.Namespace) -> int:
 
 def add_evaluate(sub: Any) -> None:
     """Add ``guapo evaluate`` to the subcommands ``sub``."""
+    from guapo_robosuite.environments.config import PegInHoleConfig
+    from guapo_robosuite.environments.make import DEFAULT_ROBOT
     from guapo_robosuite.environments.perception import DETECTORS
     from guapo_robosuite.environments.robots import SUPPORTED_ROBOTS
-    from guapo_robosuite.experiments.evaluation import ALL_METHODS, DEFAULT_SCRIPTED_DETECTOR, LEARNED_METHODS, SETTINGS
+    from guapo_robosuite.experiments.evaluation import DEFAULT_SCRIPTED_DETECTOR
+    from guapo_robosuite.experiments.method import SETTINGS
+    from guapo_robosuite.methods import ALL_METHODS, LEARNED_METHODS
 
     ev = sub.add_parser("evaluate", help="evaluate a method on PegInHole and print Table I's metrics")
     ev.add_argument("--method", required=True, choices=ALL_METHODS, help="the method to evaluate")
     ev.add_argument("--trials", type=positive_int, default=30, help="number of trials")
     ev.add_argument("--seed", type=seed_int, default=0, help="evaluation seed")
-    ev.add_argument("--horizon", type=positive_int, default=1000, help="steps per trial (the paper's 1000)")
+    ev.add_argument("--horizon", type=positive_int, default=PegInHoleConfig.horizon,
+                    help=f"steps per trial (the paper's {PegInHoleConfig.horizon})")
     add_json_output(ev)
     ev.add_argument("--detector", choices=DETECTORS, default=None,
                     help="perception of the methods that perceive (default: a learned method's own, the one its "
@@ -118,7 +123,7 @@ def add_evaluate(sub: Any) -> None:
     ev.add_argument("--checkpoint", help=f"training output folder of a learned method ({', '.join(LEARNED_METHODS)}; "
                                          "default: none, required for them)")
     ev.add_argument("--setting", choices=SETTINGS, default="fixed", help="learned methods: training box pose or moved box")
-    ev.add_argument("--robot", choices=SUPPORTED_ROBOTS, default="Panda",
+    ev.add_argument("--robot", choices=SUPPORTED_ROBOTS, default=DEFAULT_ROBOT,
                     help="the robosuite arm holding the peg (the learned methods: 7-joint arms, as trained)")
     add_task_flag(ev, "the default task (loose); a checkpoint's own task")
     add_progress_flag(ev)
@@ -128,6 +133,7 @@ def add_evaluate(sub: Any) -> None:
 def add_evaluate_perception(sub: Any) -> None:
     """Add ``guapo evaluate-perception`` to ``sub``."""
     from guapo_robosuite.environments.perception import DETECTORS
+    from guapo_robosuite.perception.estimate import EstimatorConfig
 
     ep = sub.add_parser("evaluate-perception", help="calibrate a detector: hole error, coverage of S_u, volume ratio")
     ep.add_argument("--detector", choices=DETECTORS, default="simulated", help="the detector to calibrate")
@@ -135,7 +141,8 @@ def add_evaluate_perception(sub: Any) -> None:
     ep.add_argument("--seed", type=seed_int, default=0, help="evaluation seed")
     ep.add_argument("--json", help="write the results as JSON to this path (default: none, print only)")
     ep.add_argument("--figure", help="write a Fig. 2a-like PNG of the first trial to this path (default: none)")
-    ep.add_argument("--covariance-scale", type=float, default=1.0, help="factor on the fitted keypoint covariances")
+    ep.add_argument("--covariance-scale", type=float, default=EstimatorConfig.covariance_scale,
+                    help="factor on the fitted keypoint covariances")
     ep.add_argument("--force", action="store_true", help="overwrite existing output files")
     add_progress_flag(ep)
     ep.set_defaults(func=cmd_evaluate_perception)
@@ -161,7 +168,8 @@ def add_video(sub: Any) -> None:
     """Add ``guapo video`` to ``sub``."""
     from guapo_robosuite.environments.perception import DETECTORS
     from guapo_robosuite.environments.robots import SUPPORTED_ROBOTS
-    from guapo_robosuite.experiments.evaluation import ALL_METHODS, SETTINGS
+    from guapo_robosuite.experiments.method import SETTINGS
+    from guapo_robosuite.methods import ALL_METHODS
 
     vi = sub.add_parser("video", help="a GIF of evaluation trials with the S_u_hat and controller (MB/RL) overlay")
     vi.add_argument("--checkpoint", help="a `guapo train` folder (default: none; then --method names a scripted one)")

@@ -24,7 +24,7 @@ from guapo_robosuite.cli.parsing import (
 #: The TrainConfig fields `guapo train` has a flag for (dotted paths; the flag is the leaf name, see
 #: guapo_robosuite.config.flag_of); every other field keeps its declared default.
 TRAIN_FLAGS: tuple[str, ...] = (
-    "task", "detector", "iterations", "episodes_per_iteration", "horizon", "seed", "box_placement",
+    "task", "robot", "detector", "iterations", "episodes_per_iteration", "horizon", "seed", "box_placement",
     "estimator.covariance_scale", "switch.rl_action_scale", "attractor.funnel_slope", "sac.exploration_noise",
     "sac.ent_coef_hold_until_success",
 )
@@ -120,8 +120,8 @@ def cmd_train_perception(args: argparse.Namespace) -> int:
     from guapo_robosuite.errors import OutputExistsError
     from guapo_robosuite.io.atomic import check_output_path
     from guapo_robosuite.perception.learned import PerceptionTrainingConfig
-    from guapo_robosuite.perception.training.learned import train_perception
-    from guapo_robosuite.perception.training.partial import partial_state_dir
+    from guapo_robosuite.perception_training.learned import train_perception
+    from guapo_robosuite.perception_training.partial import partial_state_dir
 
     check_output_path(args.out, args.force)
     partial = partial_state_dir(args.out)
@@ -167,7 +167,7 @@ def add_train_vae(sub: Any) -> None:
 
 def add_train(sub: Any) -> None:
     """Add ``guapo train`` to ``sub`` (its config flags are added when it is first parsed)."""
-    from guapo_robosuite.experiments.evaluation import LEARNED_METHODS
+    from guapo_robosuite.methods import LEARNED_METHODS
 
     # The run's settings: flags, defaults, choices and help from TrainConfig's field declarations
     # (guapo_robosuite.config.add_arguments), added when `train` is parsed or its help shown (importing the trainer

@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
+from guapo_robosuite.compat import mj_data, mj_model
 from guapo_robosuite.controllers.step_clock import StepClock
 from guapo_robosuite.environments.cameras import WRIST_CAMERA
 from guapo_robosuite.environments.config import PegInHoleConfig
@@ -64,7 +65,7 @@ class CameraViews:
             raise EnvStateError("this PegInHole was made with has_offscreen_renderer=False, so it renders no camera "
                                 "frame: make it with has_offscreen_renderer=True (robosuite's default)")
         lean = camera_name == WRIST_CAMERA and self.config.lean_wrist_render
-        model = self.sim.model._model
+        model = mj_model(self.sim)
         only = None
         if lean and self.config.wrist_view_geoms == "task":  # computed once per MuJoCo model
             if self._task_geoms is None or self._task_geoms[0] is not model:
@@ -84,7 +85,7 @@ class CameraViews:
         robosuite's convention (float32 (height, width, 1), normalised buffer in [0, 1]), else None. The wrist camera
         is rendered lean (``lean_wrist_render``), the others with the full scene."""
         renderer = self._renderer(camera_name, width, height)
-        data = self.sim.data._data
+        data = mj_data(self.sim)
         start = time.perf_counter()
         frame = renderer.render(data), (renderer.render_depth(data) if depth else None)
         self.step_clock.render += time.perf_counter() - start
@@ -105,7 +106,7 @@ class CameraViews:
     def _timed_frame(self, renderer: CameraRenderer) -> NDArray[np.uint8]:
         """``renderer``'s frame of the current state, its time added to ``step_clock.render``."""
         start = time.perf_counter()
-        frame = renderer.render(self.sim.data._data)
+        frame = renderer.render(mj_data(self.sim))
         self.step_clock.render += time.perf_counter() - start
         return frame
 

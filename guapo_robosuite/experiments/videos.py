@@ -24,9 +24,11 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from guapo_robosuite.compat import fresh_observations
 from guapo_robosuite.environments.peg_in_hole import PegInHole
 from guapo_robosuite.errors import ConfigError
-from guapo_robosuite.experiments.evaluation import Method, make_method
+from guapo_robosuite.experiments.evaluation import make_method
+from guapo_robosuite.experiments.method import Method
 from guapo_robosuite.keys import PEG_TIP_KEY, WRIST_IMAGE_KEY
 from guapo_robosuite.perception.camera import GlobalCameraView
 from guapo_robosuite.perception.drawing import BLUE, WHITE, draw_box, project_world
@@ -100,7 +102,7 @@ def record_episode(env: PegInHole, method: Method, seed: int, stride: int = 1) -
     method.policy.reset()
     method.last_estimate = None
     method.setup(env, seed)
-    obs = env._get_observations(force_update=True)  # setup may have moved the box
+    obs = fresh_observations(env)  # setup may have moved the box
     view = env.global_view()  # fixed camera: its pose and intrinsics serve the whole episode
 
     def wrist_of(o: Mapping[str, Any]) -> NDArray[np.uint8]:

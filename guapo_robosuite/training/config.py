@@ -23,11 +23,19 @@ from typing import Any, ClassVar, Literal
 
 from guapo_robosuite.config import MAX_SEED, Config, setting
 from guapo_robosuite.controllers.attractor import AttractorConfig
+from guapo_robosuite.environments.config import PegInHoleConfig
+from guapo_robosuite.environments.make import DEFAULT_ROBOT
+from guapo_robosuite.environments.robots import ARMS
 from guapo_robosuite.environments.tasks import DEFAULT_TASK, TASK_NAMES
 from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.guapo.switch import HybridEnvConfig, Mode
 from guapo_robosuite.io.resume import check_identity
+from guapo_robosuite.keys import JOINT_VEL_DIM
 from guapo_robosuite.perception.estimate import EstimatorConfig
+from guapo_robosuite.perception.learned import PerceptionTrainingConfig
+
+#: The arms a learned method can train on: those with the 7 joints whose velocities π_RL and the β-VAE observe.
+LEARNED_ROBOTS: tuple[str, ...] = tuple(name for name, arm in ARMS.items() if arm.n_joints == JOINT_VEL_DIM)
 
 
 @dataclass(frozen=True)
@@ -104,13 +112,16 @@ class TrainConfig(Config):
     task: str = setting(DEFAULT_TASK, choices=TASK_NAMES)
     """The task tier trained on (:mod:`guapo_robosuite.environments.tasks`: loose, paper, snug, tight); a checkpoint
     records it and is evaluated on it. Checkpoints written before tiers existed ran on ``loose``."""
+    robot: str = setting(DEFAULT_ROBOT, choices=LEARNED_ROBOTS)
+    """The robosuite arm holding the peg (robosuite's name): one with the 7 joints whose velocities π_RL observes
+    (§IV-C). A checkpoint records it and is evaluated on it. Checkpoints written before this field ran on the Panda."""
     detector: Literal["learned", "simulated"] = "simulated"
     """Perception at reset: the trained keypoint CNN (DOPE stand-in) or the simulated detector."""
     iterations: int = setting(60, low=1, high=1_000_000)
     """Training iterations; a checkpoint is written after each (§IV-D: 60)."""
     episodes_per_iteration: int = setting(2, low=1, high=100_000)
     """Episodes per iteration (§IV-D: 2)."""
-    horizon: int = setting(1000, low=1, high=1_000_000)
+    horizon: int = setting(PegInHoleConfig.horizon, low=1, high=1_000_000)
     """Maximum steps per episode at 20 Hz; an episode also ends at success (§IV-D: 1000)."""
     seed: int = setting(0, low=0, high=MAX_SEED)
     """Training seed (networks, replay sampling, perception noise, box pose); at most 2**32 - 1, the seeds SB3's
@@ -118,7 +129,7 @@ class TrainConfig(Config):
     box_placement: Literal["fixed", "random"] = "fixed"
     """'fixed': one box pose for the whole run (the paper's set-up, where loop closure pays off); 'random': a new
     pose every episode (localisation is then forgotten at every reset)."""
-    torch_threads: int = setting(1, low=1, high=1024)
+    torch_threads: int = setting(PerceptionTrainingConfig.torch_threads, low=1, high=1024)
     """torch CPU threads (1 measured fastest for these small nets on a shared 2-core machine)."""
     switch: HybridEnvConfig = HybridEnvConfig(observe_mb_steps=False)
     """The switch of eq. 2 (:class:`HybridEnvConfig`: loop closure, π_RL's action range). Its ``mode`` is always

@@ -13,7 +13,7 @@ whichever engine (or machine) ran the job. ``DIR`` holds::
     videos/guapo-seed0-trial<i>.gif      Ŝ_u drawn, MB / RL marked, wrist view inset
     manifest.json                        versions, git commit, preset, seeds, engine, machine, wall time per job,
                                          failures with their tracebacks
-    study.json                           the preset and detector of this folder (a rerun must match)
+    study.json                           the preset, detector and task of this folder (a rerun must match)
     jobs/<job id>.json                   each finished job's record (result, wall time, host); resume skips them
     runs/vae/vae.pt, runs/<learned>-seed<k>/run/   the β-VAE and each trained policy (evaluation files only)
     scratch/<job id>/                    local engine only: a running job's work folder, removed when it succeeds
@@ -36,6 +36,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from guapo_robosuite.environments.tasks import task_tier
 from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.experiments.rows import check_variants
 from guapo_robosuite.experiments.study.jobs import now, run_job
@@ -48,6 +49,7 @@ from guapo_robosuite.experiments.study.records import (
     inputs_for,
     remove_stale_driver_temp_files,
     store_record,
+    study_task,
 )
 from guapo_robosuite.experiments.study.report import build_reports
 from guapo_robosuite.experiments.study.schedule import Estimator, eta_s, format_eta, longest_first
@@ -71,6 +73,7 @@ def reproduce(
     progress: bool = True,
     report_only: bool = False,
     variants: Sequence[str] = (),
+    task: str | None = None,
 ) -> dict[str, Any]:
     """Run (or resume) the study into ``out``; see the module docstring for the files and
     :mod:`guapo_robosuite.experiments.study` for the jobs.
@@ -92,6 +95,9 @@ def reproduce(
         variants: extra learned rows (:data:`~guapo_robosuite.experiments.rows.VARIANTS`), each trained and
             evaluated for every seed. They may be added to a folder whose other jobs are finished: only the new
             rows' jobs run.
+        task: the env's task tier (:mod:`~guapo_robosuite.environments.tasks`) of every job, recorded in
+            ``study.json`` and the manifest; a folder of another task is refused, naming both. None: the folder's
+            own task (:func:`~.records.study_task`), the default tier for a new folder.
 
     Returns ``{"out", "rows" (Table I rows), "jobs": {job id: status}, "failed", "skipped", "wall_time_s",
     "manifest"}``. Failed jobs do not raise: they are listed (tracebacks in manifest.json).
@@ -101,9 +107,10 @@ def reproduce(
     root = _study_folder(out, seeds, workers, detector, report_only)
     # one driver per folder, held for the run (report_only only reads, and may run beside a driver)
     with contextlib.nullcontext() if report_only else OutputLock(root, "study folder"):
-        check_study_file(root, p, detector)
+        task = study_task(root) if task is None else task_tier(task).name  # a known tier, or a ConfigError
+        check_study_file(root, p, detector, task)
         t0 = time.perf_counter()
-        specs = plan_jobs(p, seeds, detector, variants)
+        specs = plan_jobs(p, seeds, detector, variants, task)
         if report_only:
             return _report_only(root, p, seeds, detector, specs, t0, variants)
         remove_stale_driver_temp_files(root)

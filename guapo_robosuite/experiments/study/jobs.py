@@ -26,7 +26,6 @@ from typing import TYPE_CHECKING, Any
 from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.experiments.rows import VARIANTS, base_method
 from guapo_robosuite.experiments.study.plan import RUNS_DIR, VAE_COLLECTION_SEED, VIDEOS_DIR, JobSpec, run_dir
-from guapo_robosuite.experiments.study.preset import StudyPreset
 from guapo_robosuite.io.atomic import atomic_write_bytes, remove_stale_temp_files
 from guapo_robosuite.io.provenance import git_commit
 
@@ -40,14 +39,14 @@ Artifacts = dict[str, bytes]
 STEP_BREAKDOWN_KEY = "step_breakdown"
 
 
-def _eval_env_kwargs(preset: StudyPreset, **extra: Any) -> dict[str, Any]:
-    return {"horizon": preset.horizon, **extra}
+def _eval_env_kwargs(spec: JobSpec, **extra: Any) -> dict[str, Any]:
+    return {"horizon": spec.preset.train.horizon, "task": spec.task, **extra}
 
 
 def _job_vae(spec: JobSpec, work: Path) -> tuple[dict[str, Any], Artifacts]:
     from guapo_robosuite.demos.collection import collect
     from guapo_robosuite.experiments.study.vae_reuse import choose_shipped, shipped_record
-    from guapo_robosuite.vae import VAETrainingConfig, recon_png_path, train_vae
+    from guapo_robosuite.vae import recon_png_path, train_vae
 
     p = spec.preset
     guapo = JobSpec("guapo-seed0", "learned", p, spec.detector, "guapo", 0, 0, 0)  # the task the learned jobs train on
@@ -57,9 +56,8 @@ def _job_vae(spec: JobSpec, work: Path) -> tuple[dict[str, Any], Artifacts]:
         return {"vae": result}, {f"{RUNS_DIR}/vae/vae.pt": data}
     demos = work / "demos.hdf5"
     collection = collect(p.vae_demo_episodes, demos, seed=VAE_COLLECTION_SEED, resume=demos.exists(),
-                         progress=False, env_kwargs={"horizon": p.vae_demo_horizon})
-    config = VAETrainingConfig.preset(p.vae_preset, epochs=p.vae_epochs, max_frames=p.vae_max_frames,
-                                      batch_size=p.vae_batch_size, seed=0, num_threads=1)
+                         progress=False, env_kwargs={"task": spec.task}, config=p.collection)
+    config = p.vae
     out = work / "vae.pt"
     # resume: a study killed during VAE training continues from the last finished epoch (same weights)
     summary = train_vae(demos, out, config, progress=False, force=True, resume=True)
@@ -96,23 +94,17 @@ def _read_progress(path: Path) -> list[dict[str, Any]]:
 
 
 def learned_train_config(spec: JobSpec, vae_path: str) -> TrainConfig:
-    """The :class:`TrainConfig` of a learned job: the preset's schedule, a variant's changes (if the job's row is
-    one), every other field the code's default.
+    """The :class:`TrainConfig` of a learned job: the preset's (``StudyPreset.train``) with the job's method, seed,
+    β-VAE, detector and task and a replay holding the whole budget, then a variant's changes (if the job's row is one).
 
     A finished job's record keeps it (``result["train_config"]``, with ``vae_path="vae.pt"``), and a rerun
     refuses a folder whose finished jobs were trained with another one (:func:`~.records.check_train_config`).
     """
-    from guapo_robosuite.training import SACConfig, TrainConfig
-
     p = spec.preset
     assert spec.method is not None and spec.train_seed is not None
-    config = TrainConfig(
-        method=base_method(spec.method),  # type: ignore[arg-type]
-        vae_path=vae_path, detector=spec.detector,  # type: ignore[arg-type]
-        iterations=p.iterations, episodes_per_iteration=p.episodes_per_iteration, horizon=p.horizon,
-        seed=spec.train_seed, box_placement="fixed",
-        sac=SACConfig(learning_starts=p.learning_starts, batch_size=p.batch_size, buffer_size=p.buffer_size,
-                      net_arch=p.net_arch),
+    config = p.train.replace(
+        method=base_method(spec.method), vae_path=vae_path, detector=spec.detector, seed=spec.train_seed,
+        box_placement="fixed", task=spec.task, sac={"buffer_size": p.buffer_size},
     )
     return config.replace(**VARIANTS[spec.method].train_changes) if spec.method in VARIANTS else config
 
@@ -131,9 +123,9 @@ def _job_learned(spec: JobSpec, work: Path) -> tuple[dict[str, Any], Artifacts]:
     # a run trained on a moving box has no training pose: its Table I cell is measured on new poses (perception in
     # every trial), the harder setting, and the record says so (``evaluation.setting``)
     table_setting = "fixed" if config.box_placement == "fixed" else "moved"
-    fixed = evaluate(method, trials=p.eval_trials, seed=spec.eval_seed, env_kwargs=_eval_env_kwargs(p),
+    fixed = evaluate(method, trials=p.eval_trials, seed=spec.eval_seed, env_kwargs=_eval_env_kwargs(spec),
                      progress=False, detector=spec.detector, checkpoint=str(run), setting=table_setting)
-    moved = evaluate(method, trials=p.generalisation_trials, seed=spec.eval_seed, env_kwargs=_eval_env_kwargs(p),
+    moved = evaluate(method, trials=p.generalisation_trials, seed=spec.eval_seed, env_kwargs=_eval_env_kwargs(spec),
                      progress=False, detector=spec.detector, checkpoint=str(run), setting="moved")
     wall = ("wall_time_s", "total_wall_time_s")
     timing = ("out_dir", "checkpoint", "steps_per_s", "final", "step_breakdown")
@@ -156,7 +148,7 @@ def _job_scripted(spec: JobSpec, work: Path) -> tuple[dict[str, Any], Artifacts]
 
     assert spec.method is not None and spec.eval_seed is not None
     p = spec.preset
-    result = evaluate(spec.method, trials=p.eval_trials, seed=spec.eval_seed, env_kwargs=_eval_env_kwargs(p),
+    result = evaluate(spec.method, trials=p.eval_trials, seed=spec.eval_seed, env_kwargs=_eval_env_kwargs(spec),
                       progress=False, detector=spec.detector)
     return {"evaluation": result}, {}
 
@@ -167,7 +159,7 @@ def _job_generalisation(spec: JobSpec, work: Path) -> tuple[dict[str, Any], Arti
     assert spec.method is not None and spec.eval_seed is not None
     p = spec.preset
     rel = run_dir(spec.method, spec.seed_index)
-    env_kwargs = _eval_env_kwargs(p, box_x_range_m=p.generalisation_box_x_range_m,
+    env_kwargs = _eval_env_kwargs(spec, box_x_range_m=p.generalisation_box_x_range_m,
                                   box_y_range_m=p.generalisation_box_y_range_m)
     result = evaluate(base_method(spec.method), trials=p.generalisation_trials, seed=spec.eval_seed,
                       env_kwargs=env_kwargs, progress=False, detector=spec.detector, checkpoint=str(work / rel), setting="moved")
@@ -181,8 +173,8 @@ def _job_video(spec: JobSpec, work: Path) -> tuple[dict[str, Any], Artifacts]:
     assert spec.method is not None and spec.eval_seed is not None
     p = spec.preset
     rel = run_dir(spec.method, spec.seed_index)
-    videos = record_videos(spec.method, str(work / rel), spec.eval_seed, p.video_episodes, p.horizon,
-                           stride=p.video_stride, detector=spec.detector, setting="fixed")
+    videos = record_videos(spec.method, str(work / rel), spec.eval_seed, p.video_episodes, p.train.horizon,
+                           stride=p.video_stride, detector=spec.detector, setting="fixed", env_kwargs={"task": spec.task})
     arts: Artifacts = {}
     summaries = []
     for v in videos:

@@ -9,12 +9,14 @@ demo collection ``VAE_COLLECTION_SEED``. Training and evaluation seeds are there
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from guapo_robosuite.experiments.evaluation import ALL_METHODS, LEARNED_METHODS
+from guapo_robosuite.environments.tasks import DEFAULT_TASK, task_tier
 from guapo_robosuite.experiments.study.preset import StudyPreset
+from guapo_robosuite.methods import LEARNED_METHODS, PAPER_METHOD, SCRIPTED_METHODS
 
 #: Evaluation seed of seed index k: EVAL_SEED_BASE + k (training uses k itself).
 EVAL_SEED_BASE = 10_000
@@ -22,7 +24,6 @@ EVAL_SEED_BASE = 10_000
 GENERALISATION_SEED_BASE = 20_000
 #: Seed of the scripted demo collection for the β-VAE (shared by all seeds).
 VAE_COLLECTION_SEED = 30_000
-SCRIPTED_METHODS: tuple[str, ...] = tuple(m for m in ALL_METHODS if m not in LEARNED_METHODS)
 #: The study folder's subfolders and files (docs/file_formats.md).
 JOBS_DIR, RUNS_DIR, SCRATCH_DIR, VIDEOS_DIR = "jobs", "runs", "scratch", "videos"
 STUDY_FILE, MANIFEST_FILE = "study.json", "manifest.json"
@@ -46,6 +47,9 @@ class JobSpec:
     """Files the job needs, path relative to its work folder → bytes (filled by the driver at submission)."""
     scratch_dir: str | None = None
     """Persistent work folder (local engine: resumable); None: a temporary folder."""
+    task: str = DEFAULT_TASK
+    """The env's task tier (:mod:`~guapo_robosuite.environments.tasks`) every job trains and evaluates on. It is the
+    study's, recorded in ``study.json`` (a folder holds one task), so it is not part of :meth:`key`."""
 
     def key(self) -> dict[str, Any]:
         """What identifies the job's result (resume compares it): everything but inputs and scratch_dir."""
@@ -61,7 +65,8 @@ def learned_job_id(method: str, k: int) -> str:
     return f"{method}-seed{k}"
 
 
-def plan_jobs(preset: StudyPreset, seeds: int, detector: str, variants: Sequence[str] = ()) -> list[JobSpec]:
+def plan_jobs(preset: StudyPreset, seeds: int, detector: str, variants: Sequence[str] = (),
+              task: str = DEFAULT_TASK) -> list[JobSpec]:
     """Every job of the study, in scheduling priority order (the β-VAE, the method's rows, then the rest).
 
     The method's rows come first: GUAPO's training for every seed, then the ``variants``'
@@ -71,10 +76,12 @@ def plan_jobs(preset: StudyPreset, seeds: int, detector: str, variants: Sequence
     interrupted study (``--report-only``) already reports the method, and its generalisation, on every seed. The
     driver starts the ready jobs longest first (:mod:`~guapo_robosuite.experiments.study.schedule`); this order
     breaks its ties.
+    Every job runs on the task tier ``task``.
     """
+    task_tier(task)  # a known tier, or a ConfigError naming them
     jobs = [JobSpec("vae", "vae", preset, detector)]
-    method_rows = ("guapo", *variants)
-    baselines = tuple(m for m in LEARNED_METHODS if m != "guapo")
+    method_rows = (PAPER_METHOD, *variants)
+    baselines = tuple(m for m in LEARNED_METHODS if m != PAPER_METHOD)
 
     def training(rows: Sequence[str]) -> list[JobSpec]:
         return [JobSpec(learned_job_id(m, k), "learned", preset, detector, m, k, k, EVAL_SEED_BASE + k, ("vae",))
@@ -84,14 +91,14 @@ def plan_jobs(preset: StudyPreset, seeds: int, detector: str, variants: Sequence
         return [JobSpec(f"generalisation-{m}-seed{k}", "generalisation", preset, detector, m, k, k,
                         GENERALISATION_SEED_BASE + k, (learned_job_id(m, k),)) for k in range(seeds) for m in rows]
 
-    jobs += training(("guapo",)) + training(variants) + generalisation(method_rows)
-    jobs.append(JobSpec("video-guapo-seed0", "video", preset, detector, "guapo", 0, 0, EVAL_SEED_BASE,
-                        (learned_job_id("guapo", 0),)))
+    jobs += training((PAPER_METHOD,)) + training(variants) + generalisation(method_rows)
+    jobs.append(JobSpec(f"video-{PAPER_METHOD}-seed0", "video", preset, detector, PAPER_METHOD, 0, 0, EVAL_SEED_BASE,
+                        (learned_job_id(PAPER_METHOD, 0),)))
     jobs += training(baselines) + generalisation(baselines)
     for k in range(seeds):
         for m in SCRIPTED_METHODS:
             jobs.append(JobSpec(f"{m}-seed{k}", "scripted", preset, detector, m, k, None, EVAL_SEED_BASE + k))
-    return jobs
+    return [dataclasses.replace(j, task=task) for j in jobs]
 
 
 def run_dir(method: str, k: int) -> str:

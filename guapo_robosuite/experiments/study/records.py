@@ -16,6 +16,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from guapo_robosuite.environments.tasks import DEFAULT_TASK
 from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.experiments.study.jobs import RECORDED_VAE_PATH, learned_train_config
 from guapo_robosuite.experiments.study.plan import JOBS_DIR, RUNS_DIR, SCRATCH_DIR, STUDY_FILE, JobSpec, run_dir
@@ -40,11 +41,27 @@ def load_record(out: Path, spec: JobSpec, need_artifacts: bool = True) -> dict[s
         check_hash(record, path, "job record")
     else:  # a record written before the hashes (one warning for the folder)
         warn_missing_hash(path.parent, "study's job records")
-    if record.get("status") != "ok" or record.get("spec") != spec.key():
+    if record.get("status") != "ok" or normalised_spec(record.get("spec")) != spec.key():
         return None
     if need_artifacts and not all((out / rel).is_file() for rel in record.get("artifacts", [])):
         return None
     return record
+
+
+def normalised_preset(preset: Any) -> Any:
+    """A recorded preset dict as today's :meth:`StudyPreset.to_dict` writes it (a record in the flat layout of older
+    versions loads through ``StudyPreset.LEGACY_KEYS``); a dict that does not load is returned as it is."""
+    if not isinstance(preset, Mapping):
+        return preset
+    try:
+        return StudyPreset.from_dict(preset).to_dict()
+    except ConfigError:
+        return preset
+
+
+def normalised_spec(spec: Any) -> Any:
+    """A recorded job spec with its preset normalised (:func:`normalised_preset`), to compare with ``JobSpec.key``."""
+    return {**spec, "preset": normalised_preset(spec.get("preset"))} if isinstance(spec, Mapping) else spec
 
 
 def _dotted(values: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
@@ -120,21 +137,39 @@ def store_record(out: Path, record: dict[str, Any], engine_name: str) -> dict[st
     return stored
 
 
-def check_study_file(out: Path, preset: StudyPreset, detector: str) -> None:
-    """The study's identity (preset and detector) must equal the one in ``study.json`` (:func:`check_identity`).
+#: The task of a study folder whose ``study.json`` names none: it was written before task tiers existed, on the task
+#: that is now the ``loose`` tier.
+UNRECORDED_TASK = "loose"
+
+
+def study_task(out: Path) -> str:
+    """The task tier of the study in ``out``: its ``study.json``'s (:data:`UNRECORDED_TASK` where it names none), or
+    :data:`~guapo_robosuite.environments.tasks.DEFAULT_TASK` for a folder without a readable ``study.json``."""
+    try:
+        saved = json.loads((out / STUDY_FILE).read_text())
+    except (OSError, ValueError):
+        return DEFAULT_TASK
+    return str(saved.get("task", UNRECORDED_TASK)) if isinstance(saved, dict) else DEFAULT_TASK
+
+
+def check_study_file(out: Path, preset: StudyPreset, detector: str, task: str = DEFAULT_TASK) -> None:
+    """The study's identity (preset, detector and task tier) must equal the one in ``study.json``
+    (:func:`check_identity`, which names both values of each difference); a ``study.json`` without a task is
+    :data:`UNRECORDED_TASK`'s.
 
     An unreadable ``study.json`` (a driver killed before the atomic writes existed) is written afresh.
     """
     path = out / STUDY_FILE
-    mine = {"preset": preset.to_dict(), "detector": detector}
+    mine = {"preset": preset.to_dict(), "detector": detector, "task": task}
     if path.is_file():
         try:
             saved = json.loads(path.read_text())
         except ValueError:
             saved = None
         if isinstance(saved, dict):
+            saved = {"task": UNRECORDED_TASK, **saved, "preset": normalised_preset(saved.get("preset"))}
             check_identity({k: saved.get(k) for k in mine}, json.loads(json.dumps(mine)), out,
-                           what="preset or detector", remedy="use another --out")
+                           what="preset, detector or task", remedy="use another --out")
     atomic_write_json(path, mine)
 
 
@@ -149,5 +184,5 @@ def remove_stale_driver_temp_files(out: Path) -> list[Path]:
     return removed
 
 
-__all__ = ["check_study_file", "check_train_config", "finished_records", "inputs_for", "load_record",
+__all__ = ["UNRECORDED_TASK", "check_study_file", "study_task", "check_train_config", "finished_records", "inputs_for", "load_record",
            "remove_stale_driver_temp_files", "store_record"]

@@ -51,10 +51,11 @@ def same_recipe(name: str, preset: StudyPreset) -> bool:
     seed and training config (preset, epochs, batch size, most frames, seed 0) are the preset's."""
     meta = sidecar(name)
     data, config = meta.get("data", {}), meta.get("config", {})
-    return (data.get("demos") == preset.vae_demo_episodes and data.get("demo_horizon") == preset.vae_demo_horizon
-            and data.get("collection_seed") == VAE_COLLECTION_SEED and config.get("preset") == preset.vae_preset
-            and config.get("epochs") == preset.vae_epochs and config.get("batch_size") == preset.vae_batch_size
-            and config.get("max_frames") == preset.vae_max_frames and config.get("seed") == 0)
+    vae = preset.vae
+    return (data.get("demos") == preset.vae_demo_episodes and data.get("demo_horizon") == preset.collection.horizon
+            and data.get("collection_seed") == VAE_COLLECTION_SEED and config.get("preset") == vae.preset_name
+            and config.get("epochs") == vae.epochs and config.get("batch_size") == vae.batch_size
+            and config.get("max_frames") == vae.max_frames and config.get("seed") == vae.seed)
 
 
 def choose_shipped(preset: StudyPreset, study_task: str) -> tuple[str, str] | None:
