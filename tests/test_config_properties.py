@@ -43,6 +43,7 @@ SPAN = 1e6
 #: Configs that read a list (or an array) given for a tuple field as a tuple, rather than refuse it, and why.
 READS_LISTS_AS_TUPLES = {
     "PegInHoleConfig": "robosuite keyword arguments and JSON give lists; its __post_init__ reads them as tuples",
+    "ImpedanceConfig": "nested in PegInHoleConfig, it is given lists the same way and reads them as tuples",
 }
 
 

@@ -54,8 +54,8 @@ from guapo_robosuite.benchmarks.floor import FloorCallback, floor_ratio, format_
 from guapo_robosuite.benchmarks.naive_pipeline import bench_naive
 from guapo_robosuite.benchmarks.update_benchmark import bench_update
 from guapo_robosuite.controllers.step_clock import format_breakdown
-from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.geometry.validation import check_int
+from guapo_robosuite.methods import method_spec
 from guapo_robosuite.training.callbacks import TrainingCallback
 
 #: Timed buckets of one GUAPO training step, in the order they are reported.
@@ -309,8 +309,7 @@ def bench_train(
         "torch": str(torch.__version__),
         "vae": "random weights (cpu preset architecture, 64-d latent)",
     }
-    if method not in ("guapo", "sac", "residual"):
-        raise ConfigError(f"method must be 'guapo', 'sac' or 'residual', got {method!r}")
+    method_spec(method, learned=True)  # a learned method of the registry, else ConfigError naming them
     results["guapo"] = g = _bench_guapo(steps, seed, ls, fast_update, torch_threads, method)
     if g["update_phase_steps_per_s"] and g["steps_per_s"]:
         warm_rate = _warmup_rate(g)

@@ -18,6 +18,7 @@ from typing import Any, ClassVar, Literal
 from guapo_robosuite.config import Config, field_specs, sequences_as_tuples, setting
 from guapo_robosuite.controllers.attractor import AttractorConfig
 from guapo_robosuite.controllers.impedance import ImpedanceConfig
+from guapo_robosuite.controllers.scripted import DOPE_NOISE_STD_M
 from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.geometry.workspace import WORKSPACE
 
@@ -140,11 +141,17 @@ class PegInHoleConfig(Config):
     (``tests/test_physics.py`` bounds how far the tip drifts from robosuite's controller)."""
     attractor_xy_align_tol_m: float = setting(0.004, low=0.0, low_open=True)
     """The task's alignment tolerance for the model-based controller (π_MB of the scripted baselines and of SAC and
-    Residual): it descends onto the opening once the peg tip is within this horizontal distance of its target, metres.
-    It must be below the play that lets the peg in (clearance per side, plus the chamfer)."""
+    Residual): once the peg tip is within this horizontal distance of its target it heads for the insertion goal below
+    the opening, metres. Below the play that lets the peg in (clearance per side, plus the chamfer), π_MB descends only
+    when aligned; above it, π_MB presses the peg down onto the box top near its target and slides it in, as a target
+    attractor does (the ``paper`` tier)."""
     attractor_xy_release_tol_m: float | None = setting(None, low=0.0, low_open=True)
     """The scripted π_MB's release tolerance on this task (``AttractorConfig.xy_release_tol_m``): below the opening
     it keeps descending while within this horizontal distance of the axis, metres; None: the alignment tolerance."""
+    scripted_noise_std_m: float = setting(DOPE_NOISE_STD_M, low=0.0)
+    """σ of the random actions that MB-Rand-Perfect and MB-Rand-DOPE inject on this task, metres of displacement per
+    axis and step: "a standard deviation defined by the perception uncertainty from DOPE (which is around 2.5cm to
+    3 cm)" (§V-A)."""
     start_hand_pos_world: tuple[float, float, float] | None = None
     """Where the hand (flange) starts, world frame, metres, hand vertical; the start joints are solved by inverse
     kinematics on the arm's model. None: the arm's own start (``init_qpos``). The peg tip starts ``peg_length_m``

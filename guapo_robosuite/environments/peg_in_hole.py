@@ -175,9 +175,7 @@ class PegInHole(CameraViews, ManipulationEnv):
         ``use_camera_obs=False``)."""
         return self.camera_setup.observed
 
-    # ------------------------------------------------------------------------------------------
-    # model
-    # ------------------------------------------------------------------------------------------
+    # ----- model ------
     def _load_model(self) -> None:
         super()._load_model()
         scene = build_scene(self.config, self.robots[0], self.arm_spec, self.arm_init_qpos)
@@ -216,9 +214,7 @@ class PegInHole(CameraViews, ManipulationEnv):
         S_u's half-extents (the fallback of §III-A; :func:`~guapo_robosuite.environments.task.prior_region`)."""
         return prior_region(self.config, self.table_top_z)
 
-    # ------------------------------------------------------------------------------------------
-    # reset and placement
-    # ------------------------------------------------------------------------------------------
+    # ----- reset and placement ------
     def set_box_pose(self, box_pos_world: FloatArray, box_yaw_rad: float) -> None:
         """Move the (fixed) box body; the hole opening follows. Forgets any S_u_hat that was set."""
         pos = finite_vector("box_pos_world", box_pos_world, ConfigError)
@@ -283,9 +279,7 @@ class PegInHole(CameraViews, ManipulationEnv):
         is then a function of ``seed`` alone, as a trainer that resumes mid-run needs."""
         self._start_rng = start_noise_rng(seed)
 
-    # ------------------------------------------------------------------------------------------
-    # geometry and regions
-    # ------------------------------------------------------------------------------------------
+    # ----- geometry and regions ------
     @property
     def peg_tip_pos_world(self) -> FloatArray:
         """The centre of the peg's free end, world frame, metres, shape (3,)."""
@@ -326,9 +320,7 @@ class PegInHole(CameraViews, ManipulationEnv):
         self.hole_estimate = None if region is None else estimates.estimate_of_region(region, self.config.S_u_half_extents_m)
         self.pose_estimate = None
 
-    # ------------------------------------------------------------------------------------------
-    # stepping
-    # ------------------------------------------------------------------------------------------
+    # ----- stepping ------
     def _validate_action(self, action: Any) -> FloatArray:
         """``action`` as a finite float64 (action_dim,) array, else :class:`ActionError` naming it (another shape,
         NaN, inf, an int beyond the float range, a non-numeric entry)."""

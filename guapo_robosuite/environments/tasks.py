@@ -54,10 +54,12 @@ _COMPLIANT = {"controller": "impedance", "start_hand_pos_world": FAR_START_HAND_
 #: The tiers, loosest first.
 TASKS: Mapping[str, TaskTier] = MappingProxyType({t.name: t for t in (
     _tier("loose", "3 mm of play per side, a 2.5 mm chamfer, mu = 0.3, OSC; the committed studies' task"),
-    _tier("paper", "2 mm of play per side, a 2.5 mm chamfer, mu = 0.5, impedance control, a far start; the best "
-                   "candidate so far against the paper's scripted rows of Table I (docs/results/calibration.md)",
-          hole_width_m=0.028, chamfer_m=0.0025, contact_friction=0.5, peg_contact_margin_m=0.0005,
-          attractor_xy_align_tol_m=0.004, attractor_xy_release_tol_m=0.004, **_COMPLIANT),
+    _tier("paper", "2 mm of play per side, a 1 mm chamfer, mu = 0.5, impedance control (15 N sideways, 24 N down "
+                   "at most), a far start, pi_MB pressing towards its target from 2 cm, 3 cm random actions: "
+                   "calibrated against the paper's scripted rows of Table I (docs/results/calibration.md)",
+          hole_width_m=0.028, chamfer_m=0.001, contact_friction=0.5, peg_contact_margin_m=0.0005,
+          attractor_xy_align_tol_m=0.02, attractor_xy_release_tol_m=0.004, scripted_noise_std_m=0.03,
+          impedance=ImpedanceConfig(error_clip_m=(0.005, 0.005, 0.008)), **_COMPLIANT),
     _tier("snug", "1 mm of play per side, no chamfer, impedance control, a far start",
           hole_width_m=0.026, chamfer_m=0.0, peg_contact_margin_m=0.0002, attractor_xy_align_tol_m=0.0005,
           attractor_xy_release_tol_m=0.002,

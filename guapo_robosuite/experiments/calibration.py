@@ -19,7 +19,6 @@ from typing import Any
 
 import numpy as np
 
-from guapo_robosuite.controllers.scripted import DOPE_NOISE_STD_M
 from guapo_robosuite.environments.make import make_peg_in_hole
 from guapo_robosuite.environments.tasks import task_config, task_name_of
 from guapo_robosuite.errors import ConfigError
@@ -62,12 +61,13 @@ def row_result(row: str, records: Sequence[Mapping[str, Any]]) -> dict[str, Any]
 
 
 def calibrate_candidate(
-    name: str, task: str, fields: Mapping[str, Any], *, trials: int, seeds: int, noise_std_m: float = DOPE_NOISE_STD_M,
+    name: str, task: str, fields: Mapping[str, Any], *, trials: int, seeds: int,
     rows: Sequence[str] = tuple(SCRIPTED_ROWS), seed_base: int = CALIBRATION_SEED_BASE, detector: str = "simulated",
 ) -> dict[str, Any]:
     """The scripted ``rows`` on the tier ``task`` with ``fields`` on top, ``trials`` × ``seeds`` trials each.
 
-    The trials of seed s are ``episode_seed(seed_base + s, t)``, as ``evaluate`` runs them. Returns
+    The trials of seed s are ``episode_seed(seed_base + s, t)``, as ``evaluate`` runs them. The σ of the random
+    actions is the config's ``scripted_noise_std_m`` (a field like any other). Returns
     ``{"name", "task", "fields", "noise_std_m", "resolved_task", "rows": {row: row_result}, "matches": n}``.
     """
     unknown = sorted(set(rows) - set(SCRIPTED_ROWS))
@@ -82,14 +82,14 @@ def calibrate_candidate(
     try:
         for row in rows:
             noisy, perceive = SCRIPTED_ROWS[row]
-            method = scripted_method(row, noise_std_m if noisy else 0.0, perceive)(env, detector)
+            method = scripted_method(row, noisy, perceive)(env, detector)
             records = [run_episode(env, method, episode_seed(seed_base + s, t))
                        for s in range(seeds) for t in range(trials)]
             results[row] = row_result(row, records)
     finally:
         env.close_renderers()
         env.close()
-    return {"name": name, "task": task, "fields": dict(fields), "noise_std_m": noise_std_m,
+    return {"name": name, "task": task, "fields": dict(fields), "noise_std_m": config.scripted_noise_std_m,
             "resolved_task": task_name_of(config), "rows": results,
             "matches": sum(r["matches_paper"] for r in results.values())}
 
@@ -101,8 +101,8 @@ def format_calibration(candidates: Sequence[Mapping[str, Any]]) -> str:
     lines = [head, "|" + "---|" * (len(rows) + 3)]
     for c in candidates:
         changes = ", ".join(f"{k}={v}" for k, v in c["fields"].items()) or "(the tier)"
-        if c["noise_std_m"] != DOPE_NOISE_STD_M:
-            changes += f", noise σ={c['noise_std_m']}"
+        if "scripted_noise_std_m" not in c["fields"] and c["noise_std_m"] != _tier_noise(c["task"]):
+            changes += f", noise σ={c['noise_std_m']}"  # a file written before σ was a field
         cells = []
         for r in rows:
             res = c["rows"].get(r)
@@ -118,9 +118,18 @@ def format_calibration(candidates: Sequence[Mapping[str, Any]]) -> str:
     return "\n".join(lines) + f"\n\nPaper bands: {bands}; steps within ±30 % of 158.3 (MB-Perfect) and 554.1 (MB-Rand-Perfect).\n"
 
 
+def _tier_noise(task: str) -> float | None:
+    """The tier's σ of the random actions (None for a name that is no longer a tier)."""
+    try:
+        return task_config(task).scripted_noise_std_m
+    except ConfigError:
+        return None
+
+
 def read_candidates(spec: Any) -> list[dict[str, Any]]:
     """Candidates as a list of ``{"name", "task", "fields", "noise_std_m"?}`` (a JSON file's content), checked: each
-    name unique, each task a tier, each ``fields`` a mapping of config fields (:class:`ConfigError` naming it)."""
+    name unique, each task a tier, each ``fields`` a mapping of config fields (:class:`ConfigError` naming it).
+    ``noise_std_m`` is short for the field ``scripted_noise_std_m``."""
     if not isinstance(spec, list) or not spec:
         raise ConfigError("the candidates must be a non-empty JSON list of {name, task, fields[, noise_std_m]}")
     out, names = [], set()
@@ -136,11 +145,14 @@ def read_candidates(spec: Any) -> list[dict[str, Any]]:
         if not isinstance(fields, Mapping):
             raise ConfigError(f"candidate {c['name']!r}: 'fields' must be an object of PegInHoleConfig fields")
         task = c.get("task", "paper")
-        task_config(task, **dict(fields))  # the tier exists and the fields are valid
-        noise = c.get("noise_std_m", DOPE_NOISE_STD_M)
-        if isinstance(noise, bool) or not isinstance(noise, (int, float)) or not 0.0 <= noise < float("inf"):
-            raise ConfigError(f"candidate {c['name']!r}: noise_std_m must be a finite number >= 0, got {c.get('noise_std_m')!r}")
-        out.append({"name": c["name"], "task": task, "fields": dict(fields), "noise_std_m": float(noise)})
+        fields = dict(fields)
+        if "noise_std_m" in c:
+            noise = c["noise_std_m"]
+            if isinstance(noise, bool) or not isinstance(noise, (int, float)) or not 0.0 <= noise < float("inf"):
+                raise ConfigError(f"candidate {c['name']!r}: noise_std_m must be a finite number >= 0, got {noise!r}")
+            fields["scripted_noise_std_m"] = float(noise)
+        task_config(task, **fields)  # the tier exists and the fields are valid
+        out.append({"name": c["name"], "task": task, "fields": fields})
     return out
 
 
@@ -177,8 +189,8 @@ def run_calibration(candidates: Sequence[Mapping[str, Any]], out: str, *, trials
     for c in tqdm(candidates, desc="calibrate", unit="candidate", disable=not progress):
         if c["name"] in finished:
             continue
-        result = calibrate_candidate(c["name"], c["task"], c["fields"], trials=trials, seeds=seeds,
-                                     noise_std_m=c["noise_std_m"], rows=rows, seed_base=seed_base)
+        result = calibrate_candidate(c["name"], c["task"], c["fields"], trials=trials, seeds=seeds, rows=rows,
+                                     seed_base=seed_base)
         done.append(result)
         finished[c["name"]] = result
         atomic_write_json(path, {"settings": settings, "candidates": done})

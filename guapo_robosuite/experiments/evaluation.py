@@ -22,7 +22,7 @@ from tqdm import tqdm
 
 from guapo_robosuite.compat import fresh_observations
 from guapo_robosuite.controllers.attractor import Attractor
-from guapo_robosuite.controllers.scripted import DOPE_NOISE_STD_M, MBPolicy
+from guapo_robosuite.controllers.scripted import MBPolicy
 from guapo_robosuite.environments.peg_in_hole import PegInHole
 from guapo_robosuite.environments.perception import DETECTORS, EnvPerception
 from guapo_robosuite.environments.tasks import task_attractor_config, task_name_of
@@ -33,13 +33,15 @@ from guapo_robosuite.perception.metrics import trial_record
 from guapo_robosuite.seeding import episode_seed
 
 
-def scripted_method(name: str, noise_std_m: float, perceive: bool) -> Callable[[PegInHole, str], Method]:
+def scripted_method(name: str, random_actions: bool, perceive: bool) -> Callable[[PegInHole, str], Method]:
     """MB-Perfect / MB-Rand-Perfect (true hole) and MB-DOPE / MB-Rand-DOPE (the estimate μ̂_hole), §V-A, as a factory
-    (env, detector name) → :class:`Method`; ``noise_std_m`` is the σ of the injected random actions, metres."""
+    (env, detector name) → :class:`Method`. With ``random_actions``, π_MB injects N(0, σ² I₃) displacements, σ the
+    task's ``PegInHoleConfig.scripted_noise_std_m`` (metres)."""
 
     def build(env: PegInHole, detector: str) -> Method:
         attractor = Attractor(task_attractor_config(env.config))  # the task's alignment tolerance
-        policy = MBPolicy(np.zeros(3), attractor=attractor, noise_std_m=noise_std_m)
+        sigma = env.config.scripted_noise_std_m if random_actions else 0.0
+        policy = MBPolicy(np.zeros(3), attractor=attractor, noise_std_m=sigma)
         method = Method(name, policy, lambda env, seed: None)
         if perceive:
             method.perception = EnvPerception(env, detector)
@@ -62,9 +64,9 @@ def scripted_method(name: str, noise_std_m: float, perceive: bool) -> Callable[[
 
 
 #: Scripted method name (as ``guapo evaluate --method`` takes it) → factory(env, detector name), from the registry:
-#: DOPE-sized random actions where ``MethodSpec.random_actions``, perception where ``MethodSpec.perceives``.
+#: the task's DOPE-sized random actions where ``MethodSpec.random_actions``, perception where ``MethodSpec.perceives``.
 METHODS: dict[str, Callable[[PegInHole, str], Method]] = {
-    s.name: scripted_method(s.name, DOPE_NOISE_STD_M if s.random_actions else 0.0, perceive=s.perceives)
+    s.name: scripted_method(s.name, s.random_actions, perceive=s.perceives)
     for s in REGISTRY if not s.learned
 }
 
