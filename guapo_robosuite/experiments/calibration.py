@@ -1,9 +1,9 @@
 """Calibrating a task tier against the paper's scripted rows of Table I (§V-A, §V-B): ``guapo dev calibrate``.
 
 The four scripted rows involve no learning, so they measure the task itself: MB-Perfect (the true hole), MB-DOPE
-(the perceived hole), and both with the injected random actions of σ = 2.5 cm (§V-A). A candidate task is a tier
-with fields changed on top (:func:`~guapo_robosuite.environments.tasks.task_config`) and, optionally, another σ of
-the random actions. Each row is run for ``trials`` trials on each of ``seeds`` training-side seeds
+(the perceived hole), and both with injected random actions of σ = the task's ``scripted_noise_std_m`` (§V-A: 2.5 to
+3 cm). A candidate task is a tier with fields changed on top (:func:`~guapo_robosuite.environments.tasks.task_config`),
+σ among them. Each row is run for ``trials`` trials on each of ``seeds`` training-side seeds
 (:data:`CALIBRATION_SEED_BASE` onwards, apart from the study's evaluation seeds), and pooled: success k of n with its
 95 % Clopper–Pearson interval, and the mean steps of the successful trials.
 
