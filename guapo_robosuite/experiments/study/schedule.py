@@ -25,6 +25,7 @@ from collections.abc import Callable, Iterable, Mapping, Sequence
 from typing import Any
 
 from guapo_robosuite.experiments.study.plan import JobSpec
+from guapo_robosuite.experiments.study.records import normalised_preset
 
 #: Wall seconds per unit of budget (module docstring) of each (kind, method), ``None`` standing for any other method
 #: of the kind: the means of the paper study's records (SAC 72.6 min, Residual 48.0, GUAPO 8.6, a GUAPO variant
@@ -41,21 +42,24 @@ DEFAULT_RATES_S: dict[tuple[str, str | None], float] = {
 
 
 def job_units(kind: str, preset: Mapping[str, Any]) -> float:
-    """The budget of a job of ``kind`` under ``preset`` (a :meth:`StudyPreset.to_dict`), in its kind's units."""
-    p = preset
+    """The budget of a job of ``kind`` under ``preset`` (a :meth:`StudyPreset.to_dict`, or a record's preset in the
+    flat layout of older versions), in its kind's units."""
+    p = normalised_preset(preset)
+    train, vae = p["train"], p["vae"]
+    horizon = train["horizon"]
     if kind == "learned":
-        return float(p["iterations"] * p["episodes_per_iteration"] * p["horizon"])
+        return float(train["iterations"] * train["episodes_per_iteration"] * horizon)
     if kind == "generalisation":
-        return float(p["generalisation_trials"] * p["horizon"])
+        return float(p["generalisation_trials"] * horizon)
     if kind == "scripted":
-        return float(p["eval_trials"] * p["horizon"])
+        return float(p["eval_trials"] * horizon)
     if kind == "video":
-        return float(p["video_episodes"] * p["horizon"])
+        return float(p["video_episodes"] * horizon)
     if kind == "vae":
         if p.get("vae_source", "train") == "shipped":
             return 0.0
-        frames = p["vae_demo_episodes"] * p["vae_demo_horizon"]
-        return float(p["vae_epochs"] * (min(frames, p["vae_max_frames"]) if p["vae_max_frames"] else frames))
+        frames = p["vae_demo_episodes"] * p["collection"]["horizon"]
+        return float(vae["epochs"] * (min(frames, vae["max_frames"]) if vae["max_frames"] else frames))
     return 1.0
 
 
