@@ -76,3 +76,13 @@ def test_the_latent_probe_runs_on_a_tier() -> None:
     result = probe_latent(FrozenEncoder(BetaVAE()), ProbeConfig(box_poses=3, frames_per_pose=4, max_steps_per_target=10,
                                                                 env_kwargs={"task": "tight"}))
     assert result["task"] == "tight"
+
+
+def test_a_video_of_a_checkpoint_is_recorded_on_its_task(snug_run: Path, tmp_path: Path) -> None:
+    from guapo_robosuite.experiments.videos import write_video
+
+    # another task than the run's is refused when the method loads, so a video that loads is of the run's own task
+    result = write_video(tmp_path / "v.gif", None, str(snug_run), env_kwargs={"horizon": 4}, stride=4)
+    assert result["method"] == "guapo" and (tmp_path / "v.gif").is_file()
+    with pytest.raises(ConfigError, match="trained on the task 'snug', but the evaluation env is the task 'tight'"):
+        write_video(tmp_path / "w.gif", None, str(snug_run), env_kwargs={"horizon": 4, "task": "tight"})

@@ -154,7 +154,8 @@ def cmd_video(args: argparse.Namespace) -> int:
 
     if args.method is None and args.checkpoint is None:
         raise ConfigError("name a scripted method (--method mb-perfect) or a trained run (--checkpoint RUN)")
-    env_kwargs = {k: v for k, v in (("horizon", args.horizon), ("robots", args.robot)) if v is not None}
+    env_kwargs = {k: v for k, v in (("horizon", args.horizon), ("robots", args.robot), ("task", args.task))
+                  if v is not None}
     result = write_video(args.out, args.method, args.checkpoint, trials=args.trials, eval_seed=args.seed,
                          stride=args.stride, detector=args.detector, setting=args.setting, env_kwargs=env_kwargs,
                          force=args.force)
@@ -185,6 +186,7 @@ def add_video(sub: Any) -> None:
     vi.add_argument("--setting", choices=SETTINGS, default="fixed", help="learned methods: training box pose or moved box")
     vi.add_argument("--robot", choices=SUPPORTED_ROBOTS, default=None,
                     help="the arm (default: the one the run was trained with; the Panda for scripted methods)")
+    add_task_flag(vi, "a checkpoint's own task; the default task for the scripted methods")
     vi.add_argument("--force", action="store_true", help="overwrite an existing --out")
     vi.set_defaults(func=cmd_video)
 

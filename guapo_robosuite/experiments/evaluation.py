@@ -14,7 +14,7 @@ success or the horizon. The metrics are those of Table I (§V-B):
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
@@ -102,6 +102,17 @@ def make_method(
     if checkpoint is not None:
         raise ConfigError(f"method {name!r} is scripted: pass no checkpoint")
     return METHODS[name](env, DEFAULT_SCRIPTED_DETECTOR if detector is None else detector)
+
+
+def env_kwargs_of_run(method: str, checkpoint: str | None, env_kwargs: Mapping[str, Any] | None) -> dict[str, Any]:
+    """``env_kwargs`` (which may name the arm, ``{"robots": "Sawyer"}``, and the task, ``{"task": "tight"}``) with a
+    trained run's own task where they name none: a run is evaluated on the task it trained on."""
+    kwargs = dict(env_kwargs or {})
+    if method in LEARNED_METHODS and checkpoint is not None and "task" not in kwargs and "task_config" not in kwargs:
+        from guapo_robosuite.experiments.learned_methods import checkpoint_task
+
+        kwargs["task"] = checkpoint_task(checkpoint, method)
+    return kwargs
 
 
 def run_episode(env: PegInHole, method: Method, seed: int) -> dict[str, Any]:
@@ -211,11 +222,7 @@ def evaluate(
     if env is None:
         from guapo_robosuite.environments.make import make_peg_in_hole
 
-        kwargs = dict(env_kwargs or {})  # may name the arm ({"robots": "Sawyer"}) and the task ({"task": "tight"})
-        if method in LEARNED_METHODS and checkpoint is not None and "task" not in kwargs and "task_config" not in kwargs:
-            from guapo_robosuite.experiments.learned_methods import checkpoint_task
-
-            kwargs["task"] = checkpoint_task(checkpoint, method)  # a trained run is evaluated on its own task
+        kwargs = env_kwargs_of_run(method, checkpoint, env_kwargs)
         env = make_peg_in_hole(**{"use_wrist_camera": method in LEARNED_METHODS, **kwargs})
     episodes = []
     try:

@@ -27,7 +27,7 @@ from numpy.typing import NDArray
 from guapo_robosuite.compat import fresh_observations
 from guapo_robosuite.environments.peg_in_hole import PegInHole
 from guapo_robosuite.errors import ConfigError
-from guapo_robosuite.experiments.evaluation import make_method
+from guapo_robosuite.experiments.evaluation import env_kwargs_of_run, make_method
 from guapo_robosuite.experiments.method import Method
 from guapo_robosuite.keys import PEG_TIP_KEY, WRIST_IMAGE_KEY
 from guapo_robosuite.perception.camera import GlobalCameraView
@@ -195,7 +195,7 @@ def write_video(
     every frame annotated as :func:`annotate` draws it; returns ``{"out", "method", "trials": [summaries]}``.
 
     ``method_name`` None: the method a ``checkpoint`` trained. A learned method's env is the one its run records
-    (its arm) unless ``env_kwargs`` names another, which loading then refuses. ``out`` must end in ``.gif`` (MP4
+    (its arm and its task) unless ``env_kwargs`` names another, which loading then refuses. ``out`` must end in ``.gif`` (MP4
     would need ffmpeg, which is not a dependency); an existing ``out`` needs ``force``."""
     from guapo_robosuite.environments.make import make_peg_in_hole
     from guapo_robosuite.io.atomic import atomic_write_bytes, check_output_path
@@ -213,7 +213,8 @@ def write_video(
         recorded = trained_env(meta)
     if method_name is None:
         raise ConfigError("name a method, or a checkpoint whose method is recorded")
-    env = make_peg_in_hole(**{**recorded, "use_wrist_camera": True, **(env_kwargs or {})})
+    env = make_peg_in_hole(**{**recorded, "use_wrist_camera": True, **env_kwargs_of_run(method_name, checkpoint,
+                                                                                        env_kwargs)})
     frames: list[NDArray[np.uint8]] = []
     summaries = []
     try:
