@@ -12,6 +12,7 @@ import pytest
 import robosuite
 
 import guapo_robosuite  # noqa: F401  (registers PegInHole)
+from guapo_robosuite.controllers.impedance import ImpedanceConfig
 from guapo_robosuite.environments import PegInHole, PegInHoleConfig, make_peg_in_hole
 from guapo_robosuite.environments.tasks import DEFAULT_TASK, TASK_NAMES, TASKS, task_config, task_name_of
 from guapo_robosuite.errors import ConfigError
@@ -175,8 +176,22 @@ def test_unknown_or_doubled_tiers_are_refused_by_name() -> None:
         robosuite.make("PegInHole", task="tight", task_config=PegInHoleConfig())
 
 
-def test_every_tier_names_its_play_and_the_loose_tier_is_todays_task() -> None:
-    assert TASKS["loose"].config() == PegInHoleConfig()
+def test_the_paper_tier_is_the_default_and_the_loose_tier_is_the_committed_studies_task() -> None:
+    assert DEFAULT_TASK == "paper" and TASKS["paper"].config() == PegInHoleConfig()
+    assert dict(TASKS["paper"].fields) == {}, "the defaults are declared once, in PegInHoleConfig"
+    loose = TASKS["loose"].config()  # the task every committed study and every record without a task ran on
+    assert (loose.hole_width_m, loose.chamfer_m, loose.contact_friction, loose.peg_contact_margin_m) == (
+        0.030, 0.0025, 0.3, 0.001)
+    assert (loose.controller, loose.attractor_xy_align_tol_m, loose.attractor_xy_release_tol_m) == ("osc", 0.004, None)
+    assert (loose.scripted_noise_std_m, loose.start_hand_pos_world, loose.impedance) == (0.025, None, ImpedanceConfig())
+    for name in ("snug", "tight"):  # they keep loose's friction and random actions where the defaults changed
+        tier = task_config(name)
+        assert (tier.contact_friction, tier.scripted_noise_std_m, tier.controller) == (0.3, 0.025, "impedance")
+        assert tier.start_hand_pos_world == PegInHoleConfig().start_hand_pos_world  # the far start
+    assert task_config("snug").impedance == ImpedanceConfig()
+
+
+def test_every_tier_names_its_play() -> None:
     plays = [round(_play_per_side_m(task_config(n)) * 1e3, 3) for n in TASK_NAMES]
     assert plays == [3.0, 2.0, 1.0, 0.5]
     for name in TASK_NAMES:

@@ -62,7 +62,7 @@ def add_collect(sub: Any) -> None:
     co.add_argument("--episodes", type=positive_int, required=True, help="number of demos the file should hold")
     co.add_argument("--out", required=True, help="the .hdf5 file to write")
     co.add_argument("--resume", action="store_true", help="append to an existing file (after an interruption)")
-    add_task_flag(co, "the default task (loose); with --resume it must be the file's")
+    add_task_flag(co, "the default task ({default}); with --resume it must be the file's")
     co.add_argument("--seed", type=seed_int, default=None,
                     help="collection seed (default: 0, or with --resume the file's)")
     add_progress_flag(co)

@@ -125,7 +125,7 @@ def add_evaluate(sub: Any) -> None:
     ev.add_argument("--setting", choices=SETTINGS, default="fixed", help="learned methods: training box pose or moved box")
     ev.add_argument("--robot", choices=SUPPORTED_ROBOTS, default=DEFAULT_ROBOT,
                     help="the robosuite arm holding the peg (the learned methods: 7-joint arms, as trained)")
-    add_task_flag(ev, "the default task (loose); a checkpoint's own task")
+    add_task_flag(ev, "the default task ({default}); a checkpoint's own task")
     add_progress_flag(ev)
     ev.set_defaults(func=cmd_evaluate)
 
@@ -210,7 +210,7 @@ def add_probe_latent(sub: Any) -> None:
                                   "with the package, guapo_robosuite/models/vae.pt)")
     pl.add_argument("--camera", choices=("stock", "tilted"), default="stock",
                     help="wrist camera mount: robosuite's stock one or PegInHoleConfig.TILTED_WRIST_CAMERA")
-    add_task_flag(pl, "the default task (loose)")
+    add_task_flag(pl)
     add_json_output(pl)
     pl.set_defaults(func=cmd_probe_latent)
 

@@ -172,12 +172,14 @@ def ensure_populated(parser: argparse.ArgumentParser) -> argparse.ArgumentParser
     return parser
 
 
-def add_task_flag(parser: argparse.ArgumentParser, default_help: str = "the default task") -> None:
-    """``--task NAME``: a tier of :mod:`guapo_robosuite.environments.tasks` (default None: ``default_help``)."""
-    from guapo_robosuite.environments.tasks import TASK_NAMES
+def add_task_flag(parser: argparse.ArgumentParser, default_help: str = "the default task ({default})") -> None:
+    """``--task NAME``: a tier of :mod:`guapo_robosuite.environments.tasks` (default None: ``default_help``, in which
+    ``{default}`` is the default tier, ``DEFAULT_TASK``)."""
+    from guapo_robosuite.environments.tasks import DEFAULT_TASK, TASK_NAMES
 
     parser.add_argument("--task", choices=TASK_NAMES, default=None,
-                        help=f"the task tier (loose, paper, snug, tight; see the README); default: {default_help}")
+                        help=f"the task tier ({', '.join(TASK_NAMES)}; see the README); default: "
+                             f"{default_help.format(default=DEFAULT_TASK)}")
 
 
 __all__ = [

@@ -50,7 +50,8 @@ def add_reproduce(sub: Any) -> None:
     rp.add_argument("--ray-address", default=None,
                     help="run the jobs on a Ray cluster (ADDR or auto; default: none, local processes)")
     rp.add_argument("--workers", type=positive_int, default=2, help="local worker processes")
-    add_task_flag(rp, "the folder's own task; the default task for a new folder")
+    own = ", ".join(f"{name}: {p.train.task}" for name, p in sorted(PRESETS.items()))
+    add_task_flag(rp, f"the folder's own task; for a new folder the preset's ({own})")
     add_progress_flag(rp)
     rp.add_argument("--report-only", action="store_true",
                     help="run nothing: rebuild the tables and curves from the job records finished so far "

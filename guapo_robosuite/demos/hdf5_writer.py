@@ -323,16 +323,19 @@ def _dict_diff(a: Mapping[str, Any], b: Mapping[str, Any], prefix: str = "") -> 
 
 
 def comparable_env_args(env_args: Mapping[str, Any]) -> dict[str, Any]:
-    """``env_args`` as a resume compares them: the PegInHole config fields of ``env_kwargs`` read through
-    :meth:`PegInHoleConfig.from_dict` (a field added since the file was written takes its default, which is the
-    behaviour the file was collected with), and without the derived ``task`` name."""
+    """``env_args`` as a resume compares them: the PegInHole config fields of ``env_kwargs`` put on top of the file's
+    ``task`` tier (a field added since the file was written takes that tier's value, which is the behaviour the file
+    was collected with; a file naming no tier, or ``custom``, is
+    :data:`~guapo_robosuite.environments.tasks.UNRECORDED_TASK`'s), and without the derived ``task`` name."""
     from guapo_robosuite.environments.config import PegInHoleConfig
+    from guapo_robosuite.environments.tasks import TASKS, UNRECORDED_TASK
 
     out = {k: v for k, v in env_args.items() if k != "task"}
     kwargs = dict(out.get("env_kwargs") or {})
     fields = {k: kwargs.pop(k) for k in list(kwargs) if k in PegInHoleConfig.__dataclass_fields__}
+    tier = TASKS.get(str(env_args.get("task")), TASKS[UNRECORDED_TASK])
     try:
-        out["env_kwargs"] = {**kwargs, **PegInHoleConfig.from_dict(fields).to_dict()}
+        out["env_kwargs"] = {**kwargs, **PegInHoleConfig.from_dict({**tier.config().to_dict(), **fields}).to_dict()}
     except GuapoError:  # a file whose fields no longer load: compared as written, so the difference is named
         pass
     return out

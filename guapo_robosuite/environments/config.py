@@ -18,7 +18,6 @@ from typing import Any, ClassVar, Literal
 from guapo_robosuite.config import Config, field_specs, sequences_as_tuples, setting
 from guapo_robosuite.controllers.attractor import AttractorConfig
 from guapo_robosuite.controllers.impedance import ImpedanceConfig
-from guapo_robosuite.controllers.scripted import DOPE_NOISE_STD_M
 from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.geometry.workspace import WORKSPACE
 
@@ -36,24 +35,36 @@ ARM_CONTROLLERS: tuple[str, ...] = typing.get_args(ArmController)
 #: Panda joints (rad) that put the hand vertical, pointing down, about 45 cm to the robot's left of
 #: the box area, so that the peg tip starts at least 30 cm from any hole position.
 DEFAULT_INIT_QPOS: tuple[float, ...] = (0.55, 0.18, 0.0, -2.35, 0.0, 2.53, math.pi / 4 + 0.55)
+#: Where the default task (the ``paper`` tier) starts the hand: farther from the box area than the arm's own start, so
+#: that the peg tip starts 69-82 cm from the hole (76 cm on average), where the paper starts about 75 cm away (§IV),
+#: world frame, metres.
+FAR_START_HAND_POS_WORLD: tuple[float, float, float] = (-0.15, 0.50, 1.33)
+#: The clip of the impedance controller's reference error on the default task, metres (x, y, z): at its stiffness it
+#: presses with at most 15 N sideways and 24 N down.
+DEFAULT_TASK_ERROR_CLIP_M: tuple[float, float, float] = (0.005, 0.005, 0.008)
 
 
 @dataclass(frozen=True)
 class PegInHoleConfig(Config):
-    """Geometry, randomisation, reward and rendering settings of :class:`PegInHole`."""
+    """Geometry, randomisation, reward and rendering settings of :class:`PegInHole`.
+
+    The task fields' defaults (play, chamfer, friction, contact margin, start, π_MB's tolerances, controller and the
+    random actions' σ) are the ``paper`` tier's (:mod:`~guapo_robosuite.environments.tasks`), calibrated against the
+    paper's scripted rows of Table I; the ``loose`` tier, the committed studies' task, sets each of them."""
 
     # ----- peg and hole -------------------------------------------------------------------------
     peg_radius_m: float = setting(0.012, low=0.0, low_open=True)
     """Radius of the cylindrical peg, metres (2.4 cm diameter)."""
     peg_length_m: float = setting(0.10, low=0.0, low_open=True)
     """Length of the peg below the hand flange, metres."""
-    peg_contact_margin_m: float = setting(0.001, low=0.0)
+    peg_contact_margin_m: float = setting(0.0005, low=0.0)
     """MuJoCo contact margin of the peg's collision geom, metres, >= 0: contacts are made (and pushed apart) from
-    this distance on. robosuite's cylinder object sets 1 mm, the default here; a margin near the clearance per side
+    this distance on. robosuite's cylinder object sets 1 mm (the ``loose`` tier's); 0.5 mm by default; a margin near the clearance per side
     (``clearance_m / 2``) makes a well-aligned peg touch the walls before it should, so the tight tasks set it far
     below the play."""
-    hole_width_m: float = setting(0.030, low=0.0, low_open=True, high="box_size_xy_m", high_open=True)
-    """Side of the square hole, metres. Clearance = hole_width_m - 2 * peg_radius_m (6 mm by default)."""
+    hole_width_m: float = setting(0.028, low=0.0, low_open=True, high="box_size_xy_m", high_open=True)
+    """Side of the square hole, metres. Clearance = hole_width_m - 2 * peg_radius_m (4 mm by default: 2 mm of play per
+    side)."""
     hole_depth_m: float = setting(0.06, low=0.0, low_open=True, high="box_height_m", high_open=True)
     """Depth of the (blind) hole below the box's top face, metres."""
     box_size_xy_m: float = setting(WORKSPACE.box_size_xy_m, low=0.0, low_open=True)
@@ -62,17 +73,18 @@ class PegInHoleConfig(Config):
     """Height of the box above the table, metres; must exceed hole_depth_m (the rest is the floor)."""
     goal_depth_m: float = setting(0.03, low=0.0, low_open=True, high="hole_depth_m")
     """S_g: the peg tip must be at least this far below the hole opening, metres."""
-    contact_friction: float = setting(0.3, low=0.0)
+    contact_friction: float = setting(0.5, low=0.0)
     """Sliding (Coulomb) friction coefficient μ of the peg and of every box geom, dimensionless, >= 0.
 
-    MuJoCo takes the larger of two touching geoms' coefficients, so both carry it. 0.3 is typical of a metal or
+    MuJoCo takes the larger of two touching geoms' coefficients, so both carry it. The default is 0.5. 0.3 (the
+    ``loose`` tier's) is typical of a metal or
     plastic peg on a plastic box: a peg pressed on the box top with normal force N slides once the tangential
     force exceeds μ N, so it can search the top by pressing and sliding under a few-millimetre sideways command.
     OSC_POSITION's Cartesian stiffness is Λ_p kp (Λ_p the operational-space inertia), not diagonal: pressing
     down also pushes the tip sideways, by 0.7 to 0.95 of the normal force over the box area, so with μ below
     that a pressed peg also creeps along that push. 1.0 (the torsional and rolling coefficients stay at
     MuJoCo's 0.005 and 0.0001) reproduces the earlier, sticky contact."""
-    chamfer_m: float = setting(0.0025, low=0.0)
+    chamfer_m: float = setting(0.001, low=0.0)
     """Size of the 45-degree chamfer (bevel) on the hole's rim, metres, >= 0; 0 means a sharp rim.
 
     The top chamfer_m of each wall is cut back by chamfer_m, so the opening is hole_width_m + 2 chamfer_m wide at
@@ -125,37 +137,39 @@ class PegInHoleConfig(Config):
     lean_control: bool = True
     """Run the arm controller's torques through the lean path (same maths as robosuite's controller, fewer Python
     calls)."""
-    controller: ArmController = "osc"
+    controller: ArmController = "impedance"
     """The arm's torque law: ``'osc'`` is robosuite's OSC_POSITION (operational-space control; its Cartesian stiffness
     Λ_p kp couples the axes, so pressing down also pushes the tip sideways); ``'impedance'`` is the decoupled
     Cartesian impedance law with a clipped reference error of
     :mod:`~guapo_robosuite.controllers.impedance` (the paper's "impedance end-effector control", §IV-B), with the
-    gains of ``impedance``. Both take the same 3-D Δx action."""
-    impedance: ImpedanceConfig = ImpedanceConfig()
-    """Gains and limits of ``controller='impedance'`` (:class:`ImpedanceConfig`); unused with ``'osc'``."""
+    gains of ``impedance``. Both take the same 3-D Δx action. The default is ``'impedance'``."""
+    impedance: ImpedanceConfig = ImpedanceConfig(error_clip_m=DEFAULT_TASK_ERROR_CLIP_M)
+    """Gains and limits of ``controller='impedance'`` (:class:`ImpedanceConfig`); unused with ``'osc'``. The default
+    is :class:`ImpedanceConfig`'s with the reference error clipped at :data:`DEFAULT_TASK_ERROR_CLIP_M`."""
     controller_dynamics: ControllerDynamics = "substep"
     """How often the lean controller (``lean_control``) recomputes the arm's dynamics (the Jacobian, the mass matrix,
     the operational-space and nullspace matrices). ``'substep'``: at every 500 Hz physics substep, as robosuite does
     (the same torques). ``'control_step'``: once per policy step, at its first substep, with the errors, velocities and
     gravity and Coriolis torques still read at every substep: a named approximation, about 1 ms less per step
     (``tests/test_physics.py`` bounds how far the tip drifts from robosuite's controller)."""
-    attractor_xy_align_tol_m: float = setting(0.004, low=0.0, low_open=True)
+    attractor_xy_align_tol_m: float = setting(0.02, low=0.0, low_open=True)
     """The task's alignment tolerance for the model-based controller (π_MB of the scripted baselines and of SAC and
     Residual): once the peg tip is within this horizontal distance of its target it heads for the insertion goal below
     the opening, metres. Below the play that lets the peg in (clearance per side, plus the chamfer), π_MB descends only
     when aligned; above it, π_MB presses the peg down onto the box top near its target and slides it in, as a target
-    attractor does (the ``paper`` tier)."""
-    attractor_xy_release_tol_m: float | None = setting(None, low=0.0, low_open=True)
+    attractor does (the default, 2 cm; the ``loose`` tier's is 4 mm)."""
+    attractor_xy_release_tol_m: float | None = setting(0.004, low=0.0, low_open=True)
     """The scripted π_MB's release tolerance on this task (``AttractorConfig.xy_release_tol_m``): below the opening
-    it keeps descending while within this horizontal distance of the axis, metres; None: the alignment tolerance."""
-    scripted_noise_std_m: float = setting(DOPE_NOISE_STD_M, low=0.0)
+    it keeps descending while within this horizontal distance of the axis, metres (4 mm by default); None: the
+    alignment tolerance."""
+    scripted_noise_std_m: float = setting(0.03, low=0.0)
     """σ of the random actions that MB-Rand-Perfect and MB-Rand-DOPE inject on this task, metres of displacement per
     axis and step: "a standard deviation defined by the perception uncertainty from DOPE (which is around 2.5cm to
-    3 cm)" (§V-A)."""
-    start_hand_pos_world: tuple[float, float, float] | None = None
+    3 cm)" (§V-A): 3 cm by default, 2.5 cm (``DOPE_NOISE_STD_M``) on the ``loose`` tier."""
+    start_hand_pos_world: tuple[float, float, float] | None = FAR_START_HAND_POS_WORLD
     """Where the hand (flange) starts, world frame, metres, hand vertical; the start joints are solved by inverse
     kinematics on the arm's model. None: the arm's own start (``init_qpos``). The peg tip starts ``peg_length_m``
-    below it."""
+    below it. The default is :data:`FAR_START_HAND_POS_WORLD`."""
 
     # ----- reward -------------------------------------------------------------------------------
     reward_mode: RewardMode = "sparse"
@@ -257,7 +271,8 @@ class PegInHoleConfig(Config):
         is off the peg axis, one start pose."""
         if self.init_qpos is not None and self.start_hand_pos_world is not None:
             raise ConfigError(f"init_qpos {self.init_qpos!r} and start_hand_pos_world {self.start_hand_pos_world!r} "
-                              "both set the start pose: pass one of them")
+                              "both set the start pose: pass one of them (start_hand_pos_world=None to start from "
+                              "init_qpos)")
         if self.hole_width_m <= 2 * self.peg_radius_m:
             raise ConfigError(
                 f"hole_width_m ({self.hole_width_m}) must be wider than the peg (2 * peg_radius_m = "

@@ -102,7 +102,7 @@ def solve_init_qpos(name: str, hand_pos_world: Sequence[float] = START_HAND_POS_
 
     arm = check_robots(name)
     env = make_peg_in_hole(robots=name, use_wrist_camera=False, init_qpos_noise_rad=0.0, min_start_distance_m=0.0,
-                           has_offscreen_renderer=False)
+                           has_offscreen_renderer=False, start_hand_pos_world=None)  # robosuite's start: the IK seed
     try:
         env.reset()
         robot = env.robots[0]

@@ -9,9 +9,11 @@ Every other field (horizon, reward, cameras, box placement, ...) keeps its defau
     gymnasium.make("guapo_robosuite/PegInHole-v0", task="snug")
 
 The play per side is (hole_width_m − 2 peg_radius_m) / 2 along the hole's axes (a round Ø24 mm peg in a square
-hole). ``loose`` is the task of the committed studies (docs/results/); the tighter tiers use the decoupled
-impedance controller, without which even perfect perception fails at 1 mm of play (the OSC's coupled stiffness
-pushes the tip sideways as it presses down).
+hole). ``paper`` is :class:`PegInHoleConfig`'s own defaults (:data:`DEFAULT_TASK`), so it sets no field; every other
+tier sets each task field where it differs from them. ``loose`` is the task of the committed studies
+(docs/results/), and of every record that names no task (:data:`UNRECORDED_TASK`); the tighter tiers use the
+decoupled impedance controller, without which even perfect perception fails at 1 mm of play (the OSC's coupled
+stiffness pushes the tip sideways as it presses down).
 """
 
 from __future__ import annotations
@@ -23,12 +25,9 @@ from typing import Any
 
 from guapo_robosuite.controllers.attractor import AttractorConfig
 from guapo_robosuite.controllers.impedance import ImpedanceConfig
+from guapo_robosuite.controllers.scripted import DOPE_NOISE_STD_M
 from guapo_robosuite.environments.config import PegInHoleConfig
 from guapo_robosuite.errors import ConfigError
-
-#: Where the tighter tiers start the hand: farther from the box area than the default start, so that the peg tip
-#: starts 69-82 cm from the hole (76 cm on average), where the paper starts about 75 cm away (§IV), world frame, metres.
-FAR_START_HAND_POS_WORLD: tuple[float, float, float] = (-0.15, 0.50, 1.33)
 
 
 @dataclass(frozen=True)
@@ -49,30 +48,36 @@ def _tier(name: str, summary: str, **fields: Any) -> TaskTier:
     return TaskTier(name, summary, MappingProxyType(dict(fields)))
 
 
-_COMPLIANT = {"controller": "impedance", "start_hand_pos_world": FAR_START_HAND_POS_WORLD}
+#: What the tighter tiers keep of the ``loose`` tier, where the defaults (the ``paper`` tier) differ: μ = 0.3, 2.5 cm
+#: random actions and the stock impedance gains.
+_LOOSE_CONTACT = {"contact_friction": 0.3, "scripted_noise_std_m": DOPE_NOISE_STD_M}
 
 #: The tiers, loosest first.
 TASKS: Mapping[str, TaskTier] = MappingProxyType({t.name: t for t in (
-    _tier("loose", "3 mm of play per side, a 2.5 mm chamfer, mu = 0.3, OSC; the committed studies' task"),
+    _tier("loose", "3 mm of play per side, a 2.5 mm chamfer, mu = 0.3, OSC; the committed studies' task",
+          hole_width_m=0.030, chamfer_m=0.0025, peg_contact_margin_m=0.001, controller="osc",
+          attractor_xy_align_tol_m=0.004, attractor_xy_release_tol_m=None, start_hand_pos_world=None,
+          impedance=ImpedanceConfig(), **_LOOSE_CONTACT),
     _tier("paper", "2 mm of play per side, a 1 mm chamfer, mu = 0.5, impedance control (15 N sideways, 24 N down "
                    "at most), a far start, pi_MB pressing towards its target from 2 cm, 3 cm random actions: "
-                   "calibrated against the paper's scripted rows of Table I (docs/results/calibration.md)",
-          hole_width_m=0.028, chamfer_m=0.001, contact_friction=0.5, peg_contact_margin_m=0.0005,
-          attractor_xy_align_tol_m=0.02, attractor_xy_release_tol_m=0.004, scripted_noise_std_m=0.03,
-          impedance=ImpedanceConfig(error_clip_m=(0.005, 0.005, 0.008)), **_COMPLIANT),
-    _tier("snug", "1 mm of play per side, no chamfer, impedance control, a far start",
+                   "calibrated against the paper's scripted rows of Table I (docs/results/calibration.md); the "
+                   "defaults"),
+    _tier("snug", "1 mm of play per side, no chamfer, mu = 0.3, impedance control, a far start",
           hole_width_m=0.026, chamfer_m=0.0, peg_contact_margin_m=0.0002, attractor_xy_align_tol_m=0.0005,
-          attractor_xy_release_tol_m=0.002,
-          **_COMPLIANT),
-    _tier("tight", "0.5 mm of play per side (IndustReal's clearance), no chamfer, impedance control pressing down "
-                   "with at most 18 N, a far start",
+          attractor_xy_release_tol_m=0.002, impedance=ImpedanceConfig(), **_LOOSE_CONTACT),
+    _tier("tight", "0.5 mm of play per side (IndustReal's clearance), no chamfer, mu = 0.3, impedance control "
+                   "pressing down with at most 18 N, a far start",
           hole_width_m=0.025, chamfer_m=0.0, peg_contact_margin_m=0.0001, attractor_xy_align_tol_m=0.00025,
           attractor_xy_release_tol_m=0.001, impedance=ImpedanceConfig(error_clip_m=(0.007, 0.007, 0.006)),
-          **_COMPLIANT),
+          **_LOOSE_CONTACT),
 )})
 TASK_NAMES: tuple[str, ...] = tuple(TASKS)
-#: The tier of :class:`PegInHoleConfig`'s own defaults.
-DEFAULT_TASK = "loose"
+#: The tier of :class:`PegInHoleConfig`'s own defaults: the task of ``TrainConfig``, the env and every ``--task``
+#: that is not given.
+DEFAULT_TASK = "paper"
+#: The tier of a record that names no task (a checkpoint's ``TrainConfig``, a demo file's ``env_args``, a study
+#: folder's ``study.json``, an encoder's sidecar): it was written before task tiers existed, on what is now ``loose``.
+UNRECORDED_TASK = "loose"
 #: Every field some tier sets: what makes two configs the same task.
 TASK_FIELDS: tuple[str, ...] = tuple(sorted({k for t in TASKS.values() for k in t.fields}))
 

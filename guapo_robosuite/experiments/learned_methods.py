@@ -50,6 +50,7 @@ from guapo_robosuite.io.provenance import file_sha256
 from guapo_robosuite.keys import PEG_TIP_KEY, WRIST_IMAGE_KEY
 from guapo_robosuite.sac.checkpoint import STATE, check_trained_env, load_into_policy, read_meta, resolve_checkpoint
 from guapo_robosuite.training import TrainConfig, attractor_for
+from guapo_robosuite.training.config import recorded_train_config
 
 
 class HybridPolicy:
@@ -124,10 +125,11 @@ def load_actor(config: TrainConfig, ckpt_dir: Path, obs_dim: int) -> SACPolicy:
 
 
 def checkpoint_task(checkpoint_dir: str | Path, name: str) -> str:
-    """The task tier the run ``name`` in ``checkpoint_dir`` was trained on (``TrainConfig.task``, in meta.json)."""
+    """The task tier the run ``name`` in ``checkpoint_dir`` was trained on (``TrainConfig.task``, in meta.json; a
+    meta.json naming none is ``loose``'s: :func:`~guapo_robosuite.training.config.recorded_train_config`)."""
     ckpt = resolve_checkpoint(checkpoint_dir)
     try:
-        return TrainConfig.from_dict(read_meta(ckpt, name)["config"]).task
+        return recorded_train_config(read_meta(ckpt, name)["config"]).task
     except (ConfigError, TypeError) as exc:
         raise DataFileError(f"{str(ckpt / 'meta.json')!r}: invalid config: {exc}") from exc
 
@@ -162,7 +164,7 @@ def load_learned_method(
     meta = read_meta(ckpt, name)
     check_trained_env(meta, {"robots": env.arm_spec.name}, ckpt)  # e.g. a Panda's π_RL on a UR5e: refused here
     try:
-        config = TrainConfig.from_dict(meta["config"])
+        config = recorded_train_config(meta["config"])
     except (ConfigError, TypeError) as exc:
         raise DataFileError(f"{str(ckpt / 'meta.json')!r}: invalid config: {exc}") from exc
     if task_name_of(env.config) != config.task:

@@ -63,6 +63,11 @@ def row_order(per_row: Mapping[str, Any], base: Sequence[str] = ALL_METHODS) -> 
     return [*base, *(r for r in per_row if r not in base)]
 
 
+def _task_phrase(info: Mapping[str, Any]) -> str:
+    """``", task `NAME`"`` for the study's task tier in ``info`` (nothing where it names none)."""
+    return f", task `{info['task']}`" if info.get("task") else ""
+
+
 def _seed_note(seeds: Sequence[Any]) -> list[str]:
     """The markdown note under a report's heading when its intervals are degenerate (fewer than 2 seeds)."""
     return [f"**Note.** {CI_NOTE_ONE_SEED}", ""] if len(seeds) < 2 else []
@@ -150,7 +155,7 @@ def write_table(out: Any, rows: list[dict[str, Any]], info: Mapping[str, Any]) -
     lines = [
         "# Table I, reproduced in simulation",
         "",
-        f"Preset `{info.get('preset')}`, {len(seeds)} seed(s), detector `{info.get('detector')}`, "
+        f"Preset `{info.get('preset')}`{_task_phrase(info)}, {len(seeds)} seed(s), detector `{info.get('detector')}`, "
         f"{info.get('eval_trials')} evaluation trials per seed (learned methods: the training box pose, the paper's "
         "set-up). Each cell: mean over seeds [Student-t 95% CI, clipped to the metric's range; table.json and "
         "table.csv hold the raw bounds]; *paper*: the real-robot numbers of Table I.",
@@ -297,7 +302,8 @@ def write_diagnostics(
     lines = [
         "# Behind Table I: perception, Ŝ_u and where the peg ended",
         "",
-        f"Preset `{info.get('preset')}`, detector `{info.get('detector')}`, the Table I evaluation trials. Per seed: "
+        f"Preset `{info.get('preset')}`{_task_phrase(info)}, detector `{info.get('detector')}`, the Table I evaluation "
+        "trials. Per seed: "
         "the mean hole-estimate error, the median Ŝ_u/S_u volume ratio, the share of trials whose Ŝ_u contains "
         "S_u, the median final distance from the peg tip to the hole opening (an insertion ends about 3 cm "
         "below it) and, for the learned methods, π_RL's mean sideways action (|a_x| + |a_y|) / 2 in [0, 1], the "

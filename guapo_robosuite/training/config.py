@@ -26,7 +26,7 @@ from guapo_robosuite.controllers.attractor import AttractorConfig
 from guapo_robosuite.environments.config import PegInHoleConfig
 from guapo_robosuite.environments.make import DEFAULT_ROBOT
 from guapo_robosuite.environments.robots import ARMS
-from guapo_robosuite.environments.tasks import DEFAULT_TASK, TASK_NAMES
+from guapo_robosuite.environments.tasks import DEFAULT_TASK, TASK_NAMES, UNRECORDED_TASK
 from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.guapo.switch import HybridEnvConfig, Mode
 from guapo_robosuite.io.resume import check_identity
@@ -160,11 +160,20 @@ def _flat_fields(values: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
     return out
 
 
+def recorded_train_config(saved: Mapping[str, Any]) -> TrainConfig:
+    """A :class:`TrainConfig` as a record wrote it (a checkpoint's meta.json, a study job's record):
+    :meth:`TrainConfig.from_dict`, except that a record naming no ``task`` was written before task tiers existed and
+    is :data:`~guapo_robosuite.environments.tasks.UNRECORDED_TASK`'s, not today's default tier's."""
+    if not isinstance(saved, Mapping):
+        raise ConfigError(f"a recorded TrainConfig must be a mapping of its fields, got {type(saved).__name__}")
+    return TrainConfig.from_dict({"task": UNRECORDED_TASK, **saved})
+
+
 def _resume_identity(saved: Mapping[str, Any], path: Path) -> dict[str, Any]:
-    """A checkpoint's config as dotted field names, loaded through :meth:`TrainConfig.from_dict` first so that a
+    """A checkpoint's config as dotted field names, loaded through :func:`recorded_train_config` first so that a
     checkpoint written in the flat layout of older versions compares field by field with today's nested one."""
     try:
-        return _flat_fields(TrainConfig.from_dict(dict(saved)).to_dict())
+        return _flat_fields(recorded_train_config(saved).to_dict())
     except ConfigError as exc:
         raise ConfigError(f"cannot resume {str(path)!r}: its config does not load ({exc})") from None
 

@@ -97,7 +97,8 @@ def reproduce(
             rows' jobs run.
         task: the env's task tier (:mod:`~guapo_robosuite.environments.tasks`) of every job, recorded in
             ``study.json`` and the manifest; a folder of another task is refused, naming both. None: the folder's
-            own task (:func:`~.records.study_task`), the default tier for a new folder.
+            own task (:func:`~.records.study_task`), the preset's (``preset.train.task``: ``loose`` for ``quick`` and
+            ``tiny``, the default tier for ``paper``) for a new folder.
 
     Returns ``{"out", "rows" (Table I rows), "jobs": {job id: status}, "failed", "skipped", "wall_time_s",
     "manifest"}``. Failed jobs do not raise: they are listed (tracebacks in manifest.json).
@@ -107,7 +108,7 @@ def reproduce(
     root = _study_folder(out, seeds, workers, detector, report_only)
     # one driver per folder, held for the run (report_only only reads, and may run beside a driver)
     with contextlib.nullcontext() if report_only else OutputLock(root, "study folder"):
-        task = study_task(root) if task is None else task_tier(task).name  # a known tier, or a ConfigError
+        task = study_task(root, p.train.task) if task is None else task_tier(task).name  # a known tier, or ConfigError
         check_study_file(root, p, detector, task)
         t0 = time.perf_counter()
         specs = plan_jobs(p, seeds, detector, variants, task)
@@ -190,7 +191,8 @@ class _DriverRun:
             with contextlib.suppress(OSError):
                 (self.root / SCRATCH_DIR).rmdir()  # only if empty: a failed job's scratch folder stays for the rerun
             finished = {k: v for k, v in self.records.items() if v.get("status") == "ok"}
-            report = build_reports(self.root, self.preset, self.seeds, self.detector, finished, self.variants)
+            report = build_reports(self.root, self.preset, self.seeds, self.detector, finished, self.variants,
+                                   self.specs[0].task if self.specs else None)
             manifest = self.manifest(time.perf_counter() - t0)
         return {"out": str(self.root), "rows": report["rows"], "jobs": self.status, "failed": self.having("failed"),
                 "skipped": self.having("skipped"), "wall_time_s": manifest["wall_time_s"],
@@ -279,7 +281,7 @@ def _report_only(root: Path, p: StudyPreset, seeds: int, detector: str, specs: l
     reports need the job records only, not the trained files under ``runs/``."""
     records = finished_records(root, specs, need_artifacts=False)
     status = {s.job_id: "ok" if s.job_id in records else "pending" for s in specs}
-    report = build_reports(root, p, seeds, detector, records, variants)
+    report = build_reports(root, p, seeds, detector, records, variants, specs[0].task if specs else None)
     return {"out": str(root), "rows": report["rows"], "jobs": status, "failed": [], "skipped": [],
             "pending": [j for j, s in status.items() if s == "pending"],
             "wall_time_s": time.perf_counter() - t0, "manifest": None, "report_only": True}

@@ -52,11 +52,12 @@ class JobSpec:
     study's, recorded in ``study.json`` (a folder holds one task), so it is not part of :meth:`key`."""
 
     def key(self) -> dict[str, Any]:
-        """What identifies the job's result (resume compares it): everything but inputs and scratch_dir."""
+        """What identifies the job's result (resume compares it): everything but inputs, scratch_dir and the task (the
+        preset as :meth:`StudyPreset.identity`)."""
         return {
             "job_id": self.job_id, "kind": self.kind, "method": self.method, "seed_index": self.seed_index,
             "train_seed": self.train_seed, "eval_seed": self.eval_seed, "detector": self.detector,
-            "preset": self.preset.to_dict(),
+            "preset": self.preset.identity(),
         }
 
 

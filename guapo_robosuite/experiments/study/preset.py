@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import MISSING, dataclass
-from typing import ClassVar
+from typing import Any, ClassVar
 
 from guapo_robosuite.config import Config, setting
 from guapo_robosuite.demos.scripted_policy import CollectionConfig
@@ -53,7 +53,8 @@ class StudyPreset(Config):
     """Label (``paper``, ``quick``, ``tiny`` or your own), non-empty."""
     train: TrainConfig = TrainConfig()
     """The learned runs' schedule and settings (§IV-D: 60 iterations × 2 episodes × 1000 steps); its ``horizon`` is the
-    evaluation's and the videos' too."""
+    evaluation's and the videos' too. Its ``task`` is the task of a new study folder run without ``task``; every job
+    runs on the study's task (``study.json``), so the preset's identity (:meth:`identity`) leaves it out."""
     eval_trials: int = setting(30, low=1, high=1_000_000)
     """Evaluation trials per method and seed for Table I (the paper: 30)."""
     generalisation_trials: int = setting(30, low=1, high=1_000_000)
@@ -97,6 +98,13 @@ class StudyPreset(Config):
             raise ConfigError(f"StudyPreset.vae.preset_name must be one of {sorted(VAE_PRESETS)}, got "
                               f"{self.vae.preset_name!r}")
 
+    def identity(self) -> dict[str, Any]:
+        """:meth:`to_dict` without ``train.task``: what a study folder's records compare (the study's task is recorded
+        on its own, and a record written before the preset named a task compares equal)."""
+        values = self.to_dict()
+        values["train"] = {k: v for k, v in values["train"].items() if k != "task"}
+        return values
+
     @property
     def buffer_size(self) -> int:
         """Replay capacity: the whole training budget (nothing is overwritten), at most SAC's default 120,000."""
@@ -112,17 +120,18 @@ PRESETS: dict[str, StudyPreset] = {
     # per net, 2026-12-15, not a committed benchmark).
     "paper": StudyPreset(name="paper", vae=VAETrainingConfig(epochs=12, max_frames=160_000)),
     # ≤ 10 minutes on a 2-core CPU machine: the paper's 1000-step horizon, 6 of its 60 iterations, the shipped
-    # β-VAE instead of a new one, smaller SAC nets (64×64, batch 64) and 10 evaluation trials. Enough for GUAPO
+    # β-VAE instead of a new one, smaller SAC nets (64×64, batch 64) and 10 evaluation trials, on the ``loose`` task (the
+    # images of the shipped β-VAE it takes). Enough for GUAPO
     # to localise the hole and learn the insertion at the training pose; SAC and Residual get the same budget.
     "quick": StudyPreset(
-        name="quick", train=TrainConfig(iterations=6, sac=SACConfig(batch_size=64, net_arch=(64, 64))),
+        name="quick", train=TrainConfig(task="loose", iterations=6, sac=SACConfig(batch_size=64, net_arch=(64, 64))),
         eval_trials=10, generalisation_trials=5, vae_source="shipped", shipped_vae=VAE_QUICK, video_episodes=1,
         video_stride=4,
     ),
     # Tests only: seconds per job.
     "tiny": StudyPreset(
         name="tiny",
-        train=TrainConfig(iterations=1, episodes_per_iteration=1, horizon=24,
+        train=TrainConfig(task="loose", iterations=1, episodes_per_iteration=1, horizon=24,
                           sac=SACConfig(learning_starts=8, batch_size=16, net_arch=(32, 32))),
         eval_trials=2, generalisation_trials=1, vae_demo_episodes=2, collection=CollectionConfig(horizon=24),
         vae=VAETrainingConfig(epochs=1, max_frames=48, batch_size=16), video_episodes=1, video_stride=3,

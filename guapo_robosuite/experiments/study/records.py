@@ -16,7 +16,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from guapo_robosuite.environments.tasks import DEFAULT_TASK
+from guapo_robosuite.environments.tasks import DEFAULT_TASK, UNRECORDED_TASK
 from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.experiments.study.jobs import RECORDED_VAE_PATH, learned_train_config
 from guapo_robosuite.experiments.study.plan import JOBS_DIR, RUNS_DIR, SCRATCH_DIR, STUDY_FILE, JobSpec, run_dir
@@ -49,12 +49,12 @@ def load_record(out: Path, spec: JobSpec, need_artifacts: bool = True) -> dict[s
 
 
 def normalised_preset(preset: Any) -> Any:
-    """A recorded preset dict as today's :meth:`StudyPreset.to_dict` writes it (a record in the flat layout of older
+    """A recorded preset dict as today's :meth:`StudyPreset.identity` writes it (a record in the flat layout of older
     versions loads through ``StudyPreset.LEGACY_KEYS``); a dict that does not load is returned as it is."""
     if not isinstance(preset, Mapping):
         return preset
     try:
-        return StudyPreset.from_dict(preset).to_dict()
+        return StudyPreset.from_dict(preset).identity()
     except ConfigError:
         return preset
 
@@ -81,11 +81,11 @@ def check_train_config(spec: JobSpec, record: Mapping[str, Any]) -> None:
     saved = (record.get("result") or {}).get("train_config")
     if spec.kind != "learned" or not isinstance(saved, dict):
         return
-    from guapo_robosuite.training import TrainConfig
+    from guapo_robosuite.training.config import recorded_train_config
 
     mine = _dotted(learned_train_config(spec, RECORDED_VAE_PATH).to_dict())
     try:  # a record in the flat layout of older versions is compared field by field (TrainConfig.LEGACY_KEYS)
-        saved = _dotted(TrainConfig.from_dict(saved).to_dict())
+        saved = _dotted(recorded_train_config(saved).to_dict())
     except ConfigError as exc:
         raise ConfigError(f"finished job {spec.job_id!r} has an unreadable train_config ({exc}); "
                           "use another --out, or delete its jobs/ record to retrain it") from None
@@ -137,30 +137,25 @@ def store_record(out: Path, record: dict[str, Any], engine_name: str) -> dict[st
     return stored
 
 
-#: The task of a study folder whose ``study.json`` names none: it was written before task tiers existed, on the task
-#: that is now the ``loose`` tier.
-UNRECORDED_TASK = "loose"
-
-
-def study_task(out: Path) -> str:
-    """The task tier of the study in ``out``: its ``study.json``'s (:data:`UNRECORDED_TASK` where it names none), or
-    :data:`~guapo_robosuite.environments.tasks.DEFAULT_TASK` for a folder without a readable ``study.json``."""
+def study_task(out: Path, new: str = DEFAULT_TASK) -> str:
+    """The task tier of the study in ``out``: its ``study.json``'s (``UNRECORDED_TASK`` where it names none:
+    :mod:`~guapo_robosuite.environments.tasks`), or ``new`` for a folder without a readable ``study.json``."""
     try:
         saved = json.loads((out / STUDY_FILE).read_text())
     except (OSError, ValueError):
-        return DEFAULT_TASK
-    return str(saved.get("task", UNRECORDED_TASK)) if isinstance(saved, dict) else DEFAULT_TASK
+        return new
+    return str(saved.get("task", UNRECORDED_TASK)) if isinstance(saved, dict) else new
 
 
 def check_study_file(out: Path, preset: StudyPreset, detector: str, task: str = DEFAULT_TASK) -> None:
     """The study's identity (preset, detector and task tier) must equal the one in ``study.json``
     (:func:`check_identity`, which names both values of each difference); a ``study.json`` without a task is
-    :data:`UNRECORDED_TASK`'s.
+    :data:`~guapo_robosuite.environments.tasks.UNRECORDED_TASK`'s.
 
     An unreadable ``study.json`` (a driver killed before the atomic writes existed) is written afresh.
     """
     path = out / STUDY_FILE
-    mine = {"preset": preset.to_dict(), "detector": detector, "task": task}
+    mine = {"preset": preset.identity(), "detector": detector, "task": task}
     if path.is_file():
         try:
             saved = json.loads(path.read_text())

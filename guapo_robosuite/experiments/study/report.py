@@ -23,9 +23,11 @@ def curves_title(preset_name: str, seeds: int) -> str:
 
 
 def build_reports(out: Path, preset: StudyPreset, seeds: int, detector: str,
-                   records: Mapping[str, dict[str, Any]], variants: Sequence[str] = ()) -> dict[str, Any]:
+                   records: Mapping[str, dict[str, Any]], variants: Sequence[str] = (),
+                   task: str | None = None) -> dict[str, Any]:
     """Write table.*, diagnostics.*, curves.png and generalisation.* into ``out`` from ``records`` (job id → finished
-    record); a job without a record leaves its cells empty. Returns ``{"rows": Table I's rows}``."""
+    record), each naming the study's task tier ``task``; a job without a record leaves its cells empty. Returns
+    ``{"rows": Table I's rows}``."""
     from guapo_robosuite.experiments import curves as training_curves
     from guapo_robosuite.experiments import reporting
 
@@ -38,7 +40,7 @@ def build_reports(out: Path, preset: StudyPreset, seeds: int, detector: str,
 
     ks = list(range(seeds))
     per_method = {m: [result_of(f"{m}-seed{k}") for k in ks] for m in (*ALL_METHODS, *variants)}
-    info = {"preset": preset.name, "seeds": ks, "evaluation_seeds": [EVAL_SEED_BASE + k for k in ks],
+    info = {"preset": preset.name, "task": task, "seeds": ks, "evaluation_seeds": [EVAL_SEED_BASE + k for k in ks],
             "detector": detector, "variants": {v: {"method": VARIANTS[v].method,
                                                    "train_changes": dict(VARIANTS[v].train_changes)}
                                                for v in variants}, "eval_trials": preset.eval_trials, "horizon": preset.train.horizon}

@@ -22,7 +22,7 @@ import hashlib
 import json
 from typing import Any
 
-from guapo_robosuite.environments.tasks import DEFAULT_TASK, task_config
+from guapo_robosuite.environments.tasks import UNRECORDED_TASK, task_config
 from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.experiments.study.plan import VAE_COLLECTION_SEED
 from guapo_robosuite.experiments.study.preset import StudyPreset
@@ -37,7 +37,7 @@ def sidecar(name: str) -> dict[str, Any]:
 
 def encoder_task(name: str) -> str:
     """The task tier whose images shipped encoder ``name`` was trained on."""
-    return str(sidecar(name).get("data", {}).get("task", DEFAULT_TASK))
+    return str(sidecar(name).get("data", {}).get("task", UNRECORDED_TASK))
 
 
 def image_differences(encoder: str, study: str) -> list[str]:
