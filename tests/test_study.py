@@ -178,12 +178,15 @@ def test_a_folder_of_another_preset_is_refused(tiny_study_copy: Path) -> None:
 
 def test_a_study_records_its_task_and_a_folder_of_another_task_is_refused(tiny_study_copy: Path) -> None:
     """study.json and the manifest name the task; resuming with another one is refused naming both; a study.json
-    written before tiers existed (no task) is the loose tier's."""
+    written before tiers existed (no task) is the loose tier's. A new folder takes its preset's task (tiny: loose)."""
     out = tiny_study_copy
-    assert json.loads((out / "study.json").read_text())["task"] == DEFAULT_TASK
-    assert json.loads((out / "manifest.json").read_text())["task"] == DEFAULT_TASK
-    other = next(t for t in TASK_NAMES if t != DEFAULT_TASK)
-    with pytest.raises(ConfigError, match=f"task.*{DEFAULT_TASK!r}.*{other!r}|task.*{other!r}.*{DEFAULT_TASK!r}"):
+    own = PRESETS["tiny"].train.task
+    assert own == "loose" != DEFAULT_TASK
+    assert json.loads((out / "study.json").read_text())["task"] == own
+    assert json.loads((out / "manifest.json").read_text())["task"] == own
+    assert "task `loose`" in (out / "table.md").read_text()
+    other = next(t for t in TASK_NAMES if t != own)
+    with pytest.raises(ConfigError, match=f"task.*{own!r}.*{other!r}|task.*{other!r}.*{own!r}"):
         reproduce("tiny", 1, out, progress=False, report_only=True, task=other)
     assert reproduce("tiny", 1, out, progress=False, report_only=True)["report_only"]  # no task: the folder's own
     study = json.loads((out / "study.json").read_text())
@@ -203,7 +206,8 @@ def test_a_preset_holds_the_configs_of_its_parts_and_reads_the_flat_layout() -> 
 
     committed = json.loads((Path(__file__).parents[1] / "docs/results/reproduce_quick/study.json").read_text())
     assert "iterations" in committed["preset"] and "train" not in committed["preset"]  # the flat layout
-    assert StudyPreset.from_dict(committed["preset"]) == PRESETS["quick"]
+    # the same preset as a study folder compares it (train.task, the task of a new folder, is recorded on its own)
+    assert StudyPreset.from_dict(committed["preset"]).identity() == PRESETS["quick"].identity()
     tiny = PRESETS["tiny"]
     assert tiny.replace(iterations=3, vae_epochs=2).train.iterations == 3 and tiny.replace(vae_epochs=2).vae.epochs == 2
     changed = tiny.replace(train={"sac": {"gamma": 0.9}})

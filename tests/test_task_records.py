@@ -15,6 +15,7 @@ from guapo_robosuite.demos.collection import collect
 from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.experiments.evaluation import evaluate
 from guapo_robosuite.training import SACConfig, TrainConfig, train
+from guapo_robosuite.training.config import recorded_train_config
 
 
 @pytest.fixture(scope="module")
@@ -40,7 +41,7 @@ def test_evaluating_a_checkpoint_on_another_task_is_refused_naming_both(snug_run
 
 
 def test_a_checkpoint_without_a_task_is_the_loose_task() -> None:
-    assert TrainConfig.from_dict({"method": "sac"}).task == "loose"
+    assert recorded_train_config({"method": "sac"}).task == "loose"
     with pytest.raises(ConfigError, match="task"):
         TrainConfig(task="tighter")
 

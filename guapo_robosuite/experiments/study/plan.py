@@ -67,7 +67,7 @@ def learned_job_id(method: str, k: int) -> str:
 
 
 def plan_jobs(preset: StudyPreset, seeds: int, detector: str, variants: Sequence[str] = (),
-              task: str = DEFAULT_TASK) -> list[JobSpec]:
+              task: str | None = None) -> list[JobSpec]:
     """Every job of the study, in scheduling priority order (the β-VAE, the method's rows, then the rest).
 
     The method's rows come first: GUAPO's training for every seed, then the ``variants``'
@@ -77,9 +77,9 @@ def plan_jobs(preset: StudyPreset, seeds: int, detector: str, variants: Sequence
     interrupted study (``--report-only``) already reports the method, and its generalisation, on every seed. The
     driver starts the ready jobs longest first (:mod:`~guapo_robosuite.experiments.study.schedule`); this order
     breaks its ties.
-    Every job runs on the task tier ``task``.
+    Every job runs on the task tier ``task`` (None: the preset's, ``preset.train.task``).
     """
-    task_tier(task)  # a known tier, or a ConfigError naming them
+    task = task_tier(preset.train.task if task is None else task).name  # a known tier, or a ConfigError naming them
     jobs = [JobSpec("vae", "vae", preset, detector)]
     method_rows = (PAPER_METHOD, *variants)
     baselines = tuple(m for m in LEARNED_METHODS if m != PAPER_METHOD)

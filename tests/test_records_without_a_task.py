@@ -1,0 +1,84 @@
+"""The ``paper`` tier is the default, and nothing written before tiers changes meaning: a checkpoint, a demo file, a
+study folder or a shipped encoder that records no task is the ``loose`` tier's (``tasks.UNRECORDED_TASK``)."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+
+from guapo_robosuite.demos.hdf5_writer import comparable_env_args
+from guapo_robosuite.environments.tasks import DEFAULT_TASK, UNRECORDED_TASK, task_config
+from guapo_robosuite.errors import ConfigError
+from guapo_robosuite.experiments.evaluation import evaluate
+from guapo_robosuite.experiments.learned_methods import checkpoint_task
+from guapo_robosuite.experiments.study import PRESETS, StudyPreset, reproduce
+from guapo_robosuite.experiments.study.records import study_task
+from guapo_robosuite.experiments.study.vae_reuse import choose_shipped, encoder_task
+from guapo_robosuite.io.content_hash import json_with_hash
+from guapo_robosuite.training import TrainConfig
+from guapo_robosuite.training.config import recorded_train_config
+
+REPO = Path(__file__).resolve().parents[1]
+#: The committed study folders (docs/results/), all run before tiers existed, on what is now ``loose``.
+COMMITTED_STUDIES = sorted(p.parent.name for p in (REPO / "docs/results").glob("*/study.json"))
+#: Fields PegInHoleConfig gained with the task tiers: a file written before them lacks them.
+TIER_FIELDS = ("peg_contact_margin_m", "controller", "impedance", "attractor_xy_align_tol_m",
+               "attractor_xy_release_tol_m", "scripted_noise_std_m", "start_hand_pos_world")
+
+
+def test_the_default_task_is_paper_and_unrecorded_is_loose() -> None:
+    assert DEFAULT_TASK == "paper" and UNRECORDED_TASK == "loose"
+    assert TrainConfig().task == TrainConfig.from_dict({"method": "sac"}).task == "paper"
+    assert recorded_train_config({"method": "sac", "task": "snug"}).task == "snug"
+    with pytest.raises(ConfigError, match="must be a mapping"):
+        recorded_train_config(["sac"])  # type: ignore[arg-type]
+
+
+def test_a_checkpoint_without_a_task_is_evaluated_on_loose(sac_run: Path, tmp_path: Path) -> None:
+    run = tmp_path / "run"
+    shutil.copytree(sac_run, run)
+    assert checkpoint_task(run, "sac") == DEFAULT_TASK  # trained by `guapo train` without --task
+    for meta_path in run.glob("checkpoints/*/meta.json"):
+        meta = json.loads(meta_path.read_text())
+        del meta["config"]["task"]  # as written before tiers
+        meta_path.write_text(json.dumps(json_with_hash(meta)))
+    assert checkpoint_task(run, "sac") == "loose"
+    with pytest.raises(ConfigError, match="trained on the task 'loose', but the evaluation env is the task 'paper'"):
+        evaluate("sac", trials=1, checkpoint=str(run), env_kwargs={"horizon": 5, "task": "paper"}, progress=False)
+
+
+def test_a_demo_file_without_a_task_compares_as_loose() -> None:
+    loose = task_config("loose").to_dict()
+    written_before_tiers = {"env_name": "PegInHole", "type": 1,
+                            "env_kwargs": {k: v for k, v in loose.items() if k not in TIER_FIELDS}}
+    loose_now = {"env_name": "PegInHole", "type": 1, "task": "loose", "env_kwargs": loose}
+    paper_now = {"env_name": "PegInHole", "type": 1, "task": "paper", "env_kwargs": task_config("paper").to_dict()}
+    assert comparable_env_args(written_before_tiers) == comparable_env_args(loose_now)
+    assert comparable_env_args(written_before_tiers) != comparable_env_args(paper_now)
+
+
+def test_the_shipped_encoders_are_loose_and_the_quick_preset_takes_its_own() -> None:
+    assert encoder_task("vae.pt") == encoder_task("vae_quick.pt") == "loose"  # their sidecars name no task
+    quick = PRESETS["quick"]
+    assert quick.train.task == PRESETS["tiny"].train.task == "loose" and PRESETS["paper"].train.task == DEFAULT_TASK
+    assert choose_shipped(quick, quick.train.task) is not None
+    assert quick.identity()["train"] == {k: v for k, v in quick.to_dict()["train"].items() if k != "task"}
+
+
+@pytest.mark.parametrize("name", COMMITTED_STUDIES)
+def test_a_committed_study_folder_is_loose_and_reports_as_before(name: str, tmp_path: Path) -> None:
+    src = REPO / "docs/results" / name
+    out = tmp_path / name
+    shutil.copytree(src, out, ignore=shutil.ignore_patterns("videos", "*.png"))
+    saved = json.loads((src / "study.json").read_text())
+    table = json.loads((src / "table.json").read_text())
+    assert "task" not in saved and study_task(out) == "loose"
+    result = reproduce(StudyPreset.from_dict(saved["preset"]), len(table["seeds"]), out, detector=saved["detector"],
+                       progress=False, report_only=True, variants=tuple(table.get("variants") or ()))
+    assert json.loads((out / "table.json").read_text())["task"] == "loose"
+    assert "task `loose`" in (out / "table.md").read_text()
+    if (src / "jobs").is_dir():  # every finished job still loads, and the table is the committed one
+        assert result["pending"] == [] and json.loads(json.dumps(result["rows"])) == table["rows"]
