@@ -160,8 +160,16 @@ POS = bad_real(0.0, lo_open=True)
 CAMERA_POINT = st.tuples(*[_floats(-3.0, 3.0)] * 3)
 NONNEG = bad_real(0.0)
 PEG = PegInHoleConfig()
+
+
+def _peg_config(**fields: Any) -> PegInHoleConfig:
+    """PegInHoleConfig(**fields), starting from ``init_qpos`` where it is given (the default start is the paper tier's
+    hand position, and a config holds one start pose)."""
+    return PegInHoleConfig(**({"start_hand_pos_world": None} if "init_qpos" in fields else {}), **fields)
+
+
 PEG_SPEC = Spec(
-    PegInHoleConfig,
+    _peg_config,
     bad={
         **{n: POS for n in ("peg_radius_m", "peg_length_m", "hole_width_m", "hole_depth_m", "box_size_xy_m",
                             "box_height_m", "goal_depth_m", "control_freq_hz", "action_scale_m")},

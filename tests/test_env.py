@@ -18,8 +18,8 @@ def test_registered_with_robosuite_and_defaults_to_paper_setting(env: PegInHole)
     assert env.horizon == 1000
     assert env.control_freq == 20
     arm = env.robots[0].part_controllers["right"]
-    assert arm.name == "OSC_POSITION"
-    assert env.config.clearance_m == pytest.approx(0.006)
+    assert arm.name == "CARTESIAN_IMPEDANCE"  # the default task is the paper tier
+    assert env.config.clearance_m == pytest.approx(0.004)
     assert env.config.hole_depth_m >= 0.04
 
 

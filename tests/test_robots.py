@@ -27,7 +27,9 @@ WRIST_CAMERA = "robot0_eye_in_hand"
 
 
 def _make(name: str, **kwargs: object) -> PegInHole:
-    return make_peg_in_hole(robots=name, use_wrist_camera=False, **kwargs)
+    """The arm ``name`` on the ``loose`` tier: the arms' own start poses and robosuite's OSC, as every arm was checked
+    (the lean OSC path, the start, the 30-trial MB-Perfect)."""
+    return make_peg_in_hole(robots=name, use_wrist_camera=False, **{"task": "loose", **kwargs})
 
 
 @pytest.fixture(scope="module")

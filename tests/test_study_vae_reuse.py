@@ -36,7 +36,8 @@ def test_images_of_another_task_retrain_with_auto_and_are_refused_with_shipped()
 
 
 def test_an_auto_vae_job_returns_the_shipped_file_and_the_manifest_says_why() -> None:
-    record = run_job(JobSpec("vae", "vae", PAPER.replace(vae_source="auto"), "simulated"))  # no collection, no training
+    # the committed paper study's recipe and task (loose): no collection, no training
+    record = run_job(JobSpec("vae", "vae", PAPER.replace(vae_source="auto"), "simulated", task="loose"))
     assert record["status"] == "ok", record.get("traceback")
     data = default_vae_path("vae.pt").read_bytes()
     assert record["artifacts"] == {"runs/vae/vae.pt": data} and record["wall_time_s"] < 30

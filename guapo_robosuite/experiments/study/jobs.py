@@ -49,7 +49,8 @@ def _job_vae(spec: JobSpec, work: Path) -> tuple[dict[str, Any], Artifacts]:
     from guapo_robosuite.vae import recon_png_path, train_vae
 
     p = spec.preset
-    guapo = JobSpec("guapo-seed0", "learned", p, spec.detector, "guapo", 0, 0, 0)  # the task the learned jobs train on
+    guapo = JobSpec("guapo-seed0", "learned", p, spec.detector, "guapo", 0, 0, 0,  # the task the learned jobs train on
+                    task=spec.task)
     shipped = choose_shipped(p, learned_train_config(guapo, RECORDED_VAE_PATH).task)
     if shipped is not None:  # vae_source 'shipped', or 'auto' with the same recipe and images (vae_reuse.py)
         result, data = shipped_record(*shipped)
