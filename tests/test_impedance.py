@@ -20,8 +20,10 @@ ARM_NAMES = ("Panda", "Sawyer", "UR5e", "IIWA", "Kinova3")
 
 
 def _env(**kwargs: object) -> PegInHole:
-    return make_peg_in_hole(seed=0, use_wrist_camera=False, has_offscreen_renderer=False, init_qpos_noise_rad=0.0,
-                            **kwargs)
+    """On the ``loose`` tier (its hole, the arm's own start and the stock ImpedanceConfig) with ``kwargs`` on top: the
+    presses docs/tasks.md reports."""
+    return make_peg_in_hole(task="loose", seed=0, use_wrist_camera=False, has_offscreen_renderer=False,
+                            init_qpos_noise_rad=0.0, **kwargs)
 
 
 @pytest.fixture(scope="module")

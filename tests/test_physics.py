@@ -1,11 +1,24 @@
-"""Contact physics of the peg and the hole (the lean OSC path against robosuite's controller, per arm: test_robots.py)."""
+"""Contact physics of the peg and the hole on the ``loose`` tier, the committed studies' task, with robosuite's OSC
+(the lean OSC path against robosuite's controller, per arm: test_robots.py; the physics of every tier, with the
+impedance law: test_tasks.py)."""
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+
 import numpy as np
+import pytest
 
 from guapo_robosuite.environments import PegInHole, make_peg_in_hole
 from tests.conftest import drive_tip_to
+
+
+@pytest.fixture(scope="module")
+def env_no_camera() -> Iterator[PegInHole]:
+    """The ``loose`` tier's env, seed 0, without the wrist camera (conftest's fixture of the same name, on loose)."""
+    e = make_peg_in_hole(task="loose", seed=0, use_wrist_camera=False)
+    yield e
+    e.close()
 
 
 def _hover_then(env: PegInHole, offset_xy: np.ndarray) -> None:
@@ -61,7 +74,7 @@ def _peg_geom_contacts(env: PegInHole) -> list:
 
 
 def test_contact_friction_reaches_every_peg_and_box_contact_geom() -> None:
-    env = make_peg_in_hole(seed=0, use_wrist_camera=False, box_placement="fixed",
+    env = make_peg_in_hole(task="loose", seed=0, use_wrist_camera=False, box_placement="fixed",
                          contact_friction=0.45)
     env.reset()
     m = env.sim.model._model
@@ -114,7 +127,7 @@ def _press_down_at(env: PegInHole, x: float, y: float) -> dict:
 
 
 def test_chamfer_guides_a_peg_pressed_off_axis_into_the_hole() -> None:
-    kwargs = {"robots": "Panda", "seed": 0, "use_wrist_camera": False, "box_placement": "fixed"}
+    kwargs = {"task": "loose", "robots": "Panda", "seed": 0, "use_wrist_camera": False, "box_placement": "fixed"}
     env = make_peg_in_hole(**kwargs, chamfer_m=0.0025)
     # 3.5 mm off the axis: the peg's rim lands on the bevel, beyond the 3 mm radial clearance
     assert _press_down_at(env, 0.0035, 0.0).get("is_success")

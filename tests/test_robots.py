@@ -223,7 +223,7 @@ def test_guapo_evaluate_takes_the_arm_by_name(tmp_path: Path) -> None:
 
     out = tmp_path / "sawyer.json"
     argv = ["evaluate", "--method", "mb-perfect", "--robot", "Sawyer", "--trials", "2", "--horizon", "300",
-            "--no-progress", "--json", str(out)]
+            "--no-progress", "--json", str(out), "--task", "loose"]
     assert main(argv) == 0
     result = json.loads(out.read_text())
     assert result["success_rate"] == 1.0 and result["trials"] == 2

@@ -63,12 +63,16 @@ def test_covariance_scale_multiplies_the_fitted_covariances() -> None:
 def test_guapo_pi_mb_uses_the_configured_funnel_slope_and_the_baselines_keep_mb_dope_s() -> None:
     from guapo_robosuite.controllers.attractor import AttractorConfig
     from guapo_robosuite.environments import PegInHoleConfig
+    from guapo_robosuite.environments.tasks import task_attractor_config, task_config
     from guapo_robosuite.training import attractor_for
 
-    task = PegInHoleConfig()
+    task = task_config("loose")
     guapo = attractor_for(TrainConfig(vae_path="x", method="guapo").replace(attractor_funnel_slope=0.7), task)
     assert guapo.config.funnel_slope == 0.7
     residual = attractor_for(TrainConfig(vae_path="x", method="residual").replace(attractor_funnel_slope=0.7), task)
     assert residual.config == AttractorConfig(), "the baselines keep MB-DOPE's default attractor on the loose task"
+    paper = PegInHoleConfig()  # the default task: the baselines' π_MB takes its tolerances
+    residual = attractor_for(TrainConfig(vae_path="x", method="residual"), paper)
+    assert residual.config == task_attractor_config(paper) != AttractorConfig()
     with pytest.raises(ConfigError, match="funnel_slope"):
         TrainConfig(vae_path="x").replace(attractor_funnel_slope=0.0)

@@ -24,7 +24,9 @@ import statistics
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from typing import Any
 
+from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.experiments.study.plan import JobSpec
+from guapo_robosuite.experiments.study.preset import StudyPreset
 
 #: Wall seconds per unit of budget (module docstring) of each (kind, method), ``None`` standing for any other method
 #: of the kind: the means of the paper study's records (SAC 72.6 min, Residual 48.0, GUAPO 8.6, a GUAPO variant
@@ -41,21 +43,23 @@ DEFAULT_RATES_S: dict[tuple[str, str | None], float] = {
 
 
 def job_units(kind: str, preset: Mapping[str, Any]) -> float:
-    """The budget of a job of ``kind`` under ``preset`` (a :meth:`StudyPreset.to_dict`), in its kind's units."""
-    p = preset
+    """The budget of a job of ``kind`` under ``preset`` (a :meth:`StudyPreset.to_dict`, or a record's preset in the
+    flat layout of older versions: read through :meth:`StudyPreset.from_dict`), in its kind's units."""
+    p = StudyPreset.from_dict(preset)
+    horizon = p.train.horizon
     if kind == "learned":
-        return float(p["iterations"] * p["episodes_per_iteration"] * p["horizon"])
+        return float(p.train.iterations * p.train.episodes_per_iteration * horizon)
     if kind == "generalisation":
-        return float(p["generalisation_trials"] * p["horizon"])
+        return float(p.generalisation_trials * horizon)
     if kind == "scripted":
-        return float(p["eval_trials"] * p["horizon"])
+        return float(p.eval_trials * horizon)
     if kind == "video":
-        return float(p["video_episodes"] * p["horizon"])
+        return float(p.video_episodes * horizon)
     if kind == "vae":
-        if p.get("vae_source", "train") == "shipped":
+        if p.vae_source == "shipped":
             return 0.0
-        frames = p["vae_demo_episodes"] * p["vae_demo_horizon"]
-        return float(p["vae_epochs"] * (min(frames, p["vae_max_frames"]) if p["vae_max_frames"] else frames))
+        frames = p.vae_demo_episodes * p.collection.horizon
+        return float(p.vae.epochs * (min(frames, p.vae.max_frames) if p.vae.max_frames else frames))
     return 1.0
 
 
@@ -74,7 +78,7 @@ class Estimator:
                 continue
             try:
                 units = job_units(spec["kind"], spec["preset"])
-            except (KeyError, TypeError):
+            except (KeyError, TypeError, ConfigError):
                 continue
             if units > 0:
                 rates.setdefault((spec["kind"], spec.get("method")), []).append(float(wall) / units)
