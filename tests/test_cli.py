@@ -213,11 +213,12 @@ def test_explore_runs_on_a_tiny_budget_and_reports_its_settings(guapo: Guapo, tm
     from guapo_robosuite.benchmarks.exploration import ExplorationConfig, explore
 
     out = tmp_path / "explore.json"
-    proc = guapo("dev", "explore", "--episodes", "2", "--horizon", "80", "--seed", "3", "--rl-action-scale", "0.4", "--json", str(out))
+    proc = guapo("dev", "explore", "--episodes", "2", "--horizon", "80", "--seed", "3", "--rl-action-scale", "0.4",
+                 "--task", "loose", "--json", str(out))
     assert proc.returncode == 0, proc.stderr
     result = json.loads(out.read_text())
     assert result["settings"]["rl_action_scale"] == 0.4 and result["settings"]["seed"] == 3
-    library = explore(ExplorationConfig(episodes=2, horizon=80, seed=3, rl_action_scale=0.4))
+    library = explore(ExplorationConfig(episodes=2, horizon=80, seed=3, rl_action_scale=0.4, task="loose"))
     assert {k: v for k, v in result.items() if k != "wall_time_s"} == {
         k: v for k, v in json.loads(json.dumps(library)).items() if k != "wall_time_s"}
     assert len(result["steps_to_success"]) == result["successes"]

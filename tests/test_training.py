@@ -23,8 +23,10 @@ WALL = {"wall_time_s", "total_wall_time_s"}
 
 
 def small(vae: str, **kw: object) -> TrainConfig:
+    """A two-iteration run on the ``loose`` tier, whose start is near enough for π_MB to reach Ŝ_u within the short
+    horizons below."""
     base = dict(vae_path=vae, detector="simulated", horizon=40, iterations=2, learning_starts=20, batch_size=32,
-                buffer_size=1000, net_arch=(32, 32), seed=3)
+                buffer_size=1000, net_arch=(32, 32), seed=3, task="loose")
     base.update(kw)
     return TrainConfig.from_dict(base)  # flat names (TrainConfig.LEGACY_KEYS) for the nested SAC settings
 

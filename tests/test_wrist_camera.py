@@ -89,7 +89,7 @@ def _visibility(env, seg_renderer, cam_id):
 @pytest.mark.parametrize("mount", ["tilted", "stock"])
 def test_opening_visible_at_handover_poses(mount):
     kwargs = dict(PegInHoleConfig.TILTED_WRIST_CAMERA if mount == "tilted" else PegInHoleConfig.STOCK_WRIST_CAMERA)
-    env = make_peg_in_hole(box_placement="fixed", seed=3, ignore_done=True, **kwargs)
+    env = make_peg_in_hole(task="loose", box_placement="fixed", seed=3, ignore_done=True, **kwargs)  # OSC's reach
     try:
         env.reset()
         model, data = env.sim.model._model, env.sim.data._data

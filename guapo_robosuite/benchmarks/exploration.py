@@ -29,6 +29,7 @@ import numpy as np
 from guapo_robosuite.config import MAX_SEED, Config, setting, setting_like
 from guapo_robosuite.controllers.attractor import Attractor, AttractorConfig
 from guapo_robosuite.environments.config import PegInHoleConfig
+from guapo_robosuite.environments.tasks import DEFAULT_TASK, TASK_NAMES
 from guapo_robosuite.geometry.frames import yaw_matrix
 from guapo_robosuite.geometry.regions import BoxRegion
 from guapo_robosuite.guapo.switch import HybridEnvConfig
@@ -54,6 +55,8 @@ class ExplorationConfig(Config):
     """Steps per episode (20 Hz); an episode ends at success."""
     seed: int = setting(100, low=0, high=MAX_SEED)
     """Seed of the box poses and the random actions (a training-side seed)."""
+    task: str = setting(DEFAULT_TASK, choices=TASK_NAMES)
+    """The task tier the episodes run on (:mod:`guapo_robosuite.environments.tasks`)."""
     rl_action_scale: float | None = setting_like(None, HybridEnvConfig, "rl_action_scale")
     """π_RL's action range (``TrainConfig.switch.rl_action_scale``), dimensionless, in (0, 1]."""
     funnel_slope: float | None = setting_like(None, AttractorConfig, "funnel_slope")
@@ -92,7 +95,7 @@ def explore(config: ExplorationConfig | None = None) -> dict[str, Any]:
     s = cfg.resolved
     half = np.array(s["S_u_half_extents_m"])  # (3,)
     env = make_peg_in_hole(
-        seed=cfg.seed, horizon=cfg.horizon, use_wrist_camera=False,
+        task=cfg.task, seed=cfg.seed, horizon=cfg.horizon, use_wrist_camera=False,
         box_placement="random", S_u_half_extents_m=tuple(half),
     )
     play_m = (env.config.hole_width_m - 2 * env.config.peg_radius_m) / 2
@@ -128,7 +131,7 @@ def explore(config: ExplorationConfig | None = None) -> dict[str, Any]:
     finally:
         env.close()
     return {
-        "settings": {"episodes": cfg.episodes, "horizon": cfg.horizon, "seed": cfg.seed, **s},
+        "settings": {"episodes": cfg.episodes, "horizon": cfg.horizon, "seed": cfg.seed, "task": cfg.task, **s},
         "episodes": cfg.episodes,
         "successes": successes,
         "success_rate": successes / cfg.episodes,

@@ -14,7 +14,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from guapo_robosuite.environments.tasks import DEFAULT_TASK, task_tier
+from guapo_robosuite.environments.tasks import task_tier
 from guapo_robosuite.experiments.study.preset import StudyPreset
 from guapo_robosuite.methods import LEARNED_METHODS, PAPER_METHOD, SCRIPTED_METHODS
 
@@ -47,9 +47,14 @@ class JobSpec:
     """Files the job needs, path relative to its work folder → bytes (filled by the driver at submission)."""
     scratch_dir: str | None = None
     """Persistent work folder (local engine: resumable); None: a temporary folder."""
-    task: str = DEFAULT_TASK
-    """The env's task tier (:mod:`~guapo_robosuite.environments.tasks`) every job trains and evaluates on. It is the
-    study's, recorded in ``study.json`` (a folder holds one task), so it is not part of :meth:`key`."""
+    task: str = ""
+    """The env's task tier (:mod:`~guapo_robosuite.environments.tasks`) every job trains and evaluates on; ``""``: the
+    preset's (``preset.train.task``). It is the study's, recorded in ``study.json`` (a folder holds one task), so it
+    is not part of :meth:`key`."""
+
+    def __post_init__(self) -> None:
+        if not self.task:
+            object.__setattr__(self, "task", self.preset.train.task)
 
     def key(self) -> dict[str, Any]:
         """What identifies the job's result (resume compares it): everything but inputs, scratch_dir and the task (the
