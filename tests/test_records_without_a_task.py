@@ -10,13 +10,14 @@ from pathlib import Path
 import pytest
 
 from guapo_robosuite.demos.hdf5_writer import comparable_env_args
-from guapo_robosuite.environments.tasks import DEFAULT_TASK, UNRECORDED_TASK, task_config
+from guapo_robosuite.environments.tasks import DEFAULT_TASK, UNRECORDED_TASK, task_config, task_name_of
 from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.experiments.evaluation import evaluate
 from guapo_robosuite.experiments.learned_methods import checkpoint_task
 from guapo_robosuite.experiments.study import PRESETS, StudyPreset, reproduce
 from guapo_robosuite.experiments.study.records import study_task
 from guapo_robosuite.experiments.study.vae_reuse import choose_shipped, encoder_task
+from guapo_robosuite.experiments.trained_policy import load_policy
 from guapo_robosuite.io.content_hash import json_with_hash
 from guapo_robosuite.training import TrainConfig
 from guapo_robosuite.training.config import recorded_train_config
@@ -48,6 +49,11 @@ def test_a_checkpoint_without_a_task_is_evaluated_on_loose(sac_run: Path, tmp_pa
     assert checkpoint_task(run, "sac") == "loose"
     with pytest.raises(ConfigError, match="trained on the task 'loose', but the evaluation env is the task 'paper'"):
         evaluate("sac", trials=1, checkpoint=str(run), env_kwargs={"horizon": 5, "task": "paper"}, progress=False)
+    policy = load_policy(run, horizon=5)  # the env made for the run is its own task's
+    try:
+        assert task_name_of(policy.env.config) == "loose"
+    finally:
+        policy.close()
 
 
 def test_a_demo_file_without_a_task_compares_as_loose() -> None:

@@ -48,7 +48,14 @@ from guapo_robosuite.guapo.switch import (
 )
 from guapo_robosuite.io.provenance import file_sha256
 from guapo_robosuite.keys import PEG_TIP_KEY, WRIST_IMAGE_KEY
-from guapo_robosuite.sac.checkpoint import STATE, check_trained_env, load_into_policy, read_meta, resolve_checkpoint
+from guapo_robosuite.sac.checkpoint import (
+    STATE,
+    check_trained_env,
+    load_into_policy,
+    read_meta,
+    resolve_checkpoint,
+    trained_env,
+)
 from guapo_robosuite.training import TrainConfig, attractor_for
 from guapo_robosuite.training.config import recorded_train_config
 
@@ -132,6 +139,15 @@ def checkpoint_task(checkpoint_dir: str | Path, name: str) -> str:
         return recorded_train_config(read_meta(ckpt, name)["config"]).task
     except (ConfigError, TypeError) as exc:
         raise DataFileError(f"{str(ckpt / 'meta.json')!r}: invalid config: {exc}") from exc
+
+
+def run_env_kwargs(meta: Mapping[str, Any], env_kwargs: Mapping[str, Any]) -> dict[str, Any]:
+    """The ``make_peg_in_hole`` keywords of an env for the run whose meta.json is ``meta``: the env it recorded (its
+    arm), its task tier (``TrainConfig.task``; ``loose`` where none is recorded) unless ``env_kwargs`` give a task or
+    a ``task_config``, then ``env_kwargs``."""
+    task = {} if "task" in env_kwargs or "task_config" in env_kwargs else {
+        "task": recorded_train_config(meta.get("config") or {}).task}
+    return {**trained_env(dict(meta)), **task, **env_kwargs}
 
 
 def load_learned_method(

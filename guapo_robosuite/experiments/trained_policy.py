@@ -29,10 +29,10 @@ from numpy.typing import NDArray
 from guapo_robosuite.compat import fresh_observations
 from guapo_robosuite.environments.make import make_peg_in_hole
 from guapo_robosuite.environments.peg_in_hole import PegInHole
-from guapo_robosuite.experiments.learned_methods import load_learned_method
+from guapo_robosuite.experiments.learned_methods import load_learned_method, run_env_kwargs
 from guapo_robosuite.experiments.method import Method
 from guapo_robosuite.experiments.videos import active_controller
-from guapo_robosuite.sac.checkpoint import read_meta, resolve_checkpoint, trained_env
+from guapo_robosuite.sac.checkpoint import read_meta, resolve_checkpoint
 
 
 class TrainedPolicy:
@@ -83,7 +83,8 @@ def load_policy(
 
     Args:
         run: the run folder or a checkpoint folder.
-        env: the PegInHole to act in; None makes one with the run's recorded env (its arm) and the wrist camera.
+        env: the PegInHole to act in; None makes one with the run's recorded env (its arm and task) and the wrist
+            camera.
             An env with another arm than the run's is a ConfigError naming both.
         setting: ``"fixed"`` (the training box pose, the run's localisation) or ``"moved"`` (a new pose and
             perception every episode).
@@ -99,7 +100,7 @@ def load_policy(
                           "robosuite.make for that env instead")
     made = env is None
     if env is None:
-        env = make_peg_in_hole(**{**trained_env(meta), "use_wrist_camera": True, **env_kwargs})
+        env = make_peg_in_hole(**run_env_kwargs(meta, {"use_wrist_camera": True, **env_kwargs}))  # its arm and task
     try:
         method = load_learned_method(str(meta["method"]), ckpt, env, detector, setting)
     except BaseException:

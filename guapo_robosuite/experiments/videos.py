@@ -195,25 +195,26 @@ def write_video(
     every frame annotated as :func:`annotate` draws it; returns ``{"out", "method", "trials": [summaries]}``.
 
     ``method_name`` None: the method a ``checkpoint`` trained. A learned method's env is the one its run records
-    (its arm) unless ``env_kwargs`` names another, which loading then refuses. ``out`` must end in ``.gif`` (MP4
-    would need ffmpeg, which is not a dependency); an existing ``out`` needs ``force``."""
+    (its arm and task) unless ``env_kwargs`` names another, which loading then refuses. ``out`` must end in ``.gif``
+    (MP4 would need ffmpeg, which is not a dependency); an existing ``out`` needs ``force``."""
     from guapo_robosuite.environments.make import make_peg_in_hole
+    from guapo_robosuite.experiments.learned_methods import run_env_kwargs
     from guapo_robosuite.io.atomic import atomic_write_bytes, check_output_path
-    from guapo_robosuite.sac.checkpoint import read_meta, resolve_checkpoint, trained_env
+    from guapo_robosuite.sac.checkpoint import read_meta, resolve_checkpoint
 
     if not str(out).lower().endswith(".gif"):
         raise ConfigError(f"out {str(out)!r} must be a .gif file (MP4 would need ffmpeg, which is not a dependency)")
     if isinstance(trials, bool) or not isinstance(trials, int) or trials < 1:
         raise ConfigError(f"trials must be a positive integer, got {trials!r}")
     check_output_path(out, force)
-    recorded: dict[str, Any] = {}
+    kwargs: dict[str, Any] = {"use_wrist_camera": True, **(env_kwargs or {})}
     if checkpoint is not None:
         meta = read_meta(resolve_checkpoint(checkpoint))
         method_name = method_name or str(meta["method"])
-        recorded = trained_env(meta)
+        kwargs = run_env_kwargs(meta, kwargs)  # the run's arm and task
     if method_name is None:
         raise ConfigError("name a method, or a checkpoint whose method is recorded")
-    env = make_peg_in_hole(**{**recorded, "use_wrist_camera": True, **(env_kwargs or {})})
+    env = make_peg_in_hole(**kwargs)
     frames: list[NDArray[np.uint8]] = []
     summaries = []
     try:
