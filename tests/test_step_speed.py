@@ -24,7 +24,8 @@ def _geom(env, name: str) -> int:
 
 
 def test_the_task_view_draws_only_the_peg_box_table_top_and_floor_and_changes_few_pixels() -> None:
-    scene, task = make_peg_in_hole(seed=0), make_peg_in_hole(seed=0, wrist_view_geoms="task")
+    # the loose tier's start: the frames the shipped β-VAE was trained on
+    scene, task = make_peg_in_hole(seed=0, task="loose"), make_peg_in_hole(seed=0, task="loose", wrist_view_geoms="task")
     try:
         scene.reset(), task.reset()
         renderer = task._renderer(WRIST_CAMERA, 64, 64)

@@ -134,7 +134,7 @@ def test_resume_gives_the_same_run_bitwise(vae_file: str, tmp_path: Path) -> Non
 def test_learned_method_evaluates_and_bad_checkpoints_are_refused(vae_file: str, tmp_path: Path) -> None:
     out = tmp_path / "run"
     train(small(vae_file, iterations=1, horizon=20), out, progress=False)
-    env = make_peg_in_hole(seed=0, horizon=20)
+    env = make_peg_in_hole(task="loose", seed=0, horizon=20)  # the run's task (small)
     try:
         for setting in ("fixed", "moved"):
             method = load_learned_method("guapo", out, env, "simulated", setting=setting)
