@@ -24,7 +24,9 @@ WALL = {"wall_time_s", "total_wall_time_s"}
 
 def _config(vae: str, iterations: int) -> TrainConfig:
     # horizon 60: π_MB brings the tip into Ŝ_u, so π_RL decides, transitions are stored and SAC updates run
+    # (on the loose tier, whose start is near enough for that)
     return TrainConfig(vae_path=vae, detector="simulated", horizon=60, iterations=iterations, episodes_per_iteration=2,
+                       task="loose",
                        sac=SACConfig(learning_starts=20, batch_size=16, buffer_size=1000, net_arch=(32, 32)), seed=4)
 
 

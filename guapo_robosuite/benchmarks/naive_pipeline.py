@@ -22,6 +22,11 @@ from guapo_robosuite.keys import JOINT_VEL_KEY, WRIST_IMAGE_KEY
 NAIVE_KEYS: tuple[str, ...] = (JOINT_VEL_KEY, WRIST_IMAGE_KEY)
 
 
+#: The task tier both training benchmarks run on: ``loose``, the committed studies' task (the figures of
+#: docs/benchmarks.md), where π_MB brings the tip into Ŝ_u in about 40 steps, so short runs reach SAC's updates.
+BENCH_TASK = "loose"
+
+
 def bench_naive(steps: int, seed: int, learning_starts: int, torch_threads: int) -> dict[str, Any]:
     """Stock SB3 SAC("MultiInputPolicy") + robosuite GymWrapper on raw wrist images (module docstring)."""
     from robosuite.wrappers import GymWrapper
@@ -30,7 +35,7 @@ def bench_naive(steps: int, seed: int, learning_starts: int, torch_threads: int)
 
     from guapo_robosuite.environments.make import make_peg_in_hole
 
-    raw = make_peg_in_hole(lean_control=False, lean_wrist_render=False, seed=seed)  # robosuite.make("PegInHole", ...)
+    raw = make_peg_in_hole(task=BENCH_TASK, lean_control=False, lean_wrist_render=False, seed=seed)  # robosuite.make
     old_threads = torch.get_num_threads()
     torch.set_num_threads(torch_threads)
     try:

@@ -51,7 +51,7 @@ from typing import Any
 import torch
 
 from guapo_robosuite.benchmarks.floor import FloorCallback, floor_ratio, format_floor
-from guapo_robosuite.benchmarks.naive_pipeline import bench_naive
+from guapo_robosuite.benchmarks.naive_pipeline import BENCH_TASK, bench_naive
 from guapo_robosuite.benchmarks.update_benchmark import bench_update
 from guapo_robosuite.controllers.step_clock import format_breakdown
 from guapo_robosuite.geometry.validation import check_int
@@ -216,7 +216,7 @@ def _bench_guapo(steps: int, seed: int, learning_starts: int, fast_update: bool,
     with tempfile.TemporaryDirectory(prefix="guapo_bench_train_") as tmp:
         vae_path = write_random_vae(Path(tmp) / "vae_random.pt", seed)
         config = TrainConfig(
-            method=method, vae_path=str(vae_path), detector="simulated", iterations=iterations,  # type: ignore[arg-type]
+            method=method, vae_path=str(vae_path), detector="simulated", iterations=iterations, task=BENCH_TASK,  # type: ignore[arg-type]
             episodes_per_iteration=1, horizon=horizon, seed=seed, torch_threads=torch_threads,
             sac=SACConfig(learning_starts=learning_starts, buffer_size=max(steps, 1) + horizon, fast_update=fast_update),
         )  # fmt: skip
