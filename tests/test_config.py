@@ -14,7 +14,7 @@ from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.guapo.switch import HybridEnvConfig
 from guapo_robosuite.perception.estimate import EstimatorConfig
 from guapo_robosuite.training import SACConfig, TrainConfig
-from guapo_robosuite.training.config import check_resumable
+from guapo_robosuite.training.config import check_resumable, recorded_train_config
 
 FLAT = json.loads((Path(__file__).parent / "data" / "train_config_flat_v1.json").read_text())
 
@@ -33,9 +33,13 @@ def test_the_flat_layout_of_older_files_loads_as_the_nested_config() -> None:
 
 
 def test_a_checkpoint_in_the_flat_layout_resumes_and_a_changed_field_is_still_refused(tmp_path: Path) -> None:
-    check_resumable(FLAT["changed"], TrainConfig.from_dict(FLAT["changed"]).replace(iterations=9), tmp_path)
+    own = recorded_train_config(FLAT["changed"])  # written before tiers: the loose task's
+    assert own.task == "loose"
+    check_resumable(FLAT["changed"], own.replace(iterations=9), tmp_path)
     with pytest.raises(ConfigError, match="sac.gamma"):
-        check_resumable(FLAT["changed"], TrainConfig.from_dict(FLAT["changed"]).replace(gamma=0.9), tmp_path)
+        check_resumable(FLAT["changed"], own.replace(gamma=0.9), tmp_path)
+    with pytest.raises(ConfigError, match="task"):  # resumed on today's default task, paper
+        check_resumable(FLAT["changed"], TrainConfig.from_dict(FLAT["changed"]), tmp_path)
 
 
 def test_the_defaults_that_differ_between_callers_are_kept_by_name() -> None:
