@@ -27,7 +27,9 @@ WRIST_CAMERA = "robot0_eye_in_hand"
 
 
 def _make(name: str, **kwargs: object) -> PegInHole:
-    return make_peg_in_hole(robots=name, use_wrist_camera=False, **kwargs)
+    """The arm ``name`` on the ``loose`` tier: the arms' own start poses and robosuite's OSC, as every arm was checked
+    (the lean OSC path, the start, the 30-trial MB-Perfect)."""
+    return make_peg_in_hole(robots=name, use_wrist_camera=False, **{"task": "loose", **kwargs})
 
 
 @pytest.fixture(scope="module")
@@ -221,7 +223,7 @@ def test_guapo_evaluate_takes_the_arm_by_name(tmp_path: Path) -> None:
 
     out = tmp_path / "sawyer.json"
     argv = ["evaluate", "--method", "mb-perfect", "--robot", "Sawyer", "--trials", "2", "--horizon", "300",
-            "--no-progress", "--json", str(out)]
+            "--no-progress", "--json", str(out), "--task", "loose"]
     assert main(argv) == 0
     result = json.loads(out.read_text())
     assert result["success_rate"] == 1.0 and result["trials"] == 2

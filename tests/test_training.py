@@ -23,8 +23,10 @@ WALL = {"wall_time_s", "total_wall_time_s"}
 
 
 def small(vae: str, **kw: object) -> TrainConfig:
+    """A two-iteration run on the ``loose`` tier, whose start is near enough for π_MB to reach Ŝ_u within the short
+    horizons below."""
     base = dict(vae_path=vae, detector="simulated", horizon=40, iterations=2, learning_starts=20, batch_size=32,
-                buffer_size=1000, net_arch=(32, 32), seed=3)
+                buffer_size=1000, net_arch=(32, 32), seed=3, task="loose")
     base.update(kw)
     return TrainConfig.from_dict(base)  # flat names (TrainConfig.LEGACY_KEYS) for the nested SAC settings
 
@@ -132,7 +134,7 @@ def test_resume_gives_the_same_run_bitwise(vae_file: str, tmp_path: Path) -> Non
 def test_learned_method_evaluates_and_bad_checkpoints_are_refused(vae_file: str, tmp_path: Path) -> None:
     out = tmp_path / "run"
     train(small(vae_file, iterations=1, horizon=20), out, progress=False)
-    env = make_peg_in_hole(seed=0, horizon=20)
+    env = make_peg_in_hole(task="loose", seed=0, horizon=20)  # the run's task (small)
     try:
         for setting in ("fixed", "moved"):
             method = load_learned_method("guapo", out, env, "simulated", setting=setting)

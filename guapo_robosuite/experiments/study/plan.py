@@ -14,7 +14,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from guapo_robosuite.environments.tasks import DEFAULT_TASK, task_tier
+from guapo_robosuite.environments.tasks import task_tier
 from guapo_robosuite.experiments.study.preset import StudyPreset
 from guapo_robosuite.methods import LEARNED_METHODS, PAPER_METHOD, SCRIPTED_METHODS
 
@@ -47,16 +47,22 @@ class JobSpec:
     """Files the job needs, path relative to its work folder → bytes (filled by the driver at submission)."""
     scratch_dir: str | None = None
     """Persistent work folder (local engine: resumable); None: a temporary folder."""
-    task: str = DEFAULT_TASK
-    """The env's task tier (:mod:`~guapo_robosuite.environments.tasks`) every job trains and evaluates on. It is the
-    study's, recorded in ``study.json`` (a folder holds one task), so it is not part of :meth:`key`."""
+    task: str = ""
+    """The env's task tier (:mod:`~guapo_robosuite.environments.tasks`) every job trains and evaluates on; ``""``: the
+    preset's (``preset.train.task``). It is the study's, recorded in ``study.json`` (a folder holds one task), so it
+    is not part of :meth:`key`."""
+
+    def __post_init__(self) -> None:
+        if not self.task:
+            object.__setattr__(self, "task", self.preset.train.task)
 
     def key(self) -> dict[str, Any]:
-        """What identifies the job's result (resume compares it): everything but inputs and scratch_dir."""
+        """What identifies the job's result (resume compares it): everything but inputs, scratch_dir and the task (the
+        preset as :meth:`StudyPreset.identity`)."""
         return {
             "job_id": self.job_id, "kind": self.kind, "method": self.method, "seed_index": self.seed_index,
             "train_seed": self.train_seed, "eval_seed": self.eval_seed, "detector": self.detector,
-            "preset": self.preset.to_dict(),
+            "preset": self.preset.identity(),
         }
 
 
@@ -66,7 +72,7 @@ def learned_job_id(method: str, k: int) -> str:
 
 
 def plan_jobs(preset: StudyPreset, seeds: int, detector: str, variants: Sequence[str] = (),
-              task: str = DEFAULT_TASK) -> list[JobSpec]:
+              task: str | None = None) -> list[JobSpec]:
     """Every job of the study, in scheduling priority order (the β-VAE, the method's rows, then the rest).
 
     The method's rows come first: GUAPO's training for every seed, then the ``variants``'
@@ -76,9 +82,9 @@ def plan_jobs(preset: StudyPreset, seeds: int, detector: str, variants: Sequence
     interrupted study (``--report-only``) already reports the method, and its generalisation, on every seed. The
     driver starts the ready jobs longest first (:mod:`~guapo_robosuite.experiments.study.schedule`); this order
     breaks its ties.
-    Every job runs on the task tier ``task``.
+    Every job runs on the task tier ``task`` (None: the preset's, ``preset.train.task``).
     """
-    task_tier(task)  # a known tier, or a ConfigError naming them
+    task = task_tier(preset.train.task if task is None else task).name  # a known tier, or a ConfigError naming them
     jobs = [JobSpec("vae", "vae", preset, detector)]
     method_rows = (PAPER_METHOD, *variants)
     baselines = tuple(m for m in LEARNED_METHODS if m != PAPER_METHOD)
