@@ -160,7 +160,8 @@ def test_video_of_a_scripted_method_writes_a_playable_gif_with_the_overlay(guapo
     assert again.returncode == 2 and "exists" in again.stderr
     for args, fragment in ((["--method", "mb-perfect", "--out", str(tmp_path / "v.mp4")], "must be a .gif"),
                            (["--out", str(tmp_path / "v.gif")], "--checkpoint"),
-                           (["--method", "mb-perfect", "--task", "tighter", "--out", str(tmp_path / "t.gif")], "--task")):
+                           (["--method", "mb-perfect", "--task", "tighter", "--out", str(tmp_path / "t.gif")],
+                            "--task: invalid choice: 'tighter'")):
         refused = guapo("video", *args)
         assert refused.returncode == 2 and fragment in refused.stderr and "Traceback" not in refused.stderr
 

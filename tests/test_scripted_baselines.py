@@ -72,3 +72,15 @@ def test_trials_on_one_fixed_box_start_from_different_poses(noise: float | None,
     assert summarize("pinned", 3, 0, episodes)["distinct_trials"] == distinct
     starts = {tuple(np.round(e["start_tip_pos_world"], 4)) for e in episodes}
     assert len(starts) == distinct
+
+
+@pytest.mark.parametrize(("task", "sigma"), [("paper", 0.03), ("loose", 0.025)])
+def test_the_random_rows_inject_the_tasks_sigma(task: str, sigma: float) -> None:
+    from guapo_robosuite.experiments.evaluation import make_method
+
+    env = make_peg_in_hole(task=task, use_wrist_camera=False, has_offscreen_renderer=False, horizon=5)
+    try:
+        assert make_method("mb-rand-perfect", env).policy.noise_std_m == pytest.approx(sigma)  # type: ignore[attr-defined]
+        assert make_method("mb-perfect", env).policy.noise_std_m == 0.0  # type: ignore[attr-defined]
+    finally:
+        env.close()

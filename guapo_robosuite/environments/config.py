@@ -59,9 +59,9 @@ class PegInHoleConfig(Config):
     """Length of the peg below the hand flange, metres."""
     peg_contact_margin_m: float = setting(0.0005, low=0.0)
     """MuJoCo contact margin of the peg's collision geom, metres, >= 0: contacts are made (and pushed apart) from
-    this distance on. robosuite's cylinder object sets 1 mm (the ``loose`` tier's); 0.5 mm by default; a margin near the clearance per side
-    (``clearance_m / 2``) makes a well-aligned peg touch the walls before it should, so the tight tasks set it far
-    below the play."""
+    this distance on. robosuite's cylinder object sets 1 mm (the ``loose`` tier's); the default is 0.5 mm. A margin
+    near the clearance per side (``clearance_m / 2``) makes a well-aligned peg touch the walls before it should, so
+    the tight tasks set it far below the play."""
     hole_width_m: float = setting(0.028, low=0.0, low_open=True, high="box_size_xy_m", high_open=True)
     """Side of the square hole, metres. Clearance = hole_width_m - 2 * peg_radius_m (4 mm by default: 2 mm of play per
     side)."""
@@ -77,9 +77,9 @@ class PegInHoleConfig(Config):
     """Sliding (Coulomb) friction coefficient μ of the peg and of every box geom, dimensionless, >= 0.
 
     MuJoCo takes the larger of two touching geoms' coefficients, so both carry it. The default is 0.5. 0.3 (the
-    ``loose`` tier's) is typical of a metal or
-    plastic peg on a plastic box: a peg pressed on the box top with normal force N slides once the tangential
-    force exceeds μ N, so it can search the top by pressing and sliding under a few-millimetre sideways command.
+    ``loose`` tier's) is typical of a metal or plastic peg on a plastic box: a peg pressed on the box top with normal
+    force N slides once the tangential force exceeds μ N, so it can search the top by pressing and sliding under a
+    few-millimetre sideways command.
     OSC_POSITION's Cartesian stiffness is Λ_p kp (Λ_p the operational-space inertia), not diagonal: pressing
     down also pushes the tip sideways, by 0.7 to 0.95 of the normal force over the box area, so with μ below
     that a pressed peg also creeps along that push. 1.0 (the torsional and rolling coefficients stay at
