@@ -9,9 +9,10 @@ from guapo_robosuite.cli.parsing import add_progress_flag, add_task_flag, positi
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
+    from guapo_robosuite.config import apply_overrides
     from guapo_robosuite.experiments.study import get_preset, reproduce, summary_lines
 
-    preset = get_preset(args.preset)
+    preset = apply_overrides(get_preset(args.preset), args.set or ())
     if args.vae_source is not None:
         preset = preset.replace(vae_source=args.vae_source)
     result = reproduce(
@@ -25,6 +26,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         report_only=args.report_only,
         variants=tuple(args.variant or ()),
         task=args.task,
+        methods=args.methods,
     )
     print("\n".join(summary_lines(result)))
     return 1 if result["failed"] else 0
@@ -35,6 +37,7 @@ def add_reproduce(sub: Any) -> None:
     from guapo_robosuite.environments.perception import DETECTORS
     from guapo_robosuite.experiments.rows import VARIANTS
     from guapo_robosuite.experiments.study import PRESETS
+    from guapo_robosuite.methods import ALL_METHODS
 
     rp = sub.add_parser("reproduce", help="the whole study: Table I, Fig. 4, generalisation, videos, manifest")
     rp.add_argument("--preset", choices=sorted(PRESETS), required=True, help="quick: <= 10 min on 2 cores; paper: the paper's budget")
@@ -59,6 +62,13 @@ def add_reproduce(sub: Any) -> None:
     rp.add_argument("--variant", action="append", choices=sorted(VARIANTS), metavar="NAME",
                     help="add a learned row trained with a named config change, once per row "
                          f"({', '.join(sorted(VARIANTS))}: GUAPO with the paper's SAC exploration); default: none")
+    rp.add_argument("--methods", nargs="+", choices=ALL_METHODS, metavar="NAME", default=None,
+                    help=f"run and report only these rows of Table I ({', '.join(ALL_METHODS)}); rows may be added "
+                         "to the folder later (default: all seven)")
+    rp.add_argument("--set", action="append", metavar="FIELD=VALUE", default=None,
+                    help="change one field of the preset, by its dotted path (train.iterations=120, eval_trials=40, "
+                         "train.sac.batch_size=128; a tuple as a,b); repeat for more. A changed preset is a "
+                         "different study: it needs its own folder (default: none)")
     rp.set_defaults(func=cmd_reproduce)
 
 

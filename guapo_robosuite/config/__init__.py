@@ -27,7 +27,8 @@ From the declaration (the annotation, the default, the :class:`Bounds` and the a
 
 One module per job: :mod:`.fields` (the declarations: :func:`setting`, :class:`Bounds`, :class:`FieldSpec`,
 :func:`field_specs`), :mod:`.checks` (validation), :mod:`.base` (the class :class:`Config`: the checks at
-construction, the dict form, ``LEGACY_KEYS``, ``replace``) and :mod:`.flags` (the command-line flags), each
+construction, the dict form, ``LEGACY_KEYS``, ``replace``), :mod:`.flags` (the command-line flags) and
+:mod:`.overrides` (``FIELD=VALUE`` changes), each
 importing only those before it (the first two name :class:`Config` for the type checker only); this package
 re-exports their public names.
 
@@ -56,8 +57,9 @@ from guapo_robosuite.config.fields import (
     setting_like,
 )
 from guapo_robosuite.config.flags import CONFIG_FIELD, add_arguments, flag_of, from_args
+from guapo_robosuite.config.overrides import apply_overrides
 
 __all__ = [
-    "CONFIG_FIELD", "MAX_COUNT", "MAX_SEED", "Bound", "Bounds", "Config", "FieldSpec", "add_arguments", "check_fields", "default_at",
+    "CONFIG_FIELD", "MAX_COUNT", "MAX_SEED", "Bound", "Bounds", "Config", "FieldSpec", "add_arguments", "apply_overrides", "check_fields", "default_at",
     "field_specs", "flag_of", "from_args", "leaves", "sequences_as_tuples", "setting", "setting_like",
 ]

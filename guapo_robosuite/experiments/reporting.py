@@ -58,9 +58,10 @@ CI_NOTE_ONE_SEED = ("With one seed there is no spread to estimate: every interva
 
 
 def row_order(per_row: Mapping[str, Any], base: Sequence[str] = ALL_METHODS) -> list[str]:
-    """The rows of a report: ``base`` (every row, given or not; the paper's methods in Table I's order), then the
-    other keys of ``per_row`` (variants, :mod:`~guapo_robosuite.experiments.rows`) in their order."""
-    return [*base, *(r for r in per_row if r not in base)]
+    """The rows of a report: the keys of ``per_row`` in ``base``'s order (the paper's methods in Table I's order),
+    then its other keys (variants, :mod:`~guapo_robosuite.experiments.rows`) in their order. A study of some rows
+    (``reproduce(methods=...)``) gives only those."""
+    return [*(r for r in base if r in per_row), *(r for r in per_row if r not in base)]
 
 
 def _task_phrase(info: Mapping[str, Any]) -> str:

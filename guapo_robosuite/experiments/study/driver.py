@@ -41,7 +41,14 @@ from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.experiments.rows import check_variants
 from guapo_robosuite.experiments.study.jobs import now, run_job
 from guapo_robosuite.experiments.study.manifest import prior_driver_runs, write_manifest
-from guapo_robosuite.experiments.study.plan import MANIFEST_FILE, SCRATCH_DIR, STUDY_FILE, JobSpec, plan_jobs
+from guapo_robosuite.experiments.study.plan import (
+    MANIFEST_FILE,
+    SCRATCH_DIR,
+    STUDY_FILE,
+    JobSpec,
+    check_methods,
+    plan_jobs,
+)
 from guapo_robosuite.experiments.study.preset import StudyPreset, get_preset
 from guapo_robosuite.experiments.study.records import (
     check_study_file,
@@ -74,6 +81,7 @@ def reproduce(
     report_only: bool = False,
     variants: Sequence[str] = (),
     task: str | None = None,
+    methods: Sequence[str] | None = None,
 ) -> dict[str, Any]:
     """Run (or resume) the study into ``out``; see the module docstring for the files and
     :mod:`guapo_robosuite.experiments.study` for the jobs.
@@ -99,23 +107,26 @@ def reproduce(
             ``study.json`` and the manifest; a folder of another task is refused, naming both. None: the folder's
             own task (:func:`~.records.study_task`), the preset's (``preset.train.task``: ``loose`` for ``quick`` and
             ``tiny``, the default tier for ``paper``) for a new folder.
+        methods: the rows of Table I to run and report (:func:`~.plan.check_methods`; None: all seven). Like
+            ``variants``, rows may be added to a folder later: only their jobs run.
 
     Returns ``{"out", "rows" (Table I rows), "jobs": {job id: status}, "failed", "skipped", "wall_time_s",
     "manifest"}``. Failed jobs do not raise: they are listed (tracebacks in manifest.json).
     """
     p = get_preset(preset)
     variants = check_variants(variants)
+    methods = check_methods(methods)
     root = _study_folder(out, seeds, workers, detector, report_only)
     # one driver per folder, held for the run (report_only only reads, and may run beside a driver)
     with contextlib.nullcontext() if report_only else OutputLock(root, "study folder"):
         task = study_task(root, p.train.task) if task is None else task_tier(task).name  # a known tier, or ConfigError
         check_study_file(root, p, detector, task)
         t0 = time.perf_counter()
-        specs = plan_jobs(p, seeds, detector, variants, task)
+        specs = plan_jobs(p, seeds, detector, variants, task, methods)
         if report_only:
-            return _report_only(root, p, seeds, detector, specs, t0, variants)
+            return _report_only(root, p, seeds, detector, specs, t0, variants, methods)
         remove_stale_driver_temp_files(root)
-        run = _DriverRun(root, p, seeds, detector, tuple(variants), specs, started=now(),
+        run = _DriverRun(root, p, seeds, detector, tuple(variants), methods, specs, started=now(),
                          commit=git_commit(),  # this run's: a later checkout must not relabel it
                          prior_runs=prior_driver_runs(root), records=finished_records(root, specs))
         return run.execute(ray_address, workers, progress, t0)
@@ -151,6 +162,7 @@ class _DriverRun:
     seeds: int
     detector: str
     variants: tuple[str, ...]
+    methods: tuple[str, ...]
     specs: list[JobSpec]
     started: str
     commit: str | None
@@ -192,7 +204,7 @@ class _DriverRun:
                 (self.root / SCRATCH_DIR).rmdir()  # only if empty: a failed job's scratch folder stays for the rerun
             finished = {k: v for k, v in self.records.items() if v.get("status") == "ok"}
             report = build_reports(self.root, self.preset, self.seeds, self.detector, finished, self.variants,
-                                   self.specs[0].task if self.specs else None)
+                                   self.specs[0].task if self.specs else None, self.methods)
             manifest = self.manifest(time.perf_counter() - t0)
         return {"out": str(self.root), "rows": report["rows"], "jobs": self.status, "failed": self.having("failed"),
                 "skipped": self.having("skipped"), "wall_time_s": manifest["wall_time_s"],
@@ -259,7 +271,7 @@ class _DriverRun:
     def manifest(self, wall_s: float, finished: bool = True) -> dict[str, Any]:
         return write_manifest(self.root, self.preset, self.seeds, self.detector, self.engine_info, self.specs,
                               self.records, self.status, self.resumed, self.started, self.commit, wall_s,
-                              self.prior_runs, finished=finished, variants=self.variants)
+                              self.prior_runs, finished=finished, variants=self.variants, methods=self.methods)
 
 
 def _engine_info(engine: LocalEngine | RayEngine, ray_address: str | None) -> dict[str, Any]:
@@ -275,13 +287,13 @@ def _engine_info(engine: LocalEngine | RayEngine, ray_address: str | None) -> di
 
 
 def _report_only(root: Path, p: StudyPreset, seeds: int, detector: str, specs: list[JobSpec],
-                 t0: float, variants: Sequence[str] = ()) -> dict[str, Any]:
+                 t0: float, variants: Sequence[str] = (), methods: Sequence[str] | None = None) -> dict[str, Any]:
     """:func:`reproduce` with ``report_only``: the reports from the finished jobs; the others are ``pending``
     (a job that failed is pending too: only finished records are read; manifest.json holds the failure). The
     reports need the job records only, not the trained files under ``runs/``."""
     records = finished_records(root, specs, need_artifacts=False)
     status = {s.job_id: "ok" if s.job_id in records else "pending" for s in specs}
-    report = build_reports(root, p, seeds, detector, records, variants, specs[0].task if specs else None)
+    report = build_reports(root, p, seeds, detector, records, variants, specs[0].task if specs else None, methods)
     return {"out": str(root), "rows": report["rows"], "jobs": status, "failed": [], "skipped": [],
             "pending": [j for j, s in status.items() if s == "pending"],
             "wall_time_s": time.perf_counter() - t0, "manifest": None, "report_only": True}

@@ -26,6 +26,7 @@ from guapo_robosuite.experiments.study.plan import (
 from guapo_robosuite.experiments.study.preset import StudyPreset
 from guapo_robosuite.io.atomic import atomic_write_json
 from guapo_robosuite.io.provenance import versions
+from guapo_robosuite.methods import ALL_METHODS
 
 #: The libraries whose versions manifest.json records (beside python's).
 STUDY_DISTRIBUTIONS = ("guapo_robosuite", "robosuite", "mujoco", "torch", "stable_baselines3", "gymnasium", "numpy",
@@ -56,7 +57,8 @@ def vae_entry(records: Mapping[str, dict[str, Any]]) -> dict[str, Any] | None:
 def write_manifest(root: Path, p: StudyPreset, seeds: int, detector: str, engine_info: dict[str, Any],
               specs: list[JobSpec], records: Mapping[str, dict[str, Any]], status: Mapping[str, str],
               resumed: set[str], started: str, commit: str | None, wall: float, prior_runs: list[dict[str, Any]],
-              finished: bool = True, variants: Sequence[str] = ()) -> dict[str, Any]:
+              finished: bool = True, variants: Sequence[str] = (),
+              methods: Sequence[str] = ALL_METHODS) -> dict[str, Any]:
     """Write ``manifest.json``; ``driver_runs`` lists every ``reproduce`` run on this folder, this one last."""
     jobs = {}
     for spec in specs:
@@ -79,6 +81,7 @@ def write_manifest(root: Path, p: StudyPreset, seeds: int, detector: str, engine
         "detector": detector,
         "task": specs[0].task if specs else None,
         "variants": list(variants),
+        "methods": list(methods),
         "seeds": {"indices": ks, "training": ks, "evaluation": [EVAL_SEED_BASE + k for k in ks],
                   "generalisation": [GENERALISATION_SEED_BASE + k for k in ks], "vae_collection": VAE_COLLECTION_SEED,
                   "note": "training episode seeds: training_episode_seed(k, episode), a SeedSequence tagged apart "

@@ -15,8 +15,9 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from guapo_robosuite.environments.tasks import task_tier
+from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.experiments.study.preset import StudyPreset
-from guapo_robosuite.methods import LEARNED_METHODS, PAPER_METHOD, SCRIPTED_METHODS
+from guapo_robosuite.methods import ALL_METHODS, LEARNED_METHODS, PAPER_METHOD, SCRIPTED_METHODS
 
 #: Evaluation seed of seed index k: EVAL_SEED_BASE + k (training uses k itself).
 EVAL_SEED_BASE = 10_000
@@ -71,8 +72,21 @@ def learned_job_id(method: str, k: int) -> str:
     return f"{method}-seed{k}"
 
 
+def check_methods(methods: Sequence[str] | None) -> tuple[str, ...]:
+    """The Table I rows a study runs: ``methods`` as a tuple of known, distinct names in the registry's order (None:
+    all seven, :data:`~guapo_robosuite.methods.ALL_METHODS`); :class:`ConfigError` names the known ones otherwise."""
+    if methods is None:
+        return ALL_METHODS
+    if isinstance(methods, str) or not all(isinstance(m, str) for m in methods):
+        raise ConfigError(f"methods must be a list of names, got {methods!r}")
+    unknown = [m for m in methods if m not in ALL_METHODS]
+    if unknown or not methods or len(set(methods)) != len(methods):
+        raise ConfigError(f"methods must be distinct names from {list(ALL_METHODS)} (at least one), got {list(methods)}")
+    return tuple(m for m in ALL_METHODS if m in methods)
+
+
 def plan_jobs(preset: StudyPreset, seeds: int, detector: str, variants: Sequence[str] = (),
-              task: str | None = None) -> list[JobSpec]:
+              task: str | None = None, methods: Sequence[str] | None = None) -> list[JobSpec]:
     """Every job of the study, in scheduling priority order (the β-VAE, the method's rows, then the rest).
 
     The method's rows come first: GUAPO's training for every seed, then the ``variants``'
@@ -82,12 +96,15 @@ def plan_jobs(preset: StudyPreset, seeds: int, detector: str, variants: Sequence
     interrupted study (``--report-only``) already reports the method, and its generalisation, on every seed. The
     driver starts the ready jobs longest first (:mod:`~guapo_robosuite.experiments.study.schedule`); this order
     breaks its ties.
-    Every job runs on the task tier ``task`` (None: the preset's, ``preset.train.task``).
+    Every job runs on the task tier ``task`` (None: the preset's, ``preset.train.task``). ``methods`` limits the
+    paper's rows to those named (:func:`check_methods`; None: all seven); the variants run either way.
     """
     task = task_tier(preset.train.task if task is None else task).name  # a known tier, or a ConfigError naming them
-    jobs = [JobSpec("vae", "vae", preset, detector)]
-    method_rows = (PAPER_METHOD, *variants)
-    baselines = tuple(m for m in LEARNED_METHODS if m != PAPER_METHOD)
+    rows = check_methods(methods)
+    paper = (PAPER_METHOD,) if PAPER_METHOD in rows else ()
+    method_rows = (*paper, *variants)
+    baselines = tuple(m for m in LEARNED_METHODS if m != PAPER_METHOD and m in rows)
+    jobs = [JobSpec("vae", "vae", preset, detector)] if method_rows or baselines else []  # the learned rows' encoder
 
     def training(rows: Sequence[str]) -> list[JobSpec]:
         return [JobSpec(learned_job_id(m, k), "learned", preset, detector, m, k, k, EVAL_SEED_BASE + k, ("vae",))
@@ -97,12 +114,13 @@ def plan_jobs(preset: StudyPreset, seeds: int, detector: str, variants: Sequence
         return [JobSpec(f"generalisation-{m}-seed{k}", "generalisation", preset, detector, m, k, k,
                         GENERALISATION_SEED_BASE + k, (learned_job_id(m, k),)) for k in range(seeds) for m in rows]
 
-    jobs += training((PAPER_METHOD,)) + training(variants) + generalisation(method_rows)
-    jobs.append(JobSpec(f"video-{PAPER_METHOD}-seed0", "video", preset, detector, PAPER_METHOD, 0, 0, EVAL_SEED_BASE,
-                        (learned_job_id(PAPER_METHOD, 0),)))
+    jobs += training(paper) + training(variants) + generalisation(method_rows)
+    if paper:
+        jobs.append(JobSpec(f"video-{PAPER_METHOD}-seed0", "video", preset, detector, PAPER_METHOD, 0, 0,
+                            EVAL_SEED_BASE, (learned_job_id(PAPER_METHOD, 0),)))
     jobs += training(baselines) + generalisation(baselines)
     for k in range(seeds):
-        for m in SCRIPTED_METHODS:
+        for m in (m for m in SCRIPTED_METHODS if m in rows):
             jobs.append(JobSpec(f"{m}-seed{k}", "scripted", preset, detector, m, k, None, EVAL_SEED_BASE + k))
     return [dataclasses.replace(j, task=task) for j in jobs]
 
@@ -114,5 +132,5 @@ def run_dir(method: str, k: int) -> str:
 
 __all__ = [
     "EVAL_SEED_BASE", "GENERALISATION_SEED_BASE", "JOB_KINDS", "SCRIPTED_METHODS", "VAE_COLLECTION_SEED", "JobSpec",
-    "learned_job_id", "plan_jobs", "run_dir",
+    "check_methods", "learned_job_id", "plan_jobs", "run_dir",
 ]

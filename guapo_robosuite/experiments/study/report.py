@@ -11,9 +11,13 @@ from pathlib import Path
 from typing import Any
 
 from guapo_robosuite.experiments.rows import VARIANTS, learned_rows
-from guapo_robosuite.experiments.study.plan import EVAL_SEED_BASE, GENERALISATION_SEED_BASE, learned_job_id
+from guapo_robosuite.experiments.study.plan import (
+    EVAL_SEED_BASE,
+    GENERALISATION_SEED_BASE,
+    check_methods,
+    learned_job_id,
+)
 from guapo_robosuite.experiments.study.preset import TRAIN_BOX_X_RANGE_M, TRAIN_BOX_Y_RANGE_M, StudyPreset
-from guapo_robosuite.methods import ALL_METHODS
 
 
 def curves_title(preset_name: str, seeds: int) -> str:
@@ -24,10 +28,10 @@ def curves_title(preset_name: str, seeds: int) -> str:
 
 def build_reports(out: Path, preset: StudyPreset, seeds: int, detector: str,
                    records: Mapping[str, dict[str, Any]], variants: Sequence[str] = (),
-                   task: str | None = None) -> dict[str, Any]:
+                   task: str | None = None, methods: Sequence[str] | None = None) -> dict[str, Any]:
     """Write table.*, diagnostics.*, curves.png and generalisation.* into ``out`` from ``records`` (job id → finished
-    record), each naming the study's task tier ``task``; a job without a record leaves its cells empty. Returns
-    ``{"rows": Table I's rows}``."""
+    record), each naming the study's task tier ``task``, with the rows ``methods`` (None: all seven) and the
+    ``variants``; a job without a record leaves its cells empty. Returns ``{"rows": Table I's rows}``."""
     from guapo_robosuite.experiments import curves as training_curves
     from guapo_robosuite.experiments import reporting
 
@@ -39,7 +43,9 @@ def build_reports(out: Path, preset: StudyPreset, seeds: int, detector: str,
         return res
 
     ks = list(range(seeds))
-    per_method = {m: [result_of(f"{m}-seed{k}") for k in ks] for m in (*ALL_METHODS, *variants)}
+    shown = check_methods(methods)
+    learned = [m for m in learned_rows(variants) if m in shown or m in variants]
+    per_method = {m: [result_of(f"{m}-seed{k}") for k in ks] for m in (*shown, *variants)}
     info = {"preset": preset.name, "task": task, "seeds": ks, "evaluation_seeds": [EVAL_SEED_BASE + k for k in ks],
             "detector": detector, "variants": {v: {"method": VARIANTS[v].method,
                                                    "train_changes": dict(VARIANTS[v].train_changes)}
@@ -47,14 +53,14 @@ def build_reports(out: Path, preset: StudyPreset, seeds: int, detector: str,
     rows = reporting.table_rows(per_method)
     reporting.write_table(out, rows, info)
     progress = {m: [r["result"]["progress"] if (r := records.get(learned_job_id(m, k))) and r["status"] == "ok" else None
-                    for k in ks] for m in learned_rows(variants)}  # per seed, None: not finished
+                    for k in ks] for m in learned}  # per seed, None: not finished
     reporting.write_diagnostics(out, per_method, progress, info)
     curves = {m: [rows for rows in runs if rows is not None] for m, runs in progress.items()}
     training_curves.write_curves(out, curves, curves_title(preset.name, seeds), horizon=preset.train.horizon)
     # a row trained on a moving box has no training pose: its Table I trials were on new poses (``setting``)
     gen = {m: {"fixed": [r if r is None or r.get("setting", "fixed") == "fixed" else None for r in per_method[m]],
                "moved": [result_of(learned_job_id(m, k), "moved") for k in ks],
-               "outside": [result_of(f"generalisation-{m}-seed{k}") for k in ks]} for m in learned_rows(variants)}
+               "outside": [result_of(f"generalisation-{m}-seed{k}") for k in ks]} for m in learned}
     reporting.write_generalisation(out, gen, {
         **info, "generalisation_trials": preset.generalisation_trials,
         "generalisation_seeds": [GENERALISATION_SEED_BASE + k for k in ks],

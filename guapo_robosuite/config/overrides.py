@@ -1,0 +1,67 @@
+"""``FIELD=VALUE`` overrides of a config (``guapo reproduce --set train.iterations=120``), parsed by the declarations.
+
+Each override names a leaf field by its dotted path from the config (``train.sac.batch_size``), and its value is
+read as that field's declared kind: an integer, a number, a string, ``true``/``false`` for a bool, a
+comma-separated list for a tuple (``generalisation_box_y_range_m=-0.26,-0.20``) and ``none`` where the field may
+be None. The changed config is built with :meth:`Config.replace`, so its validation is the config's own and a bad
+value is refused with the field's admissible values; an unknown path is refused naming the known ones.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+from guapo_robosuite.config.base import C
+from guapo_robosuite.config.fields import FieldSpec, leaves
+from guapo_robosuite.errors import ConfigError
+
+_BOOLS = {"true": True, "false": False, "on": True, "off": False, "1": True, "0": False}
+
+
+def _scalar(kind: str, text: str, where: str, spec: FieldSpec) -> Any:
+    try:
+        if kind == "bool":
+            return _BOOLS[text.strip().lower()]
+        return {"int": int, "float": float, "str": str}[kind](text.strip())
+    except (KeyError, ValueError):
+        raise ConfigError(f"{where}: expected {spec.describe()}, got {text!r}") from None
+
+
+def parse_value(spec: FieldSpec, text: str, where: str) -> Any:
+    """``text`` as a value of the field ``spec`` (see the module docstring); ``where`` names it in errors."""
+    if spec.nullable and text.strip().lower() == "none":
+        return None
+    if spec.kind == "tuple":
+        if spec.item_lengths is not None:
+            raise ConfigError(f"{where} ({spec.describe()}) cannot be set from the command line")
+        assert spec.item is not None
+        return tuple(_scalar(spec.item, part, where, spec) for part in text.split(",") if part.strip())
+    if spec.kind not in ("bool", "int", "float", "str"):
+        raise ConfigError(f"{where} ({spec.describe()}) cannot be set from the command line")
+    return _scalar(spec.kind, text, where, spec)
+
+
+def apply_overrides(config: C, overrides: Sequence[str]) -> C:
+    """``config`` with each ``"path=value"`` of ``overrides`` applied (later ones win), validated as a whole."""
+    if isinstance(overrides, str):
+        raise ConfigError(f"overrides must be a list of 'field=value' strings, got the string {overrides!r}")
+    specs = leaves(type(config))
+    changes: dict[str, Any] = {}
+    for item in overrides:
+        path, sep, text = str(item).partition("=")
+        path = path.strip()
+        if not sep or not path:
+            raise ConfigError(f"an override must read FIELD=VALUE, got {item!r}")
+        key = tuple(path.split("."))
+        if key not in specs:
+            raise ConfigError(f"{type(config).__name__} has no field {path!r}; fields: "
+                              f"{sorted('.'.join(k) for k in specs)}")
+        node = changes
+        for part in key[:-1]:
+            node = node.setdefault(part, {})
+        node[key[-1]] = parse_value(specs[key], text, f"{type(config).__name__}.{path}")
+    return config.replace(**changes) if changes else config
+
+
+__all__ = ["apply_overrides", "parse_value"]
