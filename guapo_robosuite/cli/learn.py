@@ -96,10 +96,12 @@ def cmd_train_vae(args: argparse.Namespace) -> int:
 
 
 def cmd_train(args: argparse.Namespace) -> int:
-    from guapo_robosuite.config import from_args
+    from guapo_robosuite.config import from_args, parse_overrides
+    from guapo_robosuite.environments.config import PegInHoleConfig
     from guapo_robosuite.training import TrainConfig, train
 
-    config = from_args(args, TrainConfig, TRAIN_FLAGS, method=args.method, vae_path=args.vae or "")
+    config = from_args(args, TrainConfig, TRAIN_FLAGS, method=args.method, vae_path=args.vae or "",
+                       env_changes=parse_overrides(PegInHoleConfig, args.env or ()))
     result = train(config, args.out, resume=args.resume, progress=show_progress(args))
     speed = result["steps_per_s"]
     print(
@@ -178,6 +180,10 @@ def add_train(sub: Any) -> None:
                                   "with the package, guapo_robosuite/models/vae.pt)")
     tr.add_argument("--out", required=True, help="run folder (checkpoints, progress.csv, TensorBoard logs)")
     tr.add_argument("--resume", action="store_true", help="continue (or extend) the run in --out")
+    tr.add_argument("--env", action="append", metavar="FIELD=VALUE", default=None,
+                    help="change one PegInHoleConfig field on top of --task (TrainConfig.env_changes), e.g. "
+                         "wrist_view_geoms=task or controller_dynamics=control_step; repeat for more; the task's own "
+                         "fields are refused (default: none)")
     add_progress_flag(tr)
     tr.set_defaults(func=cmd_train)
 

@@ -57,9 +57,9 @@ from guapo_robosuite.config.fields import (
     setting_like,
 )
 from guapo_robosuite.config.flags import CONFIG_FIELD, add_arguments, flag_of, from_args
-from guapo_robosuite.config.overrides import apply_overrides
+from guapo_robosuite.config.overrides import apply_overrides, parse_overrides
 
 __all__ = [
-    "CONFIG_FIELD", "MAX_COUNT", "MAX_SEED", "Bound", "Bounds", "Config", "FieldSpec", "add_arguments", "apply_overrides", "check_fields", "default_at",
+    "CONFIG_FIELD", "MAX_COUNT", "MAX_SEED", "Bound", "Bounds", "Config", "FieldSpec", "add_arguments", "apply_overrides", "check_fields", "parse_overrides", "default_at",
     "field_specs", "flag_of", "from_args", "leaves", "sequences_as_tuples", "setting", "setting_like",
 ]

@@ -12,7 +12,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-from guapo_robosuite.config.base import C
+from guapo_robosuite.config.base import C, Config
 from guapo_robosuite.config.fields import FieldSpec, leaves
 from guapo_robosuite.errors import ConfigError
 
@@ -44,9 +44,16 @@ def parse_value(spec: FieldSpec, text: str, where: str) -> Any:
 
 def apply_overrides(config: C, overrides: Sequence[str]) -> C:
     """``config`` with each ``"path=value"`` of ``overrides`` applied (later ones win), validated as a whole."""
+    changes = parse_overrides(type(config), overrides)
+    return config.replace(**changes) if changes else config
+
+
+def parse_overrides(cls: type[Config], overrides: Sequence[str]) -> dict[str, Any]:
+    """The changes ``overrides`` (``"path=value"`` strings) make to a ``cls``, as nested dicts of field values (the
+    form :meth:`Config.replace` takes); later ones win."""
     if isinstance(overrides, str):
         raise ConfigError(f"overrides must be a list of 'field=value' strings, got the string {overrides!r}")
-    specs = leaves(type(config))
+    specs = leaves(cls)
     changes: dict[str, Any] = {}
     for item in overrides:
         path, sep, text = str(item).partition("=")
@@ -55,13 +62,13 @@ def apply_overrides(config: C, overrides: Sequence[str]) -> C:
             raise ConfigError(f"an override must read FIELD=VALUE, got {item!r}")
         key = tuple(path.split("."))
         if key not in specs:
-            raise ConfigError(f"{type(config).__name__} has no field {path!r}; fields: "
+            raise ConfigError(f"{cls.__name__} has no field {path!r}; fields: "
                               f"{sorted('.'.join(k) for k in specs)}")
         node = changes
         for part in key[:-1]:
             node = node.setdefault(part, {})
-        node[key[-1]] = parse_value(specs[key], text, f"{type(config).__name__}.{path}")
-    return config.replace(**changes) if changes else config
+        node[key[-1]] = parse_value(specs[key], text, f"{cls.__name__}.{path}")
+    return changes
 
 
-__all__ = ["apply_overrides", "parse_value"]
+__all__ = ["apply_overrides", "parse_overrides", "parse_value"]

@@ -213,9 +213,9 @@ def evaluate(
 
         kwargs = dict(env_kwargs or {})  # may name the arm ({"robots": "Sawyer"}) and the task ({"task": "tight"})
         if method in LEARNED_METHODS and checkpoint is not None and "task" not in kwargs and "task_config" not in kwargs:
-            from guapo_robosuite.experiments.learned_methods import checkpoint_task
+            from guapo_robosuite.experiments.learned_methods import checkpoint_env_kwargs
 
-            kwargs["task"] = checkpoint_task(checkpoint, method)  # a trained run is evaluated on its own task
+            kwargs = {**checkpoint_env_kwargs(checkpoint, method), **kwargs}  # a trained run: evaluated in its own env
         env = make_peg_in_hole(**{"use_wrist_camera": method in LEARNED_METHODS, **kwargs})
     episodes = []
     try:

@@ -131,22 +131,33 @@ def load_actor(config: TrainConfig, ckpt_dir: Path, obs_dim: int) -> SACPolicy:
     return policy
 
 
-def checkpoint_task(checkpoint_dir: str | Path, name: str) -> str:
-    """The task tier the run ``name`` in ``checkpoint_dir`` was trained on (``TrainConfig.task``, in meta.json; a
-    meta.json naming none is ``loose``'s: :func:`~guapo_robosuite.training.config.recorded_train_config`)."""
+def _checkpoint_config(checkpoint_dir: str | Path, name: str) -> TrainConfig:
     ckpt = resolve_checkpoint(checkpoint_dir)
     try:
-        return recorded_train_config(read_meta(ckpt, name)["config"]).task
+        return recorded_train_config(read_meta(ckpt, name)["config"])
     except (ConfigError, TypeError) as exc:
         raise DataFileError(f"{str(ckpt / 'meta.json')!r}: invalid config: {exc}") from exc
 
 
+def checkpoint_task(checkpoint_dir: str | Path, name: str) -> str:
+    """The task tier the run ``name`` in ``checkpoint_dir`` was trained on (``TrainConfig.task``, in meta.json; a
+    meta.json naming none is ``loose``'s: :func:`~guapo_robosuite.training.config.recorded_train_config`)."""
+    return _checkpoint_config(checkpoint_dir, name).task
+
+
+def checkpoint_env_kwargs(checkpoint_dir: str | Path, name: str) -> dict[str, Any]:
+    """The env the run ``name`` in ``checkpoint_dir`` was trained in, as ``make_peg_in_hole`` keywords: its tier
+    (:func:`checkpoint_task`) and its ``TrainConfig.env_changes``."""
+    config = _checkpoint_config(checkpoint_dir, name)
+    return {"task": config.task, **config.env_changes}
+
+
 def run_env_kwargs(meta: Mapping[str, Any], env_kwargs: Mapping[str, Any]) -> dict[str, Any]:
     """The ``make_peg_in_hole`` keywords of an env for the run whose meta.json is ``meta``: the env it recorded (its
-    arm), its task tier (``TrainConfig.task``; ``loose`` where none is recorded) unless ``env_kwargs`` give a task or
-    a ``task_config``, then ``env_kwargs``."""
-    task = {} if "task" in env_kwargs or "task_config" in env_kwargs else {
-        "task": recorded_train_config(meta.get("config") or {}).task}
+    arm), its task tier (``TrainConfig.task``; ``loose`` where none is recorded) and ``env_changes`` unless
+    ``env_kwargs`` give a task or a ``task_config``, then ``env_kwargs``."""
+    config = recorded_train_config(meta.get("config") or {})
+    task = {} if "task" in env_kwargs or "task_config" in env_kwargs else {"task": config.task, **config.env_changes}
     return {**trained_env(dict(meta)), **task, **env_kwargs}
 
 
@@ -186,6 +197,11 @@ def load_learned_method(
     if task_name_of(env.config) != config.task:
         raise ConfigError(f"{str(ckpt)!r} was trained on the task {config.task!r}, but the evaluation env is the task "
                           f"{task_name_of(env.config)!r}: evaluate it on {config.task!r} (the default for a checkpoint)")
+    changed = {k: v for k, v in config.env_changes.items() if getattr(env.config, k) != v}
+    if changed:
+        raise ConfigError(f"{str(ckpt)!r} was trained with the env changes {changed}, which the evaluation env lacks "
+                          f"({ {k: getattr(env.config, k) for k in changed} }): make it with them (the default for a "
+                          "checkpoint)")
     if detector is None:
         detector = config.detector  # the run's own perception (meta.json's TrainConfig)
     if encoder is None:

@@ -13,7 +13,7 @@ from stable_baselines3 import SAC
 from guapo_robosuite.controllers.attractor import Attractor
 from guapo_robosuite.environments.config import PegInHoleConfig
 from guapo_robosuite.environments.perception import EnvPerception
-from guapo_robosuite.environments.tasks import task_attractor_config, task_config
+from guapo_robosuite.environments.tasks import task_attractor_config
 from guapo_robosuite.guapo.wrapper import GuapoEnv
 from guapo_robosuite.methods import method_spec
 from guapo_robosuite.sac.replay import ExecutedActionReplayBuffer
@@ -21,14 +21,14 @@ from guapo_robosuite.training.config import TrainConfig
 
 
 def make_env(config: TrainConfig, encoder: Any, box_placement: str | None = None) -> GuapoEnv:
-    """PegInHole on the tier ``config.task`` with the arm ``config.robot`` (wrist camera, sparse reward for GUAPO / shaped for the baselines)
-    wrapped in :class:`GuapoEnv`."""
+    """PegInHole on the tier ``config.task`` with ``config.env_changes`` (:meth:`TrainConfig.env_config`) and the arm
+    ``config.robot`` (wrist camera, sparse reward for GUAPO / shaped for the baselines), wrapped in :class:`GuapoEnv`."""
 
     from guapo_robosuite.environments.make import make_peg_in_hole
 
     reward_mode = method_spec(config.method).reward_mode
     env = make_peg_in_hole(
-        task_config(config.task),
+        config.env_config(),
         robots=config.robot,
         seed=config.seed,
         horizon=config.horizon,

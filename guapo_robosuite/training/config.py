@@ -17,7 +17,7 @@ lr = 3e-4 and the 2-layer 256-unit MLP of §IV-C for actor and critics.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, ClassVar, Literal
 
@@ -26,7 +26,7 @@ from guapo_robosuite.controllers.attractor import AttractorConfig
 from guapo_robosuite.environments.config import PegInHoleConfig
 from guapo_robosuite.environments.make import DEFAULT_ROBOT
 from guapo_robosuite.environments.robots import ARMS
-from guapo_robosuite.environments.tasks import DEFAULT_TASK, TASK_NAMES, UNRECORDED_TASK
+from guapo_robosuite.environments.tasks import DEFAULT_TASK, TASK_FIELDS, TASK_NAMES, UNRECORDED_TASK, task_config
 from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.guapo.switch import HybridEnvConfig, Mode
 from guapo_robosuite.io.resume import check_identity
@@ -115,6 +115,12 @@ class TrainConfig(Config):
     robot: str = setting(DEFAULT_ROBOT, choices=LEARNED_ROBOTS)
     """The robosuite arm holding the peg (robosuite's name): one with the 7 joints whose velocities π_RL observes
     (§IV-C). A checkpoint records it and is evaluated on it. Checkpoints written before this field ran on the Panda."""
+    env_changes: Mapping[str, Any] = field(default_factory=dict)
+    """:class:`PegInHoleConfig` fields changed on top of the tier ``task``, field name → value (for example
+    ``{"wrist_view_geoms": "task", "controller_dynamics": "control_step"}``, the named speed options); empty: the tier
+    as it is. A checkpoint records them and its evaluation env is built with them. The fields that make the task
+    (those a tier sets: choose another ``task``) and those the run sets itself (horizon, reward, box placement, the
+    wrist camera) are refused."""
     detector: Literal["learned", "simulated"] = "simulated"
     """Perception at reset: the trained keypoint CNN (DOPE stand-in) or the simulated detector."""
     iterations: int = setting(60, low=1, high=1_000_000)
@@ -150,6 +156,36 @@ class TrainConfig(Config):
     def check(self) -> None:
         if self.switch.mode != self.method:  # the switch's mode is the run's method, never another one
             object.__setattr__(self, "switch", self.switch.replace(mode=self.method))
+        object.__setattr__(self, "env_changes", checked_env_changes(self.task, self.env_changes))
+
+    def env_config(self) -> PegInHoleConfig:
+        """The run's env: the tier ``task`` with ``env_changes`` (the horizon, reward and placement are the run's own,
+        passed when the env is made)."""
+        return task_config(self.task, **self.env_changes)
+
+
+#: The PegInHoleConfig fields a training run sets itself, which ``TrainConfig.env_changes`` may not name.
+RUN_ENV_FIELDS: tuple[str, ...] = ("horizon", "reward_mode", "box_placement", "use_wrist_camera")
+
+
+def checked_env_changes(task: str, changes: Mapping[str, Any]) -> dict[str, Any]:
+    """``changes`` (``TrainConfig.env_changes``) with each value as :class:`PegInHoleConfig` holds it (tuples, not
+    the lists of a JSON record), sorted by name; :class:`ConfigError` names a field that is unknown, that makes the
+    task (:data:`~guapo_robosuite.environments.tasks.TASK_FIELDS`) or that the run sets (:data:`RUN_ENV_FIELDS`), and
+    any value the env config refuses."""
+    if not isinstance(changes, Mapping):
+        raise ConfigError(f"TrainConfig.env_changes must be a mapping of PegInHoleConfig fields, got {changes!r}")
+    known = set(PegInHoleConfig.__dataclass_fields__)
+    for name in changes:
+        if name not in known:
+            raise ConfigError(f"TrainConfig.env_changes: PegInHoleConfig has no field {name!r}")
+        if name in TASK_FIELDS:
+            raise ConfigError(f"TrainConfig.env_changes may not set {name!r}: it is one of the task tier's fields "
+                              f"(choose another task of {list(TASK_NAMES)})")
+        if name in RUN_ENV_FIELDS:
+            raise ConfigError(f"TrainConfig.env_changes may not set {name!r}: the run sets it (TrainConfig's own fields)")
+    env = task_config(task, **changes)  # each value checked by PegInHoleConfig, named in its error
+    return {name: getattr(env, name) for name in sorted(changes)}
 
 
 def _flat_fields(values: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:

@@ -39,8 +39,16 @@ Artifacts = dict[str, bytes]
 STEP_BREAKDOWN_KEY = "step_breakdown"
 
 
+def _env_changes(spec: JobSpec) -> dict[str, Any]:
+    """The env changes (``TrainConfig.env_changes``) of the job's env: its learned row's (a variant may change them),
+    else the preset's, which every scripted row and the β-VAE's demos share."""
+    if spec.kind in ("learned", "generalisation", "video") and spec.train_seed is not None:
+        return dict(learned_train_config(spec, RECORDED_VAE_PATH).env_changes)
+    return dict(spec.preset.train.env_changes)
+
+
 def _eval_env_kwargs(spec: JobSpec, **extra: Any) -> dict[str, Any]:
-    return {"horizon": spec.preset.train.horizon, "task": spec.task, **extra}
+    return {"horizon": spec.preset.train.horizon, "task": spec.task, **_env_changes(spec), **extra}
 
 
 def _job_vae(spec: JobSpec, work: Path) -> tuple[dict[str, Any], Artifacts]:
@@ -51,13 +59,13 @@ def _job_vae(spec: JobSpec, work: Path) -> tuple[dict[str, Any], Artifacts]:
     p = spec.preset
     guapo = JobSpec("guapo-seed0", "learned", p, spec.detector, "guapo", 0, 0, 0,  # the task the learned jobs train on
                     task=spec.task)
-    shipped = choose_shipped(p, learned_train_config(guapo, RECORDED_VAE_PATH).task)
+    shipped = choose_shipped(p, learned_train_config(guapo, RECORDED_VAE_PATH).env_config())
     if shipped is not None:  # vae_source 'shipped', or 'auto' with the same recipe and images (vae_reuse.py)
         result, data = shipped_record(*shipped)
         return {"vae": result}, {f"{RUNS_DIR}/vae/vae.pt": data}
     demos = work / "demos.hdf5"
     collection = collect(p.vae_demo_episodes, demos, seed=VAE_COLLECTION_SEED, resume=demos.exists(),
-                         progress=False, env_kwargs={"task": spec.task}, config=p.collection)
+                         progress=False, env_kwargs={"task": spec.task, **_env_changes(spec)}, config=p.collection)
     config = p.vae
     out = work / "vae.pt"
     # resume: a study killed during VAE training continues from the last finished epoch (same weights)
@@ -175,7 +183,8 @@ def _job_video(spec: JobSpec, work: Path) -> tuple[dict[str, Any], Artifacts]:
     p = spec.preset
     rel = run_dir(spec.method, spec.seed_index)
     videos = record_videos(spec.method, str(work / rel), spec.eval_seed, p.video_episodes, p.train.horizon,
-                           stride=p.video_stride, detector=spec.detector, setting="fixed", env_kwargs={"task": spec.task})
+                           stride=p.video_stride, detector=spec.detector, setting="fixed",
+                           env_kwargs={"task": spec.task, **_env_changes(spec)})
     arts: Artifacts = {}
     summaries = []
     for v in videos:

@@ -22,7 +22,8 @@ import hashlib
 import json
 from typing import Any
 
-from guapo_robosuite.environments.tasks import UNRECORDED_TASK, task_config
+from guapo_robosuite.environments.config import PegInHoleConfig
+from guapo_robosuite.environments.tasks import UNRECORDED_TASK, task_config, task_name_of
 from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.experiments.study.plan import VAE_COLLECTION_SEED
 from guapo_robosuite.experiments.study.preset import StudyPreset
@@ -40,9 +41,11 @@ def encoder_task(name: str) -> str:
     return str(sidecar(name).get("data", {}).get("task", UNRECORDED_TASK))
 
 
-def image_differences(encoder: str, study: str) -> list[str]:
-    """The config fields in which the tiers ``encoder`` and ``study`` differ, ``field=study's (encoder: its)``."""
-    a, b = task_config(encoder).to_dict(), task_config(study).to_dict()
+def image_differences(encoder: str, study: str | PegInHoleConfig) -> list[str]:
+    """The config fields in which the tier ``encoder`` and the study's env (a tier's name, or its config with the
+    preset's ``env_changes``) differ, ``field=study's (encoder: its)``."""
+    a = task_config(encoder).to_dict()
+    b = (task_config(study) if isinstance(study, str) else study).to_dict()
     return [f"{k}={b[k]!r} (encoder: {a[k]!r})" for k in sorted(a) if a[k] != b.get(k)]
 
 
@@ -58,13 +61,15 @@ def same_recipe(name: str, preset: StudyPreset) -> bool:
             and config.get("max_frames") == vae.max_frames and config.get("seed") == vae.seed)
 
 
-def choose_shipped(preset: StudyPreset, study_task: str) -> tuple[str, str] | None:
+def choose_shipped(preset: StudyPreset, study_env: str | PegInHoleConfig) -> tuple[str, str] | None:
     """(encoder file, why) of the shipped encoder the ``vae`` job takes, or None where it trains (module docstring).
+    ``study_env``: the study's task tier, or its env config (:meth:`TrainConfig.env_config`, with any env changes).
 
     Raises :class:`ConfigError` for ``vae_source='shipped'`` on a study whose images are of another task.
     """
+    study_task = study_env if isinstance(study_env, str) else task_name_of(study_env)
     if preset.vae_source == "shipped":
-        differ = image_differences(encoder_task(preset.shipped_vae), study_task)
+        differ = image_differences(encoder_task(preset.shipped_vae), study_env)
         if differ:
             raise ConfigError(f"the shipped β-VAE {preset.shipped_vae} saw the images of the "
                               f"{encoder_task(preset.shipped_vae)!r} task and this study's are of {study_task!r} "
@@ -72,7 +77,7 @@ def choose_shipped(preset: StudyPreset, study_task: str) -> tuple[str, str] | No
         return preset.shipped_vae, "vae_source='shipped'"
     if preset.vae_source == "auto":
         for name in SHIPPED_VAES:
-            if same_recipe(name, preset) and not image_differences(encoder_task(name), study_task):
+            if same_recipe(name, preset) and not image_differences(encoder_task(name), study_env):
                 return name, f"vae_source='auto': the preset's recipe and the {study_task!r} task's images"
     return None
 
