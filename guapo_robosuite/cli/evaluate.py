@@ -17,6 +17,9 @@ from guapo_robosuite.cli.parsing import (
     show_progress,
 )
 
+#: ``--setting``'s help (``guapo evaluate`` and ``guapo video``): the settings of ``experiments.method.SETTINGS``.
+SETTING_HELP = ("learned methods: the training box pose (fixed: the localisation carried over; perceive: perception "
+                "every trial), or a new box pose every trial (moved)")
 #: The ProbeConfig fields `guapo probe-latent` has a flag for (the flag is the field's name).
 PROBE_FLAGS: tuple[str, ...] = ("box_poses", "frames_per_pose", "seed")
 
@@ -122,7 +125,7 @@ def add_evaluate(sub: Any) -> None:
                          f"checkpoint was trained with; {DEFAULT_SCRIPTED_DETECTOR} for the scripted methods)")
     ev.add_argument("--checkpoint", help=f"training output folder of a learned method ({', '.join(LEARNED_METHODS)}; "
                                          "default: none, required for them)")
-    ev.add_argument("--setting", choices=SETTINGS, default="fixed", help="learned methods: training box pose or moved box")
+    ev.add_argument("--setting", choices=SETTINGS, default="fixed", help=SETTING_HELP)
     ev.add_argument("--robot", choices=SUPPORTED_ROBOTS, default=DEFAULT_ROBOT,
                     help="the robosuite arm holding the peg (the learned methods: 7-joint arms, as trained)")
     add_task_flag(ev, "the default task ({default}); a checkpoint's own task")
@@ -183,7 +186,7 @@ def add_video(sub: Any) -> None:
     vi.add_argument("--stride", type=positive_int, default=2, help="record every stride-th step (and the last)")
     vi.add_argument("--detector", choices=DETECTORS, default=None,
                     help="perception (default: a trained run's own; simulated for the scripted methods)")
-    vi.add_argument("--setting", choices=SETTINGS, default="fixed", help="learned methods: training box pose or moved box")
+    vi.add_argument("--setting", choices=SETTINGS, default="fixed", help=SETTING_HELP)
     vi.add_argument("--robot", choices=SUPPORTED_ROBOTS, default=None,
                     help="the arm (default: the one the run was trained with; the Panda for scripted methods)")
     add_task_flag(vi, "a checkpoint's own task; the default task for the scripted methods")

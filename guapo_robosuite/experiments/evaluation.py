@@ -10,6 +10,10 @@ success or the horizon. The metrics are those of Table I (§V-B):
 * ``distinct_trials``: how many trials differ (start tip, steps, final tip). Each trial starts from its own
   pose (``PegInHoleConfig.init_qpos_noise_rad``), so a fixed box, a localised goal and a deterministic policy
   still give distinct trials.
+
+What π_RL did (:mod:`~guapo_robosuite.experiments.trial_trace`): each trial records where a failure ended
+(``end``: wedged, parked or outside Ŝ_u) and the first ``trace_trials`` trials the tip's path (``tip_path``); the
+evaluation sums them as ``rl_steps_per_success``, ``rl_step_share`` and ``failure_ends``.
 """
 
 from __future__ import annotations
@@ -28,6 +32,7 @@ from guapo_robosuite.environments.perception import DETECTORS, EnvPerception
 from guapo_robosuite.environments.tasks import task_attractor_config, task_name_of
 from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.experiments.method import Method
+from guapo_robosuite.experiments.trial_trace import TipTrace, rl_summary, trial_end
 from guapo_robosuite.methods import LEARNED_METHODS, REGISTRY, method_spec
 from guapo_robosuite.perception.metrics import trial_record
 from guapo_robosuite.seeding import episode_seed
@@ -85,8 +90,9 @@ def make_method(
 ) -> Method:
     """The method called ``name``; :class:`ConfigError` lists the known names otherwise.
 
-    Learned methods are loaded from ``checkpoint`` (a ``guapo train`` output folder) and evaluated in
-    ``setting`` ``"fixed"`` (the training box pose, localisation carried over) or ``"moved"``. ``detector``
+    Learned methods are loaded from ``checkpoint`` (a ``guapo train`` output folder) and evaluated in ``setting``,
+    one of :data:`~guapo_robosuite.experiments.method.SETTINGS`: ``"fixed"`` (the training box pose, localisation
+    carried over), ``"perceive"`` (the training box pose, perception every trial) or ``"moved"``. ``detector``
     ``None`` means the detector the checkpoint was trained with for the learned methods, and
     :data:`DEFAULT_SCRIPTED_DETECTOR` for the scripted ones.
     """
@@ -104,8 +110,9 @@ def make_method(
     return METHODS[name](env, DEFAULT_SCRIPTED_DETECTOR if detector is None else detector)
 
 
-def run_episode(env: PegInHole, method: Method, seed: int) -> dict[str, Any]:
-    """One trial: reseed, reset, set up the method, act until done. Returns the trial record."""
+def run_episode(env: PegInHole, method: Method, seed: int, trace: bool = False) -> dict[str, Any]:
+    """One trial: reseed, reset, set up the method, act until done. Returns the trial record, with ``end`` (where a
+    failure ended) and, if ``trace``, ``tip_path`` (:mod:`~guapo_robosuite.experiments.trial_trace`)."""
     env.reseed(seed)
     obs = env.reset()
     method.policy.reset()
@@ -117,14 +124,21 @@ def run_episode(env: PegInHole, method: Method, seed: int) -> dict[str, Any]:
     info: dict[str, Any] = env.task_info()
     steps = 0
     done = False
+    path = TipTrace(env) if trace else None
+    rl_count = method.rl_steps
     while not done:
+        rl_before = 0 if rl_count is None else rl_count()
         action = method.policy.predict(obs)
         obs, _, done, info = env.step(action)
         steps += 1
         entered_s_u |= bool(info["in_S_u"])
         entered_s_u_hat |= bool(info["in_S_u_hat"])
+        if path is not None:
+            path.add(rl_count is not None and rl_count() > rl_before)
     success = bool(info["is_success"])
-    record: dict[str, Any] = {}
+    record: dict[str, Any] = {"end": trial_end(env, success)}
+    if path is not None:
+        record["tip_path"] = path.record()
     if method.last_estimate is not None:
         est = method.last_estimate
         record["perception"] = trial_record(est, env.hole_pos_world, env.S_u)
@@ -159,7 +173,9 @@ def distinct_trials(episodes: list[dict[str, Any]]) -> int:
 def summarize(
     method: str, trials: int, seed: int, episodes: list[dict[str, Any]], detector: str | None = None
 ) -> dict[str, Any]:
-    """The evaluation JSON: Table I metrics over ``episodes`` plus the records themselves.
+    """The evaluation JSON: Table I metrics over ``episodes``, π_RL's sums (``rl_steps_per_success``,
+    ``rl_step_share``, ``failure_ends``: :func:`~guapo_robosuite.experiments.trial_trace.rl_summary`) plus the
+    records themselves.
 
     Methods with perception also get ``detector`` and ``perception_failures`` (trials whose estimate
     failed and fell back to the wide prior region).
@@ -181,6 +197,7 @@ def summarize(
         "entered_S_u_hat": float(np.mean(hat)) if len(hat) == len(episodes) else None,
         "sim_unstable_episodes": sum(e.get("sim_unstable") is not None for e in episodes),
         "distinct_trials": distinct_trials(episodes),
+        **rl_summary(episodes),
         "episodes": episodes,
     }
 
@@ -195,6 +212,7 @@ def evaluate(
     detector: str | None = None,
     checkpoint: str | None = None,
     setting: str = "fixed",
+    trace_trials: int = 3,
 ) -> dict[str, Any]:
     """Evaluate ``method`` on ``trials`` episodes; see the module docstring for the metrics.
 
@@ -202,11 +220,14 @@ def evaluate(
     default) is the detector a learned method was trained with (its checkpoint's) and ``"simulated"`` for the
     scripted methods. ``checkpoint`` and ``setting`` are used by the learned methods (see :func:`make_method`).
     The result names the detector used (``"detector"``) for every method that perceives and every learned method.
+    The first ``trace_trials`` trials (0: none) record the tip's path (``tip_path``).
     """
     if not isinstance(trials, int) or isinstance(trials, bool) or trials < 1:
         raise ConfigError(f"trials must be a positive integer, got {trials!r}")
     if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
         raise ConfigError(f"seed must be a non-negative integer, got {seed!r}")
+    if not isinstance(trace_trials, int) or isinstance(trace_trials, bool) or trace_trials < 0:
+        raise ConfigError(f"trace_trials must be a non-negative integer, got {trace_trials!r}")
     own_env = env is None
     if env is None:
         from guapo_robosuite.environments.make import make_peg_in_hole
@@ -222,7 +243,7 @@ def evaluate(
         runner = make_method(method, env, detector, checkpoint, setting)
         bar = tqdm(range(trials), desc=f"evaluate {method}", unit="trial", disable=not progress)
         for trial in bar:
-            record = run_episode(env, runner, episode_seed(seed, trial))
+            record = run_episode(env, runner, episode_seed(seed, trial), trace=trial < trace_trials)
             episodes.append({"trial": trial, **record})
             bar.set_postfix(success=f"{np.mean([e['success'] for e in episodes]):.2f}")
     finally:

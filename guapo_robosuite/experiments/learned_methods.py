@@ -13,6 +13,9 @@ stored config and weights (no pickle), and returns a ``Method`` whose
     from training: a GUAPO run that closed the loop uses Ŝ_u = S_u(ĥ) without perception; otherwise perception
     runs (reseeded with the episode seed). The first observation was rendered before the box was moved back; the
     tip starts ≥ 30 cm from the hole, so for GUAPO that first step is π_MB's anyway.
+  - ``"perceive"``: the training box pose, as ``"fixed"``, but no localisation is carried over: perception runs in
+    every episode (reseeded with the episode seed) and Ŝ_u is the detector's estimate, as on a new pose. This is
+    where π_RL has to search Ŝ_u on the pose it trained on.
   - ``"moved"``: a new random box pose every episode (the evaluation's own), perception every episode, no
     localisation carried over.
 
@@ -36,7 +39,7 @@ from guapo_robosuite.environments.peg_in_hole import PegInHole
 from guapo_robosuite.environments.perception import DETECTORS, EnvPerception
 from guapo_robosuite.environments.tasks import task_name_of
 from guapo_robosuite.errors import ConfigError, DataFileError
-from guapo_robosuite.experiments.method import SETTINGS, Method
+from guapo_robosuite.experiments.method import SETTINGS, TRAINING_POSE_SETTINGS, Method
 from guapo_robosuite.guapo.switch import (
     HybridController,
     HybridEnvConfig,
@@ -166,7 +169,7 @@ def load_learned_method(
     checkpoint_dir: str | Path,
     env: PegInHole,
     detector: str | None = None,
-    setting: Literal["fixed", "moved"] = "fixed",
+    setting: Literal["fixed", "perceive", "moved"] = "fixed",
     encoder: LatentEncoder | None = None,
 ) -> Method:
     """The trained ``name`` (``guapo``, ``sac`` or ``residual``) from a run folder or checkpoint folder.
@@ -179,7 +182,8 @@ def load_learned_method(
         env: the evaluation PegInHole env (perception renders its workspace camera).
         detector: ``"learned"`` or ``"simulated"`` perception for the episodes that perceive; ``None`` (the default)
             is the detector the run was trained with (``TrainConfig.detector``, stored in the checkpoint's meta.json).
-        setting: ``"fixed"`` (training box pose, localisation carried over) or ``"moved"`` (see module docstring).
+        setting: ``"fixed"`` (training box pose, localisation carried over), ``"perceive"`` (training box pose,
+            perception every episode) or ``"moved"`` (see module docstring).
         encoder: override the run's β-VAE (default: the run's ``vae.pt``, checked against its SHA-256).
     """
     spec = mode_spec(name)
@@ -211,18 +215,19 @@ def load_learned_method(
         raise DataFileError(f"{str(ckpt / 'meta.json')!r}: observation_dim {meta.get('observation_dim')} != {obs_dim}")
     actor = load_actor(config, ckpt, obs_dim)
     trained_loc, box_pose = _trained_state(ckpt)
-    if setting == "fixed" and box_pose is None:
-        raise ConfigError(f"{str(ckpt)!r} was trained with box_placement='random': only setting='moved' applies")
+    if setting in TRAINING_POSE_SETTINGS and box_pose is None:
+        raise ConfigError(f"{str(ckpt)!r} was trained with box_placement='random': only setting='moved' applies "
+                          f"(setting={setting!r} needs a training box pose)")
     policy = HybridPolicy(actor, encoder, env, config.switch, attractor=attractor_for(config, env.config))
     method = Method(f"{name}", policy, lambda env, seed: None, perception=EnvPerception(env, detector, config=config.estimator),
-                    episode_stats=policy.episode_stats)
+                    episode_stats=policy.episode_stats, rl_steps=lambda: policy.rl_steps)
 
     def setup(env: PegInHole, episode_seed: int) -> None:
         belief = Localization()
-        if setting == "fixed":
+        if setting in TRAINING_POSE_SETTINGS:
             assert box_pose is not None
             env.set_box_pose(np.array(box_pose[:3]), float(box_pose[3]))
-            if spec.loop_closure:
+            if setting == "fixed" and spec.loop_closure:
                 belief = trained_loc  # kept while the box is at the training pose
         assert method.perception is not None
         loc, estimate = start_episode(env, belief, method.perception, perception_seed=episode_seed)

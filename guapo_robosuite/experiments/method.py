@@ -27,6 +27,8 @@ class Method:
     ``perception`` is set for methods that estimate the hole; ``last_estimate`` then holds the
     estimate of the current episode, for the trial record. ``episode_stats``, when set, returns what the
     policy gathered over the episode (the learned methods: π_RL's steps and mean |a_RL|), merged into the record.
+    ``rl_steps``, when set, returns how many of this episode's actions π_RL chose so far (the learned methods; None:
+    π_RL never acts), so that a trace can flag each step's controller.
     """
 
     name: str
@@ -35,9 +37,16 @@ class Method:
     perception: EnvPerception | None = None
     last_estimate: PoseEstimate | None = None
     episode_stats: Callable[[], dict[str, Any]] | None = None
+    rl_steps: Callable[[], int] | None = None
 
 
-#: Evaluation settings of the learned methods: the training box pose, or a new pose every trial.
-SETTINGS: tuple[str, ...] = ("fixed", "moved")
+#: Evaluation settings of the learned methods (``experiments.learned_methods``):
+#:
+#: * ``"fixed"``: the training box pose, the localisation carried over from training (Algorithm 1's own);
+#: * ``"perceive"``: the training box pose, perception in every trial and no localisation carried over;
+#: * ``"moved"``: a new box pose every trial, perception in every trial.
+SETTINGS: tuple[str, ...] = ("fixed", "perceive", "moved")
+#: The settings that put the box back at the training pose (refused for a run trained on a moving box).
+TRAINING_POSE_SETTINGS: tuple[str, ...] = ("fixed", "perceive")
 
-__all__ = ["SETTINGS", "EpisodeSetup", "Method"]
+__all__ = ["SETTINGS", "TRAINING_POSE_SETTINGS", "EpisodeSetup", "Method"]

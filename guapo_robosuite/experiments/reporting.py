@@ -185,6 +185,7 @@ def write_table(out: Any, rows: list[dict[str, Any]], info: Mapping[str, Any]) -
 #: The generalisation report's settings: (key, label).
 GENERALISATION_SETTINGS: tuple[tuple[str, str], ...] = (
     ("fixed", "training box pose"),
+    ("perceive", "training box pose, perception every trial"),
     ("moved", "new poses, training range"),
     ("outside", "new poses, outside the training range"),
 )

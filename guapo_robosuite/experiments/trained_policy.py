@@ -47,7 +47,8 @@ class TrainedPolicy:
 
     def reset(self, seed: int | None = None) -> dict[str, Any]:
         """Start an episode: reseed (``seed``; None keeps the env's RNG running), reset, form Ŝ_u and μ̂_hole for it
-        (the training box pose and localisation in the ``"fixed"`` setting, perception in ``"moved"``). Returns the
+        (the training box pose and localisation in the ``"fixed"`` setting, the training pose and perception in
+        ``"perceive"``, a new pose and perception in ``"moved"``). Returns the
         first observation, after the set-up (which may move the box)."""
         if seed is not None:
             self.env.reseed(seed)
@@ -75,7 +76,7 @@ class TrainedPolicy:
 def load_policy(
     run: str | os.PathLike[str],
     env: PegInHole | None = None,
-    setting: Literal["fixed", "moved"] = "fixed",
+    setting: Literal["fixed", "perceive", "moved"] = "fixed",
     detector: str | None = None,
     **env_kwargs: Any,
 ) -> TrainedPolicy:
@@ -86,8 +87,8 @@ def load_policy(
         env: the PegInHole to act in; None makes one with the run's recorded env (its arm and task) and the wrist
             camera.
             An env with another arm than the run's is a ConfigError naming both.
-        setting: ``"fixed"`` (the training box pose, the run's localisation) or ``"moved"`` (a new pose and
-            perception every episode).
+        setting: ``"fixed"`` (the training box pose, the run's localisation), ``"perceive"`` (the training box pose,
+            perception every episode) or ``"moved"`` (a new pose and perception every episode).
         detector: the perception of the episodes that perceive; None: the run's own.
         **env_kwargs: ``robosuite.make`` arguments for the env made here (``horizon=...``); refused with ``env``.
     """

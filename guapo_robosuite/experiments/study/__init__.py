@@ -9,7 +9,8 @@ job id                 what it does                                             
 ``vae``                collect P.vae_demo_episodes scripted demos, train the β-VAE          —
 ``<learned>-seed<k>``  train GUAPO / SAC / Residual (P's schedule, training seed k), then   ``vae``
                        evaluate P.eval_trials trials at the training box pose ("fixed",
-                       Table I) and P.generalisation_trials at new poses ("moved")
+                       Table I), as many there with perception every trial ("perceive")
+                       and P.generalisation_trials at new poses ("moved")
 ``<scripted>-seed<k>`` evaluate MB-Perfect, MB-DOPE, MB-Rand-Perfect, MB-Rand-DOPE            —
 ``generalisation-      the trained method at box positions outside the training range      ``<learned>-seed<k>``
 <learned>-seed<k>``    (P.generalisation_box_*_range_m, no retraining)

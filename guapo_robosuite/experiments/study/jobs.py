@@ -37,6 +37,9 @@ RECORDED_VAE_PATH = "vae.pt"
 Artifacts = dict[str, bytes]
 #: A learned job's record key of its training's :meth:`~guapo_robosuite.controllers.step_clock.StepClock.breakdown`.
 STEP_BREAKDOWN_KEY = "step_breakdown"
+#: A learned job's record key of its ``perceive`` evaluation (the training pose, perception every trial); None for
+#: a run trained on a moving box (no training pose), absent in records made before it.
+PERCEIVE_KEY = "perceive"
 
 
 def _env_changes(spec: JobSpec) -> dict[str, Any]:
@@ -134,6 +137,10 @@ def _job_learned(spec: JobSpec, work: Path) -> tuple[dict[str, Any], Artifacts]:
     table_setting = "fixed" if config.box_placement == "fixed" else "moved"
     fixed = evaluate(method, trials=p.eval_trials, seed=spec.eval_seed, env_kwargs=_eval_env_kwargs(spec),
                      progress=False, detector=spec.detector, checkpoint=str(run), setting=table_setting)
+    # the training pose with perception every trial, no localisation carried over: where π_RL searches Ŝ_u
+    perceive = None if table_setting != "fixed" else evaluate(
+        method, trials=p.eval_trials, seed=spec.eval_seed, env_kwargs=_eval_env_kwargs(spec), progress=False,
+        detector=spec.detector, checkpoint=str(run), setting="perceive")
     moved = evaluate(method, trials=p.generalisation_trials, seed=spec.eval_seed, env_kwargs=_eval_env_kwargs(spec),
                      progress=False, detector=spec.detector, checkpoint=str(run), setting="moved")
     wall = ("wall_time_s", "total_wall_time_s")
@@ -146,6 +153,7 @@ def _job_learned(spec: JobSpec, work: Path) -> tuple[dict[str, Any], Artifacts]:
         "progress": [{k: v for k, v in r.items() if k not in wall}
                      for r in _read_progress(run / "progress.csv")],
         "evaluation": _sanitize_eval(fixed, rel),
+        PERCEIVE_KEY: None if perceive is None else _sanitize_eval(perceive, rel),
         "moved": _sanitize_eval(moved, rel),
         STEP_BREAKDOWN_KEY: summary["step_breakdown"],  # run_job moves it out of the result into the record
     }
@@ -256,4 +264,4 @@ def run_job(spec: JobSpec) -> dict[str, Any]:
     return record
 
 
-__all__ = ["RECORDED_VAE_PATH", "STEP_BREAKDOWN_KEY", "Artifacts", "learned_train_config", "now", "run_job"]
+__all__ = ["PERCEIVE_KEY", "RECORDED_VAE_PATH", "STEP_BREAKDOWN_KEY", "Artifacts", "learned_train_config", "now", "run_job"]

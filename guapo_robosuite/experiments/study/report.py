@@ -10,7 +10,9 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from guapo_robosuite.experiments.rl_report import write_rl_report
 from guapo_robosuite.experiments.rows import VARIANTS, learned_rows
+from guapo_robosuite.experiments.study.jobs import PERCEIVE_KEY
 from guapo_robosuite.experiments.study.plan import (
     EVAL_SEED_BASE,
     GENERALISATION_SEED_BASE,
@@ -29,9 +31,10 @@ def curves_title(preset_name: str, seeds: int) -> str:
 def build_reports(out: Path, preset: StudyPreset, seeds: int, detector: str,
                    records: Mapping[str, dict[str, Any]], variants: Sequence[str] = (),
                    task: str | None = None, methods: Sequence[str] | None = None) -> dict[str, Any]:
-    """Write table.*, diagnostics.*, curves.png and generalisation.* into ``out`` from ``records`` (job id → finished
-    record), each naming the study's task tier ``task``, with the rows ``methods`` (None: all seven) and the
-    ``variants``; a job without a record leaves its cells empty. Returns ``{"rows": Table I's rows}``."""
+    """Write table.*, diagnostics.*, curves.png, generalisation.* and rl_diagnostics.* with rl_paths.png into ``out``
+    from ``records`` (job id → finished record), each naming the study's task tier ``task``, with the rows
+    ``methods`` (None: all seven) and the ``variants``; a job without a record leaves its cells empty. Returns
+    ``{"rows": Table I's rows}``."""
     from guapo_robosuite.experiments import curves as training_curves
     from guapo_robosuite.experiments import reporting
 
@@ -59,6 +62,7 @@ def build_reports(out: Path, preset: StudyPreset, seeds: int, detector: str,
     training_curves.write_curves(out, curves, curves_title(preset.name, seeds), horizon=preset.train.horizon)
     # a row trained on a moving box has no training pose: its Table I trials were on new poses (``setting``)
     gen = {m: {"fixed": [r if r is None or r.get("setting", "fixed") == "fixed" else None for r in per_method[m]],
+               "perceive": [result_of(learned_job_id(m, k), PERCEIVE_KEY) for k in ks],  # None in older records
                "moved": [result_of(learned_job_id(m, k), "moved") for k in ks],
                "outside": [result_of(f"generalisation-{m}-seed{k}") for k in ks]} for m in learned}
     reporting.write_generalisation(out, gen, {
@@ -68,6 +72,7 @@ def build_reports(out: Path, preset: StudyPreset, seeds: int, detector: str,
         "outside_box_x_range_m": list(preset.generalisation_box_x_range_m),
         "outside_box_y_range_m": list(preset.generalisation_box_y_range_m),
     })
+    write_rl_report(out, gen, info)  # rl_diagnostics.* and rl_paths.png: what π_RL does in each setting
     return {"rows": rows}
 
 
