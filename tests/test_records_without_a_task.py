@@ -86,5 +86,10 @@ def test_a_committed_study_folder_is_loose_and_reports_as_before(name: str, tmp_
                        progress=False, report_only=True, variants=tuple(table.get("variants") or ()))
     assert json.loads((out / "table.json").read_text())["task"] == "loose"
     assert "task `loose`" in (out / "table.md").read_text()
+    rl = json.loads((out / "rl_diagnostics.json").read_text())["rows"]  # records from before π_RL's figures: n/a
+    assert rl and all(r["rl_steps_per_success"]["mean"] is None and r["failure_ends"]["total"] is None for r in rl)
+    assert (out / "rl_paths.png").is_file() and "n/a" in (out / "rl_diagnostics.md").read_text()
+    gen = json.loads((out / "generalisation.json").read_text())["rows"]
+    assert all(r["n_seeds"] == 0 for r in gen if r["setting"] == "perceive")
     if (src / "jobs").is_dir():  # every finished job still loads, and the table is the committed one
         assert result["pending"] == [] and json.loads(json.dumps(result["rows"])) == table["rows"]

@@ -35,7 +35,8 @@ from tests.conftest import TINY_STUDY_SEEDS
 
 SEEDS = TINY_STUDY_SEEDS
 FILES = ("table.md", "table.csv", "table.json", "curves.png", "generalisation.md", "generalisation.json",
-         "diagnostics.md", "diagnostics.json", "manifest.json", "study.json")
+         "diagnostics.md", "diagnostics.json", "rl_diagnostics.md", "rl_diagnostics.json", "rl_paths.png",
+         "manifest.json", "study.json")
 METRICS = ("success_rate", "avg_steps_to_success", "entered_S_u", "entered_S_u_hat")
 
 
@@ -72,7 +73,7 @@ def test_end_to_end_every_file_and_seven_rows_with_cis(tiny_study: TinyStudy) ->
     assert sum(line.startswith("| ") for line in md.splitlines()) == 1 + len(ALL_METHODS) and "469.6" in md
     gen = load(out / "generalisation.json")
     assert [(r["method"], r["setting"]) for r in gen["rows"]] == [
-        (m, s) for m in LEARNED_METHODS for s in ("fixed", "moved", "outside")]
+        (m, s) for m in LEARNED_METHODS for s in ("fixed", "perceive", "moved", "outside")]
     assert all(r["n_seeds"] == SEEDS for r in gen["rows"])
     diag = {r["method"]: r for r in load(out / "diagnostics.json")["rows"]}
     assert list(diag) == list(ALL_METHODS) and all(r["n_seeds"] == SEEDS for r in diag.values())
@@ -80,10 +81,18 @@ def test_end_to_end_every_file_and_seven_rows_with_cis(tiny_study: TinyStudy) ->
     assert diag["guapo"]["training_insertions"]["mean"] is not None and diag["mb-dope"]["training_insertions"]["mean"] is None
     assert all(r["final_tip_to_hole_cm"]["mean"] > 0 for r in diag.values())
     for method in LEARNED_METHODS:  # each learned trial records π_RL's steps and mean |a_RL| per axis
-        for e in load(out / "jobs" / f"{method}-seed0.json")["result"]["evaluation"]["episodes"]:
+        learned = load(out / "jobs" / f"{method}-seed0.json")["result"]
+        for e in learned["evaluation"]["episodes"]:
             a = e["rl_action_abs_mean"]
             assert e["rl_steps"] >= 0 and (a is None) == (e["rl_steps"] == 0)
             assert a is None or (len(a) == 3 and all(0.0 <= v <= 1.0 for v in a))
+        perceive = learned["perceive"]  # the training pose (as Table I's trials), perception in every trial
+        assert perceive["setting"] == "perceive" and len(perceive["episodes"]) == PRESETS["tiny"].eval_trials
+        assert all(e["perception"] and e["box_pos_world"] == f["box_pos_world"]
+                   for e, f in zip(perceive["episodes"], learned["evaluation"]["episodes"]))
+        assert perceive["episodes"][0]["tip_path"]["rl"].count("1") == perceive["episodes"][0]["rl_steps"]
+    rl = {(r["method"], r["setting"]) for r in load(out / "rl_diagnostics.json")["rows"] if r["n_seeds"] == SEEDS}
+    assert rl == {(m, s) for m in LEARNED_METHODS for s in ("fixed", "perceive", "moved", "outside")}
     manifest = load(out / "manifest.json")
     assert manifest["preset"]["name"] == "tiny" and manifest["seeds"]["training"] == list(range(SEEDS))
     assert set(manifest["seeds"]["evaluation"]).isdisjoint(manifest["seeds"]["training"])
@@ -461,6 +470,7 @@ def test_the_moving_box_variant_trains_on_a_new_pose_every_episode_and_is_measur
     assert "GUAPO (box moves every episode)" in (out / "table.md").read_text()
     gen = {(r["method"], r["setting"]): r["n_seeds"] for r in load(out / "generalisation.json")["rows"]}
     assert gen[("guapo-moving-box", "fixed")] == 0 and gen[("guapo-moving-box", "moved")] == SEEDS
+    assert record["perceive"] is None and gen[("guapo-moving-box", "perceive")] == 0  # no training pose
     assert gen[("guapo", "fixed")] == SEEDS
 
 

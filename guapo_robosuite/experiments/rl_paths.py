@@ -5,7 +5,7 @@ relative to the hole opening's centre, world axes) with the hole's square openin
 the box yaw), its chamfered top edge (dashed) and the square the tip's centre can reach inside it (dotted: side
 hole_width − 2 peg_radius, the play), and the side view (the tip's lateral distance √(x² + y²) from the hole's axis
 against its height z above the opening, mm), with the box top (z = 0), the chamfer and the wall at half the hole's
-width. Each step is a segment from the tip before it to the tip after it, red where π_RL chose the action and blue
+width; an inset of the top view spans ±:data:`ZOOM_MM` around the axis, where the play shows. Each step is a segment from the tip before it to the tip after it, red where π_RL chose the action and blue
 where π_MB did; a cross marks the last point of a failed trial, a dot that of a success. The views span
 ±:data:`VIEW_MM`: the approach from far away leaves the frame.
 """
@@ -23,6 +23,8 @@ from guapo_robosuite.io.atomic import atomic_write_bytes
 
 #: Half the span of each view, mm.
 VIEW_MM = 50.0
+#: Half the span of the top view's inset around the hole's axis, mm (the play of the paper tier is 2 mm per side).
+ZOOM_MM = 5.0
 #: The colours of the steps π_RL and π_MB chose.
 RL_COLOR, MB_COLOR = "tab:red", "tab:blue"
 
@@ -52,7 +54,7 @@ def _square(side: float, yaw: float) -> np.ndarray:
     return corners @ np.array([[c, s], [-s, c]])
 
 
-def _draw_path(top: Any, side: Any, trial: Mapping[str, Any]) -> None:
+def _draw_path(top: Any, zoom: Any, side: Any, trial: Mapping[str, Any]) -> None:
     from matplotlib.collections import LineCollection
 
     path = trial["tip_path"]
@@ -60,20 +62,21 @@ def _draw_path(top: Any, side: Any, trial: Mapping[str, Any]) -> None:
     rl = np.array([c == "1" for c in path["rl"]], dtype=bool)  # (steps,)
     lateral = np.hypot(p[:, 0], p[:, 1])
     colors = np.where(rl, RL_COLOR, MB_COLOR)
-    for ax, xy in ((top, p[:, :2]), (side, np.stack([lateral, p[:, 2]], axis=1))):
+    for ax, xy in ((top, p[:, :2]), (zoom, p[:, :2]), (side, np.stack([lateral, p[:, 2]], axis=1))):
         if len(xy) > 1:
             ax.add_collection(LineCollection(np.stack([xy[:-1], xy[1:]], axis=1), colors=colors, linewidths=0.9,
                                              alpha=0.8))
         ax.plot(*xy[-1], marker="o" if trial.get("success") else "x", color="k", markersize=4)
 
 
-def _draw_hole(top: Any, side: Any, geometry: Mapping[str, Any]) -> None:
+def _draw_hole(top: Any, zoom: Any, side: Any, geometry: Mapping[str, Any]) -> None:
     w, c = float(geometry["hole_width_mm"]), float(geometry["chamfer_mm"])
     r, yaw = float(geometry["peg_radius_mm"]), float(geometry["box_yaw_rad"])
-    top.plot(*_square(w, yaw).T, color="k", linewidth=1.0)
-    if c > 0:
-        top.plot(*_square(w + 2 * c, yaw).T, color="k", linewidth=0.6, linestyle="--")
-    top.plot(*_square(w - 2 * r, yaw).T, color="tab:green", linewidth=0.8, linestyle=":")
+    for ax in (top, zoom):
+        ax.plot(*_square(w, yaw).T, color="k", linewidth=1.0)
+        if c > 0:
+            ax.plot(*_square(w + 2 * c, yaw).T, color="k", linewidth=0.6, linestyle="--")
+        ax.plot(*_square(w - 2 * r, yaw).T, color="tab:green", linewidth=0.8, linestyle=":")
     side.plot([w / 2 + c, VIEW_MM], [0.0, 0.0], color="k", linewidth=1.0)  # the box top
     side.plot([w / 2 + c, w / 2, w / 2], [0.0, -c, -VIEW_MM], color="k", linewidth=1.0)  # chamfer, then the wall
     side.axvline(w / 2 - r, color="tab:green", linewidth=0.8, linestyle=":")
@@ -98,10 +101,12 @@ def write_rl_paths(out: str | Path, paths: Paths, settings: Sequence[str]) -> No
             for j, setting in enumerate(settings):
                 top, side = axes[i, 2 * j], axes[i, 2 * j + 1]
                 trials = paths[row].get(setting, [])
-                for trial in trials:
-                    _draw_path(top, side, trial)
                 if trials:
-                    _draw_hole(top, side, trials[0]["tip_path"])
+                    zoom = top.inset_axes((0.64, 0.64, 0.35, 0.35))
+                    for trial in trials:
+                        _draw_path(top, zoom, side, trial)
+                    _draw_hole(top, zoom, side, trials[0]["tip_path"])
+                    zoom.set(xlim=(-ZOOM_MM, ZOOM_MM), ylim=(-ZOOM_MM, ZOOM_MM), aspect="equal", xticks=[], yticks=[])
                 top.set(xlim=(-VIEW_MM, VIEW_MM), ylim=(-VIEW_MM, VIEW_MM), aspect="equal")
                 side.set(xlim=(0.0, VIEW_MM), ylim=(-VIEW_MM, VIEW_MM))
                 top.set_title(f"{row}, {setting}: top (x, y mm)" if trials else f"{row}, {setting}: none",
@@ -118,4 +123,4 @@ def write_rl_paths(out: str | Path, paths: Paths, settings: Sequence[str]) -> No
     atomic_write_bytes(Path(out), buf.getvalue())
 
 
-__all__ = ["MB_COLOR", "RL_COLOR", "VIEW_MM", "Paths", "first_seed_paths", "write_rl_paths"]
+__all__ = ["MB_COLOR", "RL_COLOR", "VIEW_MM", "ZOOM_MM", "Paths", "first_seed_paths", "write_rl_paths"]
