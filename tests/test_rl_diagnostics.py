@@ -16,7 +16,7 @@ from guapo_robosuite.environments import PegInHole, make_peg_in_hole
 from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.experiments.evaluation import METHODS, evaluate, run_episode, summarize
 from guapo_robosuite.experiments.rl_report import RL_JSON, RL_MD, RL_PNG, write_rl_report
-from guapo_robosuite.experiments.trial_trace import trial_end
+from guapo_robosuite.experiments.trial_trace import path_points, trial_end
 from guapo_robosuite.geometry.regions import BoxRegion
 from tests.conftest import drive_tip_to
 
@@ -53,9 +53,10 @@ def test_a_trial_records_its_end_and_its_tip_path_relative_to_the_hole(short_env
     record = run_episode(short_env, method, seed=11, trace=True)
     assert not record["success"] and record["end"] in ("parked", "outside") and record["steps"] == 5
     path = record["tip_path"]
-    assert len(path["xyz_mm"]) == record["steps"] + 1 and path["rl"] == "0" * record["steps"]  # π_RL never acts
+    points = path_points(path)
+    assert points.shape == (record["steps"] + 1, 3) and path["rl"] == "0" * record["steps"]  # π_RL never acts
     hole = short_env.hole_pos_world
-    for point, tip in ((path["xyz_mm"][0], record["start_tip_pos_world"]), (path["xyz_mm"][-1], record["final_tip_pos_world"])):
+    for point, tip in ((points[0], record["start_tip_pos_world"]), (points[-1], record["final_tip_pos_world"])):
         np.testing.assert_allclose(point, 1000.0 * (np.asarray(tip) - hole), atol=0.051)  # 0.1 mm rounding
     assert path["hole_width_mm"] == pytest.approx(1000.0 * short_env.config.hole_width_m)
     assert "tip_path" not in run_episode(short_env, method, seed=11)
@@ -86,7 +87,7 @@ def test_summarize_sums_pi_rl_steps_share_and_failure_ends() -> None:
 
 
 def _evaluation(per_success: float | None, share: float, ends: dict[str, int], traced: bool) -> dict[str, Any]:
-    path = {"xyz_mm": [[40.0, 0.0, 20.0], [10.0, 2.0, 5.0], [0.5, 0.2, -31.0]], "rl": "01", "hole_width_mm": 28.0,
+    path = {"xyz_mm": "40.0,0.0,20.0 10.0,2.0,5.0 0.5,0.2,-31.0", "rl": "01", "hole_width_mm": 28.0,
             "chamfer_mm": 1.0, "peg_radius_mm": 12.0, "box_yaw_rad": 0.3}
     episodes = [{"success": True, "steps": 2, **({"tip_path": path} if traced else {})}]
     return {"rl_steps_per_success": per_success, "rl_step_share": share, "failure_ends": ends, "episodes": episodes}

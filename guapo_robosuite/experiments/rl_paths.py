@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from guapo_robosuite.experiments.trial_trace import path_points
 from guapo_robosuite.io.atomic import atomic_write_bytes
 
 #: Half the span of each view, mm.
@@ -58,7 +59,7 @@ def _draw_path(top: Any, zoom: Any, side: Any, trial: Mapping[str, Any]) -> None
     from matplotlib.collections import LineCollection
 
     path = trial["tip_path"]
-    p = np.asarray(path["xyz_mm"], dtype=np.float64).reshape(-1, 3)  # (steps + 1, 3) mm
+    p = path_points(path)  # (steps + 1, 3) mm
     rl = np.array([c == "1" for c in path["rl"]], dtype=bool)  # (steps,)
     lateral = np.hypot(p[:, 0], p[:, 1])
     colors = np.where(rl, RL_COLOR, MB_COLOR)

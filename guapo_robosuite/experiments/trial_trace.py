@@ -13,7 +13,9 @@ last step (``PegInHole.S_u``, ``PegInHole.S_u_hat``, :meth:`BoxRegion.contains`)
 opening, p − p_hole, in world axes and millimetres rounded to 0.1 mm, before the first action and after every step
 (``steps + 1`` points), and per step a character ``"1"`` where π_RL chose that step's action (``"0"``: π_MB, or
 a method without π_RL), ``steps`` characters; with the hole's geometry to draw it (its square opening's side and
-chamfer, the box yaw, the peg radius: the tip's centre has hole_width/2 − peg_radius of play per side).
+chamfer, the box yaw, the peg radius: the tip's centre has hole_width/2 − peg_radius of play per side). The points
+are one string, ``"x,y,z x,y,z ..."`` (:func:`path_points` reads it back as an array): the records are indented
+JSON, where a list would take a line per number, some 30 bytes, and a 1000-step trial 90 kB.
 
 **Per evaluation** (:func:`rl_summary`): ``rl_steps_per_success``, the mean π_RL steps over the successful trials
 (None without a success or without π_RL); ``rl_step_share``, Σ rl_steps / Σ steps over all trials (None without
@@ -22,10 +24,11 @@ chamfer, the box yaw, the peg radius: the tip's centre has hole_width/2 − peg_
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from guapo_robosuite.environments.peg_in_hole import PegInHole
 
@@ -55,13 +58,13 @@ class TipTrace:
         """Start at the env's current tip, relative to its current hole opening (the box does not move mid-trial)."""
         self.env = env
         self.hole = np.array(env.hole_pos_world)  # (3,) world metres
-        self.points: list[list[float]] = []
+        self.points: list[str] = []
         self.rl = ""
         self._add_point()
 
     def _add_point(self) -> None:
         rel_mm = 1000.0 * (self.env.peg_tip_pos_world - self.hole)  # (3,) mm
-        self.points.append([round(float(v), PATH_DECIMALS) for v in rel_mm])
+        self.points.append(",".join(f"{v:.{PATH_DECIMALS}f}" for v in rel_mm))
 
     def add(self, rl_acted: bool) -> None:
         """The tip after a step whose action π_RL chose (``rl_acted``) or not."""
@@ -71,9 +74,15 @@ class TipTrace:
     def record(self) -> dict[str, Any]:
         """The trial record's ``tip_path``."""
         c = self.env.config
-        return {"xyz_mm": self.points, "rl": self.rl, "hole_width_mm": 1000.0 * c.hole_width_m,
+        return {"xyz_mm": " ".join(self.points), "rl": self.rl, "hole_width_mm": 1000.0 * c.hole_width_m,
                 "chamfer_mm": 1000.0 * c.chamfer_m, "peg_radius_mm": 1000.0 * c.peg_radius_m,
                 "box_yaw_rad": float(self.env.box_yaw_rad)}
+
+
+def path_points(tip_path: Mapping[str, Any]) -> NDArray[np.float64]:
+    """The points of a ``tip_path`` (its ``xyz_mm`` string), (steps + 1, 3), mm relative to the hole opening."""
+    text = str(tip_path["xyz_mm"]).split()
+    return np.array([[float(v) for v in point.split(",")] for point in text], dtype=np.float64).reshape(-1, 3)
 
 
 def rl_summary(episodes: Sequence[dict[str, Any]]) -> dict[str, Any]:
@@ -93,4 +102,4 @@ def rl_summary(episodes: Sequence[dict[str, Any]]) -> dict[str, Any]:
     }
 
 
-__all__ = ["FAILURE_ENDS", "PATH_DECIMALS", "TipTrace", "rl_summary", "trial_end"]
+__all__ = ["FAILURE_ENDS", "PATH_DECIMALS", "TipTrace", "path_points", "rl_summary", "trial_end"]
