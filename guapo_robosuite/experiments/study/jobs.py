@@ -165,8 +165,9 @@ def _job_scripted(spec: JobSpec, work: Path) -> tuple[dict[str, Any], Artifacts]
 
     assert spec.method is not None and spec.eval_seed is not None
     p = spec.preset
+    # no tip paths: π_RL never acts here, and a 1000-step path is some 14 kB (the trials still record their end)
     result = evaluate(spec.method, trials=p.eval_trials, seed=spec.eval_seed, env_kwargs=_eval_env_kwargs(spec),
-                      progress=False, detector=spec.detector)
+                      progress=False, detector=spec.detector, trace_trials=0)
     return {"evaluation": result}, {}
 
 
