@@ -436,7 +436,7 @@ def test_a_variant_row_is_added_to_a_finished_study_and_trained_with_its_changes
     assert all(r["paper"] == guapo_row["paper"] and r["n_seeds"] == SEEDS for r in table["rows"][len(ALL_METHODS):])
     assert "GUAPO (paper's SAC noise)" in (out / "table.md").read_text()
     gen = [r["method"] for r in load(out / "generalisation.json")["rows"]]
-    assert gen[-6:] == [VARIANTS[0]] * 3 + [VARIANTS[1]] * 3
+    assert gen[-8:] == [VARIANTS[0]] * 4 + [VARIANTS[1]] * 4  # fixed, perceive, moved, outside
     assert [r["method"] for r in load(out / "diagnostics.json")["rows"]][-2:] == list(VARIANTS)
     manifest = load(out / "manifest.json")
     assert manifest["variants"] == list(VARIANTS)

@@ -5,7 +5,8 @@ last step (``PegInHole.S_u``, ``PegInHole.S_u_hat``, :meth:`BoxRegion.contains`)
 
 * ``None``: a success (p ∈ S_g);
 * ``"wedged"``: p ∈ S_u but p ∉ S_g — at the hole, not inserted (on the rim, in the chamfer, jammed part way);
-* ``"parked"``: p ∈ Ŝ_u, p ∉ S_u — inside π_RL's region but away from the hole (π_RL stopped, or searched in vain);
+* ``"parked"``: p ∈ Ŝ_u, p ∉ S_u — inside π_RL's region but away from the hole (π_RL's search fell short, or a
+  scripted π_MB holds the tip at a wrong estimate);
 * ``"outside"``: p ∉ Ŝ_u and p ∉ S_u — in π_MB's region (π_RL left Ŝ_u, or π_MB never reached it). A method
   without Ŝ_u (perfect state) has no π_RL region: a failure away from the hole is ``"outside"``.
 
