@@ -342,7 +342,7 @@ def _check_study_files(out: Path) -> None:
 KILLED_JOBS = ("guapo-seed0", "generalisation-guapo-seed0", "video-guapo-seed0")
 #: The reports a study writes once all its jobs are done (none exist while it runs).
 REPORT_FILES = ("table.md", "table.csv", "table.json", "curves.png", "generalisation.md", "generalisation.json",
-                "diagnostics.md", "diagnostics.json")
+                "diagnostics.md", "diagnostics.json", "rl_diagnostics.md", "rl_diagnostics.json", "rl_paths.png")
 
 
 def _wait_job_finished(proc: subprocess.Popen[bytes], out: Path, job: str, log: Path, timeout_s: float = 300) -> None:
@@ -399,7 +399,7 @@ def test_sigkilled_study_reruns_only_unfinished_jobs(tiny_study: tuple[Path, dic
         assert entry["status"] == ("resumed" if entry["resumed"] else "ok"), job_id
     table = json.loads((out / "table.json").read_text())
     assert [r["method"] for r in table["rows"]] == list(ALL_METHODS) and len(ALL_METHODS) == 7
-    for name in ("table.json", "generalisation.json"):  # seeded: the killed and rerun jobs give the study's numbers
+    for name in ("table.json", "generalisation.json", "rl_diagnostics.json"):  # seeded: the study's numbers
         assert (out / name).read_bytes() == (tiny_study[0] / name).read_bytes(), name
     assert not (out / "scratch").exists()  # every interrupted job's work folder was resumed and removed
     _check_study_files(out)
