@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from guapo_robosuite.experiments.robust_table import ROBUST_KEY, robust_lines
 from guapo_robosuite.experiments.rows import VARIANTS
 from guapo_robosuite.experiments.statistics import mean_ci
 from guapo_robosuite.io.atomic import atomic_write_bytes, atomic_write_json
@@ -178,6 +179,8 @@ def write_table(out: Any, rows: list[dict[str, Any]], info: Mapping[str, Any]) -
                   f"{', '.join(missing)}."]
     lines += ["", "n/a: no seed had a value (no success for the average steps; no estimate Ŝ_u for the methods "
               "with perfect state)."]
+    if ROBUST_KEY in info:  # pooled success, IQM and P(GUAPO > row): robust_table.py
+        lines += robust_lines(info[ROBUST_KEY], DISPLAY_NAMES.__getitem__)
     atomic_write_bytes(folder / "table.md", ("\n".join(lines) + "\n").encode())
 
 

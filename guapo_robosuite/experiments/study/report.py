@@ -10,6 +10,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from guapo_robosuite.experiments.robust_table import ROBUST_KEY, robust_section
 from guapo_robosuite.experiments.rows import VARIANTS, learned_rows
 from guapo_robosuite.experiments.study.plan import EVAL_SEED_BASE, GENERALISATION_SEED_BASE, learned_job_id
 from guapo_robosuite.experiments.study.preset import TRAIN_BOX_X_RANGE_M, TRAIN_BOX_Y_RANGE_M, StudyPreset
@@ -45,7 +46,7 @@ def build_reports(out: Path, preset: StudyPreset, seeds: int, detector: str,
                                                    "train_changes": dict(VARIANTS[v].train_changes)}
                                                for v in variants}, "eval_trials": preset.eval_trials, "horizon": preset.train.horizon}
     rows = reporting.table_rows(per_method)
-    reporting.write_table(out, rows, info)
+    reporting.write_table(out, rows, {**info, ROBUST_KEY: robust_section(per_method)})
     progress = {m: [r["result"]["progress"] if (r := records.get(learned_job_id(m, k))) and r["status"] == "ok" else None
                     for k in ks] for m in learned_rows(variants)}  # per seed, None: not finished
     reporting.write_diagnostics(out, per_method, progress, info)
