@@ -445,7 +445,7 @@ STUDY_SPEC = Spec(
                         ORDERED_PAIR.map(list), one_bad_element(2, GOOD_ELEMENT, st.booleans() | st.none()
                                                                 | st.text(max_size=2) | st.just(math.nan)),
                         st.floats(), st.none(), st.text(max_size=3))
-           for n in ("generalisation_box_x_range_m", "generalisation_box_y_range_m")},
+           for n in ("generalisation_box_x_range_m", "generalisation_box_y_range_m", "generalisation_box_yaw_range_rad")},
         "net_arch": bad_net_arch(),
     },
     valid={
@@ -453,6 +453,7 @@ STUDY_SPEC = Spec(
         "learning_starts": st.integers(0, 10**4), "vae_max_frames": st.none() | st.integers(2, 10**6),
         "vae_preset": st.sampled_from(["cpu", "paper"]),
         "generalisation_box_x_range_m": ORDERED_PAIR, "generalisation_box_y_range_m": ORDERED_PAIR,
+        "generalisation_box_yaw_range_rad": ORDERED_PAIR,
         "net_arch": st.lists(st.integers(1, 512), min_size=1, max_size=3).map(tuple),
     },
     names=_STUDY_NESTED_NAMES,

@@ -14,7 +14,8 @@ from guapo_robosuite.environments.tasks import DEFAULT_TASK, UNRECORDED_TASK, ta
 from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.experiments.evaluation import evaluate
 from guapo_robosuite.experiments.learned_methods import checkpoint_task
-from guapo_robosuite.experiments.study import PRESETS, StudyPreset, reproduce
+from guapo_robosuite.experiments.study import PRESETS, reproduce
+from guapo_robosuite.experiments.study.preset import recorded_preset
 from guapo_robosuite.experiments.study.records import study_task
 from guapo_robosuite.experiments.study.vae_reuse import choose_shipped, encoder_task
 from guapo_robosuite.experiments.trained_policy import load_policy
@@ -82,7 +83,7 @@ def test_a_committed_study_folder_is_loose_and_reports_as_before(name: str, tmp_
     saved = json.loads((src / "study.json").read_text())
     table = json.loads((src / "table.json").read_text())
     assert "task" not in saved and study_task(out) == "loose"
-    result = reproduce(StudyPreset.from_dict(saved["preset"]), len(table["seeds"]), out, detector=saved["detector"],
+    result = reproduce(recorded_preset(saved["preset"]), len(table["seeds"]), out, detector=saved["detector"],
                        progress=False, report_only=True, variants=tuple(table.get("variants") or ()))
     assert json.loads((out / "table.json").read_text())["task"] == "loose"
     assert "task `loose`" in (out / "table.md").read_text()

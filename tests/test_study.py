@@ -27,6 +27,7 @@ from guapo_robosuite.experiments.evaluation import episode_seed
 from guapo_robosuite.experiments.reporting import table_rows, write_table
 from guapo_robosuite.experiments.statistics import mean_ci
 from guapo_robosuite.experiments.study import PRESETS, StudyPreset, get_preset, plan_jobs, reproduce
+from guapo_robosuite.experiments.study.preset import TRAIN_BOX_YAW_RANGE_RAD, recorded_preset
 from guapo_robosuite.experiments.study.records import UNRECORDED_TASK, finished_records, study_task
 from guapo_robosuite.experiments.videos import PANEL_PX, frame_count
 from guapo_robosuite.methods import ALL_METHODS, LEARNED_METHODS
@@ -69,7 +70,12 @@ def test_end_to_end_every_file_and_seven_rows_with_cis(tiny_study: TinyStudy) ->
     assert [r["method"] for r in rows] == list(ALL_METHODS) and "success_rate_ci95_lo" in rows[0]
     assert float(rows[-1]["success_rate_paper"]) == pytest.approx(0.93)
     md = (out / "table.md").read_text()
-    assert sum(line.startswith("| ") for line in md.splitlines()) == 1 + len(ALL_METHODS) and "469.6" in md
+    table_i, robust = md.split("## Success over all trials, IQM and probability of improvement")
+    assert sum(line.startswith("| ") for line in table_i.splitlines()) == 1 + len(ALL_METHODS) and "469.6" in md
+    assert sum(line.startswith("| ") for line in robust.splitlines()) == 1 + len(ALL_METHODS)
+    trials = PRESETS["tiny"].eval_trials * SEEDS  # pooled over the evaluation episodes (test_robust_statistics.py)
+    assert [(r["method"], r["pooled"]["trials"]) for r in table["robust_statistics"]["rows"]] == [
+        (m, trials) for m in ALL_METHODS]
     gen = load(out / "generalisation.json")
     assert [(r["method"], r["setting"]) for r in gen["rows"]] == [
         (m, s) for m in LEARNED_METHODS for s in ("fixed", "moved", "outside")]
@@ -206,8 +212,11 @@ def test_a_preset_holds_the_configs_of_its_parts_and_reads_the_flat_layout() -> 
 
     committed = json.loads((Path(__file__).parents[1] / "docs/results/reproduce_quick/study.json").read_text())
     assert "iterations" in committed["preset"] and "train" not in committed["preset"]  # the flat layout
-    # the same preset as a study folder compares it (train.task, the task of a new folder, is recorded on its own)
+    # the same preset as a study folder compares it (train.task, the task of a new folder, is recorded on its own;
+    # the out-of-range yaw, which it predates, is the training one's: test_generalisation_yaw.py)
     assert StudyPreset.from_dict(committed["preset"]).identity() == PRESETS["quick"].identity()
+    assert recorded_preset(committed["preset"]).identity() == PRESETS["quick"].replace(
+        generalisation_box_yaw_range_rad=TRAIN_BOX_YAW_RANGE_RAD).identity()
     tiny = PRESETS["tiny"]
     assert tiny.replace(iterations=3, vae_epochs=2).train.iterations == 3 and tiny.replace(vae_epochs=2).vae.epochs == 2
     changed = tiny.replace(train={"sac": {"gamma": 0.9}})

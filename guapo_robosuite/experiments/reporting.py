@@ -192,6 +192,11 @@ GENERALISATION_SETTINGS: tuple[tuple[str, str], ...] = (
 )
 
 
+def _radians(value: Sequence[float] | None) -> str:
+    """A yaw range as ``[lo, hi]`` to 2 decimals (``n/a`` where the report's info has none)."""
+    return "n/a" if value is None else "[" + ", ".join(f"{v:.2f}" for v in value) + "]"
+
+
 def write_generalisation(
     out: Any, data: Mapping[str, Mapping[str, Sequence[Mapping[str, Any] | None]]], info: Mapping[str, Any]
 ) -> dict[str, Any]:
@@ -218,9 +223,10 @@ def write_generalisation(
         "# Generalisation: learned methods on new box positions, no retraining",
         "",
         f"Trained with the box at one pose (drawn from x ∈ {info.get('train_box_x_range_m')} m, "
-        f"y ∈ {info.get('train_box_y_range_m')} m); evaluated at that pose ({info.get('eval_trials')} trials), at "
-        f"new poses in the training range and at poses outside it (x ∈ {info.get('outside_box_x_range_m')} m, "
-        f"y ∈ {info.get('outside_box_y_range_m')} m), {info.get('generalisation_trials')} trials each, "
+        f"y ∈ {info.get('train_box_y_range_m')} m, yaw ∈ {_radians(info.get('train_box_yaw_range_rad'))} rad); "
+        f"evaluated at that pose ({info.get('eval_trials')} trials), at new poses in the training range and at poses "
+        f"outside it (x ∈ {info.get('outside_box_x_range_m')} m, y ∈ {info.get('outside_box_y_range_m')} m, "
+        f"yaw ∈ {_radians(info.get('outside_box_yaw_range_rad'))} rad), {info.get('generalisation_trials')} trials each, "
         "perception run every trial. Mean over seeds [Student-t 95% CI, clipped to the metric's range; the JSON "
         "holds the raw bounds].",
         "",

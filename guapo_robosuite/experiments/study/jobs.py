@@ -161,7 +161,8 @@ def _job_generalisation(spec: JobSpec, work: Path) -> tuple[dict[str, Any], Arti
     p = spec.preset
     rel = run_dir(spec.method, spec.seed_index)
     env_kwargs = _eval_env_kwargs(spec, box_x_range_m=p.generalisation_box_x_range_m,
-                                  box_y_range_m=p.generalisation_box_y_range_m)
+                                  box_y_range_m=p.generalisation_box_y_range_m,
+                                  box_yaw_range_rad=p.generalisation_box_yaw_range_rad)
     result = evaluate(base_method(spec.method), trials=p.generalisation_trials, seed=spec.eval_seed,
                       env_kwargs=env_kwargs, progress=False, detector=spec.detector, checkpoint=str(work / rel), setting="moved")
     return {"evaluation": _sanitize_eval(result, rel), "env_kwargs": {k: list(v) if isinstance(v, tuple) else v

@@ -23,6 +23,8 @@ from guapo_robosuite.vae.config import VAETrainingConfig
 #: The PegInHole box placement ranges used for training (the workspace's, which the env reads), metres.
 TRAIN_BOX_X_RANGE_M = WORKSPACE.box_x_range_m
 TRAIN_BOX_Y_RANGE_M = WORKSPACE.box_y_range_m
+#: The PegInHole box yaw range used for training (±π/8), radians.
+TRAIN_BOX_YAW_RANGE_RAD = WORKSPACE.box_yaw_range_rad
 
 
 #: Where the keys of the flat StudyPreset layout (study.json and job records written before the preset held the
@@ -64,6 +66,13 @@ class StudyPreset(Config):
     generalisation_box_y_range_m: tuple[float, float] = setting((-0.26, -0.20))
     """Box centre y range of the out-of-range evaluation, metres, (low, high) with low <= high (training:
     −0.20..−0.10; this is 6 cm beyond)."""
+    generalisation_box_yaw_range_rad: tuple[float, float] = setting((0.45, 0.75))
+    """Box yaw range of the out-of-range evaluation, radians, (low, high) with low <= high. Training draws the yaw
+    from ±π/8 (``WORKSPACE.box_yaw_range_rad``); the box and its hole are square, so yaw θ looks like θ ± π/2 and
+    the yaws furthest from every training one lie in (π/8, π/4] (π/4 is π/8 from π/8 and from the repeat
+    −π/8 + π/2). This range is 0.06–0.36 rad beyond the training edge and 0.43–0.73 rad below its repeat. The peg
+    is round: yaw changes what the cameras see, which is what breaks a policy trained at one pose. A record
+    written before this field ran the group at the training yaw (:func:`recorded_preset`)."""
     vae_demo_episodes: int = setting(800, low=1, high=1_000_000)
     """Scripted demos collected for the β-VAE."""
     collection: CollectionConfig = CollectionConfig()
@@ -89,7 +98,7 @@ class StudyPreset(Config):
         """A non-empty name, each generalisation range ordered (low <= high), and a known β-VAE preset name."""
         if not self.name:
             raise ConfigError(f"StudyPreset.name must be a non-empty string, got {self.name!r}")
-        for name in ("generalisation_box_x_range_m", "generalisation_box_y_range_m"):
+        for name in ("generalisation_box_x_range_m", "generalisation_box_y_range_m", "generalisation_box_yaw_range_rad"):
             low, high = getattr(self, name)
             if not low <= high:
                 raise ConfigError(f"StudyPreset.{name} must be a (low, high) tuple of numbers with low <= high, "
@@ -139,6 +148,15 @@ PRESETS: dict[str, StudyPreset] = {
 }
 
 
+def recorded_preset(saved: Mapping[str, Any]) -> StudyPreset:
+    """The preset a study.json or job record holds (:meth:`StudyPreset.from_dict`, the flat layout included); one
+    written before ``generalisation_box_yaw_range_rad`` existed ran the out-of-range group at the training yaw
+    (:data:`TRAIN_BOX_YAW_RANGE_RAD`), and loads with it."""
+    if not isinstance(saved, Mapping):
+        return StudyPreset.from_dict(saved)  # the ConfigError naming what it got
+    return StudyPreset.from_dict({"generalisation_box_yaw_range_rad": TRAIN_BOX_YAW_RANGE_RAD, **saved})
+
+
 def get_preset(preset: str | StudyPreset) -> StudyPreset:
     """The preset called ``preset`` (or ``preset`` itself); :class:`ConfigError` lists the names otherwise."""
     if isinstance(preset, StudyPreset):
@@ -148,4 +166,5 @@ def get_preset(preset: str | StudyPreset) -> StudyPreset:
     return PRESETS[preset]
 
 
-__all__ = ["PRESETS", "TRAIN_BOX_X_RANGE_M", "TRAIN_BOX_Y_RANGE_M", "StudyPreset", "get_preset"]
+__all__ = ["PRESETS", "TRAIN_BOX_X_RANGE_M", "TRAIN_BOX_YAW_RANGE_RAD", "TRAIN_BOX_Y_RANGE_M", "StudyPreset", "get_preset",
+           "recorded_preset"]

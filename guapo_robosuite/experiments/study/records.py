@@ -20,7 +20,7 @@ from guapo_robosuite.environments.tasks import DEFAULT_TASK, UNRECORDED_TASK
 from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.experiments.study.jobs import RECORDED_VAE_PATH, learned_train_config
 from guapo_robosuite.experiments.study.plan import JOBS_DIR, RUNS_DIR, SCRATCH_DIR, STUDY_FILE, JobSpec, run_dir
-from guapo_robosuite.experiments.study.preset import StudyPreset
+from guapo_robosuite.experiments.study.preset import StudyPreset, recorded_preset
 from guapo_robosuite.io.atomic import atomic_write_bytes, atomic_write_json, remove_stale_temp_files
 from guapo_robosuite.io.content_hash import HASH_KEY, check_hash, json_with_hash, warn_missing_hash
 from guapo_robosuite.io.resume import check_identity
@@ -50,11 +50,12 @@ def load_record(out: Path, spec: JobSpec, need_artifacts: bool = True) -> dict[s
 
 def normalised_preset(preset: Any) -> Any:
     """A recorded preset dict as today's :meth:`StudyPreset.identity` writes it (a record in the flat layout of older
-    versions loads through ``StudyPreset.LEGACY_KEYS``); a dict that does not load is returned as it is."""
+    versions loads through ``StudyPreset.LEGACY_KEYS``, one without a yaw range for the out-of-range group with the
+    training yaw: :func:`~.preset.recorded_preset`); a dict that does not load is returned as it is."""
     if not isinstance(preset, Mapping):
         return preset
     try:
-        return StudyPreset.from_dict(preset).identity()
+        return recorded_preset(preset).identity()
     except ConfigError:
         return preset
 

@@ -13,7 +13,12 @@ from typing import Any
 from guapo_robosuite.experiments.robust_table import ROBUST_KEY, robust_section
 from guapo_robosuite.experiments.rows import VARIANTS, learned_rows
 from guapo_robosuite.experiments.study.plan import EVAL_SEED_BASE, GENERALISATION_SEED_BASE, learned_job_id
-from guapo_robosuite.experiments.study.preset import TRAIN_BOX_X_RANGE_M, TRAIN_BOX_Y_RANGE_M, StudyPreset
+from guapo_robosuite.experiments.study.preset import (
+    TRAIN_BOX_X_RANGE_M,
+    TRAIN_BOX_Y_RANGE_M,
+    TRAIN_BOX_YAW_RANGE_RAD,
+    StudyPreset,
+)
 from guapo_robosuite.methods import ALL_METHODS
 
 
@@ -62,6 +67,8 @@ def build_reports(out: Path, preset: StudyPreset, seeds: int, detector: str,
         "train_box_x_range_m": list(TRAIN_BOX_X_RANGE_M), "train_box_y_range_m": list(TRAIN_BOX_Y_RANGE_M),
         "outside_box_x_range_m": list(preset.generalisation_box_x_range_m),
         "outside_box_y_range_m": list(preset.generalisation_box_y_range_m),
+        "train_box_yaw_range_rad": list(TRAIN_BOX_YAW_RANGE_RAD),
+        "outside_box_yaw_range_rad": list(preset.generalisation_box_yaw_range_rad),
     })
     return {"rows": rows}
 
