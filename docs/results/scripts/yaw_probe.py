@@ -1,3 +1,6 @@
+# Frozen at commit 86f72bc716a594201ba4d863fe7835cbb19b8557 (2026-12-24): it ran against the package as it was then, and may not run on a later one
+# (rerun it from `git worktree add /tmp/frozen 86f72bc716a5`). Not linted or typed with the package:
+# pyproject.toml excludes docs/results/scripts/ from ruff and mypy.
 """The out-of-range yaw of the study's generalisation group (``StudyPreset.generalisation_box_yaw_range_rad``, 0.45–0.75
 rad) against the training yaw (±π/8), on the ``loose`` and ``paper`` tiers: does the env place the box there, does
 perception still work, and does a scripted method still insert there?
