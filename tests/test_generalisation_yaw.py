@@ -17,6 +17,7 @@ from guapo_robosuite.experiments.study import PRESETS, reproduce
 from guapo_robosuite.experiments.study.preset import TRAIN_BOX_YAW_RANGE_RAD, recorded_preset
 from guapo_robosuite.experiments.study.records import normalised_preset
 from guapo_robosuite.geometry.workspace import WORKSPACE
+from guapo_robosuite_cli import main
 
 REPO = Path(__file__).resolve().parents[1]
 FIELD = "generalisation_box_yaw_range_rad"
@@ -45,12 +46,18 @@ def test_a_record_without_the_yaw_range_loads_with_the_training_yaw() -> None:
 
 def test_a_committed_study_is_refused_under_todays_preset_naming_the_yaw(tmp_path: Path) -> None:
     """docs/results/reproduce_quick predates the field: its own recorded preset still reports it (test_records_without
-    _a_task.py), while today's ``quick`` preset, whose out-of-range group turns the box, is refused naming the field."""
+    _a_task.py), today's ``quick`` preset, whose out-of-range group turns the box, is refused naming the field, and
+    ``--set`` with the training yaw re-reports it from the command line."""
     out = tmp_path / "reproduce_quick"
     shutil.copytree(REPO / "docs/results/reproduce_quick", out, ignore=shutil.ignore_patterns("videos", "*.png"))
     assert FIELD not in json.loads((out / "study.json").read_text())["preset"]
-    with pytest.raises(ConfigError, match=FIELD):
+    with pytest.raises(ConfigError, match=f"{FIELD}: saved .* vs now \\[0.45, 0.75\\]"):
         reproduce("quick", 1, out, progress=False, report_only=True)
+    low, high = TRAIN_BOX_YAW_RANGE_RAD
+    args = ["reproduce", "--preset", "quick", "--seeds", "1", "--report-only", "--no-progress", "--out", str(out)]
+    assert main([*args, "--set", f"{FIELD}={low!r},{high!r}"]) == 0
+    table = json.loads((out / "table.json").read_text())["rows"]
+    assert table == json.loads((REPO / "docs/results/reproduce_quick/table.json").read_text())["rows"]
 
 
 def test_the_generalisation_job_places_the_box_at_the_out_of_range_yaw(tiny_study: tuple[Path, dict[str, Any]]) -> None:
