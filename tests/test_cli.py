@@ -265,6 +265,7 @@ NOT_CONFIG_FLAGS: dict[str, dict[str, str]] = {
         "--out": "the run folder (required)",
         "--resume": "train()'s resume argument, off unless given",
         "--no-progress": "hides the progress bar, off unless given",
+        "--env": "sets TrainConfig.env_changes (a mapping: FIELD=VALUE items); None stands for its {} (the tier as it is)",
     },
     "train-perception": {
         "--out": "the weights file (required)",

@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from guapo_robosuite.experiments.robust_table import ROBUST_KEY, robust_lines
 from guapo_robosuite.experiments.rows import VARIANTS
 from guapo_robosuite.experiments.statistics import mean_ci
 from guapo_robosuite.io.atomic import atomic_write_bytes, atomic_write_json
@@ -179,6 +180,8 @@ def write_table(out: Any, rows: list[dict[str, Any]], info: Mapping[str, Any]) -
                   f"{', '.join(missing)}."]
     lines += ["", "n/a: no seed had a value (no success for the average steps; no estimate Ŝ_u for the methods "
               "with perfect state)."]
+    if ROBUST_KEY in info:  # pooled success, IQM and P(GUAPO > row): robust_table.py
+        lines += robust_lines(info[ROBUST_KEY], DISPLAY_NAMES.__getitem__)
     atomic_write_bytes(folder / "table.md", ("\n".join(lines) + "\n").encode())
 
 
@@ -189,6 +192,11 @@ GENERALISATION_SETTINGS: tuple[tuple[str, str], ...] = (
     ("moved", "new poses, training range"),
     ("outside", "new poses, outside the training range"),
 )
+
+
+def _radians(value: Sequence[float] | None) -> str:
+    """A yaw range as ``[lo, hi]`` to 2 decimals (``n/a`` where the report's info has none)."""
+    return "n/a" if value is None else "[" + ", ".join(f"{v:.2f}" for v in value) + "]"
 
 
 def write_generalisation(
@@ -217,9 +225,10 @@ def write_generalisation(
         "# Generalisation: learned methods on new box positions, no retraining",
         "",
         f"Trained with the box at one pose (drawn from x ∈ {info.get('train_box_x_range_m')} m, "
-        f"y ∈ {info.get('train_box_y_range_m')} m); evaluated at that pose ({info.get('eval_trials')} trials), at "
-        f"new poses in the training range and at poses outside it (x ∈ {info.get('outside_box_x_range_m')} m, "
-        f"y ∈ {info.get('outside_box_y_range_m')} m), {info.get('generalisation_trials')} trials each, "
+        f"y ∈ {info.get('train_box_y_range_m')} m, yaw ∈ {_radians(info.get('train_box_yaw_range_rad'))} rad); "
+        f"evaluated at that pose ({info.get('eval_trials')} trials), at new poses in the training range and at poses "
+        f"outside it (x ∈ {info.get('outside_box_x_range_m')} m, y ∈ {info.get('outside_box_y_range_m')} m, "
+        f"yaw ∈ {_radians(info.get('outside_box_yaw_range_rad'))} rad), {info.get('generalisation_trials')} trials each, "
         "perception run every trial. Mean over seeds [Student-t 95% CI, clipped to the metric's range; the JSON "
         "holds the raw bounds].",
         "",

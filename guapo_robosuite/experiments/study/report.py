@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from guapo_robosuite.experiments.rl_report import write_rl_report
+from guapo_robosuite.experiments.robust_table import ROBUST_KEY, robust_section
 from guapo_robosuite.experiments.rows import VARIANTS, learned_rows
 from guapo_robosuite.experiments.study.jobs import PERCEIVE_KEY
 from guapo_robosuite.experiments.study.plan import (
@@ -19,7 +20,12 @@ from guapo_robosuite.experiments.study.plan import (
     check_methods,
     learned_job_id,
 )
-from guapo_robosuite.experiments.study.preset import TRAIN_BOX_X_RANGE_M, TRAIN_BOX_Y_RANGE_M, StudyPreset
+from guapo_robosuite.experiments.study.preset import (
+    TRAIN_BOX_X_RANGE_M,
+    TRAIN_BOX_Y_RANGE_M,
+    TRAIN_BOX_YAW_RANGE_RAD,
+    StudyPreset,
+)
 
 
 def curves_title(preset_name: str, seeds: int) -> str:
@@ -54,7 +60,7 @@ def build_reports(out: Path, preset: StudyPreset, seeds: int, detector: str,
                                                    "train_changes": dict(VARIANTS[v].train_changes)}
                                                for v in variants}, "eval_trials": preset.eval_trials, "horizon": preset.train.horizon}
     rows = reporting.table_rows(per_method)
-    reporting.write_table(out, rows, info)
+    reporting.write_table(out, rows, {**info, ROBUST_KEY: robust_section(per_method)})
     progress = {m: [r["result"]["progress"] if (r := records.get(learned_job_id(m, k))) and r["status"] == "ok" else None
                     for k in ks] for m in learned}  # per seed, None: not finished
     reporting.write_diagnostics(out, per_method, progress, info)
@@ -71,6 +77,8 @@ def build_reports(out: Path, preset: StudyPreset, seeds: int, detector: str,
         "train_box_x_range_m": list(TRAIN_BOX_X_RANGE_M), "train_box_y_range_m": list(TRAIN_BOX_Y_RANGE_M),
         "outside_box_x_range_m": list(preset.generalisation_box_x_range_m),
         "outside_box_y_range_m": list(preset.generalisation_box_y_range_m),
+        "train_box_yaw_range_rad": list(TRAIN_BOX_YAW_RANGE_RAD),
+        "outside_box_yaw_range_rad": list(preset.generalisation_box_yaw_range_rad),
     })
     write_rl_report(out, gen, info)  # rl_diagnostics.* and rl_paths.png: what π_RL does in each setting
     return {"rows": rows}
