@@ -78,6 +78,10 @@ def bad_real(lo: float | None = None, hi: float | None = None, *, lo_open: bool 
     return st.one_of(*parts)
 
 
+#: π_RL's action range: a number in (0, 1], or None (the task's).
+SCALE_OR_TASKS = bad_real(0.0, 1.0, lo_open=True).filter(lambda v: v is not None)
+
+
 def bad_int(low: int, high: int | None = None) -> st.SearchStrategy[Any]:
     """Values an integer field in [low, high] must refuse (floats, integral ones included, are refused)."""
     parts = [st.integers(max_value=low - 1), st.floats(), st.booleans(), st.none(), st.text(max_size=3),
@@ -262,7 +266,7 @@ TRAIN_SPEC = Spec(  # TrainConfig's fields by their flat names (TrainConfig.LEGA
         "target_entropy": bad_real(),
         "perception_covariance_scale": bad_real(0.0, lo_open=True),
         "attractor_funnel_slope": bad_real(0.0, lo_open=True),
-        "rl_action_scale": bad_real(0.0, 1.0, lo_open=True),
+        "rl_action_scale": SCALE_OR_TASKS,
         "net_arch": bad_net_arch(),
         "loop_closure": bad_bool(), "residual_zero_init": bad_bool(), "fast_update": bad_bool(),
         "ent_coef_hold_until_success": bad_bool(), "exploration_noise": bad_choice(("white", "pink")),
@@ -361,7 +365,7 @@ ATTRACTOR_SPEC = Spec(
 HYBRID_SPEC = Spec(
     HybridEnvConfig,
     bad={"mode": bad_choice(tuple(MODES)), "loop_closure": bad_bool(), "expose_estimate_obs": bad_bool(),
-         "residual_insertion_depth_m": NONNEG, "rl_action_scale": bad_real(0.0, 1.0, lo_open=True),
+         "residual_insertion_depth_m": NONNEG, "rl_action_scale": SCALE_OR_TASKS,
          "observe_mb_steps": bad_bool()},
     valid={"mode": st.sampled_from(list(MODES)), "loop_closure": st.booleans(), "expose_estimate_obs": st.booleans(),
            "residual_insertion_depth_m": _floats(0.0, 1.0), "rl_action_scale": _floats(0.0, 1.0, lo_open=True),
@@ -371,7 +375,7 @@ HYBRID_SPEC = Spec(
 CONTROLLER_SPEC = Spec(
     lambda attractor=None, **kw: HybridController(HybridEnvConfig().replace(**{
         "residual_insertion_depth_m" if k == "insertion_depth_m" else k: v for k, v in kw.items()}), attractor),
-    bad={"mode": bad_choice(tuple(MODES)), "rl_action_scale": bad_real(0.0, 1.0, lo_open=True),
+    bad={"mode": bad_choice(tuple(MODES)), "rl_action_scale": SCALE_OR_TASKS,
          "insertion_depth_m": NONNEG,
          "attractor": st.one_of(st.text(max_size=3), st.integers(), st.builds(AttractorConfig), st.builds(object))},
     valid={"mode": st.sampled_from(list(MODES)), "rl_action_scale": _floats(0.0, 1.0, lo_open=True),

@@ -20,7 +20,8 @@ FLAT = json.loads((Path(__file__).parent / "data" / "train_config_flat_v1.json")
 
 
 def test_the_flat_layout_of_older_files_loads_as_the_nested_config() -> None:
-    assert TrainConfig.from_dict(FLAT["default"]) == TrainConfig(detector="learned")  # the default then; simulated now
+    # the defaults then: detector learned (simulated now), and π_RL's whole range (now: the task's, None)
+    assert TrainConfig.from_dict(FLAT["default"]) == TrainConfig(detector="learned").replace(rl_action_scale=1.0)
     changed = TrainConfig.from_dict(FLAT["changed"])
     assert changed == TrainConfig(
         method="residual", vae_path="vae.pt", detector="simulated", iterations=3, seed=7,

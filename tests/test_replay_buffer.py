@@ -61,7 +61,8 @@ def test_state_arrays_round_trip() -> None:
 def test_mb_and_rl_steps_through_the_wrapper() -> None:
     torch.manual_seed(0)
     env = make_peg_in_hole(seed=0, box_placement="fixed", horizon=100)
-    genv = GuapoEnv(env, FrozenEncoder(BetaVAE()), EnvPerception(env, "simulated", seed=0), HybridEnvConfig())
+    genv = GuapoEnv(env, FrozenEncoder(BetaVAE()), EnvPerception(env, "simulated", seed=0),
+                    HybridEnvConfig(rl_action_scale=1.0))  # executed == proposal on RL steps
     try:
         obs, _ = genv.reset(seed=0)
         tip0 = env.peg_tip_pos_world

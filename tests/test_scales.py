@@ -76,3 +76,28 @@ def test_guapo_pi_mb_uses_the_configured_funnel_slope_and_the_baselines_keep_mb_
     assert residual.config == task_attractor_config(paper) != AttractorConfig()
     with pytest.raises(ConfigError, match="funnel_slope"):
         TrainConfig(vae_path="x").replace(attractor_funnel_slope=0.0)
+
+
+def test_the_task_decides_pi_rls_range_where_the_run_names_none(vae_file: str, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """``rl_action_scale`` None is the task's (loose's OSC: the whole range; the impedance tiers: 0.3), written into
+    the run's record; a number the run names is kept on every task."""
+    import json
+
+    from guapo_robosuite.environments.tasks import task_config
+    from guapo_robosuite.training import train
+
+    def scale(task: str, **changes: object) -> float | None:
+        return TrainConfig(vae_path="x", task=task).replace(**changes).with_task_defaults().switch.rl_action_scale
+
+    assert TrainConfig().switch.rl_action_scale is None
+    assert scale(task="loose") == 1.0 and scale(task="paper") == 0.3 and scale(task="tight") == 0.3
+    assert scale("loose", rl_action_scale=0.5) == 0.5 == scale("paper", rl_action_scale=0.5)
+    assert HybridEnvConfig().for_env(task_config("paper")).rl_action_scale == 0.3
+    assert HybridController(HybridEnvConfig()).rl_action_scale == 1.0  # no task known: the whole range
+    out = tmp_path / "run"
+    train(TrainConfig(method="sac", vae_path=vae_file, iterations=1, episodes_per_iteration=1, horizon=4), out,
+          progress=False)
+    meta = json.loads(next((out / "checkpoints").iterdir()).joinpath("meta.json").read_text())
+    assert meta["config"]["switch"]["rl_action_scale"] == 0.3 and meta["config"]["task"] == "paper"
+    train(TrainConfig(method="sac", vae_path=vae_file, iterations=2, episodes_per_iteration=1, horizon=4), out,
+          resume=True, progress=False)  # a resume with the same (unresolved) settings is the same run

@@ -29,7 +29,8 @@ def make_genv(mode: str, **env_kw: object) -> GuapoEnv:
     encoder = FrozenEncoder(BetaVAE())  # random weights: the switch does not depend on what the latent means
     reward_mode = method_spec(mode).reward_mode
     env = make_peg_in_hole(seed=0, box_placement="fixed", reward_mode=reward_mode, **env_kw)
-    return GuapoEnv(env, encoder, EnvPerception(env, "simulated", seed=0), HybridEnvConfig(mode=mode))
+    # π_RL's whole range (not the task's): an RL step executes the proposal itself
+    return GuapoEnv(env, encoder, EnvPerception(env, "simulated", seed=0), HybridEnvConfig(mode=mode, rl_action_scale=1.0))
 
 
 def hand_set(genv: GuapoEnv, region: BoxRegion) -> None:

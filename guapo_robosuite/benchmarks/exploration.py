@@ -38,10 +38,13 @@ from guapo_robosuite.guapo.switch import HybridEnvConfig
 OVER_OPENING_HEIGHT_M = 0.005
 
 
-def _defaults() -> tuple[float, float]:
+def _defaults(task: str) -> tuple[float, float]:
+    """GUAPO's training defaults on ``task``: π_RL's action range (the task's where ``TrainConfig`` names none) and
+    π_MB's cone slope."""
     from guapo_robosuite.training import TrainConfig
 
-    train = TrainConfig(vae_path="")
+    train = TrainConfig(vae_path="", task=task).with_task_defaults()
+    assert train.switch.rl_action_scale is not None
     return train.switch.rl_action_scale, train.attractor.funnel_slope
 
 
@@ -58,7 +61,7 @@ class ExplorationConfig(Config):
     task: str = setting(DEFAULT_TASK, choices=TASK_NAMES)
     """The task tier the episodes run on (:mod:`guapo_robosuite.environments.tasks`)."""
     rl_action_scale: float | None = setting_like(None, HybridEnvConfig, "rl_action_scale")
-    """π_RL's action range (``TrainConfig.switch.rl_action_scale``), dimensionless, in (0, 1]."""
+    """π_RL's action range (``TrainConfig.switch.rl_action_scale``; None: the task's), dimensionless, in (0, 1]."""
     funnel_slope: float | None = setting_like(None, AttractorConfig, "funnel_slope")
     """Slope of π_MB's approach cone (``TrainConfig.attractor.funnel_slope``), dimensionless, > 0."""
     S_u_half_extents_m: tuple[float, float, float] | None = setting_like(None, PegInHoleConfig, "S_u_half_extents_m")
@@ -67,7 +70,7 @@ class ExplorationConfig(Config):
     """The settings with GUAPO's training defaults in place of the ``None`` fields (JSON-ready)."""
 
     def check(self) -> None:
-        scale, slope = _defaults()
+        scale, slope = _defaults(self.task)
         scale = scale if self.rl_action_scale is None else self.rl_action_scale
         slope = slope if self.funnel_slope is None else self.funnel_slope
         half = PegInHoleConfig().S_u_half_extents_m if self.S_u_half_extents_m is None else self.S_u_half_extents_m

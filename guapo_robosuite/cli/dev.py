@@ -113,7 +113,8 @@ def add_dev(sub: Any) -> None:
     # --episodes, --horizon, --seed: from ExplorationConfig's declarations (guapo_robosuite.config.add_arguments)
     ex = add_config_parser(dev_sub, "explore", _add_exploration_config_flags,
                            help="how often pi_RL's random exploration inside S_u inserts (no learning)")
-    default_from(ex.add_argument("--rl-action-scale", type=float, default=None, help="pi_RL's action range (TrainConfig's)"),
+    default_from(ex.add_argument("--rl-action-scale", type=float, default=None, help="pi_RL's action range (TrainConfig's; "
+                                 "default: the task's, loose 1.0, the other tiers 0.3)"),
                   *TRAIN_CONFIG, "switch.rl_action_scale")
     default_from(ex.add_argument("--funnel-slope", type=float, default=None, help="pi_MB's cone slope (TrainConfig's)"),
                   *TRAIN_CONFIG, "attractor.funnel_slope")

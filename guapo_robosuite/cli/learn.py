@@ -47,7 +47,9 @@ def _add_train_config_flags(parser: argparse.ArgumentParser) -> dict[str, str]:
     from guapo_robosuite.training import TrainConfig
 
     # --attractor-funnel-slope: the flag's name before the flags came from the declarations (docs, old scripts)
-    return add_arguments(parser, TrainConfig, TRAIN_FLAGS, aliases={"attractor.funnel_slope": ("--attractor-funnel-slope",)})
+    return add_arguments(parser, TrainConfig, TRAIN_FLAGS, aliases={"attractor.funnel_slope": ("--attractor-funnel-slope",)},
+                         help={"switch.rl_action_scale": "π_RL's action a ∈ [-1, 1]³ is executed as K · a (1.0 = 5 cm per "
+                                                         "step); default: the task's (loose 1.0, the other tiers 0.3)"})
 
 
 #: The flags of `guapo train-vae` that override a field of its --preset's VAETrainingConfig: (flag, field, type,

@@ -166,6 +166,12 @@ class PegInHoleConfig(Config):
     """σ of the random actions that MB-Rand-Perfect and MB-Rand-DOPE inject on this task, metres of displacement per
     axis and step: "a standard deviation defined by the perception uncertainty from DOPE (which is around 2.5cm to
     3 cm)" (§V-A): 3 cm by default, 2.5 cm (``DOPE_NOISE_STD_M``) on the ``loose`` tier."""
+    rl_action_scale: float = setting(0.3, low=0.0, low_open=True, high=1.0)
+    """π_RL's action range on this task, where a run names none (``HybridEnvConfig.rl_action_scale`` None): its action
+    a ∈ [-1, 1]³ is executed as rl_action_scale · a, as a fraction of the 5 cm displacement per step. The controller
+    sets it: the impedance law of the tighter tiers saturates at a few millimetres of error, so that 0.3 (1.5 cm)
+    already pushes with most of its force and finer steps find the opening, while the stiffer OSC of ``loose`` searches
+    better with the whole range, 1.0 (both chosen on training seeds: docs/tasks.md). Dimensionless, in (0, 1]."""
     start_hand_pos_world: tuple[float, float, float] | None = FAR_START_HAND_POS_WORLD
     """Where the hand (flange) starts, world frame, metres, hand vertical; the start joints are solved by inverse
     kinematics on the arm's model. None: the arm's own start (``init_qpos``). The peg tip starts ``peg_length_m``

@@ -57,7 +57,7 @@ TASKS: Mapping[str, TaskTier] = MappingProxyType({t.name: t for t in (
     _tier("loose", "3 mm of play per side, a 2.5 mm chamfer, mu = 0.3, OSC; the committed studies' task",
           hole_width_m=0.030, chamfer_m=0.0025, peg_contact_margin_m=0.001, controller="osc",
           attractor_xy_align_tol_m=0.004, attractor_xy_release_tol_m=None, start_hand_pos_world=None,
-          impedance=ImpedanceConfig(), **_LOOSE_CONTACT),
+          impedance=ImpedanceConfig(), rl_action_scale=1.0, **_LOOSE_CONTACT),
     _tier("paper", "2 mm of play per side, a 1 mm chamfer, mu = 0.5, impedance control (15 N sideways, 24 N down "
                    "at most), a far start, pi_MB pressing towards its target from 2 cm, 3 cm random actions: "
                    "calibrated against the paper's scripted rows of Table I (docs/results/calibration.md); the "

@@ -75,7 +75,7 @@ class HybridPolicy:
         attractor: Attractor | None = None,
     ) -> None:
         """``switch``: the trained run's switch settings (its mode, π_RL's action range, ``TrainConfig.switch``)."""
-        self.controller = HybridController(switch, attractor)
+        self.controller = HybridController(switch.for_env(env.config), attractor)  # the task's π_RL range if None
         self.actor = actor
         self.encoder = encoder
         self.env = env

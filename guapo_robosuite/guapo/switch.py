@@ -196,16 +196,25 @@ class HybridEnvConfig(Config):
     half-extents] (metres); for inspection, not for training π_RL (§III-C)."""
     residual_insertion_depth_m: float = setting(0.04, low=0.0)
     """How far below μ̂_hole the Residual baseline's π_MB drives the tip, metres."""
-    rl_action_scale: float = setting(1.0, low=0.0, low_open=True, high=1.0)
+    rl_action_scale: float | None = setting(None, low=0.0, low_open=True, high=1.0)
     """π_RL's action a ∈ [-1, 1]³ is executed as rl_action_scale · a (1.0 = 5 cm per step, the controller's whole
-    range), dimensionless. The replay action is executed / rl_action_scale, exactly: a π_MB step larger than π_RL's
-    range is stored with its true length and direction, outside [-1, 1]. The paper gives no range for π_RL's Δx; a
-    smaller range makes π_RL's steps finer but its search of Ŝ_u slower (docs/results/learning_fixes.md)."""
+    range), dimensionless. None: the task's (``PegInHoleConfig.rl_action_scale``: 1.0 on ``loose``, 0.3 on the
+    impedance-controlled tiers), wherever the env is known (:meth:`for_env`; a bare :class:`HybridController` takes
+    1.0). The replay action is executed / rl_action_scale, exactly: a π_MB step larger than π_RL's range is stored
+    with its true length and direction, outside [-1, 1]. The paper gives no range for π_RL's Δx; a smaller range
+    makes π_RL's steps finer but its search of Ŝ_u slower (docs/results/learning_fixes.md, docs/tasks.md)."""
     observe_mb_steps: bool = True
     """If False, a step after which π_MB acts (α(s_{t+1}) = 0, episode not over) returns a zero observation and
     neither renders nor encodes the wrist camera: nothing observes it, since π_MB acts on the tip position and the
     trainer stores no transition from it (its decision transitions start and end where π_RL acts). True observes
     every step, as a gymnasium env is expected to."""
+
+    def for_env(self, env_config: Any) -> HybridEnvConfig:
+        """This config with π_RL's action range of the task ``env_config`` (a :class:`PegInHoleConfig`) where
+        ``rl_action_scale`` is None; else unchanged."""
+        if self.rl_action_scale is not None:
+            return self
+        return self.replace(rl_action_scale=float(env_config.rl_action_scale))
 
 
 # ------------------------------------------------------------------------------------------------
@@ -228,7 +237,7 @@ class HybridController:
             raise ConfigError(f"config must be a HybridEnvConfig, got {type(config).__name__}")
         self.mode = config.mode
         self.spec = mode_spec(config.mode)
-        self.rl_action_scale = config.rl_action_scale
+        self.rl_action_scale = 1.0 if config.rl_action_scale is None else config.rl_action_scale  # no task: the whole range
         self.attractor = attractor if attractor is not None else Attractor()
         self._mb = MBPolicy(np.zeros(3), attractor=self.attractor, insertion_depth_m=config.residual_insertion_depth_m)
         self.localization = Localization()

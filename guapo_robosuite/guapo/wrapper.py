@@ -94,6 +94,7 @@ class GuapoEnv(gym.Env[Any, NDArray[np.float32]]):
         want = mode_spec(self.config.mode).reward_mode  # §IV-E: sparse for GUAPO, shaped for the baselines
         if env.config.reward_mode != want:
             raise ConfigError(f"reward_mode must be {want!r} for mode {self.config.mode!r} (§IV-E), got {env.config.reward_mode!r}")
+        self.config = self.config.for_env(env.config)  # π_RL's action range: the task's where the config names none
         self.env = env
         self.env.defer_wrist_render = not self.config.observe_mb_steps
         self.encoder = encoder

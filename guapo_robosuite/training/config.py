@@ -158,6 +158,12 @@ class TrainConfig(Config):
             object.__setattr__(self, "switch", self.switch.replace(mode=self.method))
         object.__setattr__(self, "env_changes", checked_env_changes(self.task, self.env_changes))
 
+    def with_task_defaults(self) -> TrainConfig:
+        """This config with what its task decides written in: π_RL's action range ``switch.rl_action_scale`` where it
+        is None (the task's ``PegInHoleConfig.rl_action_scale``, :meth:`HybridEnvConfig.for_env`). A run records it
+        so, and its checkpoint keeps the number it trained with whatever the tier's value later becomes."""
+        return self.replace(switch=self.switch.for_env(self.env_config()))
+
     def env_config(self) -> PegInHoleConfig:
         """The run's env: the tier ``task`` with ``env_changes`` (the horizon, reward and placement are the run's own,
         passed when the env is made)."""

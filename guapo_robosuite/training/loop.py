@@ -96,6 +96,7 @@ def train(
     """
     if not isinstance(config, TrainConfig):
         raise ConfigError(f"config must be a TrainConfig, got {type(config).__name__}")
+    config = config.with_task_defaults()  # the checkpoint keeps the numbers its task decided (π_RL's range)
     hooks = CallbackList(callbacks)
     from guapo_robosuite.vae.frozen import FrozenEncoder
 

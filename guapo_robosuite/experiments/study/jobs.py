@@ -118,7 +118,8 @@ def learned_train_config(spec: JobSpec, vae_path: str) -> TrainConfig:
         method=base_method(spec.method), vae_path=vae_path, detector=spec.detector, seed=spec.train_seed,
         box_placement="fixed", task=spec.task, sac={"buffer_size": p.buffer_size},
     )
-    return config.replace(**VARIANTS[spec.method].train_changes) if spec.method in VARIANTS else config
+    config = config.replace(**VARIANTS[spec.method].train_changes) if spec.method in VARIANTS else config
+    return config.with_task_defaults()  # the record holds the numbers the job's task decided (π_RL's range)
 
 
 def _job_learned(spec: JobSpec, work: Path) -> tuple[dict[str, Any], Artifacts]:
