@@ -64,8 +64,8 @@ def test_evaluate_writes_the_documented_json(guapo: Guapo, tmp_path: Path) -> No
     "args, fragment",
     [
         (["evaluate", "--method", "mb-psychic"], "invalid choice"),
-        (["evaluate", "--method", "mb-perfect", "--trials", "0"], "positive integer"),
-        (["evaluate", "--method", "mb-perfect", "--seed", "-3"], "non-negative"),
+        (["evaluate", "--method", "mb-perfect", "--trials", "0"], "--trials must be an integer in [1, "),
+        (["evaluate", "--method", "mb-perfect", "--seed", "-3"], "--seed must be an integer in [0, "),
         (["dev", "bench", "env", "--steps", "many"], "positive integer"),
         (["frobnicate"], "invalid choice"),
     ],
@@ -234,7 +234,6 @@ def test_explore_runs_on_a_tiny_budget_and_reports_its_settings(guapo: Guapo, tm
 
 #: The commands none of whose flags stands for a config field, and why.
 NO_CONFIG_COMMANDS: dict[str, str] = {
-    "evaluate": "its flags are evaluate()'s arguments (method, trials, seed, horizon, detector, ...); no config holds them",
     "evaluate-perception": "its flags are evaluate_perception()'s arguments",
     "curves": "its flags are plot_runs()'s arguments",
     "video": "its flags are write_video()'s arguments",
@@ -258,6 +257,17 @@ NOT_CONFIG_FLAGS: dict[str, dict[str, str]] = {
         "--seed": "collect()'s seed argument: None is 0 for a new file, the file's own on --resume",
         "--no-progress": "hides the progress bar, off unless given",
         "--task": "the env's task keyword (None: PegInHoleConfig's defaults, the loose tier)",
+    },
+    "evaluate": {
+        "--method": "evaluate()'s method (required)",
+        "--horizon": "the env's horizon keyword; its default is PegInHoleConfig.horizon itself",
+        "--json": "the output file; None: print only",
+        "--force": "overwrite, off unless given",
+        "--detector": "evaluate()'s detector argument; None: a learned method's own, simulated for the scripted ones",
+        "--checkpoint": "evaluate()'s checkpoint argument (a learned method's run folder); None for the scripted ones",
+        "--robot": "the env's robots keyword; its default is environments.make.DEFAULT_ROBOT itself",
+        "--task": "the env's task keyword (None: a checkpoint's own task, else the default tier)",
+        "--no-progress": "hides the progress bar, off unless given",
     },
     "train": {
         "--method": "sets TrainConfig.method, but required: no default to compare",
@@ -289,6 +299,7 @@ NOT_CONFIG_FLAGS: dict[str, dict[str, str]] = {
 #: The least each config command needs to parse, and the fields it sets itself (from_args' ``fixed``).
 MINIMAL_ARGS: dict[str, tuple[list[str], dict[str, object]]] = {
     "collect": (["--episodes", "1", "--out", "o.hdf5"], {}),
+    "evaluate": (["--method", "mb-perfect"], {}),
     "train": (["--method", "guapo", "--out", "o"], {"method": "guapo"}),
     "train-perception": (["--out", "w.pt"], {}),
     "probe-latent": ([], {}),

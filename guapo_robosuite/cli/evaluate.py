@@ -20,6 +20,8 @@ from guapo_robosuite.cli.parsing import (
 #: ``--setting``'s help (``guapo evaluate`` and ``guapo video``): the settings of ``experiments.method.SETTINGS``.
 SETTING_HELP = ("learned methods: the training box pose (fixed: the localisation carried over; perceive: perception "
                 "every trial), or a new box pose every trial (moved)")
+#: The EvaluationConfig fields `guapo evaluate` has a flag for (the flag is the field's name).
+EVALUATION_FLAGS: tuple[str, ...] = ("trials", "seed", "setting", "trace_trials")
 #: The ProbeConfig fields `guapo probe-latent` has a flag for (the flag is the field's name).
 PROBE_FLAGS: tuple[str, ...] = ("box_poses", "frames_per_pose", "seed")
 
@@ -31,19 +33,32 @@ def _add_probe_config_flags(parser: argparse.ArgumentParser) -> dict[str, str]:
     return add_arguments(parser, ProbeConfig, PROBE_FLAGS)
 
 
-def cmd_evaluate(args: argparse.Namespace) -> int:
-    from guapo_robosuite.experiments.evaluation import evaluate, format_table
+def _add_evaluation_config_flags(parser: argparse.ArgumentParser) -> dict[str, str]:
+    from guapo_robosuite.config import add_arguments
+    from guapo_robosuite.experiments.method import EvaluationConfig
 
+    return add_arguments(parser, EvaluationConfig, EVALUATION_FLAGS, help={
+        "trials": "number of trials", "seed": "evaluation seed", "setting": SETTING_HELP,
+        "trace_trials": "record the peg tip's path in the first N trials (0: none)"})
+
+
+def cmd_evaluate(args: argparse.Namespace) -> int:
+    from guapo_robosuite.config import from_args
+    from guapo_robosuite.experiments.evaluation import evaluate, format_table
+    from guapo_robosuite.experiments.method import EvaluationConfig
+
+    config = from_args(args, EvaluationConfig, EVALUATION_FLAGS)
     return run_with_json(
         args,
         lambda: evaluate(
             args.method,
-            trials=args.trials,
-            seed=args.seed,
+            trials=config.trials,
+            seed=config.seed,
             progress=show_progress(args),
             detector=args.detector,
             checkpoint=args.checkpoint,
-            setting=args.setting,
+            setting=config.setting,
+            trace_trials=config.trace_trials,
             env_kwargs={"horizon": args.horizon, "robots": args.robot,
                         **({} if args.task is None else {"task": args.task})},
         ),
@@ -110,13 +125,12 @@ def add_evaluate(sub: Any) -> None:
     from guapo_robosuite.environments.perception import DETECTORS
     from guapo_robosuite.environments.robots import SUPPORTED_ROBOTS
     from guapo_robosuite.experiments.evaluation import DEFAULT_SCRIPTED_DETECTOR
-    from guapo_robosuite.experiments.method import SETTINGS
     from guapo_robosuite.methods import ALL_METHODS, LEARNED_METHODS
 
-    ev = sub.add_parser("evaluate", help="evaluate a method on PegInHole and print Table I's metrics")
+    # --trials, --seed, --setting, --trace-trials: from EvaluationConfig's declarations
+    ev = add_config_parser(sub, "evaluate", _add_evaluation_config_flags,
+                           help="evaluate a method on PegInHole and print Table I's metrics")
     ev.add_argument("--method", required=True, choices=ALL_METHODS, help="the method to evaluate")
-    ev.add_argument("--trials", type=positive_int, default=30, help="number of trials")
-    ev.add_argument("--seed", type=seed_int, default=0, help="evaluation seed")
     ev.add_argument("--horizon", type=positive_int, default=PegInHoleConfig.horizon,
                     help=f"steps per trial (the paper's {PegInHoleConfig.horizon})")
     add_json_output(ev)
@@ -125,7 +139,6 @@ def add_evaluate(sub: Any) -> None:
                          f"checkpoint was trained with; {DEFAULT_SCRIPTED_DETECTOR} for the scripted methods)")
     ev.add_argument("--checkpoint", help=f"training output folder of a learned method ({', '.join(LEARNED_METHODS)}; "
                                          "default: none, required for them)")
-    ev.add_argument("--setting", choices=SETTINGS, default="fixed", help=SETTING_HELP)
     ev.add_argument("--robot", choices=SUPPORTED_ROBOTS, default=DEFAULT_ROBOT,
                     help="the robosuite arm holding the peg (the learned methods: 7-joint arms, as trained)")
     add_task_flag(ev, "the default task ({default}); a checkpoint's own task")

@@ -31,7 +31,7 @@ from guapo_robosuite.environments.peg_in_hole import PegInHole
 from guapo_robosuite.environments.perception import DETECTORS, EnvPerception
 from guapo_robosuite.environments.tasks import task_attractor_config, task_name_of
 from guapo_robosuite.errors import ConfigError
-from guapo_robosuite.experiments.method import Method
+from guapo_robosuite.experiments.method import EvaluationConfig, Method
 from guapo_robosuite.experiments.trial_trace import TipTrace, rl_summary, trial_end
 from guapo_robosuite.methods import LEARNED_METHODS, REGISTRY, method_spec
 from guapo_robosuite.perception.metrics import trial_record
@@ -204,17 +204,18 @@ def summarize(
 
 def evaluate(
     method: str,
-    trials: int = 30,
-    seed: int = 0,
+    trials: int = EvaluationConfig.trials,
+    seed: int = EvaluationConfig.seed,
     env: PegInHole | None = None,
     env_kwargs: dict[str, Any] | None = None,
     progress: bool = True,
     detector: str | None = None,
     checkpoint: str | None = None,
-    setting: str = "fixed",
-    trace_trials: int = 3,
+    setting: str = EvaluationConfig.setting,
+    trace_trials: int = EvaluationConfig.trace_trials,
 ) -> dict[str, Any]:
-    """Evaluate ``method`` on ``trials`` episodes; see the module docstring for the metrics.
+    """Evaluate ``method`` on ``trials`` episodes; see the module docstring for the metrics. The defaults are
+    :class:`~guapo_robosuite.experiments.method.EvaluationConfig`'s.
 
     ``detector`` (``"simulated"`` or ``"learned"``) is used by the methods that run perception; ``None`` (the
     default) is the detector a learned method was trained with (its checkpoint's) and ``"simulated"`` for the

@@ -14,6 +14,7 @@ from typing import Any, ClassVar
 from guapo_robosuite.config import Config, setting
 from guapo_robosuite.demos.scripted_policy import CollectionConfig
 from guapo_robosuite.errors import ConfigError
+from guapo_robosuite.experiments.method import EvaluationConfig
 from guapo_robosuite.geometry.workspace import WORKSPACE
 from guapo_robosuite.models import SHIPPED_VAES, VAE, VAE_QUICK
 from guapo_robosuite.training.config import SACConfig, TrainConfig
@@ -57,8 +58,8 @@ class StudyPreset(Config):
     """The learned runs' schedule and settings (§IV-D: 60 iterations × 2 episodes × 1000 steps); its ``horizon`` is the
     evaluation's and the videos' too. Its ``task`` is the task of a new study folder run without ``task``; every job
     runs on the study's task (``study.json``), so the preset's identity (:meth:`identity`) leaves it out."""
-    eval_trials: int = setting(30, low=1, high=1_000_000)
-    """Evaluation trials per method and seed for Table I (the paper: 30)."""
+    eval_trials: int = setting(EvaluationConfig.trials, low=1, high=1_000_000)
+    """Evaluation trials per method and seed for Table I (the paper: 30, ``EvaluationConfig.trials``)."""
     generalisation_trials: int = setting(30, low=1, high=1_000_000)
     """Trials per seed of each generalisation setting (new in-range poses; poses outside the range)."""
     generalisation_box_x_range_m: tuple[float, float] = setting(TRAIN_BOX_X_RANGE_M)
