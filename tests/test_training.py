@@ -174,8 +174,10 @@ def test_config_validation_names_the_field() -> None:
 
 @pytest.mark.slow
 def test_guapo_learns_to_insert_with_the_simulated_detector(vae_file: str, tmp_path: Path) -> None:
-    """A small budget (12 × 2 episodes of ≤ 400 steps): GUAPO inserts, closes the loop, and keeps inserting."""
-    cfg = TrainConfig(vae_path=vae_file, detector="simulated", iterations=12, horizon=400, seed=1)
+    """A small budget (12 × 2 episodes of ≤ 400 steps): GUAPO inserts, closes the loop, and keeps inserting. On
+    ``loose`` (its near start fits 400 steps; the paper tier's far start and finer π_RL take a longer budget:
+    docs/results/paper_tier_screen.md)."""
+    cfg = TrainConfig(vae_path=vae_file, task="loose", detector="simulated", iterations=12, horizon=400, seed=1)
     result = train(cfg, tmp_path / "slow", progress=False)
     table = rows(tmp_path / "slow")
     successes = [float(r["success"]) for r in table]
