@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import os
 import shutil
+import subprocess
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 # One OpenMP / MKL thread per process (torch's default is one per core): two workers, plus the subprocesses and pool
@@ -95,6 +96,30 @@ def drive_tip_to(env: PegInHole, target_world: np.ndarray, steps: int, gain: flo
         if done:
             break
     return info
+
+
+#: ``guapo(*args)``: the :func:`guapo` fixture.
+Guapo = Callable[..., subprocess.CompletedProcess]
+
+
+@pytest.fixture
+def guapo(capsys: pytest.CaptureFixture[str]) -> Guapo:
+    """``guapo ARGS``, run by the console script's ``main`` (``guapo_robosuite_cli:main``) in this process: its exit
+    status (argparse's usage errors included) and what it printed, as a CompletedProcess. The launcher itself, as a
+    new process, is tested by test_cli.py's ``test_the_console_script_prints_no_robosuite_warnings``; a new
+    interpreter per command would add its imports (about 5 s) to every call."""
+    import guapo_robosuite_cli
+
+    def run(*args: str) -> subprocess.CompletedProcess[str]:
+        capsys.readouterr()
+        try:
+            status = guapo_robosuite_cli.main(list(args))
+        except SystemExit as exc:  # argparse: usage errors (2) and --help (0)
+            status = exc.code if isinstance(exc.code, int) else 1
+        captured = capsys.readouterr()
+        return subprocess.CompletedProcess(["guapo", *args], status, captured.out, captured.err)
+
+    return run
 
 
 @pytest.fixture(scope="module")

@@ -4,8 +4,6 @@ Clopper–Pearson interval it reports."""
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -19,6 +17,7 @@ from guapo_robosuite.experiments.calibration import (
     run_calibration,
 )
 from guapo_robosuite.experiments.statistics import clopper_pearson
+from tests.conftest import Guapo
 
 
 def test_clopper_pearson_gives_the_exact_binomial_interval() -> None:
@@ -67,18 +66,18 @@ def test_a_rerun_keeps_finished_candidates_and_refuses_other_settings(tmp_path: 
         run_calibration(cands, str(tmp_path), trials=2, seeds=1, rows=("mb-perfect",), progress=False)
 
 
-def test_guapo_dev_calibrate_cli(tmp_path: Path) -> None:
+def test_guapo_dev_calibrate_cli(guapo: Guapo, tmp_path: Path) -> None:
     spec = tmp_path / "c.json"
     spec.write_text(json.dumps([{"name": "tiny", "task": "snug", "fields": {"horizon": 250}}]))
     out = tmp_path / "out"
-    cmd = [sys.executable, "-m", "guapo_robosuite_cli", "dev", "calibrate", "--candidates", str(spec), "--out", str(out),
-           "--trials", "1", "--rows", "mb-perfect", "--no-progress"]
-    done = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    args = ["dev", "calibrate", "--candidates", str(spec), "--out", str(out), "--trials", "1", "--rows", "mb-perfect",
+            "--no-progress"]
+    done = guapo(*args)
     assert done.returncode == 0, done.stderr
     assert "| tiny (snug) | horizon=250 |" in done.stdout
     assert json.loads((out / "calibration.json").read_text())["candidates"][0]["rows"]["mb-perfect"]["trials"] == 1
     spec.write_text("[{]")
-    bad = subprocess.run(cmd[:-1] + ["--out", str(tmp_path / "o2")], capture_output=True, text=True, timeout=300)
+    bad = guapo(*args[:-1], "--out", str(tmp_path / "o2"))
     assert bad.returncode == 2 and "cannot read the candidates" in bad.stderr and "Traceback" not in bad.stderr
 
 

@@ -7,42 +7,19 @@ import configparser
 import json
 import subprocess
 import sys
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import pytest
 
-import guapo_robosuite_cli
 from guapo_robosuite.cli import build_parser, main
 from guapo_robosuite.cli.flag_names import name_flags
 from guapo_robosuite.cli.parsing import DefaultsHelpFormatter
+from tests.conftest import Guapo
 
 REPO = Path(__file__).resolve().parents[1]
 #: What robosuite logs when it is imported on a machine like this one (no private macros, no robosuite_models, no mink).
 ROBOSUITE_IMPORT_WARNINGS = ("[robosuite WARNING]", "private macro file", "robosuite_models", "mink")
-
-
-Guapo = Callable[..., subprocess.CompletedProcess]
-
-
-@pytest.fixture
-def guapo(capsys: pytest.CaptureFixture[str]) -> Guapo:
-    """``guapo ARGS``, run by the console script's ``main`` (``guapo_robosuite_cli:main``) in this process: its exit
-    status (argparse's usage errors included) and what it printed, as a CompletedProcess. The launcher itself, as a
-    new process, is tested by :func:`test_the_console_script_prints_no_robosuite_warnings`; a new interpreter per
-    command would add its imports (about 5 s) to every call."""
-
-    def run(*args: str) -> subprocess.CompletedProcess[str]:
-        capsys.readouterr()
-        try:
-            status = guapo_robosuite_cli.main(list(args))
-        except SystemExit as exc:  # argparse: usage errors (2) and --help (0)
-            status = exc.code if isinstance(exc.code, int) else 1
-        captured = capsys.readouterr()
-        return subprocess.CompletedProcess(["guapo", *args], status, captured.out, captured.err)
-
-    return run
 
 
 def test_evaluate_writes_the_documented_json(guapo: Guapo, tmp_path: Path) -> None:

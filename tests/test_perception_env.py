@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import cv2
@@ -15,6 +13,7 @@ from guapo_robosuite.environments import PegInHole, make_peg_in_hole
 from guapo_robosuite.environments.perception import EnvPerception
 from guapo_robosuite.experiments.evaluation import evaluate
 from guapo_robosuite.experiments.perception_evaluation import evaluate_perception
+from tests.conftest import Guapo
 
 
 @pytest.fixture(scope="module")
@@ -50,13 +49,10 @@ def test_mb_dope_fills_S_u_hat_and_counts_perception(env: PegInHole) -> None:
         assert isinstance(episode["entered_S_u_hat"], bool)
 
 
-def test_evaluate_perception_cli_writes_json_and_figure(tmp_path: Path) -> None:
+def test_evaluate_perception_cli_writes_json_and_figure(guapo: Guapo, tmp_path: Path) -> None:
     out, fig = tmp_path / "p.json", tmp_path / "fig.png"
-    proc = subprocess.run(
-        [sys.executable, "-m", "guapo_robosuite.cli", "evaluate-perception", "--detector", "simulated", "--trials", "3",
-         "--json", str(out), "--figure", str(fig), "--no-progress"],
-        capture_output=True, text=True, timeout=300,
-    )
+    proc = guapo("evaluate-perception", "--detector", "simulated", "--trials", "3", "--json", str(out), "--figure",
+                 str(fig), "--no-progress")
     assert proc.returncode == 0, proc.stderr
     result = json.loads(out.read_text())
     for key in ("detector", "trials", "failures", "hole_error_cm", "coverage_S_u_hat", "volume_ratio_S_u_hat"):

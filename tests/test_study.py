@@ -32,7 +32,7 @@ from guapo_robosuite.experiments.study.records import UNRECORDED_TASK, finished_
 from guapo_robosuite.experiments.videos import PANEL_PX, frame_count
 from guapo_robosuite.methods import ALL_METHODS, LEARNED_METHODS
 from guapo_robosuite.training import training_episode_seed
-from tests.conftest import TINY_STUDY_SEEDS
+from tests.conftest import TINY_STUDY_SEEDS, Guapo
 
 SEEDS = TINY_STUDY_SEEDS
 FILES = ("table.md", "table.csv", "table.json", "curves.png", "generalisation.md", "generalisation.json",
@@ -350,11 +350,8 @@ def test_seed_diagnostics_reduce_episodes_and_progress() -> None:
     assert seed_diagnostics(None)["final_tip_to_hole_cm"] is None
 
 
-def test_report_only_rebuilds_the_reports_from_the_finished_jobs_and_runs_nothing(tmp_path: Path,
+def test_report_only_rebuilds_the_reports_from_the_finished_jobs_and_runs_nothing(guapo: Guapo, tmp_path: Path,
                                                                                   tiny_study_copy: Path) -> None:
-    import subprocess
-    import sys
-
     out = tiny_study_copy
     for job in ("guapo-seed0", "mb-dope-seed0"):  # as if still running
         (out / "jobs" / f"{job}.json").unlink()
@@ -366,9 +363,8 @@ def test_report_only_rebuilds_the_reports_from_the_finished_jobs_and_runs_nothin
     rows = {r["method"]: r for r in load(out / "table.json")["rows"]}
     assert rows["guapo"]["n_seeds"] == 0 and rows["mb-dope"]["n_seeds"] == 0 and rows["mb-perfect"]["n_seeds"] == 1
     assert "Missing seeds" in (out / "table.md").read_text()
-    proc = subprocess.run([sys.executable, "-m", "guapo_robosuite.cli", "reproduce", "--preset", "tiny", "--seeds",
-                           str(SEEDS), "--out", str(out), "--report-only", "--no-progress"],
-                          capture_output=True, text=True, timeout=300)
+    proc = guapo("reproduce", "--preset", "tiny", "--seeds", str(SEEDS), "--out", str(out), "--report-only",
+                 "--no-progress")
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert "not finished yet" in proc.stdout and "guapo-seed0" in proc.stdout
     with pytest.raises(ConfigError, match="holds no study"):

@@ -4,8 +4,6 @@ checkpoint is evaluated, and a mismatch refused naming both tiers."""
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -16,6 +14,7 @@ from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.experiments.evaluation import evaluate
 from guapo_robosuite.training import SACConfig, TrainConfig, train
 from guapo_robosuite.training.config import recorded_train_config
+from tests.conftest import Guapo
 
 
 @pytest.fixture(scope="module")
@@ -58,14 +57,14 @@ def test_a_demo_file_records_its_task(tmp_path: Path) -> None:
         collect(episodes=3, out=str(path), resume=True, env_kwargs={"horizon": 5, "task": "snug"}, progress=False)
 
 
-def test_evaluate_and_collect_take_a_task_flag(tmp_path: Path) -> None:
+def test_evaluate_and_collect_take_a_task_flag(guapo: Guapo, tmp_path: Path) -> None:
     out = tmp_path / "ev.json"
-    cmd = [sys.executable, "-m", "guapo_robosuite_cli", "evaluate", "--method", "mb-perfect", "--task", "tight",
-           "--trials", "1", "--horizon", "300", "--json", str(out), "--no-progress"]
-    done = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    args = ["evaluate", "--method", "mb-perfect", "--task", "tight", "--trials", "1", "--horizon", "300", "--json",
+            str(out), "--no-progress"]
+    done = guapo(*args)
     assert done.returncode == 0, done.stderr
     assert json.loads(out.read_text())["task"] == "tight"
-    bad = subprocess.run(cmd[:6] + ["--task", "tighter"], capture_output=True, text=True, timeout=120)
+    bad = guapo(*args[:3], "--task", "tighter")
     assert bad.returncode == 2 and "invalid choice: 'tighter'" in bad.stderr
 
 
