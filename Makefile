@@ -49,14 +49,22 @@ demo: install
 	$(BIN)/guapo reproduce --preset quick --seeds 1 --out runs/reproduce-quick
 	cat runs/reproduce-quick/table.md
 
+RUFF = $(BIN)/ruff check guapo_robosuite guapo_robosuite_cli tests
+MYPY = $(BIN)/mypy guapo_robosuite guapo_robosuite_cli
+
 lint: install
-	$(BIN)/ruff check guapo_robosuite guapo_robosuite_cli tests
-	$(BIN)/mypy guapo_robosuite guapo_robosuite_cli
+	$(RUFF)
+	$(MYPY)
 
 # pytest runs the tests not marked slow on 2 pytest-xdist workers (addopts in pyproject.toml; the session's tiny
 # study is made once for both, tests/conftest.py). `pytest -n 0` runs them in one process, `pytest -m slow` the slow ones.
-test: lint
-	$(BIN)/pytest
+# mypy (one process, about 40 s from the empty cache of a fresh clone) runs beside pytest rather than before it; its
+# report is printed after pytest's, and the target fails if ruff, mypy or pytest does.
+test: install
+	$(RUFF)
+	@log=$$(mktemp); $(MYPY) >$$log 2>&1 & mypy=$$!; \
+	$(BIN)/pytest; tests=$$?; wait $$mypy; types=$$?; echo "$(MYPY)"; cat $$log; rm -f $$log; \
+	test $$tests -eq 0 -a $$types -eq 0
 
 # the tests marked slow, left out of `make test`: GUAPO learns to insert (tests/test_training.py, 12 iterations), the
 # five arms' 30-trial MB-Perfect (tests/test_robots.py) and the workers of a SIGKILLed study (tests/test_fault_train.py)
