@@ -23,6 +23,7 @@ from guapo_robosuite.perception_training import dataset, learned, targets
 from guapo_robosuite.perception_training import partial as partial_files
 from guapo_robosuite.perception_training.learned import train_perception
 from guapo_robosuite.perception_training.partial import TRAIN_STATE_FILE, partial_state_dir
+from tests.conftest import Guapo
 
 REPO = Path(__file__).resolve().parents[1]
 #: A tiny in-process run: 4 renders in 2 chunks of 2, 2 held-out renders, 2 epochs of 2 steps, no env trials.
@@ -77,7 +78,7 @@ def _assert_same_weights(a: Path, b: Path) -> None:
     assert meta_a["epoch_mean_loss"] == meta_b["epoch_mean_loss"]
 
 
-def test_sigkill_then_resume_matches_an_uninterrupted_run(tmp_path: Path) -> None:
+def test_sigkill_then_resume_matches_an_uninterrupted_run(guapo: Guapo, tmp_path: Path) -> None:
     """Kill the CLI at a random point after epoch 1's state exists; --resume ends with the uninterrupted weights.
 
     An epoch here is one step of 16 images (~0.25-0.9 s on a shared 2-core machine), so the seeded delay of up to
@@ -97,7 +98,6 @@ def test_sigkill_then_resume_matches_an_uninterrupted_run(tmp_path: Path) -> Non
     ref, out = tmp_path / "ref" / "w.pt", tmp_path / "run" / "w.pt"
     ref.parent.mkdir()
     out.parent.mkdir()
-    reference = cli(ref, log="ref.log")  # runs alongside the run that gets killed
     victim = cli(out, log="victim.log")
     state = partial_state_dir(out) / TRAIN_STATE_FILE
     delay = random.Random(20_240_611).uniform(0.0, 1.5)
@@ -109,12 +109,10 @@ def test_sigkill_then_resume_matches_an_uninterrupted_run(tmp_path: Path) -> Non
         time.sleep(delay)
         os.kill(victim.pid, signal.SIGKILL)
         victim.wait(timeout=30)
-        assert reference.wait(timeout=300) == 0, (logs / "ref.log").read_text()[-2000:]
     finally:
-        for proc in (victim, reference):
-            if proc.poll() is None:
-                proc.kill()
-                proc.wait()
+        if victim.poll() is None:
+            victim.kill()
+            victim.wait()
     assert victim.returncode == -signal.SIGKILL, f"the run finished within {delay:.2f} s of epoch 1; lengthen it"
     # the output is absent or complete, never half-written
     if out.exists():
@@ -123,9 +121,10 @@ def test_sigkill_then_resume_matches_an_uninterrupted_run(tmp_path: Path) -> Non
     if sidecar.exists():
         json.loads(sidecar.read_text())
     # without --resume the unfinished run is refused; with it, it completes
-    refused = subprocess.run([sys.executable, "-m", "guapo_robosuite.cli", "train-perception", "--out", str(out),
-                              *flags], cwd=REPO, capture_output=True, text=True, timeout=120)
+    refused = guapo("train-perception", "--out", str(out), *flags)
     assert refused.returncode == 2 and "--resume" in refused.stderr, refused.stderr[-2000:]
+    # the uninterrupted run, by the console script's main in this process
+    assert (done := guapo("train-perception", "--out", str(ref), *flags)).returncode == 0, done.stderr[-2000:]
     resumed = cli(out, "--resume", log="resume.log")
     assert resumed.wait(timeout=300) == 0, (logs / "resume.log").read_text()[-2000:]
     assert out.is_file() and sidecar.is_file()
