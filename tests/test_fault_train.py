@@ -33,6 +33,7 @@ import torch
 
 from guapo_robosuite.sac.checkpoint import LATEST, load_policy_state, read_meta, resolve_checkpoint
 from guapo_robosuite.training import PROGRESS_COLUMNS, TrainConfig, train
+from tests.conftest import Guapo
 
 REPO = Path(__file__).resolve().parents[1]
 WALL = {"wall_time_s", "total_wall_time_s"}
@@ -353,8 +354,8 @@ def _wait_job_finished(proc: subprocess.Popen[bytes], out: Path, job: str, log: 
     assert f"{job}.json" in _job_files(out), f"{job} did not finish in time"
 
 
-def test_sigkilled_study_reruns_only_unfinished_jobs(tiny_study: tuple[Path, dict[str, Any]], tiny_study_copy: Path,
-                                                     tmp_path: Path) -> None:
+def test_sigkilled_study_reruns_only_unfinished_jobs(guapo: Guapo, tiny_study: tuple[Path, dict[str, Any]],
+                                                     tiny_study_copy: Path, tmp_path: Path) -> None:
     """A copy of the session's tiny study, put back to where a study stands while GUAPO trains (GUAPO's job and the
     two that need it unfinished, no reports yet); ``guapo reproduce`` reruns them and is SIGKILLed (driver and pool
     workers) at a seeded-random point just after GUAPO's job is stored, with its two dependents in flight. The rerun
@@ -383,7 +384,7 @@ def test_sigkilled_study_reruns_only_unfinished_jobs(tiny_study: tuple[Path, dic
     _check_study_files(out)
     leftovers_at_kill = _atomic_temp_leftovers(out)
 
-    again = subprocess.run(_reproduce_command(out), cwd=REPO, env=ENV, capture_output=True, text=True, timeout=600)
+    again = guapo(*_reproduce_command(out)[3:])  # the rerun, by the console script's main in this process
     assert again.returncode == 0, again.stderr[-3000:]
     after = _job_files(out)
     for name, (data, mtime) in finished.items():

@@ -23,6 +23,7 @@ from guapo_robosuite.errors import ConfigError, DataFileError, OutputExistsError
 from guapo_robosuite.io.lock import lock_path
 from guapo_robosuite.vae import VAETrainingConfig, load_checkpoint, partial_path, recon_png_path, train_vae
 from guapo_robosuite.vae.checkpoint import PARTIAL_FORMAT, read_partial
+from tests.conftest import Guapo
 from tests.test_vae import ENV_ARGS, TINY, _synthetic_demo
 
 REPO = Path(__file__).resolve().parents[1]
@@ -89,7 +90,7 @@ def _place_partial(interrupted: dict, out: Path) -> Path:
 
 
 # ------------------------------------------------------------------------------------------------
-def test_sigkill_then_resume_matches_uninterrupted(tmp_path: Path) -> None:
+def test_sigkill_then_resume_matches_uninterrupted(guapo: Guapo, tmp_path: Path) -> None:
     data = _write_dataset(tmp_path / "d.hdf5", demos=4, frames=64)  # 192 train frames: 3 batches of 64 per epoch
     epochs, latent = 12, 8
     out = tmp_path / "o.pt"
@@ -126,7 +127,7 @@ def test_sigkill_then_resume_matches_uninterrupted(tmp_path: Path) -> None:
     stray = {n for n in names - allowed if not (n.startswith((f".{out.name}.", f".{recon_png_path(out).name}.")) and n.endswith(".tmp"))}
     assert not stray, f"unexpected files after the kill: {sorted(stray)}"
 
-    proc2 = subprocess.run([*cmd, "--resume"], cwd=REPO, env=env, capture_output=True, text=True, timeout=300)
+    proc2 = guapo(*cmd[3:], "--resume")  # the rerun, by the console script's main in this process
     assert proc2.returncode == 0, proc2.stderr[-2000:]
     assert "resumed after epoch" in proc2.stdout
     assert {p.name for p in tmp_path.iterdir()} == {data.name, out.name, recon_png_path(out).name}
