@@ -118,7 +118,8 @@ def _check_whole_files(out: Path, vae_src: str, settings: dict[str, Any]) -> dic
     ckpt = resolve_checkpoint(out)
     assert ckpt.name == f"iter_{it:06d}" and latest["checkpoint"] == f"checkpoints/{ckpt.name}"
     meta = read_meta(ckpt, settings["method"])
-    assert meta["config"] == TrainConfig.from_dict(dict(vae_path=vae_src, **settings)).to_dict()
+    # the run records its settings with what the task decided written in (π_RL's range)
+    assert meta["config"] == TrainConfig.from_dict(dict(vae_path=vae_src, **settings)).with_task_defaults().to_dict()
     policy = load_policy_state(ckpt)
     optim = torch.load(ckpt / "optim.pt", map_location="cpu", weights_only=True)
     assert {"actor", "critic", "torch_rng", "ent_coef", "log_ent_coef"} <= set(optim)
