@@ -44,7 +44,7 @@ $(VENV)/.installed: setup.cfg pyproject.toml
 	$(BIN)/python -c "import cv2, numpy as np; ok, _ = cv2.imencode('.png', np.zeros((4, 4, 3), np.uint8)); assert ok; print('cv2', cv2.__version__, 'headless OK')"
 	touch $@
 
-# the quick study: all seven methods (scripted baselines, SAC, Residual, GUAPO) on a small budget, ~8 min
+# the quick study: all seven methods (scripted baselines, SAC, Residual, GUAPO) on a small budget, ~10 min
 demo: install
 	$(BIN)/guapo reproduce --preset quick --seeds 1 --out runs/reproduce-quick
 	cat runs/reproduce-quick/table.md
