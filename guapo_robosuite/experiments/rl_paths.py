@@ -92,7 +92,7 @@ def write_rl_paths(out: str | Path, paths: Paths, settings: Sequence[str]) -> No
 
     rows = [r for r in paths if paths[r]]
     n_rows, n_cols = max(len(rows), 1), 2 * len(settings)
-    fig = Figure(figsize=(2.3 * n_cols, 2.4 * n_rows + 0.6), dpi=80)
+    fig = Figure(figsize=(2.3 * n_cols, 2.4 * n_rows + 0.6), dpi=80)  # inches
     FigureCanvasAgg(fig)
     if not rows:
         fig.text(0.5, 0.5, "no traced tip paths in these records", ha="center", va="center")
@@ -118,7 +118,9 @@ def write_rl_paths(out: str | Path, paths: Paths, settings: Sequence[str]) -> No
         handles = [Line2D([], [], color=RL_COLOR, label="π_RL step"), Line2D([], [], color=MB_COLOR, label="π_MB step"),
                    Line2D([], [], color="tab:green", linestyle=":", label="tip centre's play")]
         fig.legend(handles=handles, loc="lower center", ncol=3, fontsize=7)
-    fig.tight_layout(rect=(0, 0.04, 1, 1))
+    height = 2.4 * n_rows + 0.6  # inches: fixed margins (tight_layout measured every label: 1.5 s a figure)
+    fig.subplots_adjust(left=0.45 / (2.3 * n_cols), right=0.99, bottom=0.75 / height, top=1.0 - 0.3 / height,
+                        wspace=0.45, hspace=0.5)
     buf = io.BytesIO()
     fig.savefig(buf, format="png")
     atomic_write_bytes(Path(out), buf.getvalue())
