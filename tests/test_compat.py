@@ -18,6 +18,7 @@ import guapo_robosuite  # noqa: F401  (registers PegInHole)
 from guapo_robosuite import compat
 from guapo_robosuite.environments.peg_in_hole import PegInHole
 from guapo_robosuite.keys import JOINT_POS_KEY, PEG_TIP_KEY
+from guapo_robosuite.sac.logger import silent_logger
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -83,6 +84,7 @@ def test_sb3_update_count_normaliser_and_learning_rate() -> None:
     model = SAC("MlpPolicy", "Pendulum-v1", learning_rate=lambda progress: 1e-3 * progress, learning_starts=0,
                 batch_size=8, seed=0, device="cpu")
     assert compat.n_updates(model) == 0 and compat.vec_normalize_env(model) is None
+    model.set_logger(silent_logger())
     model.learn(16)  # SB3's own train counts its updates in the same attribute
     assert compat.n_updates(model) > 0
     compat.set_n_updates(model, 5)

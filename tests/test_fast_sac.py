@@ -10,10 +10,10 @@ import pytest
 import torch
 from gymnasium import spaces
 from stable_baselines3 import SAC
-from stable_baselines3.common.logger import configure
 
 from guapo_robosuite.keys import REPLAY_ACTION_KEY
 from guapo_robosuite.sac.fast_sac import FastSAC, fast_train, fast_train_unsupported_reason
+from guapo_robosuite.sac.logger import silent_logger
 from guapo_robosuite.sac.replay import ExecutedActionReplayBuffer
 
 OBS_DIM, ACT_DIM, N_TRANSITIONS, BATCH = 71, 3, 600, 64
@@ -46,7 +46,7 @@ def make_model(cls: type[SAC] = SAC, fill: int = N_TRANSITIONS, **kwargs: Any) -
     )
     settings.update(kwargs)
     model = cls("MlpPolicy", _Spaces(), **settings)
-    model.set_logger(configure(None, []))
+    model.set_logger(silent_logger())
     rng = np.random.default_rng(0)
     buffer = model.replay_buffer
     assert buffer is not None

@@ -16,6 +16,7 @@ from guapo_robosuite.geometry.regions import BoxRegion
 from guapo_robosuite.guapo.switch import HybridEnvConfig, Localization, box_pose_of
 from guapo_robosuite.guapo.wrapper import GuapoEnv
 from guapo_robosuite.keys import REPLAY_ACTION_KEY
+from guapo_robosuite.sac.logger import silent_logger
 from guapo_robosuite.sac.replay import ExecutedActionReplayBuffer
 from guapo_robosuite.vae import BetaVAE, FrozenEncoder
 
@@ -164,9 +165,7 @@ def test_the_buffer_samples_each_transitions_own_discount_into_sacs_target() -> 
             o = rng.normal(size=(1, 4)).astype(np.float32)
             m.replay_buffer.add(o, o + 1, np.zeros((1, 3)), np.array([-1.0]), np.array([0.0]),
                                 [{REPLAY_ACTION_KEY: rng.uniform(-2, 2, 3), DISCOUNT_KEY: 0.9 ** (k + 1)}])
-        from stable_baselines3.common.logger import configure
-
-        m.set_logger(configure(None, []))
+        m.set_logger(silent_logger())
         return m
 
     a, b = model(), model()

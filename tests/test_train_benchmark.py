@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import tempfile
+from pathlib import Path
 
 import pytest
 
@@ -12,9 +14,13 @@ from guapo_robosuite.benchmarks.train_benchmark import BUCKETS, bench_train, for
 from guapo_robosuite.errors import ConfigError
 
 
-def test_bench_train_tiny() -> None:
+def test_bench_train_tiny(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     module_before = dict(vars(training))
+    temp = tmp_path / "temp"
+    temp.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(temp))  # where SB3's own logger would make SB3-<date> folders
     r = bench_train(80, seed=0, naive_steps=6, learning_starts=5, update_reps=1)
+    assert [p.name for p in temp.iterdir() if p.name.startswith("SB3-")] == []  # its SB3 models log nowhere
     assert {k: v for k, v in vars(training).items() if module_before.get(k) is not v} == {}  # the module untouched
     json.dumps(r)  # JSON-ready
     g = r["guapo"]

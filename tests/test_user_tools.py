@@ -26,6 +26,7 @@ from guapo_robosuite.environments import GYM_ENV_ID, HOLE_POS_ESTIMATE_KEY, HOLE
 from guapo_robosuite.environments.cameras import WRIST_CAMERA
 from guapo_robosuite.errors import ConfigError, EnvStateError
 from guapo_robosuite.geometry.regions import BoxRegion
+from guapo_robosuite.sac.logger import silent_logger
 
 ZERO = np.zeros(3, dtype=np.float32)
 
@@ -128,6 +129,7 @@ def test_shaped_reward_works_with_gymnasium_make_and_sb3() -> None:
         np.testing.assert_allclose(env.S_u_hat.center_world, env.hole_pos_world)
         check_env(g.unwrapped, warn=False)
         model = SAC("MultiInputPolicy", g, learning_starts=2, batch_size=4, buffer_size=16, seed=0, device="cpu")
+        model.set_logger(silent_logger())  # SB3's own logger would leave an empty folder in the temp dir
         model.learn(total_timesteps=7)  # three episodes, two resets by SB3 itself, gradient steps included
         assert model.num_timesteps == 7
     finally:

@@ -18,6 +18,7 @@ from typing import Any
 import torch
 
 from guapo_robosuite.keys import JOINT_VEL_KEY, WRIST_IMAGE_KEY
+from guapo_robosuite.sac.logger import silent_logger
 
 NAIVE_KEYS: tuple[str, ...] = (JOINT_VEL_KEY, WRIST_IMAGE_KEY)
 
@@ -49,6 +50,8 @@ def bench_naive(steps: int, seed: int, learning_starts: int, torch_threads: int)
             device="cpu",
             verbose=0,
         )
+
+        model.set_logger(silent_logger())  # SB3's own would leave an empty SB3-<date> folder in the temp dir
 
         class StepClock(BaseCallback):
             def __init__(self) -> None:

@@ -14,13 +14,14 @@ from typing import Any
 import numpy as np
 import torch
 
+from guapo_robosuite.sac.logger import silent_logger
+
 
 def _update_model(seed: int, n: int = 2048) -> Any:
     """A GUAPO-sized SAC (71-d obs, 3-d action, 256×256) with a buffer of ``n`` random transitions."""
     import gymnasium as gym
     from gymnasium import spaces
     from stable_baselines3 import SAC
-    from stable_baselines3.common.logger import configure
 
     class _Spaces(gym.Env[Any, Any]):
         observation_space = spaces.Box(-np.inf, np.inf, (71,), np.float32)
@@ -46,7 +47,7 @@ def _update_model(seed: int, n: int = 2048) -> Any:
         seed=seed,
         device="cpu",
     )
-    model.set_logger(configure(None, []))
+    model.set_logger(silent_logger())
     rng = np.random.default_rng(seed)
     buffer = model.replay_buffer
     assert buffer is not None

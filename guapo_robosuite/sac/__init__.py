@@ -6,6 +6,7 @@
 * :mod:`~guapo_robosuite.sac.fast_sac`: SB3's SAC update with the same maths and fewer Python-level operations.
 * :mod:`~guapo_robosuite.sac.batch_views`: the replay buffer as zero-copy torch views and an in-place minibatch, for it.
 * :mod:`~guapo_robosuite.sac.checkpoint`: a training run's checkpoints as tensors, arrays and JSON (no pickle).
+* :mod:`~guapo_robosuite.sac.logger`: an SB3 logger that writes nothing, for models that are only updated.
 
 It sits above :mod:`guapo_robosuite.guapo` (the replay reads the executed-action key the wrapper writes) and below
 :mod:`guapo_robosuite.training`, which runs the loop.
