@@ -27,6 +27,7 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 from guapo_robosuite_cli import import_quietly  # noqa: E402
+from tests import scheduling  # noqa: E402
 
 # robosuite and guapo_robosuite (which registers PegInHole with robosuite and gymnasium), without robosuite's
 # import-time warnings: pytest-xdist's controller would print them after the summary
@@ -36,11 +37,14 @@ from guapo_robosuite.environments import PegInHole, make_peg_in_hole  # noqa: E4
 
 
 def pytest_addoption(parser: pytest.Parser, pluginmanager: pytest.PytestPluginManager) -> None:
-    """Without pytest-xdist (``-p no:xdist``), accept and ignore the ``--numprocesses`` / ``--dist`` of pyproject's
-    ``addopts``."""
+    """``--record-durations PATH`` (:mod:`tests.scheduling`); without pytest-xdist (``-p no:xdist``), accept and
+    ignore the ``--numprocesses`` / ``--dist`` / ``--no-loadscope-reorder`` of pyproject's ``addopts``."""
     if not pluginmanager.has_plugin("xdist"):
         parser.addoption("--numprocesses", dest="numprocesses", default=None, help="(pytest-xdist not loaded)")
         parser.addoption("--dist", dest="dist", default="no", help="(pytest-xdist not loaded)")
+        parser.addoption("--no-loadscope-reorder", dest="loadscopereorder", action="store_false",
+                         help="(pytest-xdist not loaded)")
+    scheduling.add_record_option(parser)
 
 
 @pytest.hookimpl(optionalhook=True)
@@ -55,10 +59,16 @@ def pytest_xdist_auto_num_workers(config: pytest.Config) -> int | None:
     return 2
 
 
+def pytest_configure(config: pytest.Config) -> None:
+    scheduling.register_recorder(config)
+
+
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
-    """The tests of the session's tiny study first (the longest build, :func:`tiny_study_run`), the others in their
-    order after them: under pytest-xdist the study starts at once and its tests spread over both workers."""
-    items.sort(key=lambda item: "tiny_study_run" not in getattr(item, "fixturenames", ()))
+    """The order and grouping of :mod:`tests.scheduling`: a module's tests that share a module-scoped fixture on one
+    worker, the session's tiny study first (the longest build, :func:`tiny_study_run`), then the longest units."""
+    scheduling.group_module_fixture_tests(items)
+    first = {item.nodeid for item in items if "tiny_study_run" in getattr(item, "fixturenames", ())}
+    scheduling.longest_units_first(items, scheduling.recorded_durations(), first)
 
 
 def shared_once(tmp_path_factory: pytest.TempPathFactory, name: str, build: Callable[[Path], Any]) -> tuple[Path, Any]:

@@ -149,7 +149,8 @@ def test_train_perception_on_a_tiny_budget(guapo: Guapo, tmp_path: Path) -> None
                  "--val-trials", "1")
     assert proc.returncode == 0, proc.stderr
     assert out.is_file() and out.with_suffix(".json").is_file()
-    assert "guapo train-perception" in json.loads(out.with_suffix(".json").read_text())["command"]
+    assert json.loads(out.with_suffix(".json").read_text())["command"] == (  # the command line as the user gave it
+        f"guapo train-perception --out {out} --images 4 --epochs 1 --val-images 2 --val-trials 1")
     again = guapo("train-perception", "--out", str(out), "--images", "4")
     assert again.returncode == 2 and "exists" in again.stderr
 

@@ -125,8 +125,9 @@ def test_sigkill_then_resume_matches_an_uninterrupted_run(guapo: Guapo, tmp_path
     assert refused.returncode == 2 and "--resume" in refused.stderr, refused.stderr[-2000:]
     # the uninterrupted run, by the console script's main in this process
     assert (done := guapo("train-perception", "--out", str(ref), *flags)).returncode == 0, done.stderr[-2000:]
-    resumed = cli(out, "--resume", log="resume.log")
-    assert resumed.wait(timeout=300) == 0, (logs / "resume.log").read_text()[-2000:]
+    # the rerun after the kill, by the console script's main in this process
+    resumed = guapo("train-perception", "--out", str(out), *flags, "--resume")
+    assert resumed.returncode == 0, resumed.stderr[-2000:]
     assert out.is_file() and sidecar.is_file()
     assert not partial_state_dir(out).exists()
     strays = [p for p in tmp_path.rglob("*") if p.name.endswith(".tmp")]
@@ -181,7 +182,8 @@ def test_resumed_rendering_continues_the_random_stream(interrupted: Path, tmp_pa
 
 
 @ON_THE_INTERRUPTED_RUNS_WORKER
-def test_resume_with_another_config_is_refused_naming_the_fields(interrupted: Path, tmp_path: Path) -> None:
+def test_resume_with_another_config_is_refused_naming_the_fields(interrupted: Path, tmp_path: Path,
+                                                                 guapo: Guapo) -> None:
     out = _copy_run(interrupted, tmp_path / "other")
     with pytest.raises(ConfigError, match=r"epochs: saved 2 vs now 3.*lr: saved 0\.002 vs now 0\.001"):
         train_perception(PerceptionTrainingConfig(**dict(TINY.to_dict(), epochs=3, lr=1e-3)), out, progress=False,
@@ -197,8 +199,7 @@ def test_resume_with_another_config_is_refused_naming_the_fields(interrupted: Pa
     cli_out = tmp_path / "cli" / "w.pt"
     cli_out.parent.mkdir()
     shutil.copytree(partial_state_dir(out), partial_state_dir(cli_out))
-    proc = subprocess.run([sys.executable, "-m", "guapo_robosuite.cli", "train-perception", "--out", str(cli_out),
-                           "--images", "5", "--resume"], cwd=REPO, capture_output=True, text=True, timeout=120)
+    proc = guapo("train-perception", "--out", str(cli_out), "--images", "5", "--resume")
     # the library's field name becomes the flag the user typed (cli.name_flags)
     assert proc.returncode == 2 and "--images: saved 4 vs now 5" in proc.stderr, proc.stderr[-2000:]
     assert "Traceback" not in proc.stderr

@@ -197,7 +197,8 @@ def _kill_during_training(cmd: list[str], out: Path, rng: random.Random, log: Pa
 # guapo train
 # ------------------------------------------------------------------------------------------------
 @pytest.mark.parametrize("variant", sorted(VARIANTS))
-def test_sigkilled_training_resumes_to_the_uninterrupted_run(variant: str, vae_file: str, tmp_path: Path) -> None:
+def test_sigkilled_training_resumes_to_the_uninterrupted_run(variant: str, vae_file: str, tmp_path: Path,
+                                                           guapo: Guapo) -> None:
     command, settings, phase = VARIANTS[variant]
     rng = random.Random(f"fault-train-{variant}")
     killed, ref = tmp_path / "killed", tmp_path / "reference"
@@ -214,9 +215,12 @@ def test_sigkilled_training_resumes_to_the_uninterrupted_run(variant: str, vae_f
     assert rows_at_kill == ref_rows[: len(rows_at_kill)]  # the killed run's rows are the reference's
     leftovers_at_kill = _atomic_temp_leftovers(killed)
 
-    resumed = subprocess.run(command(vae_file, killed, True), cwd=REPO, env=ENV, capture_output=True, text=True,
-                             timeout=300)
-    assert resumed.returncode == 0, resumed.stderr[-3000:]
+    # the rerun after the kill, in this process: the console script's main, or the API call of the killed script
+    if variant == "cli":
+        resumed = guapo(*command(vae_file, killed, True)[3:])
+        assert resumed.returncode == 0, resumed.stderr[-3000:]
+    else:
+        train(TrainConfig.from_dict(dict(vae_path=vae_file, **settings)), killed, resume=True, progress=False)
     final = _check_whole_files(killed, vae_file, settings)
     assert final["iteration"] == ITERATIONS
     rows = _rows(killed)

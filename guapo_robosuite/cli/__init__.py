@@ -51,6 +51,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)  # the command line as given, for the records
     func: Callable[[argparse.Namespace], int] = args.func
     command = " ".join(c for c in (args.command, getattr(args, "bench_command", None)) if c)
     try:

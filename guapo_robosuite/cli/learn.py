@@ -4,6 +4,7 @@ and the learned baselines (§IV-D, §V-A), and the learned detector (§IV-A)."""
 from __future__ import annotations
 
 import argparse
+import shlex
 import sys
 from collections.abc import Callable
 from typing import Any
@@ -134,7 +135,7 @@ def cmd_train_perception(args: argparse.Namespace) -> int:
                                 f"or --force to discard it")
     renamed = (("n_train_images", args.images), ("n_val_images", args.val_images), ("n_val_trials", args.val_trials))
     config = from_args(args, PerceptionTrainingConfig, PERCEPTION_FLAGS, **{k: v for k, v in renamed if v is not None})
-    command = " ".join(["guapo", *sys.argv[1:]]) if sys.argv[1:2] == ["train-perception"] else None
+    command = shlex.join(["guapo", *args.argv])
     try:
         result = train_perception(config, args.out, command=command, resume=args.resume,
                                   progress=show_progress(args))
