@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 export MUJOCO_GL ?= egl
 export PYOPENGL_PLATFORM ?= egl
 
-.PHONY: install demo test test-slow lint bench clean
+.PHONY: install demo test test-slow test-durations lint bench clean
 
 install: $(VENV)/.installed
 
@@ -59,17 +59,21 @@ lint: install
 # pytest runs the tests not marked slow on 2 pytest-xdist workers (addopts in pyproject.toml; the session's tiny
 # study is made once for both, tests/conftest.py). `pytest -n 0` runs them in one process, `pytest -m slow` the slow ones.
 # mypy (one process, about 40 s from the empty cache of a fresh clone) runs beside pytest rather than before it; its
-# report is printed after pytest's, and the target fails if ruff, mypy or pytest does.
+# report is printed after pytest's, and the target fails if ruff, mypy or pytest does. PYTEST_ARGS go to pytest.
 test: install
 	$(RUFF)
 	@log=$$(mktemp); $(MYPY) >$$log 2>&1 & mypy=$$!; \
-	$(BIN)/pytest; tests=$$?; wait $$mypy; types=$$?; echo "$(MYPY)"; cat $$log; rm -f $$log; \
+	$(BIN)/pytest $(PYTEST_ARGS); tests=$$?; wait $$mypy; types=$$?; echo "$(MYPY)"; cat $$log; rm -f $$log; \
 	test $$tests -eq 0 -a $$types -eq 0
 
 # the tests marked slow, left out of `make test`: GUAPO learns to insert (tests/test_training.py, 12 iterations), the
 # five arms' 30-trial MB-Perfect (tests/test_robots.py) and the workers of a SIGKILLed study (tests/test_fault_train.py)
 test-slow: install
 	$(BIN)/pytest -m slow -n 0
+
+# measure each test's duration again, on both workers, into the file by which tests/scheduling.py orders the suite
+test-durations: install
+	$(BIN)/pytest --record-durations tests/durations.json
 
 bench: install
 	$(BIN)/guapo dev bench env --json runs/bench/env.json --force
