@@ -67,8 +67,8 @@ def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
     """The order and grouping of :mod:`tests.scheduling`: a module's tests that share a module-scoped fixture on one
     worker, the session's tiny study first (the longest build, :func:`tiny_study_run`), then the longest units."""
     scheduling.group_module_fixture_tests(items)
-    first = {item.nodeid for item in items if "tiny_study_run" in getattr(item, "fixturenames", ())}
-    scheduling.longest_units_first(items, scheduling.recorded_durations(), first)
+    shared = {item.nodeid for item in items if "tiny_study_run" in getattr(item, "fixturenames", ())}
+    scheduling.longest_units_first(items, scheduling.recorded_durations(), shared)
 
 
 def shared_once(tmp_path_factory: pytest.TempPathFactory, name: str, build: Callable[[Path], Any]) -> tuple[Path, Any]:
