@@ -266,3 +266,18 @@ __all__ = [
     "MAX_COUNT", "MAX_SEED", "Bound", "Bounds", "FieldSpec", "default_at", "field_specs", "is_config_class", "leaves", "setting",
     "setting_like",
 ]
+
+
+#: The words a bool field's value may be written as on a command line (case-insensitive).
+BOOL_WORDS = {"true": True, "false": False, "on": True, "off": False, "1": True, "0": False}
+
+
+def parse_token(kind: str, text: str) -> Any:
+    """One command-line token as a value of a field of ``kind`` (``"bool"``, ``"int"``, ``"float"`` or ``"str"``,
+    a tuple field's item kind included); ValueError where ``text`` is not one. Ranges are the config's to check."""
+    if kind == "bool":
+        if text.lower() not in BOOL_WORDS:
+            raise ValueError(f"not a bool: {text!r}")
+        return BOOL_WORDS[text.lower()]
+    return {"int": int, "float": float, "str": str}[kind](text)
+

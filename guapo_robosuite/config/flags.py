@@ -12,7 +12,7 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 from guapo_robosuite.config.base import C, Config
-from guapo_robosuite.config.fields import FieldSpec, default_at, leaves
+from guapo_robosuite.config.fields import FieldSpec, default_at, leaves, parse_token
 from guapo_robosuite.errors import ConfigError
 
 #: The attribute of an argparse action that :func:`add_arguments` added: ``(config class, field path)``.
@@ -32,7 +32,7 @@ def _arg_type(owner: str, spec: FieldSpec) -> Any:
         if spec.nullable and text.lower() == "none":
             return None
         try:
-            return {"int": int, "float": float, "str": str}[kind or "str"](text)
+            return parse_token(kind or "str", text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"expected {spec.describe()}, got {text!r}") from None
 

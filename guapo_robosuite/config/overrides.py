@@ -13,18 +13,14 @@ from collections.abc import Sequence
 from typing import Any
 
 from guapo_robosuite.config.base import C, Config
-from guapo_robosuite.config.fields import FieldSpec, leaves
+from guapo_robosuite.config.fields import FieldSpec, leaves, parse_token
 from guapo_robosuite.errors import ConfigError
-
-_BOOLS = {"true": True, "false": False, "on": True, "off": False, "1": True, "0": False}
 
 
 def _scalar(kind: str, text: str, where: str, spec: FieldSpec) -> Any:
     try:
-        if kind == "bool":
-            return _BOOLS[text.strip().lower()]
-        return {"int": int, "float": float, "str": str}[kind](text.strip())
-    except (KeyError, ValueError):
+        return parse_token(kind, text.strip())
+    except ValueError:
         raise ConfigError(f"{where}: expected {spec.describe()}, got {text!r}") from None
 
 
