@@ -373,7 +373,7 @@ HYBRID_SPEC = Spec(
 )
 
 CONTROLLER_SPEC = Spec(
-    lambda attractor=None, **kw: HybridController(HybridEnvConfig().replace(**{
+    lambda attractor=None, **kw: HybridController(HybridEnvConfig(rl_action_scale=1.0).replace(**{
         "residual_insertion_depth_m" if k == "insertion_depth_m" else k: v for k, v in kw.items()}), attractor),
     bad={"mode": bad_choice(tuple(MODES)), "rl_action_scale": SCALE_OR_TASKS,
          "insertion_depth_m": NONNEG,

@@ -93,7 +93,8 @@ def test_the_task_decides_pi_rls_range_where_the_run_names_none(vae_file: str, t
     assert scale(task="loose") == 1.0 and scale(task="paper") == 0.3 and scale(task="tight") == 0.3
     assert scale("loose", rl_action_scale=0.5) == 0.5 == scale("paper", rl_action_scale=0.5)
     assert HybridEnvConfig().for_env(task_config("paper")).rl_action_scale == 0.3
-    assert HybridController(HybridEnvConfig()).rl_action_scale == 1.0  # no task known: the whole range
+    with pytest.raises(ConfigError, match=r"rl_action_scale is None.*for_env"):  # no task known: no silent range
+        HybridController(HybridEnvConfig())
     out = tmp_path / "run"
     train(TrainConfig(method="sac", vae_path=vae_file, iterations=1, episodes_per_iteration=1, horizon=4), out,
           progress=False)

@@ -199,8 +199,8 @@ class HybridEnvConfig(Config):
     rl_action_scale: float | None = setting(None, low=0.0, low_open=True, high=1.0)
     """π_RL's action a ∈ [-1, 1]³ is executed as rl_action_scale · a (1.0 = 5 cm per step, the controller's whole
     range), dimensionless. None: the task's (``PegInHoleConfig.rl_action_scale``: 1.0 on ``loose``, 0.3 on the
-    impedance-controlled tiers), wherever the env is known (:meth:`for_env`; a bare :class:`HybridController` takes
-    1.0). The replay action is executed / rl_action_scale, exactly: a π_MB step larger than π_RL's range is stored
+    impedance-controlled tiers), resolved against the env (:meth:`for_env`; a :class:`HybridController` refuses an
+    unresolved None). The replay action is executed / rl_action_scale, exactly: a π_MB step larger than π_RL's range is stored
     with its true length and direction, outside [-1, 1]. The paper gives no range for π_RL's Δx; a smaller range
     makes π_RL's steps finer but its search of Ŝ_u slower (docs/results/learning_fixes.md, docs/tasks.md)."""
     observe_mb_steps: bool = True
@@ -231,13 +231,17 @@ class HybridController:
 
     def __init__(self, config: HybridEnvConfig | None = None, attractor: Attractor | None = None) -> None:
         """``config``: the mode, π_RL's action range and the Residual insertion depth (:class:`HybridEnvConfig`,
-        whose defaults apply if None); ``attractor``: π_MB, a default :class:`Attractor` if None."""
+        whose defaults apply if None), with π_RL's range named or resolved against the env
+        (:meth:`HybridEnvConfig.for_env`); ``attractor``: π_MB, a default :class:`Attractor` if None."""
         config = HybridEnvConfig() if config is None else config
         if not isinstance(config, HybridEnvConfig):
             raise ConfigError(f"config must be a HybridEnvConfig, got {type(config).__name__}")
         self.mode = config.mode
         self.spec = mode_spec(config.mode)
-        self.rl_action_scale = 1.0 if config.rl_action_scale is None else config.rl_action_scale  # no task: the whole range
+        if config.rl_action_scale is None:
+            raise ConfigError("HybridEnvConfig.rl_action_scale is None (the task's range): resolve it against the env "
+                              "first, config.for_env(env.config), or name a range in (0, 1]")
+        self.rl_action_scale = config.rl_action_scale
         self.attractor = attractor if attractor is not None else Attractor()
         self._mb = MBPolicy(np.zeros(3), attractor=self.attractor, insertion_depth_m=config.residual_insertion_depth_m)
         self.localization = Localization()
