@@ -16,6 +16,12 @@ reverse): each variant is its own row, with its own training jobs, evaluated exa
     the box at one pose (the ``guapo`` row), where after loop closure π_RL trains almost only inside the tight S_u
     of that pose; moving the box is how π_RL learns to search across Ŝ_u's locations (§III-C's argument for local
     observations). Such a run has no training pose, so its Table I cell is measured on new poses.
+
+``guapo-full-range``
+    GUAPO with π_RL's action range the controller's whole 5 cm per step (``rl_action_scale=1.0``), where the
+    impedance-controlled tiers give π_RL 0.3 of it (``PegInHoleConfig.rl_action_scale``). The paper names no range
+    for π_RL's Δx; this row reports the package's choice beside the unscaled one (on ``loose``, whose range is 1.0
+    already, it trains the ``guapo`` row's configuration).
 """
 
 from __future__ import annotations
@@ -49,6 +55,7 @@ VARIANTS: dict[str, Variant] = {
         {"exploration_noise": "white", "ent_coef_hold_until_success": False},
     ),
     "guapo-moving-box": Variant(PAPER_METHOD, "GUAPO (box moves every episode)", "tab:red", {"box_placement": "random"}),
+    "guapo-full-range": Variant(PAPER_METHOD, "GUAPO (π_RL's whole 5 cm range)", "tab:olive", {"rl_action_scale": 1.0}),
 }
 
 
