@@ -45,6 +45,7 @@ ROOT = "guapo_robosuite"
 LAYERS: tuple[str, ...] = (
     "guapo_robosuite.verbosity",
     "guapo_robosuite.errors",
+    "guapo_robosuite.lazy",
     "guapo_robosuite.compat",
     "guapo_robosuite.keys",
     "guapo_robosuite.methods",
@@ -73,6 +74,7 @@ LAYERS: tuple[str, ...] = (
 SIMULATOR_FREE: tuple[str, ...] = (
     "guapo_robosuite.verbosity",
     "guapo_robosuite.errors",
+    "guapo_robosuite.lazy",
     "guapo_robosuite.geometry",
     "guapo_robosuite.keys",
     "guapo_robosuite.methods",

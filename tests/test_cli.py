@@ -361,6 +361,19 @@ def test_the_console_script_prints_no_robosuite_warnings() -> None:
             assert fragment not in proc.stdout, (command, fragment)
 
 
+def test_help_loads_no_training_library() -> None:
+    """``guapo --help`` and a command's help build every flag from the configs' declarations without importing
+    torch, SB3, matplotlib or scipy.stats (guapo_robosuite.lazy): the package's re-exports load on first use."""
+    code = ("import sys, contextlib, io, guapo_robosuite_cli as c\n"
+            "for argv in (['--help'], ['train', '--help'], ['reproduce', '--help'], ['evaluate', '--help']):\n"
+            "    with contextlib.redirect_stdout(io.StringIO()), contextlib.suppress(SystemExit):\n"
+            "        c.main(argv)\n"
+            "print(sorted(m for m in ('torch', 'stable_baselines3', 'matplotlib', 'scipy.stats') if m in sys.modules))")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == "[]", proc.stdout
+
+
 def test_the_launcher_silences_only_the_import() -> None:
     """After the quiet import, robosuite's logger works again: only the import is silenced."""
     code = ("import logging, guapo_robosuite_cli as c; c.import_quietly(); "

@@ -15,12 +15,28 @@ This package re-exports the names callers use.
 
 from __future__ import annotations
 
-from guapo_robosuite.training.build import attractor_for, build_sac, make_env
-from guapo_robosuite.training.callbacks import CallbackList, TrainingCallback
-from guapo_robosuite.training.config import MAX_SEED, SACConfig, TrainConfig
-from guapo_robosuite.training.episode import TRAIN_SEED_TAG, run_episode, training_episode_seed
-from guapo_robosuite.training.loop import TRAINING_DISTRIBUTIONS, VAE_COPY, train
-from guapo_robosuite.training.progress import PROGRESS, PROGRESS_COLUMNS
+from typing import TYPE_CHECKING
+
+from guapo_robosuite.lazy import lazy_exports
+
+if TYPE_CHECKING:
+    from guapo_robosuite.training.build import attractor_for, build_sac, make_env
+    from guapo_robosuite.training.callbacks import CallbackList, TrainingCallback
+    from guapo_robosuite.training.config import MAX_SEED, SACConfig, TrainConfig
+    from guapo_robosuite.training.episode import TRAIN_SEED_TAG, run_episode, training_episode_seed
+    from guapo_robosuite.training.loop import TRAINING_DISTRIBUTIONS, VAE_COPY, train
+    from guapo_robosuite.training.progress import PROGRESS, PROGRESS_COLUMNS
+
+#: The re-exported names and their modules, imported on first use (:mod:`guapo_robosuite.lazy`): reading a run's
+#: settings (:class:`TrainConfig`, as the CLI's flags do) imports neither torch nor SB3.
+__getattr__ = lazy_exports(__name__, {
+    "attractor_for": "build", "build_sac": "build", "make_env": "build",
+    "CallbackList": "callbacks", "TrainingCallback": "callbacks",
+    "MAX_SEED": "config", "SACConfig": "config", "TrainConfig": "config",
+    "TRAIN_SEED_TAG": "episode", "run_episode": "episode", "training_episode_seed": "episode",
+    "TRAINING_DISTRIBUTIONS": "loop", "VAE_COPY": "loop", "train": "loop",
+    "PROGRESS": "progress", "PROGRESS_COLUMNS": "progress",
+})
 
 __all__ = [
     "MAX_SEED", "PROGRESS", "PROGRESS_COLUMNS", "TRAINING_DISTRIBUTIONS", "TRAIN_SEED_TAG", "VAE_COPY",

@@ -32,7 +32,7 @@ from guapo_robosuite.guapo.switch import HybridEnvConfig, Mode
 from guapo_robosuite.io.resume import check_identity
 from guapo_robosuite.keys import JOINT_VEL_DIM
 from guapo_robosuite.perception.estimate import EstimatorConfig
-from guapo_robosuite.perception.learned import PerceptionTrainingConfig
+from guapo_robosuite.perception.learned_config import PerceptionTrainingConfig
 
 #: The arms a learned method can train on: those with the 7 joints whose velocities π_RL and the β-VAE observe.
 LEARNED_ROBOTS: tuple[str, ...] = tuple(name for name, arm in ARMS.items() if arm.n_joints == JOINT_VEL_DIM)

@@ -15,11 +15,23 @@ This package re-exports the public names.
 
 from __future__ import annotations
 
-from guapo_robosuite.vae.checkpoint import load_checkpoint, partial_path, recon_png_path
-from guapo_robosuite.vae.config import PRESETS, VAETrainingConfig
-from guapo_robosuite.vae.frozen import FrozenEncoder
-from guapo_robosuite.vae.model import BetaVAE
-from guapo_robosuite.vae.training import train_vae
+from typing import TYPE_CHECKING
+
+from guapo_robosuite.lazy import lazy_exports
+
+if TYPE_CHECKING:
+    from guapo_robosuite.vae.checkpoint import load_checkpoint, partial_path, recon_png_path
+    from guapo_robosuite.vae.config import PRESETS, VAETrainingConfig
+    from guapo_robosuite.vae.frozen import FrozenEncoder
+    from guapo_robosuite.vae.model import BetaVAE
+    from guapo_robosuite.vae.training import train_vae
+
+#: The re-exported names and their modules, imported on first use (:mod:`guapo_robosuite.lazy`).
+__getattr__ = lazy_exports(__name__, {
+    "load_checkpoint": "checkpoint", "partial_path": "checkpoint", "recon_png_path": "checkpoint",
+    "PRESETS": "config", "VAETrainingConfig": "config", "FrozenEncoder": "frozen", "BetaVAE": "model",
+    "train_vae": "training",
+})
 
 __all__ = ["PRESETS", "BetaVAE", "FrozenEncoder", "VAETrainingConfig", "load_checkpoint", "partial_path",
            "recon_png_path", "train_vae"]

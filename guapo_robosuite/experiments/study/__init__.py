@@ -27,16 +27,28 @@ records, resume and identity), :mod:`.report` (the tables and figures from the r
 (``manifest.json``) and :mod:`.driver` (:func:`reproduce`, the folder's files).
 """
 
-from guapo_robosuite.experiments.study.driver import reproduce, summary_lines
-from guapo_robosuite.experiments.study.jobs import learned_train_config, run_job
-from guapo_robosuite.experiments.study.plan import (
-    EVAL_SEED_BASE,
-    GENERALISATION_SEED_BASE,
-    VAE_COLLECTION_SEED,
-    JobSpec,
-    plan_jobs,
-)
-from guapo_robosuite.experiments.study.preset import PRESETS, StudyPreset, get_preset
+from typing import TYPE_CHECKING
+
+from guapo_robosuite.lazy import lazy_exports
+
+if TYPE_CHECKING:
+    from guapo_robosuite.experiments.study.driver import reproduce, summary_lines
+    from guapo_robosuite.experiments.study.jobs import learned_train_config, run_job
+    from guapo_robosuite.experiments.study.plan import (
+        EVAL_SEED_BASE,
+        GENERALISATION_SEED_BASE,
+        VAE_COLLECTION_SEED,
+        JobSpec,
+        plan_jobs,
+    )
+    from guapo_robosuite.experiments.study.preset import PRESETS, StudyPreset, get_preset
+
+#: The re-exported names and their modules, imported on first use (:mod:`guapo_robosuite.lazy`).
+__getattr__ = lazy_exports(__name__, {
+    "reproduce": "driver", "summary_lines": "driver", "learned_train_config": "jobs", "run_job": "jobs",
+    "EVAL_SEED_BASE": "plan", "GENERALISATION_SEED_BASE": "plan", "VAE_COLLECTION_SEED": "plan", "JobSpec": "plan",
+    "plan_jobs": "plan", "PRESETS": "preset", "StudyPreset": "preset", "get_preset": "preset",
+})
 
 __all__ = [
     "EVAL_SEED_BASE", "GENERALISATION_SEED_BASE", "PRESETS", "VAE_COLLECTION_SEED", "JobSpec", "StudyPreset",
