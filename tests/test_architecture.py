@@ -523,3 +523,18 @@ def test_the_checker_flags_a_long_module() -> None:
                      "guapo_robosuite.perception.short": "x = 1\n" * MAX_MODULE_LINES})
     assert "guapo_robosuite.perception.fake: 401 lines" in long_modules(sources)
     assert not any(m.startswith("guapo_robosuite.perception.short") for m in long_modules(sources))
+
+
+def test_a_lazy_package_exports_its_names_and_refuses_others() -> None:
+    """``training``, ``vae`` and ``experiments.study`` re-export their modules' names on first use
+    (:mod:`guapo_robosuite.lazy`): each name is its module's object, listed in ``__all__``; an unknown name is an
+    AttributeError naming it."""
+    import importlib
+
+    for name in ("guapo_robosuite.training", "guapo_robosuite.vae", "guapo_robosuite.experiments.study"):
+        package = importlib.import_module(name)
+        for export in package.__all__:
+            value = getattr(package, export)
+            assert getattr(package, export) is value and vars(package)[export] is value, (name, export)
+        with pytest.raises(AttributeError, match=f"{name}.*no_such_name"):
+            package.no_such_name  # noqa: B018
