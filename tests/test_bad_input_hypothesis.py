@@ -342,6 +342,7 @@ ATTRACTOR_SPEC = Spec(
         "approach_height_m": NONNEG,
         **{n: POS for n in ("funnel_slope", "xy_align_tol_m", "rise_band_m")},
         "xy_release_tol_m": POS.filter(lambda v: v is not None),  # None: xy_align_tol_m
+        "approach_funnel_slope": POS.filter(lambda v: v is not None),  # None: funnel_slope throughout
         "barrier_margin_m": st.one_of(POS, _floats(0.0, ATT.barrier_min_distance_m, lo_open=True)),
         "barrier_gain": NONNEG, "slide_gain": NONNEG,
         "barrier_min_distance_m": bad_real(0.0, ATT.barrier_margin_m, lo_open=True, hi_open=True),
@@ -352,6 +353,7 @@ ATTRACTOR_SPEC = Spec(
         "approach_height_m": _floats(0.0, 1.0), "funnel_slope": _floats(1e-6, 100.0),
         "xy_align_tol_m": _floats(1e-6, 0.1), "rise_band_m": _floats(1e-6, 1.0),
         "xy_release_tol_m": st.none() | _floats(1e-6, 0.1),
+        "approach_funnel_slope": st.none() | _floats(1e-6, 100.0),
         "barrier_margin_m": _floats(ATT.barrier_min_distance_m, 1.0, lo_open=True), "barrier_gain": _floats(0.0, 1.0),
         "slide_gain": _floats(0.0, 10.0), "barrier_min_distance_m": _floats(0.0, ATT.barrier_margin_m, lo_open=True,
                                                                             hi_open=True),

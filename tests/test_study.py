@@ -129,8 +129,10 @@ def test_figure_and_videos_decode_with_the_expected_frames_and_size(tiny_study: 
 def test_resume_skips_finished_jobs_and_reruns_a_missing_one(tiny_study_copy: Path) -> None:
     out = tiny_study_copy
     before = (out / "table.json").read_text()
+    records = {p.name: (p.read_bytes(), p.stat().st_mtime_ns) for p in (out / "jobs").iterdir()}
     again = reproduce("tiny", SEEDS, out, workers=2, progress=False)
-    assert set(again["jobs"].values()) == {"resumed"} and again["wall_time_s"] < 20
+    assert set(again["jobs"].values()) == {"resumed"}
+    assert {p.name: (p.read_bytes(), p.stat().st_mtime_ns) for p in (out / "jobs").iterdir()} == records  # none rerun
     assert (out / "table.json").read_text() == before
     runs = load(out / "manifest.json")["driver_runs"]  # both runs on record, the first with its jobs
     assert len(runs) == 2 and all(r["finished_at"] for r in runs) and [r["jobs_run"] for r in runs][1] == 0

@@ -40,7 +40,7 @@ def test_an_auto_vae_job_returns_the_shipped_file_and_the_manifest_says_why() ->
     record = run_job(JobSpec("vae", "vae", PAPER.replace(vae_source="auto"), "simulated", task="loose"))
     assert record["status"] == "ok", record.get("traceback")
     data = default_vae_path("vae.pt").read_bytes()
-    assert record["artifacts"] == {"runs/vae/vae.pt": data} and record["wall_time_s"] < 30
+    assert record["artifacts"] == {"runs/vae/vae.pt": data}  # the shipped file itself: nothing collected or trained
     vae = record["result"]["vae"]
     assert vae["source"] == "shipped" and vae["sha256"] == hashlib.sha256(data).hexdigest() and vae["task"] == "loose"
     assert vae_entry({"vae": record}) == vae

@@ -10,7 +10,7 @@ import pytest
 import torch
 
 import guapo_robosuite  # noqa: F401  (registers PegInHole)
-from guapo_robosuite.controllers.attractor import Attractor
+from guapo_robosuite.controllers.attractor import Attractor, AttractorConfig
 from guapo_robosuite.controllers.scripted import MBPolicy
 from guapo_robosuite.environments import make_peg_in_hole
 from guapo_robosuite.environments.perception import EnvPerception
@@ -163,3 +163,58 @@ def test_expose_estimate_obs_dict() -> None:
         np.testing.assert_allclose(obs["estimate"][:3], info["mu_hole_world"].astype(np.float32))
     finally:
         genv.close()
+
+
+def test_pi_mb_approaches_with_its_approach_cone_until_the_tip_first_enters_s_u_hat() -> None:
+    """``AttractorConfig.approach_funnel_slope``: the switch's π_MB takes the approach cone from each new Ŝ_u
+    (``set_localization``) until the tip is first inside it, and the re-capture cone (``funnel_slope``) after."""
+    region = BoxRegion(np.array([0.0, -0.1, 0.9]), np.array([0.02, 0.02, 0.04]), 0.0, "S_u_hat")
+    loc = Localization(region, region.center_world.copy(), np.full(3, 0.01), False, "test", None)
+    attractor = Attractor(AttractorConfig(funnel_slope=0.2, approach_funnel_slope=2.0))
+    ctrl = HybridController(HybridEnvConfig(rl_action_scale=0.3), attractor)
+    ctrl.set_localization(loc)
+    far = np.array([0.0, 0.0, 0.95])  # 10 cm from the centre horizontally, outside Ŝ_u
+    steep, _, _ = ctrl.act(far, np.zeros(3))
+    np.testing.assert_allclose(steep, attractor.action(far, region.center_world, approaching=True))
+    assert not np.allclose(steep, attractor.action(far, region.center_world))  # the cones differ here
+    assert ctrl.act(region.center_world, np.zeros(3))[2] and not ctrl.approaching  # inside: π_RL acts
+    shallow, _, _ = ctrl.act(far, np.zeros(3))  # left Ŝ_u again: re-captured by the shallow cone
+    np.testing.assert_allclose(shallow, attractor.action(far, region.center_world))
+    ctrl.set_localization(loc)  # a new episode's Ŝ_u: a new approach
+    assert ctrl.approaching
+    np.testing.assert_allclose(ctrl.act(far, np.zeros(3))[0], steep)
+    assert Attractor(AttractorConfig(funnel_slope=0.2)).action(far, region.center_world, approaching=True) == \
+        pytest.approx(Attractor(AttractorConfig(funnel_slope=0.2)).action(far, region.center_world))  # None: one cone
+
+
+@pytest.mark.parametrize("approach_slope, enters", [(None, False), (2.0, True)])
+def test_a_shallow_cone_to_a_target_estimated_low_on_the_approach_side_meets_the_box(
+        approach_slope: float | None, enters: bool) -> None:
+    """On the ``paper`` tier, with Ŝ_u estimated 3 cm toward the start and 2 cm low (within the detector's error),
+    GUAPO's re-capture cone (slope 0.2) alone drives the peg into the box's side below its top edge and the tip never
+    enters Ŝ_u (the failures that end outside Ŝ_u, docs/results.md); the steep approach cone comes over the top."""
+    env = make_peg_in_hole(task="paper", use_wrist_camera=False, seed=3, box_placement="random")
+    try:
+        env.reset()
+        hole = env.hole_pos_world.copy()
+        start_side = np.sign(env.peg_tip_pos_world[1] - hole[1])
+        centre = hole + np.array([0.0, 0.03 * start_side, -0.02])
+        region = BoxRegion(centre, np.array(env.config.S_u_half_extents_m) + 0.01, 0.0, "S_u_hat")
+        ctrl = HybridController(HybridEnvConfig(rl_action_scale=0.3),
+                                Attractor(AttractorConfig(funnel_slope=0.2, approach_funnel_slope=approach_slope)))
+        ctrl.set_localization(Localization(region, centre, np.full(3, 0.01), False, "test", None))
+        entered = False
+        for _ in range(250):  # the steep approach enters in about 130 steps
+            tip = env.peg_tip_pos_world
+            if region.contains(tip):
+                entered = True
+                break
+            env.step(ctrl.act(tip, np.zeros(3))[0])
+        assert entered is enters
+        if not enters:  # pressed against the box's side face, below the top
+            half_width = env.config.box_size_xy_m / 2
+            lateral = abs(env.peg_tip_pos_world[1] - env.box_pos_world[1])
+            assert half_width < lateral < half_width / np.cos(env.box_yaw_rad) + env.config.peg_radius_m + 0.005
+            assert env.peg_tip_pos_world[2] < env.box_pos_world[2] + env.config.box_height_m / 2  # below the top
+    finally:
+        env.close()

@@ -26,7 +26,7 @@ from guapo_robosuite.cli.parsing import (
 #: guapo_robosuite.config.flag_of); every other field keeps its declared default.
 TRAIN_FLAGS: tuple[str, ...] = (
     "task", "robot", "detector", "iterations", "episodes_per_iteration", "horizon", "seed", "box_placement",
-    "estimator.covariance_scale", "switch.rl_action_scale", "attractor.funnel_slope", "sac.exploration_noise",
+    "estimator.covariance_scale", "switch.rl_action_scale", "attractor.funnel_slope", "attractor.approach_funnel_slope", "sac.exploration_noise",
     "sac.ent_coef_hold_until_success",
 )
 

@@ -84,6 +84,12 @@ class AttractorConfig(Config):
     """Slope of the approach cone h(e) = funnel_slope · (e − xy_align_tol_m), metres of height per metre of
     horizontal error, dimensionless. 2.0 is the scripted baselines' steep funnel, which re-centres a knocked peg by
     lifting it; GUAPO trains with a shallower one (``TrainConfig.attractor``)."""
+    approach_funnel_slope: float | None = setting(None, low=0.0, low_open=True)
+    """The cone's slope while the point *approaches* (the caller says when: GUAPO's switch until the tip first
+    enters Ŝ_u, :class:`~guapo_robosuite.guapo.switch.HybridController`), dimensionless; None: ``funnel_slope``
+    throughout. A steep approach (2.0, the scripted baselines' cone) keeps the peg above the box top until it is
+    over the target, where a shallow re-capture cone, its path meeting the box's side when the target is estimated
+    low on the approach side, may leave the tip pressed against that side (docs/results.md, the ``paper`` tier)."""
     xy_align_tol_m: float = setting(0.004, low=0.0, low_open=True)
     """Horizontal error below which the point descends onto the target, metres."""
     xy_release_tol_m: float | None = setting(None, low=0.0, low_open=True)
@@ -180,25 +186,27 @@ class Attractor:
         """The obstacle boxes, world frame."""
         return self._obstacles
 
-    def waypoint(self, point_world: ArrayLike, target_world: ArrayLike) -> FloatArray:
+    def waypoint(self, point_world: ArrayLike, target_world: ArrayLike, approaching: bool = False) -> FloatArray:
         """The point aimed at this step, (3,) world metres: t if aligned, else (t_x, t_y, t_z + h(e_xy))."""
         p = _point("point_world", point_world)
         t = _point("target_world", target_world)
-        return self._waypoint(p, t)
+        return self._waypoint(p, t, approaching)
 
-    def _waypoint(self, p: FloatArray, t: FloatArray) -> FloatArray:
+    def _waypoint(self, p: FloatArray, t: FloatArray, approaching: bool) -> FloatArray:
         cfg = self._config
         err_xy = float(np.linalg.norm(p[:2] - t[:2]))
         if err_xy <= cfg.xy_align_tol_m:
             return t.copy()
-        height = min(cfg.approach_height_m, cfg.funnel_slope * (err_xy - cfg.xy_align_tol_m))
+        slope = cfg.approach_funnel_slope if approaching and cfg.approach_funnel_slope is not None else cfg.funnel_slope
+        height = min(cfg.approach_height_m, slope * (err_xy - cfg.xy_align_tol_m))
         return np.array([t[0], t[1], t[2] + height])  # (3,)
 
-    def displacement_m(self, point_world: ArrayLike, target_world: ArrayLike) -> FloatArray:
+    def displacement_m(self, point_world: ArrayLike, target_world: ArrayLike, approaching: bool = False) -> FloatArray:
         """The step Δ for the next 20 Hz step, (3,) world metres, ‖Δ‖ ≤ max_step_m.
 
         ``point_world`` is the controlled point (peg tip), ``target_world`` the goal, both (3,)
-        world metres; :class:`ActionError` names the argument if either is malformed or non-finite, and
+        world metres; ``approaching``: the cone of ``approach_funnel_slope`` (where set) instead of ``funnel_slope``.
+        :class:`ActionError` names the argument if either point is malformed or non-finite, and
         names both if they are so far apart (~1e154 m and more) that their distance overflows the float range.
         """
         p = _point("point_world", point_world)  # (3,)
@@ -211,7 +219,7 @@ class Attractor:
                 "not a finite float"
             )
         cfg = self._config
-        w = self._waypoint(p, t)  # (3,)
+        w = self._waypoint(p, t, approaching)  # (3,)
         delta = cfg.gain_per_step * (w - p)  # (3,)
         aligned = float(np.linalg.norm(p[:2] - t[:2])) <= cfg.xy_align_tol_m
         if not aligned:
@@ -225,9 +233,9 @@ class Attractor:
             delta *= cfg.max_step_m / norm
         return delta
 
-    def action(self, point_world: ArrayLike, target_world: ArrayLike) -> FloatArray:
+    def action(self, point_world: ArrayLike, target_world: ArrayLike, approaching: bool = False) -> FloatArray:
         """The normalised OSC_POSITION action a = clip(Δ / action_scale_m, −1, 1), (3,) float64."""
-        delta = self.displacement_m(point_world, target_world)
+        delta = self.displacement_m(point_world, target_world, approaching)
         return np.clip(delta / self._config.action_scale_m, -1.0, 1.0)
 
     def _apply_barriers(self, p: FloatArray, delta: FloatArray) -> FloatArray:

@@ -22,6 +22,13 @@ reverse): each variant is its own row, with its own training jobs, evaluated exa
     impedance-controlled tiers give π_RL 0.3 of it (``PegInHoleConfig.rl_action_scale``). The paper names no range
     for π_RL's Δx; this row reports the package's choice beside the unscaled one (on ``loose``, whose range is 1.0
     already, it trains the ``guapo`` row's configuration).
+
+``guapo-steep-approach``, ``guapo-moving-box-steep-approach``
+    GUAPO (with the box fixed, or moving every episode) whose π_MB approaches each new Ŝ_u with the scripted
+    baselines' steep cone (``AttractorConfig.approach_funnel_slope`` 2.0) until the tip first enters it, and
+    re-captures with GUAPO's shallow one (0.2) after. The shallow cone alone can drive the peg into the box's side
+    when Ŝ_u is estimated low on the approach side, and the tip then never enters Ŝ_u (docs/results.md, the
+    ``paper`` tier). A remedy inside the method (π_MB is the model-based part), reported beside the rows without it.
 """
 
 from __future__ import annotations
@@ -56,6 +63,10 @@ VARIANTS: dict[str, Variant] = {
     ),
     "guapo-moving-box": Variant(PAPER_METHOD, "GUAPO (box moves every episode)", "tab:red", {"box_placement": "random"}),
     "guapo-full-range": Variant(PAPER_METHOD, "GUAPO (π_RL's whole 5 cm range)", "tab:olive", {"rl_action_scale": 1.0}),
+    "guapo-steep-approach": Variant(PAPER_METHOD, "GUAPO (π_MB's steep approach cone)", "tab:brown",
+                                    {"attractor_approach_funnel_slope": 2.0}),
+    "guapo-moving-box-steep-approach": Variant(PAPER_METHOD, "GUAPO (box moves, π_MB's steep approach)", "tab:pink",
+                                               {"box_placement": "random", "attractor_approach_funnel_slope": 2.0}),
 }
 
 

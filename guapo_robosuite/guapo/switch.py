@@ -245,12 +245,14 @@ class HybridController:
         self.attractor = attractor if attractor is not None else Attractor()
         self._mb = MBPolicy(np.zeros(3), attractor=self.attractor, insertion_depth_m=config.residual_insertion_depth_m)
         self.localization = Localization()
+        self.approaching = True  # π_MB approaches until the tip first enters this Ŝ_u (AttractorConfig)
 
     def set_localization(self, loc: Localization) -> None:
-        """Use ``loc`` (Ŝ_u, μ̂_hole) from now on."""
+        """Use ``loc`` (Ŝ_u, μ̂_hole) from now on; π_MB approaches it until the tip first enters it."""
         if loc.S_u_hat is None:
             raise ConfigError("localisation has no S_u_hat")
         self.localization = loc
+        self.approaching = True
         self._mb.set_target(loc.mu_hole_world)
 
     def rl_active(self, tip_world: FloatArray) -> bool:
@@ -273,10 +275,11 @@ class HybridController:
             executed = np.clip(a_mb + k * a_rl, -1.0, 1.0)
             return executed, (executed - a_mb) / k, True
         if self.rl_active(tip_world):
+            self.approaching = False
             return k * a_rl, a_rl, True
         region = self.localization.S_u_hat
         assert region is not None
-        a_mb = self.attractor.action(tip_world, region.center_world)
+        a_mb = self.attractor.action(tip_world, region.center_world, approaching=self.approaching)
         return a_mb, a_mb / k, False
 
     def observation(self, encoder: LatentEncoder, obs: Mapping[str, Any], tip_world: FloatArray) -> NDArray[np.float32]:

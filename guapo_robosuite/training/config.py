@@ -87,6 +87,7 @@ _FLAT_TRAIN_KEYS: dict[str, tuple[str, ...]] = {
     "rl_action_scale": ("switch", "rl_action_scale"),
     "perception_covariance_scale": ("estimator", "covariance_scale"),
     "attractor_funnel_slope": ("attractor", "funnel_slope"),
+    "attractor_approach_funnel_slope": ("attractor", "approach_funnel_slope"),
     **{name: ("sac", name) for name in (
         "learning_starts", "batch_size", "gradient_steps", "buffer_size", "gamma", "tau", "learning_rate",
         "ent_coef_init", "target_entropy", "net_arch", "residual_zero_init", "ent_coef_hold_until_success",
