@@ -45,9 +45,11 @@ def drawn_band(b: Mapping[str, Sequence[float | None]], key: str, horizon: int |
     return clip(b["lo"]), clip(b["hi"])
 
 
-#: The line colour of each paper row and named variant; any other row takes the next of the other tab10 colours.
+#: The line colour of each paper row and named variant; any other row takes the next of the tab10 colours that no
+#: row has fixed.
 LINE_COLORS: dict[str, str] = {**REGISTRY_LINE_COLORS, **{name: v.line_color for name, v in VARIANTS.items()}}
-_PALETTE = ("tab:brown", "tab:pink", "tab:olive", "tab:cyan", "tab:gray")
+_PALETTE = tuple(c for c in ("tab:brown", "tab:pink", "tab:olive", "tab:cyan", "tab:gray", "gold", "teal", "navy")
+                 if c not in LINE_COLORS.values())
 
 
 def line_colors(methods: Sequence[str]) -> dict[str, str]:

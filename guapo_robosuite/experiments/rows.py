@@ -62,10 +62,10 @@ VARIANTS: dict[str, Variant] = {
         {"exploration_noise": "white", "ent_coef_hold_until_success": False},
     ),
     "guapo-moving-box": Variant(PAPER_METHOD, "GUAPO (box moves every episode)", "tab:red", {"box_placement": "random"}),
-    "guapo-full-range": Variant(PAPER_METHOD, "GUAPO (π_RL's whole 5 cm range)", "tab:olive", {"rl_action_scale": 1.0}),
-    "guapo-steep-approach": Variant(PAPER_METHOD, "GUAPO (π_MB's steep approach cone)", "tab:brown",
+    "guapo-full-range": Variant(PAPER_METHOD, "GUAPO (π_RL's whole 5 cm range)", "darkkhaki", {"rl_action_scale": 1.0}),
+    "guapo-steep-approach": Variant(PAPER_METHOD, "GUAPO (π_MB's steep approach cone)", "sienna",
                                     {"attractor_approach_funnel_slope": 2.0}),
-    "guapo-moving-box-steep-approach": Variant(PAPER_METHOD, "GUAPO (box moves, π_MB's steep approach)", "tab:pink",
+    "guapo-moving-box-steep-approach": Variant(PAPER_METHOD, "GUAPO (box moves, π_MB's steep approach)", "darkmagenta",
                                                {"box_placement": "random", "attractor_approach_funnel_slope": 2.0}),
 }
 
