@@ -204,7 +204,7 @@ def test_a_shallow_cone_to_a_target_estimated_low_on_the_approach_side_meets_the
                                 Attractor(AttractorConfig(funnel_slope=0.2, approach_funnel_slope=approach_slope)))
         ctrl.set_localization(Localization(region, centre, np.full(3, 0.01), False, "test", None))
         entered = False
-        for _ in range(250):  # the steep approach enters in about 130 steps
+        for _ in range(200):  # the steep approach enters in about 130 steps
             tip = env.peg_tip_pos_world
             if region.contains(tip):
                 entered = True
