@@ -230,9 +230,10 @@ class HybridController:
     """
 
     def __init__(self, config: HybridEnvConfig | None = None, attractor: Attractor | None = None) -> None:
-        """``config``: the mode, π_RL's action range and the Residual insertion depth (:class:`HybridEnvConfig`,
-        whose defaults apply if None), with π_RL's range named or resolved against the env
-        (:meth:`HybridEnvConfig.for_env`); ``attractor``: π_MB, a default :class:`Attractor` if None."""
+        """``config``: the mode, π_RL's action range and the Residual insertion depth (:class:`HybridEnvConfig`),
+        with π_RL's range named or resolved against the env (:meth:`HybridEnvConfig.for_env`): the defaults
+        (``config=None``) leave it unresolved and are refused; ``attractor``: π_MB, a default :class:`Attractor` if
+        None."""
         config = HybridEnvConfig() if config is None else config
         if not isinstance(config, HybridEnvConfig):
             raise ConfigError(f"config must be a HybridEnvConfig, got {type(config).__name__}")
