@@ -30,6 +30,7 @@ import os
 import platform
 import sys
 import weakref
+from collections.abc import Callable
 from typing import Any
 
 import mujoco
@@ -43,6 +44,7 @@ DISABLED = ("disable", "disabled", "off", "false", "0")
 NEEDS_DISPLAY = ("", "glfw", "glx", "enable", "enabled", "on", "true", "1")
 
 _live: weakref.WeakSet[Any] = weakref.WeakSet()
+_close_hooks: list[Callable[[], None]] = []
 _exit_hook_registered = False
 _egl_in_parent = False  # this process was forked from one that had initialised EGL
 
@@ -108,8 +110,15 @@ def _register_exit_hook() -> None:
         _exit_hook_registered = True
 
 
+def on_close_all(hook: Callable[[], None]) -> None:
+    """Call ``hook`` first in :func:`close_all_renderers` (a pool that holds renderers forgets them there)."""
+    _close_hooks.append(hook)
+
+
 def close_all_renderers() -> None:
     """Close every renderer :func:`renderer_with_backend` made that is still alive (their GL contexts)."""
+    for hook in _close_hooks:
+        hook()
     for renderer in list(_live):
         renderer.close()
     _live.clear()

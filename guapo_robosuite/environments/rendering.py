@@ -5,8 +5,10 @@ Panda's 352k-vertex visual meshes; a 64×64 wrist frame then costs about 85 ms o
 camera only needs the peg, the box and the table, so the lean wrist view turns those features off
 and hides the robot's link meshes (moved to :data:`ROBOT_VISUAL_GROUP`), which brings a frame to a
 few milliseconds. The global workspace camera, rendered once per reset, keeps the full scene, as do the
-other cameras a user names (``camera_names``). Each renderer's GL context is the backend ``MUJOCO_GL`` names when
-it is made (:mod:`~guapo_robosuite.environments.gl_backend`), whatever MuJoCo chose at its import. Every frame is top row first (OpenCV's convention), whatever
+other cameras a user names (``camera_names``). The render contexts (GL context, uploaded textures and meshes) are the
+process's, shared by every env whose model has the same render assets (:mod:`~.shared_renderers`). Each GL context
+is the backend ``MUJOCO_GL`` names when it is made (:mod:`~guapo_robosuite.environments.gl_backend`), whatever
+MuJoCo chose at its import. Every frame is top row first (OpenCV's convention), whatever
 ``robosuite.macros.IMAGE_CONVENTION`` says.
 """
 
@@ -19,7 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from guapo_robosuite.compat import set_offscreen_render_context
-from guapo_robosuite.environments.gl_backend import renderer_with_backend
+from guapo_robosuite.environments.shared_renderers import SHARED
 
 #: MuJoCo geom group that holds the robot's visual meshes (robosuite puts all visuals in group 1).
 ROBOT_VISUAL_GROUP = 3
@@ -53,8 +55,10 @@ class CameraRenderer:
         model.vis.global_.offheight = max(int(model.vis.global_.offheight), int(height))
         if lean:
             model.vis.quality.offsamples = 0  # read when the GL context's buffers are made
-        try:
-            self.renderer = renderer_with_backend(model, height=height, width=width)
+        self._lease: tuple[Any, ...] | None = None
+        self._pool = SHARED
+        try:  # the process's context for these render assets and this size (shared_renderers)
+            self._lease, self.renderer = self._pool.acquire(model, width, height, lean)
         finally:
             model.vis.quality.offsamples = samples
         self.option = mujoco.MjvOption()
@@ -79,21 +83,26 @@ class CameraRenderer:
         """The current frame, uint8 (height, width, 3)."""
         hidden = self.hidden_geoms
         if hidden is None:
-            self.renderer.update_scene(data, camera=self.camera_id, scene_option=self.option)
+            self._update_scene(data)
         else:  # the scene is built without the hidden geoms; their groups are put back at once
             groups = self.model.geom_group[hidden].copy()
             self.model.geom_group[hidden] = HIDDEN_GROUP
             try:
-                self.renderer.update_scene(data, camera=self.camera_id, scene_option=self.option)
+                self._update_scene(data)
             finally:
                 self.model.geom_group[hidden] = groups
         return self.renderer.render()
+
+    def _update_scene(self, data: mujoco.MjData) -> None:
+        """The shared renderer's scene from this model and ``data`` (the context may be another model's of equal
+        render assets: :mod:`~guapo_robosuite.environments.shared_renderers`)."""
+        self._pool.update_scene(self.renderer, self.model, data, self.camera_id, self.option)
 
     def render_depth(self, data: mujoco.MjData) -> NDArray[np.float32]:
         """The current depth map in robosuite's convention: float32 (height, width, 1), the normalised depth buffer
         in [0, 1] that ``robosuite.utils.camera_utils.get_real_depth_map`` turns into metres. (MuJoCo's renderer
         gives metres ``d``; this is ``(1 - near / d) / (1 - near / far)``, the inverse of robosuite's map.)"""
-        self.renderer.update_scene(data, camera=self.camera_id, scene_option=self.option)
+        self._update_scene(data)
         self.renderer.enable_depth_rendering()
         try:
             metres = self.renderer.render().astype(np.float64)
@@ -105,7 +114,13 @@ class CameraRenderer:
         return np.clip(buffer, 0.0, 1.0).astype(np.float32)[..., None]
 
     def close(self) -> None:
-        self.renderer.close()
+        """Hand the shared renderer back (the process keeps a few for its next env)."""
+        lease, self._lease = getattr(self, "_lease", None), None
+        if lease is not None:
+            self._pool.release(lease)
+
+    def __del__(self) -> None:  # an env dropped without close: its lease goes back all the same
+        self.close()
 
 
 class RendererCache:

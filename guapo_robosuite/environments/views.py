@@ -78,6 +78,11 @@ class CameraViews:
         self._renderers.close()
         self._wrist_renderer = self._global_renderer = None
 
+    def close(self) -> None:
+        """robosuite's ``close`` (viewer and simulation), after :meth:`close_renderers`."""
+        self.close_renderers()
+        super().close()  # type: ignore[misc]  # the env class this mixin comes before (ManipulationEnv)
+
     def render_camera_frame(
         self, camera_name: str, width: int, height: int, depth: bool = False
     ) -> tuple[NDArray[np.uint8], NDArray[np.float32] | None]:
