@@ -26,6 +26,8 @@ from guapo_robosuite.io.atomic import atomic_write_bytes
 VIEW_MM = 50.0
 #: Half the span of the top view's inset around the hole's axis, mm (the play of the paper tier is 2 mm per side).
 ZOOM_MM = 5.0
+#: The tick marks of the views, mm (fixed: a locator per panel measured every label, a third of the figure's time).
+TICKS_MM = (-VIEW_MM, -VIEW_MM / 2, 0.0, VIEW_MM / 2, VIEW_MM)
 #: The colours of the steps π_RL and π_MB chose.
 RL_COLOR, MB_COLOR = "tab:red", "tab:blue"
 
@@ -108,8 +110,9 @@ def write_rl_paths(out: str | Path, paths: Paths, settings: Sequence[str]) -> No
                         _draw_path(top, zoom, side, trial)
                     _draw_hole(top, zoom, side, trials[0]["tip_path"])
                     zoom.set(xlim=(-ZOOM_MM, ZOOM_MM), ylim=(-ZOOM_MM, ZOOM_MM), aspect="equal", xticks=[], yticks=[])
-                top.set(xlim=(-VIEW_MM, VIEW_MM), ylim=(-VIEW_MM, VIEW_MM), aspect="equal")
-                side.set(xlim=(0.0, VIEW_MM), ylim=(-VIEW_MM, VIEW_MM))
+                top.set(xlim=(-VIEW_MM, VIEW_MM), ylim=(-VIEW_MM, VIEW_MM), aspect="equal", xticks=TICKS_MM,
+                        yticks=TICKS_MM)
+                side.set(xlim=(0.0, VIEW_MM), ylim=(-VIEW_MM, VIEW_MM), xticks=TICKS_MM[2:], yticks=TICKS_MM)
                 top.set_title(f"{row}, {setting}: top (x, y mm)" if trials else f"{row}, {setting}: none",
                               fontsize=7)
                 side.set_title("side (lateral, z mm)", fontsize=7)
