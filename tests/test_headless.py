@@ -72,11 +72,14 @@ def test_robosuite_imported_first_leaves_every_peg_in_hole_camera_rendering_and_
                                  camera_heights=[64, 32], camera_widths=[64, 32])
             obs = env.reset()
             print("STD", obs["robot0_eye_in_hand_image"].std(), obs["agentview_image"].std())
+        # robosuite's own EGL context, first made after PegInHole's renderers (its exit hook is registered later)
+        frame = env.sim.render(width=32, height=32, camera_name="frontview")
+        print("STD", frame.std(), frame.std())
     """)
     proc = _run([sys.executable, "-c", code])
     assert proc.returncode == 0, proc.stderr
     stds = [[float(x) for x in line.split()[1:]] for line in proc.stdout.splitlines() if line.startswith("STD")]
-    assert len(stds) == 3 and min(min(s) for s in stds) > 1.0, stds
+    assert len(stds) == 4 and min(min(s) for s in stds) > 1.0, stds
     assert "EGL_NOT_INITIALIZED" not in proc.stderr and "Exception ignored" not in proc.stderr, proc.stderr
 
 

@@ -45,7 +45,6 @@ NEEDS_DISPLAY = ("", "glfw", "glx", "enable", "enabled", "on", "true", "1")
 
 _live: weakref.WeakSet[Any] = weakref.WeakSet()
 _close_hooks: list[Callable[[], None]] = []
-_exit_hook_registered = False
 _egl_in_parent = False  # this process was forked from one that had initialised EGL
 
 
@@ -97,17 +96,18 @@ def renderer_with_backend(model: mujoco.MjModel, height: int, width: int) -> muj
         else:
             mujoco_gl_context.GLContext = chosen
     _live.add(renderer)
-    _register_exit_hook()
+    register_exit_hook()
     return renderer
 
 
-def _register_exit_hook() -> None:
-    """Close every live renderer at exit, before MuJoCo's EGL exit hook (registered at the first EGL context, so
-    earlier: exit hooks run last-registered first)."""
-    global _exit_hook_registered
-    if not _exit_hook_registered:
-        atexit.register(close_all_renderers)
-        _exit_hook_registered = True
+def register_exit_hook() -> None:
+    """Close every live renderer at exit, before MuJoCo's EGL exit hook (exit hooks run last-registered first).
+
+    MuJoCo registers its hook when it first initialises an EGL display, which may come after this module's first
+    renderer (another backend's first, or a display made again); so the hook is moved to the end of the exit list at
+    every renderer made (renderers are few: :mod:`~guapo_robosuite.environments.shared_renderers`)."""
+    atexit.unregister(close_all_renderers)
+    atexit.register(close_all_renderers)
 
 
 def on_close_all(hook: Callable[[], None]) -> None:

@@ -21,6 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from guapo_robosuite.compat import set_offscreen_render_context
+from guapo_robosuite.environments.gl_backend import register_exit_hook
 from guapo_robosuite.environments.shared_renderers import SHARED
 
 #: MuJoCo geom group that holds the robot's visual meshes (robosuite puts all visuals in group 1).
@@ -183,6 +184,7 @@ class DeferredRenderContext:
             from robosuite.utils.binding_utils import MjRenderContextOffscreen
 
             self._context = MjRenderContextOffscreen(self._sim, device_id=self._device_id)
+            register_exit_hook()  # after robosuite's EGL exit hook, which its first context registers
             self._context.vopt = self.vopt
             set_offscreen_render_context(self._sim, self)  # the context registered itself in this object's place
         self._context.gl_ctx.make_current()
