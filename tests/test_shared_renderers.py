@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import copy
+import os
 from collections.abc import Iterator
 
 import numpy as np
@@ -94,5 +95,23 @@ def test_the_key_changes_with_every_render_asset_and_not_with_the_pose() -> None
             assert render_assets_key(mj_model(other_task.sim)) != key  # another hole: other meshes or sizes
         finally:
             other_task.close()
+    finally:
+        env.close()
+
+
+def test_a_forked_child_forgets_the_parents_contexts_without_closing_them(pool: SharedRenderers) -> None:
+    """In a child forked after the parent rendered, the pool starts empty and keeps the parent's renderers referenced
+    (their destructors would free the parent's EGL contexts from the child); the parent's still draw after."""
+    env = make_peg_in_hole(seed=6)
+    try:
+        env.reset()
+        frame = env.render_wrist().copy()
+        pid = os.fork()
+        if pid == 0:  # the child: no EGL call at all, only the pool's bookkeeping
+            pool.close_all()
+            os._exit(0 if pool.held() == 0 and len(pool._inherited) == 1 else 1)
+        _, status = os.waitpid(pid, 0)
+        assert os.waitstatus_to_exitcode(status) == 0
+        assert pool.held() == 1 and np.array_equal(env.render_wrist(), frame)
     finally:
         env.close()

@@ -81,6 +81,7 @@ class SharedRenderers:
         self._leases: dict[tuple[Any, ...], int] = {}
         self._renderers: dict[tuple[Any, ...], mujoco.Renderer] = {}
         self._idle: OrderedDict[tuple[Any, ...], None] = OrderedDict()
+        self._inherited: list[mujoco.Renderer] = []  # a forked child's copies of the parent's: never closed here
         self.made = 0  # renderers made by this process (each one a render context)
 
     def acquire(self, model: mujoco.MjModel, width: int, height: int, lean: bool) -> tuple[tuple[Any, ...], mujoco.Renderer]:
@@ -125,7 +126,9 @@ class SharedRenderers:
         mujoco.mjv_updateScene(model, data, option, None, camera, mujoco.mjtCatBit.mjCAT_ALL, renderer.scene)
 
     def close_all(self) -> None:
-        """Close every renderer (the process is exiting, or a test wants a fresh pool)."""
+        """Close every renderer (the process is exiting, or a test wants a fresh pool); a forked child closes none of
+        its parent's."""
+        self._forget_if_forked()
         for renderer in self._renderers.values():
             renderer.close()
         self._renderers.clear()
@@ -135,6 +138,7 @@ class SharedRenderers:
     def _forget_if_forked(self) -> None:
         if os.getpid() != self._pid:  # the parent's contexts are not this process's to use or close
             self._pid = os.getpid()
+            self._inherited.extend(self._renderers.values())  # kept referenced: their destructor would free them
             self._renderers, self._leases, self._idle = {}, {}, OrderedDict()
 
 
