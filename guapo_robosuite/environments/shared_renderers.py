@@ -100,8 +100,8 @@ class SharedRenderers:
 
     def release(self, key: tuple[Any, ...]) -> None:
         """Hand a lease back; a renderer no lease holds waits for the next env, up to :attr:`idle_limit` of them."""
-        if os.getpid() != self._pid or key not in self._leases:
-            return  # a forked child's copy of the parent's lease, or already handed back
+        if key not in self._leases or os.getpid() != self._pid:
+            return  # already handed back (close_all at exit clears them), or a forked child's copy of the parent's
         self._leases[key] -= 1
         if self._leases[key] > 0:
             return
