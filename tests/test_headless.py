@@ -170,7 +170,7 @@ def test_forking_after_rendering_with_egl_is_a_one_line_error_within_seconds() -
 
 
 def test_the_studys_worker_processes_print_nothing(tmp_path: Path) -> None:
-    """``guapo reproduce``'s local engine (a spawn pool): each worker imports the package afresh, quietly."""
+    """``guapo reproduce``'s local engine (a fork-server pool, the default): its workers print nothing."""
     script = tmp_path / "workers.py"
     script.write_text(textwrap.dedent("""
         import functools

@@ -56,7 +56,9 @@ def _struct_bytes(struct: Any) -> bytes:
 
 def render_assets_key(model: mujoco.MjModel) -> bytes:
     """A digest of what a render context made from ``model`` holds (module docstring): equal keys, one context."""
-    digest = hashlib.blake2b(digest_size=20)
+    # SHA-256: an equality key over about 37 MB of arrays per PegInHole model; with the SHA extensions of current x86
+    # and ARM CPUs it hashes about three times faster than BLAKE2b here (docs/benchmarks.md)
+    digest = hashlib.sha256(usedforsecurity=False)
     for name in COUNTS:
         digest.update(name.encode() + int(getattr(model, name)).to_bytes(8, "little"))
     for part in VISUAL_PARTS:

@@ -11,11 +11,16 @@ dicts as jobs finish::
 worker that died, a Ray task error, an unpicklable result) is turned into one here by :func:`failure_result`,
 with the traceback text, so one bad job never takes the others down.
 
-* :class:`LocalEngine` uses :class:`concurrent.futures.ProcessPoolExecutor` with the ``spawn`` start method:
-  each worker is a fresh interpreter, so MuJoCo/EGL rendering contexts are created inside the worker and never
-  inherited across a ``fork``. Workers run with one OpenMP/torch thread each (``OMP_NUM_THREADS=1``), and die
-  with the driver (``prctl(PR_SET_PDEATHSIG, SIGKILL)`` on Linux, else a thread polling ``os.getppid()``), so a
-  SIGKILLed ``guapo reproduce`` leaves no worker behind.
+* :class:`LocalEngine` uses :class:`concurrent.futures.ProcessPoolExecutor` with the ``forkserver`` start method
+  where the platform has it (:data:`DEFAULT_START_METHOD`; else ``spawn``, each worker a fresh interpreter). The
+  fork server is a fresh interpreter started once per driver process, with the workers' environment
+  (:data:`WORKER_ENV`), that imports the modules named in ``preload`` and nothing else: it never renders, so no
+  MuJoCo/EGL context is inherited across a ``fork``, and each worker it forks starts with torch, robosuite and the
+  job's code imported (a spawned worker spends about 4–6 s of CPU importing them, per pool). Each worker then takes
+  the driver's environment as it was when the pool was made, as a spawned one would. Workers run with one
+  OpenMP/torch thread each (``OMP_NUM_THREADS=1``), and die with the driver (``prctl(PR_SET_PDEATHSIG, SIGKILL)``
+  on Linux, else a thread polling ``os.getppid()``; a forked worker's parent is the fork server, so it also waits
+  on the driver's pidfd), so a SIGKILLed ``guapo reproduce`` leaves no worker behind.
 * :class:`RayEngine` sends each job as a Ray task (``num_cpus`` per job, no retries) to the cluster at
   ``address`` (``"auto"``, ``"ray://host:port"``, ``"host:port"``); Ray is imported lazily and is an optional
   extra (``pip install guapo_robosuite[ray]``). If Ray is already initialised in this process (a test's
@@ -29,6 +34,7 @@ import ctypes
 import ctypes.util
 import multiprocessing
 import os
+import select
 import signal
 import sys
 import threading
@@ -42,6 +48,8 @@ from guapo_robosuite.errors import ConfigError
 JobFn = Callable[[Any], dict[str, Any]]
 #: Environment every worker gets: one thread per job (the machine's cores are shared by the jobs) and EGL.
 WORKER_ENV = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "MUJOCO_GL": "egl", "PYOPENGL_PLATFORM": "egl"}
+#: :class:`LocalEngine`'s start method: ``forkserver`` where the platform has it (Linux, macOS), else ``spawn``.
+DEFAULT_START_METHOD = "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
 
 
 def failure_result(spec: Any, exc: BaseException, where: str) -> dict[str, Any]:
@@ -106,10 +114,47 @@ def _exit_when_parent_dies(parent_pid: int, poll_s: float = 1.0) -> str:
     return how
 
 
-def _init_worker(parent_pid: int | None = None) -> None:
+def _exit_when_driver_dies(driver_pid: int, poll_s: float = 1.0) -> str:
+    """Make this forked worker die with the driver ``driver_pid``, which is not its parent: the fork server is, and
+    it outlives the driver while any worker it forked is alive (each holds the server's "alive" pipe). Returns how:
+    ``"pidfd"`` (Linux: a daemon thread waits on ``os.pidfd_open(driver_pid)``, readable once the driver exits) or
+    ``"poll"`` (a daemon thread checks ``os.kill(driver_pid, 0)`` every ``poll_s``)."""
+    try:
+        fd: int | None = os.pidfd_open(driver_pid)
+    except ProcessLookupError:  # the driver died before this call
+        os._exit(1)
+    except (AttributeError, OSError):  # no pidfd here: poll instead
+        fd = None
+
+    def watch() -> None:
+        if fd is not None:
+            select.select([fd], [], [])
+            os._exit(1)
+        while True:
+            time.sleep(poll_s)
+            try:
+                os.kill(driver_pid, 0)
+            except ProcessLookupError:
+                os._exit(1)
+            except PermissionError:  # alive, another user's process: cannot be the driver's pid reused by us
+                pass
+
+    threading.Thread(target=watch, name="guapo-driver-watch", daemon=True).start()
+    return "pidfd" if fd is not None else "poll"
+
+
+def _init_worker(parent_pid: int | None = None, environ: dict[str, str] | None = None,
+                 driver_pid: int | None = None) -> None:
     """Pool initializer: die with the parent (``parent_pid``, the driver of a ``spawn`` pool; None: whatever
-    process forked this one, e.g. the ``forkserver``, which itself exits with the driver), one thread, EGL."""
+    process forked this one, e.g. the ``forkserver``) and with the driver ``driver_pid`` where it is not the parent
+    (a forked worker), take the driver's environment ``environ`` where given (a forked worker has the fork server's),
+    one thread, EGL."""
     _exit_when_parent_dies(os.getppid() if parent_pid is None else parent_pid)
+    if driver_pid is not None:
+        _exit_when_driver_dies(driver_pid)
+    if environ is not None:
+        os.environ.clear()
+        os.environ.update(environ)
     os.environ.update(WORKER_ENV)
     try:
         import torch
@@ -119,26 +164,54 @@ def _init_worker(parent_pid: int | None = None) -> None:
         pass
 
 
+def _start_forkserver(preload: tuple[str, ...]) -> None:
+    """Start this process's fork server, if it is not running yet, importing ``preload`` with :data:`WORKER_ENV` set
+    (the modules read ``MUJOCO_GL`` and the thread counts when imported); a running one is left as it is."""
+    from multiprocessing import forkserver
+
+    multiprocessing.get_context("forkserver").set_forkserver_preload(list(preload))
+    saved = {k: os.environ.get(k) for k in WORKER_ENV}
+    os.environ.update(WORKER_ENV)
+    try:
+        forkserver.ensure_running()
+    finally:
+        for key, value in saved.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
+
+
 class LocalEngine:
-    """A ``spawn`` process pool of ``workers`` processes on this machine."""
+    """A process pool of ``workers`` processes on this machine (``forkserver`` or ``spawn``: module docstring);
+    ``preload``: the modules the fork server imports for its workers (ignored by ``spawn``)."""
 
     name = "local"
 
-    def __init__(self, fn: JobFn, workers: int = 2, start_method: str = "spawn") -> None:
+    def __init__(self, fn: JobFn, workers: int = 2, start_method: str = DEFAULT_START_METHOD,
+                 preload: tuple[str, ...] = ()) -> None:
         if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
             raise ConfigError(f"workers must be a positive integer, got {workers!r}")
         if start_method not in ("spawn", "forkserver"):
             raise ConfigError(f"start_method must be 'spawn' or 'forkserver' (rendering contexts), got {start_method!r}")
+        if start_method not in multiprocessing.get_all_start_methods():
+            raise ConfigError(f"start_method {start_method!r} is not available on this platform; use 'spawn'")
         self.fn = fn
         self.capacity = workers
-        self._start_method = start_method
+        self.start_method = start_method
         self._ctx = multiprocessing.get_context(start_method)
+        if start_method == "forkserver":
+            _start_forkserver(tuple(preload))
         self._pool = self._new_pool()
         self._futures: dict[cf.Future[dict[str, Any]], Any] = {}
 
     def _new_pool(self) -> cf.ProcessPoolExecutor:
+        if self.start_method == "spawn":
+            initargs: tuple[Any, ...] = (os.getpid(),)
+        else:  # forked by the fork server: the driver's environment as it is now, and the driver to die with
+            initargs = (None, dict(os.environ), os.getpid())
         return cf.ProcessPoolExecutor(max_workers=self.capacity, mp_context=self._ctx, initializer=_init_worker,
-                                      initargs=(os.getpid() if self._start_method == "spawn" else None,))
+                                      initargs=initargs)
 
     def submit(self, spec: Any) -> None:
         """Start ``fn(spec)`` in a worker (queued if all workers are busy)."""
@@ -246,10 +319,12 @@ class RayEngine:
             self._ray.shutdown()
 
 
-def make_engine(fn: JobFn, ray_address: str | None = None, workers: int = 2) -> LocalEngine | RayEngine:
-    """:class:`RayEngine` at ``ray_address`` if given, else a :class:`LocalEngine` of ``workers`` processes."""
+def make_engine(fn: JobFn, ray_address: str | None = None, workers: int = 2,
+                preload: tuple[str, ...] = ()) -> LocalEngine | RayEngine:
+    """:class:`RayEngine` at ``ray_address`` if given, else a :class:`LocalEngine` of ``workers`` processes whose
+    fork server imports ``preload``."""
     if ray_address is not None:
         if not isinstance(ray_address, str) or not ray_address:
             raise ConfigError(f"ray_address must be a non-empty string ('auto' or host:port), got {ray_address!r}")
         return RayEngine(fn, ray_address)
-    return LocalEngine(fn, workers)
+    return LocalEngine(fn, workers, preload=preload)

@@ -93,7 +93,8 @@ def reproduce(
             raises :class:`ConfigError`).
         detector: perception of the methods that perceive, ``"simulated"`` or ``"learned"``.
         ray_address: run the jobs on the Ray cluster at this address (``"auto"``, ``"host:port"``); None: a
-            local ``spawn`` process pool of ``workers`` processes.
+            local process pool of ``workers`` processes (engines.LocalEngine: forked by a fork server where the
+            platform has one, else spawned).
         workers: local pool size (ignored with Ray, whose capacity is the cluster's CPUs).
         progress: show a progress bar across jobs and a line per finished job.
         report_only: run nothing: rebuild the tables, curves and generalisation report from the jobs finished so
@@ -181,8 +182,9 @@ class _DriverRun:
         from tqdm import tqdm
 
         from guapo_robosuite.experiments.engines import make_engine
+        from guapo_robosuite.experiments.study.jobs import WORKER_PRELOAD
 
-        engine = make_engine(run_job, ray_address, workers) if self.todo else None
+        engine = make_engine(run_job, ray_address, workers, preload=WORKER_PRELOAD) if self.todo else None
         if engine is not None:
             self.engine_info = _engine_info(engine, ray_address)
         # this run is on record from its start: a driver killed before its end is listed as unfinished next time

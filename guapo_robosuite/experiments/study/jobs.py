@@ -32,6 +32,10 @@ from guapo_robosuite.io.provenance import git_commit
 if TYPE_CHECKING:
     from guapo_robosuite.training import TrainConfig
 
+#: What a local engine's fork server imports for the study's workers (engines.LocalEngine): this module, the trainer,
+#: the β-VAE, SB3, and ``torch._dynamo``, which torch imports at the first use of an optimiser (1–2 s).
+WORKER_PRELOAD = ("guapo_robosuite.experiments.study.jobs", "guapo_robosuite.training", "guapo_robosuite.vae",
+                  "stable_baselines3", "torch._dynamo")
 RECORDED_VAE_PATH = "vae.pt"
 """``vae_path`` as a learned job's record keeps it (the job's own copy, relative to its work folder)."""
 Artifacts = dict[str, bytes]
