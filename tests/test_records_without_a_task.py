@@ -24,8 +24,12 @@ from guapo_robosuite.training import TrainConfig
 from guapo_robosuite.training.config import recorded_train_config
 
 REPO = Path(__file__).resolve().parents[1]
-#: The committed study folders (docs/results/), all run before tiers existed, on what is now ``loose``.
-COMMITTED_STUDIES = sorted(p.parent.name for p in (REPO / "docs/results").glob("*/study.json"))
+#: The committed study folders (docs/results/) run before tiers existed, on what is now ``loose`` (their study.json
+#: names no task), and those run on a tier.
+COMMITTED_STUDIES = sorted(p.parent.name for p in (REPO / "docs/results").glob("*/study.json")
+                           if "task" not in json.loads(p.read_text()))
+TIERED_STUDIES = sorted(p.parent.name for p in (REPO / "docs/results").glob("*/study.json")
+                        if "task" in json.loads(p.read_text()))
 #: Fields PegInHoleConfig gained with the task tiers: a file written before them lacks them.
 TIER_FIELDS = ("peg_contact_margin_m", "controller", "impedance", "attractor_xy_align_tol_m",
                "attractor_xy_release_tol_m", "scripted_noise_std_m", "start_hand_pos_world")
@@ -94,3 +98,19 @@ def test_a_committed_study_folder_is_loose_and_reports_as_before(name: str, tmp_
     assert all(r["n_seeds"] == 0 for r in gen if r["setting"] == "perceive")
     if (src / "jobs").is_dir():  # every finished job still loads, and the table is the committed one
         assert result["pending"] == [] and json.loads(json.dumps(result["rows"])) == table["rows"]
+
+
+@pytest.mark.parametrize("name", TIERED_STUDIES)
+def test_a_committed_tiered_study_folder_reports_its_committed_tables(name: str, tmp_path: Path) -> None:
+    """``--report-only`` on a copy of a committed study run on a tier: its task, and the committed Table I rows."""
+    src = REPO / "docs/results" / name
+    out = tmp_path / name
+    shutil.copytree(src, out, ignore=shutil.ignore_patterns("videos", "*.png"))
+    saved = json.loads((src / "study.json").read_text())
+    table = json.loads((src / "table.json").read_text())
+    assert study_task(out) == saved["task"] == table["task"]
+    methods = tuple(r["method"] for r in table["rows"] if r["method"] not in (table.get("variants") or ()))
+    result = reproduce(recorded_preset(saved["preset"]), len(table["seeds"]), out, detector=saved["detector"],
+                       progress=False, report_only=True, variants=tuple(table.get("variants") or ()), methods=methods)
+    assert result["pending"] == [] and json.loads(json.dumps(result["rows"])) == table["rows"]
+    assert json.loads((out / "rl_diagnostics.json").read_text()) == json.loads((src / "rl_diagnostics.json").read_text())
