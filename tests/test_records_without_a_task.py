@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import shutil
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -79,16 +80,27 @@ def test_the_shipped_encoders_are_loose_and_the_quick_preset_takes_its_own() -> 
     assert quick.identity()["train"] == {k: v for k, v in quick.to_dict()["train"].items() if k != "task"}
 
 
-@pytest.mark.parametrize("name", COMMITTED_STUDIES)
-def test_a_committed_study_folder_is_loose_and_reports_as_before(name: str, tmp_path: Path) -> None:
+def _report_a_copy(name: str, tmp_path: Path) -> tuple[Path, dict[str, Any], dict[str, Any], dict[str, Any]]:
+    """``reproduce(..., report_only=True)`` on a copy of the committed study folder ``name`` (without its videos and
+    figures), for its recorded preset, seeds, detector and variants: (the copy, its study.json, its committed
+    table.json, reproduce's result)."""
     src = REPO / "docs/results" / name
     out = tmp_path / name
     shutil.copytree(src, out, ignore=shutil.ignore_patterns("videos", "*.png"))
     saved = json.loads((src / "study.json").read_text())
     table = json.loads((src / "table.json").read_text())
-    assert "task" not in saved and study_task(out) == "loose"
+    variants = tuple(table.get("variants") or ())
+    methods = tuple(r["method"] for r in table["rows"] if r["method"] not in variants)
     result = reproduce(recorded_preset(saved["preset"]), len(table["seeds"]), out, detector=saved["detector"],
-                       progress=False, report_only=True, variants=tuple(table.get("variants") or ()))
+                       progress=False, report_only=True, variants=variants, methods=methods)
+    return out, saved, table, result
+
+
+@pytest.mark.parametrize("name", COMMITTED_STUDIES)
+def test_a_committed_study_folder_is_loose_and_reports_as_before(name: str, tmp_path: Path) -> None:
+    src = REPO / "docs/results" / name
+    out, saved, table, result = _report_a_copy(name, tmp_path)
+    assert "task" not in saved and study_task(out) == "loose"
     assert json.loads((out / "table.json").read_text())["task"] == "loose"
     assert "task `loose`" in (out / "table.md").read_text()
     rl = json.loads((out / "rl_diagnostics.json").read_text())["rows"]  # records from before π_RL's figures: n/a
@@ -104,13 +116,7 @@ def test_a_committed_study_folder_is_loose_and_reports_as_before(name: str, tmp_
 def test_a_committed_tiered_study_folder_reports_its_committed_tables(name: str, tmp_path: Path) -> None:
     """``--report-only`` on a copy of a committed study run on a tier: its task, and the committed Table I rows."""
     src = REPO / "docs/results" / name
-    out = tmp_path / name
-    shutil.copytree(src, out, ignore=shutil.ignore_patterns("videos", "*.png"))
-    saved = json.loads((src / "study.json").read_text())
-    table = json.loads((src / "table.json").read_text())
+    out, saved, table, result = _report_a_copy(name, tmp_path)
     assert study_task(out) == saved["task"] == table["task"]
-    methods = tuple(r["method"] for r in table["rows"] if r["method"] not in (table.get("variants") or ()))
-    result = reproduce(recorded_preset(saved["preset"]), len(table["seeds"]), out, detector=saved["detector"],
-                       progress=False, report_only=True, variants=tuple(table.get("variants") or ()), methods=methods)
     assert result["pending"] == [] and json.loads(json.dumps(result["rows"])) == table["rows"]
     assert json.loads((out / "rl_diagnostics.json").read_text()) == json.loads((src / "rl_diagnostics.json").read_text())
