@@ -25,11 +25,16 @@ def worker_view(names: tuple[str, ...]) -> dict[str, object]:
     return {"env": {n: os.environ.get(n) for n in names}, "pid": os.getpid(), "ppid": os.getppid()}
 
 
-def test_the_default_is_the_fork_server_where_the_platform_has_one() -> None:
-    import multiprocessing
-
-    expected = "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
-    assert DEFAULT_START_METHOD == expected
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the fork server is the default on Linux")
+def test_the_default_engine_forks_its_workers_from_a_fork_server() -> None:
+    assert DEFAULT_START_METHOD == "forkserver"
+    engine = LocalEngine(worker_view, workers=1)
+    try:
+        engine.submit(())
+        ((_, seen),) = engine.wait(timeout_s=120)
+    finally:
+        engine.close()
+    assert engine.start_method == "forkserver" and seen["ppid"] != os.getpid() and seen["pid"] != os.getpid()
     with pytest.raises(ConfigError, match="start_method must be 'spawn' or 'forkserver'"):
         LocalEngine(worker_view, start_method="fork")
 

@@ -104,14 +104,27 @@ def _exit_when_parent_dies(parent_pid: int, poll_s: float = 1.0) -> str:
     if os.getppid() != parent_pid:  # the driver died before the death signal was armed
         os._exit(1)
     if how == "poll":
-        def watch() -> None:
-            while True:
-                time.sleep(poll_s)
-                if os.getppid() != parent_pid:
-                    os._exit(1)
-
-        threading.Thread(target=watch, name="guapo-parent-watch", daemon=True).start()
+        _exit_once_in_a_thread(lambda: os.getppid() != parent_pid, poll_s, "guapo-parent-watch")
     return how
+
+
+def _exit_once_in_a_thread(gone: Callable[[], bool], poll_s: float, name: str) -> None:
+    """A daemon thread that calls ``os._exit(1)`` once ``gone()`` is true, checked every ``poll_s`` seconds."""
+    def watch() -> None:
+        while not gone():
+            time.sleep(poll_s)
+        os._exit(1)
+
+    threading.Thread(target=watch, name=name, daemon=True).start()
+
+
+def _process_gone(pid: int) -> bool:
+    """No process of ours has the id ``pid`` (none at all, or another user's: ours died and its id was reused)."""
+    try:
+        os.kill(pid, 0)
+    except (ProcessLookupError, PermissionError):
+        return True
+    return False
 
 
 def _exit_when_driver_dies(driver_pid: int, poll_s: float = 1.0) -> str:
@@ -120,27 +133,17 @@ def _exit_when_driver_dies(driver_pid: int, poll_s: float = 1.0) -> str:
     ``"pidfd"`` (Linux: a daemon thread waits on ``os.pidfd_open(driver_pid)``, readable once the driver exits) or
     ``"poll"`` (a daemon thread checks ``os.kill(driver_pid, 0)`` every ``poll_s``)."""
     try:
-        fd: int | None = os.pidfd_open(driver_pid)
+        fd = os.pidfd_open(driver_pid)
     except ProcessLookupError:  # the driver died before this call
         os._exit(1)
     except (AttributeError, OSError):  # no pidfd here: poll instead
-        fd = None
-
-    def watch() -> None:
-        if fd is not None:
-            select.select([fd], [], [])
+        if _process_gone(driver_pid):
             os._exit(1)
-        while True:
-            time.sleep(poll_s)
-            try:
-                os.kill(driver_pid, 0)
-            except ProcessLookupError:
-                os._exit(1)
-            except PermissionError:  # alive, another user's process: cannot be the driver's pid reused by us
-                pass
-
-    threading.Thread(target=watch, name="guapo-driver-watch", daemon=True).start()
-    return "pidfd" if fd is not None else "poll"
+        _exit_once_in_a_thread(lambda: _process_gone(driver_pid), poll_s, "guapo-driver-watch")
+        return "poll"
+    # select returns once the driver has exited; the first check of the polling thread is that return
+    _exit_once_in_a_thread(lambda: bool(select.select([fd], [], [])[0]), poll_s, "guapo-driver-watch")
+    return "pidfd"
 
 
 def _init_worker(parent_pid: int | None = None, environ: dict[str, str] | None = None,
