@@ -11,14 +11,14 @@ import numpy as np
 import pytest
 
 from guapo_robosuite.environments import PegInHole, make_peg_in_hole
-from guapo_robosuite.environments.config import DEFAULT_INIT_QPOS
+from guapo_robosuite.environments.config import DEFAULT_INIT_QPOS, FAR_START_HAND_POS_WORLD, PegInHoleConfig
 from guapo_robosuite.environments.robots import (
     ARMS,
     START_HAND_POS_WORLD,
     START_HAND_ROT_WORLD,
     SUPPORTED_ROBOTS,
 )
-from guapo_robosuite.environments.start_pose import hand_pose, solve_init_qpos
+from guapo_robosuite.environments.start_pose import hand_pose, solve_init_qpos, solve_init_qpos_at, start_qpos_for_hand
 from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.experiments.evaluation import episode_seed, evaluate, make_method
 
@@ -100,9 +100,36 @@ def test_init_qpos_puts_the_hand_vertical_at_the_common_start(name: str, nominal
     assert m.body_parentid[env.peg_body_id] == m.body(robot.robot_model.eef_name["right"]).id
 
 
-@pytest.mark.parametrize("name", [n for n in ARM_NAMES if n != "Panda"])
-def test_stored_init_qpos_is_what_inverse_kinematics_gives(name: str) -> None:
-    np.testing.assert_allclose(solve_init_qpos(name), ARMS[name].init_qpos, atol=1e-6)
+@pytest.mark.parametrize("name", ARM_NAMES)
+def test_stored_start_joints_are_what_inverse_kinematics_gives(name: str) -> None:
+    """The arm table's ``init_qpos`` (but the Panda's, the paper setting's) and ``far_start_qpos``, which a process
+    uses instead of solving them, are :func:`solve_init_qpos`'s answers."""
+    init, far = solve_init_qpos_at(name, [START_HAND_POS_WORLD, FAR_START_HAND_POS_WORLD])
+    if name != "Panda":
+        np.testing.assert_allclose(init, ARMS[name].init_qpos, atol=1e-6)  # stored to 10 decimals
+    np.testing.assert_allclose(far, ARMS[name].far_start_qpos, rtol=0.0, atol=1e-12)  # stored to the last bit
+
+
+def test_the_default_start_uses_the_stored_joints_and_any_other_is_solved(monkeypatch: pytest.MonkeyPatch) -> None:
+    import guapo_robosuite.environments.start_pose as start_pose
+
+    assert PegInHoleConfig().start_hand_pos_world == FAR_START_HAND_POS_WORLD  # the default task starts there
+    solved: list[tuple[str, tuple[float, ...]]] = []
+    monkeypatch.setattr(start_pose, "solve_init_qpos", lambda name, pos: solved.append((name, pos)) or np.zeros(7))
+    uncached = start_qpos_for_hand.__wrapped__  # the function under the per-process cache
+    for name in ARM_NAMES:
+        assert uncached(name, FAR_START_HAND_POS_WORLD) == ARMS[name].far_start_qpos
+    assert solved == [], "the default start was solved"
+    shifted = (FAR_START_HAND_POS_WORLD[0] + 0.02, *FAR_START_HAND_POS_WORLD[1:])
+    assert uncached("Sawyer", shifted) == (0.0,) * 7
+    assert solved[-1] == ("Sawyer", shifted)
+
+
+def test_one_env_solves_the_start_joints_as_separate_calls_do() -> None:
+    shifted = (FAR_START_HAND_POS_WORLD[0] + 0.02, *FAR_START_HAND_POS_WORLD[1:])
+    both = solve_init_qpos_at("Panda", [FAR_START_HAND_POS_WORLD, shifted])
+    np.testing.assert_array_equal(both[1], solve_init_qpos("Panda", shifted))
+    np.testing.assert_allclose(both[0], ARMS["Panda"].far_start_qpos, rtol=0.0, atol=1e-12)
 
 
 def test_the_peg_replaces_the_gripper_on_every_arm(nominal: Callable[[str], PegInHole]) -> None:

@@ -72,6 +72,11 @@ class ArmSpec:
             :func:`~guapo_robosuite.environments.start_pose.solve_init_qpos`.
         contact_excludes: pairs of the arm's body names (without the ``robot0_`` prefix) whose contacts
             PegInHole turns off (a MuJoCo ``<exclude>``), see :func:`add_contact_excludes`.
+        far_start_qpos: start joint angles, radians, with the hand at ``FAR_START_HAND_POS_WORLD`` (the default
+            ``PegInHoleConfig.start_hand_pos_world``) and ``START_HAND_ROT_WORLD``:
+            :func:`~guapo_robosuite.environments.start_pose.solve_init_qpos`'s output, stored to the last bit
+            (``repr``), so that a process that builds the default task need not build a second env of the arm to
+            solve them. ``()``: solved at first use.
     """
 
     name: str
@@ -79,17 +84,21 @@ class ArmSpec:
     default_gripper: str
     robosuite_init_qpos: tuple[float, ...]
     contact_excludes: tuple[tuple[str, str], ...] = ()
+    far_start_qpos: tuple[float, ...] = ()
 
     @property
     def n_joints(self) -> int:
         return len(self.init_qpos)
 
 
-#: The arms PegInHole supports, by robosuite name. The non-Panda ``init_qpos`` are :func:`solve_init_qpos`'s output.
+#: The arms PegInHole supports, by robosuite name. The non-Panda ``init_qpos`` and every ``far_start_qpos`` are
+#: :func:`solve_init_qpos`'s output (``python -m guapo_robosuite.environments.start_pose`` prints them again).
 ARMS: dict[str, ArmSpec] = {
     "Panda": ArmSpec(
         "Panda", DEFAULT_INIT_QPOS, "PandaGripper",
         (0.0, np.pi / 16.0, 0.0, -np.pi / 2.0 - np.pi / 3.0, 0.0, np.pi - 0.2, np.pi / 4),
+        far_start_qpos=(0.6412481105138518, 0.32077700548745497, 0.27644288050462856, -1.6877149576090387,
+                        -0.09458520411290369, 1.9954045742344373, 1.7292002804515152),
     ),
     "Sawyer": ArmSpec(
         "Sawyer", (0.255621384, -1.1944468503, -0.0315047248, 2.0478956196, 0.0176074337, 0.7175866466, -1.1832160736),
@@ -98,18 +107,26 @@ ARMS: dict[str, ArmSpec] = {
         # MuJoCo does not filter that parent-child pair (the base is welded to the world), and the contact's
         # friction holds joint j0 still against 50 N m of OSC torque
         contact_excludes=(("right_arm_base_link", "right_l0"),),
+        far_start_qpos=(0.5364924856330398, -1.1857996258694006, 0.15006342583937796, 1.5113830472470748,
+                        -0.05920490381873191, 1.2496490813292467, -0.7018448048021475),
     ),
     "UR5e": ArmSpec(
         "UR5e", (0.2861305336, -1.3893314217, 2.0082538959, -2.189718801, -1.5707963268, -1.2846657932),
         "Robotiq85Gripper", (-0.470, -1.735, 2.480, -2.275, -1.590, -1.991),
+        far_start_qpos=(0.6752301395934441, -1.2266148156308345, 1.3469935490041562, -1.691175060169901,
+                        -1.5707963267947402, -0.8955661872015492),
     ),
     "IIWA": ArmSpec(
         "IIWA", (0.5297637339, 0.6212886217, 0.0263769684, -1.7416067665, -0.0218531529, 0.7789813159, 0.5667658705),
         "Robotiq140Gripper", (0.0, 0.650, 0.0, -1.890, 0.0, 0.600, 0.0),
+        far_start_qpos=(0.8413201694846211, 0.7074666716342418, 0.07664937234588012, -1.1203797241488849,
+                        -0.05145591157942128, 1.3155221089218474, 0.9126266359880987),
     ),
     "Kinova3": ArmSpec(
         "Kinova3", (-0.6075633927, 0.6750759727, 0.0149815093, 1.5463095518, -0.0117470398, 0.9202992504, -2.1595456358),
         "Robotiq85Gripper", (0.0, 0.650, 0.0, 1.890, 0.0, 0.600, -np.pi / 2),
+        far_start_qpos=(-0.9325320579994707, 0.9220240934829036, 0.043229532378280505, 0.5024373287771751,
+                        -0.0348034850274553, 1.7174993597795603, -2.4822834531527027),
     ),
 }
 #: The names ``robots=`` accepts.

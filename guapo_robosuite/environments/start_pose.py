@@ -2,8 +2,10 @@
 
 :func:`solve_init_qpos` builds the env of the arm (so this module sits above the arm table,
 :mod:`~guapo_robosuite.environments.robots`, which builds nothing) and solves :func:`solve_hand_ik` from robosuite's
-start joints; :func:`start_qpos_for_hand` caches it per process for ``PegInHoleConfig.start_hand_pos_world``.
-``python -m guapo_robosuite.environments.start_pose`` prints the stored start joints of every arm but the Panda.
+start joints. :func:`start_qpos_for_hand` gives the joints for ``PegInHoleConfig.start_hand_pos_world``: the arm
+table's stored ``far_start_qpos`` at the default ``FAR_START_HAND_POS_WORLD`` (solving costs a second env of the
+arm, more than a second per process), else solved once per process.
+``python -m guapo_robosuite.environments.start_pose`` prints the stored start joints of every arm.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from guapo_robosuite.compat import arm_indexes, mj_data, mj_model
+from guapo_robosuite.environments.config import FAR_START_HAND_POS_WORLD
 from guapo_robosuite.environments.robots import (
     START_HAND_POS_WORLD,
     START_HAND_ROT_WORLD,
@@ -97,6 +100,12 @@ def solve_init_qpos(name: str, hand_pos_world: Sequence[float] = START_HAND_POS_
     """The start joints of the arm ``name``: the hand at (``hand_pos_world``, START_HAND_ROT_WORLD; by default
     START_HAND_POS_WORLD), solved by :func:`solve_hand_ik` on PegInHole's model of that arm from robosuite's start
     joints."""
+    return solve_init_qpos_at(name, [hand_pos_world])[0]
+
+
+def solve_init_qpos_at(name: str, hand_pos_worlds: Sequence[Sequence[float]]) -> list[FloatArray]:
+    """:func:`solve_init_qpos` for each of ``hand_pos_worlds``, on one env of the arm (each solve from robosuite's
+    start joints, so the answers are those of separate calls)."""
 
     from guapo_robosuite.environments.make import make_peg_in_hole
 
@@ -104,24 +113,34 @@ def solve_init_qpos(name: str, hand_pos_world: Sequence[float] = START_HAND_POS_
     env = make_peg_in_hole(robots=name, use_wrist_camera=False, init_qpos_noise_rad=0.0, min_start_distance_m=0.0,
                            has_offscreen_renderer=False, start_hand_pos_world=None)  # robosuite's start: the IK seed
     try:
-        env.reset()
         robot = env.robots[0]
         model, data = mj_model(env.sim), mj_data(env.sim)
-        return solve_hand_ik(
-            model, data, robot.robot_model.eef_name["right"], arm_indexes(robot).joint_pos,
-            arm_indexes(robot).joint_vel, arm.robosuite_init_qpos, hand_pos_world, START_HAND_ROT_WORLD,
-        )
+        solved = []
+        for hand_pos_world in hand_pos_worlds:
+            env.reset()
+            solved.append(solve_hand_ik(
+                model, data, robot.robot_model.eef_name["right"], arm_indexes(robot).joint_pos,
+                arm_indexes(robot).joint_vel, arm.robosuite_init_qpos, hand_pos_world, START_HAND_ROT_WORLD,
+            ))
+        return solved
     finally:
         env.close()
 
 
 @functools.lru_cache(maxsize=32)
 def start_qpos_for_hand(name: str, hand_pos_world: tuple[float, float, float]) -> tuple[float, ...]:
-    """:func:`solve_init_qpos` for ``PegInHoleConfig.start_hand_pos_world``, solved once per process and arm."""
+    """The start joints for ``PegInHoleConfig.start_hand_pos_world``: the arm's stored ``ArmSpec.far_start_qpos``
+    where it is ``FAR_START_HAND_POS_WORLD`` (``tests/test_robots.py`` checks that they are what
+    :func:`solve_init_qpos` gives), else :func:`solve_init_qpos`, solved once per process and arm."""
+    arm = check_robots(name)
+    if arm.far_start_qpos and tuple(float(v) for v in hand_pos_world) == FAR_START_HAND_POS_WORLD:
+        return arm.far_start_qpos
     return tuple(float(v) for v in solve_init_qpos(name, hand_pos_world))
 
 
 if __name__ == "__main__":
     for arm_name in SUPPORTED_ROBOTS:
-        if arm_name != "Panda":
-            print(f"{arm_name}: {tuple(round(float(v), 10) for v in solve_init_qpos(arm_name))}")
+        init, far = solve_init_qpos_at(arm_name, [START_HAND_POS_WORLD, FAR_START_HAND_POS_WORLD])
+        if arm_name != "Panda":  # the Panda's init_qpos is the paper setting's
+            print(f"{arm_name} init_qpos: {tuple(round(float(v), 10) for v in init)}")
+        print(f"{arm_name} far_start_qpos: {tuple(float(v) for v in far)}")
