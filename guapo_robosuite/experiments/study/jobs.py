@@ -33,9 +33,11 @@ if TYPE_CHECKING:
     from guapo_robosuite.training import TrainConfig
 
 #: What a local engine's fork server imports for the study's workers (engines.LocalEngine): this module, the trainer,
-#: the β-VAE, SB3, and ``torch._dynamo``, which torch imports at the first use of an optimiser (1–2 s).
+#: the β-VAE, SB3, ``torch._dynamo``, which torch imports at the first use of an optimiser (1–2 s), and last the
+#: warm start (:mod:`~guapo_robosuite.environments.warm_start`: MuJoCo's asset cache and robosuite's numba functions,
+#: 1–1.7 s of each worker's first env).
 WORKER_PRELOAD = ("guapo_robosuite.experiments.study.jobs", "guapo_robosuite.training", "guapo_robosuite.vae",
-                  "stable_baselines3", "torch._dynamo")
+                  "stable_baselines3", "torch._dynamo", "guapo_robosuite.environments.warm_start")
 RECORDED_VAE_PATH = "vae.pt"
 """``vae_path`` as a learned job's record keeps it (the job's own copy, relative to its work folder)."""
 Artifacts = dict[str, bytes]
