@@ -77,12 +77,14 @@ class ImpedanceLaw:
         self._k = np.asarray(config.stiffness_n_per_m, dtype=np.float64)
         self._d = np.asarray(config.damping_ns_per_m, dtype=np.float64)
         self._c = np.asarray(config.error_clip_m, dtype=np.float64)
+        self._minus_c = -self._c
 
     def wrench(self, pos_error_world: FloatArray, lin_vel_world: FloatArray, ori_error: FloatArray,
                ang_vel_world: FloatArray) -> tuple[FloatArray, FloatArray]:
         """(F, τ_ori), world frame, (3,) each: K clip(e, −c, c) − D ẋ and K_o e_R − D_o ω, with ``pos_error_world``
         e before the clip."""
-        force = self._k * np.clip(pos_error_world, -self._c, self._c) - self._d * lin_vel_world
+        # np.clip's min(max(e, −c), c) without its dispatch (bit for bit the same: c > 0)
+        force = self._k * np.minimum(np.maximum(pos_error_world, self._minus_c), self._c) - self._d * lin_vel_world
         cfg = self.config
         return force, cfg.rot_stiffness_nm_per_rad * ori_error - cfg.rot_damping_nms_per_rad * ang_vel_world
 

@@ -36,21 +36,15 @@ class LeanCartesianImpedance(LeanOSCPosition):
 
     def compute_torques(self) -> FloatArray:
         """Joint torques for the current state (after ``mj_step1``), clipped to the actuator range, shape (n,)."""
-        model, data = self.model, self.data
-        mujoco.mj_jacSite(model, data, self._jac[:3], self._jac[3:], self.site_id)
-        jac = self._jac
-        qvel = data.qvel
+        model, data, jac, qvel = self.model, self.data, self._jac, self._qvel
+        mujoco.mj_jacSite(model, data, self._jac_pos, self._jac_ori, self.site_id)
         twist = jac @ qvel
-        ref_ori = data.site_xmat[self.site_id].reshape(3, 3)
-        force, torque = self._law.wrench(self.goal_pos_world - data.site_xpos[self.site_id], twist[:3],
-                                         orientation_error(self.goal_ori_world, ref_ori), twist[3:])
-        mujoco.mj_solveM(model, data, self._minv_jt_rows, jac)
-        lam_inv = jac @ self._minv_jt_rows.T  # (6, 6) J M⁻¹ Jᵀ
-        u = self._kn * (self.initial_joint - data.qpos[: self._n]) - self._kvn * qvel
-        mujoco.mj_mulM(model, data, self._mu, u)
+        force, torque = self._law.wrench(self.goal_pos_world - self._site_pos, twist[:3],
+                                         orientation_error(self.goal_ori_world, self._site_mat), twist[3:])
+        lam_inv, u = self._operational_inverse_and_posture(jac, qvel)
         f_null = self._spd_solve(lam_inv.copy(), jac @ u)  # Λ J u
-        tau = jac[:3].T @ force + jac[3:].T @ torque + data.qfrc_bias + self._mu - jac.T @ f_null
-        return np.clip(tau, self.ctrl_low, self.ctrl_high)  # type: ignore[no-any-return]
+        tau = self._jac_pos_t @ force + self._jac_ori_t @ torque + self._bias + self._mu - self._jac_t @ f_null
+        return self._clip_to_actuators(tau)
 
     def task_maps(self, jac: FloatArray, lam_inv: FloatArray) -> tuple[FloatArray, FloatArray]:
         """(J_pᵀ, J_oᵀ): the impedance law's wrench acts through the Jacobian alone."""

@@ -126,6 +126,16 @@ class LeanOSCPosition:
         self._jac = np.zeros((6, nv))
         self._minv_jt_rows = np.zeros((6, nv))
         self._mu = np.zeros(nv)
+        # Views made once, used at every substep: each `data.qvel` or `data.site_xpos[i]` look-up, and each slice,
+        # builds a new NumPy array object (MjData's buffers stay where they are for the data's lifetime).
+        self._jac_pos, self._jac_ori = self._jac[:3], self._jac[3:]
+        self._jac_pos_t, self._jac_ori_t, self._jac_t = self._jac_pos.T, self._jac_ori.T, self._jac.T
+        self._minv_jt = self._minv_jt_rows.T  # (n, 6) M⁻¹ Jᵀ
+        self._qpos, self._qvel, self._bias = data.qpos[:nv], data.qvel, data.qfrc_bias
+        self._site_pos = data.site_xpos[self.site_id]
+        self._site_mat = data.site_xmat[self.site_id].reshape(3, 3)
+        self._kp_pos, self._kp_ori = self.kp[:3].copy(), self.kp[3:].copy()
+        self._kd_pos, self._kd_ori = self.kd[:3].copy(), self.kd[3:].copy()
         self._kn = NULLSPACE_KP
         self._kvn = 2.0 * np.sqrt(NULLSPACE_KP)
         self.held_ori_world = None if held_ori_world is None else np.array(held_ori_world, dtype=np.float64)
@@ -165,24 +175,33 @@ class LeanOSCPosition:
         operational-space systems are solved by Cholesky (``mju_cholFactor``/``mju_cholSolve``):
         each is one C call instead of a NumPy ``inv``/``pinv``.
         """
-        model, data = self.model, self.data
-        mujoco.mj_jacSite(model, data, self._jac[:3], self._jac[3:], self.site_id)
-        jac = self._jac  # (6, n) = [J_p; J_o]
-        qvel = data.qvel
+        model, data, jac, qvel = self.model, self.data, self._jac, self._qvel
+        mujoco.mj_jacSite(model, data, self._jac_pos, self._jac_ori, self.site_id)  # jac (6, n) = [J_p; J_o]
         twist = jac @ qvel  # (6,) site linear and angular velocity
-        ref_pos = data.site_xpos[self.site_id]
-        ref_ori = data.site_xmat[self.site_id].reshape(3, 3)
-        force = self.kp[:3] * (self.goal_pos_world - ref_pos) - self.kd[:3] * twist[:3]
-        torque = self.kp[3:] * orientation_error(self.goal_ori_world, ref_ori) - self.kd[3:] * twist[3:]
-        mujoco.mj_solveM(model, data, self._minv_jt_rows, jac)  # rows: (M⁻¹ Jᵀ)ᵀ, (6, n)
-        lam_inv = jac @ self._minv_jt_rows.T  # (6, 6) J M⁻¹ Jᵀ
-        u = self._kn * (self.initial_joint - data.qpos[: self._n]) - self._kvn * qvel  # (n,)
-        mujoco.mj_mulM(model, data, self._mu, u)  # M u, (n,)
+        force = self._kp_pos * (self.goal_pos_world - self._site_pos) - self._kd_pos * twist[:3]
+        torque = self._kp_ori * orientation_error(self.goal_ori_world, self._site_mat) - self._kd_ori * twist[3:]
+        lam_inv, u = self._operational_inverse_and_posture(jac, qvel)
         f_pos = self._spd_solve(lam_inv[:3, :3].copy(), force)  # Λ_p F
         f_ori = self._spd_solve(lam_inv[3:, 3:].copy(), torque)  # Λ_o τ_ori
         f_null = self._spd_solve(lam_inv.copy(), jac @ u)  # Λ J u
-        tau = jac[:3].T @ f_pos + jac[3:].T @ f_ori + data.qfrc_bias + self._mu - jac.T @ f_null
-        return np.clip(tau, self.ctrl_low, self.ctrl_high)  # type: ignore[no-any-return]
+        tau = self._jac_pos_t @ f_pos + self._jac_ori_t @ f_ori + self._bias + self._mu - self._jac_t @ f_null
+        return self._clip_to_actuators(tau)
+
+    def _operational_inverse_and_posture(self, jac: FloatArray, qvel: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """J M⁻¹ Jᵀ (6, 6) of the Jacobian ``jac`` (in ``self._jac``), and the posture task's u (n,), whose M u it
+        leaves in ``self._mu``."""
+        model, data = self.model, self.data
+        mujoco.mj_solveM(model, data, self._minv_jt_rows, jac)  # rows: (M⁻¹ Jᵀ)ᵀ, (6, n)
+        lam_inv = jac @ self._minv_jt  # (6, 6) J M⁻¹ Jᵀ
+        u = self._kn * (self.initial_joint - self._qpos) - self._kvn * qvel  # (n,)
+        mujoco.mj_mulM(model, data, self._mu, u)  # M u, (n,)
+        return lam_inv, u
+
+    def _clip_to_actuators(self, tau: FloatArray) -> FloatArray:
+        """``tau`` clipped in place to the actuators' range, (n,): ``np.clip``'s min(max(τ, low), high) without its
+        dispatch (bit for bit the same for the ranges' nonzero bounds)."""
+        np.maximum(tau, self.ctrl_low, out=tau)
+        return np.minimum(tau, self.ctrl_high, out=tau)
 
     @staticmethod
     def _spd_solve(mat: FloatArray, vec: FloatArray) -> FloatArray:
@@ -204,7 +223,7 @@ class LeanOSCPosition:
     def wrench(self, pos_err: FloatArray, vel: FloatArray, ori_err: FloatArray,
                ang_vel: FloatArray) -> tuple[FloatArray, FloatArray]:
         """(F, τ_ori) of the errors and the site's velocities: OSC's kp_p e - kd_p ẋ and kp_o e_R - kd_o ω."""
-        return self.kp[:3] * pos_err - self.kd[:3] * vel, self.kp[3:] * ori_err - self.kd[3:] * ang_vel
+        return self._kp_pos * pos_err - self._kd_pos * vel, self._kp_ori * ori_err - self._kd_ori * ang_vel
 
     def hold(self) -> None:
         """Keep the dynamics of the current state (after ``mj_step1``) for the policy step: J (6, n), the task maps
@@ -224,14 +243,13 @@ class LeanOSCPosition:
         τ = A_p F + A_o τ_ori + b(q, q̇) + P u, clipped to the actuator range, (n,)."""
         assert self._held is not None, "hold() first"
         jac, a_p, a_o, null = self._held
-        data, qvel = self.data, self.data.qvel
+        qvel = self._qvel
         twist = jac @ qvel
-        ref_ori = data.site_xmat[self.site_id].reshape(3, 3)
-        force, torque = self.wrench(self.goal_pos_world - data.site_xpos[self.site_id], twist[:3],
-                                    orientation_error(self.goal_ori_world, ref_ori), twist[3:])
-        u = self._kn * (self.initial_joint - data.qpos[: self._n]) - self._kvn * qvel
-        tau = a_p @ force + a_o @ torque + data.qfrc_bias + null @ u
-        return np.clip(tau, self.ctrl_low, self.ctrl_high)  # type: ignore[no-any-return]
+        force, torque = self.wrench(self.goal_pos_world - self._site_pos, twist[:3],
+                                    orientation_error(self.goal_ori_world, self._site_mat), twist[3:])
+        u = self._kn * (self.initial_joint - self._qpos) - self._kvn * qvel
+        tau = a_p @ force + a_o @ torque + self._bias + null @ u
+        return self._clip_to_actuators(tau)
 
     def control_step(self, action: FloatArray, n_substeps: int) -> None:
         """One policy step of ``n_substeps`` physics substeps, as robosuite's controller runs them: ``mj_step1``, the
