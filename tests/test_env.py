@@ -9,6 +9,7 @@ from gymnasium.utils.env_checker import check_env as gym_check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 from guapo_robosuite.environments import DEFAULT_OBS_KEYS, WRIST_IMAGE_KEY, PegInHole, PegInHoleGymEnv, make_peg_in_hole
+from guapo_robosuite.environments.task import goal_region, uncertain_region
 
 
 def test_registered_with_robosuite_and_defaults_to_paper_setting(env: PegInHole) -> None:
@@ -190,3 +191,22 @@ def test_make_peg_in_hole_is_robosuite_make_with_the_packages_choices() -> None:
             e.close()
     with pytest.raises(ConfigError, match="task_config"):
         make_peg_in_hole(task_config=config)
+
+
+def test_the_task_regions_follow_the_box_and_cannot_be_changed(env_no_camera: PegInHole) -> None:
+    """S_u and S_g are made once per box pose (read at every step), are those of the pose the box has, and are
+    read-only, so a caller cannot change the shared regions."""
+    env = env_no_camera
+    env.reset()
+    s_u, s_g = env.S_u, env.S_g
+    assert env.S_u is s_u and env.S_g is s_g
+    assert s_u == uncertain_region(env.config, env.hole_pos_world)
+    assert s_g == goal_region(env.config, env.hole_pos_world, env.box_yaw_rad)
+    for array in (s_u.center_world, s_g.half_extents_m):
+        with pytest.raises(ValueError, match="read-only"):
+            array[0] = 0.0
+    env.set_box_pose(env.box_pos_world + np.array([0.01, -0.02, 0.0]), env.box_yaw_rad + 0.3)
+    assert env.S_g != s_g and env.S_g == goal_region(env.config, env.hole_pos_world, env.box_yaw_rad)
+    assert env.S_u != s_u and env.S_u == uncertain_region(env.config, env.hole_pos_world)
+    env.reset()  # the next episode's pose
+    assert env.S_g == goal_region(env.config, env.hole_pos_world, env.box_yaw_rad)

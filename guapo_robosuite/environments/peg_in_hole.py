@@ -57,7 +57,7 @@ from guapo_robosuite.environments.reset import (
 )
 from guapo_robosuite.environments.scene import TABLE_OFFSET_M, build_scene, hide_robot_visuals_from_lean_views
 from guapo_robosuite.environments.stability import instability, unstable_warning_count
-from guapo_robosuite.environments.task import goal_region, prior_region, task_reward, uncertain_region
+from guapo_robosuite.environments.task import TaskRegions, prior_region, task_reward
 from guapo_robosuite.environments.views import CameraViews
 from guapo_robosuite.errors import ActionError, ConfigError, EnvStateError
 from guapo_robosuite.geometry.regions import BoxRegion
@@ -116,6 +116,7 @@ class PegInHole(CameraViews, ManipulationEnv):
         self.use_object_obs = bool(use_object_obs)
         settled = settle_arguments(robots, task_config, controller_configs, use_camera_obs, kwargs)
         self.config = settled.config
+        self._task_regions = TaskRegions(self.config)
         self.arm_spec = settled.arm
         #: The arm's start joints (``init_qpos``, or the arm's own where it is left at its default).
         self.arm_init_qpos = settled.arm_init_qpos
@@ -304,12 +305,12 @@ class PegInHole(CameraViews, ManipulationEnv):
     @property
     def S_u(self) -> BoxRegion:
         """The true uncertain region: the user-sized box centred on the hole opening (§II, §IV-A)."""
-        return uncertain_region(self.config, self.hole_pos_world)
+        return self._task_regions.of(self.hole_pos_world, self.box_yaw_rad)[0]
 
     @property
     def S_g(self) -> BoxRegion:
         """The goal set: tip at least goal_depth_m below the opening and inside the hole's footprint."""
-        return goal_region(self.config, self.hole_pos_world, self.box_yaw_rad)
+        return self._task_regions.of(self.hole_pos_world, self.box_yaw_rad)[1]
 
     def set_S_u_hat(self, region: BoxRegion | None) -> None:
         """Fill the Ŝ_u slot (perception's estimate, §III-A); None clears it. μ̂_hole and σ (:attr:`hole_estimate`)

@@ -44,6 +44,28 @@ def goal_region(config: PegInHoleConfig, hole_pos_world: FloatArray, box_yaw_rad
     return BoxRegion(center, half, box_yaw_rad, name="S_g")
 
 
+class TaskRegions:
+    """S_u and S_g of one env's box pose, made once per pose and shared: the box does not move within an episode,
+    and the success check, the stability check and each step's info read them at every step. Their arrays are
+    read-only, so no caller can change the cached regions."""
+
+    def __init__(self, config: PegInHoleConfig) -> None:
+        self.config = config
+        self._key: tuple[bytes, float] | None = None
+        self._regions: tuple[BoxRegion, BoxRegion] | None = None
+
+    def of(self, hole_pos_world: FloatArray, box_yaw_rad: float) -> tuple[BoxRegion, BoxRegion]:
+        """(S_u, S_g) of the hole at ``hole_pos_world`` (metres, (3,)) in a box turned by ``box_yaw_rad``."""
+        key = (np.asarray(hole_pos_world, dtype=np.float64).tobytes(), float(box_yaw_rad))
+        if self._regions is None or key != self._key:
+            regions = uncertain_region(self.config, hole_pos_world), goal_region(self.config, hole_pos_world, box_yaw_rad)
+            for region in regions:
+                region.center_world.flags.writeable = False
+                region.half_extents_m.flags.writeable = False
+            self._key, self._regions = key, regions
+        return self._regions
+
+
 def prior_region(config: PegInHoleConfig, table_top_z: float) -> BoxRegion:
     """The wide prior Ŝ_u used when perception fails: every hole position the placement ranges allow, widened by
     S_u's half-extents and :data:`PRIOR_MARGIN_M` (the documented fallback of §III-A's estimate)."""
