@@ -68,6 +68,10 @@ def test_bench_env_runs_on_a_tiny_budget(guapo: Guapo, tmp_path: Path) -> None:
         result["peg_in_hole_fast_options_steps_per_s"] / result["stock_lift_wrist_camera_steps_per_s"]
     )
     assert "ratio, with the options" in proc.stdout and result["machine"]
+    for key in ("peg_in_hole_part_ms_per_step", "peg_in_hole_fast_options_part_ms_per_step"):
+        parts = result[key]  # the env's own clock over the timed steps: each part took time, less than the step
+        assert set(parts) == {"render", "control", "physics"} and all(v > 0 for v in parts.values())
+        assert sum(parts.values()) < 1e3 / result[key.replace("part_ms_per_step", "steps_per_s")]
 
 
 def test_collect_train_vae_train_and_evaluate_a_learned_method(guapo: Guapo, tmp_path: Path) -> None:
