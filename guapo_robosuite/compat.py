@@ -1,6 +1,6 @@
 """Every private name of a third-party library the package relies on, behind one function each.
 
-torch, Stable-Baselines3 and robosuite keep these names private, so a new version may rename or remove them
+torch, Stable-Baselines3, robosuite and MuJoCo's Python renderer keep these names private, so a new version may rename or remove them
 without notice. The rest of the package calls the functions here instead, and ``tests/test_compat.py`` checks
 each one against the installed versions (a version where one breaks fails there, naming it) and that no other
 module reads the names. Subclass hooks that robosuite and SB3 document for overriding (``_load_model``,
@@ -21,6 +21,7 @@ PRIVATE_NAMES: dict[str, tuple[str, ...]] = {
     "stable_baselines3": ("_n_updates", "_vec_normalize_env", "_update_learning_rate"),
     "robosuite": ("_model", "_data", "_render_context_offscreen", "_ref_joint_pos_indexes", "_ref_joint_vel_indexes",
                   "_ref_actuators_indexes_dict", "_get_observations"),
+    "mujoco": ("_gl_context",),
 }
 
 
@@ -144,8 +145,22 @@ def fresh_observations(env: Any) -> dict[str, Any]:
     return dict(env._get_observations(force_update=True))
 
 
+# ------------------------------------------------------------------------------------------------
+# mujoco (its Python renderer)
+# ------------------------------------------------------------------------------------------------
+def forget_gl_context(renderer: Any) -> None:
+    """Drop a ``mujoco.Renderer``'s GL context without freeing it (``renderer._gl_context``, its EGL handle set to
+    None): for a context whose EGL display was terminated, which took the context with it; closing the renderer
+    then frees only its ``MjrContext``, and neither its ``close`` nor the garbage collector tries the context again."""
+    gl = renderer._gl_context
+    if gl is not None:
+        if hasattr(gl, "_context"):
+            gl._context = None  # mujoco.egl.GLContext.free() destroys nothing once this is None
+        renderer._gl_context = None
+
+
 __all__ = [
     "PRIVATE_NAMES", "ArmIndexes", "arm_indexes", "foreach_add_", "foreach_mul_", "fresh_observations",
-    "fused_adam_", "mj_data", "mj_model", "n_updates", "offscreen_render_context", "set_deterministic_kernels",
+    "forget_gl_context", "fused_adam_", "mj_data", "mj_model", "n_updates", "offscreen_render_context", "set_deterministic_kernels",
     "set_n_updates", "set_offscreen_render_context", "update_learning_rate", "vec_normalize_env",
 ]

@@ -111,3 +111,20 @@ def test_robosuite_sim_render_context_arm_indexes_and_observations(env: PegInHol
     finally:
         compat.set_offscreen_render_context(env.sim, context)
     assert compat.offscreen_render_context(env.sim) is context
+
+
+def test_mujoco_renderer_forgets_its_gl_context_and_closes_the_rest() -> None:
+    """``forget_gl_context`` finds the GL context where this MuJoCo keeps it: after it the renderer holds none, the
+    context's own free destroys nothing, and the renderer still closes (its MjrContext)."""
+    from guapo_robosuite.environments.gl_backend import renderer_with_backend
+
+    renderer = renderer_with_backend(mujoco.MjModel.from_xml_string("<mujoco><worldbody/></mujoco>"), 16, 16)
+    gl = renderer._gl_context
+    assert gl is not None
+    handle = getattr(gl, "_context", None)
+    compat.forget_gl_context(renderer)
+    assert renderer._gl_context is None and getattr(gl, "_context", None) is None
+    renderer.close()
+    if handle is not None:  # give the context back to its owner, which frees it here rather than leaking it
+        gl._context = handle
+    gl.free()

@@ -83,6 +83,25 @@ def test_robosuite_imported_first_leaves_every_peg_in_hole_camera_rendering_and_
     assert "EGL_NOT_INITIALIZED" not in proc.stderr and "Exception ignored" not in proc.stderr, proc.stderr
 
 
+def test_a_robosuite_egl_context_made_after_the_packages_renderers_exits_quietly() -> None:
+    """robosuite's own EGL context, made outside PegInHole after its renderers (stock Lift beside PegInHole, as `guapo
+    dev bench env` runs them), registers robosuite's exit hook last, so it terminates the shared display before the
+    package's hook closes the renderers its pool still holds: they are closed without a traceback."""
+    code = textwrap.dedent("""
+        import robosuite
+        from guapo_robosuite.environments import make_peg_in_hole
+        env = make_peg_in_hole(seed=0)
+        print("STD", env.reset()["robot0_eye_in_hand_image"].std())
+        env.close_renderers()
+        env.close()  # its renderers go back to the package's pool, which closes them at exit
+        from robosuite.renderers.context.egl_context import EGLGLContext
+        later = EGLGLContext(32, 32)
+    """)
+    proc = _run([sys.executable, "-c", code])
+    assert proc.returncode == 0 and float(proc.stdout.split()[1]) > 1.0, proc.stderr
+    assert not any(noise in proc.stderr for noise in NOISE[1:]), proc.stderr  # robosuite, imported first, warns
+
+
 @pytest.mark.parametrize("backend, fragment", [("glx", "MUJOCO_GL=glx needs a display"),
                                                ("glfw", "MUJOCO_GL=glfw needs a display"),
                                                ("disable", "MUJOCO_GL=disable turns rendering off")])

@@ -17,6 +17,10 @@ Two process-lifetime rules for EGL, where MuJoCo's own would print tracebacks or
 * **Exit.** MuJoCo's EGL module terminates its display at exit (``atexit``), before the garbage collector frees the
   renderers still alive, whose ``eglDestroyContext`` then fails with ``EGL_NOT_INITIALIZED`` ("Exception ignored"
   tracebacks). Every renderer made here is closed by an exit hook registered after MuJoCo's, so it runs first.
+  robosuite's own EGL context (``robosuite.renderers.context.egl_context``) registers its own ``eglTerminate`` of the
+  same display when robosuite first renders itself, which may be after this package's last renderer (stock ``Lift``
+  beside PegInHole, as ``guapo dev bench env`` runs them); then the display is gone when the hook runs, and with it
+  every context on it, so a close that fails with ``EGL_NOT_INITIALIZED`` is skipped (:func:`close_quietly`).
 * **Fork.** A process forked from one that has initialised EGL inherits a display whose driver threads did not
   survive the fork: a new context in it blocks forever (``gymnasium.vector.AsyncVectorEnv``'s default ``fork``
   context, after its parent made an env that rendered). In such a child the first renderer raises an
@@ -36,6 +40,7 @@ from typing import Any
 import mujoco
 from mujoco.rendering.classic import gl_context as mujoco_gl_context
 
+from guapo_robosuite.compat import forget_gl_context
 from guapo_robosuite.errors import EnvStateError
 
 #: ``MUJOCO_GL`` values that turn rendering off (MuJoCo's own list).
@@ -120,8 +125,24 @@ def close_all_renderers() -> None:
     for hook in _close_hooks:
         hook()
     for renderer in list(_live):
-        renderer.close()
+        close_quietly(renderer)
     _live.clear()
+
+
+#: EGL's error code for a display that is not (or no longer) initialised.
+EGL_NOT_INITIALIZED = 0x3001
+
+
+def close_quietly(renderer: Any) -> None:
+    """``renderer.close()``; where its EGL display was terminated already (the module docstring's exit rule) the
+    context went with the display, so the renderer forgets it and frees the rest. Any other error is raised."""
+    try:
+        renderer.close()
+    except Exception as exc:  # noqa: BLE001 - PyOpenGL's EGLError, raised by eglDestroyContext
+        if getattr(exc, "err", None) != EGL_NOT_INITIALIZED:
+            raise
+        forget_gl_context(renderer)
+        renderer.close()
 
 
 def _refuse_inherited_egl() -> None:

@@ -29,7 +29,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from guapo_robosuite.environments.gl_backend import gl_context_class, on_close_all, renderer_with_backend
+from guapo_robosuite.environments.gl_backend import close_quietly, gl_context_class, on_close_all, renderer_with_backend
 
 #: Unleased renderers a process keeps for its next env (each holds a GL context with the model's textures and meshes).
 IDLE_RENDERERS = 2
@@ -132,7 +132,7 @@ class SharedRenderers:
         its parent's."""
         self._forget_if_forked()
         for renderer in self._renderers.values():
-            renderer.close()
+            close_quietly(renderer)
         self._renderers.clear()
         self._leases.clear()
         self._idle.clear()
