@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import tempfile
+import warnings
 from pathlib import Path
 
 import pytest
@@ -12,14 +13,19 @@ from guapo_robosuite import training
 from guapo_robosuite.benchmarks.floor import FLOOR_PARTS
 from guapo_robosuite.benchmarks.train_benchmark import BUCKETS, bench_train, format_train_bench
 from guapo_robosuite.errors import ConfigError
+from guapo_robosuite.io.content_hash import MissingHashWarning
 
 
 def test_bench_train_tiny(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    for name in training.__all__:  # the lazy package's names and submodules loaded first, as any run loads them
+        getattr(training, name)
     module_before = dict(vars(training))
     temp = tmp_path / "temp"
     temp.mkdir()
     monkeypatch.setattr(tempfile, "tempdir", str(temp))  # where SB3's own logger would make SB3-<date> folders
-    r = bench_train(80, seed=0, naive_steps=6, learning_starts=5, update_reps=1)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", MissingHashWarning)  # its own random β-VAE is written as the package writes one
+        r = bench_train(80, seed=0, naive_steps=6, learning_starts=5, update_reps=1)
     assert [p.name for p in temp.iterdir() if p.name.startswith("SB3-")] == []  # its SB3 models log nowhere
     assert {k: v for k, v in vars(training).items() if module_before.get(k) is not v} == {}  # the module untouched
     json.dumps(r)  # JSON-ready

@@ -38,7 +38,6 @@ against :func:`~guapo_robosuite.sac.fast_sac.fast_train`, median ms per update.
 
 from __future__ import annotations
 
-import io
 import math
 import platform
 import tempfile
@@ -81,21 +80,19 @@ class StepTimers:
 
 
 def write_random_vae(path: Path, seed: int = 0) -> Path:
-    """A β-VAE checkpoint with seeded random weights (``cpu`` preset architecture), loadable by ``FrozenEncoder``."""
+    """A β-VAE checkpoint with seeded random weights (``cpu`` preset architecture), loadable by ``FrozenEncoder``,
+    written as every β-VAE checkpoint is (atomically, with its content hash)."""
     from guapo_robosuite.vae import BetaVAE, VAETrainingConfig
-    from guapo_robosuite.vae.checkpoint import CHECKPOINT
+    from guapo_robosuite.vae.checkpoint import CHECKPOINT, write_torch_file
 
     torch.manual_seed(seed)
     cfg = VAETrainingConfig()
     model = BetaVAE.from_config(cfg)
-    ckpt = {
+    write_torch_file(path, {
         **CHECKPOINT.header(),
         "state_dict": {k: v.detach().clone() for k, v in model.state_dict().items()},
         "metadata": {"config": cfg.to_dict(), "note": "random weights, for speed benchmarks only"},
-    }
-    buf = io.BytesIO()
-    torch.save(ckpt, buf)
-    path.write_bytes(buf.getvalue())
+    })
     return path
 
 
