@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import configparser
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -15,6 +16,7 @@ import pytest
 from guapo_robosuite.cli import build_parser, main
 from guapo_robosuite.cli.flag_names import name_flags
 from guapo_robosuite.cli.parsing import DefaultsHelpFormatter
+from guapo_robosuite.config.flags import plain_text
 from tests.conftest import Guapo
 
 REPO = Path(__file__).resolve().parents[1]
@@ -451,6 +453,16 @@ def test_every_option_shows_its_default_in_help() -> None:
                 continue
             text = formatter._get_help_string(action) or ""
             assert "default" in text, f"guapo {command} {action.option_strings[0]}: {text!r}"
+
+
+def test_help_shows_docstrings_without_their_markup() -> None:
+    """A flag's help comes from its field's docstring; the reST roles and literals there read plainly in a terminal."""
+    for command, parser in _leaf_parsers(build_parser()).items():
+        for action in parser._actions:
+            text = action.help or ""
+            assert "``" not in text and not re.search(r":[a-z]+:`", text), f"guapo {command} {action.option_strings}: {text!r}"
+    assert plain_text("tier (:mod:`guapo_robosuite.environments.tasks`), :class:`~a.b.TrainConfig`, ``seed``") == (
+        "tier (guapo_robosuite.environments.tasks), TrainConfig, seed")
 
 
 def test_help_shows_the_config_defaults_the_options_leave_to_the_config(monkeypatch: pytest.MonkeyPatch) -> None:

@@ -40,9 +40,22 @@ def _arg_type(owner: str, spec: FieldSpec) -> Any:
     return parse
 
 
+#: A Sphinx role with its target (``:mod:`~a.b.c```, ``:class:`C```), and a double-backquoted literal.
+_ROLE = re.compile(r":[a-z]+:`~?([^`]+)`")
+_LITERAL = re.compile(r"``([^`]+)``")
+
+
+def plain_text(doc: str) -> str:
+    """A docstring's reST markup as a terminal shows it plainly: a role becomes its target (the last dotted part where
+    the target starts with ``~``, as Sphinx shows it), a ``literal`` its text."""
+    text = _ROLE.sub(lambda m: m.group(1).rsplit(".", 1)[-1] if m.group(0).split("`")[1].startswith("~")
+                     else m.group(1), doc)
+    return _LITERAL.sub(r"\1", text)
+
+
 def _help_of(spec: FieldSpec, given: str | None) -> str:
-    """``given``, else the first sentence of the field's docstring, else its name."""
-    return given or re.split(r"\.\s+(?=[A-Z(`])", spec.doc)[0].rstrip(".") or spec.name
+    """``given``, else the first sentence of the field's docstring (its markup shown plainly), else its name."""
+    return given or plain_text(re.split(r"\.\s+(?=[A-Z(`])", spec.doc)[0].rstrip(".")) or spec.name
 
 
 def add_arguments(
