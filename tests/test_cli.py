@@ -18,6 +18,7 @@ from guapo_robosuite.cli.flag_names import name_flags
 from guapo_robosuite.cli.parsing import DefaultsHelpFormatter
 from guapo_robosuite.config.flags import plain_text
 from tests.conftest import Guapo
+from tests.test_headless import GUAPO, NOISE, run_bare
 
 REPO = Path(__file__).resolve().parents[1]
 #: What robosuite logs when it is imported on a machine like this one (no private macros, no robosuite_models, no mink).
@@ -56,10 +57,14 @@ def test_usage_errors_exit_2_without_traceback(guapo: Guapo, args: list[str], fr
     assert "Traceback" not in proc.stderr
 
 
-def test_bench_env_runs_on_a_tiny_budget(guapo: Guapo, tmp_path: Path) -> None:
+def test_bench_env_runs_on_a_tiny_budget(tmp_path: Path) -> None:
+    """The installed command in a user's environment (no GL variable). It exits quietly: stock Lift's robosuite EGL
+    context, made after PegInHole's renderers, registers robosuite's exit hook last, so that hook terminates the
+    shared display before the package closes the renderers its pool still holds."""
     out = tmp_path / "bench.json"
-    proc = guapo("dev", "bench", "env", "--steps", "5", "--skip-stock-path", "--json", str(out))
+    proc = run_bare([str(GUAPO), "dev", "bench", "env", "--steps", "5", "--skip-stock-path", "--json", str(out)])
     assert proc.returncode == 0, proc.stderr
+    assert not any(noise in proc.stderr for noise in NOISE), proc.stderr
     result = json.loads(out.read_text())
     assert result["peg_in_hole_steps_per_s"] > 0 and result["stock_lift_wrist_camera_steps_per_s"] > 0
     assert result["ratio_vs_stock_lift"] == pytest.approx(

@@ -35,17 +35,18 @@ def _bare_env(**extra: str) -> dict[str, str]:
     return {**env, **extra}
 
 
-def _run(command: list[str], timeout: int = 300, **extra: str) -> subprocess.CompletedProcess[str]:
+def run_bare(command: list[str], timeout: int = 300, **extra: str) -> subprocess.CompletedProcess[str]:
+    """``command`` in this process's environment without its GL variables (:func:`_bare_env`), as a user's shell runs it."""
     return subprocess.run(command, capture_output=True, text=True, timeout=timeout, env=_bare_env(**extra))
 
 
 def test_the_installed_guapo_renders_headless_with_no_gl_variable_and_prints_only_its_result(tmp_path: Path) -> None:
-    proc = _run([str(GUAPO), "evaluate", "--method", "mb-perfect", "--trials", "1", "--horizon", "200"])
+    proc = run_bare([str(GUAPO), "evaluate", "--method", "mb-perfect", "--trials", "1", "--horizon", "200"])
     assert proc.returncode == 0, proc.stderr
     assert proc.stderr == "", proc.stderr  # no warnings, no progress bar off a terminal, no EGL noise at exit
     assert proc.stdout.splitlines()[0].split() == ["mb-perfect"] and "Success rate" in proc.stdout
     demos = tmp_path / "d.hdf5"  # collect renders the wrist camera at every step
-    proc = _run([str(GUAPO), "collect", "--episodes", "1", "--horizon", "5", "--out", str(demos)])
+    proc = run_bare([str(GUAPO), "collect", "--episodes", "1", "--horizon", "5", "--out", str(demos)])
     assert proc.returncode == 0, proc.stderr
     assert demos.is_file() and not any(n in proc.stderr for n in NOISE), proc.stderr
     import h5py
@@ -56,9 +57,9 @@ def test_the_installed_guapo_renders_headless_with_no_gl_variable_and_prints_onl
 
 
 def test_verbose_restores_robosuites_messages() -> None:
-    quiet = _run([sys.executable, "-c", "import guapo_robosuite"], timeout=120)
+    quiet = run_bare([sys.executable, "-c", "import guapo_robosuite"], timeout=120)
     assert quiet.returncode == 0 and quiet.stderr == "" and quiet.stdout == "", quiet.stderr
-    loud = _run([str(GUAPO), "--verbose", "--help"], timeout=120)
+    loud = run_bare([str(GUAPO), "--verbose", "--help"], timeout=120)
     assert loud.returncode == 0 and "usage: guapo" in loud.stdout
     assert "[robosuite WARNING]" in loud.stderr and "private macro file" in loud.stderr
 
@@ -76,30 +77,11 @@ def test_robosuite_imported_first_leaves_every_peg_in_hole_camera_rendering_and_
         frame = env.sim.render(width=32, height=32, camera_name="frontview")
         print("STD", frame.std(), frame.std())
     """)
-    proc = _run([sys.executable, "-c", code])
+    proc = run_bare([sys.executable, "-c", code])
     assert proc.returncode == 0, proc.stderr
     stds = [[float(x) for x in line.split()[1:]] for line in proc.stdout.splitlines() if line.startswith("STD")]
     assert len(stds) == 4 and min(min(s) for s in stds) > 1.0, stds
     assert "EGL_NOT_INITIALIZED" not in proc.stderr and "Exception ignored" not in proc.stderr, proc.stderr
-
-
-def test_a_robosuite_egl_context_made_after_the_packages_renderers_exits_quietly() -> None:
-    """robosuite's own EGL context, made outside PegInHole after its renderers (stock Lift beside PegInHole, as `guapo
-    dev bench env` runs them), registers robosuite's exit hook last, so it terminates the shared display before the
-    package's hook closes the renderers its pool still holds: they are closed without a traceback."""
-    code = textwrap.dedent("""
-        import robosuite
-        from guapo_robosuite.environments import make_peg_in_hole
-        env = make_peg_in_hole(seed=0)
-        print("STD", env.reset()["robot0_eye_in_hand_image"].std())
-        env.close_renderers()
-        env.close()  # its renderers go back to the package's pool, which closes them at exit
-        from robosuite.renderers.context.egl_context import EGLGLContext
-        later = EGLGLContext(32, 32)
-    """)
-    proc = _run([sys.executable, "-c", code])
-    assert proc.returncode == 0 and float(proc.stdout.split()[1]) > 1.0, proc.stderr
-    assert not any(noise in proc.stderr for noise in NOISE[1:]), proc.stderr  # robosuite, imported first, warns
 
 
 @pytest.mark.parametrize("backend, fragment", [("glx", "MUJOCO_GL=glx needs a display"),
@@ -164,7 +146,7 @@ VECTOR_SCRIPT = textwrap.dedent("""
 
 
 def test_async_vector_env_with_wrist_cameras_steps_under_fork() -> None:
-    proc = _run([sys.executable, "-c", VECTOR_SCRIPT], timeout=120)
+    proc = run_bare([sys.executable, "-c", VECTOR_SCRIPT], timeout=120)
     assert proc.returncode == 0, proc.stderr
     (line,) = [ln for ln in proc.stdout.splitlines() if ln.startswith("SHAPE")]
     assert "(2, 64, 64, 3)" in line
@@ -203,6 +185,6 @@ def test_the_studys_worker_processes_print_nothing(tmp_path: Path) -> None:
             engine.close()
             print("TRIALS", result["trials"])
     """))
-    proc = _run([sys.executable, str(script)])
+    proc = run_bare([sys.executable, str(script)])
     assert proc.returncode == 0, proc.stderr
     assert "TRIALS 1" in proc.stdout and proc.stderr == "", proc.stderr
