@@ -160,6 +160,9 @@ def test_train_perception_on_a_tiny_budget(guapo: Guapo, tmp_path: Path) -> None
                  "--val-trials", "1")
     assert proc.returncode == 0, proc.stderr
     assert out.is_file() and out.with_suffix(".json").is_file()
+    # the summary line: a hole error where a validation trial gave a pose, else n/a (never "nan cm"); failures of trials
+    assert re.search(r"validation hole error (mean \d+\.\d\d cm|n/a \(no validation trial gave a pose\)), "
+                     r"coverage .*, failures \d/1$", proc.stdout.strip()), proc.stdout
     assert json.loads(out.with_suffix(".json").read_text())["command"] == (  # the command line as the user gave it
         f"guapo train-perception --out {out} --images 4 --epochs 1 --val-images 2 --val-trials 1")
     again = guapo("train-perception", "--out", str(out), "--images", "4")

@@ -4,6 +4,7 @@ and the learned baselines (§IV-D, §V-A), and the learned detector (§IV-A)."""
 from __future__ import annotations
 
 import argparse
+import math
 import shlex
 import sys
 from collections.abc import Callable
@@ -144,9 +145,10 @@ def cmd_train_perception(args: argparse.Namespace) -> int:
               f"(rerun the same command with --resume to continue)", file=sys.stderr)
         return 130
     pipe = result.get("pipeline", {})
-    err = pipe.get("hole_error_cm", {})
-    print(f"wrote {args.out}: validation hole error mean {err.get('mean', float('nan')):.2f} cm, "
-          f"coverage {pipe.get('coverage', float('nan')):.2f}, failures {pipe.get('failures')}")
+    mean_cm = float(pipe.get("hole_error_cm", {}).get("mean", float("nan")))
+    error = f"mean {mean_cm:.2f} cm" if math.isfinite(mean_cm) else "n/a (no validation trial gave a pose)"
+    print(f"wrote {args.out}: validation hole error {error}, coverage {pipe.get('coverage', float('nan')):.2f}, "
+          f"failures {pipe.get('failures')}/{pipe.get('n_trials')}")
     return 0
 
 
