@@ -79,3 +79,15 @@ def test_reproduce_runs_and_reports_the_rows_named_with_the_fields_changed(tmp_p
     assert guapo_robosuite_cli.main(["reproduce", "--preset", "tiny", "--seeds", "1", "--out", str(out),
                                      "--set", "eval_trails=3", "--no-progress"]) != 0
     assert "no field 'eval_trails'" in capsys.readouterr().err
+
+
+def test_a_derived_setting_is_refused_naming_what_it_is_derived_from() -> None:
+    """``clearance_m`` reads like a field but is computed from the hole's width and the peg's radius: the override and
+    the flag say so instead of only listing the fields."""
+    from guapo_robosuite.environments import PegInHoleConfig
+
+    with pytest.raises(ConfigError, match=r"clearance_m is derived from other fields: .*hole_width_m"):
+        apply_overrides(PegInHoleConfig(), ["clearance_m=0.001"])
+    with pytest.raises(ConfigError, match=r"no field 'train.iterationz'; fields") as caught:
+        apply_overrides(get_preset("paper"), ["train.iterationz=3"])
+    assert "derived" not in str(caught.value)

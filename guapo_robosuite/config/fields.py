@@ -18,6 +18,8 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Literal, Union
 
+from guapo_robosuite.errors import ConfigError
+
 if TYPE_CHECKING:
     from guapo_robosuite.config.base import Config
 
@@ -262,9 +264,26 @@ def default_at(cls: type[Config], path: Sequence[str]) -> Any:
     return value
 
 
+def unknown_field(cls: type[Config], path: Sequence[str]) -> ConfigError:
+    """The error for a dotted ``path`` that names no field of ``cls``: it lists the fields, and where the name is a
+    derived property of the config it names (``clearance_m``) it says so, with the property's docstring."""
+    owner: type[Config] | None = cls
+    for name in path[:-1]:
+        spec = field_specs(owner).get(name) if owner is not None else None
+        owner = spec.config if spec is not None and spec.kind == "config" else None
+    dotted = ".".join(path)
+    attribute = inspect.getattr_static(owner, path[-1], None) if owner is not None else None
+    derived = ""
+    if isinstance(attribute, property):
+        doc = " ".join((attribute.__doc__ or "").split()).rstrip(".")
+        derived = f" ({dotted} is derived from other fields{': ' + doc if doc else ''}; set those instead)"
+    return ConfigError(f"{cls.__name__} has no field {dotted!r}{derived}; fields: "
+                       f"{sorted('.'.join(p) for p in leaves(cls))}")
+
+
 __all__ = [
     "MAX_COUNT", "MAX_SEED", "Bound", "Bounds", "FieldSpec", "default_at", "field_specs", "is_config_class", "leaves", "setting",
-    "setting_like",
+    "setting_like", "unknown_field",
 ]
 
 

@@ -12,7 +12,7 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 from guapo_robosuite.config.base import C, Config
-from guapo_robosuite.config.fields import FieldSpec, default_at, leaves, parse_token
+from guapo_robosuite.config.fields import FieldSpec, default_at, leaves, parse_token, unknown_field
 from guapo_robosuite.errors import ConfigError
 
 #: The attribute of an argparse action that :func:`add_arguments` added: ``(config class, field path)``.
@@ -79,7 +79,7 @@ def add_arguments(
         path = tuple(dotted.split("."))
         spec = all_leaves.get(path)
         if spec is None:
-            raise ConfigError(f"{cls.__name__} has no field {dotted!r}; fields: {sorted('.'.join(p) for p in all_leaves)}")
+            raise unknown_field(cls, path)
         if spec.kind == "mapping" or spec.item_lengths is not None:
             raise ConfigError(f"{cls.__name__}.{dotted} ({spec.describe()}) has no command-line form")
         flag = flag_of(path, prefix)

@@ -13,7 +13,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from guapo_robosuite.config.base import C, Config
-from guapo_robosuite.config.fields import FieldSpec, leaves, parse_token
+from guapo_robosuite.config.fields import FieldSpec, leaves, parse_token, unknown_field
 from guapo_robosuite.errors import ConfigError
 
 
@@ -58,8 +58,7 @@ def parse_overrides(cls: type[Config], overrides: Sequence[str]) -> dict[str, An
             raise ConfigError(f"an override must read FIELD=VALUE, got {item!r}")
         key = tuple(path.split("."))
         if key not in specs:
-            raise ConfigError(f"{cls.__name__} has no field {path!r}; fields: "
-                              f"{sorted('.'.join(k) for k in specs)}")
+            raise unknown_field(cls, key)
         node = changes
         for part in key[:-1]:
             node = node.setdefault(part, {})

@@ -307,7 +307,7 @@ class PegInHoleConfig(Config):
 
     @property
     def clearance_m(self) -> float:
-        """Total diametral clearance between peg and hole, metres."""
+        """Total diametral clearance between peg and hole, metres: hole_width_m − 2 peg_radius_m."""
         return self.hole_width_m - 2 * self.peg_radius_m
 
     def replace(self, **changes: Any) -> PegInHoleConfig:
