@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from guapo_robosuite.cli import main
-from guapo_robosuite.errors import OutputLockedError
+from guapo_robosuite.errors import OutputLockedError, OutputWriteError
 from guapo_robosuite.io.lock import OutputLock, holder_pid, lock_path
 
 REPO = Path(__file__).resolve().parents[1]
@@ -82,3 +82,13 @@ def test_two_writers_in_one_process_exclude_each_other(tmp_path: Path) -> None:
             DemoWriter(path, ENV_ARGS, resume=True)
     with DemoWriter(path, ENV_ARGS, resume=True) as writer:  # released: the next one opens it
         assert writer.num_demos == 0
+
+
+def test_a_lock_that_cannot_be_made_is_the_outputs_write_error(tmp_path: Path) -> None:
+    """A folder that cannot hold the lock file (here: the output's folder is a file) is refused as the output's own
+    write error, naming the output and the cause, still an OSError for callers that catch those."""
+    blocker = tmp_path / "not_a_folder"
+    blocker.write_text("x")
+    with pytest.raises(OutputWriteError, match=r"cannot write '.*not_a_folder/demos.hdf5': .*nothing was written"):
+        OutputLock(blocker / "demos.hdf5", "demo file").acquire()
+    assert issubclass(OutputWriteError, OSError)

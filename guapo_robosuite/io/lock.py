@@ -16,6 +16,7 @@ from pathlib import Path
 from types import TracebackType
 
 from guapo_robosuite.errors import OutputLockedError
+from guapo_robosuite.io.atomic import write_error
 
 
 def lock_path(target: str | os.PathLike[str]) -> Path:
@@ -67,13 +68,17 @@ class OutputLock:
         return self._fd is not None
 
     def acquire(self) -> OutputLock:
-        """Take the lock or raise :class:`OutputLockedError` naming the holder's pid (an :class:`OSError` of the
-        lock file itself, e.g. a read-only folder, is raised as it is)."""
+        """Take the lock or raise :class:`OutputLockedError` naming the holder's pid. Where the lock file cannot be
+        made (a read-only or missing folder, no permission) the :class:`OSError` becomes the
+        :class:`~guapo_robosuite.errors.OutputWriteError` of the output itself, which names it and the cause."""
         if self._fd is not None:
             return self
-        self.path.parent.mkdir(parents=True, exist_ok=True)
         for _ in range(100):
-            fd = os.open(self.path, os.O_RDWR | os.O_CREAT | getattr(os, "O_CLOEXEC", 0), 0o666)
+            try:
+                self.path.parent.mkdir(parents=True, exist_ok=True)
+                fd = os.open(self.path, os.O_RDWR | os.O_CREAT | getattr(os, "O_CLOEXEC", 0), 0o666)
+            except OSError as exc:
+                raise write_error(self.target, exc, "nothing was written") from exc
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except BlockingIOError:
