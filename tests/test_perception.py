@@ -386,3 +386,22 @@ def test_simulated_detector_calibration() -> None:
     assert stats["coverage"] >= 0.9  # type: ignore[operator]
     assert 1.5 <= err["mean"] <= 5.0
     assert stats["n_trials"] == 50
+
+
+def test_a_summary_with_no_successful_trial_has_null_figures_and_is_strict_json() -> None:
+    """Where every trial failed, the figures over successful trials are None, not NaN (which strict JSON readers such
+    as jq or a browser refuse); coverage and failures are still counted."""
+    import json
+
+    from guapo_robosuite.perception.metrics import calibration_summary
+
+    failed = {"failed": True, "reason": "too few keypoints detected: 3", "hole_error_cm": None, "covered": True,
+              "volume_ratio": None, "sigma_cm": None}
+    summary = calibration_summary([failed, failed])
+    assert summary["hole_error_cm"] == {"mean": None, "median": None, "p90": None}
+    assert summary["volume_ratio"] is None and summary["sigma_cm"] is None
+    assert summary["coverage"] == 1.0 and summary["failures"] == 2 and summary["n_trials"] == 2
+    assert summary["failure_reasons"] == {"too few keypoints detected": 2}
+    json.dumps(summary, allow_nan=False)
+    ok = dict(failed, failed=False, hole_error_cm=2.0, volume_ratio=30.0, sigma_cm=[1.0, 1.0, 2.0])
+    assert calibration_summary([failed, ok])["hole_error_cm"] == {"mean": 2.0, "median": 2.0, "p90": 2.0}

@@ -81,11 +81,12 @@ def cmd_evaluate_perception(args: argparse.Namespace) -> int:
         progress=show_progress(args),
         covariance_scale=args.covariance_scale,
     )
-    err = result["hole_error_cm"]
+    err, ratio = result["hole_error_cm"], result["volume_ratio_S_u_hat"]
+    error = ("n/a (no trial gave a pose)" if err["mean"] is None else
+             f"mean {err['mean']:.2f} cm, median {err['median']:.2f} cm, p90 {err['p90']:.2f} cm")
     print(
-        f"{args.detector}: hole error mean {err['mean']:.2f} cm, median {err['median']:.2f} cm, p90 {err['p90']:.2f} cm; "
-        f"coverage of S_u by S_u_hat {result['coverage_S_u_hat']:.3f}; volume ratio {result['volume_ratio_S_u_hat']:.1f}; "
-        f"failures {result['failures']}/{result['trials']}"
+        f"{args.detector}: hole error {error}; coverage of S_u by S_u_hat {result['coverage_S_u_hat']:.3f}; "
+        f"volume ratio {'n/a' if ratio is None else f'{ratio:.1f}'}; failures {result['failures']}/{result['trials']}"
     )
     if args.json:
         atomic_write_json(args.json, result)

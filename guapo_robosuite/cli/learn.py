@@ -4,7 +4,6 @@ and the learned baselines (§IV-D, §V-A), and the learned detector (§IV-A)."""
 from __future__ import annotations
 
 import argparse
-import math
 import shlex
 import sys
 from collections.abc import Callable
@@ -145,8 +144,8 @@ def cmd_train_perception(args: argparse.Namespace) -> int:
               f"(rerun the same command with --resume to continue)", file=sys.stderr)
         return 130
     pipe = result.get("pipeline", {})
-    mean_cm = float(pipe.get("hole_error_cm", {}).get("mean", float("nan")))
-    error = f"mean {mean_cm:.2f} cm" if math.isfinite(mean_cm) else "n/a (no validation trial gave a pose)"
+    mean_cm = pipe.get("hole_error_cm", {}).get("mean")  # None where no validation trial gave a pose
+    error = "n/a (no validation trial gave a pose)" if mean_cm is None else f"mean {mean_cm:.2f} cm"
     print(f"wrote {args.out}: validation hole error {error}, coverage {pipe.get('coverage', float('nan')):.2f}, "
           f"failures {pipe.get('failures')}/{pipe.get('n_trials')}")
     return 0

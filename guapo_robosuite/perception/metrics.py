@@ -29,9 +29,11 @@ def trial_record(estimate: PoseEstimate, hole_true_world: np.ndarray, S_u_true: 
 
 
 def summarize_trials(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
-    """Aggregate :func:`trial_record` dicts: error mean/median/p90, coverage, volume ratio, σ, failures."""
+    """Aggregate :func:`trial_record` dicts: error mean/median/p90, coverage, volume ratio, σ, failures. The figures
+    over successful trials are None where no trial succeeded (JSON ``null``: not NaN, which strict JSON readers
+    refuse)."""
     ok = [r for r in records if not r["failed"]]
-    errors = np.array([r["hole_error_cm"] for r in ok]) if ok else np.array([np.nan])
+    errors = np.array([r["hole_error_cm"] for r in ok])
     reasons: dict[str, int] = {}
     for r in records:
         if r["failed"]:
@@ -39,13 +41,13 @@ def summarize_trials(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
             reasons[key] = reasons.get(key, 0) + 1
     return {
         "hole_error_cm": {
-            "mean": float(np.mean(errors)),
-            "median": float(np.median(errors)),
-            "p90": float(np.percentile(errors, 90)),
+            "mean": float(np.mean(errors)) if ok else None,
+            "median": float(np.median(errors)) if ok else None,
+            "p90": float(np.percentile(errors, 90)) if ok else None,
         },
         "coverage_S_u_hat": float(np.mean([r["covered"] for r in records])),
-        "volume_ratio_S_u_hat": float(np.mean([r["volume_ratio"] for r in ok])) if ok else float("nan"),
-        "sigma_cm": np.mean([r["sigma_cm"] for r in ok], axis=0).tolist() if ok else [float("nan")] * 3,
+        "volume_ratio_S_u_hat": float(np.mean([r["volume_ratio"] for r in ok])) if ok else None,
+        "sigma_cm": np.mean([r["sigma_cm"] for r in ok], axis=0).tolist() if ok else None,
         "failures": len(records) - len(ok),
         "failure_reasons": reasons,
     }
