@@ -40,16 +40,15 @@ def _arg_type(owner: str, spec: FieldSpec) -> Any:
     return parse
 
 
-#: A Sphinx role with its target (``:mod:`~a.b.c```, ``:class:`C```), and a double-backquoted literal.
-_ROLE = re.compile(r":[a-z]+:`~?([^`]+)`")
+#: A Sphinx role with its target (``:mod:`~a.b.c```, ``:class:`C```): the ``~`` and the target, and a literal.
+_ROLE = re.compile(r":[a-z]+:`(~?)([^`]+)`")
 _LITERAL = re.compile(r"``([^`]+)``")
 
 
 def plain_text(doc: str) -> str:
     """A docstring's reST markup as a terminal shows it plainly: a role becomes its target (the last dotted part where
     the target starts with ``~``, as Sphinx shows it), a ``literal`` its text."""
-    text = _ROLE.sub(lambda m: m.group(1).rsplit(".", 1)[-1] if m.group(0).split("`")[1].startswith("~")
-                     else m.group(1), doc)
+    text = _ROLE.sub(lambda m: m.group(2).rsplit(".", 1)[-1] if m.group(1) else m.group(2), doc)
     return _LITERAL.sub(r"\1", text)
 
 
