@@ -487,6 +487,16 @@ def test_help_shows_the_config_defaults_the_options_leave_to_the_config(monkeypa
     assert "checkpoint was trained with; simulated for the scripted methods" in evaluate_help
 
 
+def test_reproduce_help_names_what_each_variant_changes(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Each ``--variant`` name is shown with its own row label, from the variant table, not one shared description."""
+    from guapo_robosuite.experiments.rows import VARIANTS
+
+    monkeypatch.setenv("COLUMNS", "300")
+    text = " ".join(_leaf_parsers(build_parser())["reproduce"].format_help().split())
+    for name, variant in VARIANTS.items():
+        assert f"{name}: {variant.display_name}" in text, name
+
+
 def test_evaluate_uses_the_detector_the_checkpoint_was_trained_with(
     vae_file: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

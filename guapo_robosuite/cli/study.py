@@ -60,8 +60,9 @@ def add_reproduce(sub: Any) -> None:
                     help="run nothing: rebuild the tables and curves from the job records finished so far "
                          "(the trained files under runs/ are not needed)")
     rp.add_argument("--variant", action="append", choices=sorted(VARIANTS), metavar="NAME",
-                    help="add a learned row trained with a named config change, once per row "
-                         f"({', '.join(sorted(VARIANTS))}: GUAPO with the paper's SAC exploration); default: none")
+                    help="add a learned row trained with a named config change, once per row ("
+                         + "; ".join(f"{name}: {VARIANTS[name].display_name}" for name in sorted(VARIANTS))
+                         + "); default: none")
     rp.add_argument("--methods", nargs="+", choices=ALL_METHODS, metavar="NAME", default=None,
                     help=f"run and report only these rows of Table I ({', '.join(ALL_METHODS)}); rows may be added "
                          "to the folder later (default: all seven)")
