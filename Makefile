@@ -10,8 +10,7 @@ export PYOPENGL_PLATFORM ?= egl
 
 install: $(VENV)/.installed
 
-# The venv is made by the standard library's venv (so it has pip) and filled by uv, installed into it from the
-# package index: uv resolves the same pins as pip and installs them several times faster (a fresh install here:
+# The venv is made by the standard library's venv and filled by uv, installed into it from the package index: uv resolves the same pins as pip and installs them several times faster (a fresh install here:
 # about 35 s against 3 min). uv does not read pip's configuration, so pip's find-links (where a machine keeps local
 # wheels, such as the CPU torch wheel) are passed on; `make install INSTALLER=pip` uses pip throughout instead.
 # Both write the installed modules' bytecode (pip by default, uv with --compile-bytecode), and compileall writes the
@@ -23,19 +22,25 @@ install: $(VENV)/.installed
 # The ray extra (about 0.4 GB) is installed so that tests/test_study_ray.py runs in `make test`.
 INSTALLER ?= uv
 ifeq ($(INSTALLER),uv)
-FIND_LINKS = $(foreach d,$(sort $(shell $(PYTHON) -m pip config list 2>/dev/null | sed -n "s/.*find-links='\(.*\)'/\1/p")),--find-links $(d))
+# (pip's configuration is read once, on first use: `pip config list` takes about a second)
+FIND_LINKS = $(eval FIND_LINKS := $$(foreach d,$$(sort $$(shell $(PYTHON) -m pip config list 2>/dev/null | sed -n "s/.*find-links='\(.*\)'/\1/p")),--find-links $$(d)))$(FIND_LINKS)
 PIP_INSTALL = $(BIN)/uv pip install -q --compile-bytecode --python $(BIN)/python $(FIND_LINKS)
 PIP_UNINSTALL = $(BIN)/uv pip uninstall -q --python $(BIN)/python
 REINSTALL = --reinstall
+# the venv without ensurepip's copy of pip (about 5 s), uv put into it by the system's pip, and pip then by uv (so the
+# venv has pip, as a user expects); where the system's pip cannot install into another environment (pip < 22.3, or
+# no pip), the standard venv with pip is made instead and installs uv itself
+MAKE_VENV = { { $(PYTHON) -m venv --without-pip $(VENV) && $(PYTHON) -m pip --python $(BIN)/python install -q uv; } \
+	|| { $(PYTHON) -m venv --clear $(VENV) && $(BIN)/pip install -q uv; }; } && $(PIP_INSTALL) pip
 else
+MAKE_VENV = $(PYTHON) -m venv $(VENV) && $(BIN)/pip install -q --upgrade pip
 PIP_INSTALL = $(BIN)/pip install -q
 PIP_UNINSTALL = $(BIN)/pip uninstall -y -q
 REINSTALL = --force-reinstall
 endif
 
 $(VENV)/.installed: setup.cfg pyproject.toml
-	$(PYTHON) -m venv $(VENV)
-	$(if $(filter uv,$(INSTALLER)),$(BIN)/pip install -q uv,$(BIN)/pip install -q --upgrade pip)
+	$(MAKE_VENV)
 	$(PIP_INSTALL) torch==2.13.0
 	$(PIP_INSTALL) -e ".[dev,ray]"
 	$(PIP_UNINSTALL) opencv-python || true
