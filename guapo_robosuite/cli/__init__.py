@@ -65,6 +65,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except OSError as exc:  # disk full, read-only, no permission, an --out under a file, ...
         print(f"guapo {command}: error: {one_line(describe_os_error(exc))}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:  # Ctrl-C in a command with nothing to resume (a command that has says so itself)
+        print(f"guapo {command}: interrupted", file=sys.stderr)
+        return 130
     except (OverflowError, MemoryError) as exc:  # a value too large for the library (every integer flag is bounded)
         print(f"guapo {command}: error: {type(exc).__name__}: {one_line(str(exc))}", file=sys.stderr)
         return 1

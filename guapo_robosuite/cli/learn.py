@@ -4,9 +4,11 @@ and the learned baselines (§IV-D, §V-A), and the learned detector (§IV-A)."""
 from __future__ import annotations
 
 import argparse
+import json
 import shlex
 import sys
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 from guapo_robosuite.cli.parsing import (
@@ -98,6 +100,18 @@ def cmd_train_vae(args: argparse.Namespace) -> int:
     return 0
 
 
+def interrupted_run(out: str | Path) -> str:
+    """What an interrupted training run left in ``out``: the iteration of its last checkpoint (Algorithm 1's
+    iterations are written whole, :mod:`guapo_robosuite.sac.checkpoint`), or that none had finished."""
+    from guapo_robosuite.sac.checkpoint import LATEST
+
+    try:
+        iteration = json.loads((Path(out) / LATEST).read_text()).get("iteration")
+    except (OSError, ValueError, AttributeError):
+        return f"{out} holds no finished iteration yet"
+    return f"{out} keeps the checkpoint of iteration {iteration}"
+
+
 def cmd_train(args: argparse.Namespace) -> int:
     from guapo_robosuite.config import from_args, parse_overrides
     from guapo_robosuite.environments.config import PegInHoleConfig
@@ -105,7 +119,12 @@ def cmd_train(args: argparse.Namespace) -> int:
 
     config = from_args(args, TrainConfig, TRAIN_FLAGS, method=args.method, vae_path=args.vae or "",
                        env_changes=parse_overrides(PegInHoleConfig, args.env or ()))
-    result = train(config, args.out, resume=args.resume, progress=show_progress(args))
+    try:
+        result = train(config, args.out, resume=args.resume, progress=show_progress(args))
+    except KeyboardInterrupt:
+        print(f"guapo train: interrupted; {interrupted_run(args.out)} (rerun with --resume to continue)",
+              file=sys.stderr)
+        return 130
     speed = result["steps_per_s"]
     print(
         f"{args.out}: {result['iterations']} iterations, {result['env_steps']} env steps"

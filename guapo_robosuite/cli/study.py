@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import sys
+from pathlib import Path
 from typing import Any
 
 from guapo_robosuite.cli.parsing import add_progress_flag, add_task_flag, positive_int, show_progress
@@ -15,21 +17,24 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     preset = apply_overrides(get_preset(args.preset), args.set or ())
     if args.vae_source is not None:
         preset = preset.replace(vae_source=args.vae_source)
-    result = reproduce(
-        preset,
-        args.seeds,
-        args.out,
-        detector=args.detector,
-        ray_address=args.ray_address,
-        workers=args.workers,
-        progress=show_progress(args),
-        report_only=args.report_only,
-        variants=tuple(args.variant or ()),
-        task=args.task,
-        methods=args.methods,
-    )
+    try:
+        result = reproduce(preset, args.seeds, args.out, detector=args.detector, ray_address=args.ray_address,
+                           workers=args.workers, progress=show_progress(args), report_only=args.report_only,
+                           variants=tuple(args.variant or ()), task=args.task, methods=args.methods)
+    except KeyboardInterrupt:
+        print(f"guapo reproduce: interrupted; {interrupted_study(args.out)} (rerun the same command to resume: each "
+              "unfinished training continues from its last checkpoint)", file=sys.stderr)
+        return 130
     print("\n".join(summary_lines(result)))
     return 1 if result["failed"] else 0
+
+
+def interrupted_study(out: str | Path) -> str:
+    """What an interrupted study left in ``out``: its finished jobs' records (``jobs/``) and the tables the driver
+    writes from them as it stops."""
+    jobs = Path(out) / "jobs"
+    done = len(list(jobs.glob("*.json"))) if jobs.is_dir() else 0
+    return f"{out} keeps the records of its {done} finished job{'s' if done != 1 else ''} and their tables"
 
 
 def add_reproduce(sub: Any) -> None:

@@ -5,7 +5,7 @@ dicts as jobs finish::
 
     engine.submit(spec)                  # start one job (at most ``engine.capacity`` at a time make sense)
     engine.wait(timeout_s) -> [(spec, result), ...]   # blocks until at least one job finished (or timeout)
-    engine.close()
+    engine.close()                       # or close(abort=True): stop the running jobs at once
 
 ``fn`` is expected to catch its own exceptions and return a failure record; anything that still escapes (a
 worker that died, a Ray task error, an unpicklable result) is turned into one here by :func:`failure_result`,
@@ -20,7 +20,9 @@ with the traceback text, so one bad job never takes the others down.
   the driver's environment as it was when the pool was made, as a spawned one would. Workers run with one
   OpenMP/torch thread each (``OMP_NUM_THREADS=1``), and die with the driver (``prctl(PR_SET_PDEATHSIG, SIGKILL)``
   on Linux, else a thread polling ``os.getppid()``; a forked worker's parent is the fork server, so it also waits
-  on the driver's pidfd), so a SIGKILLed ``guapo reproduce`` leaves no worker behind.
+  on the driver's pidfd), so a SIGKILLed ``guapo reproduce`` leaves no worker behind. Workers ignore SIGINT: Ctrl-C
+  in a terminal signals the whole process group, and the driver alone answers it, stopping the workers
+  (``close(abort=True)``) instead of each printing its own traceback.
 * :class:`RayEngine` sends each job as a Ray task (``num_cpus`` per job, no retries) to the cluster at
   ``address`` (``"auto"``, ``"ray://host:port"``, ``"host:port"``); Ray is imported lazily and is an optional
   extra (``pip install guapo_robosuite[ray]``). If Ray is already initialised in this process (a test's
@@ -77,7 +79,7 @@ class Engine(Protocol):
 
     def pending(self) -> int: ...
 
-    def close(self) -> None: ...
+    def close(self, abort: bool = False) -> None: ...
 
 
 #: ``prctl`` option of Linux: the signal the calling process gets when its parent (the thread that created it) dies.
@@ -159,6 +161,13 @@ def _init_worker(parent_pid: int | None = None, environ: dict[str, str] | None =
         os.environ.clear()
         os.environ.update(environ)
     os.environ.update(WORKER_ENV)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the driver answers Ctrl-C (module docstring)
+    # tqdm's default lock holds a multiprocessing semaphore, made by the first bar (a disabled one too): a worker
+    # stopped by close(abort=True) could not release it, and the resource tracker would warn of it at the driver's
+    # exit. A worker's bars need only a thread lock.
+    from tqdm import tqdm
+
+    tqdm.set_lock(threading.RLock())
     try:
         import torch
 
@@ -203,6 +212,7 @@ class LocalEngine:
         self.capacity = workers
         self.start_method = start_method
         self._ctx = multiprocessing.get_context(start_method)
+        self._older_children = set(multiprocessing.active_children())  # not this pool's, whatever happens
         if start_method == "forkserver":
             _start_forkserver(tuple(preload))
         self._pool = self._new_pool()
@@ -250,8 +260,14 @@ class LocalEngine:
             self._pool = self._new_pool()
         return out
 
-    def close(self) -> None:
-        self._pool.shutdown(wait=True, cancel_futures=True)
+    def close(self, abort: bool = False) -> None:
+        """Shut the pool down once its running jobs finish, or with ``abort`` (the driver was interrupted or failed)
+        stop them at once: SIGTERM to each worker of this engine. A stopped job keeps what it wrote whole (its
+        training's last checkpoint) and is run again, from there, by the next run of the study."""
+        if abort:
+            for worker in set(multiprocessing.active_children()) - self._older_children:
+                worker.terminate()
+        self._pool.shutdown(wait=True, cancel_futures=True)  # (quick after an abort: no worker is left)
         self._futures.clear()
 
 
@@ -314,7 +330,9 @@ class RayEngine:
         ]
         return {"ray_version": self._ray.__version__, "resources": dict(self._ray.cluster_resources()), "nodes": nodes}
 
-    def close(self) -> None:
+    def close(self, abort: bool = False) -> None:
+        """Cancel the jobs still running (``abort`` or not: their results would not be collected) and stop the Ray
+        instance this engine started."""
         for ref in list(self._refs):
             self._ray.cancel(ref, force=True)
         self._refs.clear()

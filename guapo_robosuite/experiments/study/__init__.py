@@ -24,7 +24,8 @@ like its method's with the variant's ``TrainConfig`` changes.
 The modules, one job each: :mod:`.preset` (the schedule, :class:`StudyPreset` and :data:`PRESETS`), :mod:`.plan`
 (the jobs, their order and seeds), :mod:`.jobs` (running one job in a worker), :mod:`.records` (the folder's job
 records, resume and identity), :mod:`.report` (the tables and figures from the records), :mod:`.manifest`
-(``manifest.json``) and :mod:`.driver` (:func:`reproduce`, the folder's files).
+(``manifest.json``), :mod:`.stop` (Ctrl-C, answered by the driver's loop) and :mod:`.driver` (:func:`reproduce`, the
+folder's files).
 """
 
 from typing import TYPE_CHECKING

@@ -60,6 +60,7 @@ from guapo_robosuite.experiments.study.records import (
 )
 from guapo_robosuite.experiments.study.report import build_reports
 from guapo_robosuite.experiments.study.schedule import Estimator, eta_s, format_eta, longest_first
+from guapo_robosuite.experiments.study.stop import POLL_S, StopRequest
 from guapo_robosuite.geometry.validation import check_int
 from guapo_robosuite.io.lock import OutputLock
 from guapo_robosuite.io.provenance import git_commit
@@ -193,13 +194,15 @@ class _DriverRun:
                    disable=not progress)
         if self.resumed and progress:
             tqdm.write(f"resume: {len(self.resumed)} of {len(self.specs)} jobs already finished in {self.root}")
+        aborted = True  # an exception (Ctrl-C included) stops the running jobs; their next run resumes them
         try:
             if engine is not None:
                 self.run_all(engine, bar, progress)
+            aborted = False
         finally:
             bar.close()
             if engine is not None:
-                engine.close()
+                engine.close(abort=aborted)
             for spec in self.todo:
                 self.status[spec.job_id] = "skipped" if self.status[spec.job_id] == "pending" else self.status[spec.job_id]
             with contextlib.suppress(OSError):
@@ -214,32 +217,45 @@ class _DriverRun:
 
     def run_all(self, engine: LocalEngine | RayEngine, bar: tqdm[Any], progress: bool) -> None:
         """Submit every job whose needs are met, the longest first (:mod:`~.schedule`), as the engine has room,
-        until none is left or can start; with ``progress``, the ETA from the estimates at each change."""
-        from tqdm import tqdm
-
+        until none is left or can start; with ``progress``, the ETA from the estimates at each change. Ctrl-C is
+        answered between two waits on the engine (:mod:`~.stop`)."""
         estimator = Estimator(self.records.values())  # this folder's earlier records, else the paper study's rates
         started: dict[str, tuple[JobSpec, float]] = {}
-        while self.todo or engine.pending():
-            self.skip_blocked(bar, progress)
-            ready = [s for s in self.todo if all(self.status.get(d) in ("ok", "resumed") for d in s.deps)]
-            ready = longest_first(ready, estimator)
-            while ready and engine.pending() < engine.capacity:
-                spec = ready.pop(0)
-                self.todo.remove(spec)
-                scratch = str(self.root / SCRATCH_DIR / spec.job_id) if engine.name == "local" else None
-                engine.submit(dataclasses.replace(spec, inputs=inputs_for(self.root, spec), scratch_dir=scratch))
-                self.status[spec.job_id] = "running"
-                started[spec.job_id] = (spec, time.perf_counter())
-            if not engine.pending():
-                break  # nothing runs and nothing can start (cannot happen with plan_jobs' dependencies)
-            if progress:
-                now_s = time.perf_counter()
-                running = {j: (sp, now_s - t) for j, (sp, t) in started.items() if self.status[j] == "running"}
-                eta = eta_s(self.todo, running, self.having("ok") + self.having("resumed"), engine.capacity, estimator)
-                tqdm.write(f"ETA {format_eta(eta)} ({len(self.todo)} jobs to start, {len(running)} running)")
-            bar.set_postfix_str(f"running: {', '.join(self.having('running'))}")
-            for spec, record in engine.wait():
-                self.finish(spec, record, engine.name, bar, progress)
+        with StopRequest() as stop:
+            while self.todo or engine.pending():
+                stop.check()
+                self.next_jobs(engine, bar, progress, estimator, started)
+                if not engine.pending():
+                    break  # nothing runs and nothing can start (cannot happen with plan_jobs' dependencies)
+                finished: list[tuple[Any, dict[str, Any]]] = []
+                while not finished:
+                    stop.check()
+                    finished = engine.wait(timeout_s=POLL_S)
+                for spec, record in finished:
+                    self.finish(spec, record, engine.name, bar, progress)
+
+    def next_jobs(self, engine: LocalEngine | RayEngine, bar: tqdm[Any], progress: bool, estimator: Estimator,
+                  started: dict[str, tuple[JobSpec, float]]) -> None:
+        """Start the jobs whose needs are met, the longest first, as the engine has room; with ``progress``, the
+        ETA."""
+        from tqdm import tqdm
+
+        self.skip_blocked(bar, progress)
+        ready = [s for s in self.todo if all(self.status.get(d) in ("ok", "resumed") for d in s.deps)]
+        ready = longest_first(ready, estimator)
+        while ready and engine.pending() < engine.capacity:
+            spec = ready.pop(0)
+            self.todo.remove(spec)
+            scratch = str(self.root / SCRATCH_DIR / spec.job_id) if engine.name == "local" else None
+            engine.submit(dataclasses.replace(spec, inputs=inputs_for(self.root, spec), scratch_dir=scratch))
+            self.status[spec.job_id] = "running"
+            started[spec.job_id] = (spec, time.perf_counter())
+        if progress and engine.pending():
+            now_s = time.perf_counter()
+            running = {j: (sp, now_s - t) for j, (sp, t) in started.items() if self.status[j] == "running"}
+            eta = eta_s(self.todo, running, self.having("ok") + self.having("resumed"), engine.capacity, estimator)
+            tqdm.write(f"ETA {format_eta(eta)} ({len(self.todo)} jobs to start, {len(running)} running)")
+        bar.set_postfix_str(f"running: {', '.join(self.having('running'))}")
 
     def skip_blocked(self, bar: tqdm[Any], progress: bool) -> None:
         """Mark ``skipped`` the jobs to do that need a failed or skipped job (they cannot run)."""
