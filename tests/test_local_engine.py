@@ -25,6 +25,12 @@ def worker_view(names: tuple[str, ...]) -> dict[str, object]:
     return {"env": {n: os.environ.get(n) for n in names}, "pid": os.getpid(), "ppid": os.getppid()}
 
 
+def sleep_then_view(seconds: float) -> dict[str, object]:
+    """A job that takes ``seconds`` and then says what its worker sees (its SIGINT disposition included)."""
+    time.sleep(seconds)
+    return {"pid": os.getpid(), "sigint_ignored": signal.getsignal(signal.SIGINT) is signal.SIG_IGN}
+
+
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the fork server is the default on Linux")
 def test_the_default_engine_forks_its_workers_from_a_fork_server() -> None:
     assert DEFAULT_START_METHOD == "forkserver"
@@ -117,3 +123,24 @@ def _alive(pid: int) -> bool:
             return f.read().rsplit(")", 1)[1].split()[0] != "Z"
     except FileNotFoundError:
         return False
+
+
+def test_close_with_abort_stops_the_running_jobs_at_once() -> None:
+    """A driver that stops (Ctrl-C, an error) does not wait for its running jobs: ``close(abort=True)`` terminates
+    the engine's workers and leaves other children of the process alone. The workers ignore SIGINT, which the
+    driver alone answers."""
+    other = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    engine = LocalEngine(sleep_then_view, workers=1)
+    try:
+        engine.submit(0.0)
+        ((_, seen),) = engine.wait(timeout_s=120)
+        assert seen["sigint_ignored"] is True
+        engine.submit(60.0)
+        time.sleep(0.5)
+        t0 = time.monotonic()
+        engine.close(abort=True)
+        assert time.monotonic() - t0 < 20.0 and not _alive(int(seen["pid"]))  # type: ignore[call-overload]
+        assert other.poll() is None, "close(abort=True) stopped a process that is not the engine's"
+    finally:
+        other.kill()
+        other.wait()
