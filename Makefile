@@ -63,7 +63,7 @@ lint: install
 
 # pytest runs the tests not marked slow on 2 pytest-xdist workers (addopts in pyproject.toml; the session's tiny
 # study is made once for both, tests/conftest.py). `pytest -n 0` runs them in one process, `pytest -m slow` the slow ones.
-# mypy (one process, about 40 s from the empty cache of a fresh clone) runs beside pytest rather than before it; its
+# mypy (one process, about 25 s from the empty cache of a fresh clone) runs beside pytest rather than before it; its
 # report is printed after pytest's, and the target fails if ruff, mypy or pytest does. PYTEST_ARGS go to pytest.
 test: install
 	$(RUFF)
