@@ -31,7 +31,7 @@ import numpy as np
 import pytest
 import torch
 
-from guapo_robosuite.sac.checkpoint import LATEST, load_policy_state, read_meta, resolve_checkpoint
+from guapo_robosuite.sac.checkpoint import LATEST, latest_iteration, load_policy_state, read_meta, resolve_checkpoint
 from guapo_robosuite.training import PROGRESS_COLUMNS, TrainConfig, train
 from tests.conftest import Guapo
 
@@ -75,10 +75,7 @@ VARIANTS = {"cli": (_cli_command, CLI_SETTINGS, "checkpoint"), "api-sac-updates"
 
 
 def _latest_iteration(out: Path) -> int:
-    try:
-        return int(json.loads((out / LATEST).read_text())["iteration"])
-    except (OSError, ValueError, KeyError, TypeError):
-        return 0
+    return latest_iteration(out) or 0
 
 
 def _rows(out: Path) -> list[dict[str, str]]:

@@ -20,7 +20,7 @@ from typing import Any
 import pytest
 
 from guapo_robosuite.io.lock import holder_pid, lock_path
-from guapo_robosuite.sac.checkpoint import LATEST
+from guapo_robosuite.sac.checkpoint import latest_iteration
 from tests.test_fault_train import KILLED_JOBS, REPORT_FILES, _group_alive, _job_files, _wait_group_gone
 from tests.test_headless import GUAPO, NOISE, _bare_env
 
@@ -45,20 +45,13 @@ def _interrupt_when(command: list[str], ready: Callable[[], bool], timeout_s: fl
     return proc.returncode, stderr
 
 
-def _checkpoint_iteration(run: Path) -> int:
-    try:
-        return int(json.loads((run / LATEST).read_text())["iteration"])
-    except (OSError, ValueError, KeyError, TypeError):
-        return 0
-
-
 def test_ctrl_c_stops_training_naming_its_last_checkpoint(vae_file: str, tmp_path: Path) -> None:
     run = tmp_path / "run"
     command = [str(GUAPO), "train", "--method", "guapo", "--vae", vae_file, "--detector", "simulated",
                "--iterations", "500", "--episodes-per-iteration", "1", "--horizon", "15", "--seed", "3",
                "--out", str(run), "--no-progress"]
-    status, stderr = _interrupt_when(command, lambda: _checkpoint_iteration(run) >= 1)
-    iteration = _checkpoint_iteration(run)
+    status, stderr = _interrupt_when(command, lambda: (latest_iteration(run) or 0) >= 1)
+    iteration = latest_iteration(run) or 0
     assert status == 130, stderr
     assert stderr.strip().splitlines() == [
         f"guapo train: interrupted; {run} keeps the checkpoint of iteration {iteration} (rerun with --resume to continue)"]

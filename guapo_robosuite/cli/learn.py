@@ -4,7 +4,6 @@ and the learned baselines (§IV-D, §V-A), and the learned detector (§IV-A)."""
 from __future__ import annotations
 
 import argparse
-import json
 import shlex
 import sys
 from collections.abc import Callable
@@ -103,11 +102,10 @@ def cmd_train_vae(args: argparse.Namespace) -> int:
 def interrupted_run(out: str | Path) -> str:
     """What an interrupted training run left in ``out``: the iteration of its last checkpoint (Algorithm 1's
     iterations are written whole, :mod:`guapo_robosuite.sac.checkpoint`), or that none had finished."""
-    from guapo_robosuite.sac.checkpoint import LATEST
+    from guapo_robosuite.sac.checkpoint import latest_iteration
 
-    try:
-        iteration = json.loads((Path(out) / LATEST).read_text()).get("iteration")
-    except (OSError, ValueError, AttributeError):
+    iteration = latest_iteration(out)
+    if iteration is None:
         return f"{out} holds no finished iteration yet"
     return f"{out} keeps the checkpoint of iteration {iteration}"
 

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
+import json
 import sys
 from pathlib import Path
 from typing import Any
@@ -32,8 +34,12 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 def interrupted_study(out: str | Path) -> str:
     """What an interrupted study left in ``out``: its finished jobs' records (``jobs/``) and the tables the driver
     writes from them as it stops."""
-    jobs = Path(out) / "jobs"
-    done = len(list(jobs.glob("*.json"))) if jobs.is_dir() else 0
+    from guapo_robosuite.experiments.study.plan import JOBS_DIR
+
+    done = 0
+    for path in (Path(out) / JOBS_DIR).glob("*.json"):  # a failed job's record is kept too: count the finished ones
+        with contextlib.suppress(OSError, ValueError):
+            done += json.loads(path.read_text()).get("status") == "ok"
     return f"{out} keeps the records of its {done} finished job{'s' if done != 1 else ''} and their tables"
 
 

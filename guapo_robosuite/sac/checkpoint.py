@@ -195,6 +195,15 @@ def resolve_checkpoint(path: str | os.PathLike[str]) -> Path:
     return ckpt
 
 
+def latest_iteration(run_dir: str | os.PathLike[str]) -> int | None:
+    """The iteration of a run folder's last whole checkpoint (``latest.json``), or None where it has none yet."""
+    try:
+        iteration = _load_json(Path(run_dir) / LATEST).get("iteration")
+    except DataFileError:
+        return None
+    return iteration if isinstance(iteration, int) and not isinstance(iteration, bool) else None
+
+
 def read_meta(ckpt_dir: Path, method: str | None = None) -> dict[str, Any]:
     """The checkpoint's metadata, checked for format, version and (if given) method."""
     path = ckpt_dir / META
