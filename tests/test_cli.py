@@ -169,14 +169,6 @@ def test_train_perception_on_a_tiny_budget(guapo: Guapo, tmp_path: Path) -> None
     assert again.returncode == 2 and "exists" in again.stderr
 
 
-def test_bench_train_runs_on_a_tiny_budget(guapo: Guapo, tmp_path: Path) -> None:
-    out = tmp_path / "bench_train.json"
-    proc = guapo("dev", "bench", "train", "--steps", "20", "--skip-naive", "--json", str(out))
-    assert proc.returncode == 0, proc.stderr
-    result = json.loads(out.read_text())
-    assert result["guapo"]["steps_per_s"] > 0
-
-
 def test_reproduce_runs_the_tiny_preset(guapo: Guapo, tiny_study_run: tuple[Path, dict[str, Any]], tmp_path: Path) -> None:
     """The CLI's end-to-end study: the session's tiny study is ``guapo reproduce --preset tiny --seeds 1`` (conftest's
     ``tiny_study_run``: the console script's main, in the test process, the API's dict kept for test_study.py):

@@ -14,21 +14,27 @@ from guapo_robosuite.benchmarks.floor import FLOOR_PARTS
 from guapo_robosuite.benchmarks.train_benchmark import BUCKETS, bench_train, format_train_bench
 from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.io.content_hash import MissingHashWarning
+from tests.conftest import Guapo
 
 
-def test_bench_train_tiny(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_bench_train_tiny(guapo: Guapo, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """``guapo dev bench train`` on a tiny budget (also the command's smoke test): the trainer's real loop with its
+    timers, the naive pipeline, the update micro-benchmark and the floor, printed and written as JSON."""
     for name in training.__all__:  # the lazy package's names and submodules loaded first, as any run loads them
         getattr(training, name)
     module_before = dict(vars(training))
     temp = tmp_path / "temp"
     temp.mkdir()
     monkeypatch.setattr(tempfile, "tempdir", str(temp))  # where SB3's own logger would make SB3-<date> folders
+    out = tmp_path / "bench_train.json"
     with warnings.catch_warnings():
         warnings.simplefilter("error", MissingHashWarning)  # its own random β-VAE is written as the package writes one
-        r = bench_train(80, seed=0, naive_steps=6, learning_starts=5, update_reps=1)
+        proc = guapo("dev", "bench", "train", "--steps", "80", "--naive-steps", "6", "--learning-starts", "5",
+                     "--update-reps", "1", "--json", str(out))
+    assert proc.returncode == 0, proc.stderr
     assert [p.name for p in temp.iterdir() if p.name.startswith("SB3-")] == []  # its SB3 models log nowhere
     assert {k: v for k, v in vars(training).items() if module_before.get(k) is not v} == {}  # the module untouched
-    json.dumps(r)  # JSON-ready
+    r = json.loads(out.read_text())
     g = r["guapo"]
     # one update per stored π_RL decision after the warm-up; π_MB's approach (~40 steps) stores none
     assert g["env_steps"] == 80 and 0 < g["sac_updates"] <= 75 and g["fast_update"] is True
@@ -47,8 +53,14 @@ def test_bench_train_tiny(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> No
     assert b["steps"] == 80 and b["seconds"]["update"] > 0 and b["seconds"]["control"] > 0
     assert set(floor["floor_ms"]) == set(FLOOR_PARTS) and all(v > 0 for v in floor["floor_ms"].values())
     assert floor["updates"] == g["sac_updates"] and floor["wall_s"] == b["wall_s"] and floor["ratio"] > 0
-    text = format_train_bench(r)
+    assert proc.stdout.startswith(format_train_bench(r)) and f"wrote {out}" in proc.stdout
+    text = proc.stdout
     assert "ratio GUAPO / naive" in text and "sac_update" in text and "against a floor of" in text
+
+
+def test_bench_train_flags_are_checked(guapo: Guapo) -> None:
+    bad = guapo("dev", "bench", "train", "--update-reps", "-1")
+    assert bad.returncode == 2 and "--update-reps" in bad.stderr and "non-negative" in bad.stderr
 
 
 def test_bench_train_rejects_bad_steps() -> None:

@@ -13,6 +13,7 @@ from guapo_robosuite.cli.parsing import (
     add_json_output,
     add_progress_flag,
     default_from,
+    non_negative_int,
     positive_int,
     run_with_json,
     seed_int,
@@ -41,11 +42,17 @@ def cmd_bench_env(args: argparse.Namespace) -> int:
     )
 
 
+#: bench_train's keyword arguments that `guapo dev bench train` has a flag for, None by default (the function's own).
+BENCH_TRAIN_OPTIONAL: tuple[str, ...] = ("naive_steps", "learning_starts", "update_reps")
+
+
 def cmd_bench_train(args: argparse.Namespace) -> int:
     from guapo_robosuite.benchmarks.train_benchmark import bench_train, format_train_bench
 
+    given = {k: getattr(args, k) for k in BENCH_TRAIN_OPTIONAL if getattr(args, k) is not None}  # else bench_train's
     return run_with_json(
-        args, lambda: bench_train(args.steps, seed=args.seed, include_naive=not args.skip_naive, method=args.method),
+        args, lambda: bench_train(args.steps, seed=args.seed, include_naive=not args.skip_naive, method=args.method,
+                                  **given),
         format_train_bench,
     )
 
@@ -150,6 +157,12 @@ def add_dev(sub: Any) -> None:
     bt.add_argument("--seed", type=seed_int, default=0, help="training seed")
     add_json_output(bt)
     bt.add_argument("--skip-naive", action="store_true", help="skip the naive pipeline")
+    bt.add_argument("--naive-steps", type=positive_int, default=None,
+                    help="the naive pipeline's env steps (default: min(STEPS, 200))")
+    bt.add_argument("--learning-starts", type=non_negative_int, default=None,
+                    help="warm-up steps without updates, both pipelines (default: min(1000, STEPS // 10))")
+    bt.add_argument("--update-reps", type=non_negative_int, default=None,
+                    help="updates per block of the SB3-vs-fast update benchmark, 0 to skip it (default: 20)")
     bt.add_argument("--method", choices=("guapo", "sac", "residual"), default="guapo",
                     help="the trainer's method (default: guapo)")
     bt.set_defaults(func=cmd_bench_train)
