@@ -388,6 +388,27 @@ def test_report_only_needs_the_job_records_but_not_the_trained_files(tiny_study_
     assert "guapo-seed0" not in finished_records(out, specs)  # its policy files are gone: a resume trains it again
 
 
+def test_a_restored_folder_reruns_only_what_its_missing_jobs_need(tiny_study_copy: Path,
+                                                                  capsys: pytest.CaptureFixture[str]) -> None:
+    """A folder restored from its committed records and β-VAE (no policy files): a job without a record runs, and
+    so does the finished training whose policy it needs, saying why; every other finished job is kept, though its
+    files are gone, and the tables come out as before."""
+    out = tiny_study_copy
+    table = (out / "table.json").read_bytes()
+    for run in (out / "runs").iterdir():
+        if run.name != "vae":
+            shutil.rmtree(run)
+    (out / "jobs" / "generalisation-sac-seed0.json").unlink()
+    kept = {p.name: p.stat().st_mtime_ns for p in (out / "jobs").iterdir()}
+    result = reproduce("tiny", SEEDS, out, progress=True)
+    ran = {j for j, status in result["jobs"].items() if status != "resumed"}
+    assert ran == {"sac-seed0", "generalisation-sac-seed0"} and result["failed"] == []
+    assert "rerun sac-seed0: finished, but its files are gone (runs/sac-seed0/run/" in capsys.readouterr().out
+    assert {n: t for n, t in kept.items() if n != "sac-seed0.json"} == {
+        p.name: p.stat().st_mtime_ns for p in (out / "jobs").iterdir() if p.name in kept and p.name != "sac-seed0.json"}
+    assert (out / "table.json").read_bytes() == table  # the retrained run is the same run
+
+
 def test_a_finished_job_trained_with_another_train_config_is_refused(tiny_study_copy: Path) -> None:
     """A changed code default must not mix old and new trainings in one table: the rerun names the field."""
     out = tiny_study_copy

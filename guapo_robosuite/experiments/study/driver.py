@@ -18,8 +18,9 @@ whichever engine (or machine) ran the job. ``DIR`` holds::
     runs/vae/vae.pt, runs/<learned>-seed<k>/run/   the β-VAE and each trained policy (evaluation files only)
     scratch/<job id>/                    local engine only: a running job's work folder, removed when it succeeds
 
-**Resume.** Rerunning with the same ``DIR`` skips every job whose record says ``ok`` (and whose artifacts are
-there); failed jobs run again, and with the local engine an interrupted training or collection continues from
+**Resume.** Rerunning with the same ``DIR`` skips every job whose record says ``ok``, unless its artifacts are
+gone and a job still to run needs them (:func:`~.records.resumable_records`: a folder restored from its committed
+``jobs/`` and ``runs/vae/`` reruns only what it lacks); failed jobs run again, and with the local engine an interrupted training or collection continues from
 its scratch folder; the ``.<name>.<random>.tmp`` files of writes a killed driver interrupted are deleted first
 (outside ``scratch/``). A failed job is recorded with its traceback; the jobs that need it are skipped; all other
 jobs run and the reports are written from what finished.
@@ -55,6 +56,7 @@ from guapo_robosuite.experiments.study.records import (
     finished_records,
     inputs_for,
     remove_stale_driver_temp_files,
+    resumable_records,
     store_record,
     study_task,
 )
@@ -126,9 +128,10 @@ def reproduce(
         if report_only:
             return _report_only(root, p, seeds, detector, specs, t0, variants, methods)
         remove_stale_driver_temp_files(root)
+        records, without_files = resumable_records(root, specs)
         run = _DriverRun(root, p, seeds, detector, tuple(variants), methods, specs, started=now(),
                          commit=git_commit(),  # this run's: a later checkout must not relabel it
-                         prior_runs=prior_driver_runs(root), records=finished_records(root, specs))
+                         prior_runs=prior_driver_runs(root), records=records, without_files=without_files)
         return run.execute(ray_address, workers, progress, t0)
 
 
@@ -168,6 +171,9 @@ class _DriverRun:
     commit: str | None
     prior_runs: list[dict[str, Any]]
     records: dict[str, dict[str, Any]]
+    without_files: dict[str, list[str]] = field(default_factory=dict)
+    """Finished jobs that run again: job id → its files that are gone, which a job still to run needs
+    (:func:`~.records.resumable_records`)."""
     status: dict[str, str] = field(default_factory=dict)
     engine_info: dict[str, Any] = field(default_factory=lambda: {"name": "none (every job was finished)"})
 
@@ -191,6 +197,9 @@ class _DriverRun:
                    disable=not progress)
         if self.resumed and progress:
             tqdm.write(f"resume: {len(self.resumed)} of {len(self.specs)} jobs already finished in {self.root}")
+        for job_id, files in self.without_files.items() if progress else ():
+            shown = ", ".join(files[:2]) + (f" and {len(files) - 2} more" if len(files) > 2 else "")
+            tqdm.write(f"rerun {job_id}: finished, but its files are gone ({shown}) and a job still to run needs them")
         try:
             if engine is not None:
                 self.run_all(engine, bar, progress)

@@ -1,7 +1,7 @@
 """The study folder's job records and identity: what a rerun skips, what it refuses, what a job is given.
 
-**Resume.** Rerunning with the same folder skips every job whose record says ``ok`` (and whose artifacts are
-there; :func:`load_record`); failed jobs run again. A record carries its content hash (:func:`store_record`): a
+**Resume.** Rerunning with the same folder skips every job whose record says ``ok`` (:func:`load_record`), unless
+its artifacts are gone and a job still to run needs them (:func:`resumable_records`); failed jobs run again. A record carries its content hash (:func:`store_record`): a
 damaged record is a :class:`DataFileError` naming it (the artifacts, checkpoints and β-VAEs, carry their own). A finished learned job trained with another ``TrainConfig``
 than this code would use, or a folder of another preset or detector (``study.json``), is refused naming the
 difference. The ``.<name>.<random>.tmp`` files of writes a killed driver interrupted are deleted first (outside
@@ -112,6 +112,29 @@ def finished_records(out: Path, specs: Sequence[JobSpec], need_artifacts: bool =
     return records
 
 
+def resumable_records(out: Path, specs: Sequence[JobSpec]) -> tuple[dict[str, dict[str, Any]], dict[str, list[str]]]:
+    """What a resume keeps: (job id → finished record, job id → missing files of the finished jobs that run again).
+
+    A finished job whose files (its ``artifacts``) are gone runs again only where a job still to run needs them:
+    a learned job's policy for its generalisation trials, the β-VAE for a training (and so on down the ``deps``).
+    A folder restored from its committed records (``jobs/``, and ``runs/vae/`` where trainings remain) therefore
+    reruns only the jobs that lack a record and what they need; the reports read the records alone.
+    """
+    records = finished_records(out, specs, need_artifacts=False)
+    missing = {j: [rel for rel in r.get("artifacts", []) if not (out / rel).is_file()] for j, r in records.items()}
+    missing = {j: files for j, files in missing.items() if files}
+    deps = {s.job_id: s.deps for s in specs}
+    rerun: set[str] = set()
+    while True:
+        running = {s.job_id for s in specs if s.job_id not in records} | rerun
+        needed = {d for j in running for d in deps.get(j, ())}
+        new = (needed & set(missing)) - rerun
+        if not new:
+            break
+        rerun |= new
+    return {j: r for j, r in records.items() if j not in rerun}, {j: missing[j] for j in sorted(rerun)}
+
+
 def inputs_for(out: Path, spec: JobSpec) -> dict[str, bytes]:
     if spec.kind == "learned":
         return {"vae.pt": (out / RUNS_DIR / "vae" / "vae.pt").read_bytes()}
@@ -181,4 +204,4 @@ def remove_stale_driver_temp_files(out: Path) -> list[Path]:
 
 
 __all__ = ["UNRECORDED_TASK", "check_study_file", "study_task", "check_train_config", "finished_records", "inputs_for", "load_record",
-           "remove_stale_driver_temp_files", "store_record"]
+           "remove_stale_driver_temp_files", "resumable_records", "store_record"]
