@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import inspect
 import json
 import tempfile
 import warnings
@@ -61,6 +62,9 @@ def test_bench_train_tiny(guapo: Guapo, tmp_path: Path, monkeypatch: pytest.Monk
 def test_bench_train_flags_are_checked(guapo: Guapo) -> None:
     bad = guapo("dev", "bench", "train", "--update-reps", "-1")
     assert bad.returncode == 2 and "--update-reps" in bad.stderr and "non-negative" in bad.stderr
+    shown = " ".join(guapo("dev", "bench", "train", "--help").stdout.split())  # its default is bench_train's own
+    reps = inspect.signature(bench_train).parameters["update_reps"].default
+    assert f"0 to skip it (default: {reps})" in shown
 
 
 def test_bench_train_rejects_bad_steps() -> None:

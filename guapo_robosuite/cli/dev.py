@@ -13,11 +13,13 @@ from guapo_robosuite.cli.parsing import (
     add_json_output,
     add_progress_flag,
     default_from,
+    describe_default,
     non_negative_int,
     positive_int,
     run_with_json,
     seed_int,
     show_progress,
+    show_value,
 )
 
 #: The ExplorationConfig fields `guapo dev explore` has a flag of the field's name for (--rl-action-scale,
@@ -44,6 +46,15 @@ def cmd_bench_env(args: argparse.Namespace) -> int:
 
 #: bench_train's keyword arguments that `guapo dev bench train` has a flag for, None by default (the function's own).
 BENCH_TRAIN_OPTIONAL: tuple[str, ...] = ("naive_steps", "learning_starts", "update_reps")
+
+
+def _bench_train_default(name: str) -> str:
+    """``bench_train``'s own default of argument ``name``, for ``--help`` (read only when help is shown)."""
+    import inspect
+
+    from guapo_robosuite.benchmarks.train_benchmark import bench_train
+
+    return show_value(inspect.signature(bench_train).parameters[name].default)
 
 
 def cmd_bench_train(args: argparse.Namespace) -> int:
@@ -161,8 +172,9 @@ def add_dev(sub: Any) -> None:
                     help="the naive pipeline's env steps (default: min(STEPS, 200))")
     bt.add_argument("--learning-starts", type=non_negative_int, default=None,
                     help="warm-up steps without updates, both pipelines (default: min(1000, STEPS // 10))")
-    bt.add_argument("--update-reps", type=non_negative_int, default=None,
-                    help="updates per block of the SB3-vs-fast update benchmark, 0 to skip it (default: 20)")
+    describe_default(bt.add_argument("--update-reps", type=non_negative_int, default=None,
+                                     help="updates per block of the SB3-vs-fast update benchmark, 0 to skip it"),
+                     lambda: _bench_train_default("update_reps"))
     bt.add_argument("--method", choices=("guapo", "sac", "residual"), default="guapo",
                     help="the trainer's method (default: guapo)")
     bt.set_defaults(func=cmd_bench_train)

@@ -20,8 +20,8 @@ whichever engine (or machine) ran the job. ``DIR`` holds::
 
 **Resume.** Rerunning with the same ``DIR`` skips every job whose record says ``ok``, unless its artifacts are
 gone and a job still to run needs them (:func:`~.records.resumable_records`: a folder restored from its committed
-``jobs/`` and ``runs/vae/`` reruns only what it lacks); failed jobs run again, and with the local engine an interrupted training or collection continues from
-its scratch folder; the ``.<name>.<random>.tmp`` files of writes a killed driver interrupted are deleted first
+``jobs/`` and ``runs/vae/`` reruns only what it lacks); failed jobs run again, and with the local engine an
+interrupted training or collection continues from its scratch folder; the ``.<name>.<random>.tmp`` files of writes a killed driver interrupted are deleted first
 (outside ``scratch/``). A failed job is recorded with its traceback; the jobs that need it are skipped; all other
 jobs run and the reports are written from what finished.
 """
@@ -200,9 +200,10 @@ class _DriverRun:
                    disable=not progress)
         if self.resumed and progress:
             tqdm.write(f"resume: {len(self.resumed)} of {len(self.specs)} jobs already finished in {self.root}")
-        for job_id, files in self.without_files.items() if progress else ():
-            shown = ", ".join(files[:2]) + (f" and {len(files) - 2} more" if len(files) > 2 else "")
-            tqdm.write(f"rerun {job_id}: finished, but its files are gone ({shown}) and a job still to run needs them")
+        for job_id, files in self.without_files.items():
+            if progress:
+                shown = ", ".join(files[:2]) + (f" and {len(files) - 2} more" if len(files) > 2 else "")
+                tqdm.write(f"rerun {job_id}: finished, but its files are gone ({shown}) and a job still to run needs them")
         aborted = True  # an exception (Ctrl-C included) stops the running jobs; their next run resumes them
         try:
             if engine is not None:

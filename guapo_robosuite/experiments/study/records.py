@@ -1,8 +1,9 @@
 """The study folder's job records and identity: what a rerun skips, what it refuses, what a job is given.
 
 **Resume.** Rerunning with the same folder skips every job whose record says ``ok`` (:func:`load_record`), unless
-its artifacts are gone and a job still to run needs them (:func:`resumable_records`); failed jobs run again. A record carries its content hash (:func:`store_record`): a
-damaged record is a :class:`DataFileError` naming it (the artifacts, checkpoints and β-VAEs, carry their own). A finished learned job trained with another ``TrainConfig``
+its artifacts are gone and a job still to run needs them (:func:`resumable_records`); failed jobs run again. A
+record carries its content hash (:func:`store_record`): a damaged record is a :class:`DataFileError` naming it (the
+artifacts, checkpoints and β-VAEs, carry their own). A finished learned job trained with another ``TrainConfig``
 than this code would use, or a folder of another preset or detector (``study.json``), is refused naming the
 difference. The ``.<name>.<random>.tmp`` files of writes a killed driver interrupted are deleted first (outside
 ``scratch/``, which each job cleans on its own resume).
