@@ -40,7 +40,8 @@ def _build_wheel(tmp_path: Path) -> Path:
 def test_the_wheel_holds_the_model_files_and_an_install_from_it_loads_them(tmp_path: Path) -> None:
     wheel = _build_wheel(tmp_path)
     shipped = sorted(p.name for p in MODELS.iterdir() if p.suffix in (".pt", ".json"))
-    assert {"perception_dope.pt", "perception_dope.json", "vae.pt", "vae.json", "vae_quick.pt", "vae_quick.json"} <= set(shipped)
+    sidecars = {name.replace(".pt", ".json") for name in SHIPPED_VAES}
+    assert {"perception_dope.pt", "perception_dope.json", *SHIPPED_VAES, *sidecars} <= set(shipped)
     with zipfile.ZipFile(wheel) as zf:
         names = set(zf.namelist())
         (entry_points,) = (n for n in names if n.endswith(".dist-info/entry_points.txt"))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import hashlib
+from pathlib import Path
 
 import pytest
 
@@ -30,9 +31,22 @@ def test_the_paper_recipe_on_the_loose_task_is_the_shipped_encoders_so_auto_take
 def test_images_of_another_task_retrain_with_auto_and_are_refused_with_shipped() -> None:
     differ = image_differences("loose", "paper")
     assert any(d.startswith("hole_width_m=0.028") for d in differ) and image_differences("loose", "loose") == []
-    assert choose_shipped(PAPER.replace(vae_source="auto"), "paper") is None  # trains its own
-    with pytest.raises(ConfigError, match=r"vae\.pt saw the images of the 'loose' task.*hole_width_m"):
+    auto = PAPER.replace(vae_source="auto")
+    assert choose_shipped(auto, "snug") is None  # no shipped encoder of the snug tier's images: it trains its own
+    assert choose_shipped(auto.replace(vae_epochs=11), "paper") is None  # nor of another recipe
+    with pytest.raises(ConfigError, match=r"vae\.pt saw the images of the 'loose' task.*hole_width_m.*vae_tight\.pt"):
         choose_shipped(PAPER.replace(vae_source="shipped"), "tight")
+
+
+@pytest.mark.parametrize("task", ["paper", "tight"])
+def test_auto_takes_the_tiers_own_encoder_which_its_study_made(task: str) -> None:
+    name, why = choose_shipped(PAPER.replace(vae_source="auto"), task) or ("", "")
+    assert name == f"vae_{task}.pt" and encoder_task(name) == task and repr(task) in why
+    assert choose_shipped(PAPER.replace(vae_source="shipped", shipped_vae=name), task) == (name, "vae_source='shipped'")
+    # the file is the one the tier's study committed as its vae job's output (docs/results/)
+    study = {"paper": "paper_tier_5seeds", "tight": "tight_tier_3seeds"}[task]
+    committed = Path(__file__).parents[1] / "docs" / "results" / study / "runs" / "vae" / "vae.pt"
+    assert default_vae_path(name).read_bytes() == committed.read_bytes()
 
 
 def test_an_auto_vae_job_returns_the_shipped_file_and_the_manifest_says_why() -> None:

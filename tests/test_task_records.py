@@ -1,8 +1,10 @@
 """The task tier on every command that builds an env: recorded in checkpoints and demo files, used by default when a
-checkpoint is evaluated, and a mismatch refused naming both tiers."""
+checkpoint is evaluated, and a mismatch refused naming both tiers; a run that names no β-VAE takes the one trained on
+its tier's images."""
 
 from __future__ import annotations
 
+import hashlib
 import json
 from pathlib import Path
 
@@ -10,8 +12,10 @@ import pytest
 
 from guapo_robosuite.demos import DemoFile
 from guapo_robosuite.demos.collection import collect
-from guapo_robosuite.errors import ConfigError
+from guapo_robosuite.errors import ConfigError, DataFileError
 from guapo_robosuite.experiments.evaluation import evaluate
+from guapo_robosuite.experiments.study.vae_reuse import encoder_task
+from guapo_robosuite.models import TASK_VAES, task_vae_path
 from guapo_robosuite.training import SACConfig, TrainConfig, train
 from guapo_robosuite.training.config import recorded_train_config
 from tests.conftest import Guapo
@@ -37,6 +41,21 @@ def test_evaluating_a_checkpoint_on_another_task_is_refused_naming_both(snug_run
     with pytest.raises(ConfigError, match="trained on the task 'snug', but the evaluation env is the task 'tight'"):
         evaluate("guapo", trials=1, checkpoint=str(snug_run), env_kwargs={"horizon": 10, "task": "tight"},
                  progress=False)
+
+
+def test_a_run_without_a_vae_takes_the_encoder_of_its_tasks_images(tmp_path: Path) -> None:
+    assert {task: encoder_task(name) for task, name in TASK_VAES.items()} == {t: t for t in TASK_VAES}
+    out = tmp_path / "tight"
+    config = TrainConfig(method="guapo", task="tight", detector="simulated", iterations=1, episodes_per_iteration=1,
+                         horizon=8, sac=SACConfig(learning_starts=4, batch_size=4))
+    train(config, out, progress=False)
+    shipped = task_vae_path("tight").read_bytes()
+    assert (out / "vae.pt").read_bytes() == shipped  # the run's copy: vae_tight.pt, not the loose tier's vae.pt
+    meta = json.loads(next(out.glob("checkpoints/*/meta.json")).read_text())
+    assert hashlib.sha256(shipped).hexdigest() in json.dumps(meta)
+    with pytest.raises(DataFileError, match=r"no β-VAE trained on the 'snug' task's images.*loose, paper, tight.*--vae"):
+        train(config.replace(task="snug"), tmp_path / "snug", progress=False)
+    assert not (tmp_path / "snug").exists()  # refused before the run folder is made
 
 
 def test_a_checkpoint_without_a_task_is_the_loose_task() -> None:

@@ -114,9 +114,11 @@ def cmd_probe_latent(args: argparse.Namespace) -> int:
     camera = dict(PegInHoleConfig.TILTED_WRIST_CAMERA) if args.camera == "tilted" else {}
     task = {} if args.task is None else {"task": args.task}
     config = from_args(args, ProbeConfig, PROBE_FLAGS, env_kwargs={**camera, **task})
-    from guapo_robosuite.models import default_vae_path
+    from guapo_robosuite.environments.tasks import DEFAULT_TASK
+    from guapo_robosuite.models import task_vae_path
 
-    return run_with_json(args, lambda: probe_latent(args.vae or str(default_vae_path()), config), format_probe)
+    task_name = config.env_kwargs.get("task", DEFAULT_TASK)
+    return run_with_json(args, lambda: probe_latent(args.vae or str(task_vae_path(task_name)), config), format_probe)
 
 
 def add_evaluate(sub: Any) -> None:
@@ -226,7 +228,8 @@ def add_probe_latent(sub: Any) -> None:
         help="how well a ridge probe on the frozen beta-VAE latent locates the hole from the tip (mm)",
     )
     pl.add_argument("--vae", help="frozen beta-VAE checkpoint from `guapo train-vae` (default: the encoder shipped "
-                                  "with the package, guapo_robosuite/models/vae.pt)")
+                                  "with the package for --task's images: vae_paper.pt, vae_tight.pt or, for "
+                                  "loose, vae.pt in guapo_robosuite/models/; snug ships none)")
     pl.add_argument("--camera", choices=("stock", "tilted"), default="stock",
                     help="wrist camera mount: robosuite's stock one or PegInHoleConfig.TILTED_WRIST_CAMERA")
     add_task_flag(pl)

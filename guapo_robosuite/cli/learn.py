@@ -198,7 +198,8 @@ def add_train(sub: Any) -> None:
     tr = add_config_parser(sub, "train", _add_train_config_flags, help="train GUAPO or a learned baseline (SAC, Residual)")
     tr.add_argument("--method", required=True, choices=LEARNED_METHODS)
     tr.add_argument("--vae", help="frozen beta-VAE checkpoint from `guapo train-vae` (default: the encoder shipped "
-                                  "with the package, guapo_robosuite/models/vae.pt)")
+                                  "with the package for --task's images: vae_paper.pt, vae_tight.pt or, for loose, "
+                                  "vae.pt in guapo_robosuite/models/; snug ships none)")
     tr.add_argument("--out", required=True, help="run folder (checkpoints, progress.csv, TensorBoard logs)")
     tr.add_argument("--resume", action="store_true", help="continue (or extend) the run in --out")
     tr.add_argument("--env", action="append", metavar="FIELD=VALUE", default=None,

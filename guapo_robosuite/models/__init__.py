@@ -7,8 +7,10 @@ source checkout::
     perception_dope.pt     the learned keypoint detector (``guapo train-perception --out ...``), the default weights
                            of :class:`~guapo_robosuite.perception.learned.LearnedDetector`
     perception_dope.json   its sidecar: command, seed, config, validation figures
-    vae.pt                 the default frozen β-VAE for ``guapo train --vae``, trained at the paper's budget
-                           (§IV-D; sidecar vae.json), see :func:`default_vae_path`
+    vae.pt                 the frozen β-VAE of the ``loose`` tier's images, trained at the paper's budget (§IV-D;
+                           sidecar vae.json), see :func:`default_vae_path`
+    vae_paper.pt           the same recipe on the ``paper`` tier's images (sidecar vae_paper.json)
+    vae_tight.pt           the same recipe on the ``tight`` tier's images (sidecar vae_tight.json)
     vae_quick.pt           the quick study preset's small-budget β-VAE (sidecar vae_quick.json), see
                            :data:`SHIPPED_VAES`
 
@@ -27,12 +29,19 @@ from guapo_robosuite.errors import DataFileError
 #: The learned keypoint detector's weights and their ``.json`` sidecar (same stem).
 PERCEPTION_WEIGHTS = "perception_dope.pt"
 PERCEPTION_SIDECAR = "perception_dope.json"
-#: The default β-VAE of ``guapo train --vae``: 800 demos, 147,121 frames, 12 epochs (the paper's budget, §IV-D).
+#: The ``loose`` tier's β-VAE: 800 demos, 147,121 frames, 12 epochs (the paper's budget, §IV-D).
 VAE = "vae.pt"
-#: The quick study preset's β-VAE: 100 demos, 5 epochs (``StudyPreset.shipped_vae``).
+#: The quick study preset's β-VAE: 100 demos, 5 epochs, on the ``loose`` tier (``StudyPreset.shipped_vae``).
 VAE_QUICK = "vae_quick.pt"
-#: The β-VAE files the package ships, each with a ``.json`` sidecar of the same stem (commands, data, figures).
-SHIPPED_VAES = (VAE, VAE_QUICK)
+#: The ``paper`` and ``tight`` tiers' β-VAEs: the paper preset's recipe (800 demos, 12 epochs) on each tier's images,
+#: the ``vae`` jobs of their studies byte for byte.
+VAE_PAPER, VAE_TIGHT = "vae_paper.pt", "vae_tight.pt"
+#: The β-VAE files the package ships, each with a ``.json`` sidecar of the same stem (commands, data (``data.task``:
+#: the tier of its images), figures).
+SHIPPED_VAES = (VAE, VAE_QUICK, VAE_PAPER, VAE_TIGHT)
+#: The encoder a run on each task tier takes when it names none (``TrainConfig.vae_path=""``, ``guapo train`` without
+#: ``--vae``): the one trained at the paper's budget on that tier's images. A tier not here ships none.
+TASK_VAES: dict[str, str] = {"loose": VAE, "paper": VAE_PAPER, "tight": VAE_TIGHT}
 
 _extracted = contextlib.ExitStack()  # files extracted from a zipped install live until the interpreter exits
 atexit.register(_extracted.close)
@@ -68,7 +77,7 @@ def model_path(name: str) -> Path:
 
 def default_vae_path(name: str = VAE) -> Path:
     """The β-VAE checkpoint ``name`` shipped with the package (default ``guapo_robosuite/models/vae.pt``, the
-    default of ``guapo train --vae``; one of :data:`SHIPPED_VAES`).
+    ``loose`` tier's; one of :data:`SHIPPED_VAES`).
 
     Raises:
         ValueError: ``name`` is not one of :data:`SHIPPED_VAES`.
@@ -85,5 +94,24 @@ def default_vae_path(name: str = VAE) -> Path:
     return packaged_path(name)
 
 
-__all__ = ["PERCEPTION_SIDECAR", "PERCEPTION_WEIGHTS", "SHIPPED_VAES", "VAE", "VAE_QUICK", "default_vae_path", "has_model", "model_path",
-           "packaged_path"]
+def task_vae_path(task: str) -> Path:
+    """The shipped β-VAE trained on task tier ``task``'s wrist images (:data:`TASK_VAES`): the encoder of a run
+    that names none. The tiers differ in the hole, its chamfer and the start pose, all in the wrist camera's view, so
+    an encoder of another tier's images is not taken in its place.
+
+    Raises:
+        DataFileError: the package ships no encoder of ``task``'s images; the message names the tiers it has one for
+            and how to make one (``--vae``).
+    """
+    if task not in TASK_VAES:
+        raise DataFileError(
+            f"the package ships no β-VAE trained on the {task!r} task's images (it ships those of "
+            f"{', '.join(sorted(TASK_VAES))}): pass --vae PATH with a checkpoint made on this task, by "
+            f"`guapo collect --task {task} --episodes N --out demos.hdf5` then "
+            f"`guapo train-vae --dataset demos.hdf5 --out vae.pt`"
+        )
+    return default_vae_path(TASK_VAES[task])
+
+
+__all__ = ["PERCEPTION_SIDECAR", "PERCEPTION_WEIGHTS", "SHIPPED_VAES", "TASK_VAES", "VAE", "VAE_PAPER", "VAE_QUICK",
+           "VAE_TIGHT", "default_vae_path", "has_model", "model_path", "packaged_path", "task_vae_path"]

@@ -109,7 +109,8 @@ class TrainConfig(Config):
     """Which learner: GUAPO (switch, sparse reward), SAC (RL everywhere) or Residual (a_MB + a_RL), §V-A."""
     vae_path: str = ""
     """Path of the frozen β-VAE checkpoint (``guapo train-vae``), copied into the run folder; ``""``: the encoder
-    shipped with the package (:func:`guapo_robosuite.models.default_vae_path`)."""
+    shipped with the package for ``task``'s images (:func:`guapo_robosuite.models.task_vae_path`; a tier without one is
+    refused)."""
     task: str = setting(DEFAULT_TASK, choices=TASK_NAMES)
     """The task tier trained on (:mod:`guapo_robosuite.environments.tasks`: loose, paper, snug, tight); a checkpoint
     records it and is evaluated on it. Checkpoints written before tiers existed ran on ``loose``."""

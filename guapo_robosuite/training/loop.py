@@ -116,9 +116,9 @@ def train(
             check_resumable(meta["config"], config, ckpt / "meta.json")
         src: Path | None = None
         if ckpt is None:  # a fresh run: check the β-VAE before the output folder is created or written
-            from guapo_robosuite.models import default_vae_path
+            from guapo_robosuite.models import task_vae_path
 
-            src = Path(config.vae_path) if config.vae_path else default_vae_path()
+            src = Path(config.vae_path) if config.vae_path else task_vae_path(config.task)
             if not src.is_file():
                 raise DataFileError(f"{str(src)!r}: vae_path is not a file")
             FrozenEncoder.load(src)  # validate before copying

@@ -85,9 +85,10 @@ class StudyPreset(Config):
     study's images are of another task) or ``auto`` (a shipped encoder made by this recipe, on the images of the
     study's task, else ``train``: :mod:`~guapo_robosuite.experiments.study.vae_reuse`)."""
     shipped_vae: str = setting(VAE, choices=SHIPPED_VAES)
-    """Which shipped β-VAE file ``vae_source="shipped"`` uses: ``vae.pt`` (the paper's budget, the default of
-    ``guapo train``) or ``vae_quick.pt`` (100 demos, 5 epochs: the quick preset's, with which 6-iteration runs learn
-    more reliably; docs/results/quick_encoder_screen.md)."""
+    """Which shipped β-VAE file ``vae_source="shipped"`` uses (:data:`~guapo_robosuite.models.SHIPPED_VAES`):
+    ``vae.pt``, ``vae_paper.pt`` or ``vae_tight.pt`` (the paper's budget on the ``loose``, ``paper`` and ``tight``
+    tiers' images) or ``vae_quick.pt`` (100 demos, 5 epochs on ``loose``: the quick preset's, with which 6-iteration
+    runs learn more reliably; docs/results/quick_encoder_screen.md)."""
     vae: VAETrainingConfig = VAETrainingConfig()
     """The β-VAE's training (its ``preset_name`` names the ``VAETrainingConfig.preset`` its fields started from)."""
     video_episodes: int = setting(3, low=1, high=1000)

@@ -8,11 +8,11 @@ The ``vae`` job (``StudyPreset.vae_source``):
   differ);
 * ``auto``: a shipped encoder whose recipe is this preset's (the same demos, horizon, collection seed and training
   config, recorded in its sidecar ``.json``) and whose images are of the study's task: that encoder *is* this job's
-  output (``vae.pt`` is the paper study's ``vae`` job's file byte for byte), so it is taken; otherwise it trains.
+  output (``vae.pt``, ``vae_paper.pt`` and ``vae_tight.pt`` are the paper preset's ``vae`` job's file byte for byte on
+  ``loose``, ``paper`` and ``tight``), so it is taken; otherwise it trains.
 
-The images are those of the task tier (:mod:`guapo_robosuite.environments.tasks`) the study's learned jobs train on:
-the shipped encoders were collected on the default env, the ``loose`` tier (their sidecar's ``data.task``, ``loose``
-where it is absent). The tiers differ in the hole, the chamfer and the start, all in view of the wrist camera. The
+The images are those of the task tier (:mod:`guapo_robosuite.environments.tasks`) the study's learned jobs train on,
+as the encoder's sidecar records it (``data.task``; ``loose`` where it is absent, the tier of the first encoders). The tiers differ in the hole, the chamfer and the start, all in view of the wrist camera. The
 job's record and ``manifest.json`` (``vae``) say which encoder was used and why.
 """
 
@@ -27,7 +27,7 @@ from guapo_robosuite.environments.tasks import UNRECORDED_TASK, task_config, tas
 from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.experiments.study.plan import VAE_COLLECTION_SEED
 from guapo_robosuite.experiments.study.preset import StudyPreset
-from guapo_robosuite.models import SHIPPED_VAES, default_vae_path
+from guapo_robosuite.models import SHIPPED_VAES, TASK_VAES, default_vae_path
 
 
 def sidecar(name: str) -> dict[str, Any]:
@@ -71,9 +71,13 @@ def choose_shipped(preset: StudyPreset, study_env: str | PegInHoleConfig) -> tup
     if preset.vae_source == "shipped":
         differ = image_differences(encoder_task(preset.shipped_vae), study_env)
         if differ:
+            own = TASK_VAES.get(study_task)
+            hint = f"; the package's encoder of these images is {own}" if own and not image_differences(
+                encoder_task(own), study_env) else ""
             raise ConfigError(f"the shipped β-VAE {preset.shipped_vae} saw the images of the "
                               f"{encoder_task(preset.shipped_vae)!r} task and this study's are of {study_task!r} "
-                              f"({', '.join(differ)}): train it (vae_source='train' or 'auto')")
+                              f"({', '.join(differ)}): train it (vae_source='train'), or 'auto' to take the "
+                              f"shipped encoder of this recipe on these images{hint}")
         return preset.shipped_vae, "vae_source='shipped'"
     if preset.vae_source == "auto":
         for name in SHIPPED_VAES:
