@@ -15,7 +15,7 @@ from guapo_robosuite.cli import main
 from guapo_robosuite.environments import PegInHole, make_peg_in_hole
 from guapo_robosuite.errors import ConfigError
 from guapo_robosuite.experiments.evaluation import evaluate
-from guapo_robosuite.experiments.learned_methods import load_learned_method
+from guapo_robosuite.experiments.learned_methods import fixed_carries_localisation, load_learned_method
 from guapo_robosuite.experiments.method import SETTINGS
 from guapo_robosuite.geometry.regions import BoxRegion
 from guapo_robosuite.guapo.switch import Localization
@@ -72,6 +72,19 @@ def test_perceive_runs_perception_every_trial_at_the_training_pose(
     first, second = perceived
     assert len(first["tip_path"]["rl"]) == first["steps"] and first["tip_path"]["rl"].count("1") == first["rl_steps"]
     assert "tip_path" not in second  # trace_trials=1
+
+
+def test_fixed_and_perceive_are_the_same_episodes_for_a_run_that_carries_no_localisation_over(
+        localised_run: tuple[Path, list[float]], sac_run: Path, vae_file: str, tmp_path: Path,
+        short_env: PegInHole) -> None:
+    assert fixed_carries_localisation(localised_run[0], "guapo")  # Algorithm 1's ĥ: "fixed" perceives in no trial
+    unlocalised = _train(vae_file, tmp_path / "run")  # a GUAPO run that never inserted
+    for method, run in (("guapo", unlocalised), ("sac", sac_run)):
+        assert not fixed_carries_localisation(run, method)
+        fixed, perceive = (evaluate(method, trials=2, seed=7, env=short_env, progress=False, checkpoint=str(run),
+                                    setting=s) for s in ("fixed", "perceive"))
+        assert all(e["perception"] for e in fixed["episodes"])
+        assert {**fixed, "setting": "perceive"} == perceive, method  # what a study's job records once for both
 
 
 def test_perceive_and_fixed_are_refused_for_a_run_trained_on_a_moving_box(

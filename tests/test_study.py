@@ -97,6 +97,12 @@ def test_end_to_end_every_file_and_seven_rows_with_cis(tiny_study: TinyStudy) ->
         assert all(e["perception"] and e["box_pos_world"] == f["box_pos_world"]
                    for e, f in zip(perceive["episodes"], learned["evaluation"]["episodes"]))
         assert perceive["episodes"][0]["tip_path"]["rl"].count("1") == perceive["episodes"][0]["rl_steps"]
+        # a run that carries no localisation over played these episodes once, in the "fixed" evaluation
+        carries = method == "guapo" and learned["train"]["goal_localized"]
+        assert perceive.get("same_episodes_as") == (None if carries else "fixed")
+        if not carries:
+            assert {k: v for k, v in perceive.items() if k not in ("setting", "same_episodes_as")} == {
+                k: v for k, v in learned["evaluation"].items() if k != "setting"}
     rl = {(r["method"], r["setting"]) for r in load(out / "rl_diagnostics.json")["rows"] if r["n_seeds"] == SEEDS}
     assert rl == {(m, s) for m in LEARNED_METHODS for s in ("fixed", "perceive", "moved", "outside")}
     manifest = load(out / "manifest.json")

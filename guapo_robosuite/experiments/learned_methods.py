@@ -263,3 +263,15 @@ def _trained_state(ckpt: Path) -> tuple[Localization, list[float] | None]:
     except (OSError, ValueError, KeyError, ConfigError) as exc:
         raise DataFileError(f"{str(state_path)!r}: malformed trainer state: {exc}") from exc
     return trained_loc, box_pose
+
+
+def fixed_carries_localisation(checkpoint_dir: str | Path, name: str) -> bool:
+    """Whether the ``"fixed"`` setting of run ``name`` differs from ``"perceive"``: only a method with loop closure
+    (GUAPO, Algorithm 1) whose training ended with the goal localised carries ĥ over. For every other run both
+    settings put the box at the training pose and perceive at every reset with the episode's seed (the belief
+    handed to :func:`~guapo_robosuite.guapo.switch.start_episode` is not localised, and an evaluation episode's
+    success does not carry over), so they are the same episodes."""
+    ckpt = resolve_checkpoint(checkpoint_dir)
+    read_meta(ckpt, name)  # the run is of this method
+    trained_loc, _ = _trained_state(ckpt)
+    return mode_spec(name).loop_closure and trained_loc.goal_localized

@@ -46,6 +46,9 @@ STEP_BREAKDOWN_KEY = "step_breakdown"
 #: A learned job's record key of its ``perceive`` evaluation (the training pose, perception every trial); None for
 #: a run trained on a moving box (no training pose), absent in records made before it.
 PERCEIVE_KEY = "perceive"
+#: In a ``perceive`` evaluation that is the ``fixed`` one's episodes (a run that carries no localisation over:
+#: :func:`~guapo_robosuite.experiments.learned_methods.fixed_carries_localisation`), the setting they were played in.
+SAME_EPISODES_KEY = "same_episodes_as"
 
 
 def _env_changes(spec: JobSpec) -> dict[str, Any]:
@@ -130,6 +133,7 @@ def learned_train_config(spec: JobSpec, vae_path: str) -> TrainConfig:
 
 def _job_learned(spec: JobSpec, work: Path) -> tuple[dict[str, Any], Artifacts]:
     from guapo_robosuite.experiments.evaluation import evaluate
+    from guapo_robosuite.experiments.learned_methods import fixed_carries_localisation
     from guapo_robosuite.training import train
 
     p = spec.preset
@@ -144,10 +148,15 @@ def _job_learned(spec: JobSpec, work: Path) -> tuple[dict[str, Any], Artifacts]:
     table_setting = "fixed" if config.box_placement == "fixed" else "moved"
     fixed = evaluate(method, trials=p.eval_trials, seed=spec.eval_seed, env_kwargs=_eval_env_kwargs(spec),
                      progress=False, detector=spec.detector, checkpoint=str(run), setting=table_setting)
-    # the training pose with perception every trial, no localisation carried over: where π_RL searches Ŝ_u
-    perceive = None if table_setting != "fixed" else evaluate(
-        method, trials=p.eval_trials, seed=spec.eval_seed, env_kwargs=_eval_env_kwargs(spec), progress=False,
-        detector=spec.detector, checkpoint=str(run), setting="perceive")
+    # the training pose with perception every trial, no localisation carried over: where π_RL searches Ŝ_u. A run
+    # that carries none over (SAC, Residual, a GUAPO run that never inserted) perceives in every "fixed" trial too:
+    # the same episodes, so its result is recorded once more under this setting rather than played again.
+    perceive = None
+    if table_setting == "fixed" and fixed_carries_localisation(run, method):
+        perceive = evaluate(method, trials=p.eval_trials, seed=spec.eval_seed, env_kwargs=_eval_env_kwargs(spec),
+                            progress=False, detector=spec.detector, checkpoint=str(run), setting="perceive")
+    elif table_setting == "fixed":
+        perceive = {**fixed, "setting": "perceive", SAME_EPISODES_KEY: "fixed"}
     moved = evaluate(method, trials=p.generalisation_trials, seed=spec.eval_seed, env_kwargs=_eval_env_kwargs(spec),
                      progress=False, detector=spec.detector, checkpoint=str(run), setting="moved")
     wall = ("wall_time_s", "total_wall_time_s")
@@ -273,4 +282,5 @@ def run_job(spec: JobSpec) -> dict[str, Any]:
     return record
 
 
-__all__ = ["PERCEIVE_KEY", "RECORDED_VAE_PATH", "STEP_BREAKDOWN_KEY", "Artifacts", "learned_train_config", "now", "run_job"]
+__all__ = ["PERCEIVE_KEY", "RECORDED_VAE_PATH", "SAME_EPISODES_KEY", "STEP_BREAKDOWN_KEY", "Artifacts", "learned_train_config",
+           "now", "run_job"]
