@@ -216,6 +216,24 @@ def test_explore_runs_on_a_tiny_budget_and_reports_its_settings(guapo: Guapo, tm
     assert "S_u_half_extents_m" not in bad.stderr
 
 
+def test_aim_measures_where_the_scripted_attractor_still_inserts(guapo: Guapo, tmp_path: Path) -> None:
+    """On ``loose`` (3 mm of play, a 2.5 mm chamfer) the attractor aimed at the hole inserts, and aimed 10 mm off it
+    ends on the box top; the command writes the library's figures."""
+    out = tmp_path / "aim.json"
+    proc = guapo("dev", "aim", "--task", "loose", "--errors-mm", "0", "10", "--directions", "2", "--horizon", "300",
+                 "--json", str(out))
+    assert proc.returncode == 0, proc.stderr
+    result = json.loads(out.read_text())
+    assert result["play_per_side_mm"] == pytest.approx(3.0) and result["settings"]["errors_mm"] == [0.0, 10.0]
+    hit, miss = result["rows"]
+    assert hit["successes"] == 2 and hit["steps_to_success"] < 300 and hit["ends"] == {"inserted": 2, "wedged": 0,
+                                                                                        "on_top": 0}
+    assert miss["successes"] == 0 and miss["steps_to_success"] is None and miss["ends"]["on_top"] == 2
+    assert "aim error (mm)" in proc.stdout
+    bad = guapo("dev", "aim", "--errors-mm", "1", "-1")
+    assert bad.returncode == 2 and "--errors-mm" in bad.stderr and "Traceback" not in bad.stderr
+
+
 #: The commands none of whose flags stands for a config field, and why.
 NO_CONFIG_COMMANDS: dict[str, str] = {
     "evaluate-perception": "its flags are evaluate_perception()'s arguments",
@@ -278,6 +296,10 @@ NOT_CONFIG_FLAGS: dict[str, dict[str, str]] = {
         "--json": "the output file (None: print only)",
         "--force": "overwrite --json, off unless given",
     },
+    "dev aim": {
+        "--json": "the output file (None: print only)",
+        "--force": "overwrite --json, off unless given",
+    },
 }
 
 #: The least each config command needs to parse, and the fields it sets itself (from_args' ``fixed``).
@@ -288,6 +310,7 @@ MINIMAL_ARGS: dict[str, tuple[list[str], dict[str, object]]] = {
     "train-perception": (["--out", "w.pt"], {}),
     "probe-latent": ([], {}),
     "dev explore": ([], {}),
+    "dev aim": ([], {}),
 }
 
 

@@ -1,5 +1,5 @@
-"""``guapo dev``: developer tools, the speed benchmarks (``bench env``, ``bench train``) and π_RL's exploration
-counts (``explore``)."""
+"""``guapo dev``: developer tools, the speed benchmarks (``bench env``, ``bench train``), π_RL's exploration
+counts (``explore``) and the task's aim tolerance (``aim``)."""
 
 from __future__ import annotations
 
@@ -32,6 +32,25 @@ def _add_exploration_config_flags(parser: argparse.ArgumentParser) -> dict[str, 
     from guapo_robosuite.config import add_arguments
 
     return add_arguments(parser, ExplorationConfig, EXPLORE_FLAGS)
+
+
+#: The AimConfig fields `guapo dev aim` has a flag of the field's name for.
+AIM_FLAGS: tuple[str, ...] = ("errors_mm", "directions", "horizon", "seed", "task")
+
+
+def _add_aim_config_flags(parser: argparse.ArgumentParser) -> dict[str, str]:
+    from guapo_robosuite.benchmarks.aim_tolerance import AimConfig
+    from guapo_robosuite.config import add_arguments
+
+    return add_arguments(parser, AimConfig, AIM_FLAGS)
+
+
+def cmd_aim(args: argparse.Namespace) -> int:
+    from guapo_robosuite.benchmarks.aim_tolerance import AimConfig, aim_tolerance, format_aim_tolerance
+    from guapo_robosuite.config import from_args
+
+    config = from_args(args, AimConfig, AIM_FLAGS)
+    return run_with_json(args, lambda: aim_tolerance(config), format_aim_tolerance)
 
 
 def cmd_bench_env(args: argparse.Namespace) -> int:
@@ -141,6 +160,11 @@ def add_dev(sub: Any) -> None:
                   "guapo_robosuite.environments.config", "PegInHoleConfig", "S_u_half_extents_m")
     add_json_output(ex)
     ex.set_defaults(func=cmd_explore)
+
+    aim = add_config_parser(dev_sub, "aim", _add_aim_config_flags,
+                            help="how far from the hole pi_MB may aim and still insert (the task's aim tolerance)")
+    add_json_output(aim)
+    aim.set_defaults(func=cmd_aim)
 
     from guapo_robosuite.experiments.calibration import SCRIPTED_ROWS
 
