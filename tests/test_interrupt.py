@@ -13,7 +13,7 @@ import signal
 import subprocess
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -24,12 +24,18 @@ from guapo_robosuite.sac.checkpoint import latest_iteration
 from tests.test_fault_train import KILLED_JOBS, REPORT_FILES, _group_alive, _job_files, _wait_group_gone
 from tests.test_headless import GUAPO, NOISE, _bare_env
 
+#: Runs ``argv[1:]`` with SIGINT at its default action, as a terminal's foreground command has it: a test run
+#: started in the background of a shell without job control (``pytest &``) ignores SIGINT, and exec keeps that.
+FOREGROUND = ("import os, signal, sys; signal.signal(signal.SIGINT, signal.SIG_DFL); "
+              "os.execv(sys.argv[1], sys.argv[1:])")
+
 
 def _interrupt_when(command: list[str], ready: Callable[[], bool], timeout_s: float = 300) -> tuple[int, str]:
-    """Run ``command`` in its own process group, send the group SIGINT once ``ready()`` holds, and return the exit
-    status and stderr; the group must be gone within 30 s of the signal."""
-    proc = subprocess.Popen(command, env=_bare_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
+    """Run ``command`` in its own process group (exec'd with SIGINT at its default, :data:`FOREGROUND`), send the
+    group SIGINT once ``ready()`` holds, and return the exit status and stderr; the group must be gone within 30 s
+    of the signal."""
+    proc = subprocess.Popen([sys.executable, "-c", FOREGROUND, *command], env=_bare_env(), stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
     try:
         deadline = time.monotonic() + timeout_s
         while not ready() and proc.poll() is None and time.monotonic() < deadline:
@@ -81,6 +87,16 @@ def test_ctrl_c_stops_a_study_keeping_its_finished_records(tiny_study_copy: Path
     assert holder_pid(out) is None and not lock_path(out).exists()
 
 
+@pytest.fixture
+def foreground_sigint() -> Iterator[None]:
+    """SIGINT at Python's own handler for the test, as in a foreground run (:data:`FOREGROUND`), then as it was."""
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
 class _SignalsInFinalizer:
     """An object whose finalizer receives SIGINT, as a garbage-collected object's does when Ctrl-C lands there."""
 
@@ -88,6 +104,7 @@ class _SignalsInFinalizer:
         signal.raise_signal(signal.SIGINT)
 
 
+@pytest.mark.usefixtures("foreground_sigint")
 def test_a_ctrl_c_that_lands_in_a_finalizer_still_stops_the_driver(monkeypatch: pytest.MonkeyPatch) -> None:
     """Python drops a KeyboardInterrupt raised in a ``__del__`` ("Exception ignored"); the driver's handler only
     records the request, so the loop's next check stops it. A second Ctrl-C stops at once; an ignored SIGINT stays
