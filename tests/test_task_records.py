@@ -53,7 +53,8 @@ def test_a_run_without_a_vae_takes_the_encoder_of_its_tasks_images(tmp_path: Pat
     assert (out / "vae.pt").read_bytes() == shipped  # the run's copy: vae_tight.pt, not the loose tier's vae.pt
     meta = json.loads(next(out.glob("checkpoints/*/meta.json")).read_text())
     assert hashlib.sha256(shipped).hexdigest() in json.dumps(meta)
-    with pytest.raises(DataFileError, match=r"no β-VAE trained on the 'snug' task's images.*loose, paper, tight.*--vae"):
+    refusal = r"no β-VAE trained on the 'snug' task's images.*loose, paper, tight.*--vae"
+    with pytest.raises(DataFileError, match=refusal):
         train(config.replace(task="snug"), tmp_path / "snug", progress=False)
     assert not (tmp_path / "snug").exists()  # refused before the run folder is made
 

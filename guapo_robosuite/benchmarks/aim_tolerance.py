@@ -97,7 +97,7 @@ def aim_tolerance(config: AimConfig | None = None) -> dict[str, Any]:
         env.close()
     return {
         "settings": cfg.to_dict(),
-        "play_per_side_mm": 1e3 * (econf.hole_width_m - 2 * econf.peg_radius_m) / 2,
+        "play_per_side_mm": 1e3 * econf.clearance_m / 2,
         "chamfer_mm": 1e3 * econf.chamfer_m,
         "rows": rows,
         "wall_time_s": time.perf_counter() - start,

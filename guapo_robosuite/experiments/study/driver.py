@@ -21,9 +21,9 @@ whichever engine (or machine) ran the job. ``DIR`` holds::
 **Resume.** Rerunning with the same ``DIR`` skips every job whose record says ``ok``, unless its artifacts are
 gone and a job still to run needs them (:func:`~.records.resumable_records`: a folder restored from its committed
 ``jobs/`` and ``runs/vae/`` reruns only what it lacks); failed jobs run again, and with the local engine an
-interrupted training or collection continues from its scratch folder; the ``.<name>.<random>.tmp`` files of writes a killed driver interrupted are deleted first
-(outside ``scratch/``). A failed job is recorded with its traceback; the jobs that need it are skipped; all other
-jobs run and the reports are written from what finished.
+interrupted training or collection continues from its scratch folder; the ``.<name>.<random>.tmp`` files of writes
+a killed driver interrupted are deleted first (outside ``scratch/``). A failed job is recorded with its traceback;
+the jobs that need it are skipped; all other jobs run and the reports are written from what finished.
 """
 
 from __future__ import annotations
@@ -200,8 +200,8 @@ class _DriverRun:
                    disable=not progress)
         if self.resumed and progress:
             tqdm.write(f"resume: {len(self.resumed)} of {len(self.specs)} jobs already finished in {self.root}")
-        for job_id, files in self.without_files.items():
-            if progress:
+        if progress:
+            for job_id, files in self.without_files.items():
                 shown = ", ".join(files[:2]) + (f" and {len(files) - 2} more" if len(files) > 2 else "")
                 tqdm.write(f"rerun {job_id}: finished, but its files are gone ({shown}) and a job still to run needs them")
         aborted = True  # an exception (Ctrl-C included) stops the running jobs; their next run resumes them

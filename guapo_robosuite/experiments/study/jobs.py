@@ -152,11 +152,12 @@ def _job_learned(spec: JobSpec, work: Path) -> tuple[dict[str, Any], Artifacts]:
     # that carries none over (SAC, Residual, a GUAPO run that never inserted) perceives in every "fixed" trial too:
     # the same episodes, so its result is recorded once more under this setting rather than played again.
     perceive = None
-    if table_setting == "fixed" and fixed_carries_localisation(run, method):
-        perceive = evaluate(method, trials=p.eval_trials, seed=spec.eval_seed, env_kwargs=_eval_env_kwargs(spec),
-                            progress=False, detector=spec.detector, checkpoint=str(run), setting="perceive")
-    elif table_setting == "fixed":
-        perceive = {**fixed, "setting": "perceive", SAME_EPISODES_KEY: "fixed"}
+    if table_setting == "fixed":
+        if fixed_carries_localisation(run, method):
+            perceive = evaluate(method, trials=p.eval_trials, seed=spec.eval_seed, env_kwargs=_eval_env_kwargs(spec),
+                                progress=False, detector=spec.detector, checkpoint=str(run), setting="perceive")
+        else:
+            perceive = {**fixed, "setting": "perceive", SAME_EPISODES_KEY: "fixed"}
     moved = evaluate(method, trials=p.generalisation_trials, seed=spec.eval_seed, env_kwargs=_eval_env_kwargs(spec),
                      progress=False, detector=spec.detector, checkpoint=str(run), setting="moved")
     wall = ("wall_time_s", "total_wall_time_s")
@@ -282,5 +283,5 @@ def run_job(spec: JobSpec) -> dict[str, Any]:
     return record
 
 
-__all__ = ["PERCEIVE_KEY", "RECORDED_VAE_PATH", "SAME_EPISODES_KEY", "STEP_BREAKDOWN_KEY", "Artifacts", "learned_train_config",
-           "now", "run_job"]
+__all__ = ["PERCEIVE_KEY", "RECORDED_VAE_PATH", "SAME_EPISODES_KEY", "STEP_BREAKDOWN_KEY", "Artifacts",
+           "learned_train_config", "now", "run_job"]

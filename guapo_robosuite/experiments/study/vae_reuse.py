@@ -12,8 +12,9 @@ The ``vae`` job (``StudyPreset.vae_source``):
   ``loose``, ``paper`` and ``tight``), so it is taken; otherwise it trains.
 
 The images are those of the task tier (:mod:`guapo_robosuite.environments.tasks`) the study's learned jobs train on,
-as the encoder's sidecar records it (``data.task``; ``loose`` where it is absent, the tier of the first encoders). The tiers differ in the hole, the chamfer and the start, all in view of the wrist camera. The
-job's record and ``manifest.json`` (``vae``) say which encoder was used and why.
+as the encoder's sidecar records it (``data.task``; ``loose`` where it is absent, the tier of the first encoders).
+The tiers differ in the hole, the chamfer and the start, all in view of the wrist camera. The job's record and
+``manifest.json`` (``vae``) say which encoder was used and why.
 """
 
 from __future__ import annotations
