@@ -221,17 +221,24 @@ def test_aim_measures_where_the_scripted_attractor_still_inserts(guapo: Guapo, t
     ends on the box top; the command writes the library's figures."""
     out = tmp_path / "aim.json"
     proc = guapo("dev", "aim", "--task", "loose", "--errors-mm", "0", "10", "--directions", "2", "--horizon", "300",
-                 "--json", str(out))
+                 "--env", "contact_friction=0.4", "--json", str(out))
     assert proc.returncode == 0, proc.stderr
     result = json.loads(out.read_text())
     assert result["play_per_side_mm"] == pytest.approx(3.0) and result["settings"]["errors_mm"] == [0.0, 10.0]
+    assert result["settings"]["env_changes"] == {"contact_friction": 0.4} and result["task_name"] == "custom"
     hit, miss = result["rows"]
     assert hit["successes"] == 2 and hit["steps_to_success"] < 300 and hit["ends"] == {"inserted": 2, "wedged": 0,
                                                                                         "on_top": 0}
+    assert hit["miss_tip_to_aim_mm"] is None and hit["miss_tip_to_axis_mm"] is None
     assert miss["successes"] == 0 and miss["steps_to_success"] is None and miss["ends"]["on_top"] == 2
-    assert "aim error (mm)" in proc.stdout
+    # the misses rest on the box top about 10 mm from the axis, nearer their aim than the aim is to the axis (the
+    # OSC's coupled stiffness slides the tip a few mm sideways as it presses down)
+    assert miss["miss_tip_to_aim_mm"] < 10.0 and 7.0 < miss["miss_tip_to_axis_mm"] < 13.0
+    assert "aim error (mm)" in proc.stdout and "with {'contact_friction': 0.4}" in proc.stdout
     bad = guapo("dev", "aim", "--errors-mm", "1", "-1")
     assert bad.returncode == 2 and "--errors-mm" in bad.stderr and "Traceback" not in bad.stderr
+    own = guapo("dev", "aim", "--env", "horizon=5")
+    assert own.returncode == 2 and "may not set 'horizon'" in own.stderr and "Traceback" not in own.stderr
 
 
 #: The commands none of whose flags stands for a config field, and why.
@@ -297,6 +304,7 @@ NOT_CONFIG_FLAGS: dict[str, dict[str, str]] = {
         "--force": "overwrite --json, off unless given",
     },
     "dev aim": {
+        "--env": "sets AimConfig.env_changes (a mapping: FIELD=VALUE items); None stands for its {} (the tier as it is)",
         "--json": "the output file (None: print only)",
         "--force": "overwrite --json, off unless given",
     },

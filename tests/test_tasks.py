@@ -169,6 +169,21 @@ def test_tiers_through_robosuite_make_gymnasium_and_field_overrides() -> None:
     assert task_name_of(PegInHoleConfig(horizon=7)) == DEFAULT_TASK, "a horizon does not change the task"
 
 
+def test_a_nested_change_applies_to_the_tiers_own_nested_config() -> None:
+    """``impedance={...}`` on a tier changes the named gains of the tier's impedance, not of the defaults' (tight's
+    vertical clip stays 6 mm), through task_config and robosuite.make alike."""
+    stiffer = {"stiffness_n_per_m": (6000.0, 6000.0, 3000.0)}
+    expected = task_config("tight").impedance.replace(**stiffer)
+    assert expected.error_clip_m == (0.007, 0.007, 0.006) != PegInHoleConfig().impedance.error_clip_m
+    assert task_config("tight", impedance=stiffer).impedance == expected
+    env = robosuite.make("PegInHole", task="tight", impedance=stiffer, has_offscreen_renderer=False,
+                         use_wrist_camera=False)
+    try:
+        assert env.config.impedance == expected and task_name_of(env.config) == "custom"
+    finally:
+        env.close()
+
+
 def test_unknown_or_doubled_tiers_are_refused_by_name() -> None:
     with pytest.raises(ConfigError, match=r"unknown task 'tighter'; choose one of \['loose', 'paper', 'snug', 'tight'\]"):
         robosuite.make("PegInHole", task="tighter")

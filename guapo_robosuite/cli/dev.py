@@ -47,9 +47,10 @@ def _add_aim_config_flags(parser: argparse.ArgumentParser) -> dict[str, str]:
 
 def cmd_aim(args: argparse.Namespace) -> int:
     from guapo_robosuite.benchmarks.aim_tolerance import AimConfig, aim_tolerance, format_aim_tolerance
-    from guapo_robosuite.config import from_args
+    from guapo_robosuite.config import from_args, parse_overrides
+    from guapo_robosuite.environments.config import PegInHoleConfig
 
-    config = from_args(args, AimConfig, AIM_FLAGS)
+    config = from_args(args, AimConfig, AIM_FLAGS, env_changes=parse_overrides(PegInHoleConfig, args.env or ()))
     return run_with_json(args, lambda: aim_tolerance(config), format_aim_tolerance)
 
 
@@ -163,6 +164,9 @@ def add_dev(sub: Any) -> None:
 
     aim = add_config_parser(dev_sub, "aim", _add_aim_config_flags,
                             help="how far from the hole pi_MB may aim and still insert (the task's aim tolerance)")
+    aim.add_argument("--env", action="append", metavar="FIELD=VALUE", default=None,
+                     help="change one PegInHoleConfig field on top of --task (AimConfig.env_changes), a task field "
+                          "too, e.g. impedance.stiffness_n_per_m=6000,6000,3000; repeat for more (default: none)")
     add_json_output(aim)
     aim.set_defaults(func=cmd_aim)
 

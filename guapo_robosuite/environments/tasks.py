@@ -39,8 +39,9 @@ class TaskTier:
     fields: Mapping[str, Any]
 
     def config(self, **changes: Any) -> PegInHoleConfig:
-        """The tier's :class:`PegInHoleConfig`, with ``changes`` (any config fields) applied on top."""
-        return PegInHoleConfig().replace(**{**self.fields, **changes})
+        """The tier's :class:`PegInHoleConfig`, with ``changes`` (any config fields) applied on top. A nested config
+        given as a mapping changes the tier's own (``impedance={"stiffness_n_per_m": ...}`` keeps the tier's clip)."""
+        return PegInHoleConfig().replace(**self.fields).replace(**changes)
 
 
 def _tier(name: str, summary: str, **fields: Any) -> TaskTier:
