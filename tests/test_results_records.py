@@ -97,3 +97,34 @@ def test_a_record_is_new_once(tmp_path: Path) -> None:
     spec = type("Spec", (), {"job_id": "fresh", "kind": "learned", "method": "sac", "deps": ("vae",)})()
     bj._add_to_manifest(committed, [spec], {"fresh": records["fresh"]}, ["fresh"])
     assert bj.copy_new_records(out, committed, ["old", "fresh", "broken"]) == []
+
+
+#: docs/tasks.md's aim-tolerance tables: each column's committed record (docs/results/aim_tolerance/).
+AIM_TABLES = {
+    "| aim error | `loose`": ["loose", "paper", "snug", "tight"],
+    "| aim error | the tier": ["tight_misses", "tight_soft1500", "tight_stiff6000", "tight_stiff12000", "tight_mu01"],
+}
+
+
+@pytest.mark.parametrize("header", sorted(AIM_TABLES))
+def test_the_aim_tolerance_tables_give_their_records(header: str) -> None:
+    """Each ``k/8`` cell of the two tables in docs/tasks.md is the insertions its ``guapo dev aim`` JSON records at
+    that error, and each record's settings are what the page's command says (8 directions, 400 steps, seed 100)."""
+    lines = (REPO / "docs" / "tasks.md").read_text().splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith(header))
+    records = [json.loads((REPO / "docs/results/aim_tolerance" / f"{name}.json").read_text())
+               for name in AIM_TABLES[header]]
+    rows = 0
+    for line in lines[start + 2:]:
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if not line.startswith("|") or not cells[1].endswith("/8"):
+            break
+        error_mm = 0.0 if cells[0] == "0" else float(cells[0].removesuffix(" mm"))
+        for cell, record in zip(cells[1:], records, strict=True):
+            row = next(r for r in record["rows"] if r["error_mm"] == error_mm)
+            assert cell == f"{row['successes']}/{row['trials']}", (header, error_mm, record["settings"])
+        rows += 1
+    assert rows >= 5
+    for record in records:
+        s = record["settings"]
+        assert (s["directions"], s["horizon"], s["seed"]) == (8, 400, 100)
