@@ -221,11 +221,13 @@ def test_aim_measures_where_the_scripted_attractor_still_inserts(guapo: Guapo, t
     ends on the box top; the command writes the library's figures."""
     out = tmp_path / "aim.json"
     proc = guapo("dev", "aim", "--task", "loose", "--errors-mm", "0", "10", "--directions", "2", "--horizon", "300",
-                 "--env", "contact_friction=0.4", "--json", str(out))
+                 "--env", "contact_friction=0.4", "--env", "impedance.error_clip_m=0.007,0.007,0.008", "--json", str(out))
     assert proc.returncode == 0, proc.stderr
     result = json.loads(out.read_text())
     assert result["play_per_side_mm"] == pytest.approx(3.0) and result["settings"]["errors_mm"] == [0.0, 10.0]
-    assert result["settings"]["env_changes"] == {"contact_friction": 0.4} and result["task_name"] == "custom"
+    assert result["settings"]["env_changes"] == {"contact_friction": 0.4,  # a nested field changes the tier's own
+                                                 "impedance": {"error_clip_m": [0.007, 0.007, 0.008]}}
+    assert result["task_name"] == "custom"
     hit, miss = result["rows"]
     assert hit["successes"] == 2 and hit["steps_to_success"] < 300 and hit["ends"] == {"inserted": 2, "wedged": 0,
                                                                                         "on_top": 0}
@@ -234,7 +236,7 @@ def test_aim_measures_where_the_scripted_attractor_still_inserts(guapo: Guapo, t
     # the misses rest on the box top about 10 mm from the axis, nearer their aim than the aim is to the axis (the
     # OSC's coupled stiffness slides the tip a few mm sideways as it presses down)
     assert miss["miss_tip_to_aim_mm"] < 10.0 and 7.0 < miss["miss_tip_to_axis_mm"] < 13.0
-    assert "aim error (mm)" in proc.stdout and "with {'contact_friction': 0.4}" in proc.stdout
+    assert "aim error (mm)" in proc.stdout and "with {'contact_friction': 0.4" in proc.stdout
     bad = guapo("dev", "aim", "--errors-mm", "1", "-1")
     assert bad.returncode == 2 and "--errors-mm" in bad.stderr and "Traceback" not in bad.stderr
     own = guapo("dev", "aim", "--env", "horizon=5")
