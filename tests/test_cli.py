@@ -129,6 +129,7 @@ def test_collect_train_vae_train_and_evaluate_a_learned_method(guapo: Guapo, tmp
     import imageio.v3 as iio
 
     assert iio.imread(png).shape == (400, 1000, 4)  # 10 x 4 in at 100 dpi, RGBA
+    assert "drawn to" not in proc.stderr  # one run: nothing cut
     not_a_run = guapo("curves", str(tmp_path), "--out", str(tmp_path / "x.png"))
     assert not_a_run.returncode == 2 and "Traceback" not in not_a_run.stderr
 

@@ -320,6 +320,23 @@ def test_drawn_bands_stay_in_the_metrics_range() -> None:
     assert drawn_band(steps, "steps_to_success", horizon=None)[1] == [steps["hi"][0]]  # no horizon: no top
 
 
+def test_curves_of_seeds_of_different_lengths_stop_where_the_shortest_does(tmp_path: Path) -> None:
+    """A run extended past the others (a 120-iteration seed beside 60-iteration ones) does not turn Fig. 4's mean
+    into one seed's curve under a legend of all of them: each method is drawn to the iterations all its seeds
+    reached, and the series says how far the longest went."""
+    from guapo_robosuite.experiments.curves import write_curves
+
+    def rows(successes: list[float]) -> list[dict[str, Any]]:
+        return [{"success": v, "steps_to_success": 100.0 if v else None} for v in successes]
+
+    series = write_curves(tmp_path, {"guapo": [rows([0.0, 1.0, 1.0]), rows([0.0, 0.0, 0.5, 0.0, 0.0])],
+                                     "sac": [rows([0.0, 0.0]), rows([0.0, 0.5])]}, horizon=1000)
+    assert series["guapo"]["success"]["mean"] == [0.0, 0.5, 0.75] and series["guapo"]["iterations_longest_run"] == 5
+    assert series["guapo"]["success"]["n"] == [2, 2, 2]
+    assert "iterations_longest_run" not in series["sac"] and series["sac"]["success"]["mean"] == [0.0, 0.25]
+    assert (tmp_path / "curves.png").stat().st_size > 0
+
+
 def test_every_curve_has_its_own_colour() -> None:
     """Fig. 4 draws each row in its own colour: the paper's methods, every named variant, and rows it has no fixed
     colour for (a GUAPO variant once took GUAPO's blue from matplotlib's cycle)."""

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from typing import Any
 
 from guapo_robosuite.cli.parsing import (
@@ -103,6 +104,10 @@ def cmd_curves(args: argparse.Namespace) -> int:
     check_output_path(args.out, args.force)
     series = plot_runs(args.runs, args.out, title=args.title or "")
     print(f"wrote {args.out}: " + ", ".join(f"{m} ({len(s['success']['mean'])} iterations)" for m, s in series.items()))
+    for method, s in series.items():
+        if "iterations_longest_run" in s:
+            print(f"{method}: its runs have {len(s['success']['mean'])} to {s['iterations_longest_run']} iterations; "
+                  f"drawn to {len(s['success']['mean'])}, which all of them reached", file=sys.stderr)
     return 0
 
 

@@ -3,7 +3,9 @@
 Per training iteration i and method, the curve is the mean over seeds of the iteration's training success rate and
 of its mean steps to completion (successful episodes only), with the band of its Student-t 95 % confidence interval
 (:func:`guapo_robosuite.experiments.statistics.band`); a band is drawn clipped to the range the metric can take
-(:func:`~guapo_robosuite.experiments.reporting.metric_range`), and returned unclipped for the JSON report.
+(:func:`~guapo_robosuite.experiments.reporting.metric_range`), and returned unclipped for the JSON report. A method's
+seeds are drawn to the last iteration all of them reached: a mean past a shorter run would be over fewer seeds than
+its legend says (its series says how far the longest went, ``iterations_longest_run``).
 """
 
 from __future__ import annotations
@@ -65,9 +67,10 @@ def write_curves(
 ) -> dict[str, Any]:
     """``out/filename``: training success rate and steps to completion per iteration (Fig. 4), bands across seeds.
 
-    ``curves[method]`` is one list of progress.csv rows per seed; ``horizon`` (steps per episode), when given,
-    bounds the drawn steps band from above. Returns the plotted series (mean, lo, hi per iteration, unclipped) for
-    the JSON report.
+    ``curves[method]`` is one list of progress.csv rows per seed, cut to the shortest (module docstring);
+    ``horizon`` (steps per episode), when given, bounds the drawn steps band from above. Returns the plotted series
+    (mean, lo, hi per iteration, unclipped) for the JSON report, with ``iterations_longest_run`` where a method's runs
+    differ in length.
     """
     from pathlib import Path
 
@@ -85,6 +88,10 @@ def write_curves(
         if not runs:
             continue
         series[method] = {}
+        common, longest = min(map(len, runs)), max(map(len, runs))
+        if common < longest:
+            runs = [rows[:common] for rows in runs]
+            series[method]["iterations_longest_run"] = longest
         for ax, key in zip(axes, ("success", "steps_to_success")):
             b = band([[_num(r.get(key)) for r in rows] for rows in runs])
             series[method][key] = b
@@ -95,7 +102,7 @@ def write_curves(
             ax.plot(its, mean, marker="o", ms=3, color=color, label=f"{DISPLAY_NAMES[method]} ({len(runs)} seed(s))")
             if len(runs) > 1:
                 ax.fill_between(its, lo, hi, color=color, alpha=0.2, linewidth=0)
-    n_its = max((len(rows) for runs in curves.values() for rows in runs), default=1)
+    n_its = max((len(m["success"]["mean"]) for m in series.values()), default=1)
     any_steps = any(v is not None for m in series.values() for v in m["steps_to_success"]["mean"])
     if not any_steps:
         axes[1].text(0.5, 0.5, "no successful training episode", ha="center", va="center",
