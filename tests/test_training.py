@@ -200,6 +200,25 @@ def test_pink_exploration_noise_is_seeded_and_correlated_in_time() -> None:
     assert exploration_noise(TrainConfig(sac=SACConfig(exploration_noise="white")), 1) is None  # white: SAC's own sampling
 
 
+@pytest.mark.parametrize("noise", ["uniform", "white", "pink"])
+def test_guapo_dev_explore_draws_the_random_actions_of_its_noise(noise: str) -> None:
+    """``guapo dev explore --noise``: actions in [−1, 1]; uniform ones with E|a| = 1/2, tanh of a unit Gaussian with
+    E|tanh z| ≈ 0.556; the i.i.d. kinds uncorrelated from step to step, the pink one strongly correlated, and the
+    uniform stream the one ``rng.uniform(-1, 1, 3)`` per step gives (the committed explore/ figures)."""
+    from guapo_robosuite.benchmarks.exploration import _random_actions
+
+    rng = np.random.default_rng(0)
+    action = _random_actions(noise, rng, 5000)
+    a = np.array([action(t) for t in range(5000)])  # (5000, 3)
+    assert a.shape == (5000, 3) and np.all(np.abs(a) <= 1.0)
+    assert np.abs(a).mean() == pytest.approx(0.5 if noise == "uniform" else 0.556, abs=0.03)
+    lag1 = min(np.corrcoef(a[:-1, j], a[1:, j])[0, 1] for j in range(3))
+    assert (lag1 > 0.5) if noise == "pink" else (abs(lag1) < 0.05), lag1
+    if noise == "uniform":
+        again = np.random.default_rng(0)
+        np.testing.assert_array_equal(a[:10], [again.uniform(-1.0, 1.0, 3) for _ in range(10)])
+
+
 def test_without_a_vae_path_the_run_uses_the_encoder_shipped_with_the_package(tmp_path: Path) -> None:
     from guapo_robosuite.models import default_vae_path
 

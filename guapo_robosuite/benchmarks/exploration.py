@@ -8,6 +8,11 @@ that phase, with the best Ŝ_u GUAPO can have, the one loop closure reaches (Ŝ_
     for each episode: reset (the box at a new pose), Ŝ_u ← S_u(hole), then for t < horizon:
         a_RL ~ U([−1, 1]³);  a = rl_action_scale · a_RL if p_tip ∈ Ŝ_u else π_MB(p_tip → centre of Ŝ_u)
 
+``noise`` picks how a_RL is drawn: ``"uniform"`` as above (SAC's warm-up actions); ``"white"``, tanh(ε_t) with
+ε_t ~ N(0, I) i.i.d. (an untrained SAC actor, μ ≈ 0 and σ ≈ 1, sampling as the paper's SAC); ``"pink"``,
+tanh(ε_t) with ε a unit-variance 1/f sequence per episode and axis (the same actor exploring as GUAPO's default,
+``SACConfig.exploration_noise``). Training moves μ and σ from there; this measures where SAC starts.
+
 and it counts insertions and the steps the tip spent *over the opening*: less than ``OVER_OPENING_HEIGHT_M``
 above it and within the peg's lateral play of the hole axis (|x|, |y| ≤ (hole_width − 2 r_peg) / 2 in the box
 frame), the only states from which a downward step enters the hole.
@@ -21,8 +26,9 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -66,6 +72,9 @@ class ExplorationConfig(Config):
     """Slope of π_MB's approach cone (``TrainConfig.attractor.funnel_slope``), dimensionless, > 0."""
     S_u_half_extents_m: tuple[float, float, float] | None = setting_like(None, PegInHoleConfig, "S_u_half_extents_m")
     """S_u's half-size (``PegInHoleConfig.S_u_half_extents_m``), metres."""
+    noise: Literal["uniform", "white", "pink"] = "uniform"
+    """How π_RL's random actions are drawn (module docstring): uniform in [−1, 1]³, or tanh of white or pink unit
+    Gaussian noise."""
     resolved: dict[str, Any] = field(init=False, repr=False, compare=False)
     """The settings with GUAPO's training defaults in place of the ``None`` fields (JSON-ready)."""
 
@@ -79,6 +88,19 @@ class ExplorationConfig(Config):
             "resolved",
             {"rl_action_scale": float(scale), "funnel_slope": float(slope), "S_u_half_extents_m": [float(v) for v in half]},
         )
+
+
+def _random_actions(noise: str, rng: np.random.Generator, horizon: int) -> Callable[[int], np.ndarray]:
+    """An episode's a_RL: t ↦ the (3,) action in [−1, 1] of step t under ``noise`` (:attr:`ExplorationConfig.noise`);
+    the i.i.d. kinds draw from ``rng`` step by step, as the steps come."""
+    if noise == "uniform":
+        return lambda t: rng.uniform(-1.0, 1.0, 3)
+    if noise == "white":
+        return lambda t: np.tanh(rng.standard_normal(3))
+    from guapo_robosuite.training.episode import pink_noise
+
+    actions = np.tanh(pink_noise(int(rng.integers(2**31)), horizon))  # (horizon, 3)
+    return lambda t: actions[t]
 
 
 def explore(config: ExplorationConfig | None = None) -> dict[str, Any]:
@@ -117,8 +139,9 @@ def explore(config: ExplorationConfig | None = None) -> dict[str, Any]:
             controller.set_localization(Localization(region, hole, np.zeros(3), True, "success", None))
             env.set_S_u_hat(region)
             rl_steps = 0
+            action = _random_actions(cfg.noise, rng, cfg.horizon)
             for t in range(cfg.horizon):
-                executed, _, rl = controller.act(env.peg_tip_pos_world, rng.uniform(-1.0, 1.0, 3))
+                executed, _, rl = controller.act(env.peg_tip_pos_world, action(t))
                 rl_steps += int(rl)
                 _, _, done, info = env.step(executed)
                 rel_box = R_box_world @ (env.peg_tip_pos_world - hole)  # (3,) box frame
@@ -134,7 +157,8 @@ def explore(config: ExplorationConfig | None = None) -> dict[str, Any]:
     finally:
         env.close()
     return {
-        "settings": {"episodes": cfg.episodes, "horizon": cfg.horizon, "seed": cfg.seed, "task": cfg.task, **s},
+        "settings": {"episodes": cfg.episodes, "horizon": cfg.horizon, "seed": cfg.seed, "task": cfg.task,
+                     "noise": cfg.noise, **s},
         "episodes": cfg.episodes,
         "successes": successes,
         "success_rate": successes / cfg.episodes,
@@ -151,7 +175,8 @@ def format_exploration(result: dict[str, Any]) -> str:
     s = result["settings"]
     return "\n".join(
         [
-            f"settings: rl_action_scale {s['rl_action_scale']}, funnel_slope {s['funnel_slope']}, "
+            f"settings: {s.get('noise', 'uniform')} actions, rl_action_scale {s['rl_action_scale']}, "
+            f"funnel_slope {s['funnel_slope']}, "
             f"S_u half-extents {s['S_u_half_extents_m']} m, {result['episodes']} episodes x {s['horizon']} steps, seed {s['seed']}",
             f"insertions by random exploration: {result['successes']}/{result['episodes']} "
             f"(steps {result['steps_to_success']})",

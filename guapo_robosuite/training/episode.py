@@ -38,10 +38,16 @@ def exploration_noise(config: TrainConfig, seed: int) -> np.ndarray | None:
     None for ``"white"`` (SAC's own sampling)."""
     if config.sac.exploration_noise != "pink":
         return None
+    return pink_noise(seed, config.horizon)
+
+
+def pink_noise(seed: int, horizon: int) -> np.ndarray:
+    """ε (horizon, 3): unit-variance 1/f noise per action axis, ``colorednoise.powerlaw_psd_gaussian(1, ...)`` from
+    ``seed`` (a training episode's, :func:`exploration_noise`)."""
     import colorednoise
 
     rng = np.random.default_rng(np.random.SeedSequence([seed, 0x70696E6B]))
-    return np.asarray(colorednoise.powerlaw_psd_gaussian(1.0, (3, config.horizon), random_state=rng)).T
+    return np.asarray(colorednoise.powerlaw_psd_gaussian(1.0, (3, horizon), random_state=rng)).T
 
 
 def _explore(model: SAC, obs: np.ndarray, eps: np.ndarray | None) -> np.ndarray:
