@@ -212,6 +212,12 @@ def test_explore_runs_on_a_tiny_budget_and_reports_its_settings(guapo: Guapo, tm
     assert 0.0 < result["rl_fraction"] < 1.0
     # 40 steps from >= 30 cm away: the attractor has not brought the tip down to the opening yet
     assert result["min_depth_below_opening_m"] < 0.0 and result["over_opening_steps"] == 0
+    perceived = tmp_path / "perceived.json"  # Ŝ_u from the simulated detector at each reset, pink actions
+    proc = guapo("dev", "explore", "--episodes", "1", "--horizon", "30", "--task", "tight", "--S-u-hat", "perceived",
+                 "--noise", "pink", "--json", str(perceived))
+    assert proc.returncode == 0, proc.stderr
+    settings = json.loads(perceived.read_text())["settings"]
+    assert (settings["S_u_hat"], settings["noise"], settings["rl_action_scale"]) == ("perceived", "pink", 0.3)
     bad = guapo("dev", "explore", "--S-u-half-extents", "0.01", "-0.01", "0.04")
     assert bad.returncode == 2 and "--S-u-half-extents" in bad.stderr and "Traceback" not in bad.stderr
     assert "S_u_half_extents_m" not in bad.stderr

@@ -219,6 +219,21 @@ def test_guapo_dev_explore_draws_the_random_actions_of_its_noise(noise: str) -> 
         np.testing.assert_array_equal(a[:10], [again.uniform(-1.0, 1.0, 3) for _ in range(10)])
 
 
+@pytest.mark.parametrize("task", ["loose", "paper", "tight"])
+def test_guapo_dev_explore_moves_the_peg_with_the_training_pi_mb_of_its_task(task: str) -> None:
+    """The diagnostic's π_MB is the one GUAPO trains with on the task (its alignment tolerances: 4 mm on ``loose``,
+    0.25 mm on ``tight``), with the cone slope the diagnostic was given."""
+    from guapo_robosuite.benchmarks.exploration import ExplorationConfig, exploration_attractor
+    from guapo_robosuite.environments.tasks import task_config
+    from guapo_robosuite.training.build import attractor_for
+
+    env_config = task_config(task)
+    trained = attractor_for(TrainConfig(vae_path="", task=task), env_config).config
+    assert exploration_attractor(ExplorationConfig(task=task), env_config) == trained
+    steep = exploration_attractor(ExplorationConfig(task=task, funnel_slope=2.0), env_config)
+    assert steep == trained.replace(funnel_slope=2.0) and steep.xy_align_tol_m == env_config.attractor_xy_align_tol_m
+
+
 def test_without_a_vae_path_the_run_uses_the_encoder_shipped_with_the_package(tmp_path: Path) -> None:
     from guapo_robosuite.models import default_vae_path
 

@@ -8,6 +8,12 @@ that phase, with the best Ŝ_u GUAPO can have, the one loop closure reaches (Ŝ_
     for each episode: reset (the box at a new pose), Ŝ_u ← S_u(hole), then for t < horizon:
         a_RL ~ U([−1, 1]³);  a = rl_action_scale · a_RL if p_tip ∈ Ŝ_u else π_MB(p_tip → centre of Ŝ_u)
 
+π_MB is GUAPO's training one on the task (:func:`~guapo_robosuite.training.build.attractor_for`: the switch's gains
+with the task's alignment tolerances). ``S_u_hat`` picks the region: ``"found"``, the one above; ``"perceived"``,
+the one GUAPO starts from before its first insertion, Algorithm 1's "run perception" at each reset
+(:func:`~guapo_robosuite.guapo.switch.start_episode`, the simulated detector with the paper's error, training's
+estimator settings), with π_MB aiming at μ̂_hole, centimetres from the hole.
+
 ``noise`` picks how a_RL is drawn: ``"uniform"`` as above (SAC's warm-up actions); ``"white"``, tanh(ε_t) with
 ε_t ~ N(0, I) i.i.d. (an untrained SAC actor, μ ≈ 0 and σ ≈ 1, sampling as the paper's SAC); ``"pink"``,
 tanh(ε_t) with ε a unit-variance 1/f sequence per episode and axis (the same actor exploring as GUAPO's default,
@@ -72,6 +78,8 @@ class ExplorationConfig(Config):
     """Slope of π_MB's approach cone (``TrainConfig.attractor.funnel_slope``), dimensionless, > 0."""
     S_u_half_extents_m: tuple[float, float, float] | None = setting_like(None, PegInHoleConfig, "S_u_half_extents_m")
     """S_u's half-size (``PegInHoleConfig.S_u_half_extents_m``), metres."""
+    S_u_hat: Literal["found", "perceived"] = "found"
+    """Ŝ_u of every episode (module docstring): S_u at the true hole (after loop closure), or perception's."""
     noise: Literal["uniform", "white", "pink"] = "uniform"
     """How π_RL's random actions are drawn (module docstring): uniform in [−1, 1]³, or tanh of white or pink unit
     Gaussian noise."""
@@ -103,6 +111,16 @@ def _random_actions(noise: str, rng: np.random.Generator, horizon: int) -> Calla
     return lambda t: actions[t]
 
 
+def exploration_attractor(config: ExplorationConfig, env_config: PegInHoleConfig) -> AttractorConfig:
+    """π_MB's gains in :func:`explore`: GUAPO's training ones on the task (``TrainConfig.attractor`` with the task's
+    alignment tolerances, as :func:`~guapo_robosuite.training.build.attractor_for`), with ``config``'s cone slope."""
+    from guapo_robosuite.environments.tasks import task_attractor_config
+    from guapo_robosuite.training import TrainConfig
+
+    train = TrainConfig(vae_path="", task=config.task).attractor
+    return task_attractor_config(env_config, train.replace(funnel_slope=config.resolved["funnel_slope"]))
+
+
 def explore(config: ExplorationConfig | None = None) -> dict[str, Any]:
     """Run the random-exploration episodes of the module docstring; returns a JSON-ready summary.
 
@@ -113,8 +131,9 @@ def explore(config: ExplorationConfig | None = None) -> dict[str, Any]:
     """
 
     from guapo_robosuite.environments.make import make_peg_in_hole
-    from guapo_robosuite.guapo.switch import HybridController, HybridEnvConfig, Localization
-
+    from guapo_robosuite.environments.perception import EnvPerception
+    from guapo_robosuite.guapo.switch import HybridController, HybridEnvConfig, Localization, start_episode
+    from guapo_robosuite.training import TrainConfig
 
     cfg = config if config is not None else ExplorationConfig()
     s = cfg.resolved
@@ -124,6 +143,10 @@ def explore(config: ExplorationConfig | None = None) -> dict[str, Any]:
         box_placement="random", S_u_half_extents_m=tuple(half),
     )
     play_m = (env.config.hole_width_m - 2 * env.config.peg_radius_m) / 2
+    train = TrainConfig(vae_path="", task=cfg.task)
+    attractor = exploration_attractor(cfg, env.config)
+    perception = (EnvPerception(env, "simulated", seed=cfg.seed, config=train.estimator)
+                  if cfg.S_u_hat == "perceived" else None)
     rng = np.random.default_rng(cfg.seed)
     successes, steps_to_success, rl_fracs = 0, [], []
     over, deepest = 0, math.inf
@@ -134,10 +157,13 @@ def explore(config: ExplorationConfig | None = None) -> dict[str, Any]:
             hole = env.hole_pos_world  # (3,) world metres
             R_box_world = yaw_matrix(env.box_yaw_rad).T
             controller = HybridController(HybridEnvConfig(mode="guapo", rl_action_scale=s["rl_action_scale"]),
-                                          Attractor(AttractorConfig(funnel_slope=s["funnel_slope"])))
-            region = BoxRegion(hole, half, 0.0, name="S_u_hat")
-            controller.set_localization(Localization(region, hole, np.zeros(3), True, "success", None))
-            env.set_S_u_hat(region)
+                                          Attractor(attractor))
+            if perception is None:
+                region = BoxRegion(hole, half, 0.0, name="S_u_hat")
+                controller.set_localization(Localization(region, hole, np.zeros(3), True, "success", None))
+                env.set_S_u_hat(region)
+            else:
+                controller.set_localization(start_episode(env, Localization(), perception)[0])
             rl_steps = 0
             action = _random_actions(cfg.noise, rng, cfg.horizon)
             for t in range(cfg.horizon):
@@ -158,7 +184,7 @@ def explore(config: ExplorationConfig | None = None) -> dict[str, Any]:
         env.close()
     return {
         "settings": {"episodes": cfg.episodes, "horizon": cfg.horizon, "seed": cfg.seed, "task": cfg.task,
-                     "noise": cfg.noise, **s},
+                     "S_u_hat": cfg.S_u_hat, "noise": cfg.noise, **s},
         "episodes": cfg.episodes,
         "successes": successes,
         "success_rate": successes / cfg.episodes,
@@ -175,7 +201,7 @@ def format_exploration(result: dict[str, Any]) -> str:
     s = result["settings"]
     return "\n".join(
         [
-            f"settings: {s.get('noise', 'uniform')} actions, rl_action_scale {s['rl_action_scale']}, "
+            f"settings: {s.get('S_u_hat', 'found')} S_u_hat, {s.get('noise', 'uniform')} actions, rl_action_scale {s['rl_action_scale']}, "
             f"funnel_slope {s['funnel_slope']}, "
             f"S_u half-extents {s['S_u_half_extents_m']} m, {result['episodes']} episodes x {s['horizon']} steps, seed {s['seed']}",
             f"insertions by random exploration: {result['successes']}/{result['episodes']} "

@@ -24,7 +24,7 @@ from guapo_robosuite.cli.parsing import (
 
 #: The ExplorationConfig fields `guapo dev explore` has a flag of the field's name for (--rl-action-scale,
 #: --funnel-slope and --S-u-half-extents default to None: TrainConfig's and PegInHoleConfig's values).
-EXPLORE_FLAGS: tuple[str, ...] = ("episodes", "horizon", "seed", "task", "noise")
+EXPLORE_FLAGS: tuple[str, ...] = ("episodes", "horizon", "seed", "task", "S_u_hat", "noise")
 
 
 def _add_exploration_config_flags(parser: argparse.ArgumentParser) -> dict[str, str]:
