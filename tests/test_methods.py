@@ -188,10 +188,11 @@ def test_no_branch_names_a_method_outside_the_registry() -> None:
 
 
 def test_training_and_evaluation_start_episodes_through_one_function() -> None:
-    """``start_episode`` is called by GuapoEnv.reset and by the learned methods' evaluation setup."""
+    """``start_episode`` is called by GuapoEnv.reset, by the learned methods' evaluation setup, and by ``guapo dev
+    explore --S-u-hat perceived``, which searches from the region training starts from."""
     callers = set()
     for path in sorted((REPO / "guapo_robosuite").rglob("*.py")):
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "start_episode":
                 callers.add(str(path.relative_to(REPO / "guapo_robosuite")))
-    assert callers == {"guapo/wrapper.py", "experiments/learned_methods.py"}
+    assert callers == {"guapo/wrapper.py", "experiments/learned_methods.py", "benchmarks/exploration.py"}
