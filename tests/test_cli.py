@@ -218,6 +218,8 @@ def test_explore_runs_on_a_tiny_budget_and_reports_its_settings(guapo: Guapo, tm
     assert proc.returncode == 0, proc.stderr
     settings = json.loads(perceived.read_text())["settings"]
     assert (settings["S_u_hat"], settings["noise"], settings["rl_action_scale"]) == ("perceived", "pink", 0.3)
+    # perception's Ŝ_u is centred on its estimate, centimetres off; the found one on the hole itself
+    assert json.loads(perceived.read_text())["S_u_hat_offset_m"] > 0.005 and result["S_u_hat_offset_m"] == 0.0
     bad = guapo("dev", "explore", "--S-u-half-extents", "0.01", "-0.01", "0.04")
     assert bad.returncode == 2 and "--S-u-half-extents" in bad.stderr and "Traceback" not in bad.stderr
     assert "S_u_half_extents_m" not in bad.stderr

@@ -13,8 +13,9 @@ resolution ``guapo probe-latent`` measures) must bring the tip before compliance
 Each trial starts from the tier's start pose with the box at a new pose (the seed's), and records where it ended:
 inserted, *wedged* (the tip below the opening, not at the goal) or *on top* (the tip at or above the opening), and
 how far a missed trial's tip ended, horizontally, from the aim point (how closely the arm tracked its target under
-contact) and from the hole's axis (where the peg stood against the play). ``env_changes`` measures the same on a changed tier (for example a stiffer lateral impedance,
-``{"impedance": {"stiffness_n_per_m": (6000, 6000, 3000)}}``: is compliance what limits the insertion?).
+contact) and from the hole's axis (where the peg stood against the play). ``env_changes`` measures the same on a
+changed tier (for example a stiffer lateral impedance, ``{"impedance": {"stiffness_n_per_m": (6000, 6000, 3000)}}``:
+is compliance what limits the insertion?).
 
 No camera is rendered. Use training-side seeds (the default is not one that ``guapo evaluate`` uses).
 """

@@ -99,8 +99,8 @@ class ExplorationConfig(Config):
 
 
 def _random_actions(noise: str, rng: np.random.Generator, horizon: int) -> Callable[[int], np.ndarray]:
-    """An episode's a_RL: t ↦ the (3,) action in [−1, 1] of step t under ``noise`` (:attr:`ExplorationConfig.noise`);
-    the i.i.d. kinds draw from ``rng`` step by step, as the steps come."""
+    """An episode's a_RL: t ↦ the (3,) action in [−1, 1] of step t under ``noise``
+    (:attr:`ExplorationConfig.noise`); the i.i.d. kinds draw from ``rng`` step by step, as the steps come."""
     if noise == "uniform":
         return lambda t: rng.uniform(-1.0, 1.0, 3)
     if noise == "white":
@@ -126,7 +126,8 @@ def explore(config: ExplorationConfig | None = None) -> dict[str, Any]:
 
     Keys: ``settings`` (the resolved settings), ``successes``, ``episodes``, ``success_rate``, ``steps_to_success``
     (one entry per success), ``over_opening_steps`` (summed over episodes), ``rl_fraction`` (mean fraction of
-    steps with p_tip ∈ Ŝ_u), ``min_depth_below_opening_m`` (deepest tip position reached, > 0 means inside the
+    steps with p_tip ∈ Ŝ_u), ``S_u_hat_offset_m`` (mean horizontal distance of Ŝ_u's centre from the hole: 0 for
+    ``"found"``), ``min_depth_below_opening_m`` (deepest tip position reached, > 0 means inside the
     hole), ``wall_time_s``.
     """
 
@@ -142,13 +143,14 @@ def explore(config: ExplorationConfig | None = None) -> dict[str, Any]:
         task=cfg.task, seed=cfg.seed, horizon=cfg.horizon, use_wrist_camera=False,
         box_placement="random", S_u_half_extents_m=tuple(half),
     )
-    play_m = (env.config.hole_width_m - 2 * env.config.peg_radius_m) / 2
-    train = TrainConfig(vae_path="", task=cfg.task)
+    play_m = env.config.clearance_m / 2  # the peg's lateral play per side, metres
     attractor = exploration_attractor(cfg, env.config)
-    perception = (EnvPerception(env, "simulated", seed=cfg.seed, config=train.estimator)
-                  if cfg.S_u_hat == "perceived" else None)
+    perception = None  # "found": Ŝ_u is set from the true hole at each reset
+    if cfg.S_u_hat == "perceived":  # the simulated detector with training's estimator settings
+        estimator = TrainConfig(vae_path="", task=cfg.task).estimator
+        perception = EnvPerception(env, "simulated", seed=cfg.seed, config=estimator)
     rng = np.random.default_rng(cfg.seed)
-    successes, steps_to_success, rl_fracs = 0, [], []
+    successes, steps_to_success, rl_fracs, region_offsets = 0, [], [], []
     over, deepest = 0, math.inf
     start = time.perf_counter()
     try:
@@ -159,11 +161,14 @@ def explore(config: ExplorationConfig | None = None) -> dict[str, Any]:
             controller = HybridController(HybridEnvConfig(mode="guapo", rl_action_scale=s["rl_action_scale"]),
                                           Attractor(attractor))
             if perception is None:
-                region = BoxRegion(hole, half, 0.0, name="S_u_hat")
-                controller.set_localization(Localization(region, hole, np.zeros(3), True, "success", None))
-                env.set_S_u_hat(region)
+                belief = Localization(BoxRegion(hole, half, 0.0, name="S_u_hat"), hole, np.zeros(3), True, "success",
+                                      None)
+                env.set_S_u_hat(belief.S_u_hat)
             else:
-                controller.set_localization(start_episode(env, Localization(), perception)[0])
+                belief = start_episode(env, Localization(), perception)[0]  # sets env.S_u_hat
+            controller.set_localization(belief)
+            assert belief.S_u_hat is not None  # (perception always gives a region, a wide one if it failed)
+            region_offsets.append(float(np.linalg.norm(belief.S_u_hat.center_world[:2] - hole[:2])))
             rl_steps = 0
             action = _random_actions(cfg.noise, rng, cfg.horizon)
             for t in range(cfg.horizon):
@@ -191,6 +196,7 @@ def explore(config: ExplorationConfig | None = None) -> dict[str, Any]:
         "steps_to_success": steps_to_success,
         "over_opening_steps": over,
         "rl_fraction": float(np.mean(rl_fracs)),
+        "S_u_hat_offset_m": float(np.mean(region_offsets)),
         "min_depth_below_opening_m": -deepest,
         "wall_time_s": time.perf_counter() - start,
     }
@@ -201,12 +207,13 @@ def format_exploration(result: dict[str, Any]) -> str:
     s = result["settings"]
     return "\n".join(
         [
-            f"settings: {s.get('S_u_hat', 'found')} S_u_hat, {s.get('noise', 'uniform')} actions, rl_action_scale {s['rl_action_scale']}, "
-            f"funnel_slope {s['funnel_slope']}, "
+            f"settings: {s.get('S_u_hat', 'found')} S_u_hat, {s.get('noise', 'uniform')} actions, "
+            f"rl_action_scale {s['rl_action_scale']}, funnel_slope {s['funnel_slope']}, "
             f"S_u half-extents {s['S_u_half_extents_m']} m, {result['episodes']} episodes x {s['horizon']} steps, seed {s['seed']}",
             f"insertions by random exploration: {result['successes']}/{result['episodes']} "
             f"(steps {result['steps_to_success']})",
             f"steps over the opening: {result['over_opening_steps']}; fraction of steps under pi_RL: {result['rl_fraction']:.2f}",
+            f"S_u_hat's centre {100 * result.get('S_u_hat_offset_m', 0.0):.2f} cm from the hole (mean, horizontal)",
             f"deepest tip position: {100 * result['min_depth_below_opening_m']:.2f} cm below the opening; "
             f"{result['wall_time_s']:.0f} s",
         ]
