@@ -213,7 +213,7 @@ def format_exploration(result: dict[str, Any]) -> str:
             f"insertions by random exploration: {result['successes']}/{result['episodes']} "
             f"(steps {result['steps_to_success']})",
             f"steps over the opening: {result['over_opening_steps']}; fraction of steps under pi_RL: {result['rl_fraction']:.2f}",
-            f"S_u_hat's centre {100 * result.get('S_u_hat_offset_m', 0.0):.2f} cm from the hole (mean, horizontal)",
+            f"S_u_hat's centre {100 * result['S_u_hat_offset_m']:.2f} cm from the hole (mean, horizontal)",
             f"deepest tip position: {100 * result['min_depth_below_opening_m']:.2f} cm below the opening; "
             f"{result['wall_time_s']:.0f} s",
         ]
